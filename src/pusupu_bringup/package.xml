@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>pusupu_bringup</name>
+  <version>0.1.0</version>
+  <description>Orchestrator (the pusupu command), scenarios, configuration, recorder and analysis for the pusupu graph.</description>
+  <maintainer email="dev@pusupu.invalid">pusupu developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>pusupu_common</exec_depend>
+  <exec_depend>pusupu_dynamics</exec_depend>
+  <exec_depend>pusupu_position_ctrl</exec_depend>
+  <exec_depend>pusupu_force_ctrl</exec_depend>
+  <exec_depend>pusupu_plant_sim</exec_depend>
+  <exec_depend>pusupu_msgs</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

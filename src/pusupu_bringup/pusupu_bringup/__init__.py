@@ -1,0 +1,1 @@
+"""Orchestrator (the pusupu command), scenarios, configuration, recorder and analysis for the pusupu graph."""

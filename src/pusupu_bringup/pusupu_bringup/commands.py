@@ -1,0 +1,13 @@
+"""Subcommands of ``pusupu``; each module registers its own arguments."""
+
+from __future__ import annotations
+
+import importlib
+
+# One module per subcommand, each with ``register(subparsers)``.
+SUBCOMMAND_MODULES: list[str] = []
+
+
+def register(sub) -> None:
+    for name in SUBCOMMAND_MODULES:
+        importlib.import_module(f"{__package__}.{name}").register(sub)

@@ -1,0 +1,1 @@
+"""Shared, ROS-free helpers of pusupu: input validation and strict YAML loading."""
