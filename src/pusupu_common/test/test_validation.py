@@ -42,7 +42,7 @@ def test_range_and_integer():
 
 
 def test_check_keys_unknown_and_missing(tmp_path):
-    with pytest.raises(InputError, match="'bogus'.*file.yaml"):
+    with pytest.raises(InputError, match="file.yaml: key 'bogus'"):
         check_keys({"a": 1, "bogus": 2}, {"a"}, where="file.yaml")
     with pytest.raises(InputError, match="'b'.*missing"):
         check_keys({"a": 1}, {"a", "b"})
