@@ -1,0 +1,88 @@
+"""Metrics of a run, from recorded arrays only (no ROS, no simulation state).
+
+The same functions serve ``pusupu simulate`` (arrays from the in-process
+engine), ``pusupu run`` and offline analysis (arrays read back from a bag), so a
+number in a summary means the same thing whichever way it was produced.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pusupu_common.validation import InputError, finite_array
+
+M_TO_MM = 1000.0
+
+
+def position_error_mm(error_m: np.ndarray) -> dict:
+    """Range and RMS of position errors per axis.
+
+    Args:
+        error_m: (n_samples, n_axes) position error (actual - reference) [m].
+    Returns:
+        ``{"min": [...], "max": [...], "rms": [...]}`` per axis [mm].
+    """
+    err = finite_array("position error [m]", error_m, (None, None)) * M_TO_MM
+    if err.shape[0] == 0:
+        raise InputError("position error samples", 0, "at least one sample")
+    return {
+        "min": err.min(axis=0).tolist(),
+        "max": err.max(axis=0).tolist(),
+        "rms": np.sqrt(np.mean(err ** 2, axis=0)).tolist(),
+    }
+
+
+def mean_abs_force_error_N(force_N: np.ndarray, force_ref_N: np.ndarray) -> list[float]:
+    """Wen eq. 31's E per branch: the mean of |F_i - F_ref,i| over samples [N]."""
+    force = finite_array("branch force [N]", force_N, (None, None))
+    ref = finite_array("branch force reference [N]", force_ref_N, (None, None))
+    if force.shape != ref.shape:
+        raise InputError("branch force reference shape", ref.shape, f"the force shape {force.shape}")
+    return np.mean(np.abs(force - ref), axis=0).tolist()
+
+
+def improvement(e_new_N, e_base_N) -> list[float]:
+    """Wen eq. 31: I_imp = |E_new - E_base| / |E_base| per branch (a fraction, not %).
+
+    Note the absolute value in the numerator: as published, I_imp is positive
+    whether the new controller is better or worse. ``signed_improvement``
+    keeps the sign, so a report can say which way it went.
+    """
+    new = np.asarray(e_new_N, dtype=float)
+    base = np.asarray(e_base_N, dtype=float)
+    if np.any(base == 0):
+        raise InputError("E_base [N]", base.tolist(), "non-zero mean absolute errors")
+    return (np.abs(new - base) / np.abs(base)).tolist()
+
+
+def signed_improvement(e_new_N, e_base_N) -> list[float]:
+    """(E_base - E_new) / E_base per branch: > 0 where the new controller is better."""
+    new = np.asarray(e_new_N, dtype=float)
+    base = np.asarray(e_base_N, dtype=float)
+    if np.any(base == 0):
+        raise InputError("E_base [N]", base.tolist(), "non-zero mean absolute errors")
+    return ((base - new) / np.abs(base)).tolist()
+
+
+def peak_abs(values: np.ndarray) -> list[float]:
+    """Largest |value| per column over samples."""
+    arr = finite_array("values", values, (None, None))
+    return np.max(np.abs(arr), axis=0).tolist()
+
+
+def settling_time_s(t_s: np.ndarray, error: np.ndarray, t_event_s: float, band: float) -> float:
+    """Time after ``t_event_s`` until |error| stays inside ``band`` for good.
+
+    Returns 0 when the error never leaves the band after the event, and
+    ``inf`` when it is outside the band at the last sample.
+    """
+    t = np.asarray(t_s, dtype=float)
+    e = np.abs(np.asarray(error, dtype=float))
+    after = t >= t_event_s
+    outside = np.nonzero(after & (e > band))[0]
+    if outside.size == 0:
+        return 0.0
+    last = outside[-1]
+    if last == len(t) - 1:
+        return float("inf")
+    return float(t[last + 1] - t_event_s)
