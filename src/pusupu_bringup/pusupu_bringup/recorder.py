@@ -1,0 +1,419 @@
+"""Bag writer: the bag rosbag2 with its MCAP storage plugin writes, from serialized bytes.
+
+No ROS imports: it takes the CDR bytes a ``raw=True`` subscription hands over (or
+``rclpy.serialization.serialize_message``) and writes them unchanged, so it can be
+unit-tested without DDS and reused by replay tools.
+
+A bag is a directory ``NAME/`` holding
+
+* ``NAME_0.mcap``: profile ``ros2``; one schema per message type, encoding ``ros2msg``,
+  whose data is the full ``.msg`` text of the type followed by every type it depends
+  on (rosbag2's layout: each dependency after a line of 80 ``=`` and a line
+  ``MSG: pkg/Type``); one channel per topic, message encoding ``cdr``, channel metadata
+  ``offered_qos_profiles`` and ``topic_type_hash``; message log time (and publish time)
+  = the sim time of the message in nanoseconds; a metadata record ``rosbag2``.
+* ``metadata.yaml``: rosbag2 metadata, format version 9 (Jazzy).
+
+Decisions (documented here, see also the recorder node):
+
+* Compression: zstd per chunk by default (``compression="zstd"``), the mcap default and
+  what rosbag2's ``zstd_fast`` preset produces; every independent reader (mcap Python,
+  Foxglove, ``ros2 bag``) decodes it. ``"lz4"`` and ``"none"`` are accepted.
+* Chunk size: 768 KiB uncompressed by default (the mcap C++ writer's default, which
+  rosbag2 uses). A chunk is also closed every ``flush_period_s`` seconds of wall time
+  (default 1 s) when it holds any message, so a crash loses at most that much.
+* Crash safety: chunks go to the OS with one unbuffered ``write`` the moment they are
+  closed (no user-space buffer holds half a chunk), and ``metadata.yaml`` is rewritten
+  (atomically) after every flush with the counts so far. After a SIGKILL the file has
+  no summary, but a linear (non-seeking) MCAP read returns every message of every
+  complete chunk; :func:`pusupu_bringup.bag.read_bag` does that tolerantly.
+* ``close()`` closes the last chunk, writes the ``rosbag2`` metadata record, the summary
+  (schemas, channels, statistics, chunk indexes) and the footer, then the final
+  ``metadata.yaml``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Mapping
+
+import yaml
+from mcap.writer import CompressionType, Writer
+from mcap import __version__ as _MCAP_VERSION
+
+from pusupu_common.validation import InputError
+
+ROS_DISTRO = "jazzy"
+METADATA_VERSION = 9
+SERIALIZATION_FORMAT = "cdr"
+LIBRARY = f"pusupu recorder (mcap-python {_MCAP_VERSION})"
+DEFAULT_CHUNK_SIZE_BYTES = 768 * 1024
+DEFAULT_FLUSH_PERIOD_S = 1.0
+_COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+_SEPARATOR = "=" * 80
+
+# rmw's "infinite" duration as rosbag2 writes it (RMW_DURATION_INFINITE).
+_INFINITE = {"sec": 9223372036, "nsec": 854775807}
+
+_PRIMITIVES = frozenset({
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
+    "int32", "uint32", "int64", "uint64", "string", "wstring"})
+
+
+# --------------------------------------------------------------------------- definitions
+
+def _split_type(type_name: str) -> tuple[str, str]:
+    """``pkg/msg/Type`` or ``pkg/Type`` -> (pkg, Type); refuse anything else."""
+    parts = type_name.split("/")
+    if len(parts) == 3 and parts[1] == "msg":
+        return parts[0], parts[2]
+    if len(parts) == 2:
+        return parts[0], parts[1]
+    raise InputError("message type", type_name, "a type name 'pkg/msg/Type', e.g. sensor_msgs/msg/JointState")
+
+
+def share_dirs() -> list[Path]:
+    """Where ``share/<pkg>/msg/*.msg`` are looked up: AMENT_PREFIX_PATH entries, then the
+    running interpreter's prefix (the venv, where the PyPI wheels install them)."""
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    prefixes.append(sys.prefix)
+    out: list[Path] = []
+    for p in prefixes:
+        d = Path(p) / "share"
+        if d.is_dir() and d not in out:
+            out.append(d)
+    return out
+
+
+def _msg_file(pkg: str, name: str, suffix: str, dirs: Iterable[Path]) -> Path | None:
+    for d in dirs:
+        f = d / pkg / "msg" / f"{name}{suffix}"
+        if f.is_file():
+            return f
+    return None
+
+
+def _dependencies(text: str, pkg: str) -> set[str]:
+    """Complex field types used by a ``.msg`` text, as ``pkg/Type``."""
+    deps = set()
+    for line in text.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        ftype = line.split()[0]
+        base = re.sub(r"\[.*\]$", "", ftype)          # arrays: T[], T[3], T[<=3]
+        base = re.sub(r"<=\d+$", "", base)             # bounded strings: string<=10
+        if base in _PRIMITIVES:
+            continue
+        if "/" in base:
+            dpkg, dname = _split_type(base)
+        else:
+            dpkg, dname = pkg, base
+        deps.add(f"{dpkg}/{dname}")
+    return deps
+
+
+def message_definition(type_name: str, dirs: Iterable[Path] | None = None) -> str:
+    """Full ``ros2msg`` definition text of ``type_name`` with all its dependencies.
+
+    The root type's ``.msg`` text, then for each dependency (depth first, each once,
+    dependencies of one type in sorted order) a line of 80 ``=``, ``MSG: pkg/Type`` and
+    that type's ``.msg`` text: the layout rosbag2 writes and ROS 2 MCAP readers parse.
+    """
+    dirs = list(share_dirs() if dirs is None else dirs)
+    pkg, name = _split_type(type_name)
+    seen: set[str] = {f"{pkg}/{name}"}
+
+    def text_of(p: str, n: str) -> str:
+        f = _msg_file(p, n, ".msg", dirs)
+        if f is None:
+            raise InputError("message type", f"{p}/msg/{n}",
+                             "a type whose .msg file is installed under share/<pkg>/msg/ in "
+                             + ", ".join(str(d) for d in dirs))
+        return f.read_text()
+
+    def expand(p: str, n: str) -> str:
+        text = text_of(p, n)
+        out = text
+        for dep in sorted(_dependencies(text, p)):
+            if dep in seen:
+                continue
+            seen.add(dep)
+            dp, dn = dep.split("/")
+            out += ("" if out.endswith("\n") else "\n") + f"{_SEPARATOR}\nMSG: {dep}\n" + expand(dp, dn)
+        return out
+
+    return expand(pkg, name)
+
+
+def type_hash(type_name: str, dirs: Iterable[Path] | None = None) -> str:
+    """The RIHS01 type hash from ``share/<pkg>/msg/<Type>.json`` ('' when not found)."""
+    pkg, name = _split_type(type_name)
+    f = _msg_file(pkg, name, ".json", list(share_dirs() if dirs is None else dirs))
+    if f is None:
+        return ""
+    full = f"{pkg}/msg/{name}"
+    for entry in json.loads(f.read_text()).get("type_hashes", []):
+        if entry.get("type_name") == full:
+            return entry.get("hash_string", "")
+    return ""
+
+
+def offered_qos(reliability: str = "reliable", durability: str = "volatile",
+                history: str = "keep_last", depth: int = 10) -> dict:
+    """One offered QoS profile in rosbag2's metadata version 9 form (strings for policies)."""
+    return {
+        "history": history, "depth": int(depth), "reliability": reliability,
+        "durability": durability, "deadline": dict(_INFINITE), "lifespan": dict(_INFINITE),
+        "liveliness": "automatic", "liveliness_lease_duration": dict(_INFINITE),
+        "avoid_ros_namespace_conventions": False,
+    }
+
+
+# --------------------------------------------------------------------------- the writer
+
+class _DirectFile:
+    """Unbuffered output for ``mcap.writer.Writer``: each record batch the writer emits
+    (a whole chunk with its message indexes, at once) reaches the OS in one ``write``,
+    so a killed process never leaves part of a chunk in a user-space buffer."""
+
+    def __init__(self, path: Path):
+        self._f = open(path, "xb", buffering=0)
+        self._pos = 0
+
+    def write(self, data) -> int:
+        view = memoryview(data)
+        while view.nbytes:
+            n = self._f.write(view)
+            view = view[n:]
+        self._pos += len(data)
+        return len(data)
+
+    def tell(self) -> int:
+        return self._pos
+
+    def flush(self) -> None:
+        pass
+
+    def close(self) -> None:
+        self._f.close()
+
+
+@dataclass
+class TopicInfo:
+    """What the bag knows about one topic."""
+    name: str
+    type: str
+    channel_id: int
+    offered_qos_profiles: list = field(default_factory=list)
+    type_description_hash: str = ""
+    message_count: int = 0
+
+
+@dataclass
+class BagSummary:
+    """What :meth:`BagWriter.close` returns: where the bag is and what it holds."""
+    path: Path
+    mcap_path: Path
+    message_count: int
+    counts: dict[str, int]
+    starting_time_ns: int
+    duration_ns: int
+
+
+class BagWriter:
+    """Writes a rosbag2-compatible MCAP bag from serialized CDR messages.
+
+    Args:
+        bag_dir: the bag directory to create (must not exist, or be empty); the MCAP file
+            is ``<bag_dir>/<basename>_0.mcap`` as rosbag2 names it.
+        compression: ``"zstd"`` (default), ``"lz4"`` or ``"none"``, per chunk.
+        chunk_size_bytes: uncompressed size at which a chunk is closed.
+        flush_period_s: wall-clock period after which a non-empty chunk is closed and
+            written (bounds what a crash can lose); ``0`` closes one per write.
+        custom_data: string key-values for ``metadata.yaml``'s ``custom_data``.
+
+    Use: ``add_topic`` once per topic, ``write`` per message, ``close`` at the end (or
+    as a context manager).
+    """
+
+    def __init__(self, bag_dir: str | Path, *, compression: str = "zstd",
+                 chunk_size_bytes: int = DEFAULT_CHUNK_SIZE_BYTES,
+                 flush_period_s: float = DEFAULT_FLUSH_PERIOD_S,
+                 custom_data: Mapping[str, str] | None = None):
+        if compression not in _COMPRESSIONS:
+            raise InputError("compression", compression, "one of " + ", ".join(_COMPRESSIONS))
+        if isinstance(chunk_size_bytes, bool) or not isinstance(chunk_size_bytes, int) or chunk_size_bytes < 1:
+            raise InputError("chunk_size_bytes", chunk_size_bytes, "an integer >= 1")
+        if not (isinstance(flush_period_s, (int, float)) and flush_period_s >= 0):
+            raise InputError("flush_period_s", flush_period_s, "a number >= 0 [s]")
+        self.path = Path(bag_dir)
+        if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
+            raise InputError("bag directory", str(self.path), "a path that does not exist yet (or an empty directory)")
+        self.path.mkdir(parents=True, exist_ok=True)
+        self.compression = compression
+        self.mcap_name = f"{self.path.name}_0.mcap"
+        self.mcap_path = self.path / self.mcap_name
+        self._custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
+        self._flush_period_s = float(flush_period_s)
+        self._stream = _DirectFile(self.mcap_path)
+        self._writer = Writer(self._stream, chunk_size=chunk_size_bytes,
+                              compression=_COMPRESSIONS[compression])
+        self._writer.start(profile="ros2", library=LIBRARY)
+        self._schemas: dict[str, int] = {}
+        self._topics: dict[str, TopicInfo] = {}
+        self._sequence: dict[str, int] = {}
+        self._t_min: int | None = None
+        self._t_max: int | None = None
+        self._total = 0
+        self._unflushed = 0
+        self._last_flush = time.monotonic()
+        self._closed = False
+        self._write_metadata()
+
+    # -- topics
+    def add_topic(self, topic: str, type_name: str, offered_qos_profiles: list | None = None,
+                  definition_dirs: Iterable[Path] | None = None) -> TopicInfo:
+        """Register a topic (channel) and, once per type, its schema. Idempotent for the
+        same (topic, type); a topic with a second type is refused."""
+        self._check_open()
+        if topic in self._topics:
+            info = self._topics[topic]
+            if info.type != type_name:
+                raise InputError(f"type of topic {topic}", type_name, f"the type it was added with, {info.type}")
+            return info
+        pkg, name = _split_type(type_name)
+        full = f"{pkg}/msg/{name}"
+        if full not in self._schemas:
+            text = message_definition(full, definition_dirs)
+            self._schemas[full] = self._writer.register_schema(full, "ros2msg", text.encode())
+        qos = list(offered_qos_profiles) if offered_qos_profiles is not None else [offered_qos()]
+        thash = type_hash(full, definition_dirs)
+        channel_id = self._writer.register_channel(
+            topic, SERIALIZATION_FORMAT, self._schemas[full],
+            metadata={"offered_qos_profiles": yaml.safe_dump(qos, sort_keys=False),
+                      "topic_type_hash": thash})
+        info = TopicInfo(topic, full, channel_id, qos, thash)
+        self._topics[topic] = info
+        self._sequence[topic] = 0
+        return info
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic so far."""
+        return {t: i.message_count for t, i in self._topics.items()}
+
+    @property
+    def message_count(self) -> int:
+        return self._total
+
+    # -- messages
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+        """Append one serialized (CDR) message of an added topic, logged at ``log_time_ns``
+        (sim time, ns). Closes and writes the chunk when it is full or ``flush_period_s``
+        has passed."""
+        self._check_open()
+        info = self._topics.get(topic)
+        if info is None:
+            raise InputError("topic", topic, "a topic added with add_topic: " + ", ".join(self._topics))
+        log_time_ns = int(log_time_ns)
+        if log_time_ns < 0:
+            raise InputError("log_time_ns", log_time_ns, "a time >= 0 [ns]")
+        self._writer.add_message(info.channel_id, log_time_ns, bytes(data),
+                                 log_time_ns if publish_time_ns is None else int(publish_time_ns),
+                                 self._sequence[topic])
+        self._sequence[topic] += 1
+        info.message_count += 1
+        self._total += 1
+        self._unflushed += 1
+        self._t_min = log_time_ns if self._t_min is None else min(self._t_min, log_time_ns)
+        self._t_max = log_time_ns if self._t_max is None else max(self._t_max, log_time_ns)
+        self.maybe_flush()
+
+    def maybe_flush(self) -> bool:
+        """Flush when ``flush_period_s`` of wall time has passed with messages pending."""
+        if self._closed or not self._unflushed:
+            return False
+        if time.monotonic() - self._last_flush >= self._flush_period_s:
+            self.flush()
+            return True
+        return False
+
+    def flush(self) -> None:
+        """Close the chunk in progress, hand it to the OS, rewrite ``metadata.yaml``."""
+        self._check_open()
+        self._writer.flush()
+        self._unflushed = 0
+        self._last_flush = time.monotonic()
+        self._write_metadata()
+
+    def close(self) -> BagSummary:
+        """Finish the MCAP file (last chunk, metadata record, summary, footer) and write
+        the final ``metadata.yaml``. Safe to call twice."""
+        if not self._closed:
+            meta = self._metadata()
+            self._writer.add_metadata("rosbag2", {
+                "serialized_metadata": yaml.safe_dump(meta, sort_keys=False),
+                "ROS_DISTRO": ROS_DISTRO,
+                "serialization_format": SERIALIZATION_FORMAT,
+                "library": LIBRARY,
+            })
+            self._writer.finish()
+            self._stream.close()
+            self._closed = True
+            self._write_metadata()
+        return BagSummary(self.path, self.mcap_path, self._total, self.counts,
+                          self._t_min or 0, self._duration())
+
+    def __enter__(self) -> "BagWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- metadata.yaml
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError(f"bag {self.path} is closed")
+
+    def _duration(self) -> int:
+        return 0 if self._t_min is None else self._t_max - self._t_min
+
+    def _metadata(self) -> dict:
+        start = self._t_min or 0
+        topics = [{
+            "topic_metadata": {
+                "name": i.name, "type": i.type, "serialization_format": SERIALIZATION_FORMAT,
+                "offered_qos_profiles": i.offered_qos_profiles,
+                "type_description_hash": i.type_description_hash,
+            },
+            "message_count": i.message_count,
+        } for i in self._topics.values()]
+        return {"rosbag2_bagfile_information": {
+            "version": METADATA_VERSION,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": self._duration()},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": self._total,
+            "topics_with_message_count": topics,
+            "compression_format": "",   # rosbag2 file/message compression: not used;
+            "compression_mode": "",     # MCAP chunk compression is inside the file
+            "relative_file_paths": [self.mcap_name],
+            "files": [{"path": self.mcap_name,
+                       "starting_time": {"nanoseconds_since_epoch": start},
+                       "duration": {"nanoseconds": self._duration()},
+                       "message_count": self._total}],
+            "custom_data": dict(self._custom_data) or None,
+            "ros_distro": ROS_DISTRO,
+        }}
+
+    def _write_metadata(self) -> None:
+        tmp = self.path / ".metadata.yaml.tmp"
+        tmp.write_text(yaml.safe_dump(self._metadata(), sort_keys=False))
+        os.replace(tmp, self.path / "metadata.yaml")

@@ -1,0 +1,385 @@
+"""Child-process management for the orchestrator.
+
+* :func:`reserve_domain_id` picks a ROS_DOMAIN_ID nobody on this machine uses (or the
+  user's ROS_DOMAIN_ID) and holds a lock file on it while the run lasts.
+* :class:`Supervisor` starts the node processes (each in its own session, so a Ctrl-C at
+  the terminal reaches only the orchestrator, which then stops them in order), with
+  that domain and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; notices a child that died
+  (which, exit code, when); stops all children (SIGINT, then SIGTERM, then SIGKILL
+  after timeouts, in reverse start order so the recorder started first stops last)
+  and reports exit codes.
+* Graph and lifecycle: the parent runs one small rclpy node (``pusupu_orchestrator``)
+  in its own rclpy Context on that domain (created lazily by :meth:`Supervisor.ros`),
+  which waits for the node names to appear and drives lifecycle transitions through
+  the standard ``/<node>/change_state`` and ``/<node>/get_state`` services, exactly as
+  ``ros2 lifecycle set`` does. rclpy is imported only when that is used.
+"""
+
+from __future__ import annotations
+
+import errno
+import fcntl
+import os
+import random
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+from pusupu_common.validation import InputError
+
+# Fast DDS / RTPS well-known ports (RTPS 2.x spec, section 9.6.1.1): PB + DG * domain
+# + d1 (+ PG * participant) for the first participant's unicast metatraffic port.
+_PB, _DG, _D1 = 7400, 250, 10
+MAX_DOMAIN_ID = 232            # the largest id whose ports fit in 16 bits on Linux
+_LOCK_DIR = Path(os.environ.get("TMPDIR", "/tmp"))
+
+
+@dataclass
+class DomainLease:
+    """A ROS domain id held for this process (lock file released on :meth:`release`)."""
+    domain_id: int
+    _fd: int | None = None
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+
+def _port_free(port: int) -> bool:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        s.bind(("127.0.0.1", port))
+        return True
+    except OSError:
+        return False
+    finally:
+        s.close()
+
+
+def reserve_domain_id(respect_env: bool = True, candidates: Iterable[int] | None = None) -> DomainLease:
+    """A free ROS domain id: the user's ``ROS_DOMAIN_ID`` when set (and ``respect_env``),
+    else one in 1..MAX_DOMAIN_ID, tried in random order, whose first participant port
+    nobody has bound and whose lock file (``/tmp/pusupu_domain_<id>.lock``) no other
+    pusupu process holds."""
+    if respect_env and os.environ.get("ROS_DOMAIN_ID", "").strip():
+        value = os.environ["ROS_DOMAIN_ID"].strip()
+        if not value.isdigit() or int(value) > MAX_DOMAIN_ID:
+            raise InputError("ROS_DOMAIN_ID", value, f"an integer 0..{MAX_DOMAIN_ID}")
+        return DomainLease(int(value))
+    ids = list(candidates) if candidates is not None else list(range(1, MAX_DOMAIN_ID + 1))
+    random.shuffle(ids)
+    for d in ids:
+        fd = os.open(_LOCK_DIR / f"pusupu_domain_{d}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            os.close(fd)
+            if exc.errno in (errno.EWOULDBLOCK, errno.EACCES):
+                continue
+            raise
+        if _port_free(_PB + _DG * d + _D1) and _port_free(_PB + _DG * d + _D1 + 2):
+            return DomainLease(d, fd)
+        os.close(fd)
+    raise RuntimeError("no free ROS domain id found (all locked or in use)")
+
+
+# --------------------------------------------------------------------------- children
+
+@dataclass
+class ChildSpec:
+    """One child process: the ROS node name it will create and its command line."""
+    name: str
+    argv: list[str]
+    env: dict[str, str] = field(default_factory=dict)
+
+    @classmethod
+    def module(cls, name: str, module: str, *args: str, python: str | None = None,
+               env: dict[str, str] | None = None) -> "ChildSpec":
+        """``python -m module args...``"""
+        return cls(name, [python or sys.executable, "-m", module, *args], dict(env or {}))
+
+
+@dataclass
+class Child:
+    spec: ChildSpec
+    proc: subprocess.Popen | None = None
+    started_at: float = 0.0           # time.monotonic()
+    exited_at: float | None = None    # time.monotonic() when first seen dead
+    returncode: int | None = None
+    log_path: Path | None = None
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+
+@dataclass
+class ChildExit:
+    """A child seen dead: which, its exit code (negative = killed by that signal), when
+    (seconds since the supervisor started it)."""
+    name: str
+    returncode: int
+    after_s: float
+
+
+class Supervisor:
+    """Starts, watches and stops the node processes of one run.
+
+    Args:
+        specs: the children, in start order.
+        domain_id: ROS domain for all of them; ``None`` reserves one
+            (:func:`reserve_domain_id`, honouring a user-set ROS_DOMAIN_ID).
+        log_dir: when given, each child's stdout+stderr go to ``<log_dir>/<name>.log``;
+            else they are inherited.
+    """
+
+    def __init__(self, specs: Sequence[ChildSpec], domain_id: int | None = None,
+                 log_dir: str | Path | None = None):
+        names = [s.name for s in specs]
+        if len(set(names)) != len(names):
+            raise InputError("node names", names, "distinct names, one per child")
+        self._lease = reserve_domain_id() if domain_id is None else DomainLease(int(domain_id))
+        self.domain_id = self._lease.domain_id
+        self.children: dict[str, Child] = {s.name: Child(s) for s in specs}
+        self.log_dir = Path(log_dir) if log_dir is not None else None
+        self._ros: LifecycleClient | None = None
+        self._t0 = time.monotonic()
+
+    def env(self) -> dict[str, str]:
+        env = os.environ.copy()
+        env["ROS_DOMAIN_ID"] = str(self.domain_id)
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        env["PYTHONUNBUFFERED"] = "1"
+        return env
+
+    # -- start / watch
+    def start(self) -> None:
+        """Start every child (own session: terminal signals reach only the parent)."""
+        base = self.env()
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+        for child in self.children.values():
+            env = dict(base, **child.spec.env)
+            out = None
+            if self.log_dir is not None:
+                child.log_path = self.log_dir / f"{child.name}.log"
+                out = open(child.log_path, "wb")
+            try:
+                child.proc = subprocess.Popen(child.spec.argv, env=env, start_new_session=True,
+                                              stdout=out, stderr=subprocess.STDOUT if out else None)
+            finally:
+                if out is not None:
+                    out.close()
+            child.started_at = time.monotonic()
+
+    def poll(self) -> list[ChildExit]:
+        """Children that have exited since the last call (each reported once)."""
+        died = []
+        for child in self.children.values():
+            if child.proc is None or child.returncode is not None:
+                continue
+            rc = child.proc.poll()
+            if rc is not None:
+                child.returncode, child.exited_at = rc, time.monotonic()
+                died.append(ChildExit(child.name, rc, child.exited_at - child.started_at))
+        return died
+
+    def alive(self) -> list[str]:
+        self.poll()
+        return [c.name for c in self.children.values() if c.proc is not None and c.returncode is None]
+
+    def exit_codes(self) -> dict[str, int | None]:
+        self.poll()
+        return {c.name: c.returncode for c in self.children.values()}
+
+    # -- stop
+    def stop(self, names: Iterable[str] | None = None, sigint_timeout_s: float = 10.0,
+             sigterm_timeout_s: float = 5.0) -> dict[str, int | None]:
+        """Stop children (all by default) one by one in reverse start order: SIGINT, wait
+        ``sigint_timeout_s``; then SIGTERM, wait ``sigterm_timeout_s``; then SIGKILL.
+        Returns every child's exit code."""
+        order = list(self.children) if names is None else list(names)
+        for name in reversed(order):
+            child = self.children[name]
+            if child.proc is None:
+                continue
+            for sig, timeout in ((signal.SIGINT, sigint_timeout_s), (signal.SIGTERM, sigterm_timeout_s),
+                                 (signal.SIGKILL, 5.0)):
+                if child.proc.poll() is not None:
+                    break
+                try:
+                    os.kill(child.proc.pid, sig)
+                except ProcessLookupError:
+                    break
+                try:
+                    child.proc.wait(timeout=timeout)
+                except subprocess.TimeoutExpired:
+                    continue
+        self.poll()
+        return self.exit_codes()
+
+    def close(self) -> None:
+        """Tear down the parent's ROS client and release the domain."""
+        if self._ros is not None:
+            self._ros.close()
+            self._ros = None
+        self._lease.release()
+
+    def __enter__(self) -> "Supervisor":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        try:
+            self.stop()
+        finally:
+            self.close()
+
+    # -- graph and lifecycle
+    def ros(self) -> "LifecycleClient":
+        """The parent's graph/lifecycle client on this run's domain (created on first use)."""
+        if self._ros is None:
+            self._ros = LifecycleClient(self.domain_id)
+        return self._ros
+
+    def wait_for_nodes(self, timeout_s: float = 20.0, names: Iterable[str] | None = None,
+                       lifecycle: bool = True) -> None:
+        """Wait until every child's node is in the graph (and its lifecycle services are
+        reachable); raise :class:`ChildDied` at once if a child dies meanwhile, or
+        ``TimeoutError`` naming the missing nodes."""
+        names = list(self.children) if names is None else list(names)
+        self.ros().wait_for_nodes(names, timeout_s, lifecycle=lifecycle, check=self._raise_if_died)
+
+    def transition_all(self, transition: str, names: Iterable[str] | None = None,
+                       timeout_s: float = 10.0) -> dict[str, str]:
+        """Apply one lifecycle transition (``configure``, ``activate``, ``deactivate``,
+        ``cleanup``, ``shutdown``) to the nodes (all children, in start order) and return
+        their new states."""
+        out = {}
+        for name in (list(self.children) if names is None else list(names)):
+            self._raise_if_died()
+            out[name] = self.ros().change_state(name, transition, timeout_s)
+        return out
+
+    def _raise_if_died(self) -> None:
+        died = self.poll()
+        if died:
+            raise ChildDied(died)
+
+
+class ChildDied(RuntimeError):
+    """One or more children exited while the orchestrator was waiting on them."""
+
+    def __init__(self, exits: list[ChildExit]):
+        self.exits = exits
+        super().__init__("; ".join(f"node {e.name} exited with code {e.returncode} "
+                                   f"{e.after_s:.2f} s after start" for e in exits))
+
+
+# --------------------------------------------------------------------------- rclpy side
+
+_SHUTDOWN_BY_STATE = {"unconfigured": 5, "inactive": 6, "active": 7}  # lifecycle_msgs/Transition ids
+
+
+class LifecycleClient:
+    """A small rclpy node in its own Context on ``domain_id`` that inspects the graph and
+    drives lifecycle nodes through ``/<node>/change_state`` and ``/<node>/get_state``."""
+
+    def __init__(self, domain_id: int, node_name: str = "pusupu_orchestrator"):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        self._rclpy = rclpy
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=int(domain_id),
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(node_name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._clients: dict[tuple[str, str], object] = {}
+
+    def close(self) -> None:
+        try:
+            self.executor.shutdown()
+            self.node.destroy_node()
+        finally:
+            if self.context.ok():
+                self._rclpy.shutdown(context=self.context)
+
+    def node_names(self) -> list[str]:
+        """Fully qualified names of the nodes in the graph (``/ns/name``)."""
+        return sorted((ns.rstrip("/") + "/" + n) for n, ns in self.node.get_node_names_and_namespaces())
+
+    def _client(self, node: str, kind: str):
+        from lifecycle_msgs.srv import ChangeState, GetState
+        key = (node, kind)
+        if key not in self._clients:
+            srv = {"change_state": ChangeState, "get_state": GetState}[kind]
+            self._clients[key] = self.node.create_client(srv, f"/{node.lstrip('/')}/{kind}")
+        return self._clients[key]
+
+    def wait_for_nodes(self, names: Iterable[str], timeout_s: float, lifecycle: bool = True,
+                       check: Callable[[], None] | None = None) -> None:
+        want = {"/" + n.lstrip("/") for n in names}
+        deadline = time.monotonic() + timeout_s
+        while True:
+            if check is not None:
+                check()
+            missing = want - set(self.node_names())
+            if not missing and lifecycle:
+                missing = {n for n in want
+                           if not self._client(n, "change_state").service_is_ready()
+                           or not self._client(n, "get_state").service_is_ready()}
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"nodes not in the graph after {timeout_s:.1f} s: {sorted(missing)}")
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def _call(self, node: str, kind: str, request, timeout_s: float):
+        client = self._client(node, kind)
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            raise TimeoutError(f"service /{node}/{kind} not available after {timeout_s:.1f} s")
+        future = client.call_async(request)
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
+        if not future.done():
+            client.remove_pending_request(future)
+            raise TimeoutError(f"/{node}/{kind} did not answer within {timeout_s:.1f} s")
+        return future.result()
+
+    def get_state(self, node: str, timeout_s: float = 5.0) -> str:
+        """Current lifecycle state label of ``node`` (e.g. ``inactive``)."""
+        from lifecycle_msgs.srv import GetState
+        return self._call(node, "get_state", GetState.Request(), timeout_s).current_state.label
+
+    def change_state(self, node: str, transition: str, timeout_s: float = 10.0) -> str:
+        """Trigger ``transition`` (configure, cleanup, activate, deactivate, shutdown) on
+        ``node``; return the state it reached; raise ``RuntimeError`` when it refuses."""
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+        ids = {"configure": Transition.TRANSITION_CONFIGURE, "cleanup": Transition.TRANSITION_CLEANUP,
+               "activate": Transition.TRANSITION_ACTIVATE, "deactivate": Transition.TRANSITION_DEACTIVATE}
+        if transition == "shutdown":
+            state = self.get_state(node, timeout_s)
+            if state not in _SHUTDOWN_BY_STATE:
+                raise RuntimeError(f"node {node} cannot shut down from state {state}")
+            tid = _SHUTDOWN_BY_STATE[state]
+        elif transition in ids:
+            tid = ids[transition]
+        else:
+            raise InputError("lifecycle transition", transition,
+                             "one of configure, activate, deactivate, cleanup, shutdown")
+        req = ChangeState.Request()
+        req.transition.id = tid
+        if not self._call(node, "change_state", req, timeout_s).success:
+            raise RuntimeError(f"node {node} refused transition {transition} "
+                               f"(state now {self.get_state(node, timeout_s)})")
+        return self.get_state(node, timeout_s)

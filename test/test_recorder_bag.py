@@ -1,0 +1,144 @@
+"""Bag writer + reader: what rosbag2/MCAP writes, read back by the mcap library and its
+ROS 2 decoder; crash safety (SIGKILL) up to the last flushed chunk; and (slow) the real
+graph: talker at 1 kHz + recorder node under the supervisor, published == recorded."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+
+from pusupu_bringup import bag
+from pusupu_bringup.recorder import BagWriter, message_definition
+from pusupu_common.validation import InputError
+
+HELPERS = Path(__file__).resolve().parent / "helpers"
+
+
+def _js(k: int) -> JointState:
+    m = JointState()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 1_000_000 + 7, 1_000_000_000)
+    m.name = ["axis_1", "axis_2"]
+    m.position = [0.001 * k, -0.5 * k]
+    m.velocity = [1.0, 2.0]
+    m.effort = [float(k), 3.0]
+    return m
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_bag_layout_and_roundtrip(tmp_path, compression):
+    d = tmp_path / "run1"
+    n = 2500
+    with BagWriter(d, compression=compression, chunk_size_bytes=16 * 1024) as w:
+        w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+        w.add_topic("/distribution", "pusupu_msgs/msg/ForceDistribution")
+        for k in range(n):
+            w.write("/joint_states", serialize_message(_js(k)), k * 1_000_000 + 7)
+    assert sorted(p.name for p in d.iterdir()) == ["metadata.yaml", "run1_0.mcap"]
+
+    meta = yaml.safe_load((d / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    assert meta["relative_file_paths"] == ["run1_0.mcap"] and meta["ros_distro"] == "jazzy"
+    assert meta["message_count"] == n
+    assert meta["starting_time"]["nanoseconds_since_epoch"] == 7
+    assert meta["duration"]["nanoseconds"] == (n - 1) * 1_000_000
+    topics = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
+    assert topics["/joint_states"]["message_count"] == n and topics["/distribution"]["message_count"] == 0
+    tm = topics["/joint_states"]["topic_metadata"]
+    assert tm["type"] == "sensor_msgs/msg/JointState" and tm["serialization_format"] == "cdr"
+    assert tm["offered_qos_profiles"][0]["reliability"] == "reliable"
+    assert tm["type_description_hash"].startswith("RIHS01_")
+
+    # independent reader: mcap's seeking reader with the summary, mcap_ros2 decoder
+    with open(d / "run1_0.mcap", "rb") as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert r.get_header().profile == "ros2"
+        summ = r.get_summary()
+        assert summ.statistics.message_count == n
+        assert summ.statistics.chunk_count > 3          # 16 KiB chunks: many of them
+        assert {c.compression for c in summ.chunk_indexes} == {"" if compression == "none" else compression}
+        schemas = {s.name: s for s in summ.schemas.values()}
+        assert set(schemas) == {"sensor_msgs/msg/JointState", "pusupu_msgs/msg/ForceDistribution"}
+        assert all(s.encoding == "ros2msg" for s in schemas.values())
+        text = schemas["sensor_msgs/msg/JointState"].data.decode()
+        assert "\n" + "=" * 80 + "\nMSG: std_msgs/Header\n" in text
+        assert "\nMSG: builtin_interfaces/Time\n" in text
+        assert all(c.message_encoding == "cdr" for c in summ.channels.values())
+        md = [m for m in r.iter_metadata() if m.name == "rosbag2"]
+        assert md and md[0].metadata["ROS_DISTRO"] == "jazzy"
+        decoded = list(r.iter_decoded_messages(topics=["/joint_states"]))
+    assert len(decoded) == n
+    for k, (_, _, msg, dec) in enumerate(decoded):
+        assert msg.log_time == k * 1_000_000 + 7 == bag.stamp_ns(dec)
+        assert list(dec.position) == [0.001 * k, -0.5 * k]   # bytes unchanged: exact
+
+    arr = bag.joint_states_to_arrays(bag.read_bag(d)["/joint_states"])
+    assert arr["position"].shape == (n, 2) and arr["names"] == ["axis_1", "axis_2"]
+    assert arr["effort"][-1, 0] == n - 1
+
+
+def test_definition_of_own_messages_has_dependencies():
+    text = message_definition("pusupu_msgs/msg/ForceDistribution")
+    assert text.count("MSG: ") == 2            # std_msgs/Header, builtin_interfaces/Time
+    assert text.index("MSG: std_msgs/Header") < text.index("MSG: builtin_interfaces/Time")
+    with pytest.raises(InputError):
+        message_definition("no_such_pkg/msg/Nope")
+
+
+def test_refuses_bad_input(tmp_path):
+    with pytest.raises(InputError):
+        BagWriter(tmp_path / "a", compression="bz2")
+    w = BagWriter(tmp_path / "b")
+    with pytest.raises(InputError):
+        w.write("/unknown", b"", 0)
+    w.close()
+    with pytest.raises(InputError):           # existing, non-empty directory
+        BagWriter(tmp_path / "b")
+
+
+def test_sigkill_leaves_flushed_chunks_readable(tmp_path):
+    d = tmp_path / "crash"
+    every, total = 300, 1000
+    p = subprocess.Popen([sys.executable, str(HELPERS / "bag_crash_writer.py"), str(d), str(total), str(every)],
+                         stdout=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        flushed = 0
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            line = p.stdout.readline().strip()
+            if line.startswith("flushed"):
+                flushed = int(line.split()[1])
+            if line == "done" or not line:
+                break
+        assert line == "done", f"writer stopped early ({line!r})"
+    finally:
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(timeout=5)
+    assert p.returncode == -signal.SIGKILL
+    assert flushed == (total // every) * every == 900
+    mcap_path = d / "crash_0.mcap"
+    assert not bag.has_summary(mcap_path)
+    # plain mcap non-seeking read: every flushed message, then EndOfFile at the cut
+    from mcap.exceptions import EndOfFile
+    from mcap.reader import NonSeekingReader
+    got = []
+    with open(mcap_path, "rb") as f:
+        with pytest.raises(EndOfFile):
+            for _, _, m in NonSeekingReader(f).iter_messages(log_time_order=False):
+                got.append(m.log_time)
+    assert got == [k * 1_000_000 for k in range(flushed)]
+    contents = bag.read_bag_contents(d)
+    assert contents.truncated and contents.counts() == {"/joint_states": flushed}
+    assert list(contents.messages["/joint_states"][-1][1].position) == [flushed - 1.0, -(flushed - 1.0)]
+    # metadata.yaml was rewritten at the last flush
+    assert bag.read_metadata(d)["message_count"] == flushed
