@@ -1,0 +1,156 @@
+"""One interface for every force controller of branch 6 (the DSP role).
+
+A controller maps the force setpoint and the load-cell force of branch 6 to the
+torque command of drive 6 (torque mode), once per control period ``dt_s``:
+
+``tau = clip(tau_ff + p_term + i_term, -torque_limit_Nm, torque_limit_Nm)``
+
+Common to all controllers, done here once so comparisons are fair:
+
+* **Static feedforward** of the reference,
+  ``tau_ff = feedforward_gain * force_ref_N * lead_m / (2 pi)``: the torque that
+  holds a slider force F through a ball screw of lead ``lead_m`` in statics
+  (ideal screw, no friction). ``feedforward_gain = 1`` is full static
+  feedforward, ``0`` switches it off; the same value is used for every controller.
+* **Output saturation** at +-``torque_limit_Nm``.
+* **Anti-windup by conditional integration (clamping)**: each controller
+  proposes its output with its integrating state advanced and with it held.
+  If the advanced output is beyond the limit and the integrator's input pushes
+  further into saturation (``drive * (tau_unsat - tau_sat) > 0``), the state is
+  held for this tick and the held output is used. Gains are >= 0, so the sign
+  of the integrator input is the sign of its effect on the torque.
+* **Input checks**: a NaN/Inf reference or measurement raises
+  :class:`~pusupu_common.validation.InputError` before any state changes.
+
+Subclasses implement :meth:`_propose` and :meth:`_commit` (and :meth:`_reset`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from pusupu_common.validation import finite, non_negative, positive
+
+
+class ForceController:
+    """Base class: common feedforward, saturation, anti-windup, input checks.
+
+    Args:
+        dt_s: control period [s].
+        torque_limit_Nm: symmetric torque command limit [N m].
+        feedforward_gain: weight of the static feedforward (1 = full, 0 = off).
+        lead_m: ball screw lead [m per revolution].
+    """
+
+    name = "base"
+
+    def __init__(self, dt_s: float, torque_limit_Nm: float, feedforward_gain: float = 1.0,
+                 lead_m: float = 0.01):
+        where = f"{self.name} force controller"
+        self.dt_s = positive("dt_s", dt_s, where)
+        self.torque_limit_Nm = positive("torque_limit_Nm", torque_limit_Nm, where)
+        self.feedforward_gain = non_negative("feedforward_gain", feedforward_gain, where)
+        self.lead_m = positive("lead_m", lead_m, where)
+        self._ff_Nm_per_N = self.feedforward_gain * self.lead_m / (2.0 * math.pi)
+        self._reset_common()
+
+    # -- common state -----------------------------------------------------
+    def _reset_common(self) -> None:
+        self._error_N = 0.0
+        self._output_Nm = 0.0
+        self._saturated = False
+        self._feedforward_Nm = 0.0
+        self._p_term_Nm = 0.0
+        self._i_term_Nm = 0.0
+        self._integrator_held = False
+
+    def reset(self) -> None:
+        """Back to the state at construction (zero history)."""
+        self._reset_common()
+        self._reset()
+
+    # -- the tick -----------------------------------------------------------
+    def step(self, force_ref_N: float, force_meas_N: float) -> float:
+        """One control period: torque command [N m] for drive 6."""
+        where = f"{self.name} force controller"
+        ref = finite("force_ref_N", force_ref_N, where)
+        meas = finite("force_meas_N (load cell)", force_meas_N, where)
+        e = ref - meas
+        ff = self._ff_Nm_per_N * ref
+        p, i_new, i_held, drive = self._propose(e)
+        lim = self.torque_limit_Nm
+        u = ff + p + i_new
+        integrate = True
+        if (u > lim and drive > 0.0) or (u < -lim and drive < 0.0):
+            integrate = False
+            u = ff + p + i_held
+        u_sat = lim if u > lim else (-lim if u < -lim else u)
+        self._commit(integrate)
+        self._error_N = e
+        self._feedforward_Nm = ff
+        self._p_term_Nm = p
+        self._i_term_Nm = i_new if integrate else i_held
+        self._integrator_held = not integrate
+        self._saturated = u_sat != u
+        self._output_Nm = u_sat
+        return u_sat
+
+    # -- for subclasses -----------------------------------------------------
+    def _propose(self, e_N: float) -> tuple[float, float, float, float]:
+        """Tentative terms for error ``e_N`` without changing state.
+
+        Returns ``(p_term_Nm, i_term_if_integrating_Nm, i_term_if_held_Nm, drive)``,
+        ``drive`` being the integrator input of this tick (its sign is what matters).
+        """
+        raise NotImplementedError
+
+    def _commit(self, integrate: bool) -> None:
+        """Advance the state computed by the last :meth:`_propose`; hold the
+        integrating state if ``integrate`` is False."""
+        raise NotImplementedError
+
+    def _reset(self) -> None:
+        raise NotImplementedError
+
+    # -- read-only internals for plotting --------------------------------------
+    @property
+    def error_N(self) -> float:
+        """Force error ref - meas of the last tick [N]."""
+        return self._error_N
+
+    @property
+    def output_Nm(self) -> float:
+        """Torque command of the last tick, after saturation [N m]."""
+        return self._output_Nm
+
+    @property
+    def saturated(self) -> bool:
+        """True if the last command was clipped at the torque limit."""
+        return self._saturated
+
+    @property
+    def feedforward_Nm(self) -> float:
+        return self._feedforward_Nm
+
+    @property
+    def p_term_Nm(self) -> float:
+        """Proportional-type part of the last command [N m]."""
+        return self._p_term_Nm
+
+    @property
+    def i_term_Nm(self) -> float:
+        """Integral-type part of the last command [N m]."""
+        return self._i_term_Nm
+
+    @property
+    def integrator_held(self) -> bool:
+        """True if anti-windup held the integrating state on the last tick."""
+        return self._integrator_held
+
+    def internals(self) -> dict[str, float]:
+        """The last tick's internals as a flat mapping (for recording)."""
+        return {
+            "error_N": self._error_N, "output_Nm": self._output_Nm, "saturated": float(self._saturated),
+            "feedforward_Nm": self._feedforward_Nm, "p_term_Nm": self._p_term_Nm,
+            "i_term_Nm": self._i_term_Nm, "integrator_held": float(self._integrator_held),
+        }

@@ -1,0 +1,125 @@
+"""Fractional-order fuzzy-PID force controller (Wen et al. section III.D, Fig. 11).
+
+The fuzzy-PID of eqs. 24-26 with the integer-order operators replaced:
+``ec = D^mu e`` (s^mu, paper mu = 0.75) and the integral of du by
+``I^lambda du`` (s^-lambda, paper lambda = 0.1):
+
+``du = K_u F[K_e e, K_ec D^mu e]``,  ``u = K_I s^-lambda du + K_P du`` (+ common feedforward).
+
+The operators are, by ``method``:
+
+* ``improved_oustaloup`` (default, the paper's): Xue's improved filter on the band
+  ``band_rad_s`` with ``n``, ``b``, ``d``; s^-lambda built as s^(1-lambda)/s
+  (see :func:`.oustaloup.fractional_zpk`); discretized by the bilinear transform
+  on the zpk form (optionally prewarped) and run as second-order sections;
+* ``oustaloup``: the plain Oustaloup filter (eqs. 28-29), same discretization;
+* ``grunwald_letnikov``: short-memory GL sums with ``gl_memory_samples`` samples.
+
+Both operators start from zero history at reset (eq. 27 with a = 0). Anti-windup
+holds the state of the s^-lambda operator (see :class:`ForceController`); the
+s^mu operator always advances.
+"""
+
+from __future__ import annotations
+
+from pusupu_common.validation import InputError, in_range, integer, non_negative, positive
+
+from .base import ForceController
+from .fuzzy import FuzzySurface
+from .oustaloup import GrunwaldLetnikov, SosFilter
+
+METHODS = ("improved_oustaloup", "oustaloup", "grunwald_letnikov")
+
+
+class FOFPIDForceController(ForceController):
+    """Fractional-order fuzzy-PID.
+
+    Args:
+        k_e_per_N: K_e [1/N].
+        k_ec: K_ec [s^mu / N].
+        k_u_Nm: K_u [N m].
+        k_p: K_P [-].
+        k_i: K_I [1/s^lambda].
+        lambda_order: order of the fractional integral s^-lambda, in (0, 1).
+        mu_order: order of the fractional derivative s^mu, in (0, 1).
+        method: ``improved_oustaloup`` | ``oustaloup`` | ``grunwald_letnikov``.
+        band_rad_s: [w_b, w_h] of the Oustaloup filters [rad/s].
+        n: Oustaloup order N (2N + 1 zero/pole pairs).
+        b, d: improved-filter constants (paper: 10, 9).
+        prewarp_rad_s: bilinear prewarp frequency [rad/s], or None (plain Tustin).
+        gl_memory_samples: memory length of the GL operators [samples].
+        fuzzy_grid_points: nodes per axis of the precomputed fuzzy surface.
+        (common) dt_s, torque_limit_Nm, feedforward_gain, lead_m.
+    """
+
+    name = "fofpid"
+
+    def __init__(self, dt_s: float, k_e_per_N: float, k_ec: float, k_u_Nm: float, k_p: float, k_i: float,
+                 torque_limit_Nm: float, lambda_order: float = 0.1, mu_order: float = 0.75,
+                 method: str = "improved_oustaloup", band_rad_s=(1e-2, 1e2), n: int = 4, b: float = 10.0,
+                 d: float = 9.0, prewarp_rad_s: float | None = None, gl_memory_samples: int = 1000,
+                 fuzzy_grid_points: int = 61, feedforward_gain: float = 1.0, lead_m: float = 0.01):
+        super().__init__(dt_s, torque_limit_Nm, feedforward_gain, lead_m)
+        where = f"{self.name} force controller"
+        self.k_e_per_N = positive("k_e_per_N", k_e_per_N, where)
+        self.k_ec = non_negative("k_ec", k_ec, where)
+        self.k_u_Nm = positive("k_u_Nm", k_u_Nm, where)
+        self.k_p = non_negative("k_p", k_p, where)
+        self.k_i = non_negative("k_i", k_i, where)
+        self.lambda_order = in_range("lambda_order", lambda_order, 0.0, 1.0, where, low_open=True, high_open=True)
+        self.mu_order = in_range("mu_order", mu_order, 0.0, 1.0, where, low_open=True, high_open=True)
+        if method not in METHODS:
+            raise InputError("method", method, "one of " + ", ".join(METHODS), where)
+        self.method = method
+        self.band_rad_s = tuple(band_rad_s) if isinstance(band_rad_s, (list, tuple)) else band_rad_s
+        self.n = n
+        self.b = b
+        self.d = d
+        self.prewarp_rad_s = prewarp_rad_s
+        self.gl_memory_samples = integer("gl_memory_samples", gl_memory_samples, low=1, high=10_000_000,
+                                         where=where)
+        if method == "grunwald_letnikov":
+            self.derivative = GrunwaldLetnikov(self.mu_order, self.dt_s, self.gl_memory_samples)
+            self.integral = GrunwaldLetnikov(-self.lambda_order, self.dt_s, self.gl_memory_samples)
+        else:
+            kw = dict(band_rad_s=self.band_rad_s, n=n, b=b, d=d, method=method, prewarp_rad_s=prewarp_rad_s)
+            self.derivative = SosFilter.fractional(self.mu_order, self.dt_s, **kw)
+            self.integral = SosFilter.fractional(-self.lambda_order, self.dt_s, **kw)
+        self.surface = FuzzySurface(fuzzy_grid_points)
+        self._reset()
+
+    def _reset(self) -> None:
+        self.derivative.reset()
+        self.integral.reset()
+        self._ec = 0.0
+        self._du_Nm = 0.0
+        self._ec_next = 0.0
+        self._du_next = 0.0
+
+    def _propose(self, e_N: float):
+        ec = self.derivative.peek(e_N)
+        du = self.k_u_Nm * self.surface(self.k_e_per_N * e_N, self.k_ec * ec)
+        i_new = self.k_i * self.integral.peek(du)
+        self._ec_next, self._du_next = ec, du
+        return self.k_p * du, i_new, self.k_i * self.integral.output, du
+
+    def _commit(self, integrate: bool) -> None:
+        self.derivative.commit()
+        if integrate:
+            self.integral.commit()
+        self._ec = self._ec_next
+        self._du_Nm = self._du_next
+
+    @property
+    def ec(self) -> float:
+        """D^mu e of the last tick [N / s^mu]."""
+        return self._ec
+
+    @property
+    def du_Nm(self) -> float:
+        return self._du_Nm
+
+    def internals(self) -> dict[str, float]:
+        out = super().internals()
+        out.update(ec=self._ec, du_Nm=self._du_Nm)
+        return out

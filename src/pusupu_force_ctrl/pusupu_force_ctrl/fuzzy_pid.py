@@ -1,0 +1,89 @@
+"""Fuzzy-PID force controller, Wen et al. eqs. 24-26 (Fig. 10)."""
+
+from __future__ import annotations
+
+from pusupu_common.validation import non_negative, positive
+
+from .base import ForceController
+from .fuzzy import FuzzySurface
+
+
+class FuzzyPIDForceController(ForceController):
+    """Fuzzy-PID: ``du = K_u F[K_e e, K_ec ec]`` (eq. 24), ``u = K_I T/(1 - z^-1) du + K_P du`` (eq. 26).
+
+    ``ec`` is the backward difference ``(e_k - e_{k-1}) / dt``, optionally low-pass
+    filtered (first order, time constant ``ec_filter_tau_s``, backward Euler;
+    0 = unfiltered, the paper's ec). On the first tick after reset ``ec = 0``
+    (no previous error). ``F`` is the precomputed surface of :mod:`.fuzzy`.
+    The total command adds the common static feedforward (see :class:`ForceController`).
+
+    Args:
+        k_e_per_N: K_e, error scaling [1/N] (e = 1/K_e maps to the universe edge).
+        k_ec: K_ec, error-rate scaling [s/N].
+        k_u_Nm: K_u, output scaling [N m].
+        k_p: K_P, weight of du in u [-].
+        k_i: K_I, weight of the integral of du [1/s].
+        ec_filter_tau_s: time constant of the ec low-pass [s], 0 = none.
+        fuzzy_grid_points: nodes per axis of the precomputed surface.
+        (common) dt_s, torque_limit_Nm, feedforward_gain, lead_m.
+    """
+
+    name = "fuzzy_pid"
+
+    def __init__(self, dt_s: float, k_e_per_N: float, k_ec: float, k_u_Nm: float, k_p: float, k_i: float,
+                 torque_limit_Nm: float, ec_filter_tau_s: float = 0.0, fuzzy_grid_points: int = 61,
+                 feedforward_gain: float = 1.0, lead_m: float = 0.01):
+        super().__init__(dt_s, torque_limit_Nm, feedforward_gain, lead_m)
+        where = f"{self.name} force controller"
+        self.k_e_per_N = positive("k_e_per_N", k_e_per_N, where)
+        self.k_ec = non_negative("k_ec", k_ec, where)
+        self.k_u_Nm = positive("k_u_Nm", k_u_Nm, where)
+        self.k_p = non_negative("k_p", k_p, where)
+        self.k_i = non_negative("k_i", k_i, where)
+        self.ec_filter_tau_s = non_negative("ec_filter_tau_s", ec_filter_tau_s, where)
+        self._ec_alpha = self.dt_s / (self.ec_filter_tau_s + self.dt_s)
+        self.surface = FuzzySurface(fuzzy_grid_points)
+        self._reset()
+
+    def _reset(self) -> None:
+        self._e_prev = None
+        self._ec = 0.0
+        self._ec_next = 0.0
+        self._sum = 0.0          # integral of du [N m s]
+        self._sum_next = 0.0
+        self._e_next = 0.0
+        self._du_Nm = 0.0
+        self._du_next = 0.0
+
+    def _propose(self, e_N: float):
+        if self._e_prev is None:
+            ec_raw = 0.0
+        else:
+            ec_raw = (e_N - self._e_prev) / self.dt_s
+        ec = self._ec + self._ec_alpha * (ec_raw - self._ec)
+        du = self.k_u_Nm * self.surface(self.k_e_per_N * e_N, self.k_ec * ec)
+        self._e_next, self._ec_next, self._du_next = e_N, ec, du
+        self._sum_next = self._sum + self.dt_s * du
+        return self.k_p * du, self.k_i * self._sum_next, self.k_i * self._sum, du
+
+    def _commit(self, integrate: bool) -> None:
+        self._e_prev = self._e_next
+        self._ec = self._ec_next
+        self._du_Nm = self._du_next
+        if integrate:
+            self._sum = self._sum_next
+
+    @property
+    def ec_N_s(self) -> float:
+        """Error rate used on the last tick [N/s]."""
+        return self._ec
+
+    @property
+    def du_Nm(self) -> float:
+        """Fuzzy output du of the last tick [N m]."""
+        return self._du_Nm
+
+    def internals(self) -> dict[str, float]:
+        out = super().internals()
+        out.update(ec=self._ec, du_Nm=self._du_Nm)
+        return out
