@@ -1,0 +1,242 @@
+"""Force distribution G tau = F' for the redundantly actuated 6PUS-UPU (Dou eqs. 44-49; DESIGN 4.2).
+
+Interchangeable distributors with one call and one result type (CASPR style):
+
+    dist = Minimax(force_limits_N=None)          # or WeightedLeastSquares(), NonRedundant()
+    res = dist.distribute(G, F_prime)            # G (..., 6, 7), F' (..., 6)
+    res.tau, res.branch_force_N, res.constraint_torque_Nm, res.method, res.condition_number, res.residual
+
+tau = (F_q1 .. F_q6 [N], M_c [Nm]). A G whose condition number exceeds
+``condition_number_max`` (shipped ``config/distribution_default.yaml``) is refused with
+an InputError naming the sample and the value.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from pusupu_common.config import check_keys, shipped_yaml
+from pusupu_common.validation import InputError, finite_array, positive
+
+BRANCHES = 6
+REDUNDANT_BRANCH = 5   # index of branch 6, the force-controlled one (Dou Fig. 6)
+NON_REDUNDANT_COLUMNS = (0, 1, 2, 3, 4, 6)
+
+
+@lru_cache(maxsize=1)
+def defaults() -> dict:
+    """The shipped distribution defaults (read once)."""
+    data = shipped_yaml("pusupu_dynamics", "distribution_default.yaml")
+    check_keys(data, {"condition_number_max"}, where="distribution_default.yaml")
+    positive("condition_number_max", data["condition_number_max"], where="distribution_default.yaml")
+    return data
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """Result of one distribution over a batch of samples.
+
+    tau (..., 7): (F_q1 .. F_q6 [N], M_c [Nm]); branch_force_N (..., 6); constraint_torque_Nm (...);
+    method: "wls" | "non_redundant" | "minimax"; condition_number (...) of the G used;
+    residual (...): max |G tau - F'| over the six components [N or Nm].
+    """
+
+    tau: np.ndarray
+    branch_force_N: np.ndarray
+    constraint_torque_Nm: np.ndarray
+    method: str
+    condition_number: np.ndarray
+    residual: np.ndarray
+
+
+def _check_inputs(G, F_prime):
+    G = finite_array("G (force matrix)", G, (6, 7))
+    F = finite_array("F' (generalized force)", F_prime, (6,))
+    if G.shape[:-2] != F.shape[:-1]:
+        raise InputError("F' (generalized force) shape", F.shape,
+                         f"sample dimensions matching G {G.shape} -> {G.shape[:-2] + (6,)}")
+    return G, F
+
+
+def condition_numbers(G: np.ndarray) -> np.ndarray:
+    """2-norm condition number sigma_max / sigma_min of each matrix in G (..., 6, n)."""
+    sv = np.linalg.svd(G, compute_uv=False)
+    with np.errstate(divide="ignore"):
+        return np.where(sv[..., -1] > 0.0, sv[..., 0] / sv[..., -1], np.inf)
+
+
+def refuse_near_singular(cond: np.ndarray, limit: float, what: str) -> None:
+    """InputError naming the first sample whose condition number exceeds ``limit``."""
+    bad = ~(cond <= limit)
+    if np.any(bad):
+        flat = int(np.argmax(bad.reshape(-1)))
+        idx = np.unravel_index(flat, cond.shape) if cond.shape else ()
+        raise InputError(f"condition number of {what}", f"{float(cond.reshape(-1)[flat]):.4g} at sample "
+                         f"{tuple(int(i) for i in idx)}",
+                         f"at most condition_number_max = {limit:g} (near-singular pose refused)")
+
+
+def _result(G, F, tau, method, cond):
+    resid = np.max(np.abs(np.einsum("...ij,...j->...i", G, tau) - F), axis=-1)
+    return Distribution(tau=tau, branch_force_N=tau[..., :BRANCHES], constraint_torque_Nm=tau[..., BRANCHES],
+                        method=method, condition_number=cond, residual=resid)
+
+
+class Distributor:
+    """Common interface: ``distribute(G, F_prime) -> Distribution``."""
+
+    method = "base"
+
+    def __init__(self, condition_number_max: float | None = None):
+        self.condition_number_max = positive(
+            "condition_number_max",
+            defaults()["condition_number_max"] if condition_number_max is None else condition_number_max)
+
+    #: True when the distributor uses the full 6x7 G (its condition number can be shared).
+    uses_full_G = True
+
+    def distribute(self, G, F_prime) -> Distribution:
+        G, F = _check_inputs(G, F_prime)
+        return self._distribute(G, F, check=True)
+
+    def _distribute(self, G, F, check: bool, cond=None) -> Distribution:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+def _wls_tau(G, F, w_inv):
+    GW = G * w_inv                                               # G W^-1
+    A = GW @ np.swapaxes(G, -1, -2)                              # G W^-1 G^T
+    lam = np.linalg.solve(A, F[..., None])[..., 0]
+    return np.einsum("...ji,...j->...i", GW, lam)                # W^-1 G^T lam
+
+
+class WeightedLeastSquares(Distributor):
+    """tau = W^-1 G^T (G W^-1 G^T)^-1 F' (Dou eq. 49 with weights), minimising tau^T W tau.
+
+    ``weights``: 7 positive diagonal entries of W (6 branches, then M_c); default W = I (Dou).
+    """
+
+    method = "wls"
+
+    def __init__(self, weights=None, condition_number_max: float | None = None):
+        super().__init__(condition_number_max)
+        if weights is None:
+            self.w_inv = np.ones(7)
+        else:
+            w = finite_array("weights (diagonal of W)", weights, (7,))
+            if w.ndim != 1 or np.any(w <= 0.0):
+                raise InputError("weights (diagonal of W)", w, "7 positive numbers (6 branches, then M_c)")
+            self.w_inv = 1.0 / w
+
+    def _distribute(self, G, F, check, cond=None):
+        cond = condition_numbers(G) if cond is None else cond
+        if check:
+            refuse_near_singular(cond, self.condition_number_max, "G (6x7)")
+        return _result(G, F, _wls_tau(G, F, self.w_inv), self.method, cond)
+
+
+class NonRedundant(Distributor):
+    """The non-redundant reference: branch 6 removed (F_q6 = 0), G reduced to 6 x 6."""
+
+    method = "non_redundant"
+    uses_full_G = False
+
+    def _distribute(self, G, F, check, cond=None):
+        Gr = G[..., :, NON_REDUNDANT_COLUMNS]
+        cond = condition_numbers(Gr)
+        if check:
+            refuse_near_singular(cond, self.condition_number_max, "G without branch 6 (6x6)")
+        x = np.linalg.solve(Gr, F[..., None])[..., 0]
+        tau = np.zeros(F.shape[:-1] + (7,))
+        tau[..., NON_REDUNDANT_COLUMNS] = x
+        return _result(G, F, tau, self.method, cond)
+
+
+def null_vector(G: np.ndarray) -> np.ndarray:
+    """Unit vector spanning the (1-D) null space of each full-rank G (..., 6, 7)."""
+    # Projector onto the null space: P = I - G^T (G G^T)^-1 G; its largest column spans it.
+    X = np.linalg.solve(G @ np.swapaxes(G, -1, -2), G)
+    P = np.eye(7) - np.swapaxes(G, -1, -2) @ X
+    k = np.argmax(np.diagonal(P, axis1=-2, axis2=-1), axis=-1)
+    n = np.take_along_axis(P, k[..., None, None], axis=-1)[..., 0]
+    return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+
+def minimax_parameter(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """t minimising f(t) = max_i |a_i + t b_i| exactly, vectorized; a, b (..., m).
+
+    f is convex and piecewise linear; its minimum lies at a breakpoint: where two pieces
+    a_i + t b_i = +-(a_k + t b_k) cross, or where one piece is zero. We evaluate f at every
+    such candidate (m(m-1) + m of them) and keep the best, so the result is exact up to
+    rounding (no iteration, no tolerance).
+    """
+    m = a.shape[-1]
+    iu, ku = np.triu_indices(m, 1)
+    ai, bi, ak, bk = a[..., iu], b[..., iu], a[..., ku], b[..., ku]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c1 = (ak - ai) / (bi - bk)            # a_i + t b_i = a_k + t b_k
+        c2 = -(ak + ai) / (bi + bk)           # a_i + t b_i = -(a_k + t b_k)
+        c3 = -a / b                           # a_i + t b_i = 0
+    cand = np.concatenate([c1, c2, c3, np.zeros(a.shape[:-1] + (1,))], axis=-1)
+    cand = np.where(np.isfinite(cand), cand, 0.0)
+    f = np.max(np.abs(a[..., None, :] + cand[..., :, None] * b[..., None, :]), axis=-1)
+    best = np.argmin(f, axis=-1)
+    return np.take_along_axis(cand, best[..., None], axis=-1)[..., 0]
+
+
+class Minimax(Distributor):
+    """Exact minimax: minimise max_i |F_qi| over all tau with G tau = F' (DESIGN 4.2).
+
+    The solutions are tau = tau_0 + t n with n spanning the 1-D null space of G, so this
+    is a one-variable convex piecewise-linear problem, solved exactly by
+    :func:`minimax_parameter`. With ``force_limits_N`` (6 positive values) every branch
+    must also satisfy |F_qi| <= limit_i: that restricts t to an interval, and the
+    minimiser of the convex f over it is the unconstrained one clipped to it. An empty
+    interval (no admissible distribution) is an InputError naming the sample.
+    """
+
+    method = "minimax"
+
+    def __init__(self, force_limits_N=None, condition_number_max: float | None = None):
+        super().__init__(condition_number_max)
+        if force_limits_N is None:
+            self.limits = None
+        else:
+            lim = finite_array("force_limits_N", force_limits_N, (6,))
+            if lim.ndim != 1 or np.any(lim <= 0.0):
+                raise InputError("force_limits_N", lim, "6 positive branch force limits [N]")
+            self.limits = lim
+
+    def _distribute(self, G, F, check, cond=None):
+        cond = condition_numbers(G) if cond is None else cond
+        if check:
+            refuse_near_singular(cond, self.condition_number_max, "G (6x7)")
+        tau0 = _wls_tau(G, F, np.ones(7))
+        n = null_vector(G)
+        a, b = tau0[..., :BRANCHES], n[..., :BRANCHES]
+        t = minimax_parameter(a, b)
+        if self.limits is not None:
+            lim = self.limits
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t1, t2 = (-lim - a) / b, (lim - a) / b
+            small = np.abs(b) < 1e-12
+            lo = np.where(small, -np.inf, np.minimum(t1, t2)).max(axis=-1)
+            hi = np.where(small, np.inf, np.maximum(t1, t2)).min(axis=-1)
+            fixed_bad = np.any(small & (np.abs(a) > lim), axis=-1)
+            infeasible = (lo > hi) | fixed_bad
+            if np.any(infeasible):
+                flat = int(np.argmax(infeasible.reshape(-1)))
+                idx = tuple(int(i) for i in np.unravel_index(flat, infeasible.shape)) if infeasible.shape else ()
+                best = np.max(np.abs(a + t[..., None] * b), axis=-1).reshape(-1)[flat]
+                raise InputError("force_limits_N", self.limits.tolist(),
+                                 f"limits that admit a distribution at sample {idx} (the smallest possible "
+                                 f"largest branch force there is {best:.1f} N)")
+            t = np.clip(t, lo, hi)
+        tau = tau0 + t[..., None] * n
+        return _result(G, F, tau, self.method, cond)
+
+
+METHODS = {"non_redundant": NonRedundant, "wls": WeightedLeastSquares, "minimax": Minimax}

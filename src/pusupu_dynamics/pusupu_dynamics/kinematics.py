@@ -1,0 +1,177 @@
+"""Inverse kinematics and slider Jacobian of the 6PUS-UPU robot (Dou et al. 2014, eqs. 3-6).
+
+Generalized coordinates q = (x, y, z, alpha, beta, gamma) [m, rad]; every function is
+vectorized over leading sample dimensions (q has shape (..., 6)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pusupu_common.validation import InputError, finite_array
+
+from .geometry import Geometry
+
+
+def check_q(q, name: str = "q") -> np.ndarray:
+    """q as a float array of shape (..., 6), finite; InputError otherwise."""
+    return finite_array(name + " (x, y, z [m], alpha, beta, gamma [rad])", q, (6,))
+
+
+def home_pose(geom: Geometry) -> np.ndarray:
+    """The centred home pose (0, 0, home_height_m, 0, 0, 0)."""
+    return np.array([0.0, 0.0, geom.home_height_m, 0.0, 0.0, 0.0])
+
+
+def rotation_matrix(alpha, beta, gamma) -> np.ndarray:
+    """R = Rx(alpha) Ry(beta) Rz(gamma), shape (..., 3, 3) (DESIGN 4.1)."""
+    alpha, beta, gamma = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (alpha, beta, gamma)))
+    sa, ca = np.sin(alpha), np.cos(alpha)
+    sb, cb = np.sin(beta), np.cos(beta)
+    sg, cg = np.sin(gamma), np.cos(gamma)
+    R = np.empty(alpha.shape + (3, 3))
+    R[..., 0, 0] = cb * cg
+    R[..., 0, 1] = -cb * sg
+    R[..., 0, 2] = sb
+    R[..., 1, 0] = ca * sg + sa * sb * cg
+    R[..., 1, 1] = ca * cg - sa * sb * sg
+    R[..., 1, 2] = -sa * cb
+    R[..., 2, 0] = sa * sg - ca * sb * cg
+    R[..., 2, 1] = sa * cg + ca * sb * sg
+    R[..., 2, 2] = ca * cb
+    return R
+
+
+def angular_velocity_map(alpha, beta) -> np.ndarray:
+    """J_d with omega_d = J_d (alpha_dot, beta_dot, gamma_dot), shape (..., 3, 3) (Dou eq. 3).
+
+    Derivation for R = Rx(alpha) Ry(beta) Rz(gamma): the three rates turn about
+    e_x, about Rx(alpha) e_y and about Rx(alpha) Ry(beta) e_z, so
+    omega = alpha_dot (1, 0, 0) + beta_dot (0, c_alpha, s_alpha)
+          + gamma_dot (s_beta, -s_alpha c_beta, c_alpha c_beta).
+    Hence J_d = [[1, 0, s_beta], [0, c_alpha, -s_alpha c_beta], [0, s_alpha, c_alpha c_beta]].
+    Both papers print -s_alpha (without c_beta) in the middle row; that is a misprint
+    (their third row keeps the c_beta). The test suite checks this map against
+    finite differences of R: [omega]x = R_dot R^T.
+    """
+    alpha, beta = np.broadcast_arrays(np.asarray(alpha, dtype=float), np.asarray(beta, dtype=float))
+    sa, ca, sb, cb = np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta)
+    J = np.zeros(alpha.shape + (3, 3))
+    J[..., 0, 0] = 1.0
+    J[..., 0, 2] = sb
+    J[..., 1, 1] = ca
+    J[..., 1, 2] = -sa * cb
+    J[..., 2, 1] = sa
+    J[..., 2, 2] = ca * cb
+    return J
+
+
+def angular_velocity_map_rate(alpha, beta, alpha_dot, beta_dot) -> np.ndarray:
+    """d/dt J_d(alpha, beta), shape (..., 3, 3) (enters eps_d = J_d qdd_rot + J_d_dot qd_rot)."""
+    alpha, beta, ad, bd = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (alpha, beta, alpha_dot, beta_dot)))
+    sa, ca, sb, cb = np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta)
+    Jd = np.zeros(alpha.shape + (3, 3))
+    Jd[..., 0, 2] = cb * bd
+    Jd[..., 1, 1] = -sa * ad
+    Jd[..., 1, 2] = -ca * cb * ad + sa * sb * bd
+    Jd[..., 2, 1] = ca * ad
+    Jd[..., 2, 2] = -sa * cb * ad - ca * sb * bd
+    return Jd
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """[v]x with [v]x w = v x w, shape (..., 3, 3)."""
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1] = -v[..., 2]
+    S[..., 0, 2] = v[..., 1]
+    S[..., 1, 0] = v[..., 2]
+    S[..., 1, 2] = -v[..., 0]
+    S[..., 2, 0] = -v[..., 1]
+    S[..., 2, 1] = v[..., 0]
+    return S
+
+
+def _sample_label(shape: tuple[int, ...], flat_index: int) -> str:
+    if not shape:
+        return "the pose"
+    return f"sample {tuple(int(i) for i in np.unravel_index(flat_index, shape))}" if len(shape) > 1 \
+        else f"sample {flat_index}"
+
+
+class PoseTerms:
+    """Position-level quantities of one batch of poses (internal, shared by kane.py).
+
+    Attributes (shapes with leading sample dims ``...``):
+        R (...,3,3); Jd (...,3,3); r_b (...,6,3) platform joints relative to P, world frame;
+        B (...,6,3); A (...,6,3) slider U-joint centres; d (...,6,3) = B - A; n = d / L;
+        slider_m (...,6); r_pu (...,3) UPU platform joint relative to P; P_u (...,3).
+    """
+
+    __slots__ = ("q", "R", "Jd", "r_b", "B", "A", "d", "n", "slider_m", "r_pu", "P_u")
+
+    def __init__(self, geom: Geometry, q: np.ndarray, check: bool = True):
+        q = check_q(q) if check else q
+        self.q = q
+        P = q[..., :3]
+        self.R = rotation_matrix(q[..., 3], q[..., 4], q[..., 5])
+        self.Jd = angular_velocity_map(q[..., 3], q[..., 4])
+        self.r_b = np.einsum("...jk,ik->...ij", self.R, geom.joint_local_m)
+        self.B = P[..., None, :] + self.r_b
+        rail = geom.rail_xy_m
+        hx = self.B[..., 0] - rail[:, 0]
+        hy = self.B[..., 1] - rail[:, 1]
+        L = geom.link_length_m
+        rad = L * L - hx * hx - hy * hy
+        if check and not np.all(rad > 0.0):
+            flat = int(np.argmax((rad <= 0.0).reshape(-1)))
+            s_idx, branch = divmod(flat, 6)
+            horiz = float(np.sqrt(hx.reshape(-1)[flat] ** 2 + hy.reshape(-1)[flat] ** 2))
+            raise InputError(
+                f"horizontal distance from rail {branch + 1} to platform joint {branch + 1} [m]", horiz,
+                f"less than the link length {L} m (the link cannot reach its rail at "
+                f"{_sample_label(q.shape[:-1], s_idx)}, q = {np.array2string(q.reshape(-1, 6)[s_idx], precision=4)})")
+        dz = np.sqrt(np.maximum(rad, 0.0))
+        self.slider_m = self.B[..., 2] - dz
+        if check:
+            low, high = geom.slider_min_m, geom.slider_max_m
+            bad = (self.slider_m < low) | (self.slider_m > high)
+            if np.any(bad):
+                flat = int(np.argmax(bad.reshape(-1)))
+                s_idx, branch = divmod(flat, 6)
+                raise InputError(
+                    f"slider {branch + 1} height [m]", float(self.slider_m.reshape(-1)[flat]),
+                    f"the stroke [{low}, {high}] m (at {_sample_label(q.shape[:-1], s_idx)}, "
+                    f"q = {np.array2string(q.reshape(-1, 6)[s_idx], precision=4)})")
+        self.d = np.stack([hx, hy, dz], axis=-1)
+        self.n = self.d / L
+        self.A = self.B - self.d
+        self.r_pu = self.R @ geom.upu_local_m
+        self.P_u = P + self.r_pu
+
+
+def inverse_kinematics(geom: Geometry, q) -> np.ndarray:
+    """Slider heights l_i [m], shape (..., 6), from |B_i - A_i| = L (Dou eq. 5).
+
+    The slider sits below its platform joint: A_iz = B_iz - sqrt(L^2 - h_i^2) with h_i
+    the horizontal distance from rail i to B_i. Raises InputError when a link cannot
+    reach its rail (h_i >= L) or a slider leaves [slider_min_m, slider_max_m].
+    """
+    return PoseTerms(geom, q).slider_m
+
+
+def slider_jacobian_from_terms(t: PoseTerms) -> np.ndarray:
+    """Rows J_Ai (Dou eq. 6) from precomputed pose terms, shape (..., 6, 6).
+
+    From d_i . (v_b - v_A) = 0 with v_A = (0, 0, l_dot_i) and
+    v_b = v_d + omega_d x r_b = [I, -[r_b]x J_d] q_dot:
+    l_dot_i = d_i^T [I, -[r_b]x J_d] q_dot / d_iz, so the z entry is 1 for every branch.
+    """
+    lin = t.d / t.d[..., 2:3]                                   # (...,6,3): d / d_z
+    # angular part: lin . (-(r_b x J_d e_k)) = (r_b x lin) . (J_d e_k)
+    rot = np.einsum("...ij,...jk->...ik", np.cross(t.r_b, lin), t.Jd)
+    return np.concatenate([lin, rot], axis=-1)
+
+
+def slider_jacobian(geom: Geometry, q) -> np.ndarray:
+    """J_A (..., 6, 6): row i maps q_dot to the slider velocity l_dot_i (Dou eq. 6)."""
+    return slider_jacobian_from_terms(PoseTerms(geom, q))
