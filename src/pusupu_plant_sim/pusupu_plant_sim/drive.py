@@ -1,0 +1,333 @@
+"""Servo drives of the 6PUS-UPU axes (Wen et al. Fig. 3, Table I; DESIGN 4.3). No ROS.
+
+One axis, from the drive's current reference ``i_ref`` [A] to the motor angle:
+
+    current PI (G_ACR)   u   = K_I (1 + 1/(T_I s)) (i_ref - i)        [V command]
+    PWM inverter         v   = K_n / (tau_v s + 1) u                  [V]
+    PMSM armature        L di/dt = v - R i - K_e omega               (back-EMF K_e omega)
+    shaft                J domega/dt = K_e i - b omega - T_load      (T_load from the screw)
+    angle                dtheta/dt = omega
+    ball screw           x_nut = theta * lead / (2 pi)   (K_s = lead/(2 pi) = 5/pi mm/rad)
+
+P_n = 1 and SI units, so K_e is both the torque constant [N m/A] and the back-EMF
+constant [V s/rad]. This five-state linear system (states z_I, v, i, omega, theta;
+inputs i_ref and T_load) is discretized EXACTLY once, by zero-order hold over the
+sub-step (matrix exponential of the augmented system), so the ~21 us electrical time
+constant L/R and the 100 us inverter lag cost nothing per step.
+
+Modes:
+  * speed mode (axes 1-5): a digital speed PI (G_ASR) sampled at the sub-step,
+    ``T_ref = K_V (1 + 1/(T_V s)) (omega_cmd - omega)`` [N m], ``i_ref = T_ref / K_e``,
+    with the speed command clamped to +-speed_limit and i_ref clamped to
+    +-current_limit; anti-windup by conditional integration (the integrator is frozen
+    while the output is clamped and the error pushes further into the clamp).
+  * torque mode (axis 6): current loop only, ``i_ref = T_cmd / K_e`` clamped.
+
+Table II interpretation (documented in config/drives.yaml): both PIs are K (1 + 1/(T s))
+with T an integral time; the speed PI outputs a torque reference.
+
+Inputs held over one sub-step: the command (speed [rad/s] or torque [N m]) and the
+external load torque on the motor shaft [N m] (positive opposes positive rotation; the
+plant feeds branch force * lead / (2 pi) plus any load-torque disturbance).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import numpy as np
+from scipy.linalg import expm
+
+from pusupu_common.config import check_keys, shipped_yaml
+from pusupu_common.validation import (InputError, finite_array, integer, non_negative,
+                                      one_of, positive)
+
+_PKG = "pusupu_plant_sim"
+_FILE = "drives.yaml"
+MODES = ("speed", "torque")
+N_STATE = 5  # z_I (current-PI integral, V), v (inverter output, V), i (A), omega (rad/s), theta (rad)
+IX_ZI, IX_V, IX_I, IX_W, IX_TH = range(N_STATE)
+
+
+@dataclass(frozen=True)
+class DriveParams:
+    """Parameters of one servo drive (Wen Table I/II), SI units. Validated on construction."""
+
+    inductance_H: float
+    resistance_ohm: float
+    torque_constant_Nm_A: float
+    inertia_kg_m2: float
+    inverter_time_constant_s: float
+    inverter_gain: float
+    screw_lead_m: float
+    viscous_friction_Nm_s_rad: float
+    current_kp_V_A: float
+    current_ti_s: float
+    speed_kp_Nm_s_rad: float
+    speed_ti_s: float
+    current_limit_A: float
+    speed_limit_rad_s: float
+
+    def __post_init__(self):
+        where = "DriveParams"
+        for f in dataclasses.fields(self):
+            check = non_negative if f.name == "viscous_friction_Nm_s_rad" else positive
+            object.__setattr__(self, f.name, check(f.name, getattr(self, f.name), where))
+
+    @property
+    def screw_m_per_rad(self) -> float:
+        """K_s = lead / (2 pi) [m/rad]."""
+        return self.screw_lead_m / (2.0 * math.pi)
+
+    def replace(self, **changes) -> "DriveParams":
+        """A copy with some fields changed (validated again)."""
+        unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(self)})
+        if unknown:
+            raise InputError(f"drive parameter {unknown[0]!r}", changes[unknown[0]],
+                             "one of " + ", ".join(f.name for f in dataclasses.fields(self)))
+        return dataclasses.replace(self, **changes)
+
+
+def load_drive_config(data: Mapping | None = None, where: str = _FILE) -> tuple[DriveParams, tuple[str, ...]]:
+    """Drive parameters and per-axis modes from ``data`` (default: the shipped drives.yaml)."""
+    if data is None:
+        data = shipped_yaml(_PKG, _FILE)
+    check_keys(data, {"drive", "modes"}, where=where)
+    fields = {f.name for f in dataclasses.fields(DriveParams)}
+    check_keys(data["drive"], fields, where=f"{where}: drive")
+    params = DriveParams(**data["drive"])
+    modes = data["modes"]
+    if not isinstance(modes, (list, tuple)) or not modes:
+        raise InputError("modes", modes, "a non-empty list of 'speed' or 'torque'", where)
+    modes = tuple(one_of(f"modes[{k}]", m, MODES, where) for k, m in enumerate(modes))
+    return params, modes
+
+
+def default_drive_params() -> DriveParams:
+    """The shipped drive parameters (Table I/II)."""
+    return load_drive_config()[0]
+
+
+def continuous_axis_model(p: DriveParams) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous (A, B) of one axis: x = [z_I, v, i, omega, theta], w = [i_ref, T_load]."""
+    A = np.zeros((N_STATE, N_STATE))
+    B = np.zeros((N_STATE, 2))
+    kI, tI = p.current_kp_V_A, p.current_ti_s
+    # current PI: u = kI (i_ref - i) + z_I ; dz_I/dt = kI / T_I (i_ref - i)
+    A[IX_ZI, IX_I] = -kI / tI
+    B[IX_ZI, 0] = kI / tI
+    # inverter: tau_v dv/dt = K_n u - v
+    g = p.inverter_gain / p.inverter_time_constant_s
+    A[IX_V, IX_ZI] = g
+    A[IX_V, IX_I] = -g * kI
+    A[IX_V, IX_V] = -1.0 / p.inverter_time_constant_s
+    B[IX_V, 0] = g * kI
+    # armature: L di/dt = v - R i - K_e omega
+    A[IX_I, IX_V] = 1.0 / p.inductance_H
+    A[IX_I, IX_I] = -p.resistance_ohm / p.inductance_H
+    A[IX_I, IX_W] = -p.torque_constant_Nm_A / p.inductance_H
+    # shaft: J domega/dt = K_e i - b omega - T_load
+    A[IX_W, IX_I] = p.torque_constant_Nm_A / p.inertia_kg_m2
+    A[IX_W, IX_W] = -p.viscous_friction_Nm_s_rad / p.inertia_kg_m2
+    B[IX_W, 1] = -1.0 / p.inertia_kg_m2
+    A[IX_TH, IX_W] = 1.0
+    return A, B
+
+
+def zoh(A: np.ndarray, B: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretization via the matrix exponential of [[A, B], [0, 0]]."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    E = expm(M * dt_s)
+    return E[:n, :n], E[:n, n:]
+
+
+class DriveBank:
+    """Several servo drives stepped together as one block-diagonal discrete system.
+
+    Args:
+        params_per_axis: one DriveParams per axis (or a single one for all axes).
+        modes: "speed" or "torque" per axis.
+        dt_sub_s: the sub-step [s]; commands and load torques are held over it.
+
+    ``step(commands, load_torques_Nm)`` advances one sub-step. Commands are speed
+    commands [rad/s] for speed-mode axes and torque commands [N m] for torque-mode axes.
+    """
+
+    def __init__(self, params_per_axis: DriveParams | Sequence[DriveParams],
+                 modes: Sequence[str], dt_sub_s: float):
+        self.dt_sub_s = positive("dt_sub_s", dt_sub_s, "DriveBank")
+        modes = tuple(modes)
+        n = integer("number of axes", len(modes), 1, None, "DriveBank")
+        self.modes = tuple(one_of(f"modes[{k}]", m, MODES, "DriveBank") for k, m in enumerate(modes))
+        if isinstance(params_per_axis, DriveParams):
+            params_per_axis = [params_per_axis] * n
+        params_per_axis = list(params_per_axis)
+        if len(params_per_axis) != n:
+            raise InputError("params_per_axis", f"{len(params_per_axis)} entries",
+                             f"one DriveParams per mode ({n})", "DriveBank")
+        for k, p in enumerate(params_per_axis):
+            if not isinstance(p, DriveParams):
+                raise InputError(f"params_per_axis[{k}]", type(p).__name__, "a DriveParams", "DriveBank")
+        self.n_axes = n
+        self._params = params_per_axis
+        self._speed_mode = np.array([m == "speed" for m in self.modes])
+        self._Ad = np.zeros((n * N_STATE, n * N_STATE))
+        self._Bd = np.zeros((n * N_STATE, 2 * n))
+        self._x = np.zeros(n * N_STATE)
+        self._z_speed = np.zeros(n)   # speed-PI integral [N m]
+        self._w = np.zeros(2 * n)     # held inputs [i_ref..., T_load...]
+        for k in range(n):
+            self._discretize(k)
+        self._refresh_vectors()
+
+    # -- construction helpers -------------------------------------------------------
+    def _discretize(self, k: int) -> None:
+        Ad, Bd = zoh(*continuous_axis_model(self._params[k]), self.dt_sub_s)
+        s = slice(k * N_STATE, (k + 1) * N_STATE)
+        self._Ad[s, s] = Ad
+        self._Bd[s, k] = Bd[:, 0]
+        self._Bd[s, self.n_axes + k] = Bd[:, 1]
+
+    def _refresh_vectors(self) -> None:
+        P = self._params
+        self._ke = np.array([p.torque_constant_Nm_A for p in P])
+        self._kv = np.array([p.speed_kp_Nm_s_rad for p in P])
+        self._kv_int = self._kv / np.array([p.speed_ti_s for p in P]) * self.dt_sub_s
+        self._i_max = np.array([p.current_limit_A for p in P])
+        self._w_max = np.array([p.speed_limit_rad_s for p in P])
+        self._ks = np.array([p.screw_m_per_rad for p in P])
+
+    @property
+    def params(self) -> tuple[DriveParams, ...]:
+        return tuple(self._params)
+
+    def set_inertia(self, axis: int, inertia_kg_m2: float) -> None:
+        """Change one axis's inertia J (disturbance scenarios); re-discretizes that axis."""
+        axis = integer("axis", axis, 0, self.n_axes - 1, "DriveBank.set_inertia")
+        self.set_params(axis, self._params[axis].replace(inertia_kg_m2=inertia_kg_m2))
+
+    def set_params(self, axis: int, params: DriveParams) -> None:
+        """Replace one axis's parameters, keeping its state; re-discretizes that axis."""
+        axis = integer("axis", axis, 0, self.n_axes - 1, "DriveBank.set_params")
+        if not isinstance(params, DriveParams):
+            raise InputError("params", type(params).__name__, "a DriveParams", "DriveBank.set_params")
+        self._params[axis] = params
+        self._discretize(axis)
+        self._refresh_vectors()
+
+    # -- state ----------------------------------------------------------------------
+    def reset(self) -> None:
+        """All states to zero (at rest, angle 0, integrators empty)."""
+        self._x[:] = 0.0
+        self._z_speed[:] = 0.0
+        self._w[:] = 0.0
+
+    @property
+    def state(self) -> dict:
+        """A copy of the full state: ``x`` (n, 5) = [z_I, v, i, omega, theta] and the speed-PI integral."""
+        return {"x": self._x.reshape(self.n_axes, N_STATE).copy(), "speed_integral_Nm": self._z_speed.copy()}
+
+    @property
+    def angle_rad(self) -> np.ndarray:
+        return self._x[IX_TH::N_STATE].copy()
+
+    @property
+    def speed_rad_s(self) -> np.ndarray:
+        return self._x[IX_W::N_STATE].copy()
+
+    @property
+    def current_A(self) -> np.ndarray:
+        return self._x[IX_I::N_STATE].copy()
+
+    @property
+    def torque_Nm(self) -> np.ndarray:
+        """Motor torque K_e i [N m]."""
+        return self._ke * self._x[IX_I::N_STATE]
+
+    @property
+    def nut_position_m(self) -> np.ndarray:
+        """Slider-side screw (nut) position theta * lead / (2 pi) [m]."""
+        return self._ks * self._x[IX_TH::N_STATE]
+
+    @property
+    def nut_velocity_m_s(self) -> np.ndarray:
+        return self._ks * self._x[IX_W::N_STATE]
+
+    @property
+    def current_reference_A(self) -> np.ndarray:
+        """The current reference held over the last sub-step [A]."""
+        return self._w[:self.n_axes].copy()
+
+    # -- stepping -------------------------------------------------------------------
+    def step(self, commands, load_torques_Nm) -> None:
+        """Advance one sub-step with ``commands`` and ``load_torques_Nm`` held (shape (n_axes,)).
+
+        NaN/Inf inputs raise InputError before any state changes.
+        """
+        n = self.n_axes
+        cmd = finite_array("drive command", commands, (n,), "DriveBank.step")
+        load = finite_array("load torque [N m]", load_torques_Nm, (n,), "DriveBank.step")
+        x = self._x
+        sm = self._speed_mode
+        # speed PI (G_ASR), digital at the sub-step, on the sampled speed
+        w_cmd = np.clip(cmd, -self._w_max, self._w_max)
+        err = w_cmd - x[IX_W::N_STATE]
+        t_unsat = self._kv * err + self._z_speed
+        i_unsat = np.where(sm, t_unsat, cmd) / self._ke
+        i_ref = np.clip(i_unsat, -self._i_max, self._i_max)
+        # conditional integration: freeze while clamped and the error pushes further out
+        clamped = (i_ref != i_unsat) & (np.sign(err) == np.sign(i_unsat))
+        self._z_speed += np.where(sm & ~clamped, self._kv_int * err, 0.0)
+        w = self._w
+        w[:n] = i_ref
+        w[n:] = load
+        self._x = self._Ad @ x + self._Bd @ w
+
+
+def identify_speed_loop(params: DriveParams | None = None, dt_sub_s: float = 1.0e-4,
+                        duration_s: float = 0.3, step_rad_s: float = 10.0) -> dict:
+    """Identify M(s) = K / (s (T s + 1)) from speed command [rad/s] to slider position [m].
+
+    Procedure (reproducible, deterministic): one speed-mode drive at rest, no load, a
+    speed-command step of ``step_rad_s`` (small enough that no limit is reached), run
+    for ``duration_s``; least-squares fit of the speed response to
+    ``omega(t) = K_w step (1 - exp(-t / T))`` (scipy.optimize.curve_fit). Then
+    K = K_w * lead / (2 pi) [m/rad] and T [s].
+
+    Returns a dict with K_m_per_rad, T_s, K_speed (dimensionless speed-loop gain) and
+    the fit's rms residual relative to the step.
+    """
+    from scipy.optimize import curve_fit
+
+    p = params if params is not None else default_drive_params()
+    bank = DriveBank([p], ["speed"], dt_sub_s)
+    n = int(round(duration_s / dt_sub_s))
+    t = np.arange(1, n + 1) * dt_sub_s
+    w = np.empty(n)
+    cmd = np.array([step_rad_s])
+    zero = np.zeros(1)
+    for k in range(n):
+        bank.step(cmd, zero)
+        w[k] = bank.speed_rad_s[0]
+
+    def model(tt, kw, tau):
+        return kw * step_rad_s * (1.0 - np.exp(-tt / tau))
+
+    (kw, tau), _ = curve_fit(model, t, w, p0=(1.0, 0.01))
+    resid = float(np.sqrt(np.mean((model(t, kw, tau) - w) ** 2)) / step_rad_s)
+    return {"K_m_per_rad": float(kw * p.screw_m_per_rad), "T_s": float(tau),
+            "K_speed": float(kw), "rms_residual_rel": resid}
+
+
+def make_drive_bank(dt_sub_s: float, overrides: Mapping | None = None) -> DriveBank:
+    """The six shipped drives (drives.yaml), with optional ``drive`` field overrides for all axes."""
+    params, modes = load_drive_config()
+    if overrides:
+        params = params.replace(**dict(overrides))
+    return DriveBank([params] * len(modes), modes, dt_sub_s)

@@ -1,0 +1,119 @@
+"""Common pieces of the position controllers: interface, shipped YAML, discrete PID-with-filter.
+
+All controllers are vectorized over the axes and keep per-axis state.
+Interface: ``step(ref_m, meas_m) -> speed_cmd_rad_s`` (arrays of shape (n_axes,)), ``reset()``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import cont2discrete
+
+from pusupu_common.config import shipped_yaml
+from pusupu_common.validation import InputError, finite, finite_array, integer, positive
+
+PKG = "pusupu_position_ctrl"
+CONFIG_FILE = "position_controllers.yaml"
+
+
+def shipped_config() -> dict:
+    """The shipped position_controllers.yaml (read in this one place)."""
+    return shipped_yaml(PKG, CONFIG_FILE)
+
+
+class PositionController:
+    """Base: n_axes, dt_s, output clamp, input checking."""
+
+    name = "base"
+
+    def __init__(self, dt_s: float, n_axes: int, speed_limit_rad_s: float):
+        where = type(self).__name__
+        self.dt_s = positive("dt_s", dt_s, where)
+        self.n_axes = integer("n_axes", n_axes, 1, None, where)
+        self.speed_limit_rad_s = positive("speed_limit_rad_s", speed_limit_rad_s, where)
+
+    def _inputs(self, ref_m, meas_m) -> tuple[np.ndarray, np.ndarray]:
+        where = f"{type(self).__name__}.step"
+        ref = finite_array("position reference [m]", ref_m, (self.n_axes,), where)
+        meas = finite_array("position measurement [m]", meas_m, (self.n_axes,), where)
+        return ref, meas
+
+    def step(self, ref_m, meas_m) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def reset(self) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+class FilteredPid:
+    """C(s) = D + r0 / s + r1 / (s + p), vectorized over axes, discretized by ZOH.
+
+    A diagonal realization (state 0: integral of the error, state 1: first-order
+    filter) with A = diag(0, -p), B = [1, 1]^T, C = [r0, r1], D. ZOH (scipy
+    cont2discrete) is exact for the error held over a control period. Output clamp
+    +-u_max with anti-windup by conditional integration: the integral state is frozen
+    on an axis whose output is clamped while the error pushes further into the clamp.
+    """
+
+    def __init__(self, D: float, r0: float, r1: float, p: float, dt_s: float, n_axes: int,
+                 u_max: float, where: str):
+        for q, v in (("D", D), ("r0", r0), ("r1", r1)):
+            finite(f"controller coefficient {q}", v, where)
+        p = positive("controller filter pole p [1/s]", p, where)
+        A = np.diag([0.0, -p])
+        B = np.array([[1.0], [1.0]])
+        C = np.array([[r0, r1]])
+        Dm = np.array([[D]])
+        Ad, Bd, Cd, Dd, _ = cont2discrete((A, B, C, Dm), dt_s, method="zoh")
+        self.Ad, self.Bd, self.Cd, self.Dd = Ad, Bd[:, 0], Cd[0], float(Dd[0, 0])
+        self.continuous = (A, B, C, Dm)
+        self.u_max = u_max
+        self.x = np.zeros((n_axes, 2))
+
+    def reset(self) -> None:
+        self.x[:] = 0.0
+
+    def step(self, e: np.ndarray) -> np.ndarray:
+        u_unsat = self.x @ self.Cd + self.Dd * e
+        u = np.clip(u_unsat, -self.u_max, self.u_max)
+        x_next = self.x @ self.Ad.T + np.outer(e, self.Bd)
+        frozen = (u != u_unsat) & (np.sign(e) == np.sign(u_unsat))
+        x_next[frozen, 0] = self.x[frozen, 0]
+        self.x = x_next
+        return u
+
+
+class DiscreteFilter:
+    """A proper SISO transfer function num/den, ZOH-discretized, vectorized over axes.
+
+    ``init_steady`` puts each axis at the steady state for its first input after a
+    reset (unit DC gain filters then start without a transient).
+    """
+
+    def __init__(self, num, den, dt_s: float, n_axes: int, where: str):
+        from scipy.signal import tf2ss
+        num = np.atleast_1d(np.asarray(num, float))
+        den = np.atleast_1d(np.asarray(den, float))
+        if len(num) > len(den):
+            raise InputError("filter", f"numerator degree {len(num) - 1} > denominator degree {len(den) - 1}",
+                             "a proper transfer function", where)
+        A, B, C, D = tf2ss(num, den)
+        Ad, Bd, Cd, Dd, _ = cont2discrete((A, B, C, D), dt_s, method="zoh")
+        self.Ad, self.Bd, self.Cd, self.Dd = Ad, Bd[:, 0], Cd[0], float(Dd[0, 0])
+        nx = Ad.shape[0]
+        # steady state for a unit constant input: x = (I - Ad)^-1 Bd
+        self._x_unit = np.linalg.solve(np.eye(nx) - Ad, self.Bd)
+        self.x = np.zeros((n_axes, nx))
+        self._fresh = True
+
+    def reset(self) -> None:
+        self.x[:] = 0.0
+        self._fresh = True
+
+    def step(self, r: np.ndarray) -> np.ndarray:
+        if self._fresh:
+            self.x = np.outer(r, self._x_unit)
+            self._fresh = False
+        y = self.x @ self.Cd + self.Dd * r
+        self.x = self.x @ self.Ad.T + np.outer(r, self.Bd)
+        return y
