@@ -1,0 +1,120 @@
+"""The in-process engine: planner, PMAC role, DSP role and plant wired in the
+lockstep order of the ROS graph (DESIGN 3), without ROS.
+
+One tick k:
+
+1. the plant reports its measurement at t_k;
+2. the PMAC role (axes 1-5) computes speed commands from the planner's slider
+   references at t_k and the encoder readings;
+3. the DSP role (axis 6) computes the torque command from the planner's force
+   setpoint of branch 6 at t_k and the load-cell reading;
+4. the plant holds both commands and integrates to t_k+1.
+
+The ROS nodes call exactly these functions in this order, so a graph run can
+be checked against :func:`run_in_process` sample for sample.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from pusupu_dynamics.planner import SetpointTable, plan_setpoints
+from pusupu_force_ctrl import make_force_controller
+from pusupu_plant_sim.plant import Plant, PlantMeasurement, default_plant_config
+from pusupu_position_ctrl import make_position_controller
+
+from .scenario import RobotScenario
+
+POSITION_AXES = 5
+
+
+@dataclass
+class RunRecord:
+    """Every signal of a run, one row per control step (SI units)."""
+
+    t_s: np.ndarray
+    slider_reference_m: np.ndarray      # (n, 6)
+    encoder_position_m: np.ndarray      # (n, 6)
+    slider_position_m: np.ndarray       # (n, 6)
+    branch_force_N: np.ndarray          # (n, 6)
+    branch_force_reference_N: np.ndarray  # (n, 6)
+    load_cell_N: np.ndarray             # (n,)
+    speed_command_rad_s: np.ndarray     # (n, 5)
+    torque_command_Nm: np.ndarray       # (n,)
+    pose: np.ndarray                    # (n, 6)
+    motor_torque_Nm: np.ndarray         # (n, 6)
+    constraint_torque_Nm: np.ndarray    # (n,)
+    wall_time_s: float = 0.0
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def position_error_m(self) -> np.ndarray:
+        """Encoder reading minus reference on the position axes 1-5 [m]."""
+        return self.encoder_position_m[:, :POSITION_AXES] - self.slider_reference_m[:, :POSITION_AXES]
+
+
+def build_components(scenario: RobotScenario, position_controller: str, force_controller: str,
+                     load_cell_noise_std_N: float | None = None):
+    """Planner table, PMAC controller, DSP controller and plant for a scenario."""
+    dt = 1.0 / scenario.control_rate_hz
+    table = plan_setpoints(scenario.geometry, scenario.trajectory, dt, scenario.duration_s,
+                           method=scenario.distribution, redundant=scenario.redundant)
+    plant_config = scenario.plant_config
+    plant = Plant(scenario.geometry, table.pose[0], dt, plant_config,
+                  initial_branch_force_6_N=float(table.branch_force_N[0, 5]))
+    if load_cell_noise_std_N is not None:
+        plant.set_load_cell_noise(load_cell_noise_std_N)
+    pmac = make_position_controller(position_controller, dt, n_axes=POSITION_AXES)
+    dsp = make_force_controller(force_controller, dt)
+    return table, pmac, dsp, plant
+
+
+def pmac_step(pmac, table: SetpointTable, k: int, meas: PlantMeasurement) -> np.ndarray:
+    """The PMAC role's work for one tick (shared with the pmac node)."""
+    return pmac.step(table.slider_position_m[k, :POSITION_AXES], meas.encoder_position_m[:POSITION_AXES])
+
+
+def dsp_step(dsp, table: SetpointTable, k: int, meas: PlantMeasurement, redundant: bool) -> float:
+    """The DSP role's work for one tick (shared with the dsp node)."""
+    if not redundant:
+        return 0.0
+    return dsp.step(float(table.branch_force_N[k, 5]), meas.load_cell_N)
+
+
+def run_in_process(scenario: RobotScenario, position_controller: str, force_controller: str,
+                   load_cell_noise_std_N: float | None = None,
+                   progress: Callable[[int, int], None] | None = None) -> RunRecord:
+    """Run a robot scenario in this process and return every signal."""
+    table, pmac, dsp, plant = build_components(scenario, position_controller, force_controller,
+                                               load_cell_noise_std_N)
+    n = table.n_steps
+    rec = {name: np.empty(shape) for name, shape in (
+        ("encoder_position_m", (n, 6)), ("slider_position_m", (n, 6)), ("branch_force_N", (n, 6)),
+        ("load_cell_N", (n,)), ("speed_command_rad_s", (n, POSITION_AXES)), ("torque_command_Nm", (n,)),
+        ("pose", (n, 6)), ("motor_torque_Nm", (n, 6)), ("constraint_torque_Nm", (n,)))}
+    start = time.perf_counter()
+    for k in range(n):
+        meas = plant.measure()
+        speed = pmac_step(pmac, table, k, meas)
+        torque = dsp_step(dsp, table, k, meas, scenario.redundant)
+        rec["encoder_position_m"][k] = meas.encoder_position_m
+        rec["slider_position_m"][k] = meas.slider_position_m
+        rec["branch_force_N"][k] = meas.branch_force_N
+        rec["load_cell_N"][k] = meas.load_cell_N
+        rec["speed_command_rad_s"][k] = speed
+        rec["torque_command_Nm"][k] = torque
+        rec["pose"][k] = meas.pose
+        rec["motor_torque_Nm"][k] = meas.motor_torque_Nm
+        rec["constraint_torque_Nm"][k] = meas.constraint_torque_Nm
+        if k < n - 1:
+            plant.step(speed, torque)
+        if progress is not None and (k % 100 == 0 or k == n - 1):
+            progress(k + 1, n)
+    wall = time.perf_counter() - start
+    return RunRecord(t_s=table.t_s, slider_reference_m=table.slider_position_m,
+                     branch_force_reference_N=table.branch_force_N, wall_time_s=wall,
+                     meta={"n_substeps": plant.n_substeps, "dt_sub_s": plant.dt_sub_s}, **rec)

@@ -1,0 +1,137 @@
+"""``pusupu simulate``: a scenario run in one process, without ROS.
+
+Writes into a new run folder: ``summary.json``, PNG figures and ``signals.npz``
+(every recorded signal, for analysis beyond the summary), and prints a table.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from pusupu_common.validation import InputError
+
+from . import analysis, figures
+from .engine import RunRecord, run_in_process
+from .runs import new_run_dir, write_summary
+from .scenario import load_robot_scenario, resolve, scenario_kind
+
+POSITION_CONTROLLERS = ("three_loop", "imc")
+FORCE_CONTROLLERS = ("pi", "fuzzy_pid", "fofpid")
+DEFAULT_SCENARIO = "dou_circle"
+
+# Published numbers, printed next to ours (never used in a computation).
+PAPER = {
+    "position_error_mm": {"three_loop": [-1.5, -1.0], "imc": [-0.15, 0.1],
+                          "source": "Wen et al. 2017, section IV (Figs. 16, 23)"},
+    "peak_branch_force_N": {"non_redundant": 660.0, "redundant_wls": 350.0,
+                            "rig_non_redundant": 700.0, "rig_redundant": 380.0,
+                            "source": "Dou et al. 2014, sections 3.2 and 4"},
+}
+
+
+def add_controller_arguments(parser) -> None:
+    parser.add_argument("--scenario", default=DEFAULT_SCENARIO,
+                        help=f"a shipped scenario name or a path to a scenario YAML (default {DEFAULT_SCENARIO})")
+    parser.add_argument("--position-controller", choices=POSITION_CONTROLLERS, default="imc",
+                        help="controller of axes 1-5 in the PMAC role (default imc)")
+    parser.add_argument("--force-controller", choices=FORCE_CONTROLLERS, default="fofpid",
+                        help="controller of axis 6 in the DSP role (default fofpid)")
+    parser.add_argument("--load-cell-noise-std", type=float, default=None, metavar="N",
+                        help="Gaussian load-cell noise, 1 sigma [N] (overrides the scenario)")
+    parser.add_argument("--out", default=None, help="write into this new or empty folder instead of runs/")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("simulate", help="run a scenario in one process (no ROS) and summarise it",
+                       description=__doc__)
+    add_controller_arguments(p)
+    p.set_defaults(func=main)
+
+
+def robot_summary(record: RunRecord, scenario, position_controller: str, force_controller: str,
+                  noise_std_N: float) -> dict:
+    """The summary keys shared by ``simulate`` and ``run`` (documented in the README)."""
+    duration = float(record.t_s[-1])
+    return {
+        "scenario": scenario.name,
+        "kind": "robot",
+        "position_controller": position_controller,
+        "force_controller": force_controller if scenario.redundant else "none",
+        "redundant": scenario.redundant,
+        "distribution": "non_redundant" if not scenario.redundant else scenario.distribution,
+        "duration_s": duration,
+        "control_rate_hz": scenario.control_rate_hz,
+        "load_cell_noise_std_N": noise_std_N,
+        "position_error_mm": analysis.position_error_mm(record.position_error_m),
+        "branch_force_error_N": {
+            "mean_abs": analysis.mean_abs_force_error_N(record.branch_force_N, record.branch_force_reference_N)},
+        "peak_branch_force_N": analysis.peak_abs(record.branch_force_N),
+        "peak_branch_force_reference_N": analysis.peak_abs(record.branch_force_reference_N),
+        "max_peak_branch_force_N": float(np.max(np.abs(record.branch_force_N))),
+        "wall_time_s": record.wall_time_s,
+        "real_time_factor": duration / record.wall_time_s if record.wall_time_s > 0 else float("inf"),
+        "plant_substeps": record.meta.get("n_substeps"),
+        "paper": PAPER,
+    }
+
+
+def write_robot_figures(run_dir: Path, record: RunRecord, label: str) -> list[str]:
+    t = record.t_s
+    out = [
+        figures.position_errors(run_dir / "position_errors.png", t, record.position_error_m,
+                                f"Position errors, axes 1-5 ({label})"),
+        figures.branch_forces(run_dir / "branch_forces.png", t, record.branch_force_N,
+                              record.branch_force_reference_N, f"Branch forces ({label})"),
+        figures.force_errors(run_dir / "branch_force_errors.png", t, record.branch_force_N,
+                             record.branch_force_reference_N, f"Branch force errors ({label})"),
+    ]
+    return [p.name for p in out]
+
+
+def save_signals(run_dir: Path, record: RunRecord) -> None:
+    arrays = {k: v for k, v in vars(record).items() if isinstance(v, np.ndarray)}
+    np.savez_compressed(run_dir / "signals.npz", **arrays)
+
+
+def print_robot_table(summary: dict, file=sys.stdout) -> None:
+    pe = summary["position_error_mm"]
+    fe = summary["branch_force_error_N"]["mean_abs"]
+    pk = summary["peak_branch_force_N"]
+    print(f"scenario {summary['scenario']}: {summary['position_controller']} + {summary['force_controller']}, "
+          f"{summary['duration_s']:.2f} s simulated, real-time factor {summary['real_time_factor']:.1f}", file=file)
+    print(f"{'branch':>6} {'err min mm':>10} {'err max mm':>10} {'err rms mm':>10} {'E [N]':>8} {'peak [N]':>9}",
+          file=file)
+    for i in range(6):
+        if i < len(pe["min"]):
+            cols = f"{pe['min'][i]:10.3f} {pe['max'][i]:10.3f} {pe['rms'][i]:10.3f}"
+        else:
+            cols = f"{'(force)':>10} {'':>10} {'':>10}"
+        print(f"{i + 1:>6} {cols} {fe[i]:8.2f} {pk[i]:9.1f}", file=file)
+
+
+def main(args) -> int:
+    path = resolve(args.scenario)
+    kind, _ = scenario_kind(path)
+    if args.load_cell_noise_std is not None and not args.load_cell_noise_std >= 0:
+        raise InputError("--load-cell-noise-std", args.load_cell_noise_std, "a number >= 0 [N]")
+    if kind == "single_axis":
+        from .single_axis import simulate_single_axis_command
+        return simulate_single_axis_command(path, args)
+    scenario = load_robot_scenario(str(path))
+    run_dir = new_run_dir(f"simulate-{scenario.name}-{args.position_controller}-{args.force_controller}",
+                          args.out)
+    noise = (args.load_cell_noise_std if args.load_cell_noise_std is not None
+             else scenario.plant_config.load_cell.noise_std_N)
+    record = run_in_process(scenario, args.position_controller, args.force_controller,
+                            load_cell_noise_std_N=args.load_cell_noise_std)
+    summary = robot_summary(record, scenario, args.position_controller, args.force_controller, noise)
+    summary["engine"] = "in_process"
+    summary["figures"] = write_robot_figures(run_dir, record, f"{args.position_controller} + {args.force_controller}")
+    save_signals(run_dir, record)
+    write_summary(run_dir, summary)
+    print_robot_table(summary)
+    print(f"run folder: {run_dir}")
+    return 0

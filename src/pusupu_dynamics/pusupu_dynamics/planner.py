@@ -1,0 +1,94 @@
+"""The planner's core (the host PC's role): a trajectory turned into the
+setpoints of every control step, computed ahead of the run (no ROS).
+
+For each step k, at t_k = k dt: the pose q, the slider position and velocity
+references of the six axes (inverse kinematics, Dou eqs. 5-6) and the
+distributed branch-force setpoint (Kane inverse dynamics, Dou eq. 43, and a
+distribution, Dou eqs. 44-49). Like a PMAC motion program's look-ahead buffer,
+the whole table exists before the first tick, so the planner is never on the
+critical path of the lockstep loop; the planner node streams rows of it.
+
+After the trajectory ends the table holds its last pose at rest until
+``duration_s``, so a scenario can watch the robot settle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pusupu_common.validation import InputError, one_of, positive
+
+from .geometry import Geometry
+from .inverse_dynamics import inverse_dynamics
+from .trajectory import PoseTrajectory
+
+PLANNER_METHODS = ("wls", "minimax", "non_redundant")
+
+
+@dataclass(frozen=True)
+class SetpointTable:
+    """Setpoints of every control step; rows are steps k = 0 .. n_steps - 1 (SI units)."""
+
+    dt_s: float
+    method: str
+    t_s: np.ndarray                  # (n,)
+    pose: np.ndarray                 # (n, 6) q
+    pose_velocity: np.ndarray        # (n, 6) q'
+    slider_position_m: np.ndarray    # (n, 6)
+    slider_velocity_m_s: np.ndarray  # (n, 6)
+    branch_force_N: np.ndarray       # (n, 6) distributed F_q1..F_q6
+    constraint_torque_Nm: np.ndarray  # (n,) M_c
+    generalized_force: np.ndarray    # (n, 6) F'
+    condition_number: np.ndarray     # (n,)
+    residual: np.ndarray             # (n,) |G tau - F'|
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.t_s.shape[0])
+
+
+def plan_setpoints(geometry: Geometry, trajectory: PoseTrajectory, dt_s: float,
+                   duration_s: float | None = None, method: str = "wls",
+                   redundant: bool = True) -> SetpointTable:
+    """Sample ``trajectory`` every ``dt_s`` up to ``duration_s`` and solve each step.
+
+    Args:
+        method: the distribution of the force setpoints, one of ``PLANNER_METHODS``.
+        redundant: False plans for the robot with branch 6 disconnected, which
+            forces the ``non_redundant`` distribution (F_q6 = 0).
+    Raises:
+        InputError: bad arguments, or a trajectory that leaves the stroke, the
+            reach of a link or the well-conditioned workspace (checked before
+            any setpoint is produced).
+    """
+    dt = positive("control period dt_s", dt_s, "planner")
+    method = one_of("distribution", method, PLANNER_METHODS, "planner")
+    if not redundant:
+        method = "non_redundant"
+    end = trajectory.duration_s
+    total = end if duration_s is None else positive("duration_s", duration_s, "planner")
+    if total < end - 1e-12:
+        raise InputError("duration_s", total, f">= the trajectory's duration {end:.6g} s", "planner")
+    trajectory.check(geometry, dt)
+    n = int(np.floor(total / dt + 1e-9)) + 1
+    t = np.arange(n) * dt
+    q, qd, qdd = trajectory.sample(np.minimum(t, end))
+    twist = np.abs(q[:, 5] - q[0, 5])
+    if twist.max() > 1e-9:
+        k = int(np.argmax(twist))
+        raise InputError(f"gamma at t = {t[k]:.4f} s", float(q[k, 5]),
+                         f"the start value {q[0, 5]:.6g} rad: the UPU branch holds the twist gamma constant",
+                         "planner")
+    hold = t > end
+    qd = np.where(hold[:, None], 0.0, qd)
+    qdd = np.where(hold[:, None], 0.0, qdd)
+    res = inverse_dynamics(geometry, q, qd, qdd, methods=(method,), t_s=t)
+    dist = res.distributions[method]
+    return SetpointTable(
+        dt_s=dt, method=method, t_s=t, pose=res.q, pose_velocity=res.qd,
+        slider_position_m=res.slider_m, slider_velocity_m_s=res.slider_velocity_m_s,
+        branch_force_N=np.asarray(dist.branch_force_N), constraint_torque_Nm=np.asarray(dist.constraint_torque_Nm),
+        generalized_force=res.F_prime, condition_number=np.asarray(dist.condition_number),
+        residual=np.asarray(dist.residual))

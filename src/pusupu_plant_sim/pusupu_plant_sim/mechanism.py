@@ -1,0 +1,160 @@
+"""The mechanism side of the plant: forward dynamics of the 6PUS-UPU behind the
+branch compliances (no ROS).
+
+Each branch i has an axial compliance (ball screw, nut, bearings, load cell,
+link) between the screw nut, which the drive moves to p_i, and the slider,
+whose height s_i(q) the mechanism fixes. The branch force along the rail is
+
+    F_i = k (p_i - s_i(q)) + c (p_i' - J_Ai q')          (positive: pushes up)
+
+so branch forces, the load cell and the internal force of position loops that
+fight each other are results of the simulation, not inputs. The mechanism obeys
+the same Kane model the planner uses (``pusupu_dynamics.kane``):
+
+    M(q) q'' + h(q, q') = G(q) (F_1..F_6, M_c)              (Dou eq. 43)
+
+The UPU branch holds the twist gamma (DESIGN 4.1), so gamma stays at its
+initial value, gamma' = gamma'' = 0, and the five free coordinates
+f = (x, y, z, alpha, beta) follow M_ff q_f'' = (G F)_f - h_f; the gamma row
+gives the constraint torque M_c.
+
+Stiffness and damping (defaults in ``config/plant.yaml``): a 32 mm ball screw
+of about 1 m free length has an axial stiffness of about 1.3e8 N/m, a preloaded
+nut about 5e8 N/m, the support bearings about 4e8 N/m and a compact load cell
+1e8 to 5e8 N/m; the slender PUS link and its two joints are the weakest part,
+a few 1e7 N/m. In series that is about 2e7 N/m. Damping is set for a damping
+ratio of about 0.2 against a 30 kg effective mass (structural damping of
+machine frames is 0.02-0.1; the extra damping stands in for friction in the
+joints and guides that the model leaves out).
+
+Time integration: within one control period the mass matrix, bias force, G
+and the Jacobian rows are frozen at the period's start q_k (they change by far
+less than 0.1 % over 1 ms at the speeds of the Dou circle), and the slider
+heights inside the period are s_k + J_A(q_k) (q - q_k), with s_k the exact
+inverse kinematics at q_k. The neglected second-order term is about
+|d2s/dq2| |q' T|^2 / 2: at the Dou circle's 0.14 m/s and T = 1 ms, below
+1e-7 m, i.e. below 2 N of spring force at the end of a period, and it does
+not accumulate because every period starts from the exact kinematics.
+Semi-implicit Euler on the mechanism, exact ZOH on the drives; the sub-step is
+chosen from the stiffest mode (``omega_max * dt_sub <= omega_dt_max``) so the
+explicit coupling is stable and accurate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pusupu_common.validation import InputError, finite_array, positive, non_negative
+from pusupu_dynamics import kane, kinematics
+from pusupu_dynamics.geometry import Geometry
+
+FREE = np.array([0, 1, 2, 3, 4])  # x, y, z, alpha, beta; gamma (5) is held by the UPU
+GAMMA = 5
+
+
+@dataclass(frozen=True)
+class ComplianceParams:
+    """Axial branch compliance between screw nut and slider."""
+
+    stiffness_N_m: float = 2.0e7
+    damping_N_s_m: float = 1.0e4
+
+    def __post_init__(self):
+        positive("compliance.stiffness_N_m", self.stiffness_N_m)
+        non_negative("compliance.damping_N_s_m", self.damping_N_s_m)
+
+
+class MechanismSim:
+    """State (q, q') of the mechanism and its branch forces.
+
+    Args:
+        geometry: the robot (the same object the planner uses).
+        compliance: branch stiffness and damping.
+        q0: initial generalized coordinates (x, y, z [m], alpha, beta, gamma [rad]).
+    """
+
+    def __init__(self, geometry: Geometry, compliance: ComplianceParams, q0: np.ndarray):
+        self.geometry = geometry
+        self.compliance = compliance
+        self.q = finite_array("initial pose q0", q0, (6,)).copy()
+        self.qd = np.zeros(6)
+        self._freeze()
+
+    # -- per control period -------------------------------------------------
+    def _freeze(self) -> None:
+        """Evaluate the configuration-dependent matrices at the current state."""
+        g = self.geometry
+        q, qd = self.q, self.qd
+        self.M = kane.mass_matrix(g, q)
+        self.h = kane.bias_force(g, q, qd)
+        self.G = kane.force_matrix(g, q)
+        self.J = kinematics.slider_jacobian(g, q)
+        self._q_k = q.copy()
+        self._s_k = kinematics.inverse_kinematics(g, q)
+        M_ff = self.M[np.ix_(FREE, FREE)]
+        # q_f'' = A F - b with A = M_ff^-1 G_f(:, :6), b = M_ff^-1 h_f
+        self._A = np.linalg.solve(M_ff, self.G[FREE, :6])
+        self._b = np.linalg.solve(M_ff, self.h[FREE])
+
+    def begin_period(self) -> None:
+        """Re-evaluate the frozen matrices at the current state (once per control period)."""
+        self._freeze()
+
+    def stiffest_mode_rad_s(self) -> float:
+        """Highest natural frequency of the mechanism on its six springs (frozen matrices)."""
+        k = self.compliance.stiffness_N_m
+        J_f = self.J[:, FREE]
+        K_ff = k * J_f.T @ J_f
+        M_ff = self.M[np.ix_(FREE, FREE)]
+        w2 = np.linalg.eigvals(np.linalg.solve(M_ff, K_ff)).real.max()
+        # The nut side adds the reflected rotor inertia in series; the branch
+        # mode with the slider alone is bounded by k / m_slider.
+        w2 = max(w2, k / self.geometry.slider_mass_kg)
+        return math.sqrt(w2)
+
+    # -- per sub-step --------------------------------------------------------
+    def slider_heights_m(self) -> np.ndarray:
+        """Slider heights s(q), linearised about the period's start (module docstring) [m]."""
+        return self._s_k + self.J @ (self.q - self._q_k)
+
+    def branch_forces_N(self, nut_m: np.ndarray, nut_velocity_m_s: np.ndarray) -> np.ndarray:
+        """F_i from the compliance at the current state [N]."""
+        s = self.slider_heights_m()
+        sd = self.J @ self.qd
+        c = self.compliance
+        return c.stiffness_N_m * (nut_m - s) + c.damping_N_s_m * (nut_velocity_m_s - sd)
+
+    def advance(self, branch_force_N: np.ndarray, dt_s: float) -> None:
+        """Semi-implicit Euler step of the free coordinates under the given forces."""
+        qdd_f = self._A @ branch_force_N - self._b
+        self.qd[FREE] += dt_s * qdd_f
+        self.q[FREE] += dt_s * self.qd[FREE]
+        if not np.all(np.isfinite(self.q)):
+            raise InputError("mechanism state q", self.q.tolist(),
+                             "finite values (the simulation diverged: sub-step too large?)")
+
+    def constraint_torque_Nm(self, branch_force_N: np.ndarray) -> float:
+        """M_c from the gamma row of Dou eq. 43 at the current acceleration."""
+        qdd = np.zeros(6)
+        qdd[FREE] = self._A @ branch_force_N - self._b
+        row = self.M[GAMMA] @ qdd + self.h[GAMMA] - self.G[GAMMA, :6] @ branch_force_N
+        return float(row / self.G[GAMMA, 6])
+
+    def static_branch_forces_N(self, redundant_force_6_N: float) -> np.ndarray:
+        """Branch forces that hold the current pose at rest with F_6 given.
+
+        Solves G (F, M_c) = h(q, 0) with F_6 fixed: the five remaining forces
+        and M_c are then determined (branch 6 removed, G is 6 x 6).
+        """
+        G = self.G
+        h = kane.bias_force(self.geometry, self.q, np.zeros(6))
+        cols = [0, 1, 2, 3, 4, 6]
+        rhs = h - G[:, 5] * redundant_force_6_N
+        sol = np.linalg.solve(G[:, cols], rhs)
+        forces = np.empty(6)
+        forces[:5] = sol[:5]
+        forces[5] = redundant_force_6_N
+        return forces

@@ -1,0 +1,253 @@
+"""The plant: six servo drives, ball screws, branch compliances, the mechanism
+and the sensors, stepped one control period at a time (no ROS).
+
+One call of :meth:`Plant.step` is one control period of the lockstep graph
+(DESIGN 3): the commands computed from the measurement at t_k are held while
+the plant integrates to t_k+1 in ``n_substeps`` sub-steps. A sub-step:
+
+1. branch forces F from the compliance at the current state;
+2. drives: exact ZOH step with the command and the load torque
+   F * lead / (2 pi) + disturbance torque held;
+3. mechanism: semi-implicit Euler step under F (see ``mechanism.py``).
+
+Commands are checked before anything moves: a NaN or Inf command raises
+:class:`~pusupu_common.validation.InputError` and leaves the state untouched.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pusupu_common.config import check_keys, shipped_yaml
+from pusupu_common.validation import InputError, finite, finite_array, in_range, integer, positive
+from pusupu_dynamics.geometry import Geometry
+
+from .drive import DriveBank, DriveParams, load_drive_config
+from .mechanism import ComplianceParams, MechanismSim
+from .sensors import EncoderParams, LoadCell, LoadCellParams, encoder_reading_m
+
+N_AXES = 6
+POSITION_AXES = 5  # axes 1-5 speed mode (pmac); axis 6 torque mode (dsp)
+
+
+@dataclass(frozen=True)
+class LoadTorqueStep:
+    """A load torque on one motor shaft from ``time_s`` on (Wen Figs. 8-9)."""
+
+    axis: int          # 1..6
+    time_s: float
+    torque_Nm: float
+
+    def __post_init__(self):
+        integer("load_torque_step.axis", self.axis, 1, N_AXES)
+        finite("load_torque_step.time_s", self.time_s)
+        finite("load_torque_step.torque_Nm", self.torque_Nm)
+
+
+@dataclass(frozen=True)
+class InertiaChange:
+    """The rotor + screw inertia of one axis becomes ``inertia_kg_m2`` at ``time_s``."""
+
+    axis: int
+    time_s: float
+    inertia_kg_m2: float
+
+    def __post_init__(self):
+        integer("inertia_change.axis", self.axis, 1, N_AXES)
+        finite("inertia_change.time_s", self.time_s)
+        positive("inertia_change.inertia_kg_m2", self.inertia_kg_m2)
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Everything the plant needs besides the geometry (defaults: ``config/plant.yaml``)."""
+
+    compliance: ComplianceParams = field(default_factory=ComplianceParams)
+    encoder: EncoderParams = field(default_factory=EncoderParams)
+    load_cell: LoadCellParams = field(default_factory=LoadCellParams)
+    omega_dt_max: float = 0.3
+    max_substeps: int = 50
+    branch6_connected: bool = True
+    load_torque_steps: tuple[LoadTorqueStep, ...] = ()
+    inertia_changes: tuple[InertiaChange, ...] = ()
+
+    def __post_init__(self):
+        in_range("omega_dt_max", self.omega_dt_max, 0.0, 1.0, low_open=True)
+        integer("max_substeps", self.max_substeps, 1, 10000)
+
+
+PLANT_KEYS = {"compliance", "encoder", "load_cell", "omega_dt_max", "max_substeps"}
+
+
+def plant_config_from_dict(data: dict, where: str = "plant.yaml", **extra) -> PlantConfig:
+    """Build a PlantConfig from a mapping like ``config/plant.yaml`` (strict keys)."""
+    check_keys(data, PLANT_KEYS, where=where)
+    check_keys(data["compliance"], {"stiffness_N_m", "damping_N_s_m"}, where=f"{where}: compliance")
+    check_keys(data["encoder"], {"counts_per_rev"}, where=f"{where}: encoder")
+    check_keys(data["load_cell"], {"noise_std_N", "bias_N", "resolution_N", "seed"},
+               where=f"{where}: load_cell")
+    return PlantConfig(
+        compliance=ComplianceParams(**data["compliance"]),
+        encoder=EncoderParams(**data["encoder"]),
+        load_cell=LoadCellParams(**data["load_cell"]),
+        omega_dt_max=data["omega_dt_max"],
+        max_substeps=data["max_substeps"],
+        **extra,
+    )
+
+
+def default_plant_config(**extra) -> PlantConfig:
+    return plant_config_from_dict(shipped_yaml("pusupu_plant_sim", "plant.yaml"), **extra)
+
+
+@dataclass
+class PlantMeasurement:
+    """What the sensors report at t_k (SI units)."""
+
+    step: int
+    t_s: float
+    encoder_position_m: np.ndarray   # (6,) slider units, quantised
+    encoder_velocity_m_s: np.ndarray  # (6,)
+    branch_force_N: np.ndarray        # (6,) true compliance forces
+    load_cell_N: float                # branch 6, as the load cell reads it
+    slider_position_m: np.ndarray     # (6,) true slider heights
+    pose: np.ndarray                  # (6,) q
+    motor_torque_Nm: np.ndarray       # (6,)
+    constraint_torque_Nm: float
+
+
+class Plant:
+    """Drives + screws + compliance + mechanism + sensors.
+
+    Args:
+        geometry: the robot.
+        q0: initial pose; the plant starts at rest there.
+        control_period_s: one lockstep period.
+        config: see :class:`PlantConfig`.
+        initial_branch_force_6_N: the force branch 6 holds at t = 0 (the
+            planner's setpoint), so the start is a static equilibrium rather
+            than a transient; the other five follow from statics.
+        drive_params: six DriveParams (default: ``drives.yaml``).
+    """
+
+    def __init__(self, geometry: Geometry, q0, control_period_s: float,
+                 config: PlantConfig | None = None, initial_branch_force_6_N: float = 0.0,
+                 drive_params: list[DriveParams] | None = None):
+        self.geometry = geometry
+        self.config = config or default_plant_config()
+        self.dt_s = positive("control_period_s", control_period_s, "Plant")
+        self.mechanism = MechanismSim(geometry, self.config.compliance, q0)
+        params, modes = load_drive_config()
+        if drive_params is None:
+            drive_params = [params] * N_AXES
+        if len(drive_params) != N_AXES:
+            raise InputError("drive_params", len(drive_params), "six DriveParams")
+        expected_modes = ("speed",) * POSITION_AXES + ("torque",)
+        if tuple(modes) != expected_modes:
+            raise InputError("drives.yaml modes", list(modes), f"{list(expected_modes)}")
+        omega_max = self.mechanism.stiffest_mode_rad_s()
+        n_sub = max(1, math.ceil(self.dt_s * omega_max / self.config.omega_dt_max))
+        if n_sub > self.config.max_substeps:
+            raise InputError("plant sub-steps per period", n_sub,
+                             f"at most max_substeps = {self.config.max_substeps} "
+                             f"(stiffest mode {omega_max:.0f} rad/s: lower the stiffness or the period)")
+        self.n_substeps = n_sub
+        self.dt_sub_s = self.dt_s / n_sub
+        self.drives = DriveBank(drive_params, expected_modes, self.dt_sub_s)
+        self._lead_over_2pi = np.array([p.screw_m_per_rad for p in drive_params])
+        self._stiffness = np.full(N_AXES, self.config.compliance.stiffness_N_m)
+        self._damping = np.full(N_AXES, self.config.compliance.damping_N_s_m)
+        if not self.config.branch6_connected:
+            # Non-redundant reference: branch 6 carries no force at all.
+            self._stiffness[5] = 0.0
+            self._damping[5] = 0.0
+        self.load_cell = LoadCell(self.config.load_cell)
+        self._load_steps = sorted(self.config.load_torque_steps, key=lambda s: s.time_s)
+        self._inertia_changes = sorted(self.config.inertia_changes, key=lambda c: c.time_s)
+        self._next_inertia = 0
+        self.step_index = 0
+        self._start_at_rest(finite("initial_branch_force_6_N", initial_branch_force_6_N, "Plant"))
+
+    # ------------------------------------------------------------------
+    def _start_at_rest(self, force6_N: float) -> None:
+        mech = self.mechanism
+        f6 = force6_N if self.config.branch6_connected else 0.0
+        forces = mech.static_branch_forces_N(f6)
+        s = mech.slider_heights_m()
+        with np.errstate(divide="ignore", invalid="ignore"):
+            deflection = np.where(self._stiffness > 0, forces / self._stiffness, 0.0)
+        nut = s + deflection
+        torques = forces * self._lead_over_2pi
+        self.drives.set_equilibrium(nut / self._lead_over_2pi, torques)
+        self._apply_inertia_changes(0.0)
+
+    @property
+    def t_s(self) -> float:
+        return self.step_index * self.dt_s
+
+    def _forces(self) -> np.ndarray:
+        mech = self.mechanism
+        s = mech.slider_heights_m()
+        sd = mech.J @ mech.qd
+        return (self._stiffness * (self.drives.nut_position_m - s)
+                + self._damping * (self.drives.nut_velocity_m_s - sd))
+
+    def _disturbance_torque_Nm(self, t_s: float) -> np.ndarray:
+        torque = np.zeros(N_AXES)
+        for s in self._load_steps:
+            if t_s >= s.time_s:
+                torque[s.axis - 1] += s.torque_Nm
+        return torque
+
+    def _apply_inertia_changes(self, t_s: float) -> None:
+        while (self._next_inertia < len(self._inertia_changes)
+               and t_s >= self._inertia_changes[self._next_inertia].time_s):
+            change = self._inertia_changes[self._next_inertia]
+            self.drives.set_inertia(change.axis - 1, change.inertia_kg_m2)
+            self._next_inertia += 1
+
+    def set_load_cell_noise(self, noise_std_N: float) -> None:
+        self.load_cell.set_noise_std(noise_std_N)
+
+    # ------------------------------------------------------------------
+    def measure(self) -> PlantMeasurement:
+        """Sensor readings of the current state (t_k). Call once per period."""
+        forces = self._forces()
+        mech = self.mechanism
+        return PlantMeasurement(
+            step=self.step_index,
+            t_s=self.t_s,
+            encoder_position_m=encoder_reading_m(self.drives.nut_position_m, self.config.encoder),
+            encoder_velocity_m_s=self.drives.nut_velocity_m_s,
+            branch_force_N=forces,
+            load_cell_N=self.load_cell.read(float(forces[5])),
+            slider_position_m=mech.slider_heights_m(),
+            pose=mech.q.copy(),
+            motor_torque_Nm=self.drives.torque_Nm.copy(),
+            constraint_torque_Nm=mech.constraint_torque_Nm(forces),
+        )
+
+    def step(self, speed_commands_rad_s, torque_command_Nm) -> None:
+        """Hold the commands for one control period and integrate to t_k+1."""
+        speed = finite_array("pmac speed command [rad/s]", speed_commands_rad_s, (POSITION_AXES,),
+                             "Plant.step")
+        torque = finite("dsp torque command [N m]", torque_command_Nm, "Plant.step")
+        if speed.ndim != 1:
+            raise InputError("pmac speed command shape", speed.shape, f"({POSITION_AXES},)", "Plant.step")
+        commands = np.empty(N_AXES)
+        commands[:POSITION_AXES] = speed
+        commands[5] = torque
+        mech = self.mechanism
+        t0 = self.t_s
+        disturbance = self._disturbance_torque_Nm(t0)
+        for j in range(self.n_substeps):
+            forces = self._forces()
+            self.drives.step(commands, forces * self._lead_over_2pi + disturbance)
+            mech.advance(forces, self.dt_sub_s)
+        self.step_index += 1
+        # Exact kinematics and fresh matrices at t_k+1, for its measurement and period.
+        mech.begin_period()
+        self._apply_inertia_changes(self.t_s)
