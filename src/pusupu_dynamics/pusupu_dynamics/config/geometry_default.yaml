@@ -7,7 +7,7 @@
 # mirror it so that the base with the six vertical rails is below and the platform above.
 #
 # The papers give masses only. Lengths are a plausible laboratory-size choice; see the
-# README of pusupu_dynamics for the calibration: joint_pair_half_angle_deg (through
+# module pusupu_dynamics.calibration: the joint pair half-angle delta = 29.665 deg (in
 # joint_angles_deg) was calibrated by `python -m pusupu_dynamics.calibration` so that the
 # non-redundant peak branch force on Dou's circle is 660 N (Dou 3.2, Fig. 3).
 #
@@ -15,10 +15,10 @@
 # (pair (A4, A5) at 0 deg so that x0 bisects angle A5 O0 A4), platform joints likewise.
 rail_radius_m: 0.42
 rail_angles_deg: [130.0, 230.0, 250.0, -10.0, 10.0, 110.0]
-joint_radius_m: 0.20
-joint_angles_deg: [140.0, 220.0, 260.0, -20.0, 20.0, 100.0]
-link_length_m: 0.40
-home_height_m: 0.30
+joint_radius_m: 0.25
+joint_angles_deg: [149.665, 210.335, 269.665, -29.665, 29.665, 90.335]
+link_length_m: 0.45
+home_height_m: 0.40
 slider_min_m: -0.15
 slider_max_m: 0.15
 # UPU constraint branch: base universal joint on the axis at this height; platform-side
@@ -36,7 +36,7 @@ upu_platform_link_mass_kg: 6.15
 # Shapes for the inertias (not in the papers): the platform is a uniform disc of this
 # radius and thickness; links and UPU links are uniform slender rods (transverse inertia
 # m l^2 / 12 about the centre of mass, no axial inertia); sliders only translate.
-platform_radius_m: 0.25
+platform_radius_m: 0.28
 platform_thickness_m: 0.03
 upu_base_link_length_m: 0.40
 upu_base_link_com_m: 0.20

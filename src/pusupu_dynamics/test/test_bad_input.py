@@ -1,0 +1,107 @@
+"""Bad input gets a clear InputError (quantity, value, what is allowed) before any result."""
+
+import numpy as np
+import pytest
+import yaml
+
+from pusupu_common.validation import InputError
+from pusupu_dynamics.distribution import Minimax, NonRedundant, WeightedLeastSquares
+from pusupu_dynamics.geometry import Geometry
+from pusupu_dynamics.inverse_dynamics import inverse_dynamics
+from pusupu_dynamics.kane import force_matrix, generalized_force
+from pusupu_dynamics.kinematics import home_pose, inverse_kinematics
+from pusupu_dynamics.trajectory import WaypointTrajectory
+
+
+def test_pose_outside_stroke(geom):
+    q = home_pose(geom) + [0, 0, 0.2, 0, 0, 0]
+    with pytest.raises(InputError, match=r"slider 1 height.*stroke \[-0.15, 0.15\]"):
+        inverse_kinematics(geom, q)
+
+
+def test_link_cannot_reach(geom):
+    q = np.stack([home_pose(geom), home_pose(geom) + [0.5, 0, 0, 0, 0, 0]])
+    with pytest.raises(InputError, match=r"cannot reach its rail at sample 1"):
+        inverse_kinematics(geom, q)
+
+
+def test_near_singular_G_refused(geom):
+    G = np.stack([force_matrix(geom, home_pose(geom))] * 2)
+    G[1, 4] = G[1, 3] * (1 + 1e-9)          # moment rows alpha and beta made parallel
+    F = np.zeros((2, 6))
+    for dist in (WeightedLeastSquares(), Minimax(), NonRedundant()):
+        with pytest.raises(InputError, match=r"condition number.*at sample \(1,\).*condition_number_max = 1000"):
+            dist.distribute(G, F)
+
+
+def test_trajectory_check_names_time_and_branch(geom):
+    h = home_pose(geom)
+    traj = WaypointTrajectory([0.0, 1.0], [h, h + [0, 0, 0.2, 0, 0, 0]])
+    with pytest.raises(InputError, match=r"slider \d height.*t = 0\.\d+ s"):
+        traj.check(geom, dt_s=0.01)
+
+
+def test_nan_and_inf(geom):
+    q = home_pose(geom)
+    q[4] = np.nan
+    with pytest.raises(InputError, match="finite"):
+        inverse_kinematics(geom, q)
+    G = force_matrix(geom, home_pose(geom))
+    G[0, 0] = np.inf
+    with pytest.raises(InputError, match="G .*finite"):
+        WeightedLeastSquares().distribute(G, np.zeros(6))
+
+
+def test_wrong_shapes(geom):
+    with pytest.raises(InputError, match=r"shape \(\.\.\., 6\)"):
+        inverse_kinematics(geom, np.zeros(5))
+    with pytest.raises(InputError, match="qd .*shape"):
+        generalized_force(geom, home_pose(geom), np.zeros((2, 6)), np.zeros(6))
+    with pytest.raises(InputError, match=r"F' .*shape"):
+        Minimax().distribute(force_matrix(geom, home_pose(geom)), np.zeros((3, 6)))
+    with pytest.raises(InputError, match="distribution method"):
+        inverse_dynamics(geom, home_pose(geom), np.zeros(6), np.zeros(6), methods=("lsq",))
+
+
+def test_infeasible_force_limits(geom):
+    q = home_pose(geom)
+    G, F = force_matrix(geom, q), generalized_force(geom, q, np.zeros(6), np.zeros(6))
+    with pytest.raises(InputError, match=r"force_limits_N.*smallest possible largest branch force"):
+        Minimax(force_limits_N=[50.0] * 6).distribute(G, F)
+
+
+def _write(tmp_path, data):
+    p = tmp_path / "geom.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+@pytest.mark.parametrize("change, pattern", [
+    ({"link_length_m": -0.45}, r"link_length_m = -0.45.*> 0"),
+    ({"joint_angles_deg": [0, 60, 120, 180, 240]}, r"joint_angles_deg.*6 angles"),
+    ({"rail_angles_deg": [0, 0, 120, 180, 240, 300]}, r"rail_angles_deg.*distinct"),
+    ({"slider_max_m": -0.2}, r"slider_max_m.*> slider_min_m"),
+    ({"home_height_m": 0.9}, r"home_height_m.*(reaches|overlap)"),
+    ({"gravity_m_s2": "strong"}, r"gravity_m_s2 = 'strong'.*finite real number"),
+    ({"link_lenght_m": 0.45}, r"key 'link_lenght_m'.*known keys"),
+])
+def test_invalid_geometry_yaml(tmp_path, geom, change, pattern):
+    data = geom.to_dict()
+    data.update(change)
+    path = _write(tmp_path, data)
+    with pytest.raises(InputError, match=pattern) as info:
+        Geometry.from_yaml(path)
+    assert str(path) in str(info.value)
+
+
+def test_incomplete_geometry_yaml(tmp_path, geom):
+    data = geom.to_dict()
+    del data["link_mass_kg"]
+    path = _write(tmp_path, data)
+    with pytest.raises(InputError, match=r"key 'link_mass_kg' = 'missing'.*required") as info:
+        Geometry.from_yaml(path)
+    assert str(path) in str(info.value)
+
+
+def test_yaml_round_trip(tmp_path, geom):
+    assert Geometry.from_yaml(_write(tmp_path, geom.to_dict())).to_dict() == geom.to_dict()
