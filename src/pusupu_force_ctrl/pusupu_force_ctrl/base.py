@@ -14,11 +14,14 @@ Common to all controllers, done here once so comparisons are fair:
   feedforward, ``0`` switches it off; the same value is used for every controller.
 * **Output saturation** at +-``torque_limit_Nm``.
 * **Anti-windup by conditional integration (clamping)**: each controller
-  proposes its output with its integrating state advanced and with it held.
-  If the advanced output is beyond the limit and the integrator's input pushes
-  further into saturation (``drive * (tau_unsat - tau_sat) > 0``), the state is
-  held for this tick and the held output is used. Gains are >= 0, so the sign
-  of the integrator input is the sign of its effect on the torque.
+  proposes its output with its integrating state advanced. The command is
+  that output, clipped. If it is beyond the limit and the integrator's input
+  pushes further into saturation (``drive * (tau_unsat - tau_sat) > 0``), the
+  advanced integrating state is discarded (held at its previous value) for this
+  tick, so the integral never winds up beyond the value that first saturated
+  the command, and the command leaves the limit as soon as the error reverses.
+  Gains are >= 0, so the sign of the integrator input is the sign of its effect
+  on the torque.
 * **Input checks**: a NaN/Inf reference or measurement raises
   :class:`~pusupu_common.validation.InputError` before any state changes.
 
@@ -77,19 +80,16 @@ class ForceController:
         meas = finite("force_meas_N (load cell)", force_meas_N, where)
         e = ref - meas
         ff = self._ff_Nm_per_N * ref
-        p, i_new, i_held, drive = self._propose(e)
+        p, i, drive = self._propose(e)
         lim = self.torque_limit_Nm
-        u = ff + p + i_new
-        integrate = True
-        if (u > lim and drive > 0.0) or (u < -lim and drive < 0.0):
-            integrate = False
-            u = ff + p + i_held
+        u = ff + p + i
+        integrate = not ((u > lim and drive > 0.0) or (u < -lim and drive < 0.0))
         u_sat = lim if u > lim else (-lim if u < -lim else u)
         self._commit(integrate)
         self._error_N = e
         self._feedforward_Nm = ff
         self._p_term_Nm = p
-        self._i_term_Nm = i_new if integrate else i_held
+        self._i_term_Nm = i
         self._integrator_held = not integrate
         self._saturated = u_sat != u
         self._output_Nm = u_sat
@@ -99,8 +99,9 @@ class ForceController:
     def _propose(self, e_N: float) -> tuple[float, float, float, float]:
         """Tentative terms for error ``e_N`` without changing state.
 
-        Returns ``(p_term_Nm, i_term_if_integrating_Nm, i_term_if_held_Nm, drive)``,
-        ``drive`` being the integrator input of this tick (its sign is what matters).
+        Returns ``(p_term_Nm, i_term_Nm, drive)``: the proportional-type and the
+        integral-type parts with the integrating state advanced by this tick, and
+        ``drive``, the integrator input of this tick (its sign is what matters).
         """
         raise NotImplementedError
 

@@ -101,7 +101,7 @@ class FOFPIDForceController(ForceController):
         du = self.k_u_Nm * self.surface(self.k_e_per_N * e_N, self.k_ec * ec)
         i_new = self.k_i * self.integral.peek(du)
         self._ec_next, self._du_next = ec, du
-        return self.k_p * du, i_new, self.k_i * self.integral.output, du
+        return self.k_p * du, i_new, du
 
     def _commit(self, integrate: bool) -> None:
         self.derivative.commit()

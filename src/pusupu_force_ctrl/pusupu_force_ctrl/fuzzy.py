@@ -15,7 +15,12 @@ the normalised map F: [-1, 1] x [-1, 1] -> [-1, 1], defined once:
 * **Inference**: Mamdani: AND = min, implication = min (clipping), aggregation = max.
 * **Defuzzification**: centroid of the aggregated output set over the output
   universe [-1, 1], sampled at ``OUTPUT_POINTS`` points and taken as piecewise
-  linear between them (skfuzzy's centroid), with the same 7 triangular sets. (The centroid of a
+  linear between them (skfuzzy's centroid), with the same 7 triangular sets.
+
+Properties (tested): F is odd, F(0, 0) = 0, F has the sign of its quadrant
+(e, ec >= 0 -> F >= 0), and it spans about +-0.89. It is *not* monotone: the
+min/max-centroid combination gives small dips (about 0.012, found near
+|e_n| = 0.8); a known property of Mamdani min/max inference, kept as is. (The centroid of a
   clipped edge triangle lies inside the universe, so F spans about +-0.8, not +-1.)
 
 :func:`direct_inference` evaluates one point with scikit-fuzzy's membership and
@@ -126,6 +131,8 @@ def surface_grid(e_n: np.ndarray, ec_n: np.ndarray) -> np.ndarray:
 def _cached_surface(grid_points: int) -> tuple[tuple[float, ...], ...]:
     nodes = np.linspace(-1.0, 1.0, grid_points)
     values = surface_grid(nodes, nodes)
+    # F is odd (symmetric sets and rules); symmetrise away rounding so F(0, 0) == 0 exactly
+    values = 0.5 * (values - values[::-1, ::-1])
     return tuple(tuple(float(v) for v in row) for row in values)
 
 

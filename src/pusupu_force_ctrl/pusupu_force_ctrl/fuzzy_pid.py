@@ -64,7 +64,7 @@ class FuzzyPIDForceController(ForceController):
         du = self.k_u_Nm * self.surface(self.k_e_per_N * e_N, self.k_ec * ec)
         self._e_next, self._ec_next, self._du_next = e_N, ec, du
         self._sum_next = self._sum + self.dt_s * du
-        return self.k_p * du, self.k_i * self._sum_next, self.k_i * self._sum, du
+        return self.k_p * du, self.k_i * self._sum_next, du
 
     def _commit(self, integrate: bool) -> None:
         self._e_prev = self._e_next

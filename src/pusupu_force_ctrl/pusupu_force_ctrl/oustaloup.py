@@ -339,3 +339,32 @@ class GrunwaldLetnikov:
         y = self.peek(x)
         self.commit()
         return y
+
+
+def bode_error(z, p, k, alpha: float, w_rad_s):
+    """Magnitude error [dB] and phase error [deg] of a continuous zpk against ideal s^alpha
+    (20 alpha log10 w dB, 90 alpha deg) at the frequencies ``w_rad_s``."""
+    w = np.asarray(w_rad_s, dtype=float)
+    h = zpk_freqresp(z, p, k, w)
+    mag_err_dB = 20.0 * np.log10(np.abs(h)) - 20.0 * alpha * np.log10(w)
+    phase_err_deg = np.degrees(np.unwrap(np.angle(h))) - 90.0 * alpha
+    return mag_err_dB, phase_err_deg
+
+
+def band_regions(band_rad_s=(1e-2, 1e2), edge_decades: float = 0.5, points_per_decade: int = 100):
+    """Log grid over the band and masks of its regions, for the filter validation.
+
+    Returns ``(w, masks)``, masks ``"band"`` (all of [wb, wh]), ``"low_edge"`` / ``"high_edge"``
+    (the ``edge_decades`` inside each edge) and ``"mid"`` (one decade or more from both edges).
+    """
+    wb, wh = _check_band(band_rad_s)
+    decades = math.log10(wh / wb)
+    w = np.logspace(math.log10(wb), math.log10(wh), int(round(decades * points_per_decade)) + 1)
+    edge = 10.0 ** edge_decades
+    masks = {
+        "band": np.ones(w.shape, bool),
+        "low_edge": w <= wb * edge * (1 + 1e-12),
+        "high_edge": w >= wh / edge * (1 - 1e-12),
+        "mid": (w >= wb * 10.0 * (1 - 1e-12)) & (w <= wh / 10.0 * (1 + 1e-12)),
+    }
+    return w, masks

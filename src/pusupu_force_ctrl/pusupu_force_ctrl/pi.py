@@ -33,8 +33,7 @@ class PIForceController(ForceController):
 
     def _propose(self, e_N: float):
         self._integral_next = self._integral_Ns + self.dt_s * e_N
-        return (self.kp_Nm_per_N * e_N, self.ki_Nm_per_Ns * self._integral_next,
-                self.ki_Nm_per_Ns * self._integral_Ns, e_N)
+        return self.kp_Nm_per_N * e_N, self.ki_Nm_per_Ns * self._integral_next, e_N
 
     def _commit(self, integrate: bool) -> None:
         if integrate:
