@@ -63,9 +63,11 @@ def _check_inputs(G, F_prime):
 
 def condition_numbers(G: np.ndarray) -> np.ndarray:
     """2-norm condition number sigma_max / sigma_min of each matrix in G (..., 6, n)."""
-    sv = np.linalg.svd(G, compute_uv=False)
-    with np.errstate(divide="ignore"):
-        return np.where(sv[..., -1] > 0.0, sv[..., 0] / sv[..., -1], np.inf)
+    # sigma^2 are the eigenvalues of the symmetric 6x6 G G^T (3x cheaper than a batched SVD;
+    # relative accuracy of sigma_min ~ eps * cond^2, ample for cond up to ~1e6).
+    lam = np.linalg.eigvalsh(G @ np.swapaxes(G, -1, -2))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(lam[..., 0] > 0.0, np.sqrt(lam[..., -1] / lam[..., 0]), np.inf)
 
 
 def refuse_near_singular(cond: np.ndarray, limit: float, what: str) -> None:
