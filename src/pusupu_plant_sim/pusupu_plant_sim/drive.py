@@ -137,6 +137,28 @@ def continuous_axis_model(p: DriveParams) -> tuple[np.ndarray, np.ndarray]:
     return A, B
 
 
+def continuous_speed_loop_model(p: DriveParams) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous speed-mode axis without limits, the speed PI taken as continuous.
+
+    States [z_I, v, i, omega, theta, z_V] (z_V: speed-PI integral [N m]); inputs
+    [omega_cmd, T_load]. For analysis (loop poles, the three-loop reconciliation);
+    the simulated drive samples its speed PI at the sub-step instead.
+    """
+    A5, B5 = continuous_axis_model(p)
+    A = np.zeros((N_STATE + 1, N_STATE + 1))
+    B = np.zeros((N_STATE + 1, 2))
+    A[:N_STATE, :N_STATE] = A5
+    B[:N_STATE, 1] = B5[:, 1]
+    # i_ref = (K_V (omega_cmd - omega) + z_V) / K_e
+    kv, ke = p.speed_kp_Nm_s_rad, p.torque_constant_Nm_A
+    A[:N_STATE, IX_W] += B5[:, 0] * (-kv / ke)
+    A[:N_STATE, N_STATE] += B5[:, 0] / ke
+    B[:N_STATE, 0] = B5[:, 0] * kv / ke
+    A[N_STATE, IX_W] = -kv / p.speed_ti_s
+    B[N_STATE, 0] = kv / p.speed_ti_s
+    return A, B
+
+
 def zoh(A: np.ndarray, B: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretization via the matrix exponential of [[A, B], [0, 0]]."""
     n, m = B.shape
@@ -179,9 +201,12 @@ class DriveBank:
         self._speed_mode = np.array([m == "speed" for m in self.modes])
         self._Ad = np.zeros((n * N_STATE, n * N_STATE))
         self._Bd = np.zeros((n * N_STATE, 2 * n))
-        self._x = np.zeros(n * N_STATE)
+        self._nx = n * N_STATE
+        # one work vector [x (5n), i_ref (n), T_load (n)]; x and the held inputs are views
+        self._xw = np.zeros(self._nx + 2 * n)
+        self._x = self._xw[:self._nx]
+        self._w = self._xw[self._nx:]
         self._z_speed = np.zeros(n)   # speed-PI integral [N m]
-        self._w = np.zeros(2 * n)     # held inputs [i_ref..., T_load...]
         for k in range(n):
             self._discretize(k)
         self._refresh_vectors()
@@ -202,6 +227,11 @@ class DriveBank:
         self._i_max = np.array([p.current_limit_A for p in P])
         self._w_max = np.array([p.speed_limit_rad_s for p in P])
         self._ks = np.array([p.screw_m_per_rad for p in P])
+        self._inv_ke = 1.0 / self._ke
+        self._sm_f = self._speed_mode.astype(float)
+        self._tm_f = 1.0 - self._sm_f
+        self._kv_int_sm = self._kv_int * self._sm_f
+        self._ABd = np.hstack([self._Ad, self._Bd])  # x+ = [Ad Bd] [x; w]
 
     @property
     def params(self) -> tuple[DriveParams, ...]:
@@ -271,23 +301,23 @@ class DriveBank:
         NaN/Inf inputs raise InputError before any state changes.
         """
         n = self.n_axes
-        cmd = finite_array("drive command", commands, (n,), "DriveBank.step")
-        load = finite_array("load torque [N m]", load_torques_Nm, (n,), "DriveBank.step")
-        x = self._x
-        sm = self._speed_mode
+        cmd = np.asarray(commands, dtype=float)
+        load = np.asarray(load_torques_Nm, dtype=float)
+        if cmd.shape != (n,) or load.shape != (n,) or not math.isfinite(cmd.dot(cmd) + load.dot(load)):
+            # slow path only to build the error (or to accept huge-but-finite values)
+            cmd = finite_array("drive command", cmd, (n,), "DriveBank.step")
+            load = finite_array("load torque [N m]", load, (n,), "DriveBank.step")
+        xw = self._xw
         # speed PI (G_ASR), digital at the sub-step, on the sampled speed
-        w_cmd = np.clip(cmd, -self._w_max, self._w_max)
-        err = w_cmd - x[IX_W::N_STATE]
-        t_unsat = self._kv * err + self._z_speed
-        i_unsat = np.where(sm, t_unsat, cmd) / self._ke
-        i_ref = np.clip(i_unsat, -self._i_max, self._i_max)
+        err = np.minimum(np.maximum(cmd, -self._w_max), self._w_max) - xw[IX_W:self._nx:N_STATE]
+        i_unsat = (self._sm_f * (self._kv * err + self._z_speed) + self._tm_f * cmd) * self._inv_ke
+        i_ref = np.minimum(np.maximum(i_unsat, -self._i_max), self._i_max)
         # conditional integration: freeze while clamped and the error pushes further out
-        clamped = (i_ref != i_unsat) & (np.sign(err) == np.sign(i_unsat))
-        self._z_speed += np.where(sm & ~clamped, self._kv_int * err, 0.0)
-        w = self._w
-        w[:n] = i_ref
-        w[n:] = load
-        self._x = self._Ad @ x + self._Bd @ w
+        gate = (i_ref == i_unsat) | (err * i_unsat <= 0.0)
+        self._z_speed += self._kv_int_sm * err * gate
+        xw[self._nx:self._nx + n] = i_ref
+        xw[self._nx + n:] = load
+        xw[:self._nx] = self._ABd @ xw
 
 
 def identify_speed_loop(params: DriveParams | None = None, dt_sub_s: float = 1.0e-4,

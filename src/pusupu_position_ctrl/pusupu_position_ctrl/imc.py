@@ -23,8 +23,8 @@ Nominal closed loop (P = M): y = f1 r + (1 - f2) d.
 
 One-parameter IMC-PID (eqs. 18-19): f = (2 l s + 1)/(l s + 1)^2 gives
 C = (2 l s + 1)(T s + 1)/(K l^2 s) = K_P + K_I/s + K_D s with K_P = (2 l + T)/(K l^2),
-K_I = 1/(K l^2), K_D = 2T/(K l) (Wen's printed K_D = 2T/(K l) is dimensionally an
-l^2 short: expanding the product gives K_D = 2 l T/(K l^2) = 2T/(K l), so it agrees).
+K_I = 1/(K l^2), K_D = 2T/(K l) (expanding the product, the s^2 coefficient is
+2 l T/(K l^2) = 2T/(K l): Wen's printed gains check out; a test derives them from eq. 15).
 Run with the derivative filtered, K_D s/(tau_d s + 1).
 """
 
