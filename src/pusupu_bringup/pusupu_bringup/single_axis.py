@@ -47,7 +47,8 @@ STROKE_M = 0.2  # references beyond +-0.2 m of slider travel are refused
 def load_scenario(scenario: str | Path | Mapping) -> dict:
     """A validated single-axis scenario from a shipped name, a file path or a dict."""
     if isinstance(scenario, Mapping):
-        data, where = dict(scenario), "scenario"
+        data = dict(scenario)
+        where = str(data.pop("_source", "scenario"))  # a dict from an earlier load_scenario
     else:
         text = str(scenario)
         path = Path(text)
