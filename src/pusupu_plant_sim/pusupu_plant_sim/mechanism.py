@@ -63,8 +63,10 @@ class ComplianceParams:
     damping_N_s_m: float = 1.0e4
 
     def __post_init__(self):
-        positive("compliance.stiffness_N_m", self.stiffness_N_m)
-        non_negative("compliance.damping_N_s_m", self.damping_N_s_m)
+        # Store the checked floats: YAML 1.1 reads "2.0e7" as a string, which
+        # float() accepts but arithmetic would not.
+        object.__setattr__(self, "stiffness_N_m", positive("compliance.stiffness_N_m", self.stiffness_N_m))
+        object.__setattr__(self, "damping_N_s_m", non_negative("compliance.damping_N_s_m", self.damping_N_s_m))
 
 
 class MechanismSim:

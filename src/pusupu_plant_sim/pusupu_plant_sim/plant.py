@@ -42,9 +42,9 @@ class LoadTorqueStep:
     torque_Nm: float
 
     def __post_init__(self):
-        integer("load_torque_step.axis", self.axis, 1, N_AXES)
-        finite("load_torque_step.time_s", self.time_s)
-        finite("load_torque_step.torque_Nm", self.torque_Nm)
+        object.__setattr__(self, "axis", integer("load_torque_step.axis", self.axis, 1, N_AXES))
+        object.__setattr__(self, "time_s", finite("load_torque_step.time_s", self.time_s))
+        object.__setattr__(self, "torque_Nm", finite("load_torque_step.torque_Nm", self.torque_Nm))
 
 
 @dataclass(frozen=True)
@@ -56,9 +56,9 @@ class InertiaChange:
     inertia_kg_m2: float
 
     def __post_init__(self):
-        integer("inertia_change.axis", self.axis, 1, N_AXES)
-        finite("inertia_change.time_s", self.time_s)
-        positive("inertia_change.inertia_kg_m2", self.inertia_kg_m2)
+        object.__setattr__(self, "axis", integer("inertia_change.axis", self.axis, 1, N_AXES))
+        object.__setattr__(self, "time_s", finite("inertia_change.time_s", self.time_s))
+        object.__setattr__(self, "inertia_kg_m2", positive("inertia_change.inertia_kg_m2", self.inertia_kg_m2))
 
 
 @dataclass(frozen=True)
@@ -75,8 +75,8 @@ class PlantConfig:
     inertia_changes: tuple[InertiaChange, ...] = ()
 
     def __post_init__(self):
-        in_range("omega_dt_max", self.omega_dt_max, 0.0, 1.0, low_open=True)
-        integer("max_substeps", self.max_substeps, 1, 10000)
+        object.__setattr__(self, "omega_dt_max", in_range("omega_dt_max", self.omega_dt_max, 0.0, 1.0, low_open=True))
+        object.__setattr__(self, "max_substeps", integer("max_substeps", self.max_substeps, 1, 10000))
 
 
 PLANT_KEYS = {"compliance", "encoder", "load_cell", "omega_dt_max", "max_substeps"}

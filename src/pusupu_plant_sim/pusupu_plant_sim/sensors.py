@@ -27,8 +27,8 @@ class EncoderParams:
     lead_m: float = 0.01
 
     def __post_init__(self):
-        integer("encoder.counts_per_rev", self.counts_per_rev, low=1)
-        positive("encoder.lead_m", self.lead_m)
+        object.__setattr__(self, "counts_per_rev", integer("encoder.counts_per_rev", self.counts_per_rev, low=1))
+        object.__setattr__(self, "lead_m", positive("encoder.lead_m", self.lead_m))
 
     @property
     def resolution_m(self) -> float:
@@ -52,10 +52,10 @@ class LoadCellParams:
     seed: int = 1
 
     def __post_init__(self):
-        non_negative("load_cell.noise_std_N", self.noise_std_N)
-        finite("load_cell.bias_N", self.bias_N)
-        non_negative("load_cell.resolution_N", self.resolution_N)
-        integer("load_cell.seed", self.seed, low=0)
+        object.__setattr__(self, "noise_std_N", non_negative("load_cell.noise_std_N", self.noise_std_N))
+        object.__setattr__(self, "bias_N", finite("load_cell.bias_N", self.bias_N))
+        object.__setattr__(self, "resolution_N", non_negative("load_cell.resolution_N", self.resolution_N))
+        object.__setattr__(self, "seed", integer("load_cell.seed", self.seed, low=0))
 
 
 class LoadCell:

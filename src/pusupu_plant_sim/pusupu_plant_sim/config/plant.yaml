@@ -3,9 +3,9 @@ compliance:
   # Axial branch stiffness between screw nut and slider: screw ~1.3e8, nut ~5e8,
   # bearings ~4e8, load cell 1e8-5e8, link and joints a few 1e7 N/m, in series
   # about 2e7 N/m (reasoning in mechanism.py).
-  stiffness_N_m: 2.0e7
+  stiffness_N_m: 2.0e+7
   # About 0.2 of critical damping against a 30 kg effective mass (mechanism.py).
-  damping_N_s_m: 1.0e4
+  damping_N_s_m: 1.0e+4
 encoder:
   counts_per_rev: 131072     # 17-bit motor encoder: 76 nm of slider travel per count
 load_cell:
