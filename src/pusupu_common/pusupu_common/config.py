@@ -7,6 +7,7 @@ file and the key, before anything runs.
 
 from __future__ import annotations
 
+import re
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
@@ -14,6 +15,21 @@ from typing import Any, Mapping
 import yaml
 
 from .validation import InputError
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that also reads ``2.0e7`` and ``1e-3`` as floats.
+
+    YAML 1.1 (PyYAML) requires a dot and a signed exponent, so ``2.0e7`` would
+    silently become the string "2.0e7"; YAML 1.2 and every engineer read it as
+    a number.
+    """
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
 
 
 def read_yaml(path: str | Path) -> dict:
@@ -24,7 +40,7 @@ def read_yaml(path: str | Path) -> dict:
     except OSError as exc:
         raise InputError("file", str(path), f"a readable YAML file ({exc.strerror})") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as exc:
         raise InputError("file", str(path), f"valid YAML ({exc})".replace("\n", " ")) from None
     if not isinstance(data, dict):

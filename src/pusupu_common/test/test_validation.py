@@ -53,3 +53,11 @@ def test_check_keys_unknown_and_missing(tmp_path):
     bad.write_text("- 1\n- 2\n")
     with pytest.raises(InputError, match="mapping"):
         read_yaml(bad)
+
+
+def test_yaml_exponent_floats(tmp_path):
+    f = tmp_path / "n.yaml"
+    f.write_text("a: 2.0e7\nb: 1e-3\nc: 1.5e+2\nd: 12\ne: 'x1e3'\nf: 1e3x\n")
+    data = read_yaml(f)
+    assert data == {"a": 2.0e7, "b": 1e-3, "c": 150.0, "d": 12, "e": "x1e3", "f": "1e3x"}
+    assert isinstance(data["a"], float) and isinstance(data["d"], int)
