@@ -6,6 +6,8 @@ Interface: ``step(ref_m, meas_m) -> speed_cmd_rad_s`` (arrays of shape (n_axes,)
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.signal import cont2discrete
 
@@ -33,9 +35,14 @@ class PositionController:
         self.speed_limit_rad_s = positive("speed_limit_rad_s", speed_limit_rad_s, where)
 
     def _inputs(self, ref_m, meas_m) -> tuple[np.ndarray, np.ndarray]:
+        ref = np.asarray(ref_m, dtype=float)
+        meas = np.asarray(meas_m, dtype=float)
+        n = self.n_axes
+        if ref.shape == (n,) and meas.shape == (n,) and math.isfinite(ref.dot(ref) + meas.dot(meas)):
+            return ref, meas  # fast path: shapes right, all finite
         where = f"{type(self).__name__}.step"
-        ref = finite_array("position reference [m]", ref_m, (self.n_axes,), where)
-        meas = finite_array("position measurement [m]", meas_m, (self.n_axes,), where)
+        ref = finite_array("position reference [m]", ref_m, (n,), where)
+        meas = finite_array("position measurement [m]", meas_m, (n,), where)
         return ref, meas
 
     def step(self, ref_m, meas_m) -> np.ndarray:  # pragma: no cover - interface
@@ -66,6 +73,8 @@ class FilteredPid:
         Dm = np.array([[D]])
         Ad, Bd, Cd, Dd, _ = cont2discrete((A, B, C, Dm), dt_s, method="zoh")
         self.Ad, self.Bd, self.Cd, self.Dd = Ad, Bd[:, 0], Cd[0], float(Dd[0, 0])
+        assert Ad[0, 1] == 0.0 and Ad[1, 0] == 0.0  # diagonal A -> diagonal Ad
+        self._ad = np.diag(Ad).copy()
         self.continuous = (A, B, C, Dm)
         self.u_max = u_max
         self.x = np.zeros((n_axes, 2))
@@ -74,11 +83,14 @@ class FilteredPid:
         self.x[:] = 0.0
 
     def step(self, e: np.ndarray) -> np.ndarray:
-        u_unsat = self.x @ self.Cd + self.Dd * e
-        u = np.clip(u_unsat, -self.u_max, self.u_max)
-        x_next = self.x @ self.Ad.T + np.outer(e, self.Bd)
-        frozen = (u != u_unsat) & (np.sign(e) == np.sign(u_unsat))
-        x_next[frozen, 0] = self.x[frozen, 0]
+        x = self.x
+        u_unsat = x @ self.Cd + self.Dd * e
+        u = np.minimum(np.maximum(u_unsat, -self.u_max), self.u_max)
+        x_next = x * self._ad + e[:, None] * self.Bd
+        # frozen integral: clamped and the error pushes further into the clamp
+        frozen = (u != u_unsat) & (e * u_unsat > 0.0)
+        if frozen.any():
+            x_next[frozen, 0] = x[frozen, 0]
         self.x = x_next
         return u
 
@@ -103,6 +115,7 @@ class DiscreteFilter:
         nx = Ad.shape[0]
         # steady state for a unit constant input: x = (I - Ad)^-1 Bd
         self._x_unit = np.linalg.solve(np.eye(nx) - Ad, self.Bd)
+        self._AdT = np.ascontiguousarray(Ad.T)
         self.x = np.zeros((n_axes, nx))
         self._fresh = True
 
@@ -115,5 +128,5 @@ class DiscreteFilter:
             self.x = np.outer(r, self._x_unit)
             self._fresh = False
         y = self.x @ self.Cd + self.Dd * r
-        self.x = self.x @ self.Ad.T + np.outer(r, self.Bd)
+        self.x = self.x @ self._AdT + r[:, None] * self.Bd
         return y
