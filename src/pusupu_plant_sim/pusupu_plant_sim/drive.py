@@ -258,6 +258,32 @@ class DriveBank:
         self._z_speed[:] = 0.0
         self._w[:] = 0.0
 
+    def set_equilibrium(self, angle_rad, torque_Nm) -> None:
+        """Start at rest at ``angle_rad`` while holding ``torque_Nm`` on every axis.
+
+        Every state is set to its steady value, so a plant that starts in static
+        equilibrium has no start-up transient: i = T / K_e, v = R i (omega = 0,
+        di/dt = 0), current-PI integral z_I = v / K_n (zero current error),
+        speed-PI integral = T on speed-mode axes (zero speed error).
+        """
+        n = self.n_axes
+        angle = finite_array("equilibrium angle [rad]", angle_rad, (n,), "DriveBank.set_equilibrium")
+        torque = finite_array("equilibrium torque [N m]", torque_Nm, (n,), "DriveBank.set_equilibrium")
+        current = torque / self._ke
+        if np.any(np.abs(current) > self._i_max):
+            raise InputError("equilibrium current [A]", current.tolist(),
+                             f"within the current limits {self._i_max.tolist()}", "DriveBank.set_equilibrium")
+        x = self._x.reshape(n, N_STATE)
+        voltage = np.array([p.resistance_ohm for p in self._params]) * current
+        x[:, IX_ZI] = voltage / np.array([p.inverter_gain for p in self._params])
+        x[:, IX_V] = voltage
+        x[:, IX_I] = current
+        x[:, IX_W] = 0.0
+        x[:, IX_TH] = angle
+        self._z_speed[:] = np.where(self._speed_mode, torque, 0.0)
+        self._w[:n] = current
+        self._w[n:] = torque
+
     @property
     def state(self) -> dict:
         """A copy of the full state: ``x`` (n, 5) = [z_I, v, i, omega, theta] and the speed-PI integral."""

@@ -173,3 +173,20 @@ def test_reset_returns_to_rest():
     bank.reset()
     assert not bank.state["x"].any() and not bank.state["speed_integral_Nm"].any()
     assert bank.current_A[IX_I - IX_I] == 0.0 and bank.speed_rad_s[IX_W - IX_W] == 0.0
+
+
+def test_set_equilibrium_is_a_fixed_point():
+    from pusupu_plant_sim.drive import DriveBank, default_drive_params
+    p = default_drive_params()
+    bank = DriveBank([p] * 3, ["speed", "speed", "torque"], 2.5e-4)
+    torque = np.array([0.5, -0.3, 0.8])
+    bank.set_equilibrium(np.array([1.0, 2.0, -3.0]), torque)
+    before = bank.state
+    for _ in range(400):
+        bank.step(np.array([0.0, 0.0, 0.8]), torque)
+    after = bank.state
+    # An exact steady state: nothing drifts over 0.1 s beyond rounding.
+    assert np.allclose(after["x"], before["x"], rtol=1e-9, atol=1e-9)
+    assert np.allclose(bank.torque_Nm, torque, rtol=1e-9)
+    with pytest.raises(InputError, match="current limits"):
+        bank.set_equilibrium(np.zeros(3), np.array([100.0, 0.0, 0.0]))
