@@ -45,6 +45,8 @@ from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.validation import (InputError, finite_array, integer, non_negative,
                                       one_of, positive)
 
+from .kernels import drive_substep
+
 _PKG = "pusupu_plant_sim"
 _FILE = "drives.yaml"
 MODES = ("speed", "torque")
@@ -199,13 +201,13 @@ class DriveBank:
         self.n_axes = n
         self._params = params_per_axis
         self._speed_mode = np.array([m == "speed" for m in self.modes])
-        self._Ad = np.zeros((n * N_STATE, n * N_STATE))
-        self._Bd = np.zeros((n * N_STATE, 2 * n))
+        # per-axis ZOH blocks: x_a+ = Ad[a] x_a + Bd[a] (i_ref_a, T_load_a)
+        self._Ad = np.zeros((n, N_STATE, N_STATE))
+        self._Bd = np.zeros((n, N_STATE, 2))
         self._nx = n * N_STATE
-        # one work vector [x (5n), i_ref (n), T_load (n)]; x and the held inputs are views
-        self._xw = np.zeros(self._nx + 2 * n)
-        self._x = self._xw[:self._nx]
-        self._w = self._xw[self._nx:]
+        self._x2 = np.zeros((n, N_STATE))   # state per axis; _x is its flat view
+        self._x = self._x2.reshape(-1)
+        self._w = np.zeros(2 * n)           # held inputs [i_ref..., T_load...]
         self._z_speed = np.zeros(n)   # speed-PI integral [N m]
         for k in range(n):
             self._discretize(k)
@@ -213,11 +215,7 @@ class DriveBank:
 
     # -- construction helpers -------------------------------------------------------
     def _discretize(self, k: int) -> None:
-        Ad, Bd = zoh(*continuous_axis_model(self._params[k]), self.dt_sub_s)
-        s = slice(k * N_STATE, (k + 1) * N_STATE)
-        self._Ad[s, s] = Ad
-        self._Bd[s, k] = Bd[:, 0]
-        self._Bd[s, self.n_axes + k] = Bd[:, 1]
+        self._Ad[k], self._Bd[k] = zoh(*continuous_axis_model(self._params[k]), self.dt_sub_s)
 
     def _refresh_vectors(self) -> None:
         P = self._params
@@ -228,10 +226,6 @@ class DriveBank:
         self._w_max = np.array([p.speed_limit_rad_s for p in P])
         self._ks = np.array([p.screw_m_per_rad for p in P])
         self._inv_ke = 1.0 / self._ke
-        self._sm_f = self._speed_mode.astype(float)
-        self._tm_f = 1.0 - self._sm_f
-        self._kv_int_sm = self._kv_int * self._sm_f
-        self._ABd = np.hstack([self._Ad, self._Bd])  # x+ = [Ad Bd] [x; w]
 
     @property
     def params(self) -> tuple[DriveParams, ...]:
@@ -333,17 +327,13 @@ class DriveBank:
             # slow path only to build the error (or to accept huge-but-finite values)
             cmd = finite_array("drive command", cmd, (n,), "DriveBank.step")
             load = finite_array("load torque [N m]", load, (n,), "DriveBank.step")
-        xw = self._xw
-        # speed PI (G_ASR), digital at the sub-step, on the sampled speed
-        err = np.minimum(np.maximum(cmd, -self._w_max), self._w_max) - xw[IX_W:self._nx:N_STATE]
-        i_unsat = (self._sm_f * (self._kv * err + self._z_speed) + self._tm_f * cmd) * self._inv_ke
-        i_ref = np.minimum(np.maximum(i_unsat, -self._i_max), self._i_max)
-        # conditional integration: freeze while clamped and the error pushes further out
-        gate = (i_ref == i_unsat) | (err * i_unsat <= 0.0)
-        self._z_speed += self._kv_int_sm * err * gate
-        xw[self._nx:self._nx + n] = i_ref
-        xw[self._nx + n:] = load
-        xw[:self._nx] = self._ABd @ xw
+        drive_substep(self._x2, self._w, self._Ad, self._Bd, self._z_speed, cmd, load,
+                      self._speed_mode, self._kv, self._kv_int, self._inv_ke, self._i_max, self._w_max)
+
+    def kernel_arguments(self) -> tuple:
+        """The arrays the compiled plant loop needs (views: it steps this bank in place)."""
+        return (self._x2, self._w, self._Ad, self._Bd, self._z_speed, self._speed_mode, self._kv,
+                self._kv_int, self._inv_ke, self._i_max, self._w_max)
 
 
 def identify_speed_loop(params: DriveParams | None = None, dt_sub_s: float = 1.0e-4,

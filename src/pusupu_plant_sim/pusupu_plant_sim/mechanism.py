@@ -70,7 +70,10 @@ class ComplianceParams:
 
 
 class MechanismSim:
-    """State (q, q') of the mechanism and its branch forces.
+    """State (q, q') of the mechanism and its frozen per-period matrices.
+
+    The sub-step arithmetic (branch forces, semi-implicit Euler) is compiled in
+    ``kernels.plant_period``; this class sets up what it needs.
 
     Args:
         geometry: the robot (the same object the planner uses).
@@ -94,12 +97,12 @@ class MechanismSim:
         self.h = kane.bias_force(g, q, qd)
         self.G = kane.force_matrix(g, q)
         self.J = kinematics.slider_jacobian(g, q)
-        self._q_k = q.copy()
-        self._s_k = kinematics.inverse_kinematics(g, q)
+        self.q_k = q.copy()
+        self.s_k = kinematics.inverse_kinematics(g, q)
         M_ff = self.M[np.ix_(FREE, FREE)]
-        # q_f'' = A F - b with A = M_ff^-1 G_f(:, :6), b = M_ff^-1 h_f
-        self._A = np.linalg.solve(M_ff, self.G[FREE, :6])
-        self._b = np.linalg.solve(M_ff, self.h[FREE])
+        # q_f'' = A_f F - b_f with A_f = M_ff^-1 G_f(:, :6), b_f = M_ff^-1 h_f
+        self.A_f = np.linalg.solve(M_ff, self.G[FREE, :6])
+        self.b_f = np.linalg.solve(M_ff, self.h[FREE])
 
     def begin_period(self) -> None:
         """Re-evaluate the frozen matrices at the current state (once per control period)."""
@@ -117,31 +120,14 @@ class MechanismSim:
         w2 = max(w2, k / self.geometry.slider_mass_kg)
         return math.sqrt(w2)
 
-    # -- per sub-step --------------------------------------------------------
     def slider_heights_m(self) -> np.ndarray:
         """Slider heights s(q), linearised about the period's start (module docstring) [m]."""
-        return self._s_k + self.J @ (self.q - self._q_k)
-
-    def branch_forces_N(self, nut_m: np.ndarray, nut_velocity_m_s: np.ndarray) -> np.ndarray:
-        """F_i from the compliance at the current state [N]."""
-        s = self.slider_heights_m()
-        sd = self.J @ self.qd
-        c = self.compliance
-        return c.stiffness_N_m * (nut_m - s) + c.damping_N_s_m * (nut_velocity_m_s - sd)
-
-    def advance(self, branch_force_N: np.ndarray, dt_s: float) -> None:
-        """Semi-implicit Euler step of the free coordinates under the given forces."""
-        qdd_f = self._A @ branch_force_N - self._b
-        self.qd[FREE] += dt_s * qdd_f
-        self.q[FREE] += dt_s * self.qd[FREE]
-        if not np.all(np.isfinite(self.q)):
-            raise InputError("mechanism state q", self.q.tolist(),
-                             "finite values (the simulation diverged: sub-step too large?)")
+        return self.s_k + self.J @ (self.q - self.q_k)
 
     def constraint_torque_Nm(self, branch_force_N: np.ndarray) -> float:
         """M_c from the gamma row of Dou eq. 43 at the current acceleration."""
         qdd = np.zeros(6)
-        qdd[FREE] = self._A @ branch_force_N - self._b
+        qdd[FREE] = self.A_f @ branch_force_N - self.b_f
         row = self.M[GAMMA] @ qdd + self.h[GAMMA] - self.G[GAMMA, :6] @ branch_force_N
         return float(row / self.G[GAMMA, 6])
 

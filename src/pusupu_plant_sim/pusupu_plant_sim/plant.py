@@ -25,6 +25,7 @@ from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.validation import InputError, finite, finite_array, in_range, integer, positive
 from pusupu_dynamics.geometry import Geometry
 
+from . import kernels
 from .drive import DriveBank, DriveParams, load_drive_config
 from .mechanism import ComplianceParams, MechanismSim
 from .sensors import EncoderParams, LoadCell, LoadCellParams, encoder_reading_m
@@ -169,6 +170,7 @@ class Plant:
         self._inertia_changes = sorted(self.config.inertia_changes, key=lambda c: c.time_s)
         self._next_inertia = 0
         self.step_index = 0
+        self._last_forces = np.zeros(N_AXES)
         self._start_at_rest(finite("initial_branch_force_6_N", initial_branch_force_6_N, "Plant"))
 
     # ------------------------------------------------------------------
@@ -190,10 +192,10 @@ class Plant:
 
     def _forces(self) -> np.ndarray:
         mech = self.mechanism
-        s = mech.slider_heights_m()
-        sd = mech.J @ mech.qd
-        return (self._stiffness * (self.drives.nut_position_m - s)
-                + self._damping * (self.drives.nut_velocity_m_s - sd))
+        out = np.empty(N_AXES)
+        kernels.branch_forces(out, self.drives.kernel_arguments()[0], self._lead_over_2pi, self._stiffness,
+                              self._damping, mech.J, mech.s_k, mech.q_k, mech.q, mech.qd)
+        return out
 
     def _disturbance_torque_Nm(self, t_s: float) -> np.ndarray:
         torque = np.zeros(N_AXES)
@@ -241,12 +243,15 @@ class Plant:
         commands[:POSITION_AXES] = speed
         commands[5] = torque
         mech = self.mechanism
-        t0 = self.t_s
-        disturbance = self._disturbance_torque_Nm(t0)
-        for j in range(self.n_substeps):
-            forces = self._forces()
-            self.drives.step(commands, forces * self._lead_over_2pi + disturbance)
-            mech.advance(forces, self.dt_sub_s)
+        disturbance = self._disturbance_torque_Nm(self.t_s)
+        (x, w, Ad, Bd, z_speed, speed_mode, kv, kv_int, inv_ke, i_max, w_max) = self.drives.kernel_arguments()
+        kernels.plant_period(self.n_substeps, self.dt_sub_s, x, w, Ad, Bd, z_speed, commands, disturbance,
+                             speed_mode, kv, kv_int, inv_ke, i_max, w_max, self._lead_over_2pi,
+                             self._stiffness, self._damping, mech.A_f, mech.b_f, mech.J, mech.s_k, mech.q_k,
+                             mech.q, mech.qd, self._last_forces)
+        if not (np.all(np.isfinite(mech.q)) and np.all(np.isfinite(x))):
+            raise InputError("plant state", mech.q.tolist(),
+                             "finite values (the simulation diverged: sub-step too large?)", "Plant.step")
         self.step_index += 1
         # Exact kinematics and fresh matrices at t_k+1, for its measurement and period.
         mech.begin_period()
