@@ -7,7 +7,10 @@ Two kinds, told apart by the ``kind`` key:
 * ``single_axis``: one drive with its position controller (Wen Figs. 7-9),
   run by :mod:`pusupu_bringup.single_axis`.
 
-Loading is strict and happens before anything moves: an unknown key, a missing
+Each package parses its own sections (``pusupu_dynamics.scenario_spec``:
+geometry and trajectory; ``pusupu_plant_sim.scenario_spec``: redundancy, load
+cell, disturbances), so the planner and plant nodes read the same file the
+same way. Loading is strict and happens before anything moves: an unknown key, a missing
 key, a value out of range or a trajectory that leaves the stroke, the links'
 reach or the well-conditioned workspace is refused with an
 :class:`~pusupu_common.validation.InputError` naming the file and the key.
@@ -37,12 +40,13 @@ from importlib import resources
 from pathlib import Path
 
 from pusupu_common.config import check_keys, read_yaml
-from pusupu_common.validation import InputError, in_range, non_negative, one_of
+from pusupu_common.validation import InputError, in_range, located, non_negative, one_of
 from pusupu_dynamics.geometry import Geometry
-from pusupu_dynamics.planner import PLANNER_METHODS
-from pusupu_dynamics.trajectory import DouCircle, PoseTrajectory, WaypointTrajectory
-from pusupu_plant_sim.plant import InertiaChange, LoadTorqueStep, PlantConfig, default_plant_config
-from pusupu_plant_sim.sensors import LoadCellParams
+from pusupu_dynamics.planner import PLANNER_METHODS, check_twist
+from pusupu_dynamics.scenario_spec import geometry_from_spec, trajectory_from_spec
+from pusupu_dynamics.trajectory import PoseTrajectory
+from pusupu_plant_sim.plant import PlantConfig
+from pusupu_plant_sim.scenario_spec import plant_config_from_scenario
 
 KINDS = ("robot", "single_axis")
 ROBOT_REQUIRED = {"kind", "description", "control_rate_hz", "settle_s", "geometry", "trajectory",
@@ -111,76 +115,20 @@ def load_robot_scenario(name_or_path: str) -> RobotScenario:
 
 
 def robot_scenario_from_dict(data: dict, path: Path) -> RobotScenario:
+    """Validate a whole robot scenario; each package parses its own sections."""
     where = str(path)
     check_keys(data, ROBOT_REQUIRED, ROBOT_OPTIONAL, where=where)
     rate = in_range("control_rate_hz", data["control_rate_hz"], 10.0, 20000.0, where)
     settle = non_negative("settle_s", data["settle_s"], where)
-    geometry = _geometry(data["geometry"], path)
+    geometry = geometry_from_spec(data["geometry"], path)
     distribution = one_of("distribution", data["distribution"], PLANNER_METHODS, where)
-    redundant = data["redundant"]
-    if not isinstance(redundant, bool):
-        raise InputError("redundant", redundant, "true or false", where)
-    trajectory = _trajectory(data["trajectory"], geometry, f"{where}: trajectory")
-    trajectory.check(geometry, 1.0 / rate)
-    plant = default_plant_config()
-    if "load_cell" in data:
-        cell = data["load_cell"]
-        check_keys(cell, set(), {"noise_std_N", "bias_N", "resolution_N", "seed"}, where=f"{where}: load_cell")
-        plant = dataclasses.replace(plant, load_cell=_wrap(lambda: dataclasses.replace(plant.load_cell, **cell),
-                                                           f"{where}: load_cell"))
-    steps, changes = (), ()
-    if "disturbances" in data:
-        dist = data["disturbances"]
-        check_keys(dist, set(), {"load_torque_steps", "inertia_changes"}, where=f"{where}: disturbances")
-        steps = tuple(_entries(dist.get("load_torque_steps", []), LoadTorqueStep,
-                               {"axis", "time_s", "torque_Nm"}, f"{where}: disturbances.load_torque_steps"))
-        changes = tuple(_entries(dist.get("inertia_changes", []), InertiaChange,
-                                 {"axis", "time_s", "inertia_kg_m2"}, f"{where}: disturbances.inertia_changes"))
-    plant = dataclasses.replace(plant, branch6_connected=redundant, load_torque_steps=steps,
-                                inertia_changes=changes)
+    if not isinstance(data["redundant"], bool):
+        raise InputError("redundant", data["redundant"], "true or false", where)
+    trajectory = trajectory_from_spec(data["trajectory"], geometry, f"{where}: trajectory")
+    located(f"{where}: trajectory", lambda: trajectory.check(geometry, 1.0 / rate))
+    t = trajectory.times(1.0 / rate)
+    check_twist(t, trajectory.sample(t)[0], f"{where}: trajectory")
+    plant = plant_config_from_scenario(data, where)
     return RobotScenario(name=path.stem, source=where, description=str(data["description"]).strip(),
                          geometry=geometry, trajectory=trajectory, control_rate_hz=rate, settle_s=settle,
-                         distribution=distribution, redundant=redundant, plant_config=plant)
-
-
-def _wrap(make, where):
-    try:
-        return make()
-    except InputError as exc:
-        raise InputError(exc.quantity, exc.value, exc.allowed, where) from None
-    except TypeError as exc:
-        raise InputError("keys", str(exc), "the documented keys", where) from None
-
-
-def _entries(items, cls, keys, where):
-    if not isinstance(items, list):
-        raise InputError("value", items, "a list of mappings", where)
-    out = []
-    for i, item in enumerate(items):
-        check_keys(item, keys, where=f"{where}[{i}]")
-        out.append(_wrap(lambda: cls(**item), f"{where}[{i}]"))
-    return out
-
-
-def _geometry(value, path: Path) -> Geometry:
-    if value == "default":
-        return Geometry.default()
-    if not isinstance(value, str):
-        raise InputError("geometry", value, "'default' or a path to a geometry YAML", str(path))
-    geometry_path = Path(value)
-    if not geometry_path.is_absolute():
-        geometry_path = path.parent / geometry_path
-    return Geometry.from_yaml(geometry_path)
-
-
-def _trajectory(spec, geometry: Geometry, where: str) -> PoseTrajectory:
-    if not isinstance(spec, dict) or "type" not in spec:
-        raise InputError("trajectory", spec, "a mapping with a 'type' (dou_circle or waypoints)", where)
-    kind = one_of("type", spec["type"], ("dou_circle", "waypoints"), where)
-    if kind == "dou_circle":
-        check_keys(spec, {"type", "diameter_m", "acceleration_m_s2", "mean_speed_m_s"}, where=where)
-        return _wrap(lambda: DouCircle(geometry, diameter_m=spec["diameter_m"],
-                                       accel_m_s2=spec["acceleration_m_s2"],
-                                       mean_speed_m_s=spec["mean_speed_m_s"]), where)
-    check_keys(spec, {"type", "times_s", "poses"}, where=where)
-    return _wrap(lambda: WaypointTrajectory(spec["times_s"], spec["poses"]), where)
+                         distribution=distribution, redundant=data["redundant"], plant_config=plant)

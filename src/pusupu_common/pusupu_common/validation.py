@@ -122,3 +122,14 @@ def one_of(quantity: str, value: Any, choices: Iterable[str], where: str | None 
     if value not in options:
         raise InputError(quantity, value, "one of " + ", ".join(repr(c) for c in options), where)
     return value
+
+
+def located(where: str, make):
+    """Call ``make()``; an InputError it raises (or a TypeError from unknown
+    keyword arguments) is raised again with ``where`` (a file and section) named."""
+    try:
+        return make()
+    except InputError as exc:
+        raise InputError(exc.quantity, exc.value, exc.allowed, where) from None
+    except TypeError as exc:
+        raise InputError("keys", str(exc), "the documented keys", where) from None

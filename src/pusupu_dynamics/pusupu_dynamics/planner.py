@@ -49,6 +49,16 @@ class SetpointTable:
         return int(self.t_s.shape[0])
 
 
+def check_twist(t_s: np.ndarray, q: np.ndarray, where: str = "planner") -> None:
+    """Refuse a trajectory whose twist gamma moves: the UPU branch holds it."""
+    twist = np.abs(q[:, 5] - q[0, 5])
+    if twist.max() > 1e-9:
+        k = int(np.argmax(twist))
+        raise InputError(f"gamma at t = {t_s[k]:.4f} s", float(q[k, 5]),
+                         f"the start value {q[0, 5]:.6g} rad: the UPU branch holds the twist gamma constant",
+                         where)
+
+
 def plan_setpoints(geometry: Geometry, trajectory: PoseTrajectory, dt_s: float,
                    duration_s: float | None = None, method: str = "wls",
                    redundant: bool = True) -> SetpointTable:
@@ -75,12 +85,7 @@ def plan_setpoints(geometry: Geometry, trajectory: PoseTrajectory, dt_s: float,
     n = int(np.floor(total / dt + 1e-9)) + 1
     t = np.arange(n) * dt
     q, qd, qdd = trajectory.sample(np.minimum(t, end))
-    twist = np.abs(q[:, 5] - q[0, 5])
-    if twist.max() > 1e-9:
-        k = int(np.argmax(twist))
-        raise InputError(f"gamma at t = {t[k]:.4f} s", float(q[k, 5]),
-                         f"the start value {q[0, 5]:.6g} rad: the UPU branch holds the twist gamma constant",
-                         "planner")
+    check_twist(t, q)
     hold = t > end
     qd = np.where(hold[:, None], 0.0, qd)
     qdd = np.where(hold[:, None], 0.0, qdd)

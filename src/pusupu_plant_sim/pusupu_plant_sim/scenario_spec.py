@@ -1,0 +1,53 @@
+"""The plant's sections of a scenario file: ``redundant``, ``load_cell`` and
+``disturbances`` (see ``pusupu_bringup.scenario`` for the whole file).
+
+Strict: unknown or missing keys are errors naming the file and the key::
+
+    redundant: true                  # false: branch 6 disconnected
+    load_cell: {noise_std_N: 0.0, bias_N: 0.0, resolution_N: 0.01, seed: 1}   # any subset
+    disturbances:
+      load_torque_steps: [{axis: 1, time_s: 2.0, torque_Nm: 5.0}]
+      inertia_changes: [{axis: 1, time_s: 0.0, inertia_kg_m2: 5.5e-3}]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from pusupu_common.config import check_keys
+from pusupu_common.validation import InputError, located
+
+from .plant import InertiaChange, LoadTorqueStep, PlantConfig, default_plant_config
+
+
+def _entries(items, cls, keys, where):
+    if not isinstance(items, list):
+        raise InputError("value", items, "a list of mappings", where)
+    out = []
+    for i, item in enumerate(items):
+        check_keys(item, keys, where=f"{where}[{i}]")
+        out.append(located(f"{where}[{i}]", lambda: cls(**item)))
+    return tuple(out)
+
+
+def plant_config_from_scenario(data: dict, where: str) -> PlantConfig:
+    """The PlantConfig a scenario asks for: shipped plant.yaml defaults plus its sections."""
+    redundant = data.get("redundant", True)
+    if not isinstance(redundant, bool):
+        raise InputError("redundant", redundant, "true or false", where)
+    plant = default_plant_config()
+    if "load_cell" in data:
+        cell = data["load_cell"]
+        check_keys(cell, set(), {"noise_std_N", "bias_N", "resolution_N", "seed"}, where=f"{where}: load_cell")
+        plant = dataclasses.replace(plant, load_cell=located(
+            f"{where}: load_cell", lambda: dataclasses.replace(plant.load_cell, **cell)))
+    steps, changes = (), ()
+    if "disturbances" in data:
+        dist = data["disturbances"]
+        check_keys(dist, set(), {"load_torque_steps", "inertia_changes"}, where=f"{where}: disturbances")
+        steps = _entries(dist.get("load_torque_steps", []), LoadTorqueStep, {"axis", "time_s", "torque_Nm"},
+                         f"{where}: disturbances.load_torque_steps")
+        changes = _entries(dist.get("inertia_changes", []), InertiaChange, {"axis", "time_s", "inertia_kg_m2"},
+                           f"{where}: disturbances.inertia_changes")
+    return dataclasses.replace(plant, branch6_connected=redundant, load_torque_steps=steps,
+                               inertia_changes=changes)
