@@ -1,17 +1,28 @@
 """Benchmark (not a test): inverse dynamics + force distribution throughput and single-pose cost.
 
-    ./with-venv python bench/bench_dynamics.py [--batch 10000] [--repeats 7]
+    ./with-venv python bench/bench_dynamics.py [--batch 10000] [--repeats 7] [--calls 10000] [--no-compile]
 
 Prints medians over repeats: samples/s for a batch of random reachable states
 (F', G and the non-redundant, WLS and minimax distributions, condition numbers
 included) and microseconds per call for one pose (what a 1 kHz planner pays per tick).
 Goals (issue 2): >= 100,000 samples/s batched, <= 100 us per single pose.
+
+Then the numba single-sample kernels (pusupu_dynamics.fast): median and p99 over
+``--calls`` timed calls after warm-up (cycling over 100 states, timer overhead included)
+of plant_terms (the plant's per-period need; goal <= 20 us) and of
+single_pose_inverse_dynamics per method (goal <= 100 us), the time to load the compiled
+kernels from numba's cache in this process and, unless --no-compile, the time to compile
+them from scratch (a fresh interpreter with an empty NUMBA_CACHE_DIR).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -52,8 +63,14 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--batch", type=int, default=10000)
     p.add_argument("--repeats", type=int, default=7)
+    p.add_argument("--calls", type=int, default=10000, help="timed single calls per fast kernel")
+    p.add_argument("--no-compile", action="store_true", help="skip timing a from-scratch numba compile")
+    p.add_argument("--warm-only", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     geom = Geometry.default()
+    if args.warm_only:   # used by the compile-time measurement in a fresh interpreter
+        print(warm_all_kernels(geom))
+        return 0
     q, qd, qdd = states(geom, args.batch)
     n = q.shape[0]
     inverse_dynamics(geom, q, qd, qdd)   # warm-up
@@ -64,7 +81,67 @@ def main(argv=None) -> int:
     print(f"single pose (all three distributions): {ts * 1e6:.0f} us per call (goal <= 100)")
     ts1 = median_time(lambda: inverse_dynamics(geom, q1, qd1, qdd1, methods=("wls",)), args.repeats, inner=200)
     print(f"single pose (WLS only): {ts1 * 1e6:.0f} us per call")
+    bench_fast(geom, q, qd, qdd, args.calls, compile_time=not args.no_compile)
     return 0
+
+
+def warm_all_kernels(geom) -> float:
+    """Call every fast kernel once (compiling or loading it from the cache); seconds taken."""
+    t0 = time.perf_counter()
+    from pusupu_dynamics import fast
+    from pusupu_dynamics.kinematics import home_pose
+    pg = fast.pack(geom)
+    q, z = home_pose(geom), np.zeros(6)
+    fast.plant_terms(pg, q, z)
+    for m in ("wls", "non_redundant", "minimax"):
+        fast.single_pose_inverse_dynamics(pg, q, z, z, m)
+    for f in (fast.slider_heights, fast.slider_jacobian, fast.force_matrix, fast.mass_matrix):
+        f(pg, q)
+    fast.bias_force(pg, q, z)
+    fast.generalized_force(pg, q, z, z)
+    return time.perf_counter() - t0
+
+
+def per_call_us(fn, args_list, calls):
+    """Median and p99 [us] of single calls fn(*args) (perf_counter_ns around each call)."""
+    clock = time.perf_counter_ns
+    n_args = len(args_list)
+    for i in range(1000):                       # warm-up
+        fn(*args_list[i % n_args])
+    dt = np.empty(calls)
+    for i in range(calls):
+        a = args_list[i % n_args]
+        t0 = clock()
+        fn(*a)
+        dt[i] = clock() - t0
+    return float(np.median(dt)) * 1e-3, float(np.percentile(dt, 99)) * 1e-3
+
+
+def bench_fast(geom, q, qd, qdd, calls, compile_time=True):
+    if compile_time:
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+            out = subprocess.run([sys.executable, __file__, "--warm-only"], env=env, capture_output=True, text=True,
+                                 check=True)
+        print(f"fast: compile all kernels from scratch (fresh interpreter, empty NUMBA_CACHE_DIR): "
+              f"{float(out.stdout.split()[-1]):.1f} s")
+    tw = warm_all_kernels(geom)
+    from pusupu_dynamics import fast
+    pg = fast.pack(geom)
+    print(f"fast: import + first call of every kernel in this process (cache load; a compile if the cache is "
+          f"cold): {tw * 1e3:.0f} ms")
+    pv = [(pg, q[i].copy(), qd[i].copy()) for i in range(100)]
+    med, p99 = per_call_us(fast.plant_terms, pv, calls)
+    print(f"fast: plant_terms (s, J_A, M, h, G): median {med:.2f} us, p99 {p99:.2f} us over {calls} calls "
+          f"(goal <= 20)")
+    kstates = [(pg.data, a[1], a[2]) for a in pv]
+    med, p99 = per_call_us(fast.plant_terms_kernel, kstates, calls)
+    print(f"fast: plant_terms_kernel (no wrapper): median {med:.2f} us, p99 {p99:.2f} us")
+    for method in ("non_redundant", "wls", "minimax"):
+        sp = [(pg, q[i].copy(), qd[i].copy(), qdd[i].copy(), method) for i in range(100)]
+        med, p99 = per_call_us(fast.single_pose_inverse_dynamics, sp, calls)
+        print(f"fast: single_pose_inverse_dynamics({method!r}): median {med:.2f} us, p99 {p99:.2f} us "
+              f"(goal <= 100)")
 
 
 if __name__ == "__main__":
