@@ -16,7 +16,7 @@ import pytest
 
 from pusupu_common.validation import InputError
 from pusupu_dynamics import fast, kane, kinematics
-from pusupu_dynamics.distribution import Minimax, condition_numbers
+from pusupu_dynamics.distribution import Minimax, condition_numbers, minimax_parameter
 from pusupu_dynamics.inverse_dynamics import inverse_dynamics
 
 RTOL = 1e-9
@@ -122,7 +122,6 @@ def test_distribution_kernels_and_minimax_with_limits(geom, pg, samples):
               .distributions["wls"].tau)
         assert abs(fast.condition_number_kernel(G[k]) - cond[k]) <= RTOL * cond[k]
         # minimax parameter on raw data (not only through tau): same t as the reference
-        from pusupu_dynamics.distribution import minimax_parameter
         a, b = free.tau[k, :6], np.linspace(-1.0, 1.0, 6) + 0.1 * k
         t_ref = float(minimax_parameter(a, b))
         t_fast = fast.minimax_parameter_kernel(a, b)
