@@ -22,7 +22,7 @@ from typing import Callable
 
 import numpy as np
 
-from pusupu_dynamics.planner import SetpointTable, plan_setpoints
+from pusupu_dynamics.planner import SetpointTable, initial_setpoint, plan_setpoints
 from pusupu_force_ctrl import make_force_controller
 from pusupu_plant_sim.plant import Plant, PlantMeasurement, default_plant_config
 from pusupu_position_ctrl import make_position_controller
@@ -58,18 +58,23 @@ class RunRecord:
 
 
 def build_components(scenario: RobotScenario, position_controller: str, force_controller: str,
-                     load_cell_noise_std_N: float | None = None):
-    """Planner table, PMAC controller, DSP controller and plant for a scenario."""
-    dt = 1.0 / scenario.control_rate_hz
+                     load_cell_noise_std_N: float | None = None,
+                     force_controller_overrides: dict | None = None):
+    """Planner table, PMAC controller, DSP controller and plant for a scenario.
+
+    ``force_controller_overrides`` are passed to
+    :func:`pusupu_force_ctrl.make_force_controller` (e.g. candidate gains of a tuner).
+    """
+    dt = scenario.control_period_s
     table = plan_setpoints(scenario.geometry, scenario.trajectory, dt, scenario.duration_s,
                            method=scenario.distribution, redundant=scenario.redundant)
-    plant_config = scenario.plant_config
-    plant = Plant(scenario.geometry, table.pose[0], dt, plant_config,
-                  initial_branch_force_6_N=float(table.branch_force_N[0, 5]))
+    q0, force6_0 = initial_setpoint(scenario.geometry, scenario.trajectory, scenario.distribution,
+                                    scenario.redundant)
+    plant = Plant(scenario.geometry, q0, dt, scenario.plant_config, initial_branch_force_6_N=force6_0)
     if load_cell_noise_std_N is not None:
         plant.set_load_cell_noise(load_cell_noise_std_N)
     pmac = make_position_controller(position_controller, dt, n_axes=POSITION_AXES)
-    dsp = make_force_controller(force_controller, dt)
+    dsp = make_force_controller(force_controller, dt, overrides=force_controller_overrides)
     return table, pmac, dsp, plant
 
 
@@ -87,11 +92,25 @@ def dsp_step(dsp, table: SetpointTable, k: int, meas: PlantMeasurement, redundan
 
 def run_in_process(scenario: RobotScenario, position_controller: str, force_controller: str,
                    load_cell_noise_std_N: float | None = None,
-                   progress: Callable[[int, int], None] | None = None) -> RunRecord:
-    """Run a robot scenario in this process and return every signal."""
+                   progress: Callable[[int, int], None] | None = None,
+                   force_controller_overrides: dict | None = None,
+                   duration_s: float | None = None) -> RunRecord:
+    """Run a robot scenario in this process and return every signal.
+
+    ``force_controller_overrides``: see :func:`build_components`. ``duration_s``
+    (if given, in (0, the scenario's duration]) runs only the first part of the
+    scenario, a short slice for smoke tests: the setpoints are planned for the
+    whole scenario and the record ends at the last tick <= ``duration_s``.
+    """
     table, pmac, dsp, plant = build_components(scenario, position_controller, force_controller,
-                                               load_cell_noise_std_N)
+                                               load_cell_noise_std_N, force_controller_overrides)
     n = table.n_steps
+    if duration_s is not None:
+        if not 0.0 < duration_s <= scenario.duration_s + 1e-9:
+            from pusupu_common.validation import InputError
+            raise InputError("duration_s", duration_s,
+                             f"in (0, {scenario.duration_s:g}] s (the scenario's duration)", "run_in_process")
+        n = min(n, int(np.searchsorted(table.t_s, duration_s + 1e-9)))
     rec = {name: np.empty(shape) for name, shape in (
         ("encoder_position_m", (n, 6)), ("slider_position_m", (n, 6)), ("branch_force_N", (n, 6)),
         ("load_cell_N", (n,)), ("speed_command_rad_s", (n, POSITION_AXES)), ("torque_command_Nm", (n,)),
@@ -115,6 +134,6 @@ def run_in_process(scenario: RobotScenario, position_controller: str, force_cont
         if progress is not None and (k % 100 == 0 or k == n - 1):
             progress(k + 1, n)
     wall = time.perf_counter() - start
-    return RunRecord(t_s=table.t_s, slider_reference_m=table.slider_position_m,
-                     branch_force_reference_N=table.branch_force_N, wall_time_s=wall,
+    return RunRecord(t_s=table.t_s[:n], slider_reference_m=table.slider_position_m[:n],
+                     branch_force_reference_N=table.branch_force_N[:n], wall_time_s=wall,
                      meta={"n_substeps": plant.n_substeps, "dt_sub_s": plant.dt_sub_s}, **rec)

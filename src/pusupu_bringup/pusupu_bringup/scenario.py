@@ -40,6 +40,7 @@ from importlib import resources
 from pathlib import Path
 
 from pusupu_common.config import check_keys, read_yaml
+from pusupu_common.timebase import control_period_s
 from pusupu_common.validation import InputError, in_range, located, non_negative, one_of
 from pusupu_dynamics.geometry import Geometry
 from pusupu_dynamics.planner import PLANNER_METHODS, check_twist
@@ -66,6 +67,11 @@ class RobotScenario:
     distribution: str
     redundant: bool
     plant_config: PlantConfig
+
+    @property
+    def control_period_s(self) -> float:
+        """The lockstep period, a whole number of nanoseconds (pusupu_common.timebase)."""
+        return control_period_s(self.control_rate_hz)
 
     @property
     def duration_s(self) -> float:
@@ -125,8 +131,8 @@ def robot_scenario_from_dict(data: dict, path: Path) -> RobotScenario:
     if not isinstance(data["redundant"], bool):
         raise InputError("redundant", data["redundant"], "true or false", where)
     trajectory = trajectory_from_spec(data["trajectory"], geometry, f"{where}: trajectory")
-    located(f"{where}: trajectory", lambda: trajectory.check(geometry, 1.0 / rate))
-    t = trajectory.times(1.0 / rate)
+    located(f"{where}: trajectory", lambda: trajectory.check(geometry, control_period_s(rate)))
+    t = trajectory.times(control_period_s(rate))
     check_twist(t, trajectory.sample(t)[0], f"{where}: trajectory")
     plant = plant_config_from_scenario(data, where)
     return RobotScenario(name=path.stem, source=where, description=str(data["description"]).strip(),

@@ -97,3 +97,16 @@ def plan_setpoints(geometry: Geometry, trajectory: PoseTrajectory, dt_s: float,
         branch_force_N=np.asarray(dist.branch_force_N), constraint_torque_Nm=np.asarray(dist.constraint_torque_Nm),
         generalized_force=res.F_prime, condition_number=np.asarray(dist.condition_number),
         residual=np.asarray(dist.residual))
+
+
+def initial_setpoint(geometry: Geometry, trajectory: PoseTrajectory, method: str = "wls",
+                     redundant: bool = True) -> tuple[np.ndarray, float]:
+    """The start pose q(0) and branch 6's setpoint F_q6(0): what the plant needs
+    to start in equilibrium. Computed as one row of :func:`plan_setpoints`
+    (same batch code path), so a graph run and an in-process run start alike."""
+    method = one_of("distribution", method, PLANNER_METHODS, "planner")
+    if not redundant:
+        method = "non_redundant"
+    q, qd, qdd = trajectory.sample(np.zeros(1))
+    res = inverse_dynamics(geometry, q, qd, qdd, methods=(method,), t_s=np.zeros(1))
+    return res.q[0].copy(), float(np.asarray(res.distributions[method].branch_force_N)[0, 5])

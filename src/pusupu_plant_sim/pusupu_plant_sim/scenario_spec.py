@@ -51,3 +51,29 @@ def plant_config_from_scenario(data: dict, where: str) -> PlantConfig:
                            f"{where}: disturbances.inertia_changes")
     return dataclasses.replace(plant, branch6_connected=redundant, load_torque_steps=steps,
                                inertia_changes=changes)
+
+
+def plant_from_scenario_file(path, control_period_s: float, load_cell_noise_std_N: float | None = None):
+    """The Plant of a scenario file, started as the in-process engine starts it:
+    at the trajectory's first pose, in equilibrium with branch 6's first setpoint."""
+    from pathlib import Path
+
+    from pusupu_common.config import read_yaml
+    from pusupu_dynamics.planner import initial_setpoint
+    from pusupu_dynamics.scenario_spec import geometry_from_spec, trajectory_from_spec
+
+    from .plant import Plant
+
+    path = Path(path)
+    data = read_yaml(path)
+    for key in ("geometry", "trajectory", "distribution", "redundant"):
+        if key not in data:
+            raise InputError(f"key {key!r}", "missing", "it is required", str(path))
+    geometry = geometry_from_spec(data["geometry"], path)
+    trajectory = trajectory_from_spec(data["trajectory"], geometry, f"{path}: trajectory")
+    config = plant_config_from_scenario(data, str(path))
+    q0, force6_0 = initial_setpoint(geometry, trajectory, data["distribution"], config.branch6_connected)
+    plant = Plant(geometry, q0, control_period_s, config, initial_branch_force_6_N=force6_0)
+    if load_cell_noise_std_N is not None:
+        plant.set_load_cell_noise(load_cell_noise_std_N)
+    return plant, trajectory, data

@@ -1,0 +1,117 @@
+"""The trajectory/dynamics planner node (the host PC's role).
+
+A thin shell over :func:`pusupu_dynamics.planner.plan_setpoints`: on configure
+it plans the whole scenario (Kane inverse dynamics and force distribution for
+every step, refusing bad trajectories before anything moves); once active it
+streams the setpoints of each step k, stamped t_k, ahead of the plant by
+``lookahead_steps`` (as a PMAC motion program's look-ahead buffer), following
+``/clock``: slider references on ``/pusupu/slider_reference``
+(sensor_msgs/JointState: position [m], velocity [m/s]) and the distributed
+branch forces on ``/pusupu/force_setpoint`` (pusupu_msgs/ForceDistribution).
+
+Run: ``python -m pusupu_dynamics.planner_node --ros-args --params-file FILE``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from pusupu_common import lockstep as ls
+from pusupu_common.config import read_yaml
+from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
+from pusupu_common.timebase import control_period_ns
+from pusupu_common.validation import InputError
+from pusupu_msgs.msg import ForceDistribution
+
+from .planner import plan_setpoints
+from .scenario_spec import geometry_from_spec, trajectory_from_spec
+
+METHOD_CODES = {"wls": ForceDistribution.METHOD_WLS, "non_redundant": ForceDistribution.METHOD_NON_REDUNDANT,
+                "minimax": ForceDistribution.METHOD_MINIMAX}
+
+PARAMETERS = {
+    "scenario_file": {"default": "", "description": "scenario YAML (validated by the orchestrator)",
+                      "read_only": True},
+    "control_rate_hz": {"default": 1000.0, "description": "lockstep control rate [Hz]",
+                        "range": (10.0, 20000.0), "read_only": True},
+    "duration_s": {"default": 1.0, "description": "planned duration, trajectory plus settling [s]",
+                   "range": (0.0, 1.0e6), "read_only": True},
+    "lookahead_steps": {"default": 50, "description": "setpoints published ahead of /clock",
+                        "range": (1, 100000)},
+}
+
+
+class PlannerNode(ManagedNode):
+    def __init__(self, **kwargs):
+        super().__init__("planner", PARAMETERS, **kwargs)
+        self.table = None
+        self.published: dict[str, int] = {}
+        self._next = 0
+        self._active = False
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            path = Path(self.param("scenario_file"))
+            data = read_yaml(path)
+            geometry = geometry_from_spec(data["geometry"], path)
+            trajectory = trajectory_from_spec(data["trajectory"], geometry, f"{path}: trajectory")
+            self.dt_ns = control_period_ns(self.param("control_rate_hz"))
+            self.table = plan_setpoints(geometry, trajectory, self.dt_ns * 1e-9, self.param("duration_s"),
+                                        method=data["distribution"], redundant=data["redundant"])
+        except (InputError, KeyError) as exc:
+            self.get_logger().error(f"planning refused: {exc}")
+            self.diagnose("ERROR", f"planning refused: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        self.pub_ref = self.create_publisher(JointState, ls.TOPIC_SLIDER_REFERENCE, ls.DATA_QOS)
+        self.pub_force = self.create_publisher(ForceDistribution, ls.TOPIC_FORCE_SETPOINT, ls.DATA_QOS)
+        self.create_subscription(ClockMsg, ls.TOPIC_CLOCK, self._on_clock, ls.CLOCK_QOS)
+        self.diagnose("OK", "planned", {"steps": self.table.n_steps, "method": self.table.method,
+                                         "max_condition_number": f"{self.table.condition_number.max():.2f}"})
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = True
+        self._stream_until(self.param("lookahead_steps"))
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = False
+        self.diagnose("OK", "deactivated", {f"published {t}": n for t, n in sorted(self.published.items())})
+        return super().on_deactivate(state)
+
+    def _on_clock(self, msg: ClockMsg) -> None:
+        if self._active:
+            self._stream_until(ls.step_of(msg.clock, self.dt_ns) + self.param("lookahead_steps"))
+
+    def _stream_until(self, last_step: int) -> None:
+        t = self.table
+        end = min(last_step, t.n_steps - 1)
+        method = METHOD_CODES[t.method]
+        while self._next <= end:
+            k = self._next
+            stamp = ls.stamp_of(k, self.dt_ns)
+            ref = JointState(name=list(ls.AXIS_NAMES), position=t.slider_position_m[k].tolist(),
+                             velocity=t.slider_velocity_m_s[k].tolist())
+            ref.header.stamp = stamp
+            self.pub_ref.publish(ref)
+            force = ForceDistribution(step=k, method=method, branch_force=t.branch_force_N[k].tolist(),
+                                      constraint_torque=float(t.constraint_torque_Nm[k]),
+                                      generalized_force=t.generalized_force[k].tolist(),
+                                      condition_number=float(t.condition_number[k]),
+                                      residual=float(t.residual[k]))
+            force.header.stamp = stamp
+            self.pub_force.publish(force)
+            for topic in (ls.TOPIC_SLIDER_REFERENCE, ls.TOPIC_FORCE_SETPOINT):
+                self.published[topic] = self.published.get(topic, 0) + 1
+            self._next += 1
+
+
+def run(args=None) -> int:
+    return main(PlannerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(run())

@@ -1,0 +1,70 @@
+"""The ``dsp`` node: force control of the redundant branch 6 (the DSP's role).
+
+A thin shell (see ``pusupu_common.controller_node``): per step it joins the
+load cell (``/pusupu/load_cell``, force.z [N]) and the planner's distributed
+setpoint of branch 6 (``/pusupu/force_setpoint``), runs the force controller
+of this package (``pi``, ``fuzzy_pid`` or ``fofpid``) and publishes the torque
+command of drive 6 [N m] on ``/pusupu/dsp/command``. With ``redundant: false``
+(branch 6 disconnected) it commands zero torque.
+
+Run: ``python -m pusupu_force_ctrl.dsp_node --ros-args --params-file FILE``.
+"""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import WrenchStamped
+
+from pusupu_common import lockstep as ls
+from pusupu_common.controller_node import ControllerRoleNode
+from pusupu_common.node_base import main
+from pusupu_common.validation import finite
+from pusupu_msgs.msg import AxisCommand, ForceDistribution
+
+from .factory import make_force_controller
+
+PARAMETERS = {
+    "controller": {"default": "fofpid", "description": "force controller of branch 6",
+                   "choices": ["pi", "fuzzy_pid", "fofpid"], "read_only": True},
+    "control_rate_hz": {"default": 1000.0, "description": "lockstep control rate [Hz]",
+                        "range": (10.0, 20000.0), "read_only": True},
+    "redundant": {"default": True, "description": "false: branch 6 disconnected, zero torque",
+                  "read_only": True},
+}
+
+
+class DspNode(ControllerRoleNode):
+    measurement_type = WrenchStamped
+    measurement_topic = ls.TOPIC_LOAD_CELL
+    setpoint_type = ForceDistribution
+    setpoint_topic = ls.TOPIC_FORCE_SETPOINT
+    command_topic = ls.TOPIC_DSP_COMMAND
+    state_topic = ls.TOPIC_DSP_STATE
+    mode = AxisCommand.MODE_TORQUE
+    axis_names = [ls.FORCE_AXIS_NAME]
+
+    def __init__(self, **kwargs):
+        super().__init__("dsp", PARAMETERS, **kwargs)
+
+    def build(self, dt_s: float) -> str:
+        name = self.param("controller")
+        self.core = make_force_controller(name, dt_s)
+        self.redundant = bool(self.param("redundant"))
+        return name
+
+    def measurement_of(self, msg: WrenchStamped) -> float:
+        return finite("load cell force [N]", msg.wrench.force.z, "dsp")
+
+    def setpoint_of(self, msg: ForceDistribution) -> float:
+        return finite("branch 6 force setpoint [N]", msg.branch_force[5], "dsp")
+
+    def compute(self, setpoint, measurement):
+        torque = self.core.step(setpoint, measurement) if self.redundant else 0.0
+        return [float(torque)], [setpoint], [measurement], bool(self.core.saturated)
+
+
+def run(args=None) -> int:
+    return main(DspNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(run())

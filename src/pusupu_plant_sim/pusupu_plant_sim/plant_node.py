@@ -1,0 +1,257 @@
+"""The plant simulator node: drives, mechanism and sensors; owns ``/clock``.
+
+A thin shell over :class:`pusupu_plant_sim.plant.Plant`. Lockstep mode
+(default, DESIGN 3): on activation it publishes ``/clock`` and the measurement
+of step 0; whenever the PMAC command and the DSP command of the current step k
+have both arrived it integrates to t_k+1 and publishes ``/clock`` and the
+measurement of step k+1. A command that does not arrive within
+``command_timeout_s`` of wall time is a fault (ERROR on ``/diagnostics``,
+drives stopped), never a silent hold. A command with NaN/Inf or of the wrong
+size is rejected at this boundary, reported and recorded, and stops the run.
+
+Real-time mode (``realtime: true``): a wall-clock timer steps the plant every
+period with the newest commands; a period whose commands have not arrived is
+a deadline miss (the last command is held, for at most ``command_timeout_s``);
+misses and the tick jitter are reported on ``/diagnostics``.
+
+Run: ``python -m pusupu_plant_sim.plant_node --ros-args --params-file FILE``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.clock import Clock, ClockType
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from pusupu_common import lockstep as ls
+from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
+from pusupu_common.timebase import control_period_ns
+from pusupu_common.validation import InputError
+from pusupu_dynamics.kinematics import rotation_matrix
+from pusupu_msgs.msg import AxisCommand
+
+from .scenario_spec import plant_from_scenario_file
+
+PARAMETERS = {
+    "scenario_file": {"default": "", "description": "scenario YAML (validated by the orchestrator)",
+                      "read_only": True},
+    "control_rate_hz": {"default": 1000.0, "description": "lockstep control rate [Hz]",
+                        "range": (10.0, 20000.0), "read_only": True},
+    "n_steps": {"default": 1, "description": "steps to run (t_0 .. t_{n-1})", "range": (1, 100_000_000),
+                "read_only": True},
+    "command_timeout_s": {"default": 5.0, "description": "wall-clock wait for a command before a fault [s]",
+                          "range": (0.001, 600.0)},
+    "load_cell_noise_std_N": {"default": -1.0,
+                              "description": "load-cell noise, 1 sigma [N]; negative: the scenario's value. "
+                                             "Takes effect from the next step.",
+                              "range": (-1.0, 1000.0)},
+    "realtime": {"default": False, "description": "wall-clock stepping instead of lockstep", "read_only": True},
+}
+
+STATUS_PERIOD_S = 1.0
+
+
+def quaternion_of(alpha: float, beta: float, gamma: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of R = Rx(alpha) Ry(beta) Rz(gamma)."""
+    R = rotation_matrix(alpha, beta, gamma)
+    w = math.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2.0
+    if w > 1e-8:
+        return ((R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w), w)
+    x = math.sqrt(max(0.0, 1.0 + R[0, 0] - R[1, 1] - R[2, 2])) / 2.0
+    return (x, (R[0, 1] + R[1, 0]) / (4 * x), (R[0, 2] + R[2, 0]) / (4 * x), (R[2, 1] - R[1, 2]) / (4 * x))
+
+
+class PlantNode(ManagedNode):
+    def __init__(self, **kwargs):
+        super().__init__("plant", PARAMETERS, **kwargs)
+        self.plant = None
+        self.published: dict[str, int] = {}
+        self._joiner = ls.StepJoiner(("pmac", "dsp"))
+        self._active = False
+        self._fault = None
+        self._done = False
+
+    # -- lifecycle ------------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self.dt_ns = control_period_ns(self.param("control_rate_hz"))
+            noise = self.param("load_cell_noise_std_N")
+            self.plant, _, _ = plant_from_scenario_file(self.param("scenario_file"), self.dt_ns * 1e-9,
+                                                        noise if noise >= 0 else None)
+        except InputError as exc:
+            self.get_logger().error(str(exc))
+            self.diagnose("ERROR", f"configuration refused: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        self.n_steps = int(self.param("n_steps"))
+        self.pub_clock = self.create_publisher(ClockMsg, ls.TOPIC_CLOCK, ls.CLOCK_QOS)
+        self.pub_joint = self.create_publisher(JointState, ls.TOPIC_JOINT_STATES, ls.DATA_QOS)
+        self.pub_cell = self.create_publisher(WrenchStamped, ls.TOPIC_LOAD_CELL, ls.DATA_QOS)
+        self.pub_pose = self.create_publisher(PoseStamped, ls.TOPIC_PLATFORM_POSE, ls.DATA_QOS)
+        self.create_subscription(AxisCommand, ls.TOPIC_PMAC_COMMAND, lambda m: self._on_command("pmac", m),
+                                 ls.DATA_QOS)
+        self.create_subscription(AxisCommand, ls.TOPIC_DSP_COMMAND, lambda m: self._on_command("dsp", m),
+                                 ls.DATA_QOS)
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.05, self._watchdog, clock=wall)
+        self.create_timer(STATUS_PERIOD_S, self._status, clock=wall)
+        self._joint = JointState(name=list(ls.AXIS_NAMES))
+        self._cell = WrenchStamped()
+        self._cell.header.frame_id = "branch_6_load_cell"
+        self._pose = PoseStamped()
+        self._pose.header.frame_id = "base"
+        self._realtime = bool(self.param("realtime"))
+        self._misses = 0
+        self._jitter_s: list[float] = []
+        self.diagnose("OK", "configured", {"substeps": self.plant.n_substeps, "n_steps": self.n_steps})
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = True
+        self._waiting_since = time.monotonic()
+        self._publish_measurement()
+        if self._realtime:
+            self._latest: dict[str, AxisCommand] = {}
+            self._next_tick = time.monotonic()
+            self.create_timer(self.dt_ns * 1e-9, self._realtime_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = False
+        self._status()
+        return super().on_deactivate(state)
+
+    def check_parameter(self, name, value):
+        if name == "load_cell_noise_std_N" and value < 0 and self.plant is not None:
+            return "a running plant takes a noise level >= 0 [N]"
+        return None
+
+    def on_parameters_changed(self, changed):
+        if "load_cell_noise_std_N" in changed and self.plant is not None:
+            self.plant.set_load_cell_noise(changed["load_cell_noise_std_N"])
+
+    # -- lockstep -------------------------------------------------------------------
+    def _count(self, topic: str) -> None:
+        self.published[topic] = self.published.get(topic, 0) + 1
+
+    def _publish_measurement(self) -> None:
+        m = self.plant.measure()
+        stamp = ls.stamp_of(m.step, self.dt_ns)
+        self.pub_clock.publish(ClockMsg(clock=stamp))
+        self._count(ls.TOPIC_CLOCK)
+        j = self._joint
+        j.header.stamp = stamp
+        j.position = m.encoder_position_m.tolist()
+        j.velocity = m.encoder_velocity_m_s.tolist()
+        j.effort = m.branch_force_N.tolist()
+        self.pub_joint.publish(j)
+        self._count(ls.TOPIC_JOINT_STATES)
+        c = self._cell
+        c.header.stamp = stamp
+        c.wrench.force.z = float(m.load_cell_N)
+        self.pub_cell.publish(c)
+        self._count(ls.TOPIC_LOAD_CELL)
+        p = self._pose
+        p.header.stamp = stamp
+        q = m.pose
+        p.pose.position.x, p.pose.position.y, p.pose.position.z = float(q[0]), float(q[1]), float(q[2])
+        o = quaternion_of(float(q[3]), float(q[4]), float(q[5]))
+        p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w = o
+        self.pub_pose.publish(p)
+        self._count(ls.TOPIC_PLATFORM_POSE)
+        if m.step >= self.n_steps - 1:
+            self._done = True
+            self.diagnose("OK", "run complete", {"steps": self.n_steps, **self._counts()})
+
+    def _counts(self) -> dict:
+        return {f"published {t}": n for t, n in sorted(self.published.items())}
+
+    def _on_command(self, role: str, msg: AxisCommand) -> None:
+        if not self._active or self._fault or self._done:
+            return
+        if self._realtime:
+            self._latest[role] = msg
+            return
+        k = self.plant.step_index
+        try:
+            step = ls.step_of(msg.header.stamp, self.dt_ns)
+        except InputError as exc:
+            return self._raise_fault(f"{role} command refused: {exc}")
+        if step != k or msg.step != k:
+            return self._raise_fault(f"{role} command for step {msg.step} (stamp step {step}) arrived at step {k}")
+        pair = self._joiner.put(role, k, msg)
+        if pair is not None:
+            self._apply(pair["pmac"], pair["dsp"])
+
+    def _apply(self, pmac: AxisCommand, dsp: AxisCommand) -> None:
+        try:
+            if pmac.mode != AxisCommand.MODE_SPEED or dsp.mode != AxisCommand.MODE_TORQUE:
+                raise InputError("command modes (pmac, dsp)", (pmac.mode, dsp.mode),
+                                 f"({AxisCommand.MODE_SPEED} speed, {AxisCommand.MODE_TORQUE} torque)")
+            if len(dsp.command) != 1:
+                raise InputError("dsp command length", len(dsp.command), "1 (axis 6)")
+            self.plant.step(np.asarray(pmac.command, dtype=float), float(dsp.command[0]))
+        except InputError as exc:
+            return self._raise_fault(f"command rejected at the plant: {exc}")
+        self._waiting_since = time.monotonic()
+        self._publish_measurement()
+
+    def _raise_fault(self, reason: str) -> None:
+        self._fault = reason
+        self.exit_code = 3
+        self.get_logger().error(reason)
+        # A fault stops the drives where they are: nothing more is integrated.
+        self.diagnose("ERROR", reason, {"step": self.plant.step_index, "t_s": self.plant.t_s})
+
+    def _watchdog(self) -> None:
+        if not self._active or self._fault or self._done or self._realtime:
+            return
+        waited = time.monotonic() - self._waiting_since
+        if waited > self.param("command_timeout_s"):
+            missing = self._joiner.missing(self.plant.step_index)
+            self._raise_fault(f"command timeout: no {' and '.join(missing)} command for step "
+                              f"{self.plant.step_index} within {self.param('command_timeout_s')} s")
+
+    # -- real time ------------------------------------------------------------------
+    def _realtime_tick(self) -> None:
+        if not self._active or self._fault or self._done:
+            return
+        now = time.monotonic()
+        self._jitter_s.append(now - self._next_tick)
+        self._next_tick += self.dt_ns * 1e-9
+        k = self.plant.step_index
+        fresh = all(r in self._latest and self._latest[r].step == k for r in ("pmac", "dsp"))
+        if not fresh:
+            self._misses += 1
+            if now - self._waiting_since > self.param("command_timeout_s"):
+                return self._raise_fault(f"command timeout in real time at step {k}")
+            if not all(r in self._latest for r in ("pmac", "dsp")):
+                return
+        else:
+            self._waiting_since = now
+        self._apply(self._latest["pmac"], self._latest["dsp"])
+
+    def _status(self) -> None:
+        if self.plant is None:
+            return
+        values = {"step": self.plant.step_index, "t_s": f"{self.plant.t_s:.6f}", **self._counts()}
+        if self._realtime and self._jitter_s:
+            jit = np.abs(np.array(self._jitter_s))
+            values.update({"deadline_misses": self._misses, "jitter_median_us": f"{np.median(jit) * 1e6:.1f}",
+                           "jitter_p99_us": f"{np.percentile(jit, 99) * 1e6:.1f}"})
+        if self._fault:
+            self.diagnose("ERROR", self._fault, values)
+        else:
+            self.diagnose("OK", "run complete" if self._done else "running", values)
+
+
+def run(args=None) -> int:
+    return main(PlantNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(run())

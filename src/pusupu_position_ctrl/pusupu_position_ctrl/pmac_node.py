@@ -1,0 +1,69 @@
+"""The ``pmac`` node: position control of axes 1-5 (the Delta Tau PMAC's role).
+
+A thin shell (see ``pusupu_common.controller_node``): per step it joins the
+encoder readings (``/pusupu/joint_states``, positions of axes 1-5 [m]) and the
+planner's slider references (``/pusupu/slider_reference``), runs the position
+controller of this package (``three_loop`` or ``imc``) and publishes the speed
+commands [rad/s] on ``/pusupu/pmac/command``.
+
+Run: ``python -m pusupu_position_ctrl.pmac_node --ros-args --params-file FILE``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sensor_msgs.msg import JointState
+
+from pusupu_common import lockstep as ls
+from pusupu_common.controller_node import ControllerRoleNode
+from pusupu_common.node_base import main
+from pusupu_common.validation import finite_array
+from pusupu_msgs.msg import AxisCommand
+
+from . import make_position_controller
+
+N_AXES = 5
+PARAMETERS = {
+    "controller": {"default": "imc", "description": "position controller of axes 1-5",
+                   "choices": ["three_loop", "imc"], "read_only": True},
+    "control_rate_hz": {"default": 1000.0, "description": "lockstep control rate [Hz]",
+                        "range": (10.0, 20000.0), "read_only": True},
+}
+
+
+class PmacNode(ControllerRoleNode):
+    measurement_type = JointState
+    measurement_topic = ls.TOPIC_JOINT_STATES
+    setpoint_type = JointState
+    setpoint_topic = ls.TOPIC_SLIDER_REFERENCE
+    command_topic = ls.TOPIC_PMAC_COMMAND
+    state_topic = ls.TOPIC_PMAC_STATE
+    mode = AxisCommand.MODE_SPEED
+    axis_names = ls.POSITION_AXIS_NAMES
+
+    def __init__(self, **kwargs):
+        super().__init__("pmac", PARAMETERS, **kwargs)
+
+    def build(self, dt_s: float) -> str:
+        name = self.param("controller")
+        self.core = make_position_controller(name, dt_s, n_axes=N_AXES)
+        return name
+
+    def measurement_of(self, msg: JointState) -> np.ndarray:
+        return finite_array("encoder positions [m]", np.asarray(msg.position[:N_AXES]), (N_AXES,), "pmac")
+
+    def setpoint_of(self, msg: JointState) -> np.ndarray:
+        return finite_array("slider references [m]", np.asarray(msg.position[:N_AXES]), (N_AXES,), "pmac")
+
+    def compute(self, setpoint, measurement):
+        speed = self.core.step(setpoint, measurement)
+        saturated = bool(np.any(np.abs(speed) >= self.core.speed_limit_rad_s))
+        return speed.tolist(), setpoint.tolist(), measurement.tolist(), saturated
+
+
+def run(args=None) -> int:
+    return main(PmacNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(run())
