@@ -91,3 +91,16 @@ def plant_period(n_sub, dt_sub, x, w, Ad, Bd, z_speed, cmd, disturbance, speed_m
                 acc += A_f[r, i] * forces[i]
             qd[r] += dt_sub * acc
             q[r] += dt_sub * qd[r]
+
+
+@njit(cache=True)
+def free_dynamics(M, h, G):
+    """A_f = M_ff^-1 G_f(:, :6) and b_f = M_ff^-1 h_f over the free coordinates
+    x, y, z, alpha, beta (the first five): one LU solve for both."""
+    rhs = np.empty((5, 7))
+    for r in range(5):
+        for c in range(6):
+            rhs[r, c] = G[r, c]
+        rhs[r, 6] = h[r]
+    sol = np.linalg.solve(np.ascontiguousarray(M[:5, :5]), rhs)
+    return np.ascontiguousarray(sol[:, :6]), np.ascontiguousarray(sol[:, 6])

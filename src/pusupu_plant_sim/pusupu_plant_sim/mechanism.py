@@ -49,6 +49,8 @@ import numpy as np
 
 from pusupu_common.validation import InputError, finite_array, positive, non_negative
 from pusupu_dynamics import fast, kane, kinematics
+
+from . import kernels
 from pusupu_dynamics.geometry import Geometry
 
 FREE = np.array([0, 1, 2, 3, 4])  # x, y, z, alpha, beta; gamma (5) is held by the UPU
@@ -97,17 +99,15 @@ class MechanismSim:
         to the vectorised Kane model to 1e-9) gives s(q), J_A, M, h and G.
         """
         s, J, M, h, G = fast.plant_terms(self._packed, self.q, self.qd)
-        if not (np.all(np.isfinite(s)) and np.all(np.isfinite(J))):
+        if not math.isfinite(float(s.sum() + J.sum())):
             # Out of reach: let the reference code say which branch and why.
             kinematics.inverse_kinematics(self.geometry, self.q)
             raise InputError("mechanism pose q", self.q.tolist(), "a pose every link can reach")
         self.M, self.h, self.G, self.J = M, h, G, J
         self.q_k = self.q.copy()
         self.s_k = s
-        M_ff = M[np.ix_(FREE, FREE)]
         # q_f'' = A_f F - b_f with A_f = M_ff^-1 G_f(:, :6), b_f = M_ff^-1 h_f
-        self.A_f = np.linalg.solve(M_ff, G[FREE, :6])
-        self.b_f = np.linalg.solve(M_ff, h[FREE])
+        self.A_f, self.b_f = kernels.free_dynamics(M, h, G)
 
     def begin_period(self) -> None:
         """Re-evaluate the frozen matrices at the current state (once per control period)."""
