@@ -313,6 +313,10 @@ class BagWriter:
     def message_count(self) -> int:
         return self._total
 
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
     # -- messages
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
         """Append one serialized (CDR) message of an added topic, logged at ``log_time_ns``
@@ -417,3 +421,33 @@ class BagWriter:
         tmp = self.path / ".metadata.yaml.tmp"
         tmp.write_text(yaml.safe_dump(self._metadata(), sort_keys=False))
         os.replace(tmp, self.path / "metadata.yaml")
+
+
+# --------------------------------------------------------------------------- stamps from CDR
+
+def starts_with_header(type_name: str, dirs: Iterable[Path] | None = None) -> bool:
+    """True when the type's first field is a ``std_msgs/Header`` (so its CDR bytes start,
+    after the 4-byte encapsulation, with the stamp's int32 sec and uint32 nanosec)."""
+    pkg, name = _split_type(type_name)
+    if (pkg, name) == ("rosgraph_msgs", "Clock"):
+        return True          # builtin_interfaces/Time clock: same byte layout at the start
+    f = _msg_file(pkg, name, ".msg", list(share_dirs() if dirs is None else dirs))
+    if f is None:
+        return False
+    for line in f.read_text().splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line or "=" in line:          # blank, comment, constant
+            continue
+        return line.split()[0] in ("std_msgs/Header", "std_msgs/msg/Header", "Header")
+    return False
+
+
+def cdr_stamp_ns(data: bytes) -> int:
+    """The leading ``builtin_interfaces/Time`` of a CDR message (Header stamp, or a Clock)
+    in nanoseconds, read from the bytes without deserializing."""
+    if len(data) < 12:
+        raise InputError("CDR message length", len(data), "at least 12 bytes (encapsulation + stamp)")
+    endian = "<" if data[1] & 1 else ">"      # encapsulation id: CDR_LE = 0x0001, CDR_BE = 0x0000
+    import struct
+    sec, nsec = struct.unpack_from(endian + "iI", data, 4)
+    return sec * 1_000_000_000 + nsec

@@ -272,6 +272,24 @@ class Supervisor:
             raise ChildDied(died)
 
 
+class StopRequested(Exception):
+    """Raised in the orchestrator's main thread by :func:`raise_on_signals`."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        super().__init__(f"stopped by signal {signal.Signals(signum).name}")
+
+
+def raise_on_signals(signals: Iterable[int] = (signal.SIGINT, signal.SIGTERM)) -> None:
+    """Make SIGINT/SIGTERM raise :class:`StopRequested` in the main thread, so the
+    orchestrator's ``try/finally`` runs ``Supervisor.stop()`` (children are in their own
+    sessions and get their signals from there, recorder last, so the bag is closed)."""
+    def handler(signum, frame):
+        raise StopRequested(signum)
+    for s in signals:
+        signal.signal(s, handler)
+
+
 class ChildDied(RuntimeError):
     """One or more children exited while the orchestrator was waiting on them."""
 

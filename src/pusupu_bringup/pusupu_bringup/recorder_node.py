@@ -1,0 +1,247 @@
+"""The ``recorder`` node: every configured topic into a rosbag2-compatible MCAP bag.
+
+A managed (lifecycle) node. ``configure`` opens the bag and subscribes (so DDS matching
+is done before anything is published); ``activate`` starts recording; ``deactivate``
+stops it, flushes and writes the counts file; ``cleanup``, ``shutdown``, SIGINT or
+SIGTERM close the bag (summary, footer, metadata.yaml) and write the counts file.
+
+* Subscriptions take the serialized CDR bytes (``raw=True``) and write them unchanged.
+  QoS: reliable, keep-last ``qos_depth`` (default 5000 = 5 s of a 1 kHz topic), volatile.
+* Log time = the message's header stamp when its type starts with a ``std_msgs/Header``
+  (read from the bytes), else the latest ``/clock`` time received. Nothing stamped
+  before the first ``/clock`` is recorded: messages that arrive before it are held
+  (up to ``pending_limit``) and written once it comes if their stamp is not earlier.
+* Counts per topic (received, recorded, dropped before the first clock, ignored while
+  inactive) are published on ``/diagnostics`` every ``diagnostics_period_s`` and
+  written as JSON to ``counts_path`` (default ``<bag_path>.counts.json``) on
+  deactivate and at close; ``metadata.yaml`` in the bag also has the recorded counts.
+
+Run: ``python -m pusupu_bringup.recorder_node --ros-args --params-file FILE``
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import sys
+from pathlib import Path
+
+from rclpy.clock import Clock, ClockType
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from pusupu_common.config import check_keys, shipped_yaml
+from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main as node_main
+from pusupu_common.validation import InputError
+
+from .recorder import BagWriter, cdr_stamp_ns, offered_qos, starts_with_header
+
+CLOCK_TOPIC = "/clock"
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+
+_DESCRIPTIONS = {
+    "bag_path": ("bag directory to create (must not exist)", {"read_only": True}),
+    "topics": ("topics to record, each 'NAME:TYPE' (TYPE like sensor_msgs/msg/JointState)",
+               {"read_only": True, "type": "string_array"}),
+    "compression": ("MCAP chunk compression", {"read_only": True, "choices": ["zstd", "lz4", "none"]}),
+    "chunk_size_bytes": ("uncompressed MCAP chunk size [bytes]", {"read_only": True, "range": (1024, 1 << 30)}),
+    "flush_period_s": ("wall time after which a non-empty chunk is written [s]", {"range": (0.0, 60.0)}),
+    "qos_depth": ("keep-last depth of each reliable subscription [messages]",
+                  {"read_only": True, "range": (1, 1_000_000)}),
+    "counts_path": ("where the per-topic counts JSON is written (empty: <bag_path>.counts.json)",
+                    {"read_only": True}),
+    "pending_limit": ("messages held while waiting for the first /clock", {"read_only": True, "range": (0, 1_000_000)}),
+    "diagnostics_period_s": ("wall period of the counts status on /diagnostics [s]",
+                             {"read_only": True, "range": (0.05, 60.0)}),
+}
+
+
+def parameter_spec() -> dict:
+    """Spec of the recorder's parameters: defaults from ``config/recorder.yaml``."""
+    defaults = shipped_yaml("pusupu_bringup", "recorder.yaml")
+    check_keys(defaults, set(_DESCRIPTIONS), where="pusupu_bringup/config/recorder.yaml")
+    return {n: {"default": defaults[n], "description": d, **extra} for n, (d, extra) in _DESCRIPTIONS.items()}
+
+
+def parse_topics(entries: list[str]) -> list[tuple[str, str]]:
+    """``["NAME:TYPE", ...]`` -> ``[(NAME, TYPE), ...]``, refusing malformed entries."""
+    out, seen = [], set()
+    for e in entries:
+        name, sep, tname = e.partition(":")
+        if not sep or not name.startswith("/") or tname.count("/") != 2 or "/msg/" not in tname:
+            raise InputError("topics entry", e, "'NAME:TYPE' like '/joint_states:sensor_msgs/msg/JointState'")
+        if name in seen:
+            raise InputError("topics entry", e, "each topic once")
+        seen.add(name)
+        out.append((name, tname))
+    return out
+
+
+def _msg_class(type_name: str):
+    pkg, _, name = type_name.split("/")
+    try:
+        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    except (ImportError, AttributeError):
+        raise InputError("message type", type_name, "a message type installed in this environment") from None
+
+
+class RecorderNode(ManagedNode):
+    def __init__(self, **kwargs):
+        super().__init__("recorder", parameter_spec(), **kwargs)
+        self._writer: BagWriter | None = None
+        self._subs = []
+        self._timer = None
+        self._active = False
+        self._topics: list[tuple[str, str]] = []
+        self._has_header: dict[str, bool] = {}
+        self._record: set[str] = set()
+        self._first_clock_ns: int | None = None
+        self._last_clock_ns: int | None = None
+        self._pending: list[tuple[str, bytes, int]] = []
+        self.received: dict[str, int] = {}
+        self.dropped_before_clock: dict[str, int] = {}
+        self.ignored_inactive: dict[str, int] = {}
+        self._counts_written_closed = False
+
+    # -- lifecycle
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            bag_path = self.param("bag_path")
+            if not bag_path:
+                raise InputError("bag_path", bag_path, "a bag directory path")
+            self._topics = parse_topics(list(self.param("topics")))
+            classes = {t: _msg_class(tn) for t, tn in self._topics}
+            self._writer = BagWriter(bag_path, compression=self.param("compression"),
+                                     chunk_size_bytes=self.param("chunk_size_bytes"),
+                                     flush_period_s=self.param("flush_period_s"))
+        except (InputError, OSError) as exc:
+            self.get_logger().error(f"cannot configure: {exc}")
+            self.diagnose("ERROR", f"cannot configure: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        depth = int(self.param("qos_depth"))
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+        wanted = dict(self._topics)
+        if CLOCK_TOPIC not in wanted:
+            wanted_sub = list(self._topics) + [(CLOCK_TOPIC, CLOCK_TYPE)]
+            classes[CLOCK_TOPIC] = _msg_class(CLOCK_TYPE)
+        else:
+            wanted_sub = list(self._topics)
+        for topic, tname in self._topics:
+            self._writer.add_topic(topic, tname, self._offered(topic, depth))
+        self._record = set(wanted)
+        for topic, tname in wanted_sub:
+            self._has_header[topic] = starts_with_header(tname)
+            for d in (self.received, self.dropped_before_clock, self.ignored_inactive):
+                d[topic] = 0
+            self._subs.append(self.create_subscription(
+                classes[topic], topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True))
+        self._timer = self.create_timer(float(self.param("diagnostics_period_s")), self._on_timer,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"bag {bag_path}: {len(self._topics)} topics, configured")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = True
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = False
+        if self._writer is not None:
+            self._writer.flush()
+        self.write_counts()
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._close()
+        for s in self._subs:
+            self.destroy_subscription(s)
+        self._subs = []
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_exit(self) -> None:
+        self._active = False
+        self._close()
+
+    # -- messages
+    def _offered(self, topic: str, depth: int) -> list[dict]:
+        """Offered QoS of the publishers seen now (rosbag2 records them), else ours."""
+        out = []
+        for info in self.get_publishers_info_by_topic(topic):
+            q = info.qos_profile
+            out.append(offered_qos(reliability=q.reliability.name.lower(), durability=q.durability.name.lower(),
+                                   history=q.history.name.lower(), depth=q.depth))
+        return out or [offered_qos(depth=depth)]
+
+    def _on_message(self, topic: str, data: bytes) -> None:
+        self.received[topic] += 1
+        if not self._active or self._writer is None:
+            self.ignored_inactive[topic] += 1
+            return
+        stamp = cdr_stamp_ns(data) if self._has_header[topic] else None
+        if topic == CLOCK_TOPIC:
+            self._last_clock_ns = stamp
+            if self._first_clock_ns is None:
+                self._first_clock_ns = stamp
+                pending, self._pending = self._pending, []
+                for t, d, s in pending:
+                    self._write(t, d, s)
+        if self._first_clock_ns is None:
+            if stamp is not None and len(self._pending) < int(self.param("pending_limit")):
+                self._pending.append((topic, bytes(data), stamp))
+            else:
+                self.dropped_before_clock[topic] += 1
+            return
+        self._write(topic, data, stamp if stamp is not None else self._last_clock_ns)
+
+    def _write(self, topic: str, data: bytes, log_time_ns: int) -> None:
+        if topic not in self._record:
+            return
+        if log_time_ns < self._first_clock_ns:
+            self.dropped_before_clock[topic] += 1
+            return
+        self._writer.write(topic, data, log_time_ns)
+
+    def _on_timer(self) -> None:
+        if self._writer is not None and not self._writer.closed:
+            self._writer.maybe_flush()
+            self.diagnose("OK", "recording" if self._active else "not recording",
+                          {f"recorded {t}": n for t, n in self._writer.counts.items()}, name="counts")
+
+    # -- counts and close
+    def counts(self) -> dict:
+        return {
+            "bag": str(self._writer.path) if self._writer else "",
+            "closed": bool(self._writer and self._writer.closed),
+            "first_clock_ns": self._first_clock_ns,
+            "recorded": self._writer.counts if self._writer else {},
+            "received": dict(self.received),
+            "dropped_before_clock": dict(self.dropped_before_clock),
+            "ignored_inactive": dict(self.ignored_inactive),
+        }
+
+    def write_counts(self) -> Path | None:
+        if self._writer is None:
+            return None
+        path = Path(self.param("counts_path") or f"{self._writer.path}.counts.json")
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(self.counts(), indent=2))
+        os.replace(tmp, path)
+        return path
+
+    def _close(self) -> None:
+        if self._writer is not None and not self._writer.closed:
+            summary = self._writer.close()
+            self.write_counts()
+            self.get_logger().info(f"bag {summary.path} closed: {summary.message_count} messages")
+
+
+def main(args: list[str] | None = None) -> int:
+    return node_main(RecorderNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,280 @@
+"""Base for pusupu's managed nodes (the one module of pusupu_common that imports rclpy).
+
+:class:`ManagedNode` is an ``rclpy.lifecycle.LifecycleNode`` that
+
+* declares its parameters from a spec dict, each with a ``ParameterDescriptor``
+  (description, ``FloatingPointRange``/``IntegerRange``, ``read_only``, allowed values
+  for strings), so ``ros2 param describe`` shows them; values given by a YAML file in the
+  standard form (``node_name: {ros__parameters: {...}}``, or ``/**``) passed with
+  ``--ros-args --params-file FILE`` override the defaults; a key in that file that the
+  node does not declare is an error, as everywhere in pusupu;
+* uses sim time unless told otherwise (``use_sim_time`` defaults to True, DESIGN 3);
+* publishes ``diagnostic_msgs/DiagnosticArray`` on ``/diagnostics``
+  (:meth:`ManagedNode.diagnose`);
+* lets a subclass accept or refuse a run-time parameter change with a reason
+  (:meth:`ManagedNode.check_parameter`) and apply accepted ones
+  (:meth:`ManagedNode.on_parameters_changed`);
+* has one exit hook (:meth:`ManagedNode.on_exit`) that :func:`main` always calls, after
+  SIGINT/SIGTERM too, so files are closed.
+
+:func:`main` runs a node class with the SingleThreadedExecutor (``executor="events"``
+selects rclpy's EventsExecutor, see :func:`make_executor` for why it is not the default)
+and shuts down cleanly on SIGINT/SIGTERM.
+
+Spec format (defaults come from the package's shipped YAML, not from code)::
+
+    {"noise_std_N": {"default": 0.5, "description": "load-cell noise, 1 sigma [N]",
+                     "range": (0.0, 50.0), "read_only": False},
+     "mode": {"default": "speed", "description": "...", "choices": ["speed", "torque"]}}
+
+``range`` is ``(lo, hi)`` or ``(lo, hi, step)``; a float default gives a
+FloatingPointRange, an int default an IntegerRange.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.parameter import Parameter
+
+from .config import check_keys, read_yaml
+from .validation import InputError
+
+__all__ = ["ManagedNode", "main", "make_executor", "read_params_file", "write_params_file",
+           "params_file_args", "SPEC_KEYS", "TransitionCallbackReturn", "LifecycleState"]
+
+SPEC_KEYS = frozenset({"default", "description", "range", "read_only", "choices", "type"})
+# "type" is needed only for an empty-list default, whose element type cannot be inferred
+_ARRAY_TYPES = {"string_array": Parameter.Type.STRING_ARRAY, "double_array": Parameter.Type.DOUBLE_ARRAY,
+                "integer_array": Parameter.Type.INTEGER_ARRAY, "bool_array": Parameter.Type.BOOL_ARRAY}
+_LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
+           "ERROR": DiagnosticStatus.ERROR, "STALE": DiagnosticStatus.STALE}
+# parameters every rclpy node may receive from a params file without declaring them itself
+_STANDARD_PARAMS = frozenset({"use_sim_time", "start_type_description_service"})
+
+
+# --------------------------------------------------------------------------- params files
+
+def read_params_file(path: str | Path, node_name: str) -> dict:
+    """The ``ros__parameters`` for ``node_name`` in a standard ROS params file (entries
+    under ``/**`` and under the node's name, the latter winning), checked for shape."""
+    data = read_yaml(path)
+    out: dict = {}
+    for key in ("/**", node_name, "/" + node_name.lstrip("/")):
+        if key in data:
+            section = data[key]
+            check_keys(section, {"ros__parameters"}, where=f"{path}: {key}")
+            params = section["ros__parameters"]
+            if not isinstance(params, Mapping):
+                raise InputError(f"{key}.ros__parameters", params, "a mapping of parameter names to values", str(path))
+            out.update(params)
+    return out
+
+
+def write_params_file(path: str | Path, params_by_node: Mapping[str, Mapping[str, Any]]) -> Path:
+    """Write a standard ROS params file ``{node: {ros__parameters: {...}}}``."""
+    import yaml
+    path = Path(path)
+    path.write_text(yaml.safe_dump({n: {"ros__parameters": dict(p)} for n, p in params_by_node.items()},
+                                   sort_keys=False))
+    return path
+
+
+def params_file_args(path: str | Path) -> list[str]:
+    """Command-line arguments that hand a params file to a node."""
+    return ["--ros-args", "--params-file", str(path)]
+
+
+# --------------------------------------------------------------------------- the node
+
+def _descriptor(name: str, spec: Mapping[str, Any]) -> tuple[Any, ParameterDescriptor]:
+    check_keys(spec, {"default", "description"}, SPEC_KEYS - {"default", "description"}, where=f"parameter {name}")
+    default = spec["default"]
+    d = ParameterDescriptor(name=name, description=str(spec["description"]),
+                            read_only=bool(spec.get("read_only", False)))
+    if "range" in spec:
+        r = tuple(spec["range"])
+        if len(r) not in (2, 3) or r[0] > r[1]:
+            raise InputError(f"range of parameter {name}", r, "(lo, hi) or (lo, hi, step) with lo <= hi")
+        if isinstance(default, bool) or not isinstance(default, (int, float)):
+            raise InputError(f"range of parameter {name}", r, "only for int or float parameters")
+        if isinstance(default, int):
+            d.integer_range = [IntegerRange(from_value=int(r[0]), to_value=int(r[1]),
+                                            step=int(r[2]) if len(r) == 3 else 0)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(r[0]), to_value=float(r[1]),
+                                                         step=float(r[2]) if len(r) == 3 else 0.0)]
+    if "choices" in spec:
+        d.additional_constraints = "one of: " + ", ".join(map(str, spec["choices"]))
+    return default, d
+
+
+class ManagedNode(LifecycleNode):
+    """A pusupu lifecycle node: parameters from a spec, /diagnostics, sim time, hooks.
+
+    Args:
+        node_name: the ROS node name.
+        parameter_spec: ``{name: {"default", "description", ["range"], ["read_only"], ["choices"]}}``.
+        use_sim_time: default for ``use_sim_time`` when neither the command line nor a
+            params file sets it.
+        **kwargs: passed to ``LifecycleNode`` (namespace, cli_args, parameter_overrides, ...).
+    """
+
+    def __init__(self, node_name: str, parameter_spec: Mapping[str, Mapping[str, Any]] | None = None,
+                 *, use_sim_time: bool = True, **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.exit_code = 0
+        self._exited = False
+        self._spec = dict(parameter_spec or {})
+        self._choices = {n: list(s["choices"]) for n, s in self._spec.items() if "choices" in s}
+        if "use_sim_time" not in self._parameter_overrides:
+            self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, bool(use_sim_time))])
+        unknown = sorted(set(self._parameter_overrides) - set(self._spec) - _STANDARD_PARAMS)
+        if unknown:
+            raise InputError(f"parameter {unknown[0]!r} of node {self.get_name()}",
+                             self._parameter_overrides[unknown[0]].value,
+                             "one of the declared parameters: " + ", ".join(sorted(self._spec)))
+        for name, spec in self._spec.items():
+            default, descriptor = _descriptor(name, spec)
+            if "type" in spec:
+                if spec["type"] not in _ARRAY_TYPES:
+                    raise InputError(f"type of parameter {name}", spec["type"], "one of " + ", ".join(_ARRAY_TYPES))
+                ptype = _ARRAY_TYPES[spec["type"]]
+                self.declare_parameter(name, ptype, descriptor)
+                if name not in self._parameter_overrides:
+                    self.set_parameters([Parameter(name, ptype, list(default))])
+            else:
+                self.declare_parameter(name, default, descriptor)
+            self._check_choice(name, self.get_parameter(name).value, raise_=True)
+        self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._post_set_parameters)
+
+    # -- parameters
+    def param(self, name: str) -> Any:
+        """Current value of a declared parameter."""
+        return self.get_parameter(name).value
+
+    def params(self) -> dict[str, Any]:
+        """Current values of every parameter of the spec."""
+        return {n: self.param(n) for n in self._spec}
+
+    def check_parameter(self, name: str, value: Any) -> str | None:
+        """Hook: return a reason to refuse a run-time change of ``name`` to ``value``, or
+        None to accept. Ranges, types and read_only are already enforced by rclpy."""
+        return None
+
+    def on_parameters_changed(self, changed: dict[str, Any]) -> None:
+        """Hook: apply accepted run-time changes (called after they are set)."""
+
+    def _check_choice(self, name: str, value: Any, raise_: bool = False) -> str | None:
+        if name in self._choices and value not in self._choices[name]:
+            reason = f"{name} = {value!r} is not allowed; allowed: one of {self._choices[name]}"
+            if raise_:
+                raise InputError(name, value, f"one of {self._choices[name]}", self.get_name())
+            return reason
+        return None
+
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        for p in parameters:
+            if p.name not in self._spec:
+                continue
+            reason = self._check_choice(p.name, p.value) or self.check_parameter(p.name, p.value)
+            if reason:
+                self.get_logger().warning(f"refused parameter change: {reason}")
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _post_set_parameters(self, parameters: list[Parameter]) -> None:
+        changed = {p.name: p.value for p in parameters if p.name in self._spec}
+        if changed:
+            self.on_parameters_changed(changed)
+
+    # -- diagnostics
+    def diagnose(self, level: str, message: str, values: Mapping[str, Any] | None = None,
+                 name: str | None = None) -> DiagnosticStatus:
+        """Publish one status (level ``OK``, ``WARN``, ``ERROR`` or ``STALE``) with
+        key-values on ``/diagnostics``, stamped with the node's clock (sim time)."""
+        if level not in _LEVELS:
+            raise InputError("diagnostic level", level, "one of " + ", ".join(_LEVELS))
+        status = DiagnosticStatus(level=_LEVELS[level], name=f"{self.get_name()}: {name or self.get_name()}",
+                                  message=str(message), hardware_id=self.get_fully_qualified_name(),
+                                  values=[KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()])
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(arr)
+        return status
+
+    # -- exit
+    def on_exit(self) -> None:
+        """Hook: release resources (close files). Called once, by :func:`main` after the
+        executor stops (signal, shutdown) and by the shutdown transition."""
+
+    def exit(self) -> None:
+        """Run :meth:`on_exit` once."""
+        if not self._exited:
+            self._exited = True
+            self.on_exit()
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.exit()
+        return super().on_shutdown(state)
+
+
+# --------------------------------------------------------------------------- main
+
+def make_executor(kind: str = "single", context=None):
+    """``events``: rclpy's EventsExecutor (lower tail latency on publish/subscribe);
+    ``single``: the SingleThreadedExecutor, also used when the EventsExecutor is not
+    available.
+
+    The default is ``single`` for managed nodes: with the Jazzy PyPI wheels (rclpy
+    7.1.6) a LifecycleNode spun by the EventsExecutor never answered ``get_state`` and
+    did not stop on SIGINT (seen here), so the lifecycle services would be dead."""
+    if kind not in ("events", "single"):
+        raise InputError("executor", kind, "events or single")
+    if kind == "events":
+        try:
+            from rclpy.experimental.events_executor import EventsExecutor
+            return EventsExecutor(context=context)
+        except (ImportError, AttributeError):
+            pass
+    return SingleThreadedExecutor(context=context)
+
+
+def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = None,
+         executor: str = "single", **node_kwargs) -> int:
+    """Run one node until SIGINT/SIGTERM (rclpy's handlers shut the context down, the
+    executor returns), then call its exit hook, destroy it and shut rclpy down.
+    Returns the node's ``exit_code`` (0 unless the node set it)."""
+    rclpy.init(args=list(sys.argv if args is None else args))
+    node = None
+    try:
+        node = node_factory(**node_kwargs)
+        ex = make_executor(executor)
+        ex.add_node(node)
+        try:
+            ex.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            node.exit()
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            try:
+                node.destroy_node()
+            except Exception:  # noqa: BLE001 - context may already be gone
+                pass
+        rclpy.try_shutdown()
+    return int(node.exit_code) if node is not None else 1

@@ -1,0 +1,48 @@
+"""Test helper: the orchestrator's skeleton on top of Supervisor.
+
+    python mini_orchestrator.py PARAMS_FILE REPORT_JSON
+Starts recorder + talker, configures and activates them, prints "running", waits;
+on SIGINT/SIGTERM stops every child (recorder last) and writes the exit codes.
+"""
+import json
+import sys
+import time
+from pathlib import Path
+
+from pusupu_bringup.supervisor import ChildSpec, StopRequested, Supervisor, raise_on_signals
+from pusupu_common.node_base import params_file_args
+
+HERE = Path(__file__).resolve().parent
+
+
+def main() -> int:
+    params, report = sys.argv[1], sys.argv[2]
+    raise_on_signals()
+    sup = Supervisor([
+        ChildSpec.module("recorder", "pusupu_bringup.recorder_node", *params_file_args(params)),
+        ChildSpec("talker", [sys.executable, str(HERE / "talker.py"), *params_file_args(params)]),
+    ])
+    reason = "finished"
+    try:
+        sup.start()
+        sup.wait_for_nodes(timeout_s=20)
+        sup.transition_all("configure")
+        sup.transition_all("activate")
+        print("running", flush=True)
+        while True:
+            died = sup.poll()
+            if died:
+                reason = f"died: {died}"
+                break
+            time.sleep(0.05)
+    except StopRequested as exc:
+        reason = str(exc)
+    finally:
+        codes = sup.stop()
+        sup.close()
+        Path(report).write_text(json.dumps({"reason": reason, "exit_codes": codes, "domain": sup.domain_id}))
+    return 0 if reason.startswith("stopped") else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,166 @@
+"""The supervisor with real processes and real DDS: a 1 kHz talker and the recorder node
+as children; lifecycle through the standard services; published == recorded; a child
+killed with SIGKILL is reported and leaves a readable bag; SIGTERM of an orchestrator
+stops every child and leaves a closed, valid bag."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pusupu_bringup import bag
+from pusupu_bringup.supervisor import ChildDied, ChildSpec, Supervisor, reserve_domain_id
+from pusupu_common.node_base import params_file_args, write_params_file
+
+HELPERS = Path(__file__).resolve().parent / "helpers"
+TOPICS = ["/clock:rosgraph_msgs/msg/Clock", "/joint_states:sensor_msgs/msg/JointState"]
+T0_NS = 1_000_000_000      # talker's first tick: t0_s = 1.0
+DT_NS = 1_000_000          # 1 kHz
+
+
+def _graph(tmp_path, count=1000, **recorder):
+    bag_dir = tmp_path / "bag"
+    out = tmp_path / "published.json"
+    params = write_params_file(tmp_path / "params.yaml", {
+        "recorder": {"bag_path": str(bag_dir), "topics": TOPICS, "flush_period_s": 0.2, **recorder},
+        "talker": {"count": count, "out_path": str(out), "rate_hz": 1000.0, "t0_s": T0_NS / 1e9},
+    })
+    specs = [ChildSpec.module("recorder", "pusupu_bringup.recorder_node", *params_file_args(params)),
+             ChildSpec("talker", [sys.executable, str(HELPERS / "talker.py"), *params_file_args(params)])]
+    return bag_dir, out, params, specs
+
+
+def _wait_file(path: Path, sup: Supervisor, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not path.exists():
+        sup._raise_if_died()
+        assert time.monotonic() < deadline, f"{path} not written within {timeout_s} s"
+        time.sleep(0.05)
+
+
+def test_domain_reservation_is_exclusive():
+    a = reserve_domain_id(respect_env=False, candidates=[200, 201])
+    b = reserve_domain_id(respect_env=False, candidates=[200, 201])
+    assert {a.domain_id, b.domain_id} == {200, 201}
+    with pytest.raises(RuntimeError):
+        reserve_domain_id(respect_env=False, candidates=[a.domain_id])
+    a.release()
+    c = reserve_domain_id(respect_env=False, candidates=[a.domain_id])
+    assert c.domain_id == a.domain_id
+    b.release(), c.release()
+
+
+def test_stop_escalates_and_reports_exit_codes(tmp_path, ros_env, supervisors):
+    # a child that ignores SIGINT and SIGTERM must still be stopped (SIGKILL)
+    stubborn = "import signal,time; [signal.signal(s, signal.SIG_IGN) for s in (2, 15)]; print('ok', flush=True); time.sleep(60)"
+    sup = Supervisor([ChildSpec("quick", [sys.executable, "-c", "import time; time.sleep(60)"]),
+                      ChildSpec("stubborn", [sys.executable, "-c", stubborn]),
+                      ChildSpec("fails", [sys.executable, "-c", "raise SystemExit(3)"])], domain_id=ros_env)
+    supervisors.append(sup)
+    sup.start()
+    time.sleep(0.5)
+    died = sup.poll()
+    assert [(d.name, d.returncode) for d in died] == [("fails", 3)] and 0 < died[0].after_s < 5
+    t = time.monotonic()
+    codes = sup.stop(sigint_timeout_s=0.5, sigterm_timeout_s=0.5)
+    assert codes == {"quick": -signal.SIGINT, "stubborn": -signal.SIGKILL, "fails": 3}
+    assert time.monotonic() - t < 5
+
+
+@pytest.mark.slow
+def test_graph_records_every_message_in_sim_time(tmp_path, ros_env, supervisors):
+    t_start = time.monotonic()
+    bag_dir, out, params, specs = _graph(tmp_path, count=1000)
+    sup = Supervisor(specs, domain_id=ros_env)
+    supervisors.append(sup)
+    sup.start()
+    sup.wait_for_nodes(timeout_s=20)
+    assert sup.ros().get_state("recorder") == "unconfigured"
+    assert sup.transition_all("configure") == {"recorder": "inactive", "talker": "inactive"}
+    assert sup.transition_all("activate") == {"recorder": "active", "talker": "active"}
+    _wait_file(out, sup, timeout_s=15)
+    published = json.loads(out.read_text())["published"]
+    time.sleep(0.5)     # let the last reliable samples arrive (1 ms apart, local)
+    assert sup.transition_all("deactivate", names=["talker", "recorder"]) == {"talker": "inactive", "recorder": "inactive"}
+    counts = json.loads(Path(f"{bag_dir}.counts.json").read_text())
+    codes = sup.stop()
+    assert codes == {"recorder": 0, "talker": 0}
+
+    assert counts["recorded"] == published == {"/clock": 1000, "/joint_states": 1000}
+    assert counts["dropped_before_clock"] == {"/clock": 0, "/joint_states": 0}
+    assert counts["first_clock_ns"] == T0_NS
+    assert bag.has_summary(bag_dir / "bag_0.mcap")
+    contents = bag.read_bag_contents(bag_dir)
+    assert not contents.truncated and contents.counts() == published
+    assert contents.types == {"/clock": "rosgraph_msgs/msg/Clock", "/joint_states": "sensor_msgs/msg/JointState"}
+    js = contents.messages["/joint_states"]
+    # log time = header stamp = sim time t_k, exactly (integers)
+    assert [t for t, _ in js] == [T0_NS + k * DT_NS for k in range(1000)]
+    assert all(t == bag.stamp_ns(m) for t, m in js)
+    assert [m.position[0] for _, m in js] == [float(k) for k in range(1000)]
+    clk = contents.messages["/clock"]
+    assert [t for t, _ in clk] == [T0_NS + k * DT_NS for k in range(1000)]
+    meta = bag.read_metadata(bag_dir)
+    assert meta["message_count"] == 2000
+    offered = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
+               for t in meta["topics_with_message_count"]}
+    assert offered["/joint_states"][0]["reliability"] == "reliable"   # the talker's offer, seen at configure
+    assert time.monotonic() - t_start < 30
+
+
+@pytest.mark.slow
+def test_sigkilled_recorder_is_reported_and_bag_readable(tmp_path, ros_env, supervisors):
+    bag_dir, out, params, specs = _graph(tmp_path, count=4000)
+    sup = Supervisor(specs, domain_id=ros_env)
+    supervisors.append(sup)
+    sup.start()
+    sup.wait_for_nodes(timeout_s=20)
+    sup.transition_all("configure")
+    sup.transition_all("activate")
+    time.sleep(1.5)                                  # ~1.5 s of 4 s recorded, chunks every 0.2 s
+    os.kill(sup.children["recorder"].proc.pid, signal.SIGKILL)
+    deadline = time.monotonic() + 5
+    died = []
+    while not died and time.monotonic() < deadline:
+        died = sup.poll()
+        time.sleep(0.02)
+    assert [(d.name, d.returncode) for d in died] == [("recorder", -signal.SIGKILL)]
+    with pytest.raises(ChildDied, match="recorder"):
+        sup.children["recorder"].returncode = None   # make it reportable again
+        sup._raise_if_died()
+    assert sup.stop()["talker"] == 0
+
+    assert not bag.has_summary(bag_dir / "bag_0.mcap")
+    contents = bag.read_bag_contents(bag_dir)
+    js = contents.messages["/joint_states"]
+    # every message up to the last flushed chunk, contiguous from the first tick
+    assert len(js) > 200, "expected several 0.2 s chunks before the kill"
+    assert [t for t, _ in js] == [T0_NS + k * DT_NS for k in range(len(js))]
+    assert len(js) < 4000
+    assert bag.read_metadata(bag_dir)["message_count"] <= contents.counts()["/joint_states"] + contents.counts()["/clock"]
+
+
+@pytest.mark.slow
+def test_sigterm_of_orchestrator_stops_children_and_closes_bag(tmp_path, ros_env, spawn):
+    bag_dir, out, params, _ = _graph(tmp_path, count=100_000)    # would run 100 s
+    report = tmp_path / "report.json"
+    p = spawn([sys.executable, str(HELPERS / "mini_orchestrator.py"), str(params), str(report)],
+              stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "running"
+    time.sleep(1.0)
+    p.send_signal(signal.SIGTERM)
+    assert p.wait(timeout=20) == 0
+    rep = json.loads(report.read_text())
+    assert rep["reason"] == "stopped by signal SIGTERM" and rep["domain"] == ros_env
+    assert rep["exit_codes"] == {"recorder": 0, "talker": 0}
+    assert bag.has_summary(bag_dir / "bag_0.mcap")          # closed properly by SIGINT
+    contents = bag.read_bag_contents(bag_dir)
+    n = contents.counts()["/joint_states"]
+    assert 300 < n < 100_000 and not contents.truncated
+    assert bag.read_metadata(bag_dir)["message_count"] == n + contents.counts()["/clock"]
