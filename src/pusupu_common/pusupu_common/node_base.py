@@ -34,6 +34,7 @@ FloatingPointRange, an int default an IntegerRange.
 from __future__ import annotations
 
 import sys
+import traceback
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
@@ -155,8 +156,42 @@ class ManagedNode(LifecycleNode):
                 self.declare_parameter(name, default, descriptor)
             self._check_choice(name, self.get_parameter(name).value, raise_=True)
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._guard_lifecycle()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
+
+    # -- lifecycle guards
+    def _guard_lifecycle(self) -> None:
+        """Two fixes over rclpy 7.1.6's LifecycleNode: a ``change_state`` request for a
+        transition not valid in the current state raises inside the service callback
+        and kills the executor (the node dies); here it answers ``success=False``. And
+        an exception in a transition callback is turned into ERROR silently; here it is
+        logged first."""
+        srv = getattr(self, "_service_change_state", None)
+        if srv is not None:
+            original = srv.callback
+
+            def change_state(req, resp):
+                try:
+                    return original(req, resp)
+                except Exception as exc:  # noqa: BLE001 - RCLError: transition not registered
+                    self.get_logger().warning(
+                        f"refused lifecycle transition id={req.transition.id} "
+                        f"label={req.transition.label!r} in state {self._state_machine.current_state[1]}: {exc}")
+                    resp.success = False
+                    return resp
+            srv.callback = change_state
+
+        def logged(cb):
+            def run(state):
+                try:
+                    return cb(state)
+                except Exception:
+                    self.get_logger().error(f"{cb.__name__} raised:\n{traceback.format_exc()}")
+                    raise
+            return run
+        for state_id, cb in list(self._callbacks.items()):
+            self._callbacks[state_id] = logged(cb)
 
     # -- parameters
     def param(self, name: str) -> Any:

@@ -1,0 +1,115 @@
+"""pusupu_common.node_base with a real node process (the talker helper): lifecycle states
+through the standard services, parameters through the rcl_interfaces services
+(list/get/describe/set, as `ros2 param` uses them), refusals with reasons, params-file
+loading and its errors, /diagnostics, clean exit on SIGTERM."""
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from rcl_interfaces.msg import Parameter as ParamMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
+
+from pusupu_bringup.supervisor import ChildSpec, Supervisor
+from pusupu_common.node_base import params_file_args, read_params_file, write_params_file
+from pusupu_common.validation import InputError
+
+HELPERS = Path(__file__).resolve().parent / "helpers"
+TALKER = [sys.executable, str(HELPERS / "talker.py")]
+
+
+def _call(lc, srv_type, name, request, timeout_s=5.0):
+    client = lc.node.create_client(srv_type, name)
+    assert client.wait_for_service(timeout_sec=timeout_s), name
+    future = client.call_async(request)
+    lc.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
+    assert future.done(), f"{name} did not answer"
+    return future.result()
+
+
+def _set(lc, name, value, ptype):
+    field = {ParameterType.PARAMETER_DOUBLE: "double_value", ParameterType.PARAMETER_INTEGER: "integer_value",
+             ParameterType.PARAMETER_STRING: "string_value"}[ptype]
+    v = ParameterValue(type=ptype, **{field: value})
+    return _call(lc, SetParameters, "/talker/set_parameters",
+                 SetParameters.Request(parameters=[ParamMsg(name=name, value=v)])).results[0]
+
+
+def test_params_file_roundtrip_and_shape(tmp_path):
+    p = write_params_file(tmp_path / "p.yaml", {"/**": {"a": 1, "b": 2}, "talker": {"b": 3}})
+    assert read_params_file(p, "talker") == {"a": 1, "b": 3}
+    (tmp_path / "bad.yaml").write_text("talker:\n  parameters: {a: 1}\n")
+    with pytest.raises(InputError, match="parameters"):
+        read_params_file(tmp_path / "bad.yaml", "talker")
+
+
+@pytest.mark.slow
+def test_unknown_or_out_of_range_parameter_in_file_refuses_to_start(tmp_path, ros_env):
+    for params, expect in (({"no_such_param": 1.0}, "no_such_param"), ({"rate_hz": 1e6}, "rate_hz")):
+        f = write_params_file(tmp_path / "p.yaml", {"talker": params})
+        r = subprocess.run([*TALKER, *params_file_args(f)], capture_output=True, text=True, timeout=30)
+        assert r.returncode != 0, r.stderr
+        assert expect in r.stderr
+
+
+@pytest.mark.slow
+def test_lifecycle_parameters_diagnostics_and_sigterm(tmp_path, ros_env, supervisors):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    f = write_params_file(tmp_path / "p.yaml", {"talker": {"rate_hz": 500.0, "mode": "zero", "count": 10}})
+    sup = Supervisor([ChildSpec("talker", [*TALKER, *params_file_args(f)])], domain_id=ros_env)
+    supervisors.append(sup)
+    sup.start()
+    sup.wait_for_nodes(timeout_s=20)
+    lc = sup.ros()
+    assert "/talker" in lc.node_names()
+    assert lc.get_state("talker") == "unconfigured"
+
+    names = _call(lc, ListParameters, "/talker/list_parameters", ListParameters.Request()).result.names
+    assert {"rate_hz", "count", "t0_s", "out_path", "mode", "gain", "use_sim_time"} <= set(names)
+    values = _call(lc, GetParameters, "/talker/get_parameters",
+                   GetParameters.Request(names=["rate_hz", "mode", "count", "use_sim_time"])).values
+    assert (values[0].double_value, values[1].string_value, values[2].integer_value, values[3].bool_value) \
+        == (500.0, "zero", 10, False)
+    desc = _call(lc, DescribeParameters, "/talker/describe_parameters",
+                 DescribeParameters.Request(names=["rate_hz", "count", "mode"])).descriptors
+    assert desc[0].description == "tick rate [Hz]"
+    assert (desc[0].floating_point_range[0].from_value, desc[0].floating_point_range[0].to_value) == (1.0, 5000.0)
+    assert desc[1].read_only and desc[1].integer_range[0].to_value == 1_000_000
+    assert "ramp" in desc[2].additional_constraints
+
+    # run-time changes: accepted, or refused with a reason
+    assert _set(lc, "gain", 2.0, ParameterType.PARAMETER_DOUBLE).successful
+    r = _set(lc, "gain", 0.0, ParameterType.PARAMETER_DOUBLE)
+    assert not r.successful and "refused" in r.reason            # the node's own hook
+    assert not _set(lc, "rate_hz", 1e5, ParameterType.PARAMETER_DOUBLE).successful   # range
+    assert not _set(lc, "count", 5, ParameterType.PARAMETER_INTEGER).successful        # read_only
+    r = _set(lc, "mode", "square", ParameterType.PARAMETER_STRING)
+    assert not r.successful and "ramp" in r.reason                # choices
+    values = _call(lc, GetParameters, "/talker/get_parameters", GetParameters.Request(names=["gain", "rate_hz"])).values
+    assert (values[0].double_value, values[1].double_value) == (2.0, 500.0)
+
+    got = []
+    lc.node.create_subscription(DiagnosticArray, "/diagnostics", got.append, 10)
+    assert lc.change_state("talker", "configure") == "inactive"
+    time.sleep(0.3)                                       # subscription matched before activate
+    assert lc.change_state("talker", "activate") == "active"
+    deadline = time.monotonic() + 5
+    while not got and time.monotonic() < deadline:
+        lc.executor.spin_once(timeout_sec=0.05)
+    st = got[0].status[0]
+    assert st.level == DiagnosticStatus.OK and st.hardware_id == "/talker"
+    assert {kv.key: kv.value for kv in st.values} == {"count": "10"}
+    assert lc.change_state("talker", "deactivate") == "inactive"
+    with pytest.raises(RuntimeError, match="refused"):      # not valid from inactive
+        lc.change_state("talker", "configure")
+    assert lc.get_state("talker") == "inactive"            # and the node survived it
+
+    proc = sup.children["talker"].proc
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=10) == 0
