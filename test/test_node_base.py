@@ -113,3 +113,17 @@ def test_lifecycle_parameters_diagnostics_and_sigterm(tmp_path, ros_env, supervi
     proc = sup.children["talker"].proc
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=10) == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("executor", ["events", "single"])
+def test_both_executors_serve_lifecycle_and_stop_on_sigint(ros_env, supervisors, executor):
+    sup = Supervisor([ChildSpec("talker", TALKER, env={"PUSUPU_TEST_EXECUTOR": executor})], domain_id=ros_env)
+    supervisors.append(sup)
+    sup.start()
+    sup.wait_for_nodes(timeout_s=20)
+    assert sup.transition_all("configure") == {"talker": "inactive"}
+    assert sup.transition_all("activate") == {"talker": "active"}
+    t = time.monotonic()
+    assert sup.stop(sigint_timeout_s=5.0) == {"talker": 0}     # SIGINT alone was enough
+    assert time.monotonic() - t < 5.0

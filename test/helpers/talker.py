@@ -6,6 +6,7 @@ topics have a subscriber. When done it writes ``{"published": {...}}`` to ``out_
 Its parameters exercise node_base: ranges, read_only, choices and a refusing hook.
 """
 import json
+import os
 import sys
 
 from rclpy.clock import Clock, ClockType
@@ -75,4 +76,5 @@ class Talker(ManagedNode):
 
 
 if __name__ == "__main__":
-    import os; sys.exit(main(Talker, executor=os.environ.get("PUSUPU_EXECUTOR", "single")))
+    # PUSUPU_TEST_EXECUTOR lets a test run the helper on the fallback executor
+    sys.exit(main(Talker, executor=os.environ.get("PUSUPU_TEST_EXECUTOR", "events")))

@@ -17,9 +17,9 @@
 * has one exit hook (:meth:`ManagedNode.on_exit`) that :func:`main` always calls, after
   SIGINT/SIGTERM too, so files are closed.
 
-:func:`main` runs a node class with the SingleThreadedExecutor (``executor="events"``
-selects rclpy's EventsExecutor, see :func:`make_executor` for why it is not the default)
-and shuts down cleanly on SIGINT/SIGTERM.
+:func:`main` runs a node class with rclpy's EventsExecutor (``executor="single"``: the
+SingleThreadedExecutor; see :func:`make_executor`) and shuts down cleanly on
+SIGINT/SIGTERM.
 
 Spec format (defaults come from the package's shipped YAML, not from code)::
 
@@ -266,14 +266,15 @@ class ManagedNode(LifecycleNode):
 
 # --------------------------------------------------------------------------- main
 
-def make_executor(kind: str = "single", context=None):
-    """``events``: rclpy's EventsExecutor (lower tail latency on publish/subscribe);
-    ``single``: the SingleThreadedExecutor, also used when the EventsExecutor is not
-    available.
+def make_executor(kind: str = "events", context=None):
+    """``events``: rclpy's EventsExecutor (lower latency: bench/bench_rtt.py measured a
+    median/p99 round trip of 0.21/0.44 ms against 0.36/0.73 ms for the
+    SingleThreadedExecutor); ``single``: the SingleThreadedExecutor, also used when the
+    EventsExecutor is not available.
 
-    The default is ``single`` for managed nodes: with the Jazzy PyPI wheels (rclpy
-    7.1.6) a LifecycleNode spun by the EventsExecutor never answered ``get_state`` and
-    did not stop on SIGINT (seen here), so the lifecycle services would be dead."""
+    Drive either with ``spin_once`` in a loop, as :func:`main` does: with rclpy 7.1.6's
+    EventsExecutor, ``spin()`` dispatched nothing (lifecycle services unanswered) and
+    ignored SIGINT here."""
     if kind not in ("events", "single"):
         raise InputError("executor", kind, "events or single")
     if kind == "events":
@@ -286,7 +287,7 @@ def make_executor(kind: str = "single", context=None):
 
 
 def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = None,
-         executor: str = "single", **node_kwargs) -> int:
+         executor: str = "events", **node_kwargs) -> int:
     """Run one node until SIGINT/SIGTERM (rclpy's handlers shut the context down, the
     executor returns), then call its exit hook, destroy it and shut rclpy down.
     Returns the node's ``exit_code`` (0 unless the node set it)."""
@@ -297,7 +298,11 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
         ex = make_executor(executor)
         ex.add_node(node)
         try:
-            ex.spin()
+            # spin_once in a loop, not spin(): with rclpy 7.1.6's EventsExecutor, spin()
+            # dispatched nothing and ignored SIGINT (measured here); spin_once works for
+            # both executors and returns at least every 0.1 s to check the context.
+            while rclpy.ok():
+                ex.spin_once(timeout_sec=0.1)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:
