@@ -1,11 +1,18 @@
 # Default parameters of the branch-6 force controllers (DSP role), read by
 # pusupu_force_ctrl.factory.make_force_controller. Unknown or missing keys are errors.
 #
-# PLACEHOLDER GAINS: every gain below (kp/ki of pi; k_e_per_N, k_ec, k_u_Nm, k_p,
-# k_i of fuzzy_pid and fofpid) is an untuned starting value. The paper gives no
-# force-controller gains; they are to be replaced by the output of the common,
-# automatic tuning procedure (issue 4 item 4), together with the command that
-# reproduces them. The structural parameters (orders, band, N, b, d) are the paper's.
+# TUNED GAINS: the paper gives no force-controller gains, so every gain below (kp/ki of
+# pi; k_e_per_N, k_ec, k_p, k_i of fuzzy_pid and fofpid, k_u_Nm fixed at 1) is the
+# output of one automatic procedure applied identically to all three controllers
+# (pusupu_bringup/tuning.py: minimise J = mean|F6 - F6ref| + mean|d tau| 2 pi / lead [N]
+# on the tuning_waypoints scenario, not the Dou circle, with IMC positions; log-space
+# box per gain; centre start, 32 Sobol points (seed 1), then bounded Nelder-Mead;
+# 100 plant runs each; same torque limit). Reproduce with
+#   ./with-venv python -m pusupu_bringup.tuning --jobs 3
+# (values printed rounded to 4 significant digits). Cost reached (J = E6 + R) [N]:
+#   pi 4.433 (E6 0.268, R 4.165); fuzzy_pid 4.439 (E6 0.389, R 4.050);
+#   fofpid 5.226 (E6 1.050, R 4.176).
+# The structural parameters (orders, band, N, b, d) are the paper's.
 
 common:
   lead_m: 0.01              # ball screw lead [m/rev] (DESIGN 4.3: 10 mm)
@@ -14,23 +21,23 @@ common:
   fuzzy_grid_points: 61     # nodes per axis of the precomputed fuzzy surface over [-1, 1]^2
 
 pi:
-  kp_Nm_per_N: 5.0e-4       # PLACEHOLDER [N m / N]
-  ki_Nm_per_Ns: 5.0e-3      # PLACEHOLDER [N m / (N s)]
+  kp_Nm_per_N: 0.3137       # tuned [N m / N]
+  ki_Nm_per_Ns: 14.39       # tuned [N m / (N s)]
 
 fuzzy_pid:
-  k_e_per_N: 0.01           # PLACEHOLDER K_e [1/N]: 100 N error reaches the universe edge
-  k_ec: 5.0e-4              # PLACEHOLDER K_ec [s/N]
-  k_u_Nm: 0.5               # PLACEHOLDER K_u [N m]
-  k_p: 0.2                  # PLACEHOLDER K_P [-]
-  k_i: 2.0                  # PLACEHOLDER K_I [1/s]
+  k_e_per_N: 0.03931        # tuned K_e [1/N]: 25 N error reaches the universe edge
+  k_ec: 9.386e-4            # tuned K_ec [s/N]
+  k_u_Nm: 1.0               # K_u [N m], fixed by the tuning (it only scales K_P and K_I)
+  k_p: 0.05028              # tuned K_P [-]
+  k_i: 183.7                # tuned K_I [1/s]
   ec_filter_tau_s: 0.0      # low-pass on ec = de/dt [s]; 0 = none (the paper's ec)
 
 fofpid:
-  k_e_per_N: 0.01           # PLACEHOLDER K_e [1/N]
-  k_ec: 5.0e-3              # PLACEHOLDER K_ec [s^mu / N]
-  k_u_Nm: 0.5               # PLACEHOLDER K_u [N m]
-  k_p: 0.2                  # PLACEHOLDER K_P [-]
-  k_i: 2.0                  # PLACEHOLDER K_I [1/s^lambda]
+  k_e_per_N: 0.07599        # tuned K_e [1/N]: 13 N error reaches the universe edge
+  k_ec: 2.628e-5            # tuned K_ec [s^mu / N]
+  k_u_Nm: 1.0               # K_u [N m], fixed by the tuning (it only scales K_P and K_I)
+  k_p: 3.356                # tuned K_P [-]
+  k_i: 2.687                # tuned K_I [1/s^lambda]
   lambda_order: 0.1         # s^-lambda (Wen: I^-0.1)
   mu_order: 0.75            # s^mu (Wen: D^0.75)
   method: improved_oustaloup  # improved_oustaloup | oustaloup | grunwald_letnikov
