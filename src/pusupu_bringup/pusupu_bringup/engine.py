@@ -53,8 +53,9 @@ class RunRecord:
 
     @property
     def position_error_m(self) -> np.ndarray:
-        """Encoder reading minus reference on the position axes 1-5 [m]."""
-        return self.encoder_position_m[:, :POSITION_AXES] - self.slider_reference_m[:, :POSITION_AXES]
+        """Following error on the position axes 1-5, reference minus encoder reading
+        (the PMAC convention) [m]."""
+        return self.slider_reference_m[:, :POSITION_AXES] - self.encoder_position_m[:, :POSITION_AXES]
 
 
 def build_components(scenario: RobotScenario, position_controller: str, force_controller: str,

@@ -21,6 +21,7 @@ Metrics (``SingleAxisResult.metrics``), with e = reference - slider position [m]
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
@@ -31,6 +32,8 @@ from pusupu_common.config import check_keys, read_yaml, shipped_path
 from pusupu_common.validation import InputError, in_range, integer, one_of, positive
 from pusupu_plant_sim.drive import DriveBank, load_drive_config
 from pusupu_position_ctrl import make_position_controller
+
+from . import analysis
 
 PKG = "pusupu_bringup"
 SCENARIOS = ("wen_axis_nominal", "wen_axis_load_step", "wen_axis_load_step_inertia")
@@ -119,20 +122,15 @@ class SingleAxisResult:
 
 def compute_metrics(t_s: np.ndarray, error_m: np.ndarray, event_s: float, band_m: float,
                     steady_window_s: float) -> dict:
-    """Metrics of the module docstring from an error series."""
+    """Metrics of the module docstring from an error series (settling: ``analysis.settling_time_s``)."""
     abs_e = np.abs(error_m)
     after = t_s >= event_s
-    outside = after & (abs_e > band_m)
-    if outside.any():
-        last = int(np.flatnonzero(outside)[-1])
-        settled = last < len(t_s) - 1
-        settling = float(t_s[min(last + 1, len(t_s) - 1)] - event_s)
-    else:
-        settled, settling = True, 0.0
+    settling = analysis.settling_time_s(t_s, error_m, event_s, band_m)
     win = t_s >= t_s[-1] - steady_window_s
     return {"peak_error_m": float(abs_e.max()),
             "peak_error_after_event_m": float(abs_e[after].max()),
-            "settling_time_s": settling, "settled": bool(settled),
+            "settling_time_s": settling if np.isfinite(settling) else None,
+            "settled": bool(np.isfinite(settling)),
             "steady_state_error_m": float(error_m[win].mean())}
 
 
@@ -150,6 +148,7 @@ def run_single_axis(scenario: str | Path | Mapping, position_controller: str,
     ctl = make_position_controller(position_controller, dt_s, n_axes=1)
     n = int(round(sc["duration_s"] / dt_s))
     t = np.arange(n) * dt_s
+    start = time.perf_counter()
     ref = reference_m(sc["reference"], t)
     pos = np.empty(n)
     cmd = np.empty(n)
@@ -166,9 +165,11 @@ def run_single_axis(scenario: str | Path | Mapping, position_controller: str,
         cmd[k] = u[0]
         for j in range(n_sub):
             drive.step(u, loaded if t[k] + j * dt_sub >= t_step - 1e-12 else zero)
+    wall = time.perf_counter() - start
     err = ref - pos
     met = sc["metrics"]
     metrics = compute_metrics(t, err, t_step, met["settling_band_m"], met["steady_window_s"])
+    metrics["wall_time_s"] = wall
     name = sc["_source"]
     return SingleAxisResult(Path(name).stem if name != "scenario" else name, position_controller,
                             t, ref, pos, err, cmd, cur, metrics)
@@ -202,3 +203,37 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+
+
+def simulate_single_axis_command(path: Path, args) -> int:
+    """``pusupu simulate`` on a single-axis scenario: summary.json, figure, table."""
+    from .figures import position_errors
+    from .runs import new_run_dir, write_summary
+
+    result = run_single_axis(path, args.position_controller)
+    run_dir = new_run_dir(f"simulate-{result.scenario}-{args.position_controller}", args.out)
+    m = result.metrics
+    duration = float(result.t_s[-1])
+    summary = {
+        "scenario": result.scenario, "kind": "single_axis", "engine": "in_process",
+        "position_controller": args.position_controller, "force_controller": "none",
+        "duration_s": duration, "control_rate_hz": 1.0 / float(result.t_s[1] - result.t_s[0]),
+        "position_error_mm": analysis.position_error_mm(result.error_m[:, None]),
+        "peak_error_mm": m["peak_error_m"] * 1e3,
+        "peak_error_after_step_mm": m["peak_error_after_event_m"] * 1e3,
+        "settling_time_s": m["settling_time_s"], "settled": m["settled"],
+        "steady_state_error_mm": m["steady_state_error_m"] * 1e3,
+        # one drive, no mechanism: there are no branch forces
+        "branch_force_error_N": None, "peak_branch_force_N": None,
+        "wall_time_s": m["wall_time_s"], "real_time_factor": duration / m["wall_time_s"],
+    }
+    position_errors(run_dir / "position_error.png", result.t_s, result.error_m[:, None],
+                    f"{result.scenario}: following error ({args.position_controller})")
+    summary["figures"] = ["position_error.png"]
+    write_summary(run_dir, summary)
+    settle = f"{m['settling_time_s']:.3f} s" if m["settled"] else "not settled"
+    print(f"{result.scenario} with {args.position_controller}: peak error {summary['peak_error_mm']:.3f} mm, "
+          f"after the step {summary['peak_error_after_step_mm']:.3f} mm, settling {settle}, "
+          f"steady-state error {summary['steady_state_error_mm']:.4f} mm")
+    print(f"run folder: {run_dir}")
+    return 0

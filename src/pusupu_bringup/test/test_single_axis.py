@@ -23,8 +23,10 @@ def results():
 
 def test_all_runs_have_finite_metrics(results):
     for (s, c), r in results.items():
-        for key in ("peak_error_m", "peak_error_after_event_m", "settling_time_s", "steady_state_error_m"):
+        for key in ("peak_error_m", "peak_error_after_event_m", "steady_state_error_m"):
             assert math.isfinite(r.metrics[key]), (s, c, key)
+        # settling time: finite when settled, None (no number) when not
+        assert (r.metrics["settling_time_s"] is not None) == r.metrics["settled"]
         assert np.all(np.isfinite(r.pos_m)) and r.t_s[-1] == pytest.approx(5.999)
 
 
