@@ -12,7 +12,8 @@ Steps, each skipped when a stamp in .venv/.pusupu-stamps says it is current:
 4. configure, build and install ``src/pusupu_msgs`` with CMake into the venv
    prefix, so the generated messages import with no environment set;
 5. install the ament_python packages of ``src/`` into the venv in editable
-   mode (the ``pusupu`` console command comes from ``pusupu_bringup``).
+   mode (the ``pusupu`` console command comes from ``pusupu_bringup``);
+6. compile the numba kernels once into their cache.
 
 Writes nothing outside the repository and its venv; needs no root and no ROS
 install. Run as ``python3 tools/bootstrap.py`` or through ``./with-venv``.
@@ -201,6 +202,23 @@ def install_python_packages(stamps: dict) -> None:
     save_stamps(stamps)
 
 
+KERNEL_SOURCES = [ROOT / "src" / "pusupu_dynamics" / "pusupu_dynamics" / "fast.py",
+                  ROOT / "src" / "pusupu_plant_sim" / "pusupu_plant_sim" / "kernels.py",
+                  ROOT / "tools" / "warm_kernels.py"]
+
+
+def warm_kernels(stamps: dict) -> None:
+    """Compile the numba kernels once into their cache (``__pycache__`` beside the
+    sources), so processes started later load them instead of compiling in parallel."""
+    key = digest(KERNEL_SOURCES) + str(stamps.get("requirements"))
+    if stamps.get("kernels") == key:
+        return
+    log("compiling the numba kernels once (about 30 s)")
+    run([str(venv_python()), str(ROOT / "tools" / "warm_kernels.py")], quiet=True, env=clean_env())
+    stamps["kernels"] = key
+    save_stamps(stamps)
+
+
 def main() -> int:
     ensure_venv()
     stamps = load_stamps()
@@ -208,6 +226,7 @@ def main() -> int:
     rewrite_cmake_paths(stamps)
     build_messages(stamps)
     install_python_packages(stamps)
+    warm_kernels(stamps)
     return 0
 
 

@@ -1,0 +1,104 @@
+#!/usr/bin/env python3
+"""Benchmark of the in-process engine (issue 3 item 8); prints figures, asserts nothing.
+
+* the plant's cost per 1 kHz control period (measure + step with its sub-steps);
+* each controller's cost per tick (three_loop, imc for 5 axes; pi, fuzzy_pid, fofpid);
+* the real-time factor of the full robot (planner table + pmac + dsp + plant) on the
+  Dou circle, in one process on one core (this script is single-threaded).
+
+Run: ./with-venv python bench/bench_engine.py [--repeats 3]
+Medians over repeats; the machine is shared, so compare ratios, not absolutes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from pusupu_bringup.engine import build_components, run_in_process  # noqa: E402
+from pusupu_bringup.scenario import load_robot_scenario  # noqa: E402
+from pusupu_force_ctrl import make_force_controller  # noqa: E402
+from pusupu_position_ctrl import make_position_controller  # noqa: E402
+
+
+def percentiles_us(samples) -> str:
+    a = np.asarray(samples) * 1e6
+    return f"median {np.median(a):7.1f} us   p99 {np.percentile(a, 99):7.1f} us"
+
+
+def bench_plant(scenario, ticks: int) -> None:
+    table, pmac, dsp, plant = build_components(scenario, "imc", "fofpid")
+    pc = time.perf_counter
+    measure, step = [], []
+    for k in range(ticks):
+        t0 = pc()
+        m = plant.measure()
+        t1 = pc()
+        u = pmac.step(table.slider_position_m[k, :5], m.encoder_position_m[:5])
+        tq = dsp.step(float(table.branch_force_N[k, 5]), m.load_cell_N)
+        t2 = pc()
+        plant.step(u, tq)
+        t3 = pc()
+        measure.append(t1 - t0)
+        step.append(t3 - t2)
+    total = np.asarray(measure) + np.asarray(step)
+    print(f"plant, {plant.n_substeps} sub-steps per period:")
+    print(f"  measure            {percentiles_us(measure)}")
+    print(f"  step               {percentiles_us(step)}")
+    print(f"  measure + step     {percentiles_us(total)}")
+
+
+def bench_controllers(ticks: int) -> None:
+    rng = np.random.default_rng(0)
+    print("controllers per tick (random inputs):")
+    for name in ("three_loop", "imc"):
+        c = make_position_controller(name, 0.001, n_axes=5)
+        refs = rng.normal(0, 1e-3, (ticks, 5))
+        meas = refs + rng.normal(0, 1e-4, (ticks, 5))
+        times = []
+        for k in range(ticks):
+            t0 = time.perf_counter()
+            c.step(refs[k], meas[k])
+            times.append(time.perf_counter() - t0)
+        print(f"  {name:10s} (5 axes) {percentiles_us(times)}")
+    for name in ("pi", "fuzzy_pid", "fofpid"):
+        c = make_force_controller(name, 0.001)
+        refs = 200 + rng.normal(0, 50, ticks)
+        meas = refs + rng.normal(0, 5, ticks)
+        times = []
+        for k in range(ticks):
+            t0 = time.perf_counter()
+            c.step(float(refs[k]), float(meas[k]))
+            times.append(time.perf_counter() - t0)
+        print(f"  {name:10s} (axis 6) {percentiles_us(times)}")
+
+
+def bench_rtf(scenario, repeats: int) -> None:
+    rtfs = []
+    for _ in range(repeats):
+        rec = run_in_process(scenario, "imc", "fofpid")
+        rtfs.append(float(rec.t_s[-1]) / rec.wall_time_s)
+    print(f"full robot, Dou circle, imc + fofpid, 1 kHz: real-time factor median {np.median(rtfs):.1f} "
+          f"(runs: {', '.join(f'{r:.1f}' for r in rtfs)}; goal >= 10)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--ticks", type=int, default=3000)
+    args = ap.parse_args()
+    scenario = load_robot_scenario("dou_circle")
+    run_in_process(scenario.with_changes(settle_s=0.0), "imc", "fofpid")  # warm caches (numba, fuzzy grid)
+    bench_plant(scenario, args.ticks)
+    bench_controllers(args.ticks)
+    bench_rtf(scenario, args.repeats)
+
+
+if __name__ == "__main__":
+    main()

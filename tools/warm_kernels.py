@@ -1,0 +1,32 @@
+#!/usr/bin/env python3
+"""Compile (once) and cache every numba kernel, so that the graph's nodes and
+the tests start in well under a second instead of each compiling for ~20 s.
+Run by tools/bootstrap.py whenever a kernel source changes."""
+
+import numpy as np
+
+from pusupu_dynamics import fast
+from pusupu_dynamics.geometry import Geometry
+from pusupu_dynamics.kinematics import home_pose
+from pusupu_plant_sim.plant import Plant
+
+
+def main() -> None:
+    g = Geometry.default()
+    pg = fast.pack(g)
+    q = home_pose(g)
+    zero = np.zeros(6)
+    fast.plant_terms(pg, q, zero)
+    for method in ("wls", "non_redundant", "minimax"):
+        fast.single_pose_inverse_dynamics(pg, q, zero, zero, method)
+    for name in ("slider_heights", "slider_jacobian", "force_matrix", "mass_matrix"):
+        getattr(fast, name)(pg, q)
+    fast.bias_force(pg, q, zero)
+    fast.generalized_force(pg, q, zero, zero)
+    plant = Plant(g, q, 0.001, initial_branch_force_6_N=100.0)
+    plant.measure()
+    plant.step(np.zeros(5), 0.1)
+
+
+if __name__ == "__main__":
+    main()
