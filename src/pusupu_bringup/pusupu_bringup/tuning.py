@@ -13,12 +13,24 @@ structure, section IV.B). One set of gains per force controller is tuned and
 then used with both position controllers (as the paper uses one controller
 per method in Tables III and IV); the position controllers are never tuned.
 
-**Objective** (newtons; smaller is better), for a candidate gain vector::
+**Objective** (newtons; smaller is better), for a candidate gain vector: two
+plant runs on the tuning trajectory, one with a noise-free load cell and one
+with ``TUNING_NOISE_STD_N`` = 5 N (1 sigma) Gaussian load-cell noise (the level
+of the noisy evaluation, as Wen evaluates each controller with and without
+noise; the trajectory, hence the noise relative to the motion, differs from the
+evaluation's), and::
 
-    J = E6 + W_RATE * R
-    E6 = mean_k |F6_k - F6ref_k|                        (Wen eq. 31's E, branch 6)
+    J = (J_clean + J_noisy) / 2,  J_run = E6 + W_RATE * R
+    E6 = mean_k |F6_k - F6ref_k|                        (Wen eq. 31's E, branch 6,
+                                                         true force, not the reading)
     R  = mean_k |tau_k - tau_{k-1}| * 2 pi / lead_m     (torque-command increments,
                                                          as the static screw force)
+
+Why both runs: a first tuning on the noise-free run alone drove all three
+controllers to high gains (E6 < 1.1 N on the tuning run); on the noisy Dou
+circle the fuzzy-PID, whose ec is the unfiltered difference of the error, then
+amplified the noise into E6 = 160 N (three-loop) and 1201 N (IMC), while PI and
+FOFPID stayed near 4.7 N. Noise sensitivity belongs in the objective.
 
 ``R`` is the chattering penalty: a smooth command that follows the setpoint
 costs well under 1 N, a command that jumps by 0.1 N m every tick costs 63 N.
@@ -43,8 +55,8 @@ bound, 1 the upper, linear in log10). Evaluation 1 is the centre u = 0.5 (the
 *start point*); then ``n_explore`` points of a scrambled Sobol sequence
 (``scipy.stats.qmc.Sobol``, seed ``seed``); then bounded Nelder-Mead
 (``scipy.optimize.minimize``) from the best point so far, initial simplex edge
-0.1, until the total number of plant runs reaches ``budget``. Every plant run
-counts against the budget (cached repeats do not).
+0.1, until the number of evaluated candidates reaches ``budget`` (each costs
+two plant runs; cached repeats cost nothing).
 """
 
 from __future__ import annotations
@@ -62,11 +74,12 @@ import numpy as np
 from pusupu_common.validation import InputError, integer, one_of, positive
 
 TUNING_SCENARIO = "tuning_waypoints"
+TUNING_NOISE_STD_N = 5.0   # load-cell noise of the second tuning run, 1 sigma [N]
 POSITION_CONTROLLER = "imc"
 W_RATE = 1.0            # weight of the command-increment penalty R in J [-]
 FAILED_COST = 1.0e6     # J of a run that fails [N]
 K_U_NM = 1.0            # fixed K_u of both fuzzy controllers [N m]
-DEFAULT_BUDGET = 100    # plant runs per controller
+DEFAULT_BUDGET = 200    # candidates per controller (400 plant runs)
 DEFAULT_EXPLORE = 32    # Sobol points after the start point (a power of 2: balanced Sobol set)
 DEFAULT_SEED = 1
 NM_INITIAL_STEP = 0.1   # Nelder-Mead initial simplex edge in unit-cube coordinates
@@ -117,12 +130,14 @@ def cost_terms(force6_N, force6_ref_N, torque_Nm, lead_m: float) -> dict:
 
 @dataclass
 class Objective:
-    """J(u) of one controller on the tuning scenario; counts and logs plant runs."""
+    """J(u) of one controller on the tuning scenario; counts and logs evaluations
+    (one evaluation = the clean and the noisy plant run of one candidate)."""
 
     controller: str
     scenario_name: str = TUNING_SCENARIO
     duration_s: float | None = None
     position_controller: str = POSITION_CONTROLLER
+    noise_std_N: float = TUNING_NOISE_STD_N
     log: list = field(default_factory=list)
 
     def __post_init__(self):
@@ -145,15 +160,26 @@ class Objective:
             return self._cache[key]
         gains = gains_from_unit(self.controller, key)
         t0 = time.perf_counter()
-        try:
-            rec = run_in_process(self.scenario, self.position_controller, self.controller,
-                                 force_controller_overrides=gains, duration_s=self.duration_s)
-            terms = cost_terms(rec.branch_force_N[:, 5], rec.branch_force_reference_N[:, 5],
-                               rec.torque_command_Nm, self.lead_m)
-        except (InputError, FloatingPointError, ValueError, ZeroDivisionError, OverflowError) as exc:
-            terms = {"E6_N": None, "R_N": None, "J_N": FAILED_COST, "failed": True,
-                     "error": f"{type(exc).__name__}: {exc}"}
-        terms.update(u=list(key), gains=gains, wall_s=time.perf_counter() - t0)
+        per_run = {}
+        for cond, noise in (("clean", None), ("noisy", self.noise_std_N)):
+            try:
+                rec = run_in_process(self.scenario, self.position_controller, self.controller,
+                                     load_cell_noise_std_N=noise, force_controller_overrides=gains,
+                                     duration_s=self.duration_s)
+                per_run[cond] = cost_terms(rec.branch_force_N[:, 5], rec.branch_force_reference_N[:, 5],
+                                           rec.torque_command_Nm, self.lead_m)
+            except (InputError, FloatingPointError, ValueError, ZeroDivisionError, OverflowError) as exc:
+                per_run[cond] = {"E6_N": None, "R_N": None, "J_N": FAILED_COST, "failed": True,
+                                 "error": f"{type(exc).__name__}: {exc}"}
+        terms = {"failed": any(r["failed"] for r in per_run.values())}
+        for name in ("E6_N", "R_N"):
+            vals = [r[name] for r in per_run.values()]
+            terms[name] = None if None in vals else float(np.mean(vals))
+        terms["J_N"] = float(np.mean([r["J_N"] for r in per_run.values()]))
+        errors = [r["error"] for r in per_run.values() if "error" in r]
+        if errors:
+            terms["error"] = errors[0]
+        terms.update(runs=per_run, u=list(key), gains=gains, wall_s=time.perf_counter() - t0)
         self.log.append(terms)
         self._cache[key] = terms["J_N"]
         return terms["J_N"]
@@ -169,8 +195,9 @@ def tune(controller: str, budget: int = DEFAULT_BUDGET, n_explore: int = DEFAULT
     """Tune one force controller by the documented procedure; return the result.
 
     Returns a dict with ``controller``, ``best_gains`` (YAML overrides),
-    ``best`` (E6, R, J of the best run), ``start`` (of the start point),
-    ``n_runs`` and ``log`` (every plant run in order).
+    ``best`` (E6, R, J of the best candidate, averaged over its clean and noisy
+    runs, and ``runs`` with each), ``start`` (of the start point), ``n_runs``
+    (candidates evaluated) and ``log`` (every candidate in order).
     """
     from scipy.optimize import minimize
     from scipy.stats import qmc
@@ -223,7 +250,8 @@ def tune(controller: str, budget: int = DEFAULT_BUDGET, n_explore: int = DEFAULT
         "bounds": {k: [lo, hi] for k, lo, hi in PARAMETERS[controller]},
         "fixed": FIXED[controller],
         "best_gains": best["gains"],
-        "best": {k: best[k] for k in ("E6_N", "R_N", "J_N")},
+        "best": {k: best[k] for k in ("E6_N", "R_N", "J_N", "runs")},
+        "noise_std_N": obj.noise_std_N,
         "start": {k: obj.log[0][k] for k in ("E6_N", "R_N", "J_N")},
         "n_runs": obj.n_runs,
         "wall_s": float(sum(t["wall_s"] for t in obj.log)),
@@ -253,7 +281,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m pusupu_bringup.tuning", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--controllers", nargs="+", default=list(PARAMETERS), choices=list(PARAMETERS))
-    p.add_argument("--budget", type=int, default=DEFAULT_BUDGET, help=f"plant runs per controller ({DEFAULT_BUDGET})")
+    p.add_argument("--budget", type=int, default=DEFAULT_BUDGET,
+                   help=f"candidates per controller, 2 plant runs each ({DEFAULT_BUDGET})")
     p.add_argument("--explore", type=int, default=DEFAULT_EXPLORE, help=f"Sobol points ({DEFAULT_EXPLORE})")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED)
     p.add_argument("--scenario", default=TUNING_SCENARIO)
