@@ -89,16 +89,7 @@ def warm_all_kernels(geom) -> float:
     """Call every fast kernel once (compiling or loading it from the cache); seconds taken."""
     t0 = time.perf_counter()
     from pusupu_dynamics import fast
-    from pusupu_dynamics.kinematics import home_pose
-    pg = fast.pack(geom)
-    q, z = home_pose(geom), np.zeros(6)
-    fast.plant_terms(pg, q, z)
-    for m in ("wls", "non_redundant", "minimax"):
-        fast.single_pose_inverse_dynamics(pg, q, z, z, m)
-    for f in (fast.slider_heights, fast.slider_jacobian, fast.force_matrix, fast.mass_matrix):
-        f(pg, q)
-    fast.bias_force(pg, q, z)
-    fast.generalized_force(pg, q, z, z)
+    fast.warm(geom)
     return time.perf_counter() - t0
 
 
@@ -142,6 +133,12 @@ def bench_fast(geom, q, qd, qdd, calls, compile_time=True):
         med, p99 = per_call_us(fast.single_pose_inverse_dynamics, sp, calls)
         print(f"fast: single_pose_inverse_dynamics({method!r}): median {med:.2f} us, p99 {p99:.2f} us "
               f"(goal <= 100)")
+    n = q.shape[0]
+    for method in ("non_redundant", "wls", "minimax"):
+        fast.batch_inverse_dynamics(pg, q, qd, qdd, method)   # warm-up
+        tb = median_time(lambda: fast.batch_inverse_dynamics(pg, q, qd, qdd, method), 5)
+        print(f"fast: batch_inverse_dynamics({method!r}): {n} samples in {tb * 1e3:.1f} ms -> "
+              f"{n / tb:,.0f} samples/s (goal >= 100,000)")
 
 
 if __name__ == "__main__":

@@ -13,16 +13,8 @@ from pusupu_plant_sim.plant import Plant
 
 def main() -> None:
     g = Geometry.default()
-    pg = fast.pack(g)
+    fast.warm(g)
     q = home_pose(g)
-    zero = np.zeros(6)
-    fast.plant_terms(pg, q, zero)
-    for method in ("wls", "non_redundant", "minimax"):
-        fast.single_pose_inverse_dynamics(pg, q, zero, zero, method)
-    for name in ("slider_heights", "slider_jacobian", "force_matrix", "mass_matrix"):
-        getattr(fast, name)(pg, q)
-    fast.bias_force(pg, q, zero)
-    fast.generalized_force(pg, q, zero, zero)
     plant = Plant(g, q, 0.001, initial_branch_force_6_N=100.0)
     plant.measure()
     plant.step(np.zeros(5), 0.1)

@@ -799,6 +799,21 @@ def single_pose_kernel(p, q, qd, qdd, wrench, method, limits):
     return tau, cond, OK if feasible else INFEASIBLE_LIMITS
 
 
+@_jit
+def batch_kernel(p, q, qd, qdd, wrench, method, limits):
+    """single_pose_kernel over n samples: (tau (n, 7), cond (n,), status (n,))."""
+    n = q.shape[0]
+    tau = np.empty((n, 7))
+    cond = np.empty(n)
+    status = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        t, c, st = single_pose_kernel(p, q[k], qd[k], qdd[k], wrench, method, limits)
+        tau[k] = t
+        cond[k] = c
+        status[k] = st
+    return tau, cond, status
+
+
 # --------------------------------------------------------- Python wrappers
 def slider_heights(pg: FastGeometry, q: np.ndarray) -> np.ndarray:
     """Slider heights l_i [m] (6,) at pose q (6,) (Dou eq. 5; no stroke or reach check)."""
@@ -923,3 +938,44 @@ __all__ = ["FastGeometry", "pack", "slider_heights", "slider_jacobian", "force_m
            "mass_matrix", "bias_force", "plant_terms", "single_pose_inverse_dynamics", "wls_tau_kernel",
            "non_redundant_tau_kernel", "minimax_tau_kernel", "minimax_parameter_kernel",
            "condition_number_kernel", "single_pose_kernel", "plant_terms_kernel"]
+
+
+def batch_inverse_dynamics(pg: FastGeometry, q, qd, qdd, method: str = "wls",
+                           condition_number_max: float | None = None):
+    """(tau (n, 7), condition_number (n,)) for a batch of samples (n, 6), compiled.
+
+    The same kernel as :func:`single_pose_inverse_dynamics` in a compiled loop: the fast
+    way to plan a long trajectory. Any refused sample (NaN/Inf, out of reach or stroke,
+    near-singular G) raises the vectorized path's InputError for the first such sample.
+    """
+    code = _METHOD_CODES.get(method)
+    if code is None:
+        one_of("distribution method", method, tuple(_METHOD_CODES))
+    arrays = [np.ascontiguousarray(finite_array(name, x, (6,)), dtype=np.float64).reshape(-1, 6)
+              for name, x in (("q", q), ("qd", qd), ("qdd", qdd))]
+    if not (arrays[0].shape == arrays[1].shape == arrays[2].shape):
+        raise InputError("q, qd, qdd shapes", [a.shape for a in arrays], "the same (n, 6) shape")
+    tau, cond, status = batch_kernel(pg.data, arrays[0], arrays[1], arrays[2], _ZERO6, code, _NO_LIMITS)
+    limit = _condition_number_max() if condition_number_max is None else condition_number_max
+    bad = np.flatnonzero((status != OK) | ~(cond <= limit))
+    if bad.size:
+        k = int(bad[0])
+        _raise_reference_error(pg, arrays[0][k], arrays[1][k], arrays[2][k], _ZERO6, method, None, limit,
+                               int(status[k]), float(cond[k]))
+    return tau, cond
+
+
+def warm(geometry: Geometry | None = None) -> None:
+    """Call every kernel once: compiles it, or loads it from numba's cache."""
+    from .kinematics import home_pose
+    geometry = Geometry.default() if geometry is None else geometry
+    pg = pack(geometry)
+    q, z = home_pose(geometry), np.zeros(6)
+    plant_terms(pg, q, z)
+    for m in ("wls", "non_redundant", "minimax"):
+        single_pose_inverse_dynamics(pg, q, z, z, m)
+        batch_inverse_dynamics(pg, q[None], z[None], z[None], m)
+    for f in (slider_heights, slider_jacobian, force_matrix, mass_matrix):
+        f(pg, q)
+    bias_force(pg, q, z)
+    generalized_force(pg, q, z, z)

@@ -196,3 +196,27 @@ def test_fresh_process_loads_compiled_kernels_from_cache(pg):
     q = kinematics.home_pose(pg.geometry)
     assert float(h2) == fast.plant_terms(pg, q, z)[3][2]
     assert float(tau0) == fast.single_pose_inverse_dynamics(pg, q, z, z, "minimax")[0][0]
+
+
+def test_batch_inverse_dynamics_matches_reference():
+    """The compiled batch loop equals the vectorised reference (1e-9 relative)."""
+    import numpy as np
+    from pusupu_dynamics import fast
+    from pusupu_dynamics.geometry import Geometry
+    from pusupu_dynamics.inverse_dynamics import run_trajectory
+    from pusupu_dynamics.trajectory import DouCircle
+    g = Geometry.default()
+    ref = run_trajectory(g, DouCircle(g), dt_s=0.01)
+    pg = fast.pack(g)
+    for method in ("wls", "non_redundant", "minimax"):
+        tau, cond = fast.batch_inverse_dynamics(pg, ref.q, ref.qd, ref.qdd, method)
+        want = ref.distributions[method]
+        scale = np.abs(want.tau).max()
+        assert np.max(np.abs(tau - want.tau)) <= 1e-9 * scale, method
+        assert np.allclose(cond, want.condition_number, rtol=1e-9)
+    bad = ref.q.copy()
+    bad[3, 0] = np.nan
+    import pytest
+    from pusupu_common.validation import InputError
+    with pytest.raises(InputError):
+        fast.batch_inverse_dynamics(pg, bad, ref.qd, ref.qdd, "wls")
