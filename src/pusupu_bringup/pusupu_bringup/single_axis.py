@@ -196,44 +196,11 @@ def main() -> None:
     print(f"{'scenario':28s} {'controller':11s} {'peak err mm':>11s} {'peak after mm':>13s} "
           f"{'settle s':>9s} {'settled':>7s} {'ss err mm':>10s}")
     for r in rows:
+        settle = f"{r['settling_time_s']:9.3f}" if r["settled"] else f"{'-':>9s}"
         print(f"{r['scenario']:28s} {r['controller']:11s} {r['peak_error_m'] * 1e3:11.4f} "
-              f"{r['peak_error_after_event_m'] * 1e3:13.4f} {r['settling_time_s']:9.3f} "
+              f"{r['peak_error_after_event_m'] * 1e3:13.4f} {settle} "
               f"{str(r['settled']):>7s} {r['steady_state_error_m'] * 1e3:10.5f}")
 
 
 if __name__ == "__main__":
     main()
-
-
-def simulate_single_axis_command(path: Path, args) -> int:
-    """``pusupu simulate`` on a single-axis scenario: summary.json, figure, table."""
-    from .figures import position_errors
-    from .runs import new_run_dir, write_summary
-
-    result = run_single_axis(path, args.position_controller)
-    run_dir = new_run_dir(f"simulate-{result.scenario}-{args.position_controller}", args.out)
-    m = result.metrics
-    duration = float(result.t_s[-1])
-    summary = {
-        "scenario": result.scenario, "kind": "single_axis", "engine": "in_process",
-        "position_controller": args.position_controller, "force_controller": "none",
-        "duration_s": duration, "control_rate_hz": 1.0 / float(result.t_s[1] - result.t_s[0]),
-        "position_error_mm": analysis.position_error_mm(result.error_m[:, None]),
-        "peak_error_mm": m["peak_error_m"] * 1e3,
-        "peak_error_after_step_mm": m["peak_error_after_event_m"] * 1e3,
-        "settling_time_s": m["settling_time_s"], "settled": m["settled"],
-        "steady_state_error_mm": m["steady_state_error_m"] * 1e3,
-        # one drive, no mechanism: there are no branch forces
-        "branch_force_error_N": None, "peak_branch_force_N": None,
-        "wall_time_s": m["wall_time_s"], "real_time_factor": duration / m["wall_time_s"],
-    }
-    position_errors(run_dir / "position_error.png", result.t_s, result.error_m[:, None],
-                    f"{result.scenario}: following error ({args.position_controller})")
-    summary["figures"] = ["position_error.png"]
-    write_summary(run_dir, summary)
-    settle = f"{m['settling_time_s']:.3f} s" if m["settled"] else "not settled"
-    print(f"{result.scenario} with {args.position_controller}: peak error {summary['peak_error_mm']:.3f} mm, "
-          f"after the step {summary['peak_error_after_step_mm']:.3f} mm, settling {settle}, "
-          f"steady-state error {summary['steady_state_error_mm']:.4f} mm")
-    print(f"run folder: {run_dir}")
-    return 0
