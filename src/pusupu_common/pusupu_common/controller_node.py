@@ -23,7 +23,15 @@ from .timebase import control_period_ns
 from .validation import InputError
 
 
-class ControllerRoleNode(ManagedNode):
+# Parameters every controller role has (merged into each role's spec).
+STATE_PARAMETERS = {
+    "state_every_n_steps": {"default": 1, "description": "publish the ControllerState topic every n-th "
+                            "step (1: every step; commands are always published every step)",
+                            "range": (1, 1_000_000), "read_only": True},
+}
+
+
+class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
     """Lockstep controller shell. Subclasses set the class attributes and implement
     :meth:`build`, :meth:`measurement_of`, :meth:`setpoint_of` and :meth:`compute`."""
 
@@ -57,6 +65,10 @@ class ControllerRoleNode(ManagedNode):
         """(command, reference, measured, saturated) for one step."""
         raise NotImplementedError
 
+    def tamper(self, step: int, command: list[float]) -> list[float]:
+        """Test hook (fault injection); the identity unless a subclass overrides it."""
+        return command
+
     # -- lifecycle
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
@@ -67,6 +79,8 @@ class ControllerRoleNode(ManagedNode):
             self.diagnose("ERROR", f"configuration refused: {exc}")
             return TransitionCallbackReturn.FAILURE
         self._joiner = ls.StepJoiner(("measurement", "setpoint"))
+        self._state_every = int(self.param("state_every_n_steps"))
+        self._k_state = self._state_every - 1      # step 0 is always published
         self.pub_cmd = self.create_publisher(AxisCommand, self.command_topic, ls.DATA_QOS)
         self.pub_state = self.create_publisher(ControllerState, self.state_topic, ls.DATA_QOS)
         self.create_subscription(self.measurement_type, self.measurement_topic,
@@ -84,8 +98,7 @@ class ControllerRoleNode(ManagedNode):
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = False
-        self.diagnose("ERROR" if self._fault else "OK", self._fault or "deactivated",
-                      {f"published {t}": n for t, n in sorted(self.published.items())})
+        self.diagnose("ERROR" if self._fault else "OK", self._fault or "deactivated", with_counts=True)
         return super().on_deactivate(state)
 
     # -- lockstep
@@ -99,6 +112,7 @@ class ControllerRoleNode(ManagedNode):
                 return
             command, reference, measured, saturated = self.compute(self.setpoint_of(both["setpoint"]),
                                                                    self.measurement_of(both["measurement"]))
+            command = self.tamper(step, command)
         except InputError as exc:
             self._fault = f"input refused: {exc}"
             self.exit_code = 3
@@ -111,6 +125,11 @@ class ControllerRoleNode(ManagedNode):
         cmd.step = step
         cmd.command = command
         self.pub_cmd.publish(cmd)
+        self.count(self.command_topic)
+        self._k_state += 1
+        if self._k_state < self._state_every:
+            return
+        self._k_state = 0
         st = self._state
         st.header.stamp = stamp
         st.step = step
@@ -120,5 +139,4 @@ class ControllerRoleNode(ManagedNode):
         st.output = command
         st.saturated = bool(saturated)
         self.pub_state.publish(st)
-        for topic in (self.command_topic, self.state_topic):
-            self.published[topic] = self.published.get(topic, 0) + 1
+        self.count(self.state_topic)

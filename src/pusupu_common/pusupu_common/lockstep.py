@@ -60,6 +60,48 @@ TOPIC_TYPES = {
 }
 
 
+# The graph's expected wiring: topic -> (publishing node, subscribing nodes). The
+# orchestrator waits until every one of these pairs is in the graph before the plant
+# starts, and the README's topic table is this dict.
+GRAPH = {
+    TOPIC_CLOCK: ("plant", ("planner", "recorder")),
+    TOPIC_JOINT_STATES: ("plant", ("pmac", "recorder")),
+    TOPIC_LOAD_CELL: ("plant", ("dsp", "recorder")),
+    TOPIC_PLATFORM_POSE: ("plant", ("recorder",)),
+    TOPIC_SLIDER_REFERENCE: ("planner", ("pmac", "recorder")),
+    TOPIC_FORCE_SETPOINT: ("planner", ("dsp", "recorder")),
+    TOPIC_PMAC_COMMAND: ("pmac", ("plant", "recorder")),
+    TOPIC_DSP_COMMAND: ("dsp", ("plant", "recorder")),
+    TOPIC_PMAC_STATE: ("pmac", ("recorder",)),
+    TOPIC_DSP_STATE: ("dsp", ("recorder",)),
+}
+
+COUNT_PREFIX = "published "
+
+
+class CountedDiagnostics:
+    """Mixin for a ManagedNode that counts what it publishes, per topic, in
+    ``self.published`` (``/diagnostics`` included). ``diagnose(..., with_counts=True)``
+    adds the counts as key-values ``"published TOPIC": n`` (this message included), which
+    is how the orchestrator learns the published counts (the node's final status, sent
+    on deactivate)."""
+
+    def count(self, topic: str) -> None:
+        pub = self.__dict__.setdefault("published", {})
+        pub[topic] = pub.get(topic, 0) + 1
+
+    def diagnose(self, level, message, values=None, name=None, with_counts: bool = False):
+        self.count(TOPIC_DIAGNOSTICS)
+        if with_counts:
+            values = {**(values or {}), **{COUNT_PREFIX + t: n for t, n in sorted(self.published.items())}}
+        return super().diagnose(level, message, values, name)
+
+
+def counts_of(status) -> dict[str, int]:
+    """The ``published TOPIC`` counts carried by a DiagnosticStatus (empty if none)."""
+    return {kv.key[len(COUNT_PREFIX):]: int(kv.value) for kv in status.values if kv.key.startswith(COUNT_PREFIX)}
+
+
 def stamp_of(step: int, dt_ns: int) -> Time:
     ns = int(step) * int(dt_ns)
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)

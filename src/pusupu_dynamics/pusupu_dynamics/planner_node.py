@@ -44,7 +44,7 @@ PARAMETERS = {
 }
 
 
-class PlannerNode(ManagedNode):
+class PlannerNode(ls.CountedDiagnostics, ManagedNode):
     def __init__(self, **kwargs):
         super().__init__("planner", PARAMETERS, **kwargs)
         self.table = None
@@ -79,7 +79,7 @@ class PlannerNode(ManagedNode):
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = False
-        self.diagnose("OK", "deactivated", {f"published {t}": n for t, n in sorted(self.published.items())})
+        self.diagnose("OK", "deactivated", with_counts=True)
         return super().on_deactivate(state)
 
     def _on_clock(self, msg: ClockMsg) -> None:
@@ -104,8 +104,8 @@ class PlannerNode(ManagedNode):
                                       residual=float(t.residual[k]))
             force.header.stamp = stamp
             self.pub_force.publish(force)
-            for topic in (ls.TOPIC_SLIDER_REFERENCE, ls.TOPIC_FORCE_SETPOINT):
-                self.published[topic] = self.published.get(topic, 0) + 1
+            self.count(ls.TOPIC_SLIDER_REFERENCE)
+            self.count(ls.TOPIC_FORCE_SETPOINT)
             self._next += 1
 
 

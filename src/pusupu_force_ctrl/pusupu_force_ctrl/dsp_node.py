@@ -15,7 +15,7 @@ from __future__ import annotations
 from geometry_msgs.msg import WrenchStamped
 
 from pusupu_common import lockstep as ls
-from pusupu_common.controller_node import ControllerRoleNode
+from pusupu_common.controller_node import STATE_PARAMETERS, ControllerRoleNode
 from pusupu_common.node_base import main
 from pusupu_common.validation import finite
 from pusupu_msgs.msg import AxisCommand, ForceDistribution
@@ -29,6 +29,7 @@ PARAMETERS = {
                         "range": (10.0, 20000.0), "read_only": True},
     "redundant": {"default": True, "description": "false: branch 6 disconnected, zero torque",
                   "read_only": True},
+    **STATE_PARAMETERS,
 }
 
 

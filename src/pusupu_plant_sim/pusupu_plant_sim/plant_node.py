@@ -66,7 +66,7 @@ def quaternion_of(alpha: float, beta: float, gamma: float) -> tuple[float, float
     return (x, (R[0, 1] + R[1, 0]) / (4 * x), (R[0, 2] + R[2, 0]) / (4 * x), (R[2, 1] - R[1, 2]) / (4 * x))
 
 
-class PlantNode(ManagedNode):
+class PlantNode(ls.CountedDiagnostics, ManagedNode):
     def __init__(self, **kwargs):
         super().__init__("plant", PARAMETERS, **kwargs)
         self.plant = None
@@ -121,8 +121,8 @@ class PlantNode(ManagedNode):
         return super().on_activate(state)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._status(final=True)
         self._active = False
-        self._status()
         return super().on_deactivate(state)
 
     def check_parameter(self, name, value):
@@ -135,26 +135,23 @@ class PlantNode(ManagedNode):
             self.plant.set_load_cell_noise(changed["load_cell_noise_std_N"])
 
     # -- lockstep -------------------------------------------------------------------
-    def _count(self, topic: str) -> None:
-        self.published[topic] = self.published.get(topic, 0) + 1
-
     def _publish_measurement(self) -> None:
         m = self.plant.measure()
         stamp = ls.stamp_of(m.step, self.dt_ns)
         self.pub_clock.publish(ClockMsg(clock=stamp))
-        self._count(ls.TOPIC_CLOCK)
+        self.count(ls.TOPIC_CLOCK)
         j = self._joint
         j.header.stamp = stamp
         j.position = m.encoder_position_m.tolist()
         j.velocity = m.encoder_velocity_m_s.tolist()
         j.effort = m.branch_force_N.tolist()
         self.pub_joint.publish(j)
-        self._count(ls.TOPIC_JOINT_STATES)
+        self.count(ls.TOPIC_JOINT_STATES)
         c = self._cell
         c.header.stamp = stamp
         c.wrench.force.z = float(m.load_cell_N)
         self.pub_cell.publish(c)
-        self._count(ls.TOPIC_LOAD_CELL)
+        self.count(ls.TOPIC_LOAD_CELL)
         p = self._pose
         p.header.stamp = stamp
         q = m.pose
@@ -162,13 +159,10 @@ class PlantNode(ManagedNode):
         o = quaternion_of(float(q[3]), float(q[4]), float(q[5]))
         p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w = o
         self.pub_pose.publish(p)
-        self._count(ls.TOPIC_PLATFORM_POSE)
+        self.count(ls.TOPIC_PLATFORM_POSE)
         if m.step >= self.n_steps - 1:
             self._done = True
-            self.diagnose("OK", "run complete", {"steps": self.n_steps, **self._counts()})
-
-    def _counts(self) -> dict:
-        return {f"published {t}": n for t, n in sorted(self.published.items())}
+            self.diagnose("OK", "run complete", {"steps": self.n_steps}, with_counts=True)
 
     def _on_command(self, role: str, msg: AxisCommand) -> None:
         if not self._active or self._fault or self._done:
@@ -235,18 +229,20 @@ class PlantNode(ManagedNode):
             self._waiting_since = now
         self._apply(self._latest["pmac"], self._latest["dsp"])
 
-    def _status(self) -> None:
-        if self.plant is None:
+    def _status(self, final: bool = False) -> None:
+        """Periodic (while active) and final (on deactivate) status with the counts."""
+        if self.plant is None or not self._active:
             return
-        values = {"step": self.plant.step_index, "t_s": f"{self.plant.t_s:.6f}", **self._counts()}
+        values = {"step": self.plant.step_index, "t_s": f"{self.plant.t_s:.6f}"}
         if self._realtime and self._jitter_s:
             jit = np.abs(np.array(self._jitter_s))
             values.update({"deadline_misses": self._misses, "jitter_median_us": f"{np.median(jit) * 1e6:.1f}",
                            "jitter_p99_us": f"{np.percentile(jit, 99) * 1e6:.1f}"})
         if self._fault:
-            self.diagnose("ERROR", self._fault, values)
+            self.diagnose("ERROR", self._fault, values, with_counts=True)
         else:
-            self.diagnose("OK", "run complete" if self._done else "running", values)
+            self.diagnose("OK", ("deactivated" if final else "running") + (", run complete" if self._done else ""),
+                          values, with_counts=True)
 
 
 def run(args=None) -> int:

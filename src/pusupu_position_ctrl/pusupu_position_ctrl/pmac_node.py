@@ -15,7 +15,7 @@ import numpy as np
 from sensor_msgs.msg import JointState
 
 from pusupu_common import lockstep as ls
-from pusupu_common.controller_node import ControllerRoleNode
+from pusupu_common.controller_node import STATE_PARAMETERS, ControllerRoleNode
 from pusupu_common.node_base import main
 from pusupu_common.validation import finite_array
 from pusupu_msgs.msg import AxisCommand
@@ -28,6 +28,10 @@ PARAMETERS = {
                    "choices": ["three_loop", "imc"], "read_only": True},
     "control_rate_hz": {"default": 1000.0, "description": "lockstep control rate [Hz]",
                         "range": (10.0, 20000.0), "read_only": True},
+    "inject_nan_at_step": {"default": -1, "description": "TEST ONLY (fault injection): publish a NaN "
+                           "speed command for axis 1 at this step; -1: never", "range": (-1, 100_000_000),
+                           "read_only": True},
+    **STATE_PARAMETERS,
 }
 
 
@@ -47,6 +51,7 @@ class PmacNode(ControllerRoleNode):
     def build(self, dt_s: float) -> str:
         name = self.param("controller")
         self.core = make_position_controller(name, dt_s, n_axes=N_AXES)
+        self._nan_step = int(self.param("inject_nan_at_step"))
         return name
 
     def measurement_of(self, msg: JointState) -> np.ndarray:
@@ -54,6 +59,11 @@ class PmacNode(ControllerRoleNode):
 
     def setpoint_of(self, msg: JointState) -> np.ndarray:
         return finite_array("slider references [m]", np.asarray(msg.position[:N_AXES]), (N_AXES,), "pmac")
+
+    def tamper(self, step, command):
+        if step == self._nan_step:
+            command = [float("nan")] + list(command[1:])
+        return command
 
     def compute(self, setpoint, measurement):
         speed = self.core.step(setpoint, measurement)

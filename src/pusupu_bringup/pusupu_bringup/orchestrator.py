@@ -1,0 +1,581 @@
+"""``pusupu run``: the whole ROS 2 graph, one OS process per node, in lockstep sim time.
+
+Order of a run (DESIGN 2, 3, 5, 6):
+
+1. The scenario is validated fully (strict loading and the whole plan) before anything
+   starts; a bad one exits 2 with the reason.
+2. A new run folder; ``params.yaml`` (standard ROS params file) for the five nodes.
+3. The children ``recorder``, ``planner``, ``pmac``, ``dsp``, ``plant`` start (own
+   ROS_DOMAIN_ID unless the user set one; logs in ``logs/``) and are waited for by name
+   and lifecycle services.
+4. ``recorder`` is configured and activated first (so it records every status the
+   others publish from their configure on); then the others are configured; then the
+   orchestrator waits until every publisher/subscriber pair of
+   :data:`pusupu_common.lockstep.GRAPH` is in the graph (``count_publishers`` /
+   ``count_subscribers`` and the endpoints' node names), plus ``settle_s`` for the DDS
+   readers and writers to match; then ``pmac``, ``dsp``, ``planner`` and, last, the
+   ``plant`` are activated, so nothing is published before its readers exist.
+5. Progress (tqdm on stderr: sim time, wall time, real-time factor) from ``/clock``.
+   The end is the plant's ``run complete`` status (its last step). A child that exits,
+   an ERROR status on ``/diagnostics`` from a node, or ``/clock`` silent for
+   ``command_timeout_s + stall_margin_s`` ends the run as a fault: the reason (which
+   node, how, when in wall and sim time) is printed and the exit code is 1. SIGINT and
+   SIGTERM stop the run (exit 128 + signal number). Every path stops every child
+   (recorder last), so the bag is closed properly whenever the recorder is alive.
+6. After a complete run the nodes are deactivated (plant first); each sends a final
+   status with its per-topic published counts (``published TOPIC`` key-values, see
+   :class:`pusupu_common.lockstep.CountedDiagnostics`); the orchestrator waits until the
+   recorder's own counts status has them all, then deactivates the recorder and stops
+   every child.
+7. The run folder gets ``bag/`` (``metadata.yaml``, ``bag_0.mcap``), ``summary.json``
+   and the figures. Everything in the summary and the figures is computed from the bag
+   read back with :mod:`pusupu_bringup.bag` (the ``mcap`` library and its ROS 2
+   decoder), never from in-memory results: the keys of ``pusupu simulate`` plus
+   ``engine: "graph"``, ``nodes`` (name -> exit code), ``topics`` (name ->
+   ``{"published", "recorded"}``: published from the nodes' final statuses, recorded
+   counted in the bag; ``/diagnostics`` counts the statuses of the four model nodes,
+   not the recorder's own), ``realtime`` (deadline misses, tick jitter) with
+   ``--realtime``, ``fault`` when there was one, and ``max_abs_diff_vs_inprocess`` with
+   ``--compare-inprocess`` (the same scenario stepped by ``run_in_process``, compared
+   on every recorded signal).
+
+Exit codes: 0 complete; 1 fault (node died, ERROR status, timeout, counts mismatch);
+2 bad input; 128 + N stopped by signal N.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from pusupu_common.config import check_keys, shipped_yaml
+from pusupu_common.validation import InputError
+
+from .runs import new_run_dir, write_summary
+from .scenario import load_robot_scenario, resolve, scenario_kind
+from .simulate import add_controller_arguments, print_robot_table, robot_summary, write_robot_figures
+
+NODES = ("recorder", "planner", "pmac", "dsp", "plant")      # start order; stopped in reverse
+MODULES = {"recorder": "pusupu_bringup.recorder_node", "planner": "pusupu_dynamics.planner_node",
+           "pmac": "pusupu_position_ctrl.pmac_node", "dsp": "pusupu_force_ctrl.dsp_node",
+           "plant": "pusupu_plant_sim.plant_node"}
+MODEL_NODES = ("planner", "pmac", "dsp", "plant")
+GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_timeout_s", "command_timeout_s",
+              "stall_margin_s", "drain_timeout_s", "lookahead_steps", "state_every_n_steps"}
+
+
+def graph_defaults() -> dict:
+    data = shipped_yaml("pusupu_bringup", "graph.yaml")
+    check_keys(data, GRAPH_KEYS, where="pusupu_bringup/config/graph.yaml")
+    return data
+
+
+# --------------------------------------------------------------------------- CLI
+
+def register(sub) -> None:
+    p = sub.add_parser("run", help="run a scenario on the ROS 2 node graph (one process per node)",
+                       description=__doc__, formatter_class=__import__("argparse").RawDescriptionHelpFormatter)
+    add_controller_arguments(p)
+    p.add_argument("--realtime", action="store_true",
+                   help="wall-clock stepping instead of lockstep; deadline misses and jitter are reported")
+    p.add_argument("--compare-inprocess", action="store_true",
+                   help="also run the in-process engine and report the largest difference on every signal")
+    p.add_argument("--command-timeout", type=float, default=None, metavar="S",
+                   help="wall time the plant waits for a command before it is a fault [s] "
+                        f"(default {graph_defaults()['command_timeout_s']})")
+    p.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                   help="set a node parameter in the params file (VALUE read as YAML), e.g. "
+                        "pmac.state_every_n_steps=10; repeatable")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=main)
+
+
+def parse_sets(entries: list[str]) -> dict[str, dict]:
+    out: dict[str, dict] = {}
+    for e in entries:
+        key, sep, value = e.partition("=")
+        node, dot, name = key.partition(".")
+        if not sep or not dot or node not in NODES or not name:
+            raise InputError("--set", e, "NODE.PARAM=VALUE with NODE one of " + ", ".join(NODES))
+        out.setdefault(node, {})[name] = yaml.safe_load(value)
+    return out
+
+
+def main(args) -> int:
+    path = resolve(args.scenario)
+    kind, _ = scenario_kind(path)
+    if kind != "robot":
+        raise InputError("--scenario", args.scenario, "a robot scenario (pusupu run starts the whole graph)")
+    if args.load_cell_noise_std is not None and not args.load_cell_noise_std >= 0:
+        raise InputError("--load-cell-noise-std", args.load_cell_noise_std, "a number >= 0 [N]")
+    cfg = graph_defaults()
+    if args.command_timeout is not None:
+        if not 0.001 <= args.command_timeout <= 600.0:
+            raise InputError("--command-timeout", args.command_timeout, "0.001 .. 600 s")
+        cfg["command_timeout_s"] = float(args.command_timeout)
+    run = GraphRun(str(path), args.position_controller, args.force_controller, args.load_cell_noise_std,
+                   realtime=args.realtime, cfg=cfg, overrides=parse_sets(args.set),
+                   progress=not args.no_progress)
+    run.prepare(args.out)
+    code = run.execute()
+    summary = run.finish(compare=args.compare_inprocess)
+    if summary is not None and "position_error_mm" in summary:
+        print_robot_table(summary)
+    if summary is not None and "max_abs_diff_vs_inprocess" in summary:
+        print(f"max |graph - in-process| over every recorded signal: "
+              f"{summary['max_abs_diff_vs_inprocess']['max']:.3g}")
+    if run.fault:
+        print(f"pusupu run: {run.fault['message']}", file=sys.stderr)
+    print(f"run folder: {run.run_dir}")
+    return code if code else (1 if run.fault else 0)
+
+
+# --------------------------------------------------------------------------- the run
+
+class Fault(RuntimeError):
+    pass
+
+
+@dataclass
+class Watch:
+    """What the orchestrator learns from /clock and /diagnostics while it runs."""
+    clock_ns: int = -1
+    clock_wall: float = 0.0
+    done: bool = False
+    done_wall: float = 0.0
+    errors: list = field(default_factory=list)          # (node, message, sim stamp ns)
+    published: dict = field(default_factory=dict)       # node -> {topic: n}
+    recorded_live: dict = field(default_factory=dict)   # topic -> n, from the recorder's status
+    final: dict = field(default_factory=dict)           # node -> {key: value} of its last status
+
+
+class GraphRun:
+    """One graph run: :meth:`prepare`, :meth:`execute`, :meth:`finish` (what ``main`` does)."""
+
+    def __init__(self, scenario: str, position_controller: str = "imc", force_controller: str = "fofpid",
+                 load_cell_noise_std_N: float | None = None, realtime: bool = False, cfg: dict | None = None,
+                 overrides: dict | None = None, progress: bool = True):
+        from pusupu_dynamics.planner import plan_setpoints
+        self.scenario = load_robot_scenario(scenario)
+        sc = self.scenario
+        # the whole plan, before anything starts: an unreachable trajectory is refused here
+        self.n_steps = plan_setpoints(sc.geometry, sc.trajectory, sc.control_period_s, sc.duration_s,
+                                      method=sc.distribution, redundant=sc.redundant).n_steps
+        self.dt_ns = int(round(sc.control_period_s * 1e9))
+        self.position_controller, self.force_controller = position_controller, force_controller
+        self.noise = load_cell_noise_std_N
+        self.realtime = bool(realtime)
+        self.cfg = dict(graph_defaults(), **(cfg or {}))
+        self.overrides = overrides or {}
+        self.progress = progress
+        self.fault: dict | None = None
+        self.watch = Watch()
+        self.exit_codes: dict = {}
+        self.run_dir: Path | None = None
+        self.wall_s = 0.0
+        self.domain_id = None
+
+    # -- files
+    def params(self) -> dict:
+        from pusupu_common import lockstep as ls
+        sc, cfg = self.scenario, self.cfg
+        src = str(Path(sc.source).absolute())
+        rate = float(sc.control_rate_hz)
+        p = {
+            "recorder": {"bag_path": str(self.run_dir / "bag"),
+                         "topics": [f"{t}:{ty}" for t, ty in ls.TOPIC_TYPES.items()]},
+            "planner": {"scenario_file": src, "control_rate_hz": rate, "duration_s": float(sc.duration_s),
+                        "lookahead_steps": int(cfg["lookahead_steps"])},
+            "pmac": {"controller": self.position_controller, "control_rate_hz": rate,
+                     "state_every_n_steps": int(cfg["state_every_n_steps"])},
+            "dsp": {"controller": self.force_controller, "control_rate_hz": rate, "redundant": bool(sc.redundant),
+                    "state_every_n_steps": int(cfg["state_every_n_steps"])},
+            "plant": {"scenario_file": src, "control_rate_hz": rate, "n_steps": int(self.n_steps),
+                      "command_timeout_s": float(cfg["command_timeout_s"]),
+                      "load_cell_noise_std_N": -1.0 if self.noise is None else float(self.noise),
+                      "realtime": self.realtime},
+        }
+        for node, values in self.overrides.items():
+            p[node].update(values)
+        return p
+
+    def prepare(self, out: str | None = None) -> Path:
+        from pusupu_common.node_base import write_params_file
+        name = f"run-{self.scenario.name}-{self.position_controller}-{self.force_controller}"
+        self.run_dir = new_run_dir(name, out)
+        self.params_file = write_params_file(self.run_dir / "params.yaml", self.params())
+        return self.run_dir
+
+    # -- the live part
+    def execute(self) -> int:
+        """Start, connect, configure, activate, run, stop. Returns 0, or 128 + signal."""
+        from pusupu_common.node_base import params_file_args
+
+        from .supervisor import ChildDied, ChildSpec, StopRequested, Supervisor, raise_on_signals
+
+        specs = [ChildSpec.module(n, MODULES[n], *params_file_args(self.params_file)) for n in NODES]
+        old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+        raise_on_signals()
+        self.t0 = time.monotonic()
+        code = 0
+        sup = None
+        try:
+            sup = Supervisor(specs, log_dir=self.run_dir / "logs")
+            self.sup = sup
+            self.domain_id = sup.domain_id
+            sup.start()
+            sup.wait_for_nodes(self.cfg["startup_timeout_s"])
+            self._subscribe(sup.ros())
+            tt = self.cfg["transition_timeout_s"]
+            sup.transition_all("configure", ["recorder"], tt)
+            sup.transition_all("activate", ["recorder"], tt)
+            self._wait_connected({"/diagnostics": (None, ("recorder",))})
+            sup.transition_all("configure", list(MODEL_NODES), tt)
+            self._check_errors()
+            from pusupu_common import lockstep as ls
+            self._wait_connected(ls.GRAPH)
+            sup.transition_all("activate", ["pmac", "dsp", "planner"], tt)
+            self.t_start = time.monotonic()
+            sup.transition_all("activate", ["plant"], tt)
+            self._loop()
+            self._deactivate_all()
+        except ChildDied as exc:
+            e = exc.exits[0]
+            self._set_fault("died", e.name, f"node {e.name} died (exit code {e.returncode}) "
+                            f"{e.after_s:.2f} s after it started, at sim time {self._sim_s():.3f} s"
+                            + (f"; also: {exc}" if len(exc.exits) > 1 else ""))
+        except Fault:
+            pass
+        except StopRequested as exc:
+            self._set_fault("signal", None, f"stopped by {signal.Signals(exc.signum).name} at sim time "
+                            f"{self._sim_s():.3f} s")
+            code = 128 + exc.signum
+        except (TimeoutError, RuntimeError) as exc:
+            self._set_fault("timeout" if isinstance(exc, TimeoutError) else "lifecycle", None, str(exc))
+        finally:
+            if not self.wall_s and getattr(self, "t_start", None):
+                self.wall_s = time.monotonic() - self.t_start
+            try:
+                if sup is not None:
+                    # a signal during the stop must not leave children behind
+                    for s in old:
+                        signal.signal(s, signal.SIG_IGN)
+                    self.exit_codes = sup.stop()
+                    sup.close()
+            finally:
+                for s, h in old.items():
+                    signal.signal(s, h)
+                if getattr(self, "_bar", None) is not None:
+                    self._bar.close()
+        return code
+
+    def _sim_s(self) -> float:
+        return max(self.watch.clock_ns, 0) * 1e-9
+
+    def _set_fault(self, kind: str, node: str | None, message: str) -> None:
+        if self.fault is None:
+            self.fault = {"kind": kind, "node": node, "message": message,
+                          "wall_s": round(time.monotonic() - self.t0, 3), "sim_time_s": self._sim_s()}
+
+    def _subscribe(self, ros) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rosgraph_msgs.msg import Clock
+
+        from pusupu_common import lockstep as ls
+        self.ros = ros
+        node = ros.node
+        node.create_subscription(DiagnosticArray, ls.TOPIC_DIAGNOSTICS, self._on_diag, ls.DATA_QOS)
+        node.create_subscription(Clock, ls.TOPIC_CLOCK, self._on_clock, ls.CLOCK_QOS)
+
+    def _on_clock(self, msg) -> None:
+        self.watch.clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        self.watch.clock_wall = time.monotonic()
+
+    def _on_diag(self, arr) -> None:
+        from diagnostic_msgs.msg import DiagnosticStatus
+
+        from pusupu_common import lockstep as ls
+        w = self.watch
+        stamp = arr.header.stamp.sec * 1_000_000_000 + arr.header.stamp.nanosec
+        for st in arr.status:
+            node = st.hardware_id.lstrip("/")
+            values = {kv.key: kv.value for kv in st.values}
+            if node == "recorder":
+                if st.name.endswith(": counts"):
+                    w.recorded_live = {k[len("recorded "):]: int(v) for k, v in values.items()
+                                       if k.startswith("recorded ")}
+                continue
+            counts = ls.counts_of(st)
+            if counts:
+                w.published[node] = counts
+                w.final[node] = values
+            if st.level == DiagnosticStatus.ERROR:
+                w.errors.append((node, st.message, stamp))
+            if node == "plant" and st.message == "run complete" and not w.done:
+                w.done, w.done_wall = True, time.monotonic()
+
+    def _check_errors(self) -> None:
+        if self.watch.errors:
+            node, message, stamp = self.watch.errors[0]
+            self._set_fault("error", node, f"node {node} reported an ERROR at sim time {stamp * 1e-9:.3f} s: "
+                            f"{message}")
+            raise Fault(self.fault["message"])
+
+    def _spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while True:
+            self.ros.executor.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+            if time.monotonic() >= end:
+                return
+
+    def _wait_connected(self, graph: dict) -> None:
+        """Until every (publisher node, subscriber nodes) pair of ``graph`` is visible."""
+        node = self.ros.node
+        deadline = time.monotonic() + self.cfg["connect_timeout_s"]
+        while True:
+            self.sup._raise_if_died()
+            missing = []
+            for topic, (pub, subs) in graph.items():
+                pubs = {i.node_name for i in node.get_publishers_info_by_topic(topic)}
+                have = {i.node_name for i in node.get_subscriptions_info_by_topic(topic)}
+                if node.count_publishers(topic) < 1 or (pub is not None and pub not in pubs):
+                    missing.append(f"{topic} publisher {pub}")
+                missing += [f"{topic} subscriber {s}" for s in subs if s not in have]
+                if node.count_subscribers(topic) < len(subs):
+                    missing.append(f"{topic}: {node.count_subscribers(topic)} subscribers")
+            if not missing:
+                break
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"graph not connected after {self.cfg['connect_timeout_s']} s: "
+                                   + "; ".join(missing))
+            self._spin(0.05)
+        self._spin(self.cfg["settle_s"])
+
+    def _loop(self) -> None:
+        w = self.watch
+        total_s = (self.n_steps - 1) * self.dt_ns * 1e-9
+        bar = None
+        if self.progress:
+            from tqdm import tqdm
+            bar = self._bar = tqdm(total=round(total_s, 3), unit="s", desc="sim time", file=sys.stderr,
+                                   bar_format="{desc}: {n:.3f}/{total:.3f} s |{bar}| {postfix}")
+        w.clock_wall = time.monotonic()
+        stall = self.cfg["command_timeout_s"] + self.cfg["stall_margin_s"]
+        last_ui = 0.0
+        last_poll = 0.0
+        while not w.done:
+            self.ros.executor.spin_once(timeout_sec=0.05)
+            now = time.monotonic()
+            if now - last_poll > 0.1:
+                last_poll = now
+                self.sup._raise_if_died()
+                self._check_errors()
+                if now - w.clock_wall > stall:
+                    self._set_fault("timeout", None, f"no /clock progress for {stall:.1f} s wall "
+                                    f"(stuck at sim time {self._sim_s():.3f} s)")
+                    raise Fault(self.fault["message"])
+            if bar is not None and now - last_ui > 0.2:
+                last_ui = now
+                self._update_bar(bar, now)
+        self.wall_s = w.done_wall - self.t_start
+        if bar is not None:
+            self._update_bar(bar, w.done_wall)
+            bar.close()
+            self._bar = None
+
+    def _update_bar(self, bar, now: float) -> None:
+        sim = self._sim_s()
+        wall = now - self.t_start
+        bar.n = round(sim, 3)
+        bar.set_postfix_str(f"wall {wall:.1f} s, RTF {sim / wall if wall > 0 else 0.0:.2f}", refresh=False)
+        bar.refresh()
+
+    def _deactivate_all(self) -> None:
+        tt = self.cfg["transition_timeout_s"]
+        time.sleep(0.0)
+        for name in ("plant", "pmac", "dsp", "planner"):
+            self.sup.transition_all("deactivate", [name], tt)
+        # every final status (with the counts) must be in before the recorder stops
+        deadline = time.monotonic() + self.cfg["drain_timeout_s"]
+        while time.monotonic() < deadline:
+            if set(MODEL_NODES) <= set(self.watch.published) and self._drained():
+                break
+            self._spin(0.1)
+        self.sup.transition_all("deactivate", ["recorder"], tt)
+
+    def _drained(self) -> bool:
+        want = self._published_totals()
+        got = self.watch.recorded_live
+        return all(got.get(t, 0) >= n for t, n in want.items())
+
+    def _published_totals(self) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for node in MODEL_NODES:
+            for t, n in self.watch.published.get(node, {}).items():
+                out[t] = out.get(t, 0) + n
+        return out
+
+    # -- after the run: everything from the bag
+    def finish(self, compare: bool = False) -> dict | None:
+        from . import bag as bagmod
+        from pusupu_common import lockstep as ls
+        bag_dir = self.run_dir / "bag"
+        summary: dict = {"engine": "graph", "scenario": self.scenario.name, "realtime_mode": self.realtime,
+                         "ros_domain_id": self.domain_id,
+                         "nodes": {n: self.exit_codes.get(n) for n in NODES}}
+        if not (bag_dir / "metadata.yaml").exists() and not list(bag_dir.glob("*.mcap")):
+            summary["fault"] = self.fault or {"kind": "no_bag", "message": "no bag was written"}
+            write_summary(self.run_dir, summary)
+            return summary
+        contents = bagmod.read_bag_contents(bag_dir)
+        summary["bag"] = {"path": "bag", "truncated": contents.truncated, "error": contents.error}
+        sig = signals_from_bag(contents, self.dt_ns)
+        published = self._published_totals()
+        recorded = dict(contents.counts())
+        recorded[ls.TOPIC_DIAGNOSTICS] = sig["diagnostics_from_model_nodes"]
+        summary["topics"] = {t: {"published": published.get(t), "recorded": recorded.get(t, 0)}
+                             for t in ls.TOPIC_TYPES}
+        summary["topics_counts_source"] = ("published: the nodes' final /diagnostics status ('published TOPIC' "
+                                           "key-values); recorded: messages in the bag (for /diagnostics, the "
+                                           "statuses of planner, pmac, dsp and plant)")
+        mismatch = [t for t, c in summary["topics"].items() if c["published"] != c["recorded"]]
+        if self.realtime:
+            f = self.watch.final.get("plant", {})
+            summary["realtime"] = {"deadline_misses": _num(f.get("deadline_misses")),
+                                   "jitter_median_us": _num(f.get("jitter_median_us")),
+                                   "jitter_p99_us": _num(f.get("jitter_p99_us")),
+                                   "ticks": _num(f.get("step"))}
+        sc = self.scenario
+        noise = self.noise if self.noise is not None else sc.plant_config.load_cell.noise_std_N
+        rec = sig["record"]
+        rec.wall_time_s = self.wall_s
+        label = f"{self.position_controller} + {self.force_controller}, graph"
+        try:
+            s = robot_summary(rec, sc, self.position_controller, self.force_controller, noise)
+            s.update(summary)
+            summary = s
+            summary["figures"] = write_robot_figures(self.run_dir, rec, label)
+        except (InputError, ValueError, IndexError) as exc:
+            summary["analysis_error"] = str(exc)
+        summary["steps"] = {"planned": self.n_steps, "in_bag": int(len(rec.t_s))}
+        if compare and self.fault is None:
+            from .engine import run_in_process
+            ref = run_in_process(sc, self.position_controller, self.force_controller, load_cell_noise_std_N=self.noise)
+            summary["max_abs_diff_vs_inprocess"] = compare_with_inprocess(sig, ref)
+        if self.fault is None and mismatch:
+            self._set_fault("counts", None, "published != recorded on " + ", ".join(
+                f"{t} ({summary['topics'][t]['published']} vs {summary['topics'][t]['recorded']})" for t in mismatch))
+        if self.fault is None and len(rec.t_s) != self.n_steps:
+            self._set_fault("incomplete", None, f"the bag has {len(rec.t_s)} of {self.n_steps} steps")
+        bad = {n: c for n, c in summary["nodes"].items() if c not in (0,)}
+        if self.fault is None and bad:
+            self._set_fault("exit_code", None, f"nodes exited with non-zero codes: {bad}")
+        if self.fault is not None:
+            summary["fault"] = self.fault
+        write_summary(self.run_dir, summary)
+        return summary
+
+
+def _num(v):
+    if v is None:
+        return None
+    try:
+        f = float(v)
+    except ValueError:
+        return v
+    return int(f) if f.is_integer() else f
+
+
+# --------------------------------------------------------------------------- bag -> signals
+
+def signals_from_bag(contents, dt_ns: int) -> dict:
+    """Every signal of a graph run, per step k = stamp / dt, from a bag's decoded messages.
+
+    Returns ``record`` (a :class:`~pusupu_bringup.engine.RunRecord` of the steps present on
+    every lockstep topic, from step 0 on; fields the bag does not carry, such as the true
+    slider positions, are NaN), the raw arrays by name and ``n_substeps`` (from the
+    plant's ``configured`` status in the bag)."""
+    from pusupu_common import lockstep as ls
+
+    from .engine import RunRecord
+
+    msgs = contents.messages
+
+    def steps(topic, getter, width):
+        rows = {}
+        for _, m in msgs.get(topic, []):
+            ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+            rows[ns // dt_ns] = np.asarray(getter(m), dtype=float).reshape(width)
+        return rows
+
+    tables = {
+        "encoder_position_m": steps(ls.TOPIC_JOINT_STATES, lambda m: m.position, 6),
+        "branch_force_N": steps(ls.TOPIC_JOINT_STATES, lambda m: m.effort, 6),
+        "encoder_velocity_m_s": steps(ls.TOPIC_JOINT_STATES, lambda m: m.velocity, 6),
+        "load_cell_N": steps(ls.TOPIC_LOAD_CELL, lambda m: [m.wrench.force.z], 1),
+        "pose_position_m": steps(ls.TOPIC_PLATFORM_POSE,
+                                 lambda m: [m.pose.position.x, m.pose.position.y, m.pose.position.z], 3),
+        "pose_quaternion": steps(ls.TOPIC_PLATFORM_POSE, lambda m: [m.pose.orientation.x, m.pose.orientation.y,
+                                                                     m.pose.orientation.z, m.pose.orientation.w], 4),
+        "slider_reference_m": steps(ls.TOPIC_SLIDER_REFERENCE, lambda m: m.position, 6),
+        "branch_force_reference_N": steps(ls.TOPIC_FORCE_SETPOINT, lambda m: m.branch_force, 6),
+        "speed_command_rad_s": steps(ls.TOPIC_PMAC_COMMAND, lambda m: m.command, 5),
+        "torque_command_Nm": steps(ls.TOPIC_DSP_COMMAND, lambda m: m.command, 1),
+    }
+    n = 0
+    while all(n in t for t in tables.values()):
+        n += 1
+    arrays = {k: (np.vstack([t[i] for i in range(n)]) if n else np.zeros((0, next(iter(t.values())).size if t else 0)))
+              for k, t in tables.items()}
+    for k in ("load_cell_N", "torque_command_Nm"):
+        arrays[k] = arrays[k].reshape(-1)
+    n_sub, diag_model = None, 0
+    for _, arr in msgs.get(ls.TOPIC_DIAGNOSTICS, []):
+        for st in arr.status:
+            node = st.hardware_id.lstrip("/")
+            if node != "recorder":
+                diag_model += 1
+            if node == "plant" and st.message == "configured":
+                n_sub = _num({kv.key: kv.value for kv in st.values}.get("substeps"))
+    nan = np.full((n, 6), np.nan)
+    record = RunRecord(t_s=np.arange(n) * dt_ns * 1e-9, slider_reference_m=arrays["slider_reference_m"],
+                       encoder_position_m=arrays["encoder_position_m"], slider_position_m=nan,
+                       branch_force_N=arrays["branch_force_N"],
+                       branch_force_reference_N=arrays["branch_force_reference_N"],
+                       load_cell_N=arrays["load_cell_N"], speed_command_rad_s=arrays["speed_command_rad_s"],
+                       torque_command_Nm=arrays["torque_command_Nm"], pose=nan.copy(), motor_torque_Nm=nan.copy(),
+                       constraint_torque_Nm=np.full(n, np.nan), meta={"n_substeps": n_sub})
+    return {"record": record, "arrays": arrays, "n_steps": n, "diagnostics_from_model_nodes": diag_model}
+
+
+def compare_with_inprocess(sig: dict, ref) -> dict:
+    """max |graph - in-process| per recorded signal and overall (``max``); ``steps`` of each."""
+    from pusupu_plant_sim.plant_node import quaternion_of
+    a = sig["arrays"]
+    n = sig["n_steps"]
+    quat = np.array([quaternion_of(float(p[3]), float(p[4]), float(p[5])) for p in ref.pose])
+    pairs = {
+        "encoder_position_m": ref.encoder_position_m, "branch_force_N": ref.branch_force_N,
+        "load_cell_N": ref.load_cell_N, "speed_command_rad_s": ref.speed_command_rad_s,
+        "torque_command_Nm": ref.torque_command_Nm, "pose_position_m": ref.pose[:, :3], "pose_quaternion": quat,
+        "slider_reference_m": ref.slider_reference_m, "branch_force_reference_N": ref.branch_force_reference_N,
+    }
+    out: dict = {"steps_graph": n, "steps_inprocess": int(len(ref.t_s))}
+    worst = 0.0
+    for k, r in pairs.items():
+        if len(r) != n:
+            out[k] = None
+            worst = math.inf
+            continue
+        d = float(np.max(np.abs(a[k] - r))) if n else 0.0
+        out[k] = d
+        worst = max(worst, d)
+    out["max"] = worst if math.isfinite(worst) else None
+    return out
