@@ -154,6 +154,7 @@ class Watch:
     published: dict = field(default_factory=dict)       # node -> {topic: n}
     recorded_live: dict = field(default_factory=dict)   # topic -> n, from the recorder's status
     final: dict = field(default_factory=dict)           # node -> {key: value} of its last status
+    seen: list = field(default_factory=list)            # (stamp ns, node, message) of every status
 
 
 class GraphRun:
@@ -181,6 +182,7 @@ class GraphRun:
         self.run_dir: Path | None = None
         self.wall_s = 0.0
         self.domain_id = None
+        self.cpu_s: dict = {}
 
     # -- files
     def params(self) -> dict:
@@ -243,8 +245,11 @@ class GraphRun:
             self._wait_connected(ls.GRAPH)
             sup.transition_all("activate", ["pmac", "dsp", "planner"], tt)
             self.t_start = time.monotonic()
+            cpu0 = self._cpu()
             sup.transition_all("activate", ["plant"], tt)
             self._loop()
+            cpu1 = self._cpu()
+            self.cpu_s = {n: round(cpu1[n] - cpu0[n], 3) for n in cpu0 if n in cpu1}
             self._deactivate_all()
         except ChildDied as exc:
             e = exc.exits[0]
@@ -275,6 +280,21 @@ class GraphRun:
                 if getattr(self, "_bar", None) is not None:
                     self._bar.close()
         return code
+
+    def _cpu(self) -> dict[str, float]:
+        """CPU seconds (user + system) used so far by each child and by this process."""
+        import os
+        tick = os.sysconf("SC_CLK_TCK")
+        out = {}
+        for name, child in self.sup.children.items():
+            try:
+                fields = Path(f"/proc/{child.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+                out[name] = (int(fields[11]) + int(fields[12])) / tick
+            except (OSError, IndexError, ValueError, AttributeError):
+                pass
+        t = os.times()
+        out["orchestrator"] = t.user + t.system
+        return out
 
     def _sim_s(self) -> float:
         return max(self.watch.clock_ns, 0) * 1e-9
@@ -307,6 +327,7 @@ class GraphRun:
         for st in arr.status:
             node = st.hardware_id.lstrip("/")
             values = {kv.key: kv.value for kv in st.values}
+            w.seen.append((stamp, node, st.message))
             if node == "recorder":
                 if st.name.endswith(": counts"):
                     w.recorded_live = {k[len("recorded "):]: int(v) for k, v in values.items()
@@ -464,6 +485,9 @@ class GraphRun:
             summary["figures"] = write_robot_figures(self.run_dir, rec, label)
         except (InputError, ValueError, IndexError) as exc:
             summary["analysis_error"] = str(exc)
+        summary["cpu_s_during_run"] = self.cpu_s
+        (self.run_dir / "logs" / "diagnostics_seen.txt").write_text(
+            "".join(f"{t} {n} {m}\n" for t, n, m in self.watch.seen))
         summary["steps"] = {"planned": self.n_steps, "in_bag": int(len(rec.t_s))}
         if compare and self.fault is None:
             from .engine import run_in_process

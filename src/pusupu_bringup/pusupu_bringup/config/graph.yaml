@@ -1,7 +1,7 @@
 # Defaults of the orchestrator (pusupu run); every wait is wall-clock time [s].
 startup_timeout_s: 90.0     # child processes up, nodes in the graph, lifecycle services ready
 connect_timeout_s: 30.0     # every publisher/subscriber pair of the graph visible
-settle_s: 0.5               # after the graph is connected: let every DDS reader/writer pair match
+settle_s: 1.0               # after the graph is connected: let every DDS reader/writer pair match
 transition_timeout_s: 60.0  # one lifecycle transition (configure plans the whole scenario)
 command_timeout_s: 5.0      # plant's watchdog: a command not here by then is a fault
 stall_margin_s: 5.0         # /clock silent for command_timeout_s + this: the graph is stuck

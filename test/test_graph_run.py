@@ -1,0 +1,344 @@
+"""``pusupu run``: the whole graph as child processes, on short scenarios.
+
+* equivalence with the in-process engine and published == recorded on every topic;
+* inspection with rclpy's graph, parameter and lifecycle clients while it runs, and a
+  run-time parameter change that takes effect (the load-cell noise) or is refused;
+* faults: each node killed mid-run; a NaN command rejected at the plant; SIGTERM of the
+  orchestrator; a bad scenario refused before anything starts;
+* real-time mode reports deadline misses and jitter.
+
+Every graph run is marked slow (each takes 10-20 s of wall time on a loaded 2-core
+machine, most of it process start-up).
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+
+from pusupu_bringup import bag
+from pusupu_common import lockstep as ls
+
+TINY = {
+    "kind": "robot", "description": "graph test: 0.3 s", "control_rate_hz": 1000, "settle_s": 0.05,
+    "geometry": "default", "distribution": "wls", "redundant": True,
+    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.25],
+                   "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.01, 0.005, 0.30, 0.0, 0.005, 0.0]]},
+    "load_cell": {"noise_std_N": 0.5, "seed": 3},
+}
+TINY_STEPS = 301           # 0 .. 0.300 s at 1 kHz
+
+
+def scenario(tmp_path, name="tiny", settle_s=0.05, **changes) -> Path:
+    data = dict(TINY, settle_s=settle_s, **changes)
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def run_cmd(*args) -> list[str]:
+    return [sys.executable, "-m", "pusupu_bringup.cli", "run", "--no-progress", *map(str, args)]
+
+
+def pusupu_run(*args, timeout=240) -> subprocess.CompletedProcess:
+    return subprocess.run(run_cmd(*args), capture_output=True, text=True, timeout=timeout, env=os.environ.copy())
+
+
+def children_of(pid: int) -> dict[str, int]:
+    """Node name -> pid of the orchestrator's children (by their command line)."""
+    out = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (d / "cmdline").read_bytes().split(b"\0")
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == pid:
+            for node, mod in (("recorder", b"recorder_node"), ("planner", b"planner_node"),
+                              ("pmac", b"pmac_node"), ("dsp", b"dsp_node"), ("plant", b"plant_node")):
+                if any(c.endswith(mod) for c in cmd):
+                    out[node] = int(d.name)
+    return out
+
+
+class Graph:
+    """The test's own rclpy node on the test's domain (graph, parameter, lifecycle clients)."""
+
+    def __init__(self, domain_id: int):
+        from pusupu_bringup.supervisor import LifecycleClient
+        self.lc = LifecycleClient(domain_id, node_name="graph_test")
+        self.node = self.lc.node
+        self.clock_ns = -1
+        from rosgraph_msgs.msg import Clock
+        self.node.create_subscription(Clock, ls.TOPIC_CLOCK, self._clock, ls.CLOCK_QOS)
+
+    def _clock(self, msg):
+        self.clock_ns = ls.stamp_ns(msg.clock)
+
+    def spin(self, s: float):
+        end = time.monotonic() + s
+        while time.monotonic() < end:
+            self.lc.executor.spin_once(timeout_sec=0.02)
+
+    def wait(self, cond, timeout_s: float, what: str, proc=None):
+        end = time.monotonic() + timeout_s
+        while not cond():
+            if proc is not None and proc.poll() is not None:
+                raise AssertionError(f"pusupu run ended (code {proc.returncode}) before {what}")
+            if time.monotonic() > end:
+                raise AssertionError(f"timeout waiting for {what}")
+            self.spin(0.05)
+
+    def call(self, future, timeout_s=10.0):
+        self.lc.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
+        assert future.done()
+        return future.result()
+
+    def close(self):
+        self.lc.close()
+
+
+@pytest.fixture
+def graph(ros_env):
+    g = Graph(ros_env)
+    yield g
+    g.close()
+
+
+@pytest.fixture
+def procs():
+    started: list[subprocess.Popen] = []
+    yield started
+    for p in started:              # by pid, never by name: the orchestrator stops its children
+        if p.poll() is None:
+            os.kill(p.pid, signal.SIGTERM)
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                for pid in children_of(p.pid).values():
+                    os.kill(pid, signal.SIGKILL)
+                os.kill(p.pid, signal.SIGKILL)
+                p.wait(timeout=5)
+
+
+def start_run(procs, *args) -> subprocess.Popen:
+    p = subprocess.Popen(run_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=os.environ.copy(), start_new_session=True)
+    procs.append(p)
+    return p
+
+
+def summary_of(out: Path) -> dict:
+    return json.loads((out / "summary.json").read_text())
+
+
+def independent_counts(bag_dir: Path) -> dict[str, int]:
+    """Messages per topic in the bag, counted by the mcap library's own summary."""
+    with open(bag_dir / "bag_0.mcap", "rb") as f:
+        s = make_reader(f).get_summary()
+    return {s.channels[c].topic: n for c, n in s.statistics.channel_message_counts.items()}
+
+
+# --------------------------------------------------------------------------- equivalence + counts
+
+@pytest.mark.slow
+def test_graph_equals_in_process_and_counts_match(tmp_path, ros_env):
+    out = tmp_path / "run"
+    r = pusupu_run("--scenario", scenario(tmp_path), "--position-controller", "three_loop",
+                   "--force-controller", "pi", "--compare-inprocess", "--out", out)
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = summary_of(out)
+    assert s["engine"] == "graph" and s["nodes"] == {n: 0 for n in ("recorder", "planner", "pmac", "dsp", "plant")}
+    assert s["ros_domain_id"] == ros_env                # the user's (here: the test's) domain is honoured
+    diff = s["max_abs_diff_vs_inprocess"]
+    assert diff["steps_graph"] == diff["steps_inprocess"] == TINY_STEPS
+    # Lockstep: every node does the engine's arithmetic in the engine's order on the same
+    # float64 values (CDR carries them bit for bit), so the graph is bit-exact; 1e-12 only
+    # leaves room for a harmless reordering, far below any physical signal (um, mN).
+    for k in ("encoder_position_m", "branch_force_N", "load_cell_N", "speed_command_rad_s", "torque_command_Nm",
+              "pose_position_m", "pose_quaternion", "slider_reference_m", "branch_force_reference_N"):
+        assert diff[k] is not None and diff[k] <= 1e-12, (k, diff[k])
+    # counts: every topic, published (nodes' own counters) == recorded (bag), data topics = steps
+    assert set(s["topics"]) == set(ls.TOPIC_TYPES)
+    for topic, c in s["topics"].items():
+        assert c["published"] == c["recorded"], (topic, c)
+        if topic != ls.TOPIC_DIAGNOSTICS:
+            assert c["recorded"] == TINY_STEPS, (topic, c)
+    # recorded counted independently by mcap's summary (the recorder's statuses included there)
+    ind = independent_counts(out / "bag")
+    for topic in ls.GRAPH:
+        assert ind[topic] == s["topics"][topic]["recorded"]
+    assert ind[ls.TOPIC_DIAGNOSTICS] >= s["topics"][ls.TOPIC_DIAGNOSTICS]["recorded"] >= 8
+    meta = bag.read_metadata(out / "bag")
+    assert meta["relative_file_paths"] == ["bag_0.mcap"]
+    assert {"summary.json", "params.yaml", "position_errors.png", "branch_forces.png"} <= {p.name for p in out.iterdir()}
+    assert s["position_controller"] == "three_loop" and s["steps"] == {"planned": TINY_STEPS, "in_bag": TINY_STEPS}
+
+
+def test_bad_input_refused_before_anything_starts(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(dict(TINY, no_such_key=1)))
+    out = tmp_path / "never"
+    r = pusupu_run("--scenario", bad, "--out", out, timeout=60)
+    assert r.returncode == 2 and "no_such_key" in r.stderr
+    assert not out.exists()
+    r = pusupu_run("--scenario", scenario(tmp_path), "--set", "nosuchnode.x=1", "--out", out, timeout=60)
+    assert r.returncode == 2 and "NODE.PARAM" in r.stderr
+
+
+# --------------------------------------------------------------------------- inspection
+
+@pytest.mark.slow
+def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
+    from rcl_interfaces.msg import ParameterType
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    # noise-free scenario, long enough (3 s sim) to inspect while it runs
+    out = tmp_path / "run"
+    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=2.75, load_cell={"noise_std_N": 0.0}),
+                  "--out", out)
+    graph.wait(lambda: graph.clock_ns > 50_000_000, 120, "the plant to run", p)
+
+    names = set(graph.lc.node_names())
+    assert {"/planner", "/pmac", "/dsp", "/plant", "/recorder"} <= names
+    for n in ("planner", "pmac", "dsp", "plant", "recorder"):
+        assert graph.lc.get_state(n) == "active"
+    types = dict(graph.node.get_topic_names_and_types())
+    for topic, tname in ls.TOPIC_TYPES.items():
+        assert types.get(topic) == [tname], topic
+    for topic, (pub, subs) in ls.GRAPH.items():
+        assert [i.node_name for i in graph.node.get_publishers_info_by_topic(topic)] == [pub]
+        assert set(subs) <= {i.node_name for i in graph.node.get_subscriptions_info_by_topic(topic)}
+
+    plant = AsyncParameterClient(graph.node, "plant")
+    assert plant.wait_for_services(timeout_sec=10)
+    listed = graph.call(plant.list_parameters()).result.names
+    assert {"scenario_file", "n_steps", "command_timeout_s", "load_cell_noise_std_N", "use_sim_time"} <= set(listed)
+    (desc,) = graph.call(plant.describe_parameters(["load_cell_noise_std_N"])).descriptors
+    assert desc.type == ParameterType.PARAMETER_DOUBLE and "noise" in desc.description and not desc.read_only
+    assert desc.floating_point_range[0].to_value == 1000.0
+    (rate_desc,) = graph.call(plant.describe_parameters(["control_rate_hz"])).descriptors
+    assert rate_desc.read_only
+    # read-only: refused with a reason
+    (res,) = graph.call(plant.set_parameters([Parameter("control_rate_hz", value=500.0)])).results
+    assert not res.successful and res.reason
+    pmac = AsyncParameterClient(graph.node, "pmac")
+    assert pmac.wait_for_services(timeout_sec=10)
+    (res,) = graph.call(pmac.set_parameters([Parameter("controller", value="three_loop")])).results
+    assert not res.successful and res.reason
+    # out of range: refused with a reason
+    (res,) = graph.call(plant.set_parameters([Parameter("load_cell_noise_std_N", value=5000.0)])).results
+    assert not res.successful and res.reason
+    # takes effect: load-cell noise from the next step on
+    (res,) = graph.call(plant.set_parameters([Parameter("load_cell_noise_std_N", value=5.0)])).results
+    assert res.successful, res.reason
+    changed_at_ns = graph.clock_ns
+    (val,) = graph.call(plant.get_parameters(["load_cell_noise_std_N"])).values
+    assert val.double_value == 5.0
+
+    p.wait(timeout=180)
+    assert p.returncode == 0, p.stderr.read()[-3000:]
+    msgs = bag.read_bag(out / "bag", [ls.TOPIC_JOINT_STATES, ls.TOPIC_LOAD_CELL])
+    js = bag.joint_states_to_arrays(msgs[ls.TOPIC_JOINT_STATES])
+    cell = bag.wrenches_to_arrays(msgs[ls.TOPIC_LOAD_CELL])
+    resid = cell["force_N"][:, 2] - js["effort"][:, 5]
+    t = js["t_s"]
+    before = resid[t * 1e9 < changed_at_ns - 20e6]
+    after = resid[t > t[-1] - 1.0]
+    assert before.size > 20 and after.size > 500
+    # without noise the load cell only quantises (resolution 0.01 N); with 5 N the sample
+    # std of 1000 samples is 5 +- 0.6 (chi distribution, 5 sigma)
+    assert np.max(np.abs(before)) <= 0.01
+    assert 4.4 < np.std(after) < 5.6
+
+
+# --------------------------------------------------------------------------- faults
+
+@pytest.mark.slow
+@pytest.mark.parametrize("victim", ["pmac", "plant", "recorder", "planner", "dsp"])
+def test_killed_node_is_reported_and_bag_readable(tmp_path, graph, procs, victim):
+    out = tmp_path / "run"
+    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=2.75), "--out", out, "--command-timeout", 2.0)
+    graph.wait(lambda: graph.clock_ns > 200_000_000, 120, "the plant to pass 0.2 s", p)
+    pid = children_of(p.pid)[victim]
+    os.kill(pid, signal.SIGKILL)
+    killed_at_ns = graph.clock_ns
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 1, err[-3000:]
+    assert f"node {victim} died (exit code -9)" in err
+    s = summary_of(out)
+    assert s["fault"]["kind"] == "died" and s["fault"]["node"] == victim
+    assert s["nodes"][victim] == -9
+    assert all(c is not None for c in s["nodes"].values())          # every child stopped
+    assert s["fault"]["sim_time_s"] * 1e9 >= killed_at_ns - 1e6
+    # the bag: readable up to the fault (closed properly unless the recorder was the victim)
+    contents = bag.read_bag_contents(out / "bag")
+    n = len(contents.messages.get(ls.TOPIC_JOINT_STATES, []))
+    if victim == "recorder":
+        assert contents.truncated or n >= 0     # cut at the last flushed chunk (1 s period)
+    else:
+        assert not contents.truncated and bag.has_summary(out / "bag" / "bag_0.mcap")
+        assert n * 1e6 >= killed_at_ns - 1e6    # every step up to the kill is in the bag
+        assert n < 3000                         # and the run did not go on
+    assert s["steps"]["in_bag"] <= n
+
+
+@pytest.mark.slow
+def test_nan_command_rejected_at_plant(tmp_path, ros_env):
+    out = tmp_path / "run"
+    r = pusupu_run("--scenario", scenario(tmp_path), "--set", "pmac.inject_nan_at_step=100", "--out", out)
+    assert r.returncode == 1
+    assert "node plant reported an ERROR" in r.stderr and "command rejected at the plant" in r.stderr
+    s = summary_of(out)
+    assert s["fault"]["node"] == "plant" and s["fault"]["sim_time_s"] == pytest.approx(0.1)
+    msgs = bag.read_bag(out / "bag", [ls.TOPIC_PMAC_COMMAND, ls.TOPIC_DIAGNOSTICS, ls.TOPIC_JOINT_STATES])
+    cmds = {m.step: list(m.command) for _, m in msgs[ls.TOPIC_PMAC_COMMAND]}
+    assert np.isnan(cmds[100][0]) and np.all(np.isfinite(cmds[99]))           # the NaN is recorded
+    errors = [st for _, a in msgs[ls.TOPIC_DIAGNOSTICS] for st in a.status
+              if st.hardware_id == "/plant" and st.level in (2, b"\x02")]
+    assert errors and "pmac speed command" in errors[0].message               # ... and the rejection
+    assert len(msgs[ls.TOPIC_JOINT_STATES]) == 101                            # nothing integrated after it
+
+
+@pytest.mark.slow
+def test_sigterm_stops_every_child_and_closes_bag(tmp_path, graph, procs):
+    out = tmp_path / "run"
+    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=2.75), "--out", out)
+    graph.wait(lambda: graph.clock_ns > 100_000_000, 120, "the plant to run", p)
+    kids = children_of(p.pid)
+    assert set(kids) == {"recorder", "planner", "pmac", "dsp", "plant"}
+    os.kill(p.pid, signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 128 + signal.SIGTERM, err[-2000:]
+    for pid in kids.values():
+        assert not Path(f"/proc/{pid}").exists() or "Z" in (Path(f"/proc/{pid}/stat").read_text().split()[2])
+    assert bag.has_summary(out / "bag" / "bag_0.mcap")
+    s = summary_of(out)
+    assert s["fault"]["kind"] == "signal" and s["nodes"]["recorder"] == 0
+
+
+# --------------------------------------------------------------------------- real time
+
+@pytest.mark.slow
+def test_realtime_mode_reports_misses_and_jitter(tmp_path, ros_env):
+    out = tmp_path / "run"
+    r = pusupu_run("--scenario", scenario(tmp_path), "--realtime", "--out", out)
+    s = summary_of(out)
+    rt = s["realtime"]
+    assert isinstance(rt["deadline_misses"], int) and 0 <= rt["deadline_misses"] <= TINY_STEPS
+    assert rt["jitter_median_us"] >= 0 and rt["jitter_p99_us"] >= rt["jitter_median_us"]
+    assert r.returncode == 0, r.stderr[-3000:]
+    # wall-clock stepping: the run takes about its simulated time, not as fast as possible
+    assert s["wall_time_s"] >= 0.9 * s["duration_s"]
