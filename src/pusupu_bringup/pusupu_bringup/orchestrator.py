@@ -183,6 +183,10 @@ class GraphRun:
         self.wall_s = 0.0
         self.domain_id = None
         self.cpu_s: dict = {}
+        # Progress from the plant's periodic status (its step = the /clock it published),
+        # not from a /clock subscription: at 1 kHz that subscription cost this process
+        # about 0.45 ms of CPU per step, a sixth of the whole graph's (bench_graph.py).
+        self.clock_progress = False
 
     # -- files
     def params(self) -> dict:
@@ -312,7 +316,8 @@ class GraphRun:
         self.ros = ros
         node = ros.node
         node.create_subscription(DiagnosticArray, ls.TOPIC_DIAGNOSTICS, self._on_diag, ls.DATA_QOS)
-        node.create_subscription(Clock, ls.TOPIC_CLOCK, self._on_clock, ls.CLOCK_QOS)
+        if self.clock_progress:
+            node.create_subscription(Clock, ls.TOPIC_CLOCK, self._on_clock, ls.CLOCK_QOS)
 
     def _on_clock(self, msg) -> None:
         self.watch.clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
@@ -339,6 +344,10 @@ class GraphRun:
                 w.final[node] = values
             if st.level == DiagnosticStatus.ERROR:
                 w.errors.append((node, st.message, stamp))
+            if node == "plant" and "step" in values and not self.clock_progress:
+                ns = int(values["step"]) * self.dt_ns
+                if ns > w.clock_ns:
+                    w.clock_ns, w.clock_wall = ns, time.monotonic()
             if node == "plant" and st.message == "run complete" and not w.done:
                 w.done, w.done_wall = True, time.monotonic()
 
@@ -457,7 +466,7 @@ class GraphRun:
             return summary
         contents = bagmod.read_bag_contents(bag_dir)
         summary["bag"] = {"path": "bag", "truncated": contents.truncated, "error": contents.error}
-        sig = signals_from_bag(contents, self.dt_ns)
+        sig = signals_from_bag(contents, self.dt_ns, self.realtime)
         published = self._published_totals()
         recorded = dict(contents.counts())
         recorded[ls.TOPIC_DIAGNOSTICS] = sig["diagnostics_from_model_nodes"]
@@ -472,7 +481,9 @@ class GraphRun:
             summary["realtime"] = {"deadline_misses": _num(f.get("deadline_misses")),
                                    "jitter_median_us": _num(f.get("jitter_median_us")),
                                    "jitter_p99_us": _num(f.get("jitter_p99_us")),
-                                   "ticks": _num(f.get("step"))}
+                                   "ticks": _num(f.get("step")),
+                                   "steps_with_pmac_command": recorded.get(ls.TOPIC_PMAC_COMMAND, 0),
+                                   "steps_with_dsp_command": recorded.get(ls.TOPIC_DSP_COMMAND, 0)}
         sc = self.scenario
         noise = self.noise if self.noise is not None else sc.plant_config.load_cell.noise_std_N
         rec = sig["record"]
@@ -519,7 +530,7 @@ def _num(v):
 
 # --------------------------------------------------------------------------- bag -> signals
 
-def signals_from_bag(contents, dt_ns: int) -> dict:
+def signals_from_bag(contents, dt_ns: int, realtime: bool = False) -> dict:
     """Every signal of a graph run, per step k = stamp / dt, from a bag's decoded messages.
 
     Returns ``record`` (a :class:`~pusupu_bringup.engine.RunRecord` of the steps present on
@@ -553,9 +564,16 @@ def signals_from_bag(contents, dt_ns: int) -> dict:
         "speed_command_rad_s": steps(ls.TOPIC_PMAC_COMMAND, lambda m: m.command, 5),
         "torque_command_Nm": steps(ls.TOPIC_DSP_COMMAND, lambda m: m.command, 1),
     }
+    # real time: a command that missed its deadline is never sent for that step (the
+    # plant held the previous one), so commands are optional there: NaN where missing
+    optional = {"speed_command_rad_s": 5, "torque_command_Nm": 1} if realtime else {}
     n = 0
-    while all(n in t for t in tables.values()):
+    while all(n in t for k, t in tables.items() if k not in optional):
         n += 1
+    for k, width in optional.items():
+        t = tables[k]
+        for i in range(n):
+            t.setdefault(i, np.full(width, np.nan))
     arrays = {k: (np.vstack([t[i] for i in range(n)]) if n else np.zeros((0, next(iter(t.values())).size if t else 0)))
               for k, t in tables.items()}
     for k in ("load_cell_N", "torque_command_Nm"):

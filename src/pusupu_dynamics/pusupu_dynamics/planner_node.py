@@ -68,6 +68,8 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
         self.pub_ref = self.create_publisher(JointState, ls.TOPIC_SLIDER_REFERENCE, ls.DATA_QOS)
         self.pub_force = self.create_publisher(ForceDistribution, ls.TOPIC_FORCE_SETPOINT, ls.DATA_QOS)
         self.create_subscription(ClockMsg, ls.TOPIC_CLOCK, self._on_clock, ls.CLOCK_QOS)
+        self._ref = JointState(name=list(ls.AXIS_NAMES))
+        self._force = ForceDistribution()
         self.diagnose("OK", "planned", {"steps": self.table.n_steps, "method": self.table.method,
                                          "max_condition_number": f"{self.table.condition_number.max():.2f}"})
         return TransitionCallbackReturn.SUCCESS
@@ -93,16 +95,22 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
         while self._next <= end:
             k = self._next
             stamp = ls.stamp_of(k, self.dt_ns)
-            ref = JointState(name=list(ls.AXIS_NAMES), position=t.slider_position_m[k].tolist(),
-                             velocity=t.slider_velocity_m_s[k].tolist())
+            # one message object per topic, refilled each step (constructing rclpy
+            # messages is the expensive part of a publish from Python)
+            ref = self._ref
             ref.header.stamp = stamp
+            ref.position = t.slider_position_m[k].tolist()
+            ref.velocity = t.slider_velocity_m_s[k].tolist()
             self.pub_ref.publish(ref)
-            force = ForceDistribution(step=k, method=method, branch_force=t.branch_force_N[k].tolist(),
-                                      constraint_torque=float(t.constraint_torque_Nm[k]),
-                                      generalized_force=t.generalized_force[k].tolist(),
-                                      condition_number=float(t.condition_number[k]),
-                                      residual=float(t.residual[k]))
+            force = self._force
             force.header.stamp = stamp
+            force.step = k
+            force.method = method
+            force.branch_force = t.branch_force_N[k]
+            force.constraint_torque = float(t.constraint_torque_Nm[k])
+            force.generalized_force = t.generalized_force[k]
+            force.condition_number = float(t.condition_number[k])
+            force.residual = float(t.residual[k])
             self.pub_force.publish(force)
             self.count(ls.TOPIC_SLIDER_REFERENCE)
             self.count(ls.TOPIC_FORCE_SETPOINT)

@@ -51,9 +51,9 @@ PARAMETERS = {
                                              "Takes effect from the next step.",
                               "range": (-1.0, 1000.0)},
     "realtime": {"default": False, "description": "wall-clock stepping instead of lockstep", "read_only": True},
+    "status_period_s": {"default": 0.25, "description": "wall period of the running status (step, sim time, "
+                        "published counts) on /diagnostics [s]", "range": (0.01, 60.0), "read_only": True},
 }
-
-STATUS_PERIOD_S = 1.0
 
 
 def quaternion_of(alpha: float, beta: float, gamma: float) -> tuple[float, float, float, float]:
@@ -98,7 +98,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
                                  ls.DATA_QOS)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=wall)
-        self.create_timer(STATUS_PERIOD_S, self._status, clock=wall)
+        self.create_timer(float(self.param("status_period_s")), self._status, clock=wall)
         self._joint = JointState(name=list(ls.AXIS_NAMES))
         self._cell = WrenchStamped()
         self._cell.header.frame_id = "branch_6_load_cell"
