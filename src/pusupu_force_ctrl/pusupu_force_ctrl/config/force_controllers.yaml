@@ -4,14 +4,19 @@
 # TUNED GAINS: the paper gives no force-controller gains, so every gain below (kp/ki of
 # pi; k_e_per_N, k_ec, k_p, k_i of fuzzy_pid and fofpid, k_u_Nm fixed at 1) is the
 # output of one automatic procedure applied identically to all three controllers
-# (pusupu_bringup/tuning.py: minimise J = mean|F6 - F6ref| + mean|d tau| 2 pi / lead [N]
-# on the tuning_waypoints scenario, not the Dou circle, with IMC positions; log-space
-# box per gain; centre start, 32 Sobol points (seed 1), then bounded Nelder-Mead;
-# 100 plant runs each; same torque limit). Reproduce with
+# (pusupu_bringup/tuning.py): minimise J = (J_clean + J_noisy) / 2 with
+# J_run = mean|F6 - F6ref| + mean|d tau| 2 pi / lead [N], over a noise-free and a 5 N
+# load-cell-noise run of the tuning_waypoints scenario (not the Dou circle), IMC
+# positions; log-space box per gain; centre start, 32 Sobol points (seed 1), then
+# bounded Nelder-Mead; at most 200 candidates each; same torque limit. Reproduce with
 #   ./with-venv python -m pusupu_bringup.tuning --jobs 3
-# (values printed rounded to 4 significant digits). Cost reached (J = E6 + R) [N]:
-#   pi 4.433 (E6 0.268, R 4.165); fuzzy_pid 4.439 (E6 0.389, R 4.050);
-#   fofpid 5.226 (E6 1.050, R 4.176).
+# (values printed rounded to 4 significant digits; about 6 min). Cost reached [N]:
+# (E6, R: means of the clean and the noisy run)
+#   pi        J 32.91 (E6 11.00, R 21.91), 100 candidates
+#   fuzzy_pid J 33.40 (E6 14.68, R 18.72), 200 candidates
+#   fofpid    J 30.09 (E6 15.23, R 14.86), 193 candidates
+# (pi and fofpid stopped early: Nelder-Mead converged). fuzzy_pid's k_p ended on its
+# lower bound 1e-3, where its contribution is ~1e-4 of the k_i * k_ec path: cost flat.
 # The structural parameters (orders, band, N, b, d) are the paper's.
 
 common:
@@ -21,23 +26,23 @@ common:
   fuzzy_grid_points: 61     # nodes per axis of the precomputed fuzzy surface over [-1, 1]^2
 
 pi:
-  kp_Nm_per_N: 0.3137       # tuned [N m / N]
-  ki_Nm_per_Ns: 14.39       # tuned [N m / (N s)]
+  kp_Nm_per_N: 0.0106       # tuned [N m / N]
+  ki_Nm_per_Ns: 0.4262      # tuned [N m / (N s)]
 
 fuzzy_pid:
-  k_e_per_N: 0.03931        # tuned K_e [1/N]: 25 N error reaches the universe edge
-  k_ec: 9.386e-4            # tuned K_ec [s/N]
+  k_e_per_N: 0.002639       # tuned K_e [1/N]: 379 N error reaches the universe edge
+  k_ec: 9.993e-5            # tuned K_ec [s/N]
   k_u_Nm: 1.0               # K_u [N m], fixed by the tuning (it only scales K_P and K_I)
-  k_p: 0.05028              # tuned K_P [-]
-  k_i: 183.7                # tuned K_I [1/s]
+  k_p: 0.001006             # tuned K_P [-] (on its lower bound)
+  k_i: 112.1                # tuned K_I [1/s]
   ec_filter_tau_s: 0.0      # low-pass on ec = de/dt [s]; 0 = none (the paper's ec)
 
 fofpid:
-  k_e_per_N: 0.07599        # tuned K_e [1/N]: 13 N error reaches the universe edge
-  k_ec: 2.628e-5            # tuned K_ec [s^mu / N]
+  k_e_per_N: 0.004382       # tuned K_e [1/N]: 228 N error reaches the universe edge
+  k_ec: 4.753e-7            # tuned K_ec [s^mu / N]
   k_u_Nm: 1.0               # K_u [N m], fixed by the tuning (it only scales K_P and K_I)
-  k_p: 3.356                # tuned K_P [-]
-  k_i: 2.687                # tuned K_I [1/s^lambda]
+  k_p: 0.08895              # tuned K_P [-]
+  k_i: 7.918                # tuned K_I [1/s^lambda]
   lambda_order: 0.1         # s^-lambda (Wen: I^-0.1)
   mu_order: 0.75            # s^mu (Wen: D^0.75)
   method: improved_oustaloup  # improved_oustaloup | oustaloup | grunwald_letnikov
