@@ -165,6 +165,14 @@ def write_report(run_dir: Path, result: dict) -> Path:
               "is better). The paper reports noise-free numbers only; its columns are repeated in the noise "
               "tables for reference. (The paper's Table IV E_F column is identical to its Table III E_F "
               "column, although Table IV is stated for IMC positions.)", ""]
+    gain_keys = {"pi": ("kp_Nm_per_N", "ki_Nm_per_Ns"),
+                 "fuzzy_pid": ("k_e_per_N", "k_ec", "k_u_Nm", "k_p", "k_i"),
+                 "fofpid": ("k_e_per_N", "k_ec", "k_u_Nm", "k_p", "k_i", "lambda_order", "mu_order")}
+    lines.append("Gains used: " + "; ".join(
+        f"{name}: " + ", ".join(f"{k} {result['force_controller_parameters'][name][k]:.4g}" for k in keys)
+        for name, keys in gain_keys.items())
+        + f"; torque limit {result['force_controller_parameters']['pi']['torque_limit_Nm']:g} N m (all).")
+    lines.append("")
     for table, pos, base, new in TABLES:
         paper = PAPER[table]
         title = "Table III" if table == "table_iii" else "Table IV"

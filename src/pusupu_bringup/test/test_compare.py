@@ -64,3 +64,14 @@ def test_compare_refuses_bad_noise(tmp_path):
         compare.run_compare(noise_std_N=float("nan"), quick=True, out=tmp_path / "x")
     with pytest.raises(InputError, match="noise-std"):
         compare.run_compare(noise_std_N=0.0, quick=True, out=tmp_path / "y")
+
+
+def test_verdict_states_the_direction_from_the_numbers():
+    base = [10.0, 10.0, 10.0, 10.0, 10.0, 20.0]
+    better = compare.verdict("pi", "fuzzy_pid", base, [5.0, 5.0, 5.0, 5.0, 5.0, 5.0])
+    assert better.startswith("fuzzy_pid has a smaller force error than pi on all six branches")
+    assert "75.0 % better" in better                       # (20 - 5) / 20
+    worse = compare.verdict("pi", "fuzzy_pid", base, [20.0, 20.0, 20.0, 20.0, 20.0, 30.0])
+    assert "larger force error than pi on all six branches" in worse and "50.0 % worse" in worse
+    mixed = compare.verdict("pi", "fuzzy_pid", base, [5.0, 20.0, 5.0, 20.0, 5.0, 25.0])
+    assert "on 3 of 6 branches (1, 3, 5)" in mixed and "25.0 % worse" in mixed
