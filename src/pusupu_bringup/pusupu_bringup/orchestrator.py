@@ -513,6 +513,15 @@ class GraphRun:
         if self.fault is None and bad:
             self._set_fault("exit_code", None, f"nodes exited with non-zero codes: {bad}")
         if self.fault is not None:
+            # the live sim time comes from the plant's periodic status (coarse); the bag
+            # knows the last step that was measured before the fault
+            js = contents.messages.get(ls.TOPIC_JOINT_STATES, [])
+            if js:
+                last = bagmod.stamp_ns(js[-1][1]) * 1e-9
+                if last > self.fault["sim_time_s"]:
+                    old = f"at sim time {self.fault['sim_time_s']:.3f} s"
+                    self.fault["message"] = self.fault["message"].replace(old, f"at sim time {last:.3f} s")
+                    self.fault["sim_time_s"] = last
             summary["fault"] = self.fault
         write_summary(self.run_dir, summary)
         return summary
