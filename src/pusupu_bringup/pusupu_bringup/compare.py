@@ -189,7 +189,7 @@ def write_report(run_dir: Path, result: dict) -> Path:
                              f"{c['I_imp'][i] * 100:.1f} | {c['signed_improvement'][i] * 100:+.1f} | "
                              f"{paper['E_base_N'][i]:.2f} | {paper['E_new_N'][i]:.2f} | {paper['I_imp_pct'][i]:.2f} |")
             lines.append("")
-    lines += ["## Position errors of axes 1-5 (encoder - reference), range per axis [mm]", "",
+    lines += ["## Position errors of axes 1-5 (following error, reference - encoder), range per axis [mm]", "",
               "| run | axis 1 | axis 2 | axis 3 | axis 4 | axis 5 | paper |", "|---|---|---|---|---|---|---|"]
     for key, run in result["runs"].items():
         pe = run["position_error_mm"]
