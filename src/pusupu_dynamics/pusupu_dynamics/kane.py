@@ -162,6 +162,7 @@ def _generalized_force(g: Geometry, pv: PartialVelocities, m: BodyMotion, extern
     F = F + np.einsum("...ki,...k->...i", pv.W_mid, k_u * m.e_m)
     if external_wrench is not None:
         w = finite_array("external_wrench (Fx, Fy, Fz [N], Mx, My, Mz [Nm])", external_wrench, (6,))
+        w = np.broadcast_to(w, F.shape)  # one wrench for every sample, or one per sample
         F = F - np.concatenate([w[..., :3], np.einsum("...ki,...k->...i", pv.W_d[..., 3:], w[..., 3:])], axis=-1)
     return F
 

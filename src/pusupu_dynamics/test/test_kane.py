@@ -140,3 +140,20 @@ def test_minimax_with_limits(geom, states):
     r = Minimax(force_limits_N=lims).distribute(G, F)
     assert np.all(np.abs(r.branch_force_N[:, 0]) <= lim1 + 1e-9)
     assert np.max(r.residual) < 1e-8
+
+
+def test_single_external_wrench_applies_to_every_sample():
+    """A (6,) wrench with a batch of states equals the same wrench tiled per sample."""
+    import numpy as np
+    from pusupu_dynamics import kane
+    from pusupu_dynamics.geometry import Geometry
+    from pusupu_dynamics.kinematics import home_pose
+    g = Geometry.default()
+    q = np.tile(home_pose(g), (3, 1))
+    q[:, 0] += [0.0, 0.01, 0.02]
+    z = np.zeros_like(q)
+    w = np.array([10.0, -5.0, 30.0, 1.0, 2.0, -0.5])
+    one = kane.generalized_force(g, q, z, z, external_wrench=w)
+    tiled = kane.generalized_force(g, q, z, z, external_wrench=np.tile(w, (3, 1)))
+    assert np.array_equal(one, tiled)
+    assert not np.allclose(one, kane.generalized_force(g, q, z, z))
