@@ -43,7 +43,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping
 
+import struct
+
 import yaml
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 from mcap import __version__ as _MCAP_VERSION
 
@@ -178,6 +182,63 @@ def offered_qos(reliability: str = "reliable", durability: str = "volatile",
 
 # --------------------------------------------------------------------------- the writer
 
+# libyaml's emitter when PyYAML has it: the same YAML as the pure-Python one for these
+# plain mappings (checked by test_recorder), ~20x faster; metadata.yaml is rewritten at
+# every flush, and the pure-Python dump took ~40 ms of the recorder's time per flush.
+_YAML_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
+def _yaml_dump(data) -> str:
+    return yaml.dump(data, Dumper=_YAML_DUMPER, sort_keys=False)
+
+
+# one MCAP Message record header: opcode, record length, channel id, sequence, log time,
+# publish time (the layout mcap.records.Message.write produces, field by field)
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+_MESSAGE_FIXED = 2 + 4 + 8 + 8
+
+
+class _FastWriter(Writer):
+    """``mcap.writer.Writer`` with a faster :meth:`add_message` for the chunked case:
+    the same bytes, statistics, chunk and message indexes as mcap 1.6's own
+    ``add_message`` (pinned in requirements.txt; test_recorder compares the files byte
+    for byte), but the record written with one ``struct.pack`` instead of a Message
+    dataclass and five field writes (the recorder's main per-message cost)."""
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0):
+        cb = self._Writer__chunk_builder
+        if cb is None:
+            return super().add_message(channel_id, log_time, data, publish_time, sequence)
+        st = self._Writer__statistics
+        if st.message_count == 0:
+            st.message_start_time = log_time
+        elif log_time < st.message_start_time:
+            st.message_start_time = log_time
+        if log_time > st.message_end_time:
+            st.message_end_time = log_time
+        st.channel_message_counts[channel_id] += 1
+        st.message_count += 1
+        # ChunkBuilder.add_message
+        if cb.num_messages == 0:
+            cb.message_start_time = log_time
+        elif log_time < cb.message_start_time:
+            cb.message_start_time = log_time
+        if log_time > cb.message_end_time:
+            cb.message_end_time = log_time
+        index = cb.message_indices.get(channel_id)
+        if not index:
+            index = cb.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+        buf = cb.record_writer._buffer
+        offset = buf.tell()
+        index.records.append((log_time, offset))
+        cb.num_messages += 1
+        buf.write(_MESSAGE_HEAD.pack(Opcode.MESSAGE, _MESSAGE_FIXED + len(data), channel_id, sequence,
+                                     log_time, publish_time))
+        buf.write(data)
+        if buf.tell() > self._Writer__chunk_size:
+            self._Writer__finalize_chunk()
+
+
 class _DirectFile:
     """Unbuffered output for ``mcap.writer.Writer``: each record batch the writer emits
     (a whole chunk with its message indexes, at once) reaches the OS in one ``write``,
@@ -263,7 +324,7 @@ class BagWriter:
         self._custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self._flush_period_s = float(flush_period_s)
         self._stream = _DirectFile(self.mcap_path)
-        self._writer = Writer(self._stream, chunk_size=chunk_size_bytes,
+        self._writer = _FastWriter(self._stream, chunk_size=chunk_size_bytes,
                               compression=_COMPRESSIONS[compression])
         self._writer.start(profile="ros2", library=LIBRARY)
         self._schemas: dict[str, int] = {}
@@ -297,7 +358,7 @@ class BagWriter:
         thash = type_hash(full, definition_dirs)
         channel_id = self._writer.register_channel(
             topic, SERIALIZATION_FORMAT, self._schemas[full],
-            metadata={"offered_qos_profiles": yaml.safe_dump(qos, sort_keys=False),
+            metadata={"offered_qos_profiles": _yaml_dump(qos),
                       "topic_type_hash": thash})
         info = TopicInfo(topic, full, channel_id, qos, thash)
         self._topics[topic] = info
@@ -329,16 +390,21 @@ class BagWriter:
         log_time_ns = int(log_time_ns)
         if log_time_ns < 0:
             raise InputError("log_time_ns", log_time_ns, "a time >= 0 [ns]")
-        self._writer.add_message(info.channel_id, log_time_ns, bytes(data),
-                                 log_time_ns if publish_time_ns is None else int(publish_time_ns),
-                                 self._sequence[topic])
-        self._sequence[topic] += 1
+        seq = self._sequence[topic]
+        self._writer.add_message(info.channel_id, log_time_ns, data if type(data) is bytes else bytes(data),
+                                 log_time_ns if publish_time_ns is None else int(publish_time_ns), seq)
+        self._sequence[topic] = seq + 1
         info.message_count += 1
         self._total += 1
         self._unflushed += 1
-        self._t_min = log_time_ns if self._t_min is None else min(self._t_min, log_time_ns)
-        self._t_max = log_time_ns if self._t_max is None else max(self._t_max, log_time_ns)
-        self.maybe_flush()
+        if self._t_min is None:
+            self._t_min = self._t_max = log_time_ns
+        elif log_time_ns < self._t_min:
+            self._t_min = log_time_ns
+        elif log_time_ns > self._t_max:
+            self._t_max = log_time_ns
+        if time.monotonic() - self._last_flush >= self._flush_period_s:
+            self.flush()
 
     def maybe_flush(self) -> bool:
         """Flush when ``flush_period_s`` of wall time has passed with messages pending."""
@@ -363,7 +429,7 @@ class BagWriter:
         if not self._closed:
             meta = self._metadata()
             self._writer.add_metadata("rosbag2", {
-                "serialized_metadata": yaml.safe_dump(meta, sort_keys=False),
+                "serialized_metadata": _yaml_dump(meta),
                 "ROS_DISTRO": ROS_DISTRO,
                 "serialization_format": SERIALIZATION_FORMAT,
                 "library": LIBRARY,
@@ -419,7 +485,7 @@ class BagWriter:
 
     def _write_metadata(self) -> None:
         tmp = self.path / ".metadata.yaml.tmp"
-        tmp.write_text(yaml.safe_dump(self._metadata(), sort_keys=False))
+        tmp.write_text(_yaml_dump(self._metadata()))
         os.replace(tmp, self.path / "metadata.yaml")
 
 
@@ -447,7 +513,10 @@ def cdr_stamp_ns(data: bytes) -> int:
     in nanoseconds, read from the bytes without deserializing."""
     if len(data) < 12:
         raise InputError("CDR message length", len(data), "at least 12 bytes (encapsulation + stamp)")
-    endian = "<" if data[1] & 1 else ">"      # encapsulation id: CDR_LE = 0x0001, CDR_BE = 0x0000
-    import struct
-    sec, nsec = struct.unpack_from(endian + "iI", data, 4)
+    # encapsulation id: CDR_LE = 0x0001, CDR_BE = 0x0000
+    sec, nsec = (_STAMP_LE if data[1] & 1 else _STAMP_BE).unpack_from(data, 4)
     return sec * 1_000_000_000 + nsec
+
+
+_STAMP_LE = struct.Struct("<iI")
+_STAMP_BE = struct.Struct(">iI")

@@ -86,6 +86,8 @@ def _msg_class(type_name: str):
 
 
 class RecorderNode(ManagedNode):
+    clock_from_steps = True      # its own raw /clock subscription sets its clock (no TimeSource one)
+
     def __init__(self, **kwargs):
         super().__init__("recorder", parameter_spec(), **kwargs)
         self._writer: BagWriter | None = None
@@ -178,6 +180,8 @@ class RecorderNode(ManagedNode):
 
     def _on_message(self, topic: str, data: bytes) -> None:
         self.received[topic] += 1
+        if topic == CLOCK_TOPIC:
+            self.set_sim_time_ns(cdr_stamp_ns(data))
         if not self._active or self._writer is None:
             self.ignored_inactive[topic] += 1
             return

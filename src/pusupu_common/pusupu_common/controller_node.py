@@ -43,6 +43,7 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
     state_topic: str
     mode: int
     axis_names: Sequence[str]
+    clock_from_steps = True      # sim time = the stamp t_k of the step it computes
 
     def __init__(self, node_name: str, parameters: dict, **kwargs):
         super().__init__(node_name, parameters, **kwargs)
@@ -119,6 +120,7 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
             self.get_logger().error(self._fault)
             self.diagnose("ERROR", self._fault)
             return
+        self.set_sim_time_ns(step * self.dt_ns)
         stamp = ls.stamp_of(step, self.dt_ns)
         cmd = self._cmd
         cmd.header.stamp = stamp

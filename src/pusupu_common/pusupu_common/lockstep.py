@@ -147,3 +147,162 @@ class StepJoiner:
 
     def missing(self, step: int) -> list[str]:
         return [s for s in self.sources if s not in self._pending.get(step, {})]
+
+
+# --------------------------------------------------------------------------- CDR fast path
+#
+# Converting a Python message to its C struct and serializing it costs ~14 us per
+# publish from rclpy, and taking a message as a Python object (deserialize + build the
+# nested message objects) ~18 us more than taking its bytes (measured with two
+# processes on this machine). Every lockstep topic has a fixed layout per run (the
+# same strings and array lengths every step), so a node can serialize once and patch
+# only the numbers: :class:`CdrTemplate`. The bytes are those rclpy would produce
+# (checked at construction against ``serialize_message`` with random numbers, and by
+# the tests); a message whose layout differs from the template is decoded the normal
+# way.
+
+import random as _random
+import struct as _struct
+
+_PRIMITIVES = {"boolean": "?", "octet": "B", "uint8": "B", "int8": "b", "char": "B", "int16": "h",
+               "uint16": "H", "int32": "i", "uint32": "I", "int64": "q", "uint64": "Q",
+               "float": "f", "double": "d"}
+
+
+def _align(pos: int, n: int) -> int:
+    return pos + (-pos) % n
+
+
+def _cdr_layout(msg, prefix: str, pos: int, numbers: dict, fixed: list) -> int:
+    """Walk ``msg``'s fields in CDR (XCDR1) order from ``pos`` (relative to the end of
+    the 4-byte encapsulation): ``numbers[path] = (offset, code, count)`` for every
+    primitive or primitive array, ``fixed`` gets the (start, end) byte ranges of the
+    string and sequence-length parts (constant for a template)."""
+    for name, t in msg.get_fields_and_field_types().items():
+        v = getattr(msg, name)
+        path = prefix + name
+        if t in _PRIMITIVES:
+            size = _struct.calcsize(_PRIMITIVES[t])
+            pos = _align(pos, size)
+            numbers[path] = (pos + 4, _PRIMITIVES[t], 0)
+            pos += size
+        elif t == "string":
+            pos = _align(pos, 4)
+            end = pos + 4 + len(v.encode()) + 1
+            fixed.append((pos + 4, end + 4))
+            pos = end
+        elif t.startswith("sequence<") or t.endswith("]"):
+            if t.startswith("sequence<"):
+                inner = t[len("sequence<"):-1].split(",")[0].strip()
+                pos = _align(pos, 4)
+                fixed.append((pos + 4, pos + 8))
+                pos += 4
+            else:
+                inner = t[:t.index("[")]
+            n = len(v)
+            if inner == "string":
+                for s in v:
+                    pos = _align(pos, 4)
+                    end = pos + 4 + len(s.encode()) + 1
+                    fixed.append((pos + 4, end + 4))
+                    pos = end
+            elif inner in _PRIMITIVES:
+                size = _struct.calcsize(_PRIMITIVES[inner])
+                if n:
+                    pos = _align(pos, size)
+                numbers[path] = (pos + 4, _PRIMITIVES[inner], n)
+                pos += size * n
+            else:
+                raise InputError("CDR template field", path, "primitive, string or arrays of them")
+        elif "/" in t:
+            pos = _cdr_layout(v, path + ".", pos, numbers, fixed)
+        else:
+            raise InputError("CDR template field", f"{path}: {t}", "a known ROS 2 field type")
+    return pos
+
+
+def _set_path(msg, path: str, value) -> None:
+    *parents, leaf = path.split(".")
+    for p in parents:
+        msg = getattr(msg, p)
+    setattr(msg, leaf, value)
+
+
+class CdrTemplate:
+    """Serialized bytes of a message whose strings and array lengths are fixed, with
+    the numbers patched in per publish (:meth:`encode`) or read back (:meth:`decode`).
+
+    Args:
+        template: a message of the type, with its strings and arrays of the lengths
+            every message will have (the number values do not matter).
+        fields: dotted paths of the numeric fields :meth:`encode` takes / :meth:`decode`
+            returns, in that order (``"header.stamp.sec"``, ``"position"``...); an array
+            field takes / gives a sequence of its fixed length.
+    """
+
+    def __init__(self, template, fields: list[str]):
+        from rclpy.serialization import serialize_message
+        self._type = type(template)
+        self._serialize = serialize_message
+        self._template = bytes(serialize_message(template))
+        self._buf = bytearray(self._template)
+        numbers: dict = {}
+        fixed: list = []
+        size = _cdr_layout(template, "", 0, numbers, fixed)
+        if self._template[:2] != b"\x00\x01" or _align(size, 1) + 4 > len(self._template):
+            raise InputError("CDR template", self._type.__name__, "little-endian CDR of the expected size")
+        missing = [f for f in fields if f not in numbers]
+        if missing:
+            raise InputError("CDR template fields", missing, "numeric fields of " + self._type.__name__)
+        self.fields = list(fields)
+        self._counts = [numbers[f][2] for f in fields]
+        self._structs = [(_struct.Struct("<" + (c * n if n else c)), off) for off, c, n in (numbers[f] for f in fields)]
+        # merged: one Struct for all fields when they can be packed with one call
+        self._fixed = [(a, b, self._template[a:b]) for a, b in fixed]
+        self._length = len(self._template)
+        self._self_check(template)
+
+    def _self_check(self, template) -> None:
+        """Random numbers through :meth:`encode` must give serialize_message's bytes,
+        and :meth:`decode` must give them back."""
+        import copy
+        rnd = _random.Random(12345)
+        msg = copy.deepcopy(template)
+        values = []
+        for f, (st, _), n in zip(self.fields, self._structs, self._counts):
+            code = st.format[-1]
+            def one():
+                if code == "d" or code == "f":
+                    return rnd.uniform(-1e3, 1e3) if code == "d" else float(_struct.unpack("<f", _struct.pack("<f", rnd.uniform(-10, 10)))[0])
+                if code == "?":
+                    return rnd.random() < 0.5
+                return rnd.randrange(0, 120)
+            v = [one() for _ in range(n)] if n else one()
+            values.append(v)
+            _set_path(msg, f, v)
+        if self.encode(*values) != bytes(self._serialize(msg)):
+            raise RuntimeError(f"CDR template of {self._type.__name__}: encoding differs from serialize_message")
+        back = self.decode(self.encode(*values))
+        if back is None or [list(b) if n else b for b, n in zip(back, self._counts)] != values:
+            raise RuntimeError(f"CDR template of {self._type.__name__}: decoding differs")
+
+    def encode(self, *values) -> bytes:
+        """The serialized message with these numbers (one per field, in order)."""
+        buf = self._buf
+        for (st, off), n, v in zip(self._structs, self._counts, values):
+            if n:
+                st.pack_into(buf, off, *v)
+            else:
+                st.pack_into(buf, off, v)
+        return bytes(buf)
+
+    def decode(self, data: bytes) -> list | None:
+        """The numbers of a serialized message (tuples for arrays), or None when its
+        layout (length, strings, sequence lengths) is not the template's."""
+        if len(data) != self._length:
+            return None
+        for a, b, ref in self._fixed:
+            if data[a:b] != ref:
+                return None
+        return [st.unpack_from(data, off) if n else st.unpack_from(data, off)[0]
+                for (st, off), n in zip(self._structs, self._counts)]

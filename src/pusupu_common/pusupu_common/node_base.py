@@ -9,6 +9,11 @@
   ``--ros-args --params-file FILE`` override the defaults; a key in that file that the
   node does not declare is an error, as everywhere in pusupu;
 * uses sim time unless told otherwise (``use_sim_time`` defaults to True, DESIGN 3);
+  a lockstep node (``clock_from_steps = True``) sets that sim-time clock itself from
+  the step it handles (:meth:`ManagedNode.set_sim_time_ns`) instead of through rclpy's
+  TimeSource, whose own ``/clock`` subscription (one more Python callback and message
+  conversion per step) it drops: ``use_sim_time`` still reads True and the node's clock
+  still reads sim time;
 * publishes ``diagnostic_msgs/DiagnosticArray`` on ``/diagnostics``
   (:meth:`ManagedNode.diagnose`);
 * lets a subclass accept or refuse a run-time parameter change with a reason
@@ -44,7 +49,9 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.clock import ClockType
 from rclpy.parameter import Parameter
+from rclpy.time import Time
 
 from .config import check_keys, read_yaml
 from .validation import InputError
@@ -121,6 +128,10 @@ def _descriptor(name: str, spec: Mapping[str, Any]) -> tuple[Any, ParameterDescr
 class ManagedNode(LifecycleNode):
     """A pusupu lifecycle node: parameters from a spec, /diagnostics, sim time, hooks.
 
+    Class attribute ``clock_from_steps``: True for a node whose sim time comes from the
+    lockstep messages it handles; it calls :meth:`set_sim_time_ns` each step and has no
+    TimeSource ``/clock`` subscription (measured: ~30 us of CPU per step and node).
+
     Args:
         node_name: the ROS node name.
         parameter_spec: ``{name: {"default", "description", ["range"], ["read_only"], ["choices"]}}``.
@@ -156,6 +167,8 @@ class ManagedNode(LifecycleNode):
                 self.declare_parameter(name, default, descriptor)
             self._check_choice(name, self.get_parameter(name).value, raise_=True)
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._sim_ns = -1
+        self._drop_clock_subscription()
         self._guard_lifecycle()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
@@ -228,7 +241,29 @@ class ManagedNode(LifecycleNode):
                 return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
+    # -- sim time
+    clock_from_steps = False
+
+    def _drop_clock_subscription(self) -> None:
+        ts = getattr(self, "_time_source", None)
+        if self.clock_from_steps and ts is not None and getattr(ts, "_clock_sub", None) is not None:
+            self.destroy_subscription(ts._clock_sub)
+            ts._clock_sub = None
+
+    def set_sim_time_ns(self, ns: int) -> None:
+        """Set the node's sim-time clock to ``ns`` (what TimeSource does for a /clock
+        message); a node with ``clock_from_steps`` calls it for each step it handles."""
+        if ns != self._sim_ns:
+            self._sim_ns = ns
+            t = Time(nanoseconds=ns, clock_type=ClockType.ROS_TIME)
+            ts = getattr(self, "_time_source", None)
+            if ts is not None:
+                ts._last_time_set = t
+            self._clock.set_ros_time_override(t)
+
     def _post_set_parameters(self, parameters: list[Parameter]) -> None:
+        if any(p.name == "use_sim_time" for p in parameters):
+            self._drop_clock_subscription()      # TimeSource re-subscribes when it turns on
         changed = {p.name: p.value for p in parameters if p.name in self._spec}
         if changed:
             self.on_parameters_changed(changed)
@@ -286,6 +321,39 @@ def make_executor(kind: str = "events", context=None):
     return SingleThreadedExecutor(context=context)
 
 
+def _start_profile():
+    """cProfile of the spin loop when ``PUSUPU_PROFILE_DIR`` is set (a developer tool:
+    ``<dir>/<node>.prof`` is written at exit; read it with ``python -m pstats``)."""
+    import os
+    if not os.environ.get("PUSUPU_PROFILE_DIR"):
+        return None
+    import cProfile
+    import time
+    prof = cProfile.Profile(time.thread_time)   # CPU of the spinning thread, not wall
+    prof.enable()
+    return prof
+
+
+def _stop_profile(prof, name: str) -> None:
+    if prof is None:
+        return
+    import os
+    prof.disable()
+    out = Path(os.environ["PUSUPU_PROFILE_DIR"])
+    out.mkdir(parents=True, exist_ok=True)
+    prof.dump_stats(str(out / f"{name}.prof"))
+    tick = os.sysconf("SC_CLK_TCK")
+    lines = []
+    for task in sorted(Path("/proc/self/task").iterdir()):
+        try:
+            comm = (task / "comm").read_text().strip()
+            f = (task / "stat").read_text().rsplit(")", 1)[1].split()
+            lines.append(f"{task.name} {comm} {(int(f[11]) + int(f[12])) / tick:.2f}")
+        except OSError:
+            pass
+    (out / f"{name}.threads").write_text("\n".join(lines) + "\n")
+
+
 def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = None,
          executor: str = "events", **node_kwargs) -> int:
     """Run one node until SIGINT/SIGTERM (rclpy's handlers shut the context down, the
@@ -297,6 +365,7 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
         node = node_factory(**node_kwargs)
         ex = make_executor(executor)
         ex.add_node(node)
+        profile = _start_profile()
         try:
             # spin_once in a loop, not spin(): with rclpy 7.1.6's EventsExecutor, spin()
             # dispatched nothing and ignored SIGINT (measured here); spin_once works for
@@ -306,6 +375,7 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:
+            _stop_profile(profile, node.get_name())
             node.exit()
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -45,6 +45,8 @@ PARAMETERS = {
 
 
 class PlannerNode(ls.CountedDiagnostics, ManagedNode):
+    clock_from_steps = True      # its own /clock subscription sets its clock (no TimeSource one)
+
     def __init__(self, **kwargs):
         super().__init__("planner", PARAMETERS, **kwargs)
         self.table = None
@@ -85,6 +87,7 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
         return super().on_deactivate(state)
 
     def _on_clock(self, msg: ClockMsg) -> None:
+        self.set_sim_time_ns(ls.stamp_ns(msg.clock))
         if self._active:
             self._stream_until(ls.step_of(msg.clock, self.dt_ns) + self.param("lookahead_steps"))
 

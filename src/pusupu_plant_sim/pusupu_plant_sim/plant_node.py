@@ -67,6 +67,8 @@ def quaternion_of(alpha: float, beta: float, gamma: float) -> tuple[float, float
 
 
 class PlantNode(ls.CountedDiagnostics, ManagedNode):
+    clock_from_steps = True      # it publishes /clock: its own clock follows what it publishes
+
     def __init__(self, **kwargs):
         super().__init__("plant", PARAMETERS, **kwargs)
         self.plant = None
@@ -138,6 +140,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
     def _publish_measurement(self) -> None:
         m = self.plant.measure()
         stamp = ls.stamp_of(m.step, self.dt_ns)
+        self.set_sim_time_ns(m.step * self.dt_ns)
         self.pub_clock.publish(ClockMsg(clock=stamp))
         self.count(ls.TOPIC_CLOCK)
         j = self._joint
