@@ -10,8 +10,10 @@ the plant integrates to t_k+1 in ``n_substeps`` sub-steps. A sub-step:
    F * lead / (2 pi) + disturbance torque held;
 3. mechanism: semi-implicit Euler step under F (see ``mechanism.py``).
 
-Commands are checked before anything moves: a NaN or Inf command raises
-:class:`~pusupu_common.validation.InputError` and leaves the state untouched.
+Commands are checked before anything moves: a NaN or Inf command, or one
+outside the drive's command range (speed limit; drive 6's current limit x K_e),
+raises :class:`~pusupu_common.validation.InputError` and leaves the state
+untouched.
 """
 
 from __future__ import annotations
@@ -159,6 +161,9 @@ class Plant:
         self.dt_sub_s = self.dt_s / n_sub
         self.drives = DriveBank(drive_params, expected_modes, self.dt_sub_s)
         self._lead_over_2pi = np.array([p.screw_m_per_rad for p in drive_params])
+        # accepted command ranges (a rounding margin above the limits the controllers clamp to)
+        self._speed_range = np.array([p.speed_limit_rad_s for p in drive_params[:POSITION_AXES]]) * (1 + 1e-9)
+        self._torque_range = drive_params[5].current_limit_A * drive_params[5].torque_constant_Nm_A * (1 + 1e-9)
         self._stiffness = np.full(N_AXES, self.config.compliance.stiffness_N_m)
         self._damping = np.full(N_AXES, self.config.compliance.damping_N_s_m)
         if not self.config.branch6_connected:
@@ -239,6 +244,15 @@ class Plant:
         torque = finite("dsp torque command [N m]", torque_command_Nm, "Plant.step")
         if speed.ndim != 1:
             raise InputError("pmac speed command shape", speed.shape, f"({POSITION_AXES},)", "Plant.step")
+        # A drive's command input has a range (its analog +-10 V): beyond it is refused.
+        over = np.flatnonzero(np.abs(speed) > self._speed_range)
+        if over.size:
+            a = int(over[0])
+            raise InputError(f"pmac speed command of axis {a + 1} [rad/s]", float(speed[a]),
+                             f"|command| <= {self._speed_range[a]:.6g} rad/s (the drive's speed limit)", "Plant.step")
+        if abs(torque) > self._torque_range:
+            raise InputError("dsp torque command [N m]", torque,
+                             f"|command| <= {self._torque_range:.6g} N m (drive 6's current limit x K_e)", "Plant.step")
         commands = np.empty(N_AXES)
         commands[:POSITION_AXES] = speed
         commands[5] = torque

@@ -78,6 +78,10 @@ def test_nan_command_is_refused_before_anything_moves(geometry):
         plant.step(np.zeros(5), float("inf"))
     with pytest.raises(InputError, match="shape"):
         plant.step(np.zeros(6), 0.0)
+    with pytest.raises(InputError, match="axis 3.*speed limit"):
+        plant.step(np.array([0.0, 0.0, 400.0, 0.0, 0.0]), 0.1)
+    with pytest.raises(InputError, match="current limit"):
+        plant.step(np.zeros(5), -6.0)
     after = plant.measure()
     assert after.step == before.step == 0
     assert np.array_equal(after.pose, before.pose)
