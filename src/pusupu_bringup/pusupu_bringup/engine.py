@@ -26,6 +26,7 @@ from pusupu_dynamics.planner import SetpointTable, initial_setpoint, plan_setpoi
 from pusupu_force_ctrl import make_force_controller
 from pusupu_plant_sim.plant import Plant, PlantMeasurement, default_plant_config
 from pusupu_position_ctrl import make_position_controller
+from pusupu_position_ctrl.following_error import FollowingErrorMonitor
 
 from .scenario import RobotScenario
 
@@ -116,11 +117,19 @@ def run_in_process(scenario: RobotScenario, position_controller: str, force_cont
         ("encoder_position_m", (n, 6)), ("slider_position_m", (n, 6)), ("branch_force_N", (n, 6)),
         ("load_cell_N", (n,)), ("speed_command_rad_s", (n, POSITION_AXES)), ("torque_command_Nm", (n,)),
         ("pose", (n, 6)), ("motor_torque_Nm", (n, 6)), ("constraint_torque_Nm", (n,)))}
+    monitor = FollowingErrorMonitor()
+    fault = None
     start = time.perf_counter()
     for k in range(n):
         meas = plant.measure()
-        speed = pmac_step(pmac, table, k, meas)
-        torque = dsp_step(dsp, table, k, meas, scenario.redundant)
+        status = monitor.check(table.slider_position_m[k, :POSITION_AXES], meas.encoder_position_m[:POSITION_AXES])
+        if status.level == "FATAL":
+            # As a PMAC does: zero the outputs, disable the amplifiers, abort the motion.
+            fault = {"step": k, "t_s": float(table.t_s[k]), "node": "pmac", "reason": status.message}
+            speed, torque = np.zeros(POSITION_AXES), 0.0
+        else:
+            speed = pmac_step(pmac, table, k, meas)
+            torque = dsp_step(dsp, table, k, meas, scenario.redundant)
         rec["encoder_position_m"][k] = meas.encoder_position_m
         rec["slider_position_m"][k] = meas.slider_position_m
         rec["branch_force_N"][k] = meas.branch_force_N
@@ -130,6 +139,10 @@ def run_in_process(scenario: RobotScenario, position_controller: str, force_cont
         rec["pose"][k] = meas.pose
         rec["motor_torque_Nm"][k] = meas.motor_torque_Nm
         rec["constraint_torque_Nm"][k] = meas.constraint_torque_Nm
+        if fault is not None:
+            n = k + 1
+            rec = {name: value[:n] for name, value in rec.items()}
+            break
         if k < n - 1:
             plant.step(speed, torque)
         if progress is not None and (k % 100 == 0 or k == n - 1):
@@ -137,4 +150,5 @@ def run_in_process(scenario: RobotScenario, position_controller: str, force_cont
     wall = time.perf_counter() - start
     return RunRecord(t_s=table.t_s[:n], slider_reference_m=table.slider_position_m[:n],
                      branch_force_reference_N=table.branch_force_N[:n], wall_time_s=wall,
-                     meta={"n_substeps": plant.n_substeps, "dt_sub_s": plant.dt_sub_s}, **rec)
+                     meta={"n_substeps": plant.n_substeps, "dt_sub_s": plant.dt_sub_s,
+                           "following_error": monitor.worst.level, "fault": fault}, **rec)

@@ -74,6 +74,8 @@ def robot_summary(record: RunRecord, scenario, position_controller: str, force_c
         "wall_time_s": record.wall_time_s,
         "real_time_factor": duration / record.wall_time_s if record.wall_time_s > 0 else float("inf"),
         "plant_substeps": record.meta.get("n_substeps"),
+        "following_error_level": record.meta.get("following_error", "OK"),
+        "fault": record.meta.get("fault"),
         "paper": PAPER,
     }
 
@@ -134,4 +136,8 @@ def main(args) -> int:
     write_summary(run_dir, summary)
     print_robot_table(summary)
     print(f"run folder: {run_dir}")
+    if summary["fault"]:
+        f = summary["fault"]
+        print(f"pusupu simulate: fault at t = {f['t_s']:.3f} s ({f['node']}): {f['reason']}", file=sys.stderr)
+        return 1
     return 0

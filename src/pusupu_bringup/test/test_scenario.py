@@ -83,3 +83,21 @@ def test_waypoints_and_twist(tmp_path):
     twisted["trajectory"]["poses"][1][5] = 0.05
     with pytest.raises(InputError, match="gamma.*t.yaml|t.yaml.*gamma"):
         load_robot_scenario(str(write(tmp_path, twisted, "t.yaml")))
+
+
+def test_fatal_following_error_stops_the_run(tmp_path, monkeypatch):
+    """A far-off first waypoint makes axis errors exceed the fatal limit: the run stops
+    there with the reason, as a PMAC aborts a motion."""
+    from pusupu_bringup.engine import run_in_process
+    from pusupu_position_ctrl import following_error as fe
+    monkeypatch.setattr(fe.FollowingErrorLimits, "default",
+                        classmethod(lambda cls: cls(warning_m=1e-4, fatal_m=2e-4)))
+    data = base()
+    data["trajectory"] = {"type": "waypoints", "times_s": [0.0, 0.3],
+                          "poses": [[0, 0, 0.4, 0, 0, 0], [0.05, 0, 0.4, 0, 0, 0]]}
+    data["settle_s"] = 0.0
+    rec = run_in_process(load_robot_scenario(str(write(tmp_path, data))), "three_loop", "pi")
+    fault = rec.meta["fault"]
+    assert fault is not None and fault["node"] == "pmac" and "fatal" in fault["reason"]
+    assert len(rec.t_s) == fault["step"] + 1 < 301
+    assert rec.speed_command_rad_s[-1].tolist() == [0.0] * 5
