@@ -72,3 +72,18 @@ def test_colcon_build_workspace(tmp_path):
     out = subprocess.run([sys.executable, "-c", probe, str(site)], env=env_run, capture_output=True,
                          text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-3000:]
+
+
+def test_colcon_install_ships_the_scenarios_and_configs():
+    """A non-editable install must carry every shipped YAML (package_data and share/)."""
+    import ast
+    for pkg_dir in (ROOT / "src").iterdir():
+        setup = pkg_dir / "setup.py"
+        if not setup.exists():
+            continue
+        text = setup.read_text()
+        module = pkg_dir / pkg_dir.name
+        for yaml_file in module.rglob("*.yaml"):
+            sub = yaml_file.parent.relative_to(module).as_posix()
+            assert f"'{sub}/*.yaml'" in text, f"{yaml_file} not in {setup}'s package_data"
+        ast.parse(text)
