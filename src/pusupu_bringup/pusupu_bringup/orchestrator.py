@@ -257,6 +257,8 @@ class GraphRun:
             self._deactivate_all()
         except ChildDied as exc:
             e = exc.exits[0]
+            if e.name != "plant":
+                self._await_plant_status()
             self._set_fault("died", e.name, f"node {e.name} died (exit code {e.returncode}) "
                             f"{e.after_s:.2f} s after it started, at sim time {self._sim_s():.3f} s"
                             + (f"; also: {exc}" if len(exc.exits) > 1 else ""))
@@ -357,6 +359,20 @@ class GraphRun:
             self._set_fault("error", node, f"node {node} reported an ERROR at sim time {stamp * 1e-9:.3f} s: "
                             f"{message}")
             raise Fault(self.fault["message"])
+
+    def _await_plant_status(self, timeout_s: float = 0.4) -> None:
+        """After another node died, wait (up to a little more than the plant's status
+        period) for a plant status newer than now, so the fault's sim time is not the
+        coarse status from before the death (the bag cannot tell when the recorder died)."""
+        if getattr(self, "ros", None) is None:
+            return
+        t = time.monotonic()
+        end = t + timeout_s
+        try:
+            while self.watch.clock_wall < t and time.monotonic() < end:
+                self.ros.executor.spin_once(timeout_sec=0.05)
+        except Exception:  # noqa: BLE001 - best effort on the fault path
+            pass
 
     def _spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds

@@ -77,6 +77,8 @@ GRAPH = {
 }
 
 COUNT_PREFIX = "published "
+# the stamp of a message with a std_msgs/Header, as CdrTemplate field paths
+STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
 
 
 class CountedDiagnostics:
@@ -102,6 +104,14 @@ def counts_of(status) -> dict[str, int]:
     return {kv.key[len(COUNT_PREFIX):]: int(kv.value) for kv in status.values if kv.key.startswith(COUNT_PREFIX)}
 
 
+def step_of_ns(ns: int, dt_ns: int) -> int:
+    """The step index of a time [ns]; refuses a time that is not on the step grid."""
+    k, rest = divmod(ns, int(dt_ns))
+    if rest:
+        raise InputError("message stamp [ns]", ns, f"a multiple of the control period {dt_ns} ns")
+    return int(k)
+
+
 def stamp_of(step: int, dt_ns: int) -> Time:
     ns = int(step) * int(dt_ns)
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
@@ -113,11 +123,7 @@ def stamp_ns(stamp: Time) -> int:
 
 def step_of(stamp: Time, dt_ns: int) -> int:
     """The step index of a stamp; refuses a stamp that is not on the step grid."""
-    ns = stamp_ns(stamp)
-    k, rest = divmod(ns, int(dt_ns))
-    if rest:
-        raise InputError("message stamp [ns]", ns, f"a multiple of the control period {dt_ns} ns")
-    return int(k)
+    return step_of_ns(stamp_ns(stamp), dt_ns)
 
 
 class StepJoiner:
@@ -244,13 +250,22 @@ class CdrTemplate:
         from rclpy.serialization import serialize_message
         self._type = type(template)
         self._serialize = serialize_message
-        self._template = bytes(serialize_message(template))
-        self._buf = bytearray(self._template)
+        raw = bytes(serialize_message(template))
         numbers: dict = {}
         fixed: list = []
         size = _cdr_layout(template, "", 0, numbers, fixed)
-        if self._template[:2] != b"\x00\x01" or _align(size, 1) + 4 > len(self._template):
+        if raw[:2] != b"\x00\x01" or size + 4 > len(raw):
             raise InputError("CDR template", self._type.__name__, "little-endian CDR of the expected size")
+        # the bytes that carry information: encapsulation, strings, sequence lengths and
+        # numbers; the alignment padding between them is left as it is by the serializer
+        # (whatever its buffer held), here it is zero
+        self._significant = [(0, 4)] + [(a, b) for a, b in fixed] + [
+            (off, off + _struct.calcsize("<" + (c * n if n else c))) for off, c, n in numbers.values()]
+        buf = bytearray(len(raw))
+        for a, b in self._significant:
+            buf[a:b] = raw[a:b]
+        self._template = bytes(buf)
+        self._buf = buf
         missing = [f for f in fields if f not in numbers]
         if missing:
             raise InputError("CDR template fields", missing, "numeric fields of " + self._type.__name__)
@@ -280,7 +295,8 @@ class CdrTemplate:
             v = [one() for _ in range(n)] if n else one()
             values.append(v)
             _set_path(msg, f, v)
-        if self.encode(*values) != bytes(self._serialize(msg)):
+        mine, theirs = self.encode(*values), bytes(self._serialize(msg))
+        if len(mine) != len(theirs) or any(mine[a:b] != theirs[a:b] for a, b in self._significant):
             raise RuntimeError(f"CDR template of {self._type.__name__}: encoding differs from serialize_message")
         back = self.decode(self.encode(*values))
         if back is None or [list(b) if n else b for b, n in zip(back, self._counts)] != values:
@@ -306,3 +322,39 @@ class CdrTemplate:
                 return None
         return [st.unpack_from(data, off) if n else st.unpack_from(data, off)[0]
                 for (st, off), n in zip(self._structs, self._counts)]
+
+
+# The layout each lockstep publisher gives its topic (strings and array lengths), used by
+# the publisher to encode and by the subscribers to decode (one source for both sides).
+def layout_of(topic: str, **kw):
+    """A template message of ``topic`` as its lockstep publisher fills it (numbers zero).
+    ``/pusupu/*/state`` take ``controller=NAME``."""
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from pusupu_msgs.msg import AxisCommand, ControllerState, ForceDistribution
+    n6 = [0.0] * 6
+    if topic == TOPIC_CLOCK:
+        return Clock()
+    if topic == TOPIC_JOINT_STATES:
+        return JointState(name=list(AXIS_NAMES), position=n6, velocity=n6, effort=n6)
+    if topic == TOPIC_SLIDER_REFERENCE:
+        return JointState(name=list(AXIS_NAMES), position=n6, velocity=n6)
+    if topic == TOPIC_LOAD_CELL:
+        m = WrenchStamped()
+        m.header.frame_id = "branch_6_load_cell"
+        return m
+    if topic == TOPIC_PLATFORM_POSE:
+        m = PoseStamped()
+        m.header.frame_id = "base"
+        return m
+    if topic == TOPIC_FORCE_SETPOINT:
+        return ForceDistribution()
+    names = {TOPIC_PMAC_COMMAND: POSITION_AXIS_NAMES, TOPIC_PMAC_STATE: POSITION_AXIS_NAMES,
+             TOPIC_DSP_COMMAND: [FORCE_AXIS_NAME], TOPIC_DSP_STATE: [FORCE_AXIS_NAME]}[topic]
+    z = [0.0] * len(names)
+    if topic in (TOPIC_PMAC_COMMAND, TOPIC_DSP_COMMAND):
+        mode = AxisCommand.MODE_SPEED if topic == TOPIC_PMAC_COMMAND else AxisCommand.MODE_TORQUE
+        return AxisCommand(mode=mode, axis_names=list(names), command=z)
+    return ControllerState(controller=kw["controller"], axis_names=list(names), reference=z, measured=z,
+                           error=z, output=z)

@@ -70,8 +70,12 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
         self.pub_ref = self.create_publisher(JointState, ls.TOPIC_SLIDER_REFERENCE, ls.DATA_QOS)
         self.pub_force = self.create_publisher(ForceDistribution, ls.TOPIC_FORCE_SETPOINT, ls.DATA_QOS)
         self.create_subscription(ClockMsg, ls.TOPIC_CLOCK, self._on_clock, ls.CLOCK_QOS)
-        self._ref = JointState(name=list(ls.AXIS_NAMES))
-        self._force = ForceDistribution()
+        # serialized once, numbers patched per step (lockstep.CdrTemplate: the same bytes)
+        self._tpl_ref = ls.CdrTemplate(ls.layout_of(ls.TOPIC_SLIDER_REFERENCE),
+                                       [*ls.STAMP_FIELDS, "position", "velocity"])
+        self._tpl_force = ls.CdrTemplate(ls.layout_of(ls.TOPIC_FORCE_SETPOINT), [
+            *ls.STAMP_FIELDS, "step", "method", "branch_force", "constraint_torque", "generalized_force",
+            "condition_number", "residual"])
         self.diagnose("OK", "planned", {"steps": self.table.n_steps, "method": self.table.method,
                                          "max_condition_number": f"{self.table.condition_number.max():.2f}"})
         return TransitionCallbackReturn.SUCCESS
@@ -97,24 +101,12 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
         method = METHOD_CODES[t.method]
         while self._next <= end:
             k = self._next
-            stamp = ls.stamp_of(k, self.dt_ns)
-            # one message object per topic, refilled each step (constructing rclpy
-            # messages is the expensive part of a publish from Python)
-            ref = self._ref
-            ref.header.stamp = stamp
-            ref.position = t.slider_position_m[k].tolist()
-            ref.velocity = t.slider_velocity_m_s[k].tolist()
-            self.pub_ref.publish(ref)
-            force = self._force
-            force.header.stamp = stamp
-            force.step = k
-            force.method = method
-            force.branch_force = t.branch_force_N[k]
-            force.constraint_torque = float(t.constraint_torque_Nm[k])
-            force.generalized_force = t.generalized_force[k]
-            force.condition_number = float(t.condition_number[k])
-            force.residual = float(t.residual[k])
-            self.pub_force.publish(force)
+            sec, nsec = divmod(k * self.dt_ns, 1_000_000_000)
+            self.pub_ref.publish(self._tpl_ref.encode(sec, nsec, t.slider_position_m[k].tolist(),
+                                                      t.slider_velocity_m_s[k].tolist()))
+            self.pub_force.publish(self._tpl_force.encode(
+                sec, nsec, k, method, t.branch_force_N[k].tolist(), float(t.constraint_torque_Nm[k]),
+                t.generalized_force[k].tolist(), float(t.condition_number[k]), float(t.residual[k])))
             self.count(ls.TOPIC_SLIDER_REFERENCE)
             self.count(ls.TOPIC_FORCE_SETPOINT)
             self._next += 1

@@ -58,6 +58,16 @@ class DspNode(ControllerRoleNode):
     def setpoint_of(self, msg: ForceDistribution) -> float:
         return finite("branch 6 force setpoint [N]", msg.branch_force[5], "dsp")
 
+    # the same, from the numbers read straight from the serialized message
+    measurement_fields = ("wrench.force.z",)
+    setpoint_fields = ("branch_force",)
+
+    def measurement_from(self, values) -> float:
+        return finite("load cell force [N]", values[0], "dsp")
+
+    def setpoint_from(self, values) -> float:
+        return finite("branch 6 force setpoint [N]", values[0][5], "dsp")
+
     def compute(self, setpoint, measurement):
         torque = self.core.step(setpoint, measurement) if self.redundant else 0.0
         return [float(torque)], [setpoint], [measurement], bool(self.core.saturated)

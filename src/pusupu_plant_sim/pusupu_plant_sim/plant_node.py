@@ -21,10 +21,12 @@ from __future__ import annotations
 
 import math
 import time
+from typing import NamedTuple
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.clock import Clock, ClockType
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
@@ -66,6 +68,14 @@ def quaternion_of(alpha: float, beta: float, gamma: float) -> tuple[float, float
     return (x, (R[0, 1] + R[1, 0]) / (4 * x), (R[0, 2] + R[2, 0]) / (4 * x), (R[2, 1] - R[1, 2]) / (4 * x))
 
 
+class _Command(NamedTuple):
+    """What the plant uses of an AxisCommand."""
+    stamp_ns: int
+    step: int
+    mode: int
+    command: tuple
+
+
 class PlantNode(ls.CountedDiagnostics, ManagedNode):
     clock_from_steps = True      # it publishes /clock: its own clock follows what it publishes
 
@@ -94,10 +104,14 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self.pub_joint = self.create_publisher(JointState, ls.TOPIC_JOINT_STATES, ls.DATA_QOS)
         self.pub_cell = self.create_publisher(WrenchStamped, ls.TOPIC_LOAD_CELL, ls.DATA_QOS)
         self.pub_pose = self.create_publisher(PoseStamped, ls.TOPIC_PLATFORM_POSE, ls.DATA_QOS)
-        self.create_subscription(AxisCommand, ls.TOPIC_PMAC_COMMAND, lambda m: self._on_command("pmac", m),
-                                 ls.DATA_QOS)
-        self.create_subscription(AxisCommand, ls.TOPIC_DSP_COMMAND, lambda m: self._on_command("dsp", m),
-                                 ls.DATA_QOS)
+        # commands taken as bytes, their numbers read in place when they have the layout
+        # the controllers give them (else deserialized): lockstep.CdrTemplate
+        self._tpl_cmd = {role: ls.CdrTemplate(ls.layout_of(topic), [*ls.STAMP_FIELDS, "step", "mode", "command"])
+                         for role, topic in (("pmac", ls.TOPIC_PMAC_COMMAND), ("dsp", ls.TOPIC_DSP_COMMAND))}
+        self.create_subscription(AxisCommand, ls.TOPIC_PMAC_COMMAND, lambda d: self._on_command("pmac", d),
+                                 ls.DATA_QOS, raw=True)
+        self.create_subscription(AxisCommand, ls.TOPIC_DSP_COMMAND, lambda d: self._on_command("dsp", d),
+                                 ls.DATA_QOS, raw=True)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=wall)
         self.create_timer(float(self.param("status_period_s")), self._status, clock=wall)
@@ -106,6 +120,15 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self._cell.header.frame_id = "branch_6_load_cell"
         self._pose = PoseStamped()
         self._pose.header.frame_id = "base"
+        # serialized once, numbers patched per step (lockstep.CdrTemplate: the same bytes)
+        self._tpl_clock = ls.CdrTemplate(ClockMsg(), ["clock.sec", "clock.nanosec"])
+        self._tpl_joint = ls.CdrTemplate(ls.layout_of(ls.TOPIC_JOINT_STATES),
+                                         [*ls.STAMP_FIELDS, "position", "velocity", "effort"])
+        self._tpl_cell = ls.CdrTemplate(ls.layout_of(ls.TOPIC_LOAD_CELL), [*ls.STAMP_FIELDS, "wrench.force.z"])
+        self._tpl_pose = ls.CdrTemplate(ls.layout_of(ls.TOPIC_PLATFORM_POSE), [
+                                                     *ls.STAMP_FIELDS, "pose.position.x", "pose.position.y",
+                                                     "pose.position.z", "pose.orientation.x", "pose.orientation.y",
+                                                     "pose.orientation.z", "pose.orientation.w"])
         self._realtime = bool(self.param("realtime"))
         self._misses = 0
         self._jitter_s: list[float] = []
@@ -117,7 +140,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self._waiting_since = time.monotonic()
         self._publish_measurement()
         if self._realtime:
-            self._latest: dict[str, AxisCommand] = {}
+            self._latest: dict[str, _Command] = {}
             self._next_tick = time.monotonic()
             self.create_timer(self.dt_ns * 1e-9, self._realtime_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         return super().on_activate(state)
@@ -139,43 +162,39 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
     # -- lockstep -------------------------------------------------------------------
     def _publish_measurement(self) -> None:
         m = self.plant.measure()
-        stamp = ls.stamp_of(m.step, self.dt_ns)
-        self.set_sim_time_ns(m.step * self.dt_ns)
-        self.pub_clock.publish(ClockMsg(clock=stamp))
+        ns = m.step * self.dt_ns
+        sec, nsec = divmod(ns, 1_000_000_000)
+        self.set_sim_time_ns(ns)
+        self.pub_clock.publish(self._tpl_clock.encode(sec, nsec))
         self.count(ls.TOPIC_CLOCK)
-        j = self._joint
-        j.header.stamp = stamp
-        j.position = m.encoder_position_m.tolist()
-        j.velocity = m.encoder_velocity_m_s.tolist()
-        j.effort = m.branch_force_N.tolist()
-        self.pub_joint.publish(j)
+        self.pub_joint.publish(self._tpl_joint.encode(sec, nsec, m.encoder_position_m.tolist(),
+                                                      m.encoder_velocity_m_s.tolist(), m.branch_force_N.tolist()))
         self.count(ls.TOPIC_JOINT_STATES)
-        c = self._cell
-        c.header.stamp = stamp
-        c.wrench.force.z = float(m.load_cell_N)
-        self.pub_cell.publish(c)
+        self.pub_cell.publish(self._tpl_cell.encode(sec, nsec, float(m.load_cell_N)))
         self.count(ls.TOPIC_LOAD_CELL)
-        p = self._pose
-        p.header.stamp = stamp
         q = m.pose
-        p.pose.position.x, p.pose.position.y, p.pose.position.z = float(q[0]), float(q[1]), float(q[2])
         o = quaternion_of(float(q[3]), float(q[4]), float(q[5]))
-        p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w = o
-        self.pub_pose.publish(p)
+        self.pub_pose.publish(self._tpl_pose.encode(sec, nsec, float(q[0]), float(q[1]), float(q[2]), *o))
         self.count(ls.TOPIC_PLATFORM_POSE)
         if m.step >= self.n_steps - 1:
             self._done = True
             self.diagnose("OK", "run complete", {"steps": self.n_steps}, with_counts=True)
 
-    def _on_command(self, role: str, msg: AxisCommand) -> None:
+    def _on_command(self, role: str, data: bytes) -> None:
         if not self._active or self._fault or self._done:
             return
+        v = self._tpl_cmd[role].decode(data)
+        if v is None:                    # not the controllers' layout: the ordinary way
+            m = deserialize_message(data, AxisCommand)
+            msg = _Command(ls.stamp_ns(m.header.stamp), m.step, m.mode, tuple(m.command))
+        else:
+            msg = _Command(v[0] * 1_000_000_000 + v[1], v[2], v[3], v[4])
         if self._realtime:
             self._latest[role] = msg
             return
         k = self.plant.step_index
         try:
-            step = ls.step_of(msg.header.stamp, self.dt_ns)
+            step = ls.step_of_ns(msg.stamp_ns, self.dt_ns)
         except InputError as exc:
             return self._raise_fault(f"{role} command refused: {exc}")
         if step != k or msg.step != k:
@@ -184,7 +203,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         if pair is not None:
             self._apply(pair["pmac"], pair["dsp"])
 
-    def _apply(self, pmac: AxisCommand, dsp: AxisCommand) -> None:
+    def _apply(self, pmac: "_Command", dsp: "_Command") -> None:
         try:
             if pmac.mode != AxisCommand.MODE_SPEED or dsp.mode != AxisCommand.MODE_TORQUE:
                 raise InputError("command modes (pmac, dsp)", (pmac.mode, dsp.mode),

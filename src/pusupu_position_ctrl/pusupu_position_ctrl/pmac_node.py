@@ -60,6 +60,16 @@ class PmacNode(ControllerRoleNode):
     def setpoint_of(self, msg: JointState) -> np.ndarray:
         return finite_array("slider references [m]", np.asarray(msg.position[:N_AXES]), (N_AXES,), "pmac")
 
+    # the same, from the numbers read straight from the serialized message
+    measurement_fields = ("position",)
+    setpoint_fields = ("position",)
+
+    def measurement_from(self, values) -> np.ndarray:
+        return finite_array("encoder positions [m]", np.asarray(values[0][:N_AXES]), (N_AXES,), "pmac")
+
+    def setpoint_from(self, values) -> np.ndarray:
+        return finite_array("slider references [m]", np.asarray(values[0][:N_AXES]), (N_AXES,), "pmac")
+
     def tamper(self, step, command):
         if step == self._nan_step:
             command = [float("nan")] + list(command[1:])
