@@ -180,13 +180,16 @@ class RecorderNode(ManagedNode):
 
     def _on_message(self, topic: str, data: bytes) -> None:
         self.received[topic] += 1
-        if topic == CLOCK_TOPIC:
-            self.set_sim_time_ns(cdr_stamp_ns(data))
+        is_clock = topic == CLOCK_TOPIC
+        stamp = cdr_stamp_ns(data) if is_clock else None
+        if is_clock:
+            self.set_sim_time_ns(stamp)
         if not self._active or self._writer is None:
             self.ignored_inactive[topic] += 1
             return
-        stamp = cdr_stamp_ns(data) if self._has_header[topic] else None
-        if topic == CLOCK_TOPIC:
+        if not is_clock and self._has_header[topic]:
+            stamp = cdr_stamp_ns(data)
+        if is_clock:
             self._last_clock_ns = stamp
             if self._first_clock_ns is None:
                 self._first_clock_ns = stamp
@@ -199,7 +202,13 @@ class RecorderNode(ManagedNode):
             else:
                 self.dropped_before_clock[topic] += 1
             return
-        self._write(topic, data, stamp if stamp is not None else self._last_clock_ns)
+        # _write, inlined (once per message)
+        if topic in self._record:
+            log_time_ns = stamp if stamp is not None else self._last_clock_ns
+            if log_time_ns < self._first_clock_ns:
+                self.dropped_before_clock[topic] += 1
+            else:
+                self._writer.write(topic, data, log_time_ns)
 
     def _write(self, topic: str, data: bytes, log_time_ns: int) -> None:
         if topic not in self._record:

@@ -370,8 +370,9 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
             # spin_once in a loop, not spin(): with rclpy 7.1.6's EventsExecutor, spin()
             # dispatched nothing and ignored SIGINT (measured here); spin_once works for
             # both executors and returns at least every 0.1 s to check the context.
-            while rclpy.ok():
-                ex.spin_once(timeout_sec=0.1)
+            ok, spin_once = rclpy.get_default_context().ok, ex.spin_once   # one event per call
+            while ok():
+                spin_once(0.1)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:

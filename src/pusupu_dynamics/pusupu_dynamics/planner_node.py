@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
@@ -53,6 +54,11 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
         self.published: dict[str, int] = {}
         self._next = 0
         self._active = False
+        self._lookahead = int(self.param("lookahead_steps"))
+
+    def on_parameters_changed(self, changed):
+        if "lookahead_steps" in changed:
+            self._lookahead = int(changed["lookahead_steps"])
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
@@ -69,7 +75,9 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
             return TransitionCallbackReturn.FAILURE
         self.pub_ref = self.create_publisher(JointState, ls.TOPIC_SLIDER_REFERENCE, ls.DATA_QOS)
         self.pub_force = self.create_publisher(ForceDistribution, ls.TOPIC_FORCE_SETPOINT, ls.DATA_QOS)
-        self.create_subscription(ClockMsg, ls.TOPIC_CLOCK, self._on_clock, ls.CLOCK_QOS)
+        # /clock as bytes: only its stamp is used (lockstep.CdrTemplate reads it in place)
+        self._tpl_clock = ls.CdrTemplate(ClockMsg(), ["clock.sec", "clock.nanosec"])
+        self.create_subscription(ClockMsg, ls.TOPIC_CLOCK, self._on_clock, ls.CLOCK_QOS, raw=True)
         # serialized once, numbers patched per step (lockstep.CdrTemplate: the same bytes)
         self._tpl_ref = ls.CdrTemplate(ls.layout_of(ls.TOPIC_SLIDER_REFERENCE),
                                        [*ls.STAMP_FIELDS, "position", "velocity"])
@@ -90,10 +98,12 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
         self.diagnose("OK", "deactivated", with_counts=True)
         return super().on_deactivate(state)
 
-    def _on_clock(self, msg: ClockMsg) -> None:
-        self.set_sim_time_ns(ls.stamp_ns(msg.clock))
+    def _on_clock(self, data: bytes) -> None:
+        v = self._tpl_clock.decode(data)
+        ns = ls.stamp_ns(deserialize_message(data, ClockMsg).clock) if v is None else v[0] * 1_000_000_000 + v[1]
+        self.set_sim_time_ns(ns)
         if self._active:
-            self._stream_until(ls.step_of(msg.clock, self.dt_ns) + self.param("lookahead_steps"))
+            self._stream_until(ls.step_of_ns(ns, self.dt_ns) + self._lookahead)
 
     def _stream_until(self, last_step: int) -> None:
         t = self.table
