@@ -87,6 +87,10 @@ def _msg_class(type_name: str):
 
 class RecorderNode(ManagedNode):
     clock_from_steps = True      # its own raw /clock subscription sets its clock (no TimeSource one)
+    spin_batch_s = 0.005         # off the critical path: messages taken in bursts (node_base)
+
+    def progress(self) -> int:
+        return self._taken
 
     def __init__(self, **kwargs):
         super().__init__("recorder", parameter_spec(), **kwargs)
@@ -104,6 +108,7 @@ class RecorderNode(ManagedNode):
         self.dropped_before_clock: dict[str, int] = {}
         self.ignored_inactive: dict[str, int] = {}
         self._counts_written_closed = False
+        self._taken = 0
 
     # -- lifecycle
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -179,6 +184,7 @@ class RecorderNode(ManagedNode):
         return out or [offered_qos(depth=depth)]
 
     def _on_message(self, topic: str, data: bytes) -> None:
+        self._taken += 1
         self.received[topic] += 1
         is_clock = topic == CLOCK_TOPIC
         stamp = cdr_stamp_ns(data) if is_clock else None

@@ -241,6 +241,18 @@ class ManagedNode(LifecycleNode):
                 return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
+    # -- spinning
+    #: > 0 for a node off the lockstep's critical path (the recorder, the planner that
+    #: streams ahead): after an event, :func:`main` sleeps this long [s] and then takes
+    #: everything that arrived meanwhile in one go, instead of one wake-up per message
+    #: (measured: a process woken for each message spends several times the CPU per
+    #: message of one that takes them in bursts). Needs :meth:`progress`.
+    spin_batch_s = 0.0
+
+    def progress(self) -> int:
+        """A counter of the node's message callbacks (for ``spin_batch_s``)."""
+        return 0
+
     # -- sim time
     clock_from_steps = False
 
@@ -371,6 +383,18 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
             # dispatched nothing and ignored SIGINT (measured here); spin_once works for
             # both executors and returns at least every 0.1 s to check the context.
             ok, spin_once = rclpy.get_default_context().ok, ex.spin_once   # one event per call
+            batch_s = float(node.spin_batch_s)
+            if batch_s > 0:
+                import time
+                progress, sleep = node.progress, time.sleep
+                while ok():
+                    spin_once(0.1)
+                    sleep(batch_s)
+                    while ok():          # what arrived meanwhile, until a call takes no message
+                        n = progress()
+                        spin_once(0.0)
+                        if progress() == n:
+                            break
             while ok():
                 spin_once(0.1)
         except (KeyboardInterrupt, ExternalShutdownException):

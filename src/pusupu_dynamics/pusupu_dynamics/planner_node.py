@@ -5,7 +5,10 @@ it plans the whole scenario (Kane inverse dynamics and force distribution for
 every step, refusing bad trajectories before anything moves); once active it
 streams the setpoints of each step k, stamped t_k, ahead of the plant by
 ``lookahead_steps`` (as a PMAC motion program's look-ahead buffer), following
-``/clock``: slider references on ``/pusupu/slider_reference``
+``/clock``, in bursts: when fewer than ``lookahead_steps`` steps beyond the latest
+``/clock`` are out, it publishes the next ``lookahead_steps`` at once (so it is always
+between one and two look-aheads ahead; a burst costs each process a fraction of what
+one wake-up per message costs): slider references on ``/pusupu/slider_reference``
 (sensor_msgs/JointState: position [m], velocity [m/s]) and the distributed
 branch forces on ``/pusupu/force_setpoint`` (pusupu_msgs/ForceDistribution).
 
@@ -47,12 +50,17 @@ PARAMETERS = {
 
 class PlannerNode(ls.CountedDiagnostics, ManagedNode):
     clock_from_steps = True      # its own /clock subscription sets its clock (no TimeSource one)
+    spin_batch_s = 0.002         # it streams ahead: /clock taken in bursts (node_base)
+
+    def progress(self) -> int:
+        return self._clocks
 
     def __init__(self, **kwargs):
         super().__init__("planner", PARAMETERS, **kwargs)
         self.table = None
         self.published: dict[str, int] = {}
         self._next = 0
+        self._clocks = 0
         self._active = False
         self._lookahead = int(self.param("lookahead_steps"))
 
@@ -99,11 +107,14 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
         return super().on_deactivate(state)
 
     def _on_clock(self, data: bytes) -> None:
+        self._clocks += 1
         v = self._tpl_clock.decode(data)
         ns = ls.stamp_ns(deserialize_message(data, ClockMsg).clock) if v is None else v[0] * 1_000_000_000 + v[1]
         self.set_sim_time_ns(ns)
         if self._active:
-            self._stream_until(ls.step_of_ns(ns, self.dt_ns) + self._lookahead)
+            k = ls.step_of_ns(ns, self.dt_ns)
+            if self._next <= k + self._lookahead:
+                self._stream_until(k + 2 * self._lookahead)
 
     def _stream_until(self, last_step: int) -> None:
         t = self.table
