@@ -342,3 +342,79 @@ def test_realtime_mode_reports_misses_and_jitter(tmp_path, ros_env):
     assert r.returncode == 0, r.stderr[-3000:]
     # wall-clock stepping: the run takes about its simulated time, not as fast as possible
     assert s["wall_time_s"] >= 0.9 * s["duration_s"]
+
+
+# --------------------------------------------------------------------------- CPU fast paths (no graph)
+
+def test_cdr_templates_give_rclpy_bytes_and_read_them_back():
+    """The nodes publish lockstep topics as bytes patched into a serialized template and
+    read their inputs in place (lockstep.CdrTemplate): what rclpy deserializes from those
+    bytes must be the numbers put in, bit for bit, and a message of another layout must
+    be refused by the fast reader (so the node deserializes it the ordinary way)."""
+    import random
+    from rclpy.serialization import deserialize_message, serialize_message
+    rnd = random.Random(7)
+    cases = {
+        ls.TOPIC_JOINT_STATES: [*ls.STAMP_FIELDS, "position", "velocity", "effort"],
+        ls.TOPIC_SLIDER_REFERENCE: [*ls.STAMP_FIELDS, "position", "velocity"],
+        ls.TOPIC_LOAD_CELL: [*ls.STAMP_FIELDS, "wrench.force.z"],
+        ls.TOPIC_FORCE_SETPOINT: [*ls.STAMP_FIELDS, "step", "method", "branch_force", "generalized_force"],
+        ls.TOPIC_PMAC_COMMAND: [*ls.STAMP_FIELDS, "step", "mode", "command"],
+        ls.TOPIC_DSP_COMMAND: [*ls.STAMP_FIELDS, "step", "mode", "command"],
+        ls.TOPIC_PMAC_STATE: [*ls.STAMP_FIELDS, "step", "reference", "measured", "error", "output", "saturated"],
+    }
+    for topic, fields in cases.items():
+        template = ls.layout_of(topic, controller="imc")
+        tpl = ls.CdrTemplate(template, fields)
+        for _ in range(20):
+            values = []
+            for f in fields:
+                cur = template
+                for p in f.split("."):
+                    cur = getattr(cur, p)
+                if isinstance(cur, bool):
+                    values.append(rnd.random() < 0.5)
+                elif isinstance(cur, int):
+                    values.append(rnd.randrange(0, 3) if f in ("mode", "method") else rnd.randrange(0, 10**6))
+                elif isinstance(cur, float):
+                    values.append(rnd.uniform(-1e6, 1e6))
+                else:
+                    values.append([rnd.uniform(-1e6, 1e6) for _ in range(len(cur))])
+            data = tpl.encode(*values)
+            msg = deserialize_message(data, type(template))
+            for f, v in zip(fields, values):
+                cur = msg
+                for p in f.split("."):
+                    cur = getattr(cur, p)
+                assert (list(cur) if isinstance(v, list) else cur) == v, (topic, f)
+            assert [list(x) if isinstance(x, tuple) else x for x in tpl.decode(serialize_message(msg))] == values
+        other = ls.layout_of(topic, controller="imc")
+        if hasattr(other, "header"):
+            other.header.frame_id = "another_frame"
+            assert tpl.decode(serialize_message(other)) is None, topic
+
+
+def test_fast_mcap_writer_writes_the_bytes_of_mcap_writer():
+    """The recorder's MCAP writer (one struct.pack per message) must write the same file
+    as mcap's own Writer, byte for byte, compressed or not."""
+    import io
+    import random
+    from mcap.writer import CompressionType, Writer
+    from pusupu_bringup.recorder import _FastWriter
+
+    def write(cls, comp):
+        out = io.BytesIO()
+        w = cls(out, chunk_size=4096, compression=comp)
+        w.start(profile="ros2", library="test")
+        schema = w.register_schema("a/msg/B", "ros2msg", b"int32 x")
+        chans = [w.register_channel(f"/t{i}", "cdr", schema) for i in range(3)]
+        rnd = random.Random(3)
+        for i in range(2000):
+            t = rnd.randrange(0, 10**9)
+            w.add_message(rnd.choice(chans), t, bytes(rnd.randrange(256) for _ in range(rnd.randrange(0, 100))),
+                          t + 1, i)
+        w.finish()
+        return out.getvalue()
+
+    for comp in (CompressionType.NONE, CompressionType.ZSTD):
+        assert write(_FastWriter, comp) == write(Writer, comp)
