@@ -418,3 +418,28 @@ def test_fast_mcap_writer_writes_the_bytes_of_mcap_writer():
 
     for comp in (CompressionType.NONE, CompressionType.ZSTD):
         assert write(_FastWriter, comp) == write(Writer, comp)
+
+
+@pytest.mark.slow
+def test_fatal_following_error_stops_graph_and_engine_alike(tmp_path, ros_env):
+    """A move far too fast for the drives (0.1 m in 0.15 s) drives the following error past
+    the fatal limit: pmac stops as a PMAC aborts a motion, in the graph and in the engine."""
+    fast_move = {"type": "waypoints", "times_s": [0.0, 0.15],
+                 "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.1, 0.0, 0.30, 0.0, 0.0, 0.0]]}
+    path = scenario(tmp_path, name="fast", settle_s=0.1, trajectory=fast_move)
+    from pusupu_bringup.engine import run_in_process
+    from pusupu_bringup.scenario import load_robot_scenario
+    rec = run_in_process(load_robot_scenario(str(path)), "imc", "fofpid")
+    fault = rec.meta["fault"]
+    assert fault is not None and fault["node"] == "pmac" and "fatal limit" in fault["reason"]
+    out = tmp_path / "run"
+    r = pusupu_run("--scenario", path, "--out", out)
+    assert r.returncode == 1 and "pmac" in r.stderr and "following error" in r.stderr
+    s = summary_of(out)
+    assert s["fault"]["node"] == "pmac"
+    msgs = bag.read_bag(out / "bag", [ls.TOPIC_PMAC_COMMAND, ls.TOPIC_DIAGNOSTICS])
+    errors = [st.message for _, a in msgs[ls.TOPIC_DIAGNOSTICS] for st in a.status
+              if st.hardware_id == "/pmac" and st.level in (2, b"\x02")]
+    assert errors and errors[0] == fault["reason"]           # the same reason, recorded
+    # the last command the graph sent is the one for the step before the engine's fault
+    assert max(m.step for _, m in msgs[ls.TOPIC_PMAC_COMMAND]) == fault["step"] - 1

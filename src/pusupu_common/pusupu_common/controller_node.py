@@ -38,6 +38,12 @@ STATE_PARAMETERS = {
 }
 
 
+class RoleFault(Exception):
+    """Raised by :meth:`ControllerRoleNode.compute` for a fatal condition of the role
+    (e.g. a following error beyond the fatal limit): the node sends no further
+    command, reports the reason as ERROR on /diagnostics and the run stops."""
+
+
 class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
     """Lockstep controller shell. Subclasses set the class attributes and implement
     :meth:`build`, :meth:`measurement_of`, :meth:`setpoint_of` and :meth:`compute`."""
@@ -158,8 +164,8 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
             command, reference, measured, saturated = self.compute(self._read("setpoint", both["setpoint"]),
                                                                    self._read("measurement", both["measurement"]))
             command = self.tamper(step, command)
-        except InputError as exc:
-            self._fault = f"input refused: {exc}"
+        except (InputError, RoleFault) as exc:
+            self._fault = str(exc) if isinstance(exc, RoleFault) else f"input refused: {exc}"
             self.exit_code = 3
             self.get_logger().error(self._fault)
             self.diagnose("ERROR", self._fault)

@@ -15,12 +15,13 @@ import numpy as np
 from sensor_msgs.msg import JointState
 
 from pusupu_common import lockstep as ls
-from pusupu_common.controller_node import STATE_PARAMETERS, ControllerRoleNode
+from pusupu_common.controller_node import STATE_PARAMETERS, ControllerRoleNode, RoleFault
 from pusupu_common.node_base import main
 from pusupu_common.validation import finite_array
 from pusupu_msgs.msg import AxisCommand
 
 from . import make_position_controller
+from .following_error import FollowingErrorMonitor
 
 N_AXES = 5
 PARAMETERS = {
@@ -51,6 +52,8 @@ class PmacNode(ControllerRoleNode):
     def build(self, dt_s: float) -> str:
         name = self.param("controller")
         self.core = make_position_controller(name, dt_s, n_axes=N_AXES)
+        self.following = FollowingErrorMonitor()
+        self._warned = False
         self._nan_step = int(self.param("inject_nan_at_step"))
         return name
 
@@ -76,6 +79,13 @@ class PmacNode(ControllerRoleNode):
         return command
 
     def compute(self, setpoint, measurement):
+        status = self.following.check(setpoint, measurement)
+        if status.level == "FATAL":
+            # As a PMAC does (the in-process engine too): no further output, motion aborted.
+            raise RoleFault(status.message)
+        if status.level == "WARN" and not self._warned:
+            self._warned = True
+            self.diagnose("WARN", status.message, {"axis": status.axis, "error_m": status.error_m})
         speed = self.core.step(setpoint, measurement)
         saturated = bool(np.any(np.abs(speed) >= self.core.speed_limit_rad_s))
         return speed.tolist(), setpoint.tolist(), measurement.tolist(), saturated
