@@ -111,13 +111,13 @@ def run_dou_example(out_dir=None, geometry=None, dt_s: float = 0.001) -> dict:
         "files": ["peak_forces.txt", *figures, "summary.json"],
     }
     write_summary(run_dir, summary)
-    print(table)
-    print(f"run folder: {run_dir}")
     return summary
 
 
 def _main(args) -> int:
-    run_dou_example(args.out, args.geometry, args.dt)
+    summary = run_dou_example(args.out, args.geometry, args.dt)
+    print((Path(summary["run_dir"]) / "peak_forces.txt").read_text(), end="")
+    print(f"run folder: {summary['run_dir']}")
     return 0
 
 

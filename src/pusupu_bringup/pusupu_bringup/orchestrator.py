@@ -57,6 +57,7 @@ import yaml
 
 from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.validation import InputError
+from pusupu_dynamics.trajectory import DouCircle
 
 from .runs import new_run_dir, write_summary
 from .scenario import load_robot_scenario, resolve, scenario_kind
@@ -126,6 +127,8 @@ def main(args) -> int:
     run.prepare(args.out)
     code = run.execute()
     summary = run.finish(compare=args.compare_inprocess)
+    if summary is not None and isinstance(run.scenario.trajectory, DouCircle):
+        add_dou_example(run.run_dir, run.scenario, summary)
     if summary is not None and "position_error_mm" in summary:
         print_robot_table(summary)
     if summary is not None and "max_abs_diff_vs_inprocess" in summary:
@@ -135,6 +138,21 @@ def main(args) -> int:
         print(f"pusupu run: {run.fault['message']}", file=sys.stderr)
     print(f"run folder: {run.run_dir}")
     return code if code else (1 if run.fault else 0)
+
+
+def add_dou_example(run_dir: Path, scenario, summary: dict) -> None:
+    """Dou's numerical example on the scenario's geometry, beside the graph run:
+    ``dou_example/`` (the files of ``pusupu dou``) and its peaks in the summary
+    under ``dou_example`` (``peak_branch_force_N`` by method, ``per_branch_peak_N``)."""
+    from .dou_example import run_dou_example
+    dou = run_dou_example(out_dir=run_dir / "dou_example", geometry=scenario.geometry)
+    summary["dou_example"] = {"folder": "dou_example", "peak_branch_force_N": dou["peak_branch_force_N"],
+                              "per_branch_peak_N": dou["per_branch_peak_N"],
+                              "paper_peak_branch_force_N": dou["paper_peak_branch_force_N"]}
+    write_summary(run_dir, summary)
+    peaks = dou["peak_branch_force_N"]
+    print("Dou's numerical example: peak |F_qi| " + ", ".join(f"{m} {v:.1f} N" for m, v in peaks.items())
+          + " (paper: 660 N non-redundant, 350 N WLS)")
 
 
 # --------------------------------------------------------------------------- the run
@@ -242,7 +260,12 @@ class GraphRun:
             tt = self.cfg["transition_timeout_s"]
             sup.transition_all("configure", ["recorder"], tt)
             sup.transition_all("activate", ["recorder"], tt)
-            self._wait_connected({"/diagnostics": (None, ("recorder",))})
+            # The model nodes report on /diagnostics when they configure: their writers
+            # must have matched the recorder's new reader first, or (volatile) a status
+            # is lost. _wait_connected ends with settle_s for exactly that matching.
+            for name in MODEL_NODES:
+                self._wait_connected({"/diagnostics": (name, ("recorder",))}, settle=False)
+            self._spin(self.cfg["settle_s"])
             sup.transition_all("configure", list(MODEL_NODES), tt)
             self._check_errors()
             from pusupu_common import lockstep as ls
@@ -381,8 +404,9 @@ class GraphRun:
             if time.monotonic() >= end:
                 return
 
-    def _wait_connected(self, graph: dict) -> None:
-        """Until every (publisher node, subscriber nodes) pair of ``graph`` is visible."""
+    def _wait_connected(self, graph: dict, settle: bool = True) -> None:
+        """Until every (publisher node, subscriber nodes) pair of ``graph`` is visible,
+        then ``settle_s`` more (unless ``settle`` is False) for the pairs to match."""
         node = self.ros.node
         deadline = time.monotonic() + self.cfg["connect_timeout_s"]
         while True:
@@ -402,7 +426,8 @@ class GraphRun:
                 raise TimeoutError(f"graph not connected after {self.cfg['connect_timeout_s']} s: "
                                    + "; ".join(missing))
             self._spin(0.05)
-        self._spin(self.cfg["settle_s"])
+        if settle:
+            self._spin(self.cfg["settle_s"])
 
     def _loop(self) -> None:
         w = self.watch

@@ -37,3 +37,17 @@ def test_dou_subcommand_registered_and_refuses_bad_geometry(tmp_path):
     with pytest.raises(InputError, match="none.yaml"):
         args.func(args)
     assert not (tmp_path / "x").exists()   # refused before anything is written
+
+
+def test_graph_run_folder_gets_the_numerical_example(tmp_path):
+    """pusupu run on a Dou-circle scenario adds dou_example/ and its peaks to summary.json."""
+    import json
+    from pusupu_bringup.orchestrator import add_dou_example
+    from pusupu_bringup.scenario import load_robot_scenario
+    summary = {"scenario": "dou_circle"}
+    add_dou_example(tmp_path, load_robot_scenario("dou_circle"), summary)
+    written = json.loads((tmp_path / "summary.json").read_text())
+    peaks = written["dou_example"]["peak_branch_force_N"]
+    assert set(peaks) == {"non_redundant", "wls", "minimax"}
+    assert peaks["minimax"] <= peaks["wls"] <= peaks["non_redundant"]
+    assert (tmp_path / "dou_example" / "peak_forces.txt").is_file()
