@@ -139,6 +139,10 @@ def run_in_process(scenario: RobotScenario, position_controller: str, force_cont
         rec["pose"][k] = meas.pose
         rec["motor_torque_Nm"][k] = meas.motor_torque_Nm
         rec["constraint_torque_Nm"][k] = meas.constraint_torque_Nm
+        if fault is None:
+            reason = plant.overload(meas)
+            if reason is not None:
+                fault = {"step": k, "t_s": float(table.t_s[k]), "node": "plant", "reason": reason}
         if fault is not None:
             n = k + 1
             rec = {name: value[:n] for name, value in rec.items()}

@@ -73,6 +73,7 @@ class PlantConfig:
     load_cell: LoadCellParams = field(default_factory=LoadCellParams)
     omega_dt_max: float = 0.3
     max_substeps: int = 50
+    branch_force_limit_N: float = 3000.0
     branch6_connected: bool = True
     load_torque_steps: tuple[LoadTorqueStep, ...] = ()
     inertia_changes: tuple[InertiaChange, ...] = ()
@@ -80,9 +81,10 @@ class PlantConfig:
     def __post_init__(self):
         object.__setattr__(self, "omega_dt_max", in_range("omega_dt_max", self.omega_dt_max, 0.0, 1.0, low_open=True))
         object.__setattr__(self, "max_substeps", integer("max_substeps", self.max_substeps, 1, 10000))
+        object.__setattr__(self, "branch_force_limit_N", positive("branch_force_limit_N", self.branch_force_limit_N))
 
 
-PLANT_KEYS = {"compliance", "encoder", "load_cell", "omega_dt_max", "max_substeps"}
+PLANT_KEYS = {"compliance", "encoder", "load_cell", "omega_dt_max", "max_substeps", "branch_force_limit_N"}
 
 
 def plant_config_from_dict(data: dict, where: str = "plant.yaml", **extra) -> PlantConfig:
@@ -98,6 +100,7 @@ def plant_config_from_dict(data: dict, where: str = "plant.yaml", **extra) -> Pl
         load_cell=LoadCellParams(**data["load_cell"]),
         omega_dt_max=data["omega_dt_max"],
         max_substeps=data["max_substeps"],
+        branch_force_limit_N=data["branch_force_limit_N"],
         **extra,
     )
 
@@ -236,6 +239,20 @@ class Plant:
             motor_torque_Nm=self.drives.torque_Nm.copy(),
             constraint_torque_Nm=mech.constraint_torque_Nm(forces),
         )
+
+    def overload(self, measurement: PlantMeasurement) -> str | None:
+        """The reason to stop, if a branch force exceeds ``branch_force_limit_N``.
+
+        Redundant actuation can build internal forces the mechanism does not
+        survive (the papers' stated danger): beyond the limit the drives are
+        stopped, as an overload protection would.
+        """
+        forces = measurement.branch_force_N
+        i = int(np.argmax(np.abs(forces)))
+        if abs(forces[i]) > self.config.branch_force_limit_N:
+            return (f"branch {i + 1} force {forces[i]:.1f} N beyond the internal-force limit "
+                    f"{self.config.branch_force_limit_N:g} N")
+        return None
 
     def step(self, speed_commands_rad_s, torque_command_Nm) -> None:
         """Hold the commands for one control period and integrate to t_k+1."""

@@ -176,6 +176,9 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         o = quaternion_of(float(q[3]), float(q[4]), float(q[5]))
         self.pub_pose.publish(self._tpl_pose.encode(sec, nsec, float(q[0]), float(q[1]), float(q[2]), *o))
         self.count(ls.TOPIC_PLATFORM_POSE)
+        overload = self.plant.overload(m)
+        if overload is not None:      # published and recorded, then the drives stop
+            return self._raise_fault(overload)
         if m.step >= self.n_steps - 1:
             self._done = True
             self.diagnose("OK", "run complete", {"steps": self.n_steps}, with_counts=True)

@@ -122,3 +122,22 @@ def test_substeps_follow_the_stiffness(geometry):
     assert stiff.n_substeps >= 2 * soft.n_substeps - 1
     with pytest.raises(InputError, match="sub-steps"):
         make_plant(geometry, compliance=dataclasses.replace(config.compliance, stiffness_N_m=1e12))
+
+
+def test_internal_force_limit(geometry):
+    """A 5 rad/s speed step on axis 1 (its speed PI kicks 5 N m at once) rings the branch
+    compliance against the held axes: about +-350 N of transient on top of the static
+    forces, beyond a 600 N limit; the plant then says why it must stop."""
+    plant = make_plant(geometry, branch_force_limit_N=600.0)
+    speed, torque = hold_commands(plant)
+    assert plant.overload(plant.measure()) is None
+    speed[0] = 5.0
+    reason = None
+    for _ in range(400):
+        plant.step(speed, torque)
+        reason = plant.overload(plant.measure())
+        if reason:
+            break
+    assert reason is not None and "internal-force limit 600 N" in reason
+    with pytest.raises(InputError, match="branch_force_limit_N"):
+        make_plant(geometry, branch_force_limit_N=0.0)
