@@ -443,3 +443,23 @@ def test_fatal_following_error_stops_graph_and_engine_alike(tmp_path, ros_env):
     assert errors and errors[0] == fault["reason"]           # the same reason, recorded
     # the last command the graph sent is the one for the step before the engine's fault
     assert max(m.step for _, m in msgs[ls.TOPIC_PMAC_COMMAND]) == fault["step"] - 1
+
+
+@pytest.mark.slow
+def test_internal_force_limit_stops_the_plant(tmp_path, ros_env):
+    """A branch force beyond the plant's internal-force limit (set low here, 200 N: the
+    tiny scenario's forces cross it within a few steps) stops the drives; the measurement
+    that broke the limit is the last one recorded, the reason is on /diagnostics and the
+    run exits 1."""
+    out = tmp_path / "run"
+    r = pusupu_run("--scenario", scenario(tmp_path), "--set", "plant.branch_force_limit_N=200.0", "--out", out)
+    assert r.returncode == 1 and "internal-force limit 200 N" in r.stderr
+    s = summary_of(out)
+    assert s["fault"]["node"] == "plant"
+    msgs = bag.read_bag(out / "bag", [ls.TOPIC_JOINT_STATES, ls.TOPIC_DIAGNOSTICS])
+    peaks = [max(abs(f) for f in m.effort) for _, m in msgs[ls.TOPIC_JOINT_STATES]]
+    assert peaks[-1] > 200.0 and all(p <= 200.0 for p in peaks[:-1])    # stopped at the first breach
+    assert len(peaks) < TINY_STEPS
+    errors = [st.message for _, a in msgs[ls.TOPIC_DIAGNOSTICS] for st in a.status
+              if st.hardware_id == "/plant" and st.level in (2, b"\x02")]
+    assert errors and "internal-force limit" in errors[0]

@@ -53,6 +53,9 @@ PARAMETERS = {
                                              "Takes effect from the next step.",
                               "range": (-1.0, 1000.0)},
     "realtime": {"default": False, "description": "wall-clock stepping instead of lockstep", "read_only": True},
+    "branch_force_limit_N": {"default": -1.0, "description": "internal-force limit [N]; negative: plant.yaml's "
+                             "value (3000 N). Beyond it the drives stop and the run ends.",
+                             "range": (-1.0, 1.0e6), "read_only": True},
     "status_period_s": {"default": 0.25, "description": "wall period of the running status (step, sim time, "
                         "published counts) on /diagnostics [s]", "range": (0.01, 60.0), "read_only": True},
 }
@@ -93,8 +96,10 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         try:
             self.dt_ns = control_period_ns(self.param("control_rate_hz"))
             noise = self.param("load_cell_noise_std_N")
+            limit = self.param("branch_force_limit_N")
             self.plant, _, _ = plant_from_scenario_file(self.param("scenario_file"), self.dt_ns * 1e-9,
-                                                        noise if noise >= 0 else None)
+                                                        noise if noise >= 0 else None,
+                                                        limit if limit > 0 else None)
         except InputError as exc:
             self.get_logger().error(str(exc))
             self.diagnose("ERROR", f"configuration refused: {exc}")

@@ -53,7 +53,8 @@ def plant_config_from_scenario(data: dict, where: str) -> PlantConfig:
                                inertia_changes=changes)
 
 
-def plant_from_scenario_file(path, control_period_s: float, load_cell_noise_std_N: float | None = None):
+def plant_from_scenario_file(path, control_period_s: float, load_cell_noise_std_N: float | None = None,
+                             branch_force_limit_N: float | None = None):
     """The Plant of a scenario file, started as the in-process engine starts it:
     at the trajectory's first pose, in equilibrium with branch 6's first setpoint."""
     from pathlib import Path
@@ -72,6 +73,8 @@ def plant_from_scenario_file(path, control_period_s: float, load_cell_noise_std_
     geometry = geometry_from_spec(data["geometry"], path)
     trajectory = trajectory_from_spec(data["trajectory"], geometry, f"{path}: trajectory")
     config = plant_config_from_scenario(data, str(path))
+    if branch_force_limit_N is not None:
+        config = dataclasses.replace(config, branch_force_limit_N=branch_force_limit_N)
     q0, force6_0 = initial_setpoint(geometry, trajectory, data["distribution"], config.branch6_connected)
     plant = Plant(geometry, q0, control_period_s, config, initial_branch_force_6_N=force6_0)
     if load_cell_noise_std_N is not None:
