@@ -141,8 +141,13 @@ class RecorderNode(ManagedNode):
             self._has_header[topic] = starts_with_header(tname)
             for d in (self.received, self.dropped_before_clock, self.ignored_inactive):
                 d[topic] = 0
+            # /diagnostics is transient-local (pusupu_common.lockstep.DIAGNOSTICS_QOS): ask
+            # for the statuses a writer sent before this reader matched it.
+            sub_qos = qos if topic != "/diagnostics" else QoSProfile(
+                history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL)
             self._subs.append(self.create_subscription(
-                classes[topic], topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True))
+                classes[topic], topic, lambda data, t=topic: self._on_message(t, data), sub_qos, raw=True))
         self._timer = self.create_timer(float(self.param("diagnostics_period_s")), self._on_timer,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"bag {bag_path}: {len(self._topics)} topics, configured")

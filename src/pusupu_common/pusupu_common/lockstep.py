@@ -44,6 +44,13 @@ DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000,
 # tick (the recorder keeps every one), so it is reliable like the data.
 CLOCK_QOS = DATA_QOS
 
+# /diagnostics: statuses are few but each one matters (a fault, the final counts), and a
+# node reports as soon as it configures, possibly before DDS has matched its writer with
+# the recorder's new reader. Transient-local keeps the last statuses for a reader that
+# matches late, so none is lost; volatile readers (ros2 topic echo) still match.
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                             reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
 # type strings of every recorded topic (name -> "pkg/msg/Type")
 TOPIC_TYPES = {
     TOPIC_CLOCK: "rosgraph_msgs/msg/Clock",

@@ -54,6 +54,7 @@ from rclpy.parameter import Parameter
 from rclpy.time import Time
 
 from .config import check_keys, read_yaml
+from .lockstep import DIAGNOSTICS_QOS
 from .validation import InputError
 
 __all__ = ["ManagedNode", "main", "make_executor", "read_params_file", "write_params_file",
@@ -166,7 +167,7 @@ class ManagedNode(LifecycleNode):
             else:
                 self.declare_parameter(name, default, descriptor)
             self._check_choice(name, self.get_parameter(name).value, raise_=True)
-        self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         self._sim_ns = -1
         self._drop_clock_subscription()
         self._guard_lifecycle()
