@@ -34,6 +34,8 @@ import math
 
 from pusupu_common.validation import finite, non_negative, positive
 
+from .fuzzy import FuzzySurface
+
 
 class ForceController:
     """Base class: common feedforward, saturation, anti-windup, input checks.
@@ -155,3 +157,35 @@ class ForceController:
             "feedforward_Nm": self._feedforward_Nm, "p_term_Nm": self._p_term_Nm,
             "i_term_Nm": self._i_term_Nm, "integrator_held": float(self._integrator_held),
         }
+
+
+class FuzzyScaledController(ForceController):
+    """The part fuzzy-PID and FOFPID share (Wen eqs. 24 and 26): the scaling factors,
+    the precomputed fuzzy surface, du = K_u F[K_e e, K_ec ec], and its internals.
+    Subclasses supply ec (a difference or D^mu) and the integral of du."""
+
+    def _init_fuzzy(self, k_e_per_N: float, k_ec: float, k_u_Nm: float, k_p: float, k_i: float,
+                    fuzzy_grid_points: int) -> None:
+        where = f"{self.name} force controller"
+        self.k_e_per_N = positive("k_e_per_N", k_e_per_N, where)
+        self.k_ec = non_negative("k_ec", k_ec, where)
+        self.k_u_Nm = positive("k_u_Nm", k_u_Nm, where)
+        self.k_p = non_negative("k_p", k_p, where)
+        self.k_i = non_negative("k_i", k_i, where)
+        self.surface = FuzzySurface(fuzzy_grid_points)
+        self._ec = 0.0
+        self._du_Nm = 0.0
+
+    def _du(self, e_N: float, ec: float) -> float:
+        """Eq. 24: du = K_u F[K_e e, K_ec ec] [N m]."""
+        return self.k_u_Nm * self.surface(self.k_e_per_N * e_N, self.k_ec * ec)
+
+    @property
+    def du_Nm(self) -> float:
+        """Fuzzy output du of the last tick [N m]."""
+        return self._du_Nm
+
+    def internals(self) -> dict[str, float]:
+        out = super().internals()
+        out.update(ec=self._ec, du_Nm=self._du_Nm)
+        return out

@@ -22,16 +22,15 @@ s^mu operator always advances.
 
 from __future__ import annotations
 
-from pusupu_common.validation import InputError, in_range, integer, non_negative, positive
+from pusupu_common.validation import InputError, in_range, integer
 
-from .base import ForceController
-from .fuzzy import FuzzySurface
+from .base import FuzzyScaledController
 from .oustaloup import GrunwaldLetnikov, SosFilter
 
 METHODS = ("improved_oustaloup", "oustaloup", "grunwald_letnikov")
 
 
-class FOFPIDForceController(ForceController):
+class FOFPIDForceController(FuzzyScaledController):
     """Fractional-order fuzzy-PID.
 
     Args:
@@ -61,11 +60,7 @@ class FOFPIDForceController(ForceController):
                  fuzzy_grid_points: int = 61, feedforward_gain: float = 1.0, lead_m: float = 0.01):
         super().__init__(dt_s, torque_limit_Nm, feedforward_gain, lead_m)
         where = f"{self.name} force controller"
-        self.k_e_per_N = positive("k_e_per_N", k_e_per_N, where)
-        self.k_ec = non_negative("k_ec", k_ec, where)
-        self.k_u_Nm = positive("k_u_Nm", k_u_Nm, where)
-        self.k_p = non_negative("k_p", k_p, where)
-        self.k_i = non_negative("k_i", k_i, where)
+        self._init_fuzzy(k_e_per_N, k_ec, k_u_Nm, k_p, k_i, fuzzy_grid_points)
         self.lambda_order = in_range("lambda_order", lambda_order, 0.0, 1.0, where, low_open=True, high_open=True)
         self.mu_order = in_range("mu_order", mu_order, 0.0, 1.0, where, low_open=True, high_open=True)
         if method not in METHODS:
@@ -85,7 +80,6 @@ class FOFPIDForceController(ForceController):
             kw = dict(band_rad_s=self.band_rad_s, n=n, b=b, d=d, method=method, prewarp_rad_s=prewarp_rad_s)
             self.derivative = SosFilter.fractional(self.mu_order, self.dt_s, **kw)
             self.integral = SosFilter.fractional(-self.lambda_order, self.dt_s, **kw)
-        self.surface = FuzzySurface(fuzzy_grid_points)
         self._reset()
 
     def _reset(self) -> None:
@@ -98,7 +92,7 @@ class FOFPIDForceController(ForceController):
 
     def _propose(self, e_N: float):
         ec = self.derivative.peek(e_N)
-        du = self.k_u_Nm * self.surface(self.k_e_per_N * e_N, self.k_ec * ec)
+        du = self._du(e_N, ec)
         i_new = self.k_i * self.integral.peek(du)
         self._ec_next, self._du_next = ec, du
         return self.k_p * du, i_new, du
@@ -114,12 +108,3 @@ class FOFPIDForceController(ForceController):
     def ec(self) -> float:
         """D^mu e of the last tick [N / s^mu]."""
         return self._ec
-
-    @property
-    def du_Nm(self) -> float:
-        return self._du_Nm
-
-    def internals(self) -> dict[str, float]:
-        out = super().internals()
-        out.update(ec=self._ec, du_Nm=self._du_Nm)
-        return out

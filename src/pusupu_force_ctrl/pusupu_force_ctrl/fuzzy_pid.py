@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from pusupu_common.validation import non_negative, positive
+from pusupu_common.validation import non_negative
 
-from .base import ForceController
-from .fuzzy import FuzzySurface
+from .base import FuzzyScaledController
 
 
-class FuzzyPIDForceController(ForceController):
+class FuzzyPIDForceController(FuzzyScaledController):
     """Fuzzy-PID: ``du = K_u F[K_e e, K_ec ec]`` (eq. 24), ``u = K_I T/(1 - z^-1) du + K_P du`` (eq. 26).
 
     ``ec`` is the backward difference ``(e_k - e_{k-1}) / dt``, optionally low-pass
@@ -34,15 +33,9 @@ class FuzzyPIDForceController(ForceController):
                  torque_limit_Nm: float, ec_filter_tau_s: float = 0.0, fuzzy_grid_points: int = 61,
                  feedforward_gain: float = 1.0, lead_m: float = 0.01):
         super().__init__(dt_s, torque_limit_Nm, feedforward_gain, lead_m)
-        where = f"{self.name} force controller"
-        self.k_e_per_N = positive("k_e_per_N", k_e_per_N, where)
-        self.k_ec = non_negative("k_ec", k_ec, where)
-        self.k_u_Nm = positive("k_u_Nm", k_u_Nm, where)
-        self.k_p = non_negative("k_p", k_p, where)
-        self.k_i = non_negative("k_i", k_i, where)
-        self.ec_filter_tau_s = non_negative("ec_filter_tau_s", ec_filter_tau_s, where)
+        self._init_fuzzy(k_e_per_N, k_ec, k_u_Nm, k_p, k_i, fuzzy_grid_points)
+        self.ec_filter_tau_s = non_negative("ec_filter_tau_s", ec_filter_tau_s, f"{self.name} force controller")
         self._ec_alpha = self.dt_s / (self.ec_filter_tau_s + self.dt_s)
-        self.surface = FuzzySurface(fuzzy_grid_points)
         self._reset()
 
     def _reset(self) -> None:
@@ -61,7 +54,7 @@ class FuzzyPIDForceController(ForceController):
         else:
             ec_raw = (e_N - self._e_prev) / self.dt_s
         ec = self._ec + self._ec_alpha * (ec_raw - self._ec)
-        du = self.k_u_Nm * self.surface(self.k_e_per_N * e_N, self.k_ec * ec)
+        du = self._du(e_N, ec)
         self._e_next, self._ec_next, self._du_next = e_N, ec, du
         self._sum_next = self._sum + self.dt_s * du
         return self.k_p * du, self.k_i * self._sum_next, du
@@ -78,12 +71,3 @@ class FuzzyPIDForceController(ForceController):
         """Error rate used on the last tick [N/s]."""
         return self._ec
 
-    @property
-    def du_Nm(self) -> float:
-        """Fuzzy output du of the last tick [N m]."""
-        return self._du_Nm
-
-    def internals(self) -> dict[str, float]:
-        out = super().internals()
-        out.update(ec=self._ec, du_Nm=self._du_Nm)
-        return out
