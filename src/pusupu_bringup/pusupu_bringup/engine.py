@@ -22,9 +22,10 @@ from typing import Callable
 
 import numpy as np
 
-from pusupu_dynamics.planner import SetpointTable, initial_setpoint, plan_setpoints
+from pusupu_dynamics.planner import SetpointTable, plan_setpoints
 from pusupu_force_ctrl import make_force_controller
-from pusupu_plant_sim.plant import Plant, PlantMeasurement, default_plant_config
+from pusupu_plant_sim.plant import PlantMeasurement
+from pusupu_plant_sim.scenario_spec import start_plant
 from pusupu_position_ctrl import make_position_controller
 from pusupu_position_ctrl.following_error import FollowingErrorMonitor
 
@@ -70,11 +71,8 @@ def build_components(scenario: RobotScenario, position_controller: str, force_co
     dt = scenario.control_period_s
     table = plan_setpoints(scenario.geometry, scenario.trajectory, dt, scenario.duration_s,
                            method=scenario.distribution, redundant=scenario.redundant)
-    q0, force6_0 = initial_setpoint(scenario.geometry, scenario.trajectory, scenario.distribution,
-                                    scenario.redundant)
-    plant = Plant(scenario.geometry, q0, dt, scenario.plant_config, initial_branch_force_6_N=force6_0)
-    if load_cell_noise_std_N is not None:
-        plant.set_load_cell_noise(load_cell_noise_std_N)
+    plant = start_plant(scenario.geometry, scenario.trajectory, scenario.distribution, scenario.plant_config,
+                        dt, load_cell_noise_std_N)
     pmac = make_position_controller(position_controller, dt, n_axes=POSITION_AXES)
     dsp = make_force_controller(force_controller, dt, overrides=force_controller_overrides)
     return table, pmac, dsp, plant

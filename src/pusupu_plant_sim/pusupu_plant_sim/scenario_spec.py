@@ -60,10 +60,7 @@ def plant_from_scenario_file(path, control_period_s: float, load_cell_noise_std_
     from pathlib import Path
 
     from pusupu_common.config import read_yaml
-    from pusupu_dynamics.planner import initial_setpoint
     from pusupu_dynamics.scenario_spec import geometry_from_spec, trajectory_from_spec
-
-    from .plant import Plant
 
     path = Path(path)
     data = read_yaml(path)
@@ -75,8 +72,20 @@ def plant_from_scenario_file(path, control_period_s: float, load_cell_noise_std_
     config = plant_config_from_scenario(data, str(path))
     if branch_force_limit_N is not None:
         config = dataclasses.replace(config, branch_force_limit_N=branch_force_limit_N)
-    q0, force6_0 = initial_setpoint(geometry, trajectory, data["distribution"], config.branch6_connected)
+    plant = start_plant(geometry, trajectory, data["distribution"], config, control_period_s, load_cell_noise_std_N)
+    return plant, trajectory, data
+
+
+def start_plant(geometry, trajectory, distribution: str, config, control_period_s: float,
+                load_cell_noise_std_N: float | None = None):
+    """The one way a run's Plant is made (in-process engine and plant node alike): at the
+    trajectory's first pose, in equilibrium with branch 6's first setpoint."""
+    from pusupu_dynamics.planner import initial_setpoint
+
+    from .plant import Plant
+
+    q0, force6_0 = initial_setpoint(geometry, trajectory, distribution, config.branch6_connected)
     plant = Plant(geometry, q0, control_period_s, config, initial_branch_force_6_N=force6_0)
     if load_cell_noise_std_N is not None:
         plant.set_load_cell_noise(load_cell_noise_std_N)
-    return plant, trajectory, data
+    return plant
