@@ -26,6 +26,7 @@ import yaml
 from mcap.reader import make_reader
 
 from pusupu_bringup import bag
+from pusupu_bringup.orchestrator import graph_defaults
 from pusupu_common import lockstep as ls
 
 TINY = {
@@ -169,12 +170,20 @@ def test_graph_equals_in_process_and_counts_match(tmp_path, ros_env):
     for k in ("encoder_position_m", "branch_force_N", "load_cell_N", "speed_command_rad_s", "torque_command_Nm",
               "pose_position_m", "pose_quaternion", "slider_reference_m", "branch_force_reference_N"):
         assert diff[k] is not None and diff[k] <= 1e-12, (k, diff[k])
-    # counts: every topic, published (nodes' own counters) == recorded (bag), data topics = steps
+    # counts: every topic, published (nodes' own counters) == recorded (bag), data topics = steps,
+    # controller internals every state_every_n_steps-th step (graph.yaml's default)
+    every = graph_defaults()["state_every_n_steps"]
+    state_steps = list(range(0, TINY_STEPS, every))
     assert set(s["topics"]) == set(ls.TOPIC_TYPES)
     for topic, c in s["topics"].items():
         assert c["published"] == c["recorded"], (topic, c)
-        if topic != ls.TOPIC_DIAGNOSTICS:
+        if topic in (ls.TOPIC_PMAC_STATE, ls.TOPIC_DSP_STATE):
+            assert c["recorded"] == len(state_steps), (topic, c)
+        elif topic != ls.TOPIC_DIAGNOSTICS:
             assert c["recorded"] == TINY_STEPS, (topic, c)
+    states = bag.read_bag(out / "bag", [ls.TOPIC_PMAC_STATE, ls.TOPIC_DSP_STATE])
+    for topic in (ls.TOPIC_PMAC_STATE, ls.TOPIC_DSP_STATE):
+        assert [m.step for _, m in states[topic]] == state_steps, topic
     # recorded counted independently by mcap's summary (the recorder's statuses included there)
     ind = independent_counts(out / "bag")
     for topic in ls.GRAPH:

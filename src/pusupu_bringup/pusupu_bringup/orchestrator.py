@@ -649,10 +649,10 @@ def signals_from_bag(contents, dt_ns: int, realtime: bool = False) -> dict:
 
 def compare_with_inprocess(sig: dict, ref) -> dict:
     """max |graph - in-process| per recorded signal and overall (``max``); ``steps`` of each."""
-    from pusupu_plant_sim.plant_node import quaternion_of
+    from pusupu_dynamics.kinematics import orientation_quaternion
     a = sig["arrays"]
     n = sig["n_steps"]
-    quat = np.array([quaternion_of(float(p[3]), float(p[4]), float(p[5])) for p in ref.pose])
+    quat = np.array([orientation_quaternion(float(p[3]), float(p[4]), float(p[5])) for p in ref.pose])
     pairs = {
         "encoder_position_m": ref.encoder_position_m, "branch_force_N": ref.branch_force_N,
         "load_cell_N": ref.load_cell_N, "speed_command_rad_s": ref.speed_command_rad_s,

@@ -32,8 +32,9 @@ from .validation import InputError
 
 # Parameters every controller role has (merged into each role's spec).
 STATE_PARAMETERS = {
-    "state_every_n_steps": {"default": 1, "description": "publish the ControllerState topic every n-th "
-                            "step (1: every step; commands are always published every step)",
+    "state_every_n_steps": {"default": 10, "description": "publish the ControllerState topic every n-th "
+                            "step (10: 100 Hz at 1 kHz; 1: every step; commands are always published "
+                            "every step)",
                             "range": (1, 1_000_000), "read_only": True},
 }
 

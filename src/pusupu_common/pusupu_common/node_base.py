@@ -391,8 +391,8 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
                 while ok():
                     spin_once(0.1)
                     sleep(batch_s)
-                    while ok():          # what arrived meanwhile, until a call takes no message
-                        n = progress()
+                    while True:          # what arrived meanwhile, until a call takes no message
+                        n = progress()   # (no ok() per message: a shut-down context takes none)
                         spin_once(0.0)
                         if progress() == n:
                             break

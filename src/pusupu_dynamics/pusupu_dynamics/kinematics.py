@@ -6,6 +6,8 @@ vectorized over leading sample dimensions (q has shape (..., 6)).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from pusupu_common.validation import InputError, finite_array
@@ -40,6 +42,23 @@ def rotation_matrix(alpha, beta, gamma) -> np.ndarray:
     R[..., 2, 1] = sa * cg + ca * sb * sg
     R[..., 2, 2] = ca * cb
     return R
+
+
+def orientation_quaternion(alpha: float, beta: float, gamma: float) -> tuple[float, float, float, float]:
+    """Unit quaternion (x, y, z, w) of R = Rx(alpha) Ry(beta) Rz(gamma) [rad], w >= 0.
+
+    The product q_x(alpha) q_y(beta) q_z(gamma) of the three axis quaternions (Hamilton
+    convention, so it composes like the matrices), in closed form on floats: the plant
+    node calls it for every published pose, where numpy's per-call overhead on a 3x3
+    matrix cost ~10 us. The test suite checks it against :func:`rotation_matrix`.
+    """
+    sa, ca = math.sin(0.5 * alpha), math.cos(0.5 * alpha)
+    sb, cb = math.sin(0.5 * beta), math.cos(0.5 * beta)
+    sg, cg = math.sin(0.5 * gamma), math.cos(0.5 * gamma)
+    # (sa, 0, 0, ca) * (0, sb, 0, cb) = (sa cb, ca sb, sa sb, ca cb), then * (0, 0, sg, cg)
+    x1, y1, z1, w1 = sa * cb, ca * sb, sa * sb, ca * cb
+    x, y, z, w = x1 * cg + y1 * sg, y1 * cg - x1 * sg, z1 * cg + w1 * sg, w1 * cg - z1 * sg
+    return (-x, -y, -z, -w) if w < 0.0 else (x, y, z, w)
 
 
 def angular_velocity_map(alpha, beta) -> np.ndarray:

@@ -1,8 +1,8 @@
 import numpy as np
 
 from pusupu_dynamics.kane import body_positions, body_velocities
-from pusupu_dynamics.kinematics import (angular_velocity_map, home_pose, inverse_kinematics, rotation_matrix,
-                                        slider_jacobian)
+from pusupu_dynamics.kinematics import (angular_velocity_map, home_pose, inverse_kinematics,
+                                        orientation_quaternion, rotation_matrix, slider_jacobian)
 
 
 
@@ -14,6 +14,19 @@ def test_rotation_is_proper_and_composed_x_y_z():
     Ry = rotation_matrix(0, b, 0)
     Rz = rotation_matrix(0, 0, c)
     assert np.allclose(R, Rx @ Ry @ Rz, atol=1e-14)
+
+
+def test_orientation_quaternion_is_the_rotation_matrix():
+    # R(q) from the standard unit-quaternion formula must be Rx Ry Rz, on small and on
+    # large angles (w < 0 before the sign flip), with w >= 0 and |q| = 1.
+    rng = np.random.default_rng(7)
+    for ang in [*rng.uniform(-0.6, 0.6, (20, 3)), *rng.uniform(-3.1, 3.1, (20, 3)), (0.0, 0.0, 0.0)]:
+        x, y, z, w = orientation_quaternion(*ang)
+        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        assert np.allclose(R, rotation_matrix(*ang), atol=1e-14)
+        assert w >= 0.0 and abs(x * x + y * y + z * z + w * w - 1.0) < 1e-14
 
 
 def test_angular_velocity_map_matches_rotation_derivative():

@@ -1,4 +1,5 @@
-# Controller internals worth plotting, one sample per control step.
+# Controller internals worth plotting: one sample every state_every_n_steps-th control
+# step (the controller nodes' parameter; 10 by default, i.e. 100 Hz at 1 kHz).
 
 std_msgs/Header header
 uint64 step

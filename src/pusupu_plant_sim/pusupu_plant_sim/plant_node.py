@@ -19,7 +19,6 @@ Run: ``python -m pusupu_plant_sim.plant_node --ros-args --params-file FILE``.
 
 from __future__ import annotations
 
-import math
 import time
 from typing import NamedTuple
 
@@ -34,7 +33,7 @@ from pusupu_common import lockstep as ls
 from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
 from pusupu_common.timebase import control_period_ns
 from pusupu_common.validation import InputError
-from pusupu_dynamics.kinematics import rotation_matrix
+from pusupu_dynamics.kinematics import orientation_quaternion
 from pusupu_msgs.msg import AxisCommand
 
 from .scenario_spec import plant_from_scenario_file
@@ -59,16 +58,6 @@ PARAMETERS = {
     "status_period_s": {"default": 0.25, "description": "wall period of the running status (step, sim time, "
                         "published counts) on /diagnostics [s]", "range": (0.01, 60.0), "read_only": True},
 }
-
-
-def quaternion_of(alpha: float, beta: float, gamma: float) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of R = Rx(alpha) Ry(beta) Rz(gamma)."""
-    R = rotation_matrix(alpha, beta, gamma)
-    w = math.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2.0
-    if w > 1e-8:
-        return ((R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w), w)
-    x = math.sqrt(max(0.0, 1.0 + R[0, 0] - R[1, 1] - R[2, 2])) / 2.0
-    return (x, (R[0, 1] + R[1, 0]) / (4 * x), (R[0, 2] + R[2, 0]) / (4 * x), (R[2, 1] - R[1, 2]) / (4 * x))
 
 
 class _Command(NamedTuple):
@@ -170,15 +159,18 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         ns = m.step * self.dt_ns
         sec, nsec = divmod(ns, 1_000_000_000)
         self.set_sim_time_ns(ns)
-        self.pub_clock.publish(self._tpl_clock.encode(sec, nsec))
-        self.count(ls.TOPIC_CLOCK)
+        # the controllers' inputs first (the critical path: plant -> pmac/dsp -> plant),
+        # then /clock and the pose, which only the planner and the recorder take and
+        # which go out while pmac and dsp compute
         self.pub_joint.publish(self._tpl_joint.encode(sec, nsec, m.encoder_position_m.tolist(),
                                                       m.encoder_velocity_m_s.tolist(), m.branch_force_N.tolist()))
         self.count(ls.TOPIC_JOINT_STATES)
         self.pub_cell.publish(self._tpl_cell.encode(sec, nsec, float(m.load_cell_N)))
         self.count(ls.TOPIC_LOAD_CELL)
+        self.pub_clock.publish(self._tpl_clock.encode(sec, nsec))
+        self.count(ls.TOPIC_CLOCK)
         q = m.pose
-        o = quaternion_of(float(q[3]), float(q[4]), float(q[5]))
+        o = orientation_quaternion(float(q[3]), float(q[4]), float(q[5]))
         self.pub_pose.publish(self._tpl_pose.encode(sec, nsec, float(q[0]), float(q[1]), float(q[2]), *o))
         self.count(ls.TOPIC_PLATFORM_POSE)
         overload = self.plant.overload(m)

@@ -7,4 +7,9 @@ command_timeout_s: 5.0      # plant's watchdog: a command not here by then is a 
 stall_margin_s: 5.0         # /clock silent for command_timeout_s + this: the graph is stuck
 drain_timeout_s: 15.0       # after the run: until the recorder has every published message
 lookahead_steps: 50         # planner's setpoints ahead of /clock
-state_every_n_steps: 1      # pmac/dsp ControllerState every n-th step (commands: every step)
+# pmac/dsp ControllerState (controller internals, for plots and `ros2 topic echo`) every
+# n-th step: 10 = 100 Hz at 1 kHz. Every number in it is also on a topic recorded at every
+# step (reference, measured, output = command) except `saturated`; two messages fewer per
+# step cut the graph's CPU by ~15 % (bench/bench_graph.py --state-every 1 vs 10).
+# Commands are always published every step. 1 records the internals at every step.
+state_every_n_steps: 10
