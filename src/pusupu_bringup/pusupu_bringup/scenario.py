@@ -40,7 +40,7 @@ from importlib import resources
 from pathlib import Path
 
 from pusupu_common.config import check_keys, read_yaml
-from pusupu_common.timebase import control_period_s
+from pusupu_common.timebase import CONTROL_RATE_RANGE_HZ, control_period_s
 from pusupu_common.validation import InputError, in_range, located, non_negative, one_of
 from pusupu_dynamics.geometry import Geometry
 from pusupu_dynamics.planner import PLANNER_METHODS, check_twist
@@ -124,7 +124,7 @@ def robot_scenario_from_dict(data: dict, path: Path) -> RobotScenario:
     """Validate a whole robot scenario; each package parses its own sections."""
     where = str(path)
     check_keys(data, ROBOT_REQUIRED, ROBOT_OPTIONAL, where=where)
-    rate = in_range("control_rate_hz", data["control_rate_hz"], 10.0, 20000.0, where)
+    rate = in_range("control_rate_hz", data["control_rate_hz"], *CONTROL_RATE_RANGE_HZ, where)
     settle = non_negative("settle_s", data["settle_s"], where)
     geometry = geometry_from_spec(data["geometry"], path)
     distribution = one_of("distribution", data["distribution"], PLANNER_METHODS, where)

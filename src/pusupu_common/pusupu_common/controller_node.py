@@ -19,6 +19,7 @@ would send): ~15 us less per message than rclpy's Python message conversion.
 
 from __future__ import annotations
 
+from operator import attrgetter
 from typing import Any, Sequence
 
 from pusupu_msgs.msg import AxisCommand, ControllerState
@@ -32,6 +33,7 @@ from .validation import InputError
 
 # Parameters every controller role has (merged into each role's spec).
 STATE_PARAMETERS = {
+    **ls.CONTROL_RATE_PARAMETER,
     "state_every_n_steps": {"default": 10, "description": "publish the ControllerState topic every n-th "
                             "step (10: 100 Hz at 1 kHz; 1: every step; commands are always published "
                             "every step)",
@@ -47,7 +49,7 @@ class RoleFault(Exception):
 
 class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
     """Lockstep controller shell. Subclasses set the class attributes and implement
-    :meth:`build`, :meth:`measurement_of`, :meth:`setpoint_of` and :meth:`compute`."""
+    :meth:`build`, :meth:`measurement_from`, :meth:`setpoint_from` and :meth:`compute`."""
 
     measurement_type: Any
     measurement_topic: str
@@ -61,7 +63,6 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
 
     def __init__(self, node_name: str, parameters: dict, **kwargs):
         super().__init__(node_name, parameters, **kwargs)
-        self.published: dict[str, int] = {}
         self._active = False
         self._fault = None
 
@@ -70,21 +71,17 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
         """Create the numerical core from the parameters; return its name."""
         raise NotImplementedError
 
-    def measurement_of(self, msg):
-        raise NotImplementedError
-
-    def setpoint_of(self, msg):
-        raise NotImplementedError
-
-    # fast path: the numeric fields (after the stamp) read from the bytes, and the
-    # functions that turn them into what measurement_of / setpoint_of return
+    # the numeric fields (after the stamp) each input is read by, as dotted paths: taken
+    # in place from the bytes (lockstep layout) or from the deserialized message
     measurement_fields: Sequence[str] = ()
     setpoint_fields: Sequence[str] = ()
 
     def measurement_from(self, values: list):
+        """The core's measurement from the values of ``measurement_fields`` (checked)."""
         raise NotImplementedError
 
     def setpoint_from(self, values: list):
+        """The core's setpoint from the values of ``setpoint_fields`` (checked)."""
         raise NotImplementedError
 
     def compute(self, setpoint, measurement) -> tuple[list[float], list[float], list[float], bool]:
@@ -106,24 +103,20 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
             return TransitionCallbackReturn.FAILURE
         self._joiner = ls.StepJoiner(("measurement", "setpoint"))
         self._state_every = int(self.param("state_every_n_steps"))
-        self._k_state = self._state_every - 1      # step 0 is always published
         self.pub_cmd = self.create_publisher(AxisCommand, self.command_topic, ls.DATA_QOS)
         self.pub_state = self.create_publisher(ControllerState, self.state_topic, ls.DATA_QOS)
         self._inputs = {
             "measurement": (self.measurement_type, ls.CdrTemplate(ls.layout_of(self.measurement_topic),
                                                                   [*ls.STAMP_FIELDS, *self.measurement_fields]),
-                            self.measurement_of, self.measurement_from),
+                            [attrgetter(f) for f in self.measurement_fields], self.measurement_from),
             "setpoint": (self.setpoint_type, ls.CdrTemplate(ls.layout_of(self.setpoint_topic),
                                                             [*ls.STAMP_FIELDS, *self.setpoint_fields]),
-                         self.setpoint_of, self.setpoint_from),
+                         [attrgetter(f) for f in self.setpoint_fields], self.setpoint_from),
         }
         self.create_subscription(self.measurement_type, self.measurement_topic,
                                  lambda d: self._on_input("measurement", d), ls.DATA_QOS, raw=True)
         self.create_subscription(self.setpoint_type, self.setpoint_topic,
                                  lambda d: self._on_input("setpoint", d), ls.DATA_QOS, raw=True)
-        self._cmd = AxisCommand(mode=self.mode, axis_names=list(self.axis_names))
-        self._state = ControllerState(controller=self.controller_name, axis_names=list(self.axis_names))
-        self._n_axes = len(self.axis_names)
         self._tpl_cmd = ls.CdrTemplate(ls.layout_of(self.command_topic), [*ls.STAMP_FIELDS, "step", "command"])
         self._tpl_state = ls.CdrTemplate(ls.layout_of(self.state_topic, controller=self.controller_name), [
             *ls.STAMP_FIELDS, "step", "reference", "measured", "error", "output", "saturated"])
@@ -140,30 +133,23 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
         return super().on_deactivate(state)
 
     # -- lockstep
-    def _read(self, source: str, item):
-        """What measurement_of / setpoint_of return, from the joined input."""
-        values, msg = item
-        _, _, of_msg, of_values = self._inputs[source]
-        return of_msg(msg) if values is None else of_values(values)
-
     def _on_input(self, source: str, data: bytes) -> None:
         if not self._active or self._fault:
             return
         try:
-            mtype, tpl, _, _ = self._inputs[source]
+            mtype, tpl, getters, read = self._inputs[source]
             values = tpl.decode(data)
             if values is None:           # not the lockstep layout: the ordinary way
                 msg = deserialize_message(data, mtype)
                 step = ls.step_of(msg.header.stamp, self.dt_ns)
+                values = [g(msg) for g in getters]
             else:
-                msg = None
                 step = ls.step_of_ns(values[0] * 1_000_000_000 + values[1], self.dt_ns)
                 values = values[2:]
-            both = self._joiner.put(source, step, (values, msg))
+            both = self._joiner.put(source, step, read(values))
             if both is None:
                 return
-            command, reference, measured, saturated = self.compute(self._read("setpoint", both["setpoint"]),
-                                                                   self._read("measurement", both["measurement"]))
+            command, reference, measured, saturated = self.compute(both["setpoint"], both["measurement"])
             command = self.tamper(step, command)
         except (InputError, RoleFault) as exc:
             self._fault = str(exc) if isinstance(exc, RoleFault) else f"input refused: {exc}"
@@ -174,32 +160,12 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
         ns = step * self.dt_ns
         self.set_sim_time_ns(ns)
         sec, nsec = divmod(ns, 1_000_000_000)
-        n = self._n_axes
-        if len(command) == n:
-            self.pub_cmd.publish(self._tpl_cmd.encode(sec, nsec, step, command))
-        else:                            # not the template's layout: the ordinary way
-            cmd = self._cmd
-            cmd.header.stamp = ls.stamp_of(step, self.dt_ns)
-            cmd.step = step
-            cmd.command = command
-            self.pub_cmd.publish(cmd)
+        # compute gives one value per axis, the templates' layout
+        self.pub_cmd.publish(self._tpl_cmd.encode(sec, nsec, step, command))
         self.count(self.command_topic)
-        self._k_state += 1
-        if self._k_state < self._state_every:
+        if step % self._state_every:     # steps run 0, 1, 2, ...: internals every n-th
             return
-        self._k_state = 0
         error = [r - m for r, m in zip(reference, measured)]
-        if len(command) == n and len(reference) == n and len(measured) == n:
-            self.pub_state.publish(self._tpl_state.encode(sec, nsec, step, reference, measured, error, command,
-                                                          bool(saturated)))
-        else:
-            st = self._state
-            st.header.stamp = ls.stamp_of(step, self.dt_ns)
-            st.step = step
-            st.reference = reference
-            st.measured = measured
-            st.error = error
-            st.output = command
-            st.saturated = bool(saturated)
-            self.pub_state.publish(st)
+        self.pub_state.publish(self._tpl_state.encode(sec, nsec, step, reference, measured, error, command,
+                                                      bool(saturated)))
         self.count(self.state_topic)

@@ -15,7 +15,7 @@ from __future__ import annotations
 from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .timebase import control_period_ns  # noqa: F401 (re-exported for nodes)
+from .timebase import CONTROL_RATE_RANGE_HZ
 from .validation import InputError
 
 NAMESPACE = "/pusupu"
@@ -83,6 +83,16 @@ GRAPH = {
     TOPIC_DSP_STATE: ("dsp", ("recorder",)),
 }
 
+# Parameters every lockstep node declares the same way (merged into each node's spec).
+CONTROL_RATE_PARAMETER = {
+    "control_rate_hz": {"default": 1000.0, "description": "lockstep control rate [Hz]",
+                        "range": CONTROL_RATE_RANGE_HZ, "read_only": True},
+}
+SCENARIO_FILE_PARAMETER = {
+    "scenario_file": {"default": "", "description": "scenario YAML (validated by the orchestrator)",
+                      "read_only": True},
+}
+
 COUNT_PREFIX = "published "
 # the stamp of a message with a std_msgs/Header, as CdrTemplate field paths
 STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
@@ -95,8 +105,12 @@ class CountedDiagnostics:
     is how the orchestrator learns the published counts (the node's final status, sent
     on deactivate)."""
 
+    def __init__(self, *args, **kwargs):
+        self.published: dict[str, int] = {}
+        super().__init__(*args, **kwargs)
+
     def count(self, topic: str) -> None:
-        pub = self.__dict__.setdefault("published", {})
+        pub = self.published
         pub[topic] = pub.get(topic, 0) + 1
 
     def diagnose(self, level, message, values=None, name=None, with_counts: bool = False):
@@ -117,11 +131,6 @@ def step_of_ns(ns: int, dt_ns: int) -> int:
     if rest:
         raise InputError("message stamp [ns]", ns, f"a multiple of the control period {dt_ns} ns")
     return int(k)
-
-
-def stamp_of(step: int, dt_ns: int) -> Time:
-    ns = int(step) * int(dt_ns)
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def stamp_ns(stamp: Time) -> int:
@@ -279,7 +288,6 @@ class CdrTemplate:
         self.fields = list(fields)
         self._counts = [numbers[f][2] for f in fields]
         self._structs = [(_struct.Struct("<" + (c * n if n else c)), off) for off, c, n in (numbers[f] for f in fields)]
-        # merged: one Struct for all fields when they can be packed with one call
         self._fixed = [(a, b, self._template[a:b]) for a, b in fixed]
         self._length = len(self._template)
         self._self_check(template)

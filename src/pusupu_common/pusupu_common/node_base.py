@@ -55,7 +55,7 @@ from rclpy.time import Time
 
 from .config import check_keys, read_yaml
 from .lockstep import DIAGNOSTICS_QOS
-from .validation import InputError
+from .validation import InputError, one_of
 
 __all__ = ["ManagedNode", "main", "make_executor", "read_params_file", "write_params_file",
            "params_file_args", "SPEC_KEYS", "TransitionCallbackReturn", "LifecycleState"]
@@ -212,10 +212,6 @@ class ManagedNode(LifecycleNode):
         """Current value of a declared parameter."""
         return self.get_parameter(name).value
 
-    def params(self) -> dict[str, Any]:
-        """Current values of every parameter of the spec."""
-        return {n: self.param(n) for n in self._spec}
-
     def check_parameter(self, name: str, value: Any) -> str | None:
         """Hook: return a reason to refuse a run-time change of ``name`` to ``value``, or
         None to accept. Ranges, types and read_only are already enforced by rclpy."""
@@ -225,11 +221,16 @@ class ManagedNode(LifecycleNode):
         """Hook: apply accepted run-time changes (called after they are set)."""
 
     def _check_choice(self, name: str, value: Any, raise_: bool = False) -> str | None:
-        if name in self._choices and value not in self._choices[name]:
-            reason = f"{name} = {value!r} is not allowed; allowed: one of {self._choices[name]}"
+        """None if ``value`` is allowed for ``name``, else the reason (raised as InputError
+        with ``raise_``)."""
+        if name not in self._choices:
+            return None
+        try:
+            one_of(name, value, self._choices[name], self.get_name())
+        except InputError as exc:
             if raise_:
-                raise InputError(name, value, f"one of {self._choices[name]}", self.get_name())
-            return reason
+                raise
+            return str(exc)
         return None
 
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:

@@ -10,9 +10,12 @@ from __future__ import annotations
 
 from .validation import in_range
 
+#: the control rates pusupu accepts [Hz] (scenarios, node parameters, periods)
+CONTROL_RATE_RANGE_HZ = (10.0, 20000.0)
+
 
 def control_period_ns(control_rate_hz: float) -> int:
-    rate = in_range("control_rate_hz", control_rate_hz, 10.0, 20000.0)
+    rate = in_range("control_rate_hz", control_rate_hz, *CONTROL_RATE_RANGE_HZ)
     return int(round(1e9 / rate))
 
 

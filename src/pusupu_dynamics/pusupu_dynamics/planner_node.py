@@ -19,7 +19,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
@@ -37,10 +36,8 @@ METHOD_CODES = {"wls": ForceDistribution.METHOD_WLS, "non_redundant": ForceDistr
                 "minimax": ForceDistribution.METHOD_MINIMAX}
 
 PARAMETERS = {
-    "scenario_file": {"default": "", "description": "scenario YAML (validated by the orchestrator)",
-                      "read_only": True},
-    "control_rate_hz": {"default": 1000.0, "description": "lockstep control rate [Hz]",
-                        "range": (10.0, 20000.0), "read_only": True},
+    **ls.SCENARIO_FILE_PARAMETER,
+    **ls.CONTROL_RATE_PARAMETER,
     "duration_s": {"default": 1.0, "description": "planned duration, trajectory plus settling [s]",
                    "range": (0.0, 1.0e6), "read_only": True},
     "lookahead_steps": {"default": 50, "description": "setpoints published ahead of /clock",
@@ -58,7 +55,6 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
     def __init__(self, **kwargs):
         super().__init__("planner", PARAMETERS, **kwargs)
         self.table = None
-        self.published: dict[str, int] = {}
         self._next = 0
         self._clocks = 0
         self._active = False
@@ -98,7 +94,7 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = True
-        self._stream_until(self.param("lookahead_steps"))
+        self._stream_until(self._lookahead)
         return super().on_activate(state)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -108,8 +104,8 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
 
     def _on_clock(self, data: bytes) -> None:
         self._clocks += 1
-        v = self._tpl_clock.decode(data)
-        ns = ls.stamp_ns(deserialize_message(data, ClockMsg).clock) if v is None else v[0] * 1_000_000_000 + v[1]
+        sec, nsec = self._tpl_clock.decode(data)     # Clock is fixed-size: always the template's layout
+        ns = sec * 1_000_000_000 + nsec
         self.set_sim_time_ns(ns)
         if self._active:
             k = ls.step_of_ns(ns, self.dt_ns)

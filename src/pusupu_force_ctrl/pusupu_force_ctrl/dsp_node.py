@@ -25,8 +25,6 @@ from .factory import make_force_controller
 PARAMETERS = {
     "controller": {"default": "fofpid", "description": "force controller of branch 6",
                    "choices": ["pi", "fuzzy_pid", "fofpid"], "read_only": True},
-    "control_rate_hz": {"default": 1000.0, "description": "lockstep control rate [Hz]",
-                        "range": (10.0, 20000.0), "read_only": True},
     "redundant": {"default": True, "description": "false: branch 6 disconnected, zero torque",
                   "read_only": True},
     **STATE_PARAMETERS,
@@ -52,13 +50,6 @@ class DspNode(ControllerRoleNode):
         self.redundant = bool(self.param("redundant"))
         return name
 
-    def measurement_of(self, msg: WrenchStamped) -> float:
-        return finite("load cell force [N]", msg.wrench.force.z, "dsp")
-
-    def setpoint_of(self, msg: ForceDistribution) -> float:
-        return finite("branch 6 force setpoint [N]", msg.branch_force[5], "dsp")
-
-    # the same, from the numbers read straight from the serialized message
     measurement_fields = ("wrench.force.z",)
     setpoint_fields = ("branch_force",)
 

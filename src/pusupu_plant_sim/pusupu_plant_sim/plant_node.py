@@ -39,10 +39,8 @@ from pusupu_msgs.msg import AxisCommand
 from .scenario_spec import plant_from_scenario_file
 
 PARAMETERS = {
-    "scenario_file": {"default": "", "description": "scenario YAML (validated by the orchestrator)",
-                      "read_only": True},
-    "control_rate_hz": {"default": 1000.0, "description": "lockstep control rate [Hz]",
-                        "range": (10.0, 20000.0), "read_only": True},
+    **ls.SCENARIO_FILE_PARAMETER,
+    **ls.CONTROL_RATE_PARAMETER,
     "n_steps": {"default": 1, "description": "steps to run (t_0 .. t_{n-1})", "range": (1, 100_000_000),
                 "read_only": True},
     "command_timeout_s": {"default": 5.0, "description": "wall-clock wait for a command before a fault [s]",
@@ -74,7 +72,6 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
     def __init__(self, **kwargs):
         super().__init__("plant", PARAMETERS, **kwargs)
         self.plant = None
-        self.published: dict[str, int] = {}
         self._joiner = ls.StepJoiner(("pmac", "dsp"))
         self._active = False
         self._fault = None
@@ -109,11 +106,6 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=wall)
         self.create_timer(float(self.param("status_period_s")), self._status, clock=wall)
-        self._joint = JointState(name=list(ls.AXIS_NAMES))
-        self._cell = WrenchStamped()
-        self._cell.header.frame_id = "branch_6_load_cell"
-        self._pose = PoseStamped()
-        self._pose.header.frame_id = "base"
         # serialized once, numbers patched per step (lockstep.CdrTemplate: the same bytes)
         self._tpl_clock = ls.CdrTemplate(ClockMsg(), ["clock.sec", "clock.nanosec"])
         self._tpl_joint = ls.CdrTemplate(ls.layout_of(ls.TOPIC_JOINT_STATES),

@@ -27,8 +27,6 @@ N_AXES = 5
 PARAMETERS = {
     "controller": {"default": "imc", "description": "position controller of axes 1-5",
                    "choices": ["three_loop", "imc"], "read_only": True},
-    "control_rate_hz": {"default": 1000.0, "description": "lockstep control rate [Hz]",
-                        "range": (10.0, 20000.0), "read_only": True},
     "inject_nan_at_step": {"default": -1, "description": "TEST ONLY (fault injection): publish a NaN "
                            "speed command for axis 1 at this step; -1: never", "range": (-1, 100_000_000),
                            "read_only": True},
@@ -57,13 +55,6 @@ class PmacNode(ControllerRoleNode):
         self._nan_step = int(self.param("inject_nan_at_step"))
         return name
 
-    def measurement_of(self, msg: JointState) -> np.ndarray:
-        return finite_array("encoder positions [m]", np.asarray(msg.position[:N_AXES]), (N_AXES,), "pmac")
-
-    def setpoint_of(self, msg: JointState) -> np.ndarray:
-        return finite_array("slider references [m]", np.asarray(msg.position[:N_AXES]), (N_AXES,), "pmac")
-
-    # the same, from the numbers read straight from the serialized message
     measurement_fields = ("position",)
     setpoint_fields = ("position",)
 
