@@ -102,9 +102,9 @@ class Distributor:
 
     def distribute(self, G, F_prime) -> Distribution:
         G, F = _check_inputs(G, F_prime)
-        return self._distribute(G, F, check=True)
+        return self._distribute(G, F)
 
-    def _distribute(self, G, F, check: bool, cond=None) -> Distribution:  # pragma: no cover - abstract
+    def _distribute(self, G, F, cond=None) -> Distribution:  # pragma: no cover - abstract
         raise NotImplementedError
 
 
@@ -133,10 +133,9 @@ class WeightedLeastSquares(Distributor):
                 raise InputError("weights (diagonal of W)", w, "7 positive numbers (6 branches, then M_c)")
             self.w_inv = 1.0 / w
 
-    def _distribute(self, G, F, check, cond=None):
+    def _distribute(self, G, F, cond=None):
         cond = condition_numbers(G) if cond is None else cond
-        if check:
-            refuse_near_singular(cond, self.condition_number_max, "G (6x7)")
+        refuse_near_singular(cond, self.condition_number_max, "G (6x7)")
         return _result(G, F, _wls_tau(G, F, self.w_inv), self.method, cond)
 
 
@@ -146,11 +145,10 @@ class NonRedundant(Distributor):
     method = "non_redundant"
     uses_full_G = False
 
-    def _distribute(self, G, F, check, cond=None):
+    def _distribute(self, G, F, cond=None):
         Gr = G[..., :, NON_REDUNDANT_COLUMNS]
         cond = condition_numbers(Gr)
-        if check:
-            refuse_near_singular(cond, self.condition_number_max, "G without branch 6 (6x6)")
+        refuse_near_singular(cond, self.condition_number_max, "G without branch 6 (6x6)")
         x = np.linalg.solve(Gr, F[..., None])[..., 0]
         tau = np.zeros(F.shape[:-1] + (7,))
         tau[..., NON_REDUNDANT_COLUMNS] = x
@@ -212,10 +210,9 @@ class Minimax(Distributor):
                 raise InputError("force_limits_N", lim, "6 positive branch force limits [N]")
             self.limits = lim
 
-    def _distribute(self, G, F, check, cond=None):
+    def _distribute(self, G, F, cond=None):
         cond = condition_numbers(G) if cond is None else cond
-        if check:
-            refuse_near_singular(cond, self.condition_number_max, "G (6x7)")
+        refuse_near_singular(cond, self.condition_number_max, "G (6x7)")
         tau0 = _wls_tau(G, F, np.ones(7))
         n = null_vector(G)
         a, b = tau0[..., :BRANCHES], n[..., :BRANCHES]

@@ -18,7 +18,7 @@ callers counting every microsecond may call the kernels directly. Inputs must be
 contiguous float64 arrays of shape (6,) (``q``, ``qd``, ``qdd``), (6, 7) (``G``).
 
 The plant-side kernels do no checks (a pose whose link cannot reach its rail gives
-inf/NaN Jacobian rows, like the reference with checks off); the planner's
+inf/NaN Jacobian rows, where the reference refuses the pose); the planner's
 ``single_pose_inverse_dynamics`` refuses bad input with the reference's InputError.
 The compiled code is cached next to this file (numba ``cache=True``): the first call
 in a fresh checkout compiles (seconds), later processes load the cache.

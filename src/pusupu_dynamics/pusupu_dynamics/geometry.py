@@ -115,22 +115,7 @@ class Geometry:
             if gaps.min() < 1e-3:
                 raise InputError(key, list(raw), "6 distinct angles (degrees, no two equal modulo 360)", source)
             values[key.replace("_deg", "_rad")] = tuple(float(v) for v in np.deg2rad(arr))
-        geom = cls(
-            rail_radius_m=values["rail_radius_m"], rail_angles_rad=values["rail_angles_rad"],
-            joint_radius_m=values["joint_radius_m"], joint_angles_rad=values["joint_angles_rad"],
-            link_length_m=values["link_length_m"], home_height_m=values["home_height_m"],
-            slider_min_m=values["slider_min_m"], slider_max_m=values["slider_max_m"],
-            upu_base_joint_z_m=values["upu_base_joint_z_m"],
-            upu_platform_joint_offset_m=values["upu_platform_joint_offset_m"],
-            platform_mass_kg=values["platform_mass_kg"], slider_mass_kg=values["slider_mass_kg"],
-            link_mass_kg=values["link_mass_kg"], upu_base_link_mass_kg=values["upu_base_link_mass_kg"],
-            upu_platform_link_mass_kg=values["upu_platform_link_mass_kg"],
-            platform_radius_m=values["platform_radius_m"], platform_thickness_m=values["platform_thickness_m"],
-            upu_base_link_length_m=values["upu_base_link_length_m"],
-            upu_base_link_com_m=values["upu_base_link_com_m"],
-            upu_platform_link_length_m=values["upu_platform_link_length_m"],
-            upu_platform_link_com_m=values["upu_platform_link_com_m"],
-            gravity_m_s2=values["gravity_m_s2"], source=source)
+        geom = cls(**values, source=source)
         geom._check_consistency()
         return geom
 

@@ -60,14 +60,15 @@ def inverse_dynamics(geom: Geometry, q, qd, qdd, external_wrench=None, methods=D
     dists = _distributors(methods)
     terms = PoseTerms(geom, q)
     pv = PartialVelocities(geom, terms)
-    F = _generalized_force(geom, pv, BodyMotion(pv, qd, qdd), external_wrench)
+    motion = BodyMotion(pv, qd, qdd)
+    F = _generalized_force(geom, pv, motion, external_wrench)
     G = force_matrix_from_jacobian(pv.J_A)
     out = {}
     cond_full = condition_numbers(G) if any(d.uses_full_G for d in dists) else None
     for d in dists:
-        out[d.method] = d._distribute(G, F, check=True, cond=cond_full if d.uses_full_G else None)
-    ld = np.einsum("...ij,...j->...i", pv.J_A, qd)
-    return InverseDynamicsResult(t_s=t_s, q=q, qd=qd, qdd=qdd, slider_m=terms.slider_m, slider_velocity_m_s=ld,
+        out[d.method] = d._distribute(G, F, cond=cond_full if d.uses_full_G else None)
+    return InverseDynamicsResult(t_s=t_s, q=q, qd=qd, qdd=qdd, slider_m=terms.slider_m,
+                                 slider_velocity_m_s=motion.ld,
                                  F_prime=F, G=G, distributions=out)
 
 

@@ -128,8 +128,8 @@ class PoseTerms:
 
     __slots__ = ("q", "R", "Jd", "r_b", "B", "A", "d", "n", "slider_m", "r_pu", "P_u")
 
-    def __init__(self, geom: Geometry, q: np.ndarray, check: bool = True):
-        q = check_q(q) if check else q
+    def __init__(self, geom: Geometry, q: np.ndarray):
+        q = check_q(q)
         self.q = q
         P = q[..., :3]
         self.R = rotation_matrix(q[..., 3], q[..., 4], q[..., 5])
@@ -141,7 +141,7 @@ class PoseTerms:
         hy = self.B[..., 1] - rail[:, 1]
         L = geom.link_length_m
         rad = L * L - hx * hx - hy * hy
-        if check and not np.all(rad > 0.0):
+        if not np.all(rad > 0.0):
             flat = int(np.argmax((rad <= 0.0).reshape(-1)))
             s_idx, branch = divmod(flat, 6)
             horiz = float(np.sqrt(hx.reshape(-1)[flat] ** 2 + hy.reshape(-1)[flat] ** 2))
@@ -151,16 +151,15 @@ class PoseTerms:
                 f"{_sample_label(q.shape[:-1], s_idx)}, q = {np.array2string(q.reshape(-1, 6)[s_idx], precision=4)})")
         dz = np.sqrt(np.maximum(rad, 0.0))
         self.slider_m = self.B[..., 2] - dz
-        if check:
-            low, high = geom.slider_min_m, geom.slider_max_m
-            bad = (self.slider_m < low) | (self.slider_m > high)
-            if np.any(bad):
-                flat = int(np.argmax(bad.reshape(-1)))
-                s_idx, branch = divmod(flat, 6)
-                raise InputError(
-                    f"slider {branch + 1} height [m]", float(self.slider_m.reshape(-1)[flat]),
-                    f"the stroke [{low}, {high}] m (at {_sample_label(q.shape[:-1], s_idx)}, "
-                    f"q = {np.array2string(q.reshape(-1, 6)[s_idx], precision=4)})")
+        low, high = geom.slider_min_m, geom.slider_max_m
+        bad = (self.slider_m < low) | (self.slider_m > high)
+        if np.any(bad):
+            flat = int(np.argmax(bad.reshape(-1)))
+            s_idx, branch = divmod(flat, 6)
+            raise InputError(
+                f"slider {branch + 1} height [m]", float(self.slider_m.reshape(-1)[flat]),
+                f"the stroke [{low}, {high}] m (at {_sample_label(q.shape[:-1], s_idx)}, "
+                f"q = {np.array2string(q.reshape(-1, 6)[s_idx], precision=4)})")
         self.d = np.stack([hx, hy, dz], axis=-1)
         self.n = self.d / L
         self.A = self.B - self.d

@@ -59,6 +59,18 @@ def check_twist(t_s: np.ndarray, q: np.ndarray, where: str = "planner") -> None:
                          where)
 
 
+def _planned_method(method: str, redundant: bool) -> str:
+    """The distribution the planner uses: ``non_redundant`` when branch 6 is off."""
+    method = one_of("distribution", method, PLANNER_METHODS, "planner")
+    return method if redundant else "non_redundant"
+
+
+def planned_steps(duration_s: float, dt_s: float) -> int:
+    """Samples t_0 .. t_{n-1} of a plan over ``duration_s`` at period ``dt_s`` [s]
+    (:func:`plan_setpoints`' table length)."""
+    return int(np.floor(duration_s / dt_s + 1e-9)) + 1
+
+
 def plan_setpoints(geometry: Geometry, trajectory: PoseTrajectory, dt_s: float,
                    duration_s: float | None = None, method: str = "wls",
                    redundant: bool = True) -> SetpointTable:
@@ -74,15 +86,13 @@ def plan_setpoints(geometry: Geometry, trajectory: PoseTrajectory, dt_s: float,
             any setpoint is produced).
     """
     dt = positive("control period dt_s", dt_s, "planner")
-    method = one_of("distribution", method, PLANNER_METHODS, "planner")
-    if not redundant:
-        method = "non_redundant"
+    method = _planned_method(method, redundant)
     end = trajectory.duration_s
     total = end if duration_s is None else positive("duration_s", duration_s, "planner")
     if total < end - 1e-12:
         raise InputError("duration_s", total, f">= the trajectory's duration {end:.6g} s", "planner")
     trajectory.check(geometry, dt)
-    n = int(np.floor(total / dt + 1e-9)) + 1
+    n = planned_steps(total, dt)
     t = np.arange(n) * dt
     q, qd, qdd = trajectory.sample(np.minimum(t, end))
     check_twist(t, q)
@@ -104,9 +114,7 @@ def initial_setpoint(geometry: Geometry, trajectory: PoseTrajectory, method: str
     """The start pose q(0) and branch 6's setpoint F_q6(0): what the plant needs
     to start in equilibrium. Computed as one row of :func:`plan_setpoints`
     (same batch code path), so a graph run and an in-process run start alike."""
-    method = one_of("distribution", method, PLANNER_METHODS, "planner")
-    if not redundant:
-        method = "non_redundant"
+    method = _planned_method(method, redundant)
     q, qd, qdd = trajectory.sample(np.zeros(1))
     res = inverse_dynamics(geometry, q, qd, qdd, methods=(method,), t_s=np.zeros(1))
     return res.q[0].copy(), float(np.asarray(res.distributions[method].branch_force_N)[0, 5])

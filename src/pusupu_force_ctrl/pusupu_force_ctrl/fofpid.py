@@ -22,7 +22,7 @@ s^mu operator always advances.
 
 from __future__ import annotations
 
-from pusupu_common.validation import InputError, in_range, integer
+from pusupu_common.validation import in_range, integer, one_of
 
 from .base import FuzzyScaledController
 from .oustaloup import GrunwaldLetnikov, SosFilter
@@ -63,9 +63,7 @@ class FOFPIDForceController(FuzzyScaledController):
         self._init_fuzzy(k_e_per_N, k_ec, k_u_Nm, k_p, k_i, fuzzy_grid_points)
         self.lambda_order = in_range("lambda_order", lambda_order, 0.0, 1.0, where, low_open=True, high_open=True)
         self.mu_order = in_range("mu_order", mu_order, 0.0, 1.0, where, low_open=True, high_open=True)
-        if method not in METHODS:
-            raise InputError("method", method, "one of " + ", ".join(METHODS), where)
-        self.method = method
+        self.method = one_of("method", method, METHODS, where)
         self.band_rad_s = tuple(band_rad_s) if isinstance(band_rad_s, (list, tuple)) else band_rad_s
         self.n = n
         self.b = b

@@ -39,7 +39,7 @@ import math
 import numpy as np
 from scipy import signal
 
-from pusupu_common.validation import InputError, finite, integer, positive
+from pusupu_common.validation import InputError, finite, in_range, integer, one_of, positive
 
 #: Allowed fractional orders: the open interval (-1, 1). |alpha| >= 1 is not a
 #: fractional operator of the kind these filters approximate (an integer part
@@ -52,11 +52,7 @@ _WHERE = "fractional operator"
 
 
 def _check_order(alpha: float, where: str = _WHERE) -> float:
-    a = finite("fractional order alpha", alpha, where)
-    if not (ALPHA_MIN < a < ALPHA_MAX):
-        raise InputError("fractional order alpha", alpha,
-                         f"a number in the open interval ({ALPHA_MIN}, {ALPHA_MAX})", where)
-    return a
+    return in_range("fractional order alpha", alpha, ALPHA_MIN, ALPHA_MAX, where, low_open=True, high_open=True)
 
 
 def _check_band(band_rad_s, where: str = _WHERE) -> tuple[float, float]:
@@ -124,19 +120,16 @@ def improved_oustaloup_zpk(alpha: float, band_rad_s=(1e-2, 1e2), n: int = 4,
     b = positive("improved Oustaloup b", b, "improved Oustaloup filter")
     d = positive("improved Oustaloup d", d, "improved Oustaloup filter")
     w_zero, w_pole = _corners(alpha, n, wb, wh)
+    if alpha == 0.0:                             # the extra factor is exactly 1
+        return -w_zero, -w_pole, 1.0
     # Extra factor: numerator d s^2 + b wh s = d s (s + b wh / d)
     extra_zeros = np.array([0.0, -b * wh / d])
     # denominator d (1 - alpha) s^2 + b wh s + d alpha: real roots, both < 0 for 0 < alpha < 1
-    if alpha == 0.0:
-        extra_poles = np.array([0.0, -b * wh / d])  # the factor is exactly 1
-    else:
-        extra_poles = np.roots([d * (1.0 - alpha), b * wh, d * alpha])
+    extra_poles = np.roots([d * (1.0 - alpha), b * wh, d * alpha])
     # gain: (d wh / b)^alpha times the leading-coefficient ratio d / (d (1 - alpha))
     gain = (d * wh / b) ** alpha * d / (d * (1.0 - alpha))
     z = np.concatenate([extra_zeros, -w_zero])
     p = np.concatenate([extra_poles, -w_pole])
-    if alpha == 0.0:
-        return -w_zero, -w_pole, 1.0
     return z, np.real_if_close(p), gain
 
 
@@ -157,9 +150,7 @@ def fractional_zpk(alpha: float, band_rad_s=(1e-2, 1e2), n: int = 4, b: float = 
     11th-order filter. DESIGN 4.5 (b) offers both; we take the one whose poles
     are all strictly stable.
     """
-    method_ok = ("improved_oustaloup", "oustaloup")
-    if method not in method_ok:
-        raise InputError("fractional method", method, "one of " + ", ".join(method_ok), _WHERE)
+    one_of("fractional method", method, ("improved_oustaloup", "oustaloup"), _WHERE)
     alpha = _check_order(alpha)
     if method == "oustaloup":
         return oustaloup_zpk(alpha, band_rad_s, n)

@@ -164,6 +164,8 @@ class Plant:
         self.dt_sub_s = self.dt_s / n_sub
         self.drives = DriveBank(drive_params, expected_modes, self.dt_sub_s)
         self._lead_over_2pi = np.array([p.screw_m_per_rad for p in drive_params])
+        # the encoders count motor turns: their slider resolution follows each drive's screw
+        self._screw_lead_m = np.array([p.screw_lead_m for p in drive_params])
         # accepted command ranges (a rounding margin above the limits the controllers clamp to)
         self._speed_range = np.array([p.speed_limit_rad_s for p in drive_params[:POSITION_AXES]]) * (1 + 1e-9)
         self._torque_range = drive_params[5].current_limit_A * drive_params[5].torque_constant_Nm_A * (1 + 1e-9)
@@ -230,7 +232,8 @@ class Plant:
         return PlantMeasurement(
             step=self.step_index,
             t_s=self.t_s,
-            encoder_position_m=encoder_reading_m(self.drives.nut_position_m, self.config.encoder),
+            encoder_position_m=encoder_reading_m(self.drives.nut_position_m, self.config.encoder,
+                                                 self._screw_lead_m),
             encoder_velocity_m_s=self.drives.nut_velocity_m_s,
             branch_force_N=forces,
             load_cell_N=self.load_cell.read(float(forces[5])),

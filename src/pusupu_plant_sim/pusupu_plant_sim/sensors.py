@@ -36,9 +36,10 @@ class EncoderParams:
         return self.lead_m / self.counts_per_rev
 
 
-def encoder_reading_m(nut_position_m: np.ndarray, params: EncoderParams) -> np.ndarray:
-    """Quantise the nut position to whole encoder counts, in metres."""
-    res = params.resolution_m
+def encoder_reading_m(nut_position_m: np.ndarray, params: EncoderParams, lead_m=None) -> np.ndarray:
+    """Quantise the nut position to whole encoder counts, in metres. ``lead_m`` (one per
+    axis, or one for all) is the screw the encoder's motor turns; default ``params.lead_m``."""
+    res = params.resolution_m if lead_m is None else np.asarray(lead_m) / params.counts_per_rev
     return np.round(np.asarray(nut_position_m) / res) * res
 
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 
 from pusupu_common.config import check_keys, shipped_yaml
@@ -60,7 +62,11 @@ class FollowingErrorMonitor:
         self.worst = FollowingErrorStatus("OK", 0, 0.0)
 
     def check(self, ref_m, meas_m) -> FollowingErrorStatus:
-        err = finite_array("reference [m]", ref_m) - finite_array("encoder [m]", meas_m)
+        ref, meas = np.asarray(ref_m, dtype=float), np.asarray(meas_m, dtype=float)
+        err = ref - meas
+        # fast path (every tick): same shapes and a finite error, so both inputs are finite
+        if not (ref.shape == meas.shape and ref.ndim == 1 and math.isfinite(err.dot(err))):
+            err = finite_array("reference [m]", ref_m) - finite_array("encoder [m]", meas_m)
         k = int(np.argmax(np.abs(err)))
         e = float(err[k])
         if abs(e) > self.limits.fatal_m:
