@@ -40,7 +40,7 @@ def bench_plant(scenario, ticks: int) -> None:
         t0 = pc()
         m = plant.measure()
         t1 = pc()
-        u = pmac.step(table.slider_position_m[k, :5], m.encoder_position_m[:5])
+        u = pmac.step(table.slider_position_m[k, :5], m.encoder_position_m[:5]).speed_rad_s
         tq = dsp.step(float(table.branch_force_N[k, 5]), m.load_cell_N)
         t2 = pc()
         plant.step(u, tq)

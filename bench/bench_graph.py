@@ -23,9 +23,7 @@ runs with the shipped default (pusupu_bringup/config/graph.yaml).
 from __future__ import annotations
 
 import argparse
-import io
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -35,23 +33,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_rtt  # noqa: E402  (the round-trip code, reused rather than copied)
-
-
-def measure_rtt(n: int, warmup: int, kind: str = "events") -> np.ndarray:
-    """Round trips [ms] between two fresh processes, with bench_rtt's own ping/pong."""
-    from pusupu_bringup.supervisor import reserve_domain_id
-    lease = reserve_domain_id(respect_env=False)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    pong = subprocess.Popen([sys.executable, bench_rtt.__file__, "--pong", kind], env=env, start_new_session=True)
-    try:
-        r = subprocess.run([sys.executable, bench_rtt.__file__, "--ping", kind, "--n", str(n),
-                            "--warmup", str(warmup)], env=env, capture_output=True, timeout=300)
-        if r.returncode != 0:
-            raise RuntimeError(f"ping failed: {r.stderr.decode()[-800:]}")
-        return np.load(io.BytesIO(r.stdout))
-    finally:
-        bench_rtt._stop(pong)
-        lease.release()
 
 
 def measure_graph(scenario: str, out: Path, state_every: int | None, sets: list[str]) -> dict:
@@ -103,7 +84,7 @@ def main() -> int:
         ap.error(f"--repeat {args.repeat}: must be >= 1")
 
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at start")
-    ms = measure_rtt(args.n, args.warmup)
+    ms = bench_rtt.measure("events", args.n, args.warmup, respect_env=False, timeout_s=300.0)
     med, p99 = float(np.median(ms)), float(np.percentile(ms, 99))
     print(f"rclpy round trip, 2 processes, EventsExecutor, n={args.n}: median {med:.3f} ms, p99 {p99:.3f} ms; "
           f"messaging bound RTF {1.0 / med:.2f} at 1 kHz (period / RTT median)")

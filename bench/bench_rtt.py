@@ -115,6 +115,26 @@ def _stop(p: subprocess.Popen) -> None:
             pass
 
 
+def measure(kind: str, n: int, warmup: int, respect_env: bool = True, timeout_s: float = 180.0) -> np.ndarray:
+    """Round trips [ms] between two fresh processes (pong, then ping, each starting clean)
+    on a reserved ROS domain; RuntimeError if the ping side fails."""
+    import io
+
+    from pusupu_bringup.supervisor import reserve_domain_id
+    lease = reserve_domain_id(respect_env=respect_env)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    pong = subprocess.Popen([sys.executable, __file__, "--pong", kind], env=env, start_new_session=True)
+    try:
+        r = subprocess.run([sys.executable, __file__, "--ping", kind, "--n", str(n), "--warmup", str(warmup)],
+                           env=env, capture_output=True, timeout=timeout_s)
+        if r.returncode != 0:
+            raise RuntimeError(f"ping failed: {r.stderr.decode()[-800:]}")
+        return np.load(io.BytesIO(r.stdout))
+    finally:
+        _stop(pong)
+        lease.release()
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=2000, help="measured round trips per executor")
@@ -130,27 +150,16 @@ def main() -> int:
         np.save(sys.stdout.buffer, ms)
         return 0
 
-    from pusupu_bringup.supervisor import reserve_domain_id
     print(f"rclpy ping/pong round trip, two processes, JointState(6), reliable depth 10, "
           f"n={args.n} after {args.warmup} warm-up, {os.cpu_count()} CPUs")
     print(f"{'executor':<10} {'median_ms':>10} {'p99_ms':>10} {'max_ms':>10}")
     for kind in args.executors:
-        lease = reserve_domain_id()
-        env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        pong = subprocess.Popen([sys.executable, __file__, "--pong", kind], env=env, start_new_session=True)
         try:
-            # the ping side runs in a fresh process too, so each executor starts clean
-            r = subprocess.run([sys.executable, __file__, "--ping", kind, "--n", str(args.n),
-                                "--warmup", str(args.warmup)], env=env, capture_output=True, timeout=180)
-            if r.returncode != 0:
-                print(f"{kind:<10} failed: {r.stderr.decode()[-500:]}")
-                continue
-            import io
-            ms = np.load(io.BytesIO(r.stdout))
-            print(f"{kind:<10} {np.median(ms):10.3f} {np.percentile(ms, 99):10.3f} {ms.max():10.3f}")
-        finally:
-            _stop(pong)
-            lease.release()
+            ms = measure(kind, args.n, args.warmup)
+        except RuntimeError as exc:
+            print(f"{kind:<10} failed: {exc}")
+            continue
+        print(f"{kind:<10} {np.median(ms):10.3f} {np.percentile(ms, 99):10.3f} {ms.max():10.3f}")
     return 0
 
 

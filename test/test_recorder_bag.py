@@ -142,3 +142,17 @@ def test_sigkill_leaves_flushed_chunks_readable(tmp_path):
     assert list(contents.messages["/joint_states"][-1][1].position) == [flushed - 1.0, -(flushed - 1.0)]
     # metadata.yaml was rewritten at the last flush
     assert bag.read_metadata(d)["message_count"] == flushed
+
+
+def test_metadata_yaml_is_what_the_pure_python_dumper_writes(tmp_path):
+    # the writer dumps metadata.yaml with libyaml's emitter when PyYAML has it (faster);
+    # for a real bag's metadata it must be the text of PyYAML's own SafeDumper
+    from pusupu_bringup.recorder import _yaml_dump
+    d = tmp_path / "meta"
+    with BagWriter(d) as w:
+        w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+        for k in range(10):
+            w.write("/joint_states", serialize_message(_js(k)), k * 1_000_000 + 7)
+    text = (d / "metadata.yaml").read_text()
+    data = yaml.safe_load(text)
+    assert _yaml_dump(data) == yaml.dump(data, Dumper=yaml.SafeDumper, sort_keys=False) == text

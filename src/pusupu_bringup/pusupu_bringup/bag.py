@@ -32,10 +32,11 @@ def mcap_files(path: str | Path) -> list[Path]:
         return [path]
     if not path.is_dir():
         raise InputError("bag", str(path), "an existing bag directory or .mcap file")
-    meta = path / "metadata.yaml"
-    if meta.is_file():
-        info = yaml.safe_load(meta.read_text()).get("rosbag2_bagfile_information", {})
-        files = [path / f for f in info.get("relative_file_paths", [])]
+    if (path / "metadata.yaml").is_file():
+        try:
+            files = [path / f for f in read_metadata(path).get("relative_file_paths", [])]
+        except KeyError:         # not a rosbag2 metadata.yaml: the *.mcap files below
+            files = []
         if files and all(f.is_file() for f in files):
             return files
     files = sorted(path.glob("*.mcap"))
@@ -164,17 +165,3 @@ def wrenches_to_arrays(msgs: list[tuple[int, Any]]) -> dict[str, np.ndarray]:
     }
 
 
-def force_distributions_to_arrays(msgs: list[tuple[int, Any]]) -> dict[str, np.ndarray]:
-    """pusupu_msgs/ForceDistribution stream -> ``t_s``, ``step``, ``method``,
-    ``branch_force_N`` (N, 6), ``constraint_torque_Nm``, ``generalized_force`` (N, 6),
-    ``condition_number``, ``residual_N``."""
-    return {
-        "t_s": _stamps_s(msgs),
-        "step": np.array([m.step for _, m in msgs], dtype=np.int64),
-        "method": np.array([m.method for _, m in msgs], dtype=np.int64),
-        "branch_force_N": _rows(msgs, lambda m: m.branch_force, 6),
-        "constraint_torque_Nm": np.array([m.constraint_torque for _, m in msgs], dtype=float),
-        "generalized_force": _rows(msgs, lambda m: m.generalized_force, 6),
-        "condition_number": np.array([m.condition_number for _, m in msgs], dtype=float),
-        "residual_N": np.array([m.residual for _, m in msgs], dtype=float),
-    }

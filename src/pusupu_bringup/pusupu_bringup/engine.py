@@ -10,24 +10,25 @@ One tick k:
    setpoint of branch 6 at t_k and the load-cell reading;
 4. the plant holds both commands and integrates to t_k+1.
 
-The ROS nodes call exactly these functions in this order, so a graph run can
-be checked against :func:`run_in_process` sample for sample.
+The roles' work per tick is :class:`pusupu_position_ctrl.role.PmacRole` and
+:class:`pusupu_force_ctrl.role.DspRole`, which the pmac and dsp nodes call too, on
+the same float64 values in the same order, so a graph run can be checked against
+:func:`run_in_process` sample for sample.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
 from pusupu_dynamics.planner import SetpointTable, plan_setpoints
 from pusupu_force_ctrl import make_force_controller
-from pusupu_plant_sim.plant import PlantMeasurement
+from pusupu_force_ctrl.role import DspRole
 from pusupu_plant_sim.scenario_spec import start_plant
 from pusupu_position_ctrl import make_position_controller
-from pusupu_position_ctrl.following_error import FollowingErrorMonitor
+from pusupu_position_ctrl.role import PmacRole
 
 from .scenario import RobotScenario
 
@@ -60,50 +61,46 @@ class RunRecord:
         return self.slider_reference_m[:, :POSITION_AXES] - self.encoder_position_m[:, :POSITION_AXES]
 
 
+def plan_scenario(scenario: RobotScenario) -> SetpointTable:
+    """The planner's setpoint table of a scenario (what the planner node streams)."""
+    return plan_setpoints(scenario.geometry, scenario.trajectory, scenario.control_period_s, scenario.duration_s,
+                          method=scenario.distribution, redundant=scenario.redundant)
+
+
 def build_components(scenario: RobotScenario, position_controller: str, force_controller: str,
                      load_cell_noise_std_N: float | None = None,
-                     force_controller_overrides: dict | None = None):
-    """Planner table, PMAC controller, DSP controller and plant for a scenario.
+                     force_controller_overrides: dict | None = None, table: SetpointTable | None = None):
+    """Planner table, PMAC role, DSP role and plant for a scenario.
 
     ``force_controller_overrides`` are passed to
     :func:`pusupu_force_ctrl.make_force_controller` (e.g. candidate gains of a tuner).
+    ``table``: the scenario's :func:`plan_scenario`, when the caller has it already (the
+    planner is deterministic, so a run that plans again gets the same table).
     """
     dt = scenario.control_period_s
-    table = plan_setpoints(scenario.geometry, scenario.trajectory, dt, scenario.duration_s,
-                           method=scenario.distribution, redundant=scenario.redundant)
+    if table is None:
+        table = plan_scenario(scenario)
     plant = start_plant(scenario.geometry, scenario.trajectory, scenario.distribution, scenario.plant_config,
                         dt, load_cell_noise_std_N)
-    pmac = make_position_controller(position_controller, dt, n_axes=POSITION_AXES)
-    dsp = make_force_controller(force_controller, dt, overrides=force_controller_overrides)
+    pmac = PmacRole(make_position_controller(position_controller, dt, n_axes=POSITION_AXES))
+    dsp = DspRole(make_force_controller(force_controller, dt, overrides=force_controller_overrides),
+                  scenario.redundant)
     return table, pmac, dsp, plant
-
-
-def pmac_step(pmac, table: SetpointTable, k: int, meas: PlantMeasurement) -> np.ndarray:
-    """The PMAC role's work for one tick (shared with the pmac node)."""
-    return pmac.step(table.slider_position_m[k, :POSITION_AXES], meas.encoder_position_m[:POSITION_AXES])
-
-
-def dsp_step(dsp, table: SetpointTable, k: int, meas: PlantMeasurement, redundant: bool) -> float:
-    """The DSP role's work for one tick (shared with the dsp node)."""
-    if not redundant:
-        return 0.0
-    return dsp.step(float(table.branch_force_N[k, 5]), meas.load_cell_N)
 
 
 def run_in_process(scenario: RobotScenario, position_controller: str, force_controller: str,
                    load_cell_noise_std_N: float | None = None,
-                   progress: Callable[[int, int], None] | None = None,
                    force_controller_overrides: dict | None = None,
-                   duration_s: float | None = None) -> RunRecord:
+                   duration_s: float | None = None, table: SetpointTable | None = None) -> RunRecord:
     """Run a robot scenario in this process and return every signal.
 
-    ``force_controller_overrides``: see :func:`build_components`. ``duration_s``
+    ``force_controller_overrides``, ``table``: see :func:`build_components`. ``duration_s``
     (if given, in (0, the scenario's duration]) runs only the first part of the
     scenario, a short slice for smoke tests: the setpoints are planned for the
     whole scenario and the record ends at the last tick <= ``duration_s``.
     """
     table, pmac, dsp, plant = build_components(scenario, position_controller, force_controller,
-                                               load_cell_noise_std_N, force_controller_overrides)
+                                               load_cell_noise_std_N, force_controller_overrides, table)
     n = table.n_steps
     if duration_s is not None:
         if not 0.0 < duration_s <= scenario.duration_s + 1e-9:
@@ -115,19 +112,18 @@ def run_in_process(scenario: RobotScenario, position_controller: str, force_cont
         ("encoder_position_m", (n, 6)), ("slider_position_m", (n, 6)), ("branch_force_N", (n, 6)),
         ("load_cell_N", (n,)), ("speed_command_rad_s", (n, POSITION_AXES)), ("torque_command_Nm", (n,)),
         ("pose", (n, 6)), ("motor_torque_Nm", (n, 6)), ("constraint_torque_Nm", (n,)))}
-    monitor = FollowingErrorMonitor()
     fault = None
     start = time.perf_counter()
     for k in range(n):
         meas = plant.measure()
-        status = monitor.check(table.slider_position_m[k, :POSITION_AXES], meas.encoder_position_m[:POSITION_AXES])
-        if status.level == "FATAL":
+        tick = pmac.step(table.slider_position_m[k, :POSITION_AXES], meas.encoder_position_m[:POSITION_AXES])
+        if tick.speed_rad_s is None:
             # As a PMAC does: zero the outputs, disable the amplifiers, abort the motion.
-            fault = {"step": k, "t_s": float(table.t_s[k]), "node": "pmac", "reason": status.message}
+            fault = {"step": k, "t_s": float(table.t_s[k]), "node": "pmac", "reason": tick.status.message}
             speed, torque = np.zeros(POSITION_AXES), 0.0
         else:
-            speed = pmac_step(pmac, table, k, meas)
-            torque = dsp_step(dsp, table, k, meas, scenario.redundant)
+            speed = tick.speed_rad_s
+            torque = dsp.step(float(table.branch_force_N[k, 5]), meas.load_cell_N)
         rec["encoder_position_m"][k] = meas.encoder_position_m
         rec["slider_position_m"][k] = meas.slider_position_m
         rec["branch_force_N"][k] = meas.branch_force_N
@@ -147,10 +143,8 @@ def run_in_process(scenario: RobotScenario, position_controller: str, force_cont
             break
         if k < n - 1:
             plant.step(speed, torque)
-        if progress is not None and (k % 100 == 0 or k == n - 1):
-            progress(k + 1, n)
     wall = time.perf_counter() - start
     return RunRecord(t_s=table.t_s[:n], slider_reference_m=table.slider_position_m[:n],
                      branch_force_reference_N=table.branch_force_N[:n], wall_time_s=wall,
                      meta={"n_substeps": plant.n_substeps, "dt_sub_s": plant.dt_sub_s,
-                           "following_error": monitor.worst.level, "fault": fault}, **rec)
+                           "following_error": pmac.monitor.worst.level, "fault": fault}, **rec)

@@ -61,7 +61,8 @@ from pusupu_dynamics.trajectory import DouCircle
 
 from .runs import new_run_dir, write_summary
 from .scenario import load_robot_scenario, resolve, scenario_kind
-from .simulate import add_controller_arguments, print_robot_table, robot_summary, write_robot_figures
+from .simulate import (add_controller_arguments, check_controller_arguments, print_robot_table, robot_summary,
+                       write_robot_figures)
 
 NODES = ("recorder", "planner", "pmac", "dsp", "plant")      # start order; stopped in reverse
 MODULES = {"recorder": "pusupu_bringup.recorder_node", "planner": "pusupu_dynamics.planner_node",
@@ -114,8 +115,7 @@ def main(args) -> int:
     kind, _ = scenario_kind(path)
     if kind != "robot":
         raise InputError("--scenario", args.scenario, "a robot scenario (pusupu run starts the whole graph)")
-    if args.load_cell_noise_std is not None and not args.load_cell_noise_std >= 0:
-        raise InputError("--load-cell-noise-std", args.load_cell_noise_std, "a number >= 0 [N]")
+    check_controller_arguments(args)
     cfg = graph_defaults()
     if args.command_timeout is not None:
         if not 0.001 <= args.command_timeout <= 600.0:
@@ -181,13 +181,16 @@ class GraphRun:
     def __init__(self, scenario: str, position_controller: str = "imc", force_controller: str = "fofpid",
                  load_cell_noise_std_N: float | None = None, realtime: bool = False, cfg: dict | None = None,
                  overrides: dict | None = None, progress: bool = True):
-        from pusupu_dynamics.planner import plan_setpoints
+        from pusupu_common.timebase import control_period_ns
+
+        from .engine import plan_scenario
         self.scenario = load_robot_scenario(scenario)
         sc = self.scenario
         # the whole plan, before anything starts: an unreachable trajectory is refused here
-        self.n_steps = plan_setpoints(sc.geometry, sc.trajectory, sc.control_period_s, sc.duration_s,
-                                      method=sc.distribution, redundant=sc.redundant).n_steps
-        self.dt_ns = int(round(sc.control_period_s * 1e9))
+        # (kept for --compare-inprocess, which runs the engine on the same table)
+        self.table = plan_scenario(sc)
+        self.n_steps = self.table.n_steps
+        self.dt_ns = control_period_ns(sc.control_rate_hz)
         self.position_controller, self.force_controller = position_controller, force_controller
         self.noise = load_cell_noise_std_N
         self.realtime = bool(realtime)
@@ -201,10 +204,6 @@ class GraphRun:
         self.wall_s = 0.0
         self.domain_id = None
         self.cpu_s: dict = {}
-        # Progress from the plant's periodic status (its step = the /clock it published),
-        # not from a /clock subscription: at 1 kHz that subscription cost this process
-        # about 0.45 ms of CPU per step, a sixth of the whole graph's (bench_graph.py).
-        self.clock_progress = False
 
     # -- files
     def params(self) -> dict:
@@ -335,25 +334,20 @@ class GraphRun:
 
     def _subscribe(self, ros) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
-        from rosgraph_msgs.msg import Clock
 
         from pusupu_common import lockstep as ls
         self.ros = ros
-        node = ros.node
-        node.create_subscription(DiagnosticArray, ls.TOPIC_DIAGNOSTICS, self._on_diag, ls.DATA_QOS)
-        if self.clock_progress:
-            node.create_subscription(Clock, ls.TOPIC_CLOCK, self._on_clock, ls.CLOCK_QOS)
-
-    def _on_clock(self, msg) -> None:
-        self.watch.clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
-        self.watch.clock_wall = time.monotonic()
+        # Progress from the plant's periodic status (its step = the /clock it published),
+        # not from a /clock subscription: at 1 kHz that subscription cost this process
+        # about 0.45 ms of CPU per step, a sixth of the whole graph's (bench_graph.py).
+        ros.node.create_subscription(DiagnosticArray, ls.TOPIC_DIAGNOSTICS, self._on_diag, ls.DATA_QOS)
 
     def _on_diag(self, arr) -> None:
         from diagnostic_msgs.msg import DiagnosticStatus
 
         from pusupu_common import lockstep as ls
         w = self.watch
-        stamp = arr.header.stamp.sec * 1_000_000_000 + arr.header.stamp.nanosec
+        stamp = ls.stamp_ns(arr.header.stamp)
         for st in arr.status:
             node = st.hardware_id.lstrip("/")
             values = {kv.key: kv.value for kv in st.values}
@@ -369,7 +363,7 @@ class GraphRun:
                 w.final[node] = values
             if st.level == DiagnosticStatus.ERROR:
                 w.errors.append((node, st.message, stamp))
-            if node == "plant" and "step" in values and not self.clock_progress:
+            if node == "plant" and "step" in values:
                 ns = int(values["step"]) * self.dt_ns
                 if ns > w.clock_ns:
                     w.clock_ns, w.clock_wall = ns, time.monotonic()
@@ -470,7 +464,6 @@ class GraphRun:
 
     def _deactivate_all(self) -> None:
         tt = self.cfg["transition_timeout_s"]
-        time.sleep(0.0)
         for name in ("plant", "pmac", "dsp", "planner"):
             self.sup.transition_all("deactivate", [name], tt)
         # every final status (with the counts) must be in before the recorder stops
@@ -543,7 +536,8 @@ class GraphRun:
         summary["steps"] = {"planned": self.n_steps, "in_bag": int(len(rec.t_s))}
         if compare and self.fault is None:
             from .engine import run_in_process
-            ref = run_in_process(sc, self.position_controller, self.force_controller, load_cell_noise_std_N=self.noise)
+            ref = run_in_process(sc, self.position_controller, self.force_controller, load_cell_noise_std_N=self.noise,
+                                 table=self.table)
             summary["max_abs_diff_vs_inprocess"] = compare_with_inprocess(sig, ref)
         if self.fault is None and mismatch:
             self._set_fault("counts", None, "published != recorded on " + ", ".join(
@@ -596,8 +590,7 @@ def signals_from_bag(contents, dt_ns: int, realtime: bool = False) -> dict:
     def steps(topic, getter, width):
         rows = {}
         for _, m in msgs.get(topic, []):
-            ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-            rows[ns // dt_ns] = np.asarray(getter(m), dtype=float).reshape(width)
+            rows[ls.stamp_ns(m.header.stamp) // dt_ns] = np.asarray(getter(m), dtype=float).reshape(width)
         return rows
 
     tables = {

@@ -183,7 +183,7 @@ def offered_qos(reliability: str = "reliable", durability: str = "volatile",
 # --------------------------------------------------------------------------- the writer
 
 # libyaml's emitter when PyYAML has it: the same YAML as the pure-Python one for these
-# plain mappings (checked by test_recorder), ~20x faster; metadata.yaml is rewritten at
+# plain mappings (test/test_recorder_bag.py), ~20x faster; metadata.yaml is rewritten at
 # every flush, and the pure-Python dump took ~40 ms of the recorder's time per flush.
 _YAML_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
@@ -201,7 +201,7 @@ _MESSAGE_FIXED = 2 + 4 + 8 + 8
 class _FastWriter(Writer):
     """``mcap.writer.Writer`` with a faster :meth:`add_message` for the chunked case:
     the same bytes, statistics, chunk and message indexes as mcap 1.6's own
-    ``add_message`` (pinned in requirements.txt; test_recorder compares the files byte
+    ``add_message`` (pinned in requirements.txt; test/test_graph_run.py compares the files byte
     for byte), but the record written with one ``struct.pack`` instead of a Message
     dataclass and five field writes (the recorder's main per-message cost)."""
 
@@ -329,7 +329,6 @@ class BagWriter:
         self._writer.start(profile="ros2", library=LIBRARY)
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, TopicInfo] = {}
-        self._sequence: dict[str, int] = {}
         self._t_min: int | None = None
         self._t_max: int | None = None
         self._total = 0
@@ -362,17 +361,12 @@ class BagWriter:
                       "topic_type_hash": thash})
         info = TopicInfo(topic, full, channel_id, qos, thash)
         self._topics[topic] = info
-        self._sequence[topic] = 0
         return info
 
     @property
     def counts(self) -> dict[str, int]:
         """Messages written per topic so far."""
         return {t: i.message_count for t, i in self._topics.items()}
-
-    @property
-    def message_count(self) -> int:
-        return self._total
 
     @property
     def closed(self) -> bool:
@@ -390,10 +384,9 @@ class BagWriter:
         log_time_ns = int(log_time_ns)
         if log_time_ns < 0:
             raise InputError("log_time_ns", log_time_ns, "a time >= 0 [ns]")
-        seq = self._sequence[topic]
+        seq = info.message_count          # sequence = messages written before on the topic
         self._writer.add_message(info.channel_id, log_time_ns, data if type(data) is bytes else bytes(data),
                                  log_time_ns if publish_time_ns is None else int(publish_time_ns), seq)
-        self._sequence[topic] = seq + 1
         info.message_count += 1
         self._total += 1
         self._unflushed += 1

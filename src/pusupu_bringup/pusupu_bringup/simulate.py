@@ -114,11 +114,16 @@ def print_robot_table(summary: dict, file=sys.stdout) -> None:
         print(f"{i + 1:>6} {cols} {fe[i]:8.2f} {pk[i]:9.1f}", file=file)
 
 
+def check_controller_arguments(args) -> None:
+    """Refuse what :func:`add_controller_arguments` lets through but no run takes."""
+    if args.load_cell_noise_std is not None and not args.load_cell_noise_std >= 0:
+        raise InputError("--load-cell-noise-std", args.load_cell_noise_std, "a number >= 0 [N]")
+
+
 def main(args) -> int:
     path = resolve(args.scenario)
     kind, _ = scenario_kind(path)
-    if args.load_cell_noise_std is not None and not args.load_cell_noise_std >= 0:
-        raise InputError("--load-cell-noise-std", args.load_cell_noise_std, "a number >= 0 [N]")
+    check_controller_arguments(args)
     if kind == "single_axis":
         from .single_axis import simulate_single_axis_command
         return simulate_single_axis_command(path, args)

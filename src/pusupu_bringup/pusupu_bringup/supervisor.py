@@ -190,10 +190,6 @@ class Supervisor:
                 died.append(ChildExit(child.name, rc, child.exited_at - child.started_at))
         return died
 
-    def alive(self) -> list[str]:
-        self.poll()
-        return [c.name for c in self.children.values() if c.proc is not None and c.returncode is None]
-
     def exit_codes(self) -> dict[str, int | None]:
         self.poll()
         return {c.name: c.returncode for c in self.children.values()}

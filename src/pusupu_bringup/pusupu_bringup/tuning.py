@@ -144,7 +144,9 @@ class Objective:
         from pusupu_force_ctrl.factory import controller_parameters
 
         from .scenario import load_robot_scenario
+        from .engine import plan_scenario
         self.scenario = load_robot_scenario(self.scenario_name)
+        self.table = plan_scenario(self.scenario)     # every candidate runs on the same plan
         self.lead_m = float(controller_parameters(self.controller)["lead_m"])
         self._cache: dict[tuple, float] = {}
 
@@ -165,7 +167,7 @@ class Objective:
             try:
                 rec = run_in_process(self.scenario, self.position_controller, self.controller,
                                      load_cell_noise_std_N=noise, force_controller_overrides=gains,
-                                     duration_s=self.duration_s)
+                                     duration_s=self.duration_s, table=self.table)
                 per_run[cond] = cost_terms(rec.branch_force_N[:, 5], rec.branch_force_reference_N[:, 5],
                                            rec.torque_command_Nm, self.lead_m)
             except (InputError, FloatingPointError, ValueError, ZeroDivisionError, OverflowError) as exc:

@@ -21,6 +21,7 @@ from pusupu_common.validation import finite
 from pusupu_msgs.msg import AxisCommand, ForceDistribution
 
 from .factory import make_force_controller
+from .role import DspRole
 
 PARAMETERS = {
     "controller": {"default": "fofpid", "description": "force controller of branch 6",
@@ -46,8 +47,7 @@ class DspNode(ControllerRoleNode):
 
     def build(self, dt_s: float) -> str:
         name = self.param("controller")
-        self.core = make_force_controller(name, dt_s)
-        self.redundant = bool(self.param("redundant"))
+        self.role = DspRole(make_force_controller(name, dt_s), self.param("redundant"))
         return name
 
     measurement_fields = ("wrench.force.z",)
@@ -60,8 +60,8 @@ class DspNode(ControllerRoleNode):
         return finite("branch 6 force setpoint [N]", values[0][5], "dsp")
 
     def compute(self, setpoint, measurement):
-        torque = self.core.step(setpoint, measurement) if self.redundant else 0.0
-        return [float(torque)], [setpoint], [measurement], bool(self.core.saturated)
+        torque = self.role.step(setpoint, measurement)
+        return [float(torque)], [setpoint], [measurement], self.role.saturated
 
 
 def run(args=None) -> int:

@@ -21,7 +21,7 @@ from pusupu_common.validation import finite_array
 from pusupu_msgs.msg import AxisCommand
 
 from . import make_position_controller
-from .following_error import FollowingErrorMonitor
+from .role import PmacRole
 
 N_AXES = 5
 PARAMETERS = {
@@ -49,8 +49,7 @@ class PmacNode(ControllerRoleNode):
 
     def build(self, dt_s: float) -> str:
         name = self.param("controller")
-        self.core = make_position_controller(name, dt_s, n_axes=N_AXES)
-        self.following = FollowingErrorMonitor()
+        self.role = PmacRole(make_position_controller(name, dt_s, n_axes=N_AXES))
         self._warned = False
         self._nan_step = int(self.param("inject_nan_at_step"))
         return name
@@ -70,16 +69,14 @@ class PmacNode(ControllerRoleNode):
         return command
 
     def compute(self, setpoint, measurement):
-        status = self.following.check(setpoint, measurement)
-        if status.level == "FATAL":
-            # As a PMAC does (the in-process engine too): no further output, motion aborted.
+        tick = self.role.step(setpoint, measurement)
+        status = tick.status
+        if tick.speed_rad_s is None:
             raise RoleFault(status.message)
         if status.level == "WARN" and not self._warned:
             self._warned = True
             self.diagnose("WARN", status.message, {"axis": status.axis, "error_m": status.error_m})
-        speed = self.core.step(setpoint, measurement)
-        saturated = bool(np.any(np.abs(speed) >= self.core.speed_limit_rad_s))
-        return speed.tolist(), setpoint.tolist(), measurement.tolist(), saturated
+        return tick.speed_rad_s.tolist(), setpoint.tolist(), measurement.tolist(), tick.saturated
 
 
 def run(args=None) -> int:
