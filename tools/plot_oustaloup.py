@@ -1,7 +1,7 @@
 """Bode validation figure of the Oustaloup filters (issue 4 item 3).
 
 For alpha in {0.5, 0.75, -0.1}: magnitude and phase of the plain Oustaloup
-filter (Wen eqs. 28-29), the improved filter (Xue; DESIGN 4.5; for alpha < 0 the
+filter (Wen eqs. 28-29), the improved filter (Xue; docs/design.md §9.6; for alpha < 0 the
 stable s^(1+alpha)/s construction the FOFPID uses) and the discrete improved
 filter (bilinear on zpk, --dt-s), against the ideal s^alpha (20 alpha log10 w dB,
 90 alpha deg), and their errors. Writes ``oustaloup_bode.png`` (responses) and

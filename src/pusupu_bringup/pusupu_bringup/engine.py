@@ -1,5 +1,5 @@
 """The in-process engine: planner, PMAC role, DSP role and plant wired in the
-lockstep order of the ROS graph (DESIGN 3), without ROS.
+lockstep order of the ROS graph (docs/design.md §3.2), without ROS.
 
 One tick k:
 

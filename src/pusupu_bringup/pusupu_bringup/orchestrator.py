@@ -1,6 +1,6 @@
 """``pusupu run``: the whole ROS 2 graph, one OS process per node, in lockstep sim time.
 
-Order of a run (DESIGN 2, 3, 5, 6):
+Order of a run (docs/design.md §11.5):
 
 1. The scenario is validated fully (strict loading and the whole plan) before anything
    starts; a bad one exits 2 with the reason.

@@ -1,7 +1,7 @@
 """Wen et al.'s single-axis tests (section III.B, Figs. 7-9), in process, no ROS.
 
 One speed-mode drive (pusupu_plant_sim.drive) with its position controller
-(pusupu_position_ctrl), no mechanism. Per control period k (DESIGN 3 order): the
+(pusupu_position_ctrl), no mechanism. Per control period k (docs/design.md §3.2 order): the
 plant's slider position at t_k is measured, the controller computes the speed command
 from the reference at t_k, and the drive integrates ``drive_substeps`` sub-steps to
 t_k+1 with that command held; the load torque is evaluated at each sub-step's start.

@@ -8,7 +8,7 @@
   standard form (``node_name: {ros__parameters: {...}}``, or ``/**``) passed with
   ``--ros-args --params-file FILE`` override the defaults; a key in that file that the
   node does not declare is an error, as everywhere in pusupu;
-* uses sim time unless told otherwise (``use_sim_time`` defaults to True, DESIGN 3);
+* uses sim time unless told otherwise (``use_sim_time`` defaults to True, docs/design.md §3.3);
   a lockstep node (``clock_from_steps = True``) sets that sim-time clock itself from
   the step it handles (:meth:`ManagedNode.set_sim_time_ns`) instead of through rclpy's
   TimeSource, whose own ``/clock`` subscription (one more Python callback and message

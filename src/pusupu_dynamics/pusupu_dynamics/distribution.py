@@ -1,4 +1,4 @@
-"""Force distribution G tau = F' for the redundantly actuated 6PUS-UPU (Dou eqs. 44-49; DESIGN 4.2).
+"""Force distribution G tau = F' for the redundantly actuated 6PUS-UPU (Dou eqs. 44-49; docs/design.md §5).
 
 Interchangeable distributors with one call and one result type (CASPR style):
 
@@ -188,7 +188,7 @@ def minimax_parameter(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 class Minimax(Distributor):
-    """Exact minimax: minimise max_i |F_qi| over all tau with G tau = F' (DESIGN 4.2).
+    """Exact minimax: minimise max_i |F_qi| over all tau with G tau = F' (docs/design.md §5.4).
 
     The solutions are tau = tau_0 + t n with n spanning the 1-D null space of G, so this
     is a one-variable convex piecewise-linear problem, solved exactly by

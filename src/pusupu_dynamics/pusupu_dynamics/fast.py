@@ -717,7 +717,7 @@ def minimax_parameter_kernel(a, b):
 
 @_jit
 def minimax_tau_kernel(G, F, limits):
-    """Exact minimax tau = tau_0 + t n (DESIGN 4.2) with |F_qi| <= limits_i (inf: no limit).
+    """Exact minimax tau = tau_0 + t n (docs/design.md §5.4) with |F_qi| <= limits_i (inf: no limit).
 
     Returns (tau (7,), feasible). As distribution.Minimax: t minimises the largest |F_qi|
     and is then clipped to the interval the limits allow (empty interval: feasible False).

@@ -4,7 +4,7 @@ Bodies: the platform, 6 sliders, 6 PUS links and the two UPU links. For each bod
 we form the partial velocity V (3 x 6) and partial angular velocity W (3 x 6) with
 v = V q_dot, omega = W q_dot (Dou eqs. 28-36) and its accelerations (eqs. 19-27).
 Kane's equations (37)-(42), with the actuator forces F_qi (along +z on slider i)
-and the UPU constraint torque M_c (about the twist gamma, DESIGN 4.1) moved to the
+and the UPU constraint torque M_c (about the twist gamma, docs/design.md §4.1) moved to the
 left, give
 
     G tau = F'(q, q_dot, q_ddot)

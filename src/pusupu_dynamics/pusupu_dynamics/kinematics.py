@@ -26,7 +26,7 @@ def home_pose(geom: Geometry) -> np.ndarray:
 
 
 def rotation_matrix(alpha, beta, gamma) -> np.ndarray:
-    """R = Rx(alpha) Ry(beta) Rz(gamma), shape (..., 3, 3) (DESIGN 4.1)."""
+    """R = Rx(alpha) Ry(beta) Rz(gamma), shape (..., 3, 3) (docs/design.md §4.1)."""
     alpha, beta, gamma = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (alpha, beta, gamma)))
     sa, ca = np.sin(alpha), np.cos(alpha)
     sb, cb = np.sin(beta), np.cos(beta)

@@ -16,7 +16,7 @@ def _fd_consistent(traj, t, h=1e-6, tol=1e-6):
 
 def test_dou_circle(geom):
     c = DouCircle(geom)
-    assert abs(c.cruise_speed_m_s - 0.1408) < 1e-4            # Dou 3.2 / DESIGN 4.2: about 140.8 mm/s
+    assert abs(c.cruise_speed_m_s - 0.1408) < 1e-4            # Dou 3.2 / docs/design.md §6.1: about 140.8 mm/s
     assert np.isclose(c.length_m / c.duration_s, 0.125)        # mean speed over the whole motion
     t = c.times(0.001)
     q, qd, qdd = c.sample(t)

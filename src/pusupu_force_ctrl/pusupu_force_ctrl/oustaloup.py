@@ -7,7 +7,7 @@ Continuous filters (zeros, poles, gain; all in rad/s):
   ``w'_k = wb (wh/wb)^((k + N + (1 - alpha)/2) / (2N + 1))`` (zeros),
   ``w_k  = wb (wh/wb)^((k + N + (1 + alpha)/2) / (2N + 1))`` (poles).
 * :func:`improved_oustaloup_zpk` -- the improved filter of Xue et al. (Wen eq. 30),
-  in the reference form of DESIGN 4.5: the same corner frequencies, gain
+  in the form of docs/design.md §9.6.2: the same corner frequencies, gain
   ``(d wh / b)^alpha`` and the extra factor
   ``(d s^2 + b wh s) / (d (1 - alpha) s^2 + b wh s + d alpha)``.
   The text of eq. 30 as extracted in ``seeds/`` prints the corners as
@@ -72,7 +72,7 @@ def _check_n(n: int, where: str = _WHERE) -> int:
 
 
 def _corners(alpha: float, n: int, wb: float, wh: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero and pole corner frequencies w'_k, w_k (rad/s), k = -N..N (eq. 29 / DESIGN 4.5)."""
+    """Zero and pole corner frequencies w'_k, w_k (rad/s), k = -N..N (eq. 29 / docs/design.md §9.6.1)."""
     k = np.arange(-n, n + 1, dtype=float)
     ratio = wh / wb
     w_zero = wb * ratio ** ((k + n + 0.5 - 0.5 * alpha) / (2 * n + 1))
@@ -96,17 +96,17 @@ def oustaloup_zpk(alpha: float, band_rad_s=(1e-2, 1e2), n: int = 4):
 
 def improved_oustaloup_zpk(alpha: float, band_rad_s=(1e-2, 1e2), n: int = 4,
                            b: float = 10.0, d: float = 9.0):
-    """Improved Oustaloup approximation of s^alpha (Xue et al.; Wen eq. 30, DESIGN 4.5).
+    """Improved Oustaloup approximation of s^alpha (Xue et al.; Wen eq. 30, docs/design.md §9.6.2).
 
     ``s^alpha ~ (d wh / b)^alpha (d s^2 + b wh s) / (d (1-alpha) s^2 + b wh s + d alpha)
     * prod_{k=-N..N} (s + w'_k) / (s + w_k)``.
 
     Only 0 <= alpha < 1 is accepted: for alpha < 0 the extra factor's
     denominator has constant term d alpha < 0, i.e. a right-half-plane pole
-    (DESIGN 4.5 (b)). Use :func:`fractional_zpk` for fractional integrals.
+    (docs/design.md §9.6.3). Use :func:`fractional_zpk` for fractional integrals.
 
     As published, the extra factor tends to 1 in mid-band, so the filter sits
-    below s^alpha there by (d/b)^alpha (DESIGN 4.5 (a)); this function does not
+    below s^alpha there by (d/b)^alpha (docs/design.md §9.6.2); this function does not
     correct that (tests pin it).
     """
     alpha = _check_order(alpha)
@@ -147,7 +147,7 @@ def fractional_zpk(alpha: float, band_rad_s=(1e-2, 1e2), n: int = 4, b: float = 
     (finite DC gain, -20 dB/decade above the band), and is strictly proper.
     The alternative ``1 / filter(s^-alpha)`` turns that same zero at s = 0 into a
     pole at s = 0: a pure integrator, only marginally stable, on an
-    11th-order filter. DESIGN 4.5 (b) offers both; we take the one whose poles
+    11th-order filter. docs/design.md §9.6.3 weighs both; we take the one whose poles
     are all strictly stable.
     """
     one_of("fractional method", method, ("improved_oustaloup", "oustaloup"), _WHERE)

@@ -44,7 +44,7 @@ def test_all_poles_strictly_stable(alpha, method):
 
 
 def test_naive_improved_integral_has_rhp_pole():
-    # DESIGN 4.5 (b): for alpha < 0 the extra factor's denominator d(1-a)s^2 + b wh s + d a
+    # docs/design.md §9.6.3: for alpha < 0 the extra factor's denominator d(1-a)s^2 + b wh s + d a
     # has a positive real root; this is why improved_oustaloup_zpk refuses alpha < 0.
     a, wh = -0.1, 100.0
     roots = np.roots([D * (1 - a), B * wh, D * a])
@@ -64,7 +64,7 @@ def test_plain_oustaloup_accurate_mid_band(alpha):
 
 @pytest.mark.parametrize("alpha", ALPHAS)
 def test_improved_mid_band_offset_is_d_over_b_to_the_order(alpha):
-    # DESIGN 4.5 (a): the extra factor -> 1 in mid-band, so the improved filter sits at
+    # docs/design.md §9.6.2: the extra factor -> 1 in mid-band, so the improved filter sits at
     # (d/b)^order times s^alpha; for the integral s^(1+alpha)/s the order is 1 + alpha.
     order = alpha if alpha > 0 else 1.0 + alpha
     expected_dB = 20.0 * order * math.log10(D / B)

@@ -1,5 +1,5 @@
 # Command from a controller role (pmac or dsp) to the drives, stamped with the
-# step of the plant state it was computed from (lockstep, DESIGN section 3).
+# step of the plant state it was computed from (lockstep, docs/design.md §3.2).
 
 uint8 MODE_SPEED = 0    # speed mode: command is motor speed [rad/s]
 uint8 MODE_TORQUE = 1   # torque mode: command is motor torque [N m]

@@ -1,4 +1,4 @@
-"""Servo drives of the 6PUS-UPU axes (Wen et al. Fig. 3, Table I; DESIGN 4.3). No ROS.
+"""Servo drives of the 6PUS-UPU axes (Wen et al. Fig. 3, Table I; docs/design.md §7.1). No ROS.
 
 One axis, from the drive's current reference ``i_ref`` [A] to the motor angle:
 

@@ -13,7 +13,7 @@ the same Kane model the planner uses (``pusupu_dynamics.kane``):
 
     M(q) q'' + h(q, q') = G(q) (F_1..F_6, M_c)              (Dou eq. 43)
 
-The UPU branch holds the twist gamma (DESIGN 4.1), so gamma stays at its
+The UPU branch holds the twist gamma (docs/design.md §4.1), so gamma stays at its
 initial value, gamma' = gamma'' = 0, and the five free coordinates
 f = (x, y, z, alpha, beta) follow M_ff q_f'' = (G F)_f - h_f; the gamma row
 gives the constraint torque M_c.

@@ -2,7 +2,7 @@
 and the sensors, stepped one control period at a time (no ROS).
 
 One call of :meth:`Plant.step` is one control period of the lockstep graph
-(DESIGN 3): the commands computed from the measurement at t_k are held while
+(docs/design.md §3.2): the commands computed from the measurement at t_k are held while
 the plant integrates to t_k+1 in ``n_substeps`` sub-steps. A sub-step:
 
 1. branch forces F from the compliance at the current state;

@@ -1,7 +1,7 @@
 """The plant simulator node: drives, mechanism and sensors; owns ``/clock``.
 
 A thin shell over :class:`pusupu_plant_sim.plant.Plant`. Lockstep mode
-(default, DESIGN 3): on activation it publishes ``/clock`` and the measurement
+(default, docs/design.md §3.2): on activation it publishes ``/clock`` and the measurement
 of step 0; whenever the PMAC command and the DSP command of the current step k
 have both arrived it integrates to t_k+1 and publishes ``/clock`` and the
 measurement of step k+1. A command that does not arrive within

@@ -1,4 +1,4 @@
-"""Internal model control of the position loop (Wen et al. eqs. 15-23, DESIGN 4.4).
+"""Internal model control of the position loop (Wen et al. eqs. 15-23, docs/design.md §8.3).
 
 Model (eq. 17): M(s) = K / (s (T s + 1)), speed command [rad/s] -> slider position [m];
 K [m/rad] and T [s] are identified from the drive by

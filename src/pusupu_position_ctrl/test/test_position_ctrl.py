@@ -84,7 +84,7 @@ def test_reset_restores_fresh_behaviour(name):
 
 # -- IMC algebra ---------------------------------------------------------------------------
 def test_closed_form_C_equals_Q2_over_1_minus_MQ2():
-    """DESIGN 4.4's C = (Ts+1)(3 l2 s+1)/(K l2^2 s (l2 s+3)) from eq. 15 by polynomial algebra."""
+    """docs/design.md §8.3's C = (Ts+1)(3 l2 s+1)/(K l2^2 s (l2 s+3)) from eq. 15 by polynomial algebra."""
     c = make_position_controller("imc", 0.001)
     num, den = c.feedback_tf()
     gnum, gden = imc_feedback_tf(K, T, *imc_filter_f2(L2))

@@ -1,4 +1,4 @@
-# Servo drives of the six axes (Wen et al. Fig. 3, Table I; DESIGN 4.3).
+# Servo drives of the six axes (Wen et al. Fig. 3, Table I; docs/design.md §7.1).
 # Read by pusupu_plant_sim.drive.load_drive_params(); unknown or missing keys are errors.
 #
 # Interpretation of Wen Table II (the drive-internal loops), SI units throughout:

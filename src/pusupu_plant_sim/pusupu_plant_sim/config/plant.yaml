@@ -18,6 +18,6 @@ load_cell:
 omega_dt_max: 0.3
 max_substeps: 50
 # Internal-force limit: a measured branch force beyond this stops the drives and the run
-# (DESIGN 6). About 4.5 times the largest planned force on Dou's circle (660 N
+# (docs/design.md §10.3). About 4.5 times the largest planned force on Dou's circle (660 N
 # non-redundant); the drives could push 3.1 kN (5 N m through the 10 mm screw).
 branch_force_limit_N: 3000.0

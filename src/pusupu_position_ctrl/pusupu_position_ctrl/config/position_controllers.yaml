@@ -1,4 +1,4 @@
-# Position controllers of axes 1-5 (the PMAC role; Wen Table II, eqs. 17-23, DESIGN 4.4).
+# Position controllers of axes 1-5 (the PMAC role; Wen Table II, eqs. 17-23, docs/design.md §8).
 # Read by pusupu_position_ctrl.make_position_controller(); unknown or missing keys are errors.
 # Every controller maps the slider position reference and measurement [m] to a speed
 # command [rad/s at the motor] for the speed-mode drive (pusupu_plant_sim drives.yaml).
