@@ -23,9 +23,13 @@ setup(
     maintainer_email='dev@pusupu.invalid',
     description='Orchestrator (the pusupu command), scenarios, configuration, recorder and analysis for the pusupu graph.',
     license='Apache-2.0',
+    # colcon test runs pytest only for a package that names it as a test dependency.
+    extras_require={'test': ['pytest']},
+    # Console scripts land in lib/<package> (setup.cfg), where `ros2 run` looks.
     entry_points={
         'console_scripts': [
             'pusupu = pusupu_bringup.cli:main',
+            'recorder_node = pusupu_bringup.recorder_node:main',
         ],
     },
 )

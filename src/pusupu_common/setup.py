@@ -22,9 +22,11 @@ setup(
     maintainer_email='dev@pusupu.invalid',
     description='Shared input validation and strict YAML loading for the pusupu packages (no ROS imports).',
     license='Apache-2.0',
+    # colcon test runs pytest only for a package that names it as a test dependency.
+    extras_require={'test': ['pytest']},
+    # Console scripts land in lib/<package> (setup.cfg), where `ros2 run` looks.
     entry_points={
         'console_scripts': [
-
         ],
     },
 )

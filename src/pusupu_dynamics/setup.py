@@ -22,9 +22,12 @@ setup(
     maintainer_email='dev@pusupu.invalid',
     description='6PUS-UPU kinematics, Kane inverse dynamics, force distribution, trajectories, and the planner node.',
     license='Apache-2.0',
+    # colcon test runs pytest only for a package that names it as a test dependency.
+    extras_require={'test': ['pytest']},
+    # Console scripts land in lib/<package> (setup.cfg), where `ros2 run` looks.
     entry_points={
         'console_scripts': [
-
+            'planner_node = pusupu_dynamics.planner_node:run',
         ],
     },
 )

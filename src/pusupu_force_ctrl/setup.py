@@ -22,9 +22,12 @@ setup(
     maintainer_email='dev@pusupu.invalid',
     description='DSP role: PI, fuzzy-PID and fractional-order fuzzy-PID force control of the redundant axis 6, Oustaloup filters, and the dsp node.',
     license='Apache-2.0',
+    # colcon test runs pytest only for a package that names it as a test dependency.
+    extras_require={'test': ['pytest']},
+    # Console scripts land in lib/<package> (setup.cfg), where `ros2 run` looks.
     entry_points={
         'console_scripts': [
-
+            'dsp_node = pusupu_force_ctrl.dsp_node:run',
         ],
     },
 )

@@ -22,9 +22,12 @@ setup(
     maintainer_email='dev@pusupu.invalid',
     description='Plant simulator: servo drives, ball screws, branch compliance, the 6PUS-UPU mechanism, sensors, and the plant node that owns /clock.',
     license='Apache-2.0',
+    # colcon test runs pytest only for a package that names it as a test dependency.
+    extras_require={'test': ['pytest']},
+    # Console scripts land in lib/<package> (setup.cfg), where `ros2 run` looks.
     entry_points={
         'console_scripts': [
-
+            'plant_node = pusupu_plant_sim.plant_node:run',
         ],
     },
 )

@@ -22,9 +22,12 @@ setup(
     maintainer_email='dev@pusupu.invalid',
     description='PMAC role: three-loop and 2-DOF IMC position control of axes 1-5, and the pmac node.',
     license='Apache-2.0',
+    # colcon test runs pytest only for a package that names it as a test dependency.
+    extras_require={'test': ['pytest']},
+    # Console scripts land in lib/<package> (setup.cfg), where `ros2 run` looks.
     entry_points={
         'console_scripts': [
-
+            'pmac_node = pusupu_position_ctrl.pmac_node:run',
         ],
     },
 )
