@@ -12,7 +12,11 @@ Steps, each skipped when a stamp in .venv/.pusupu-stamps says it is current:
 4. configure, build and install ``src/pusupu_msgs`` with CMake into the venv
    prefix, so the generated messages import with no environment set;
 5. install the ament_python packages of ``src/`` into the venv in editable
-   mode (the ``pusupu`` console command comes from ``pusupu_bringup``);
+   mode (the ``pusupu`` console command comes from ``pusupu_bringup``), and lay
+   out what a colcon install has and an editable wheel does not: each
+   package's ``data_files`` (its ament index entry, ``share/<pkg>/package.xml``
+   and configs; symlinks to the sources) and its console scripts in
+   ``lib/<pkg>/``, where ``ros2 run`` looks for executables;
 6. compile the numba kernels once into their cache.
 
 Writes nothing outside the repository and its venv; needs no root and no ROS
@@ -189,8 +193,11 @@ def python_ok(code: str) -> bool:
 def install_python_packages(stamps: dict) -> None:
     setup_files = [ROOT / "src" / name / f for name in PYTHON_PACKAGES
                    for f in ("setup.py", "setup.cfg", "package.xml")]
+    # The shipped YAML too: a new or removed config file changes the data_files.
+    setup_files += [p for name in PYTHON_PACKAGES for p in files_under(ROOT / "src" / name / name, (".yaml",))]
     key = digest([p for p in setup_files if p.exists()]) + str(stamps.get("requirements"))
-    if stamps.get("python_packages") == key and (VENV / "bin" / "pusupu").exists():
+    if stamps.get("python_packages") == key and (VENV / "bin" / "pusupu").exists() \
+            and (VENV / "lib" / "pusupu_bringup" / "pusupu").exists():
         return
     log("installing the pusupu ament_python packages (editable) into .venv")
     cmd = [str(venv_python()), "-m", "pip", "install", "--quiet", "--disable-pip-version-check",
@@ -198,8 +205,61 @@ def install_python_packages(stamps: dict) -> None:
     for name in PYTHON_PACKAGES:
         cmd += ["-e", str(ROOT / "src" / name)]
     run(cmd, quiet=True, env=clean_env())
+    install_ament_layout()
     stamps["python_packages"] = key
     save_stamps(stamps)
+
+
+# Run by the venv's python in each package directory: the data_files and console
+# scripts that setup.py declares, read from setup.py itself (as colcon does).
+_SETUP_LAYOUT = """
+import json, setuptools
+kw = {}
+setuptools.setup = lambda **attrs: kw.update(attrs)   # what setup() is given, nothing run
+exec(compile(open("setup.py").read(), "setup.py", "exec"), {"__name__": "__main__", "__file__": "setup.py"})
+scripts = [e.split("=")[0].strip() for e in kw.get("entry_points", {}).get("console_scripts", [])]
+print(json.dumps({"data_files": kw.get("data_files", []), "console_scripts": scripts}))
+"""
+
+
+def install_ament_layout() -> None:
+    """Give each editable package the prefix layout of a colcon install.
+
+    pip's editable wheels install neither ``data_files`` nor scripts outside
+    ``bin/``; without them the packages are missing from the ament index and
+    ``ros2 run PKG EXE`` (which runs ``<prefix>/lib/PKG/EXE``) finds nothing.
+    Data files are symlinked to the sources, like ``colcon build
+    --symlink-install``; each console script pip wrote to ``bin/`` is copied to
+    ``lib/<pkg>/`` (``bin/`` keeps them, so ``pusupu`` stays on the PATH)."""
+    import shutil
+
+    for name in PYTHON_PACKAGES:
+        src = ROOT / "src" / name
+        out = subprocess.run([str(venv_python()), "-c", _SETUP_LAYOUT], cwd=src, capture_output=True,
+                             text=True, env=clean_env())
+        if out.returncode != 0:
+            sys.stderr.write(out.stderr[-5000:])
+            raise SystemExit(f"[bootstrap] could not read data_files of {src / 'setup.py'}")
+        layout = json.loads(out.stdout.strip().splitlines()[-1])
+        # Everything under share/<pkg> and lib/<pkg> is this package's alone: start clean
+        # so a file dropped from setup.py does not linger.
+        for own in (VENV / "share" / name, VENV / "lib" / name):
+            if own.is_symlink() or own.is_file():
+                own.unlink()
+            elif own.exists():
+                shutil.rmtree(own)
+        for dest_dir, files in layout["data_files"]:
+            dest = VENV / dest_dir
+            dest.mkdir(parents=True, exist_ok=True)
+            for f in files:
+                target = dest / Path(f).name
+                if target.is_symlink() or target.exists():
+                    target.unlink()
+                target.symlink_to(src / f)
+        lib = VENV / "lib" / name
+        for script in layout["console_scripts"]:
+            lib.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(VENV / "bin" / script, lib / script)
 
 
 KERNEL_SOURCES = [ROOT / "src" / "pusupu_dynamics" / "pusupu_dynamics" / "fast.py",
