@@ -17,6 +17,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>sensor_msgs</test_depend>
+  <!-- the tests also use mcap-ros2-support (pip, requirements.txt; no rosdep key) -->
 
   <export>
     <build_type>ament_python</build_type>

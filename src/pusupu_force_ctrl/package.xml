@@ -16,6 +16,7 @@
   <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
+  <!-- test_fuzzy checks against scikit-fuzzy (pip, requirements.txt; no rosdep key) -->
 
   <export>
     <build_type>ament_python</build_type>

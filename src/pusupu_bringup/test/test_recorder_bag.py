@@ -1,6 +1,6 @@
 """Bag writer + reader: what rosbag2/MCAP writes, read back by the mcap library and its
-ROS 2 decoder; crash safety (SIGKILL) up to the last flushed chunk; and (slow) the real
-graph: talker at 1 kHz + recorder node under the supervisor, published == recorded."""
+ROS 2 decoder; crash safety (SIGKILL) up to the last flushed chunk. The recorder node in
+a real graph (published == recorded) is tested in the repository's test/test_supervisor.py."""
 from __future__ import annotations
 
 import json
