@@ -53,14 +53,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.validation import InputError
 from pusupu_dynamics.trajectory import DouCircle
 
+from . import graph_params as gp
 from .runs import new_run_dir, write_summary
-from .scenario import load_robot_scenario, resolve, scenario_kind
+from .scenario import resolve, robot_scenario_from_dict, scenario_kind
 from .simulate import (add_controller_arguments, check_controller_arguments, print_robot_table, robot_summary,
                        write_robot_figures)
 
@@ -69,14 +69,17 @@ MODULES = {"recorder": "pusupu_bringup.recorder_node", "planner": "pusupu_dynami
            "pmac": "pusupu_position_ctrl.pmac_node", "dsp": "pusupu_force_ctrl.dsp_node",
            "plant": "pusupu_plant_sim.plant_node"}
 MODEL_NODES = ("planner", "pmac", "dsp", "plant")
-GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_timeout_s", "command_timeout_s",
-              "stall_margin_s", "drain_timeout_s", "lookahead_steps", "state_every_n_steps"}
+GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_timeout_s", "stall_margin_s",
+              "drain_timeout_s"}
+# node parameters the orchestrator also uses or passes, with their defaults from the nodes' schemas
+NODE_DEFAULTS = {"command_timeout_s": ("plant", "command_timeout_s"), "lookahead_steps": ("planner", "lookahead_steps"),
+                 "state_every_n_steps": ("pmac", "state_every_n_steps")}
 
 
 def graph_defaults() -> dict:
     data = shipped_yaml("pusupu_bringup", "graph.yaml")
     check_keys(data, GRAPH_KEYS, where="pusupu_bringup/config/graph.yaml")
-    return data
+    return {**data, **{k: gp.SCHEMAS[n].default(p) for k, (n, p) in NODE_DEFAULTS.items()}}
 
 
 # --------------------------------------------------------------------------- CLI
@@ -100,14 +103,8 @@ def register(sub) -> None:
 
 
 def parse_sets(entries: list[str]) -> dict[str, dict]:
-    out: dict[str, dict] = {}
-    for e in entries:
-        key, sep, value = e.partition("=")
-        node, dot, name = key.partition(".")
-        if not sep or not dot or node not in NODES or not name:
-            raise InputError("--set", e, "NODE.PARAM=VALUE with NODE one of " + ", ".join(NODES))
-        out.setdefault(node, {})[name] = yaml.safe_load(value)
-    return out
+    """``--set`` entries checked against the nodes' parameter schemas (graph_params)."""
+    return gp.parse_sets(entries)
 
 
 def main(args) -> int:
@@ -118,9 +115,7 @@ def main(args) -> int:
     check_controller_arguments(args)
     cfg = graph_defaults()
     if args.command_timeout is not None:
-        if not 0.001 <= args.command_timeout <= 600.0:
-            raise InputError("--command-timeout", args.command_timeout, "0.001 .. 600 s")
-        cfg["command_timeout_s"] = float(args.command_timeout)
+        cfg["command_timeout_s"] = args.command_timeout      # checked with the plant's schema
     run = GraphRun(str(path), args.position_controller, args.force_controller, args.load_cell_noise_std,
                    realtime=args.realtime, cfg=cfg, overrides=parse_sets(args.set),
                    progress=not args.no_progress)
@@ -184,7 +179,12 @@ class GraphRun:
         from pusupu_common.timebase import control_period_ns
 
         from .engine import plan_scenario
-        self.scenario = load_robot_scenario(scenario)
+        # the files the nodes will read, taken once; this is what is validated and copied
+        self.snapshot = gp.ConfigSnapshot(resolve(scenario))
+        kind = self.snapshot.data.get("kind")
+        if kind != "robot":
+            raise InputError("kind", kind, "'robot' (pusupu run starts the whole graph)", str(self.snapshot.source))
+        self.scenario = robot_scenario_from_dict(self.snapshot.scenario_data(), self.snapshot.source)
         sc = self.scenario
         # the whole plan, before anything starts: an unreachable trajectory is refused here
         # (kept for --compare-inprocess, which runs the engine on the same table)
@@ -204,35 +204,46 @@ class GraphRun:
         self.wall_s = 0.0
         self.domain_id = None
         self.cpu_s: dict = {}
+        self.params()                 # every node parameter checked before anything starts
+        self.snapshot.verify()        # and the files unchanged since they were read
 
     # -- files
     def params(self) -> dict:
+        """The nodes' parameters, checked against their schemas (graph_params.SCHEMAS);
+        before :meth:`prepare` the run-folder paths are empty."""
         from pusupu_common import lockstep as ls
         sc, cfg = self.scenario, self.cfg
-        src = str(Path(sc.source).absolute())
+        run = self.run_dir
+        conf = "" if run is None else str(run / "config")
+        src = "" if run is None else str(run / "config" / gp.SCENARIO_COPY)
         rate = float(sc.control_rate_hz)
         p = {
-            "recorder": {"bag_path": str(self.run_dir / "bag"),
-                         "topics": [f"{t}:{ty}" for t, ty in ls.TOPIC_TYPES.items()]},
-            "planner": {"scenario_file": src, "control_rate_hz": rate, "duration_s": float(sc.duration_s),
-                        "lookahead_steps": int(cfg["lookahead_steps"])},
-            "pmac": {"controller": self.position_controller, "control_rate_hz": rate,
-                     "state_every_n_steps": int(cfg["state_every_n_steps"])},
+            "recorder": {"bag_path": "" if run is None else str(run / "bag"),
+                         "topics": [f"{t}:{ty}" for t, ty in {**ls.TOPIC_TYPES,
+                                                              gp.TOPIC_PARAMETER_EVENTS: gp.PARAMETER_EVENT_TYPE}.items()]},
+            "planner": {"scenario_file": src, "config_dir": conf, "control_rate_hz": rate,
+                        "duration_s": float(sc.duration_s), "lookahead_steps": cfg["lookahead_steps"]},
+            "pmac": {"controller": self.position_controller, "control_rate_hz": rate, "config_dir": conf,
+                     "state_every_n_steps": cfg["state_every_n_steps"]},
             "dsp": {"controller": self.force_controller, "control_rate_hz": rate, "redundant": bool(sc.redundant),
-                    "state_every_n_steps": int(cfg["state_every_n_steps"])},
-            "plant": {"scenario_file": src, "control_rate_hz": rate, "n_steps": int(self.n_steps),
-                      "command_timeout_s": float(cfg["command_timeout_s"]),
-                      "load_cell_noise_std_N": -1.0 if self.noise is None else float(self.noise),
+                    "config_dir": conf, "state_every_n_steps": cfg["state_every_n_steps"]},
+            "plant": {"scenario_file": src, "config_dir": conf, "control_rate_hz": rate, "n_steps": int(self.n_steps),
+                      "command_timeout_s": cfg["command_timeout_s"],
+                      "load_cell_noise_std_N": -1.0 if self.noise is None else self.noise,
                       "realtime": self.realtime},
         }
+        where = {k: v for k, v in gp.RUN_SET.items() if v.startswith("--")}
         for node, values in self.overrides.items():
-            p[node].update(values)
-        return p
+            p.setdefault(node, {}).update(values)
+            where.update({(node, n): f"--set {node}.{n}" for n in values})
+        return gp.check_node_params(p, where)
 
     def prepare(self, out: str | None = None) -> Path:
+        """The run folder: ``config/`` (the copies the nodes read) and ``params.yaml``."""
         from pusupu_common.node_base import write_params_file
         name = f"run-{self.scenario.name}-{self.position_controller}-{self.force_controller}"
         self.run_dir = new_run_dir(name, out)
+        self.snapshot.write(self.run_dir)
         self.params_file = write_params_file(self.run_dir / "params.yaml", self.params())
         return self.run_dir
 

@@ -30,38 +30,14 @@ from pathlib import Path
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main as node_main
 from pusupu_common.validation import InputError
 
+from .recorder_params import SCHEMA
 from .recorder import BagWriter, cdr_stamp_ns, offered_qos, starts_with_header
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
-
-_DESCRIPTIONS = {
-    "bag_path": ("bag directory to create (must not exist)", {"read_only": True}),
-    "topics": ("topics to record, each 'NAME:TYPE' (TYPE like sensor_msgs/msg/JointState)",
-               {"read_only": True, "type": "string_array"}),
-    "compression": ("MCAP chunk compression", {"read_only": True, "choices": ["zstd", "lz4", "none"]}),
-    "chunk_size_bytes": ("uncompressed MCAP chunk size [bytes]", {"read_only": True, "range": (1024, 1 << 30)}),
-    "flush_period_s": ("wall time after which a non-empty chunk is written [s]", {"range": (0.0, 60.0)}),
-    "qos_depth": ("keep-last depth of each reliable subscription [messages]",
-                  {"read_only": True, "range": (1, 1_000_000)}),
-    "counts_path": ("where the per-topic counts JSON is written (empty: <bag_path>.counts.json)",
-                    {"read_only": True}),
-    "pending_limit": ("messages held while waiting for the first /clock", {"read_only": True, "range": (0, 1_000_000)}),
-    "diagnostics_period_s": ("wall period of the counts status on /diagnostics [s]",
-                             {"read_only": True, "range": (0.05, 60.0)}),
-}
-
-
-def parameter_spec() -> dict:
-    """Spec of the recorder's parameters: defaults from ``config/recorder.yaml``."""
-    defaults = shipped_yaml("pusupu_bringup", "recorder.yaml")
-    check_keys(defaults, set(_DESCRIPTIONS), where="pusupu_bringup/config/recorder.yaml")
-    return {n: {"default": defaults[n], "description": d, **extra} for n, (d, extra) in _DESCRIPTIONS.items()}
-
 
 def parse_topics(entries: list[str]) -> list[tuple[str, str]]:
     """``["NAME:TYPE", ...]`` -> ``[(NAME, TYPE), ...]``, refusing malformed entries."""
@@ -93,7 +69,7 @@ class RecorderNode(ManagedNode):
         return self._taken
 
     def __init__(self, **kwargs):
-        super().__init__("recorder", parameter_spec(), **kwargs)
+        super().__init__("recorder", SCHEMA.spec(), **kwargs)   # recorder_params
         self._writer: BagWriter | None = None
         self._subs = []
         self._timer = None

@@ -48,8 +48,22 @@ def read_yaml(path: str | Path) -> dict:
     return data
 
 
+# A node of a graph run reads the copies in its run folder (<dir>/<package>/<NAME>),
+# taken before the run was validated, not the installed files (set_config_dir).
+_config_dir: Path | None = None
+
+
+def set_config_dir(path: str | Path | None) -> None:
+    """Read every ``config/NAME`` of :func:`shipped_yaml` from ``path/<package>/NAME``
+    from now on (None or "": the installed files again)."""
+    global _config_dir
+    _config_dir = Path(path) if path else None
+
+
 def shipped_yaml(package: str, name: str) -> dict:
     """Read the YAML file ``config/NAME`` shipped inside a pusupu package."""
+    if _config_dir is not None:
+        return read_yaml(shipped_path(package, name))
     ref = resources.files(package) / "config" / name
     with resources.as_file(ref) as path:
         return read_yaml(path)
@@ -57,6 +71,8 @@ def shipped_yaml(package: str, name: str) -> dict:
 
 def shipped_path(package: str, name: str) -> Path:
     """Filesystem path of ``config/NAME`` shipped inside a pusupu package."""
+    if _config_dir is not None:
+        return _config_dir / package / name
     ref = resources.files(package) / "config" / name
     with resources.as_file(ref) as path:
         return Path(path)

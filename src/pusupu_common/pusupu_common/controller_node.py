@@ -26,19 +26,10 @@ from pusupu_msgs.msg import AxisCommand, ControllerState
 from rclpy.serialization import deserialize_message
 
 from . import lockstep as ls
+from .config import set_config_dir
 from .node_base import LifecycleState, ManagedNode, TransitionCallbackReturn
 from .timebase import control_period_ns
 from .validation import InputError
-
-
-# Parameters every controller role has (merged into each role's spec).
-STATE_PARAMETERS = {
-    **ls.CONTROL_RATE_PARAMETER,
-    "state_every_n_steps": {"default": 10, "description": "publish the ControllerState topic every n-th "
-                            "step (10: 100 Hz at 1 kHz; 1: every step; commands are always published "
-                            "every step)",
-                            "range": (1, 1_000_000), "read_only": True},
-}
 
 
 class RoleFault(Exception):
@@ -61,8 +52,8 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
     axis_names: Sequence[str]
     clock_from_steps = True      # sim time = the stamp t_k of the step it computes
 
-    def __init__(self, node_name: str, parameters: dict, **kwargs):
-        super().__init__(node_name, parameters, **kwargs)
+    def __init__(self, node_name: str, schema, **kwargs):
+        super().__init__(node_name, schema.spec(), **kwargs)     # the role's params.Schema
         self._active = False
         self._fault = None
 
@@ -95,6 +86,7 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
     # -- lifecycle
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
+            set_config_dir(self.param("config_dir"))
             self.dt_ns = control_period_ns(self.param("control_rate_hz"))
             self.controller_name = self.build(self.dt_ns * 1e-9)
         except InputError as exc:

@@ -15,7 +15,7 @@ from __future__ import annotations
 from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .timebase import CONTROL_RATE_RANGE_HZ
+from .params import DATA_QUEUE_DEPTH
 from .validation import InputError
 
 NAMESPACE = "/pusupu"
@@ -38,7 +38,7 @@ TOPIC_DSP_STATE = f"{NAMESPACE}/dsp/state"
 # Every data topic: reliable and KEEP_ALL, so a slow subscriber (the recorder)
 # slows the publisher down instead of losing samples ("nothing lost"). The
 # depth bounds the resource limits of KEEP_ALL in Fast DDS.
-DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000,
+DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=DATA_QUEUE_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 # /clock as ROS 2 publishes it elsewhere is best effort; ours must not drop a
 # tick (the recorder keeps every one), so it is reliable like the data.
@@ -81,16 +81,6 @@ GRAPH = {
     TOPIC_DSP_COMMAND: ("dsp", ("plant", "recorder")),
     TOPIC_PMAC_STATE: ("pmac", ("recorder",)),
     TOPIC_DSP_STATE: ("dsp", ("recorder",)),
-}
-
-# Parameters every lockstep node declares the same way (merged into each node's spec).
-CONTROL_RATE_PARAMETER = {
-    "control_rate_hz": {"default": 1000.0, "description": "lockstep control rate [Hz]",
-                        "range": CONTROL_RATE_RANGE_HZ, "read_only": True},
-}
-SCENARIO_FILE_PARAMETER = {
-    "scenario_file": {"default": "", "description": "scenario YAML (validated by the orchestrator)",
-                      "read_only": True},
 }
 
 COUNT_PREFIX = "published "

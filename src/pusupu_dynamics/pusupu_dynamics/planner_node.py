@@ -23,27 +23,18 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from pusupu_common import lockstep as ls
-from pusupu_common.config import read_yaml
+from pusupu_common.config import read_yaml, set_config_dir
 from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
 from pusupu_common.timebase import control_period_ns
 from pusupu_common.validation import InputError
 from pusupu_msgs.msg import ForceDistribution
 
 from .planner import plan_setpoints
+from .planner_params import SCHEMA
 from .scenario_spec import geometry_from_spec, trajectory_from_spec
 
 METHOD_CODES = {"wls": ForceDistribution.METHOD_WLS, "non_redundant": ForceDistribution.METHOD_NON_REDUNDANT,
                 "minimax": ForceDistribution.METHOD_MINIMAX}
-
-PARAMETERS = {
-    **ls.SCENARIO_FILE_PARAMETER,
-    **ls.CONTROL_RATE_PARAMETER,
-    "duration_s": {"default": 1.0, "description": "planned duration, trajectory plus settling [s]",
-                   "range": (0.0, 1.0e6), "read_only": True},
-    "lookahead_steps": {"default": 50, "description": "setpoints published ahead of /clock",
-                        "range": (1, 100000)},
-}
-
 
 class PlannerNode(ls.CountedDiagnostics, ManagedNode):
     clock_from_steps = True      # its own /clock subscription sets its clock (no TimeSource one)
@@ -53,7 +44,7 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
         return self._clocks
 
     def __init__(self, **kwargs):
-        super().__init__("planner", PARAMETERS, **kwargs)
+        super().__init__("planner", SCHEMA.spec(), **kwargs)
         self.table = None
         self._next = 0
         self._clocks = 0
@@ -66,6 +57,7 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
+            set_config_dir(self.param("config_dir"))
             path = Path(self.param("scenario_file"))
             data = read_yaml(path)
             geometry = geometry_from_spec(data["geometry"], path)

@@ -15,22 +15,14 @@ from __future__ import annotations
 from geometry_msgs.msg import WrenchStamped
 
 from pusupu_common import lockstep as ls
-from pusupu_common.controller_node import STATE_PARAMETERS, ControllerRoleNode
+from pusupu_common.controller_node import ControllerRoleNode
 from pusupu_common.node_base import main
 from pusupu_common.validation import finite
 from pusupu_msgs.msg import AxisCommand, ForceDistribution
 
+from .dsp_params import SCHEMA
 from .factory import make_force_controller
 from .role import DspRole
-
-PARAMETERS = {
-    "controller": {"default": "fofpid", "description": "force controller of branch 6",
-                   "choices": ["pi", "fuzzy_pid", "fofpid"], "read_only": True},
-    "redundant": {"default": True, "description": "false: branch 6 disconnected, zero torque",
-                  "read_only": True},
-    **STATE_PARAMETERS,
-}
-
 
 class DspNode(ControllerRoleNode):
     measurement_type = WrenchStamped
@@ -43,7 +35,7 @@ class DspNode(ControllerRoleNode):
     axis_names = [ls.FORCE_AXIS_NAME]
 
     def __init__(self, **kwargs):
-        super().__init__("dsp", PARAMETERS, **kwargs)
+        super().__init__("dsp", SCHEMA, **kwargs)
 
     def build(self, dt_s: float) -> str:
         name = self.param("controller")

@@ -30,32 +30,15 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from pusupu_common import lockstep as ls
+from pusupu_common.config import set_config_dir
 from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
 from pusupu_common.timebase import control_period_ns
 from pusupu_common.validation import InputError
 from pusupu_dynamics.kinematics import orientation_quaternion
 from pusupu_msgs.msg import AxisCommand
 
+from .plant_params import SCHEMA
 from .scenario_spec import plant_from_scenario_file
-
-PARAMETERS = {
-    **ls.SCENARIO_FILE_PARAMETER,
-    **ls.CONTROL_RATE_PARAMETER,
-    "n_steps": {"default": 1, "description": "steps to run (t_0 .. t_{n-1})", "range": (1, 100_000_000),
-                "read_only": True},
-    "command_timeout_s": {"default": 5.0, "description": "wall-clock wait for a command before a fault [s]",
-                          "range": (0.001, 600.0)},
-    "load_cell_noise_std_N": {"default": -1.0,
-                              "description": "load-cell noise, 1 sigma [N]; negative: the scenario's value. "
-                                             "Takes effect from the next step.",
-                              "range": (-1.0, 1000.0)},
-    "realtime": {"default": False, "description": "wall-clock stepping instead of lockstep", "read_only": True},
-    "branch_force_limit_N": {"default": -1.0, "description": "internal-force limit [N]; negative: plant.yaml's "
-                             "value (3000 N). Beyond it the drives stop and the run ends.",
-                             "range": (-1.0, 1.0e6), "read_only": True},
-    "status_period_s": {"default": 0.25, "description": "wall period of the running status (step, sim time, "
-                        "published counts) on /diagnostics [s]", "range": (0.01, 60.0), "read_only": True},
-}
 
 
 class _Command(NamedTuple):
@@ -70,7 +53,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
     clock_from_steps = True      # it publishes /clock: its own clock follows what it publishes
 
     def __init__(self, **kwargs):
-        super().__init__("plant", PARAMETERS, **kwargs)
+        super().__init__("plant", SCHEMA.spec(), **kwargs)
         self.plant = None
         self._joiner = ls.StepJoiner(("pmac", "dsp"))
         self._active = False
@@ -80,6 +63,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
     # -- lifecycle ------------------------------------------------------------------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
+            set_config_dir(self.param("config_dir"))
             self.dt_ns = control_period_ns(self.param("control_rate_hz"))
             noise = self.param("load_cell_noise_std_N")
             limit = self.param("branch_force_limit_N")

@@ -15,23 +15,16 @@ import numpy as np
 from sensor_msgs.msg import JointState
 
 from pusupu_common import lockstep as ls
-from pusupu_common.controller_node import STATE_PARAMETERS, ControllerRoleNode, RoleFault
+from pusupu_common.controller_node import ControllerRoleNode, RoleFault
 from pusupu_common.node_base import main
 from pusupu_common.validation import finite_array
 from pusupu_msgs.msg import AxisCommand
 
 from . import make_position_controller
+from .pmac_params import SCHEMA
 from .role import PmacRole
 
 N_AXES = 5
-PARAMETERS = {
-    "controller": {"default": "imc", "description": "position controller of axes 1-5",
-                   "choices": ["three_loop", "imc"], "read_only": True},
-    "inject_nan_at_step": {"default": -1, "description": "TEST ONLY (fault injection): publish a NaN "
-                           "speed command for axis 1 at this step; -1: never", "range": (-1, 100_000_000),
-                           "read_only": True},
-    **STATE_PARAMETERS,
-}
 
 
 class PmacNode(ControllerRoleNode):
@@ -45,7 +38,7 @@ class PmacNode(ControllerRoleNode):
     axis_names = ls.POSITION_AXIS_NAMES
 
     def __init__(self, **kwargs):
-        super().__init__("pmac", PARAMETERS, **kwargs)
+        super().__init__("pmac", SCHEMA, **kwargs)
 
     def build(self, dt_s: float) -> str:
         name = self.param("controller")

@@ -1,0 +1,220 @@
+"""What ``pusupu run`` hands its nodes: parameters checked against the nodes' own
+schemas, and the configuration files they read, copied into the run folder.
+
+* :data:`SCHEMAS`: each node's :class:`pusupu_common.params.Schema` (the table the
+  node declares its ROS parameters from). :func:`parse_sets` and
+  :func:`check_node_params` check every ``--set`` and every option against them before
+  anything starts, naming the node, the parameter, the value and what is allowed.
+* :data:`RUN_SET`: the parameters the run itself sets (from the scenario, an option or
+  the run folder); ``--set`` refuses them and says what sets them, so the summary and
+  ``--compare-inprocess`` describe what ran.
+* :class:`ConfigSnapshot`: the scenario (and its geometry file) and every packaged
+  configuration YAML the model nodes read, taken once before validation and checked
+  unchanged after it; :meth:`ConfigSnapshot.write` puts them into ``<run>/config/``,
+  and the nodes read those copies (``scenario_file`` and ``config_dir`` in
+  ``params.yaml``), so the run is the one that was validated.
+* :func:`parameter_changes`: the run-time parameter changes recorded on
+  ``/parameter_events``, with their sim time, for the summary.
+"""
+
+from __future__ import annotations
+
+import copy
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from pusupu_common.config import read_yaml
+from pusupu_common.params import Schema
+from pusupu_common.validation import InputError
+
+
+def _schemas() -> dict[str, Schema]:
+    from pusupu_dynamics.planner_params import SCHEMA as planner
+    from pusupu_force_ctrl.dsp_params import SCHEMA as dsp
+    from pusupu_plant_sim.plant_params import SCHEMA as plant
+    from pusupu_position_ctrl.pmac_params import SCHEMA as pmac
+
+    from .recorder_params import SCHEMA as recorder
+    return {"recorder": recorder, "planner": planner, "pmac": pmac, "dsp": dsp, "plant": plant}
+
+
+SCHEMAS: dict[str, Schema] = _schemas()
+
+_SCENARIO = "the scenario (--scenario)"
+_RUN = "pusupu run (the run folder)"
+# (node, parameter) -> what sets it in a graph run
+RUN_SET: dict[tuple[str, str], str] = {
+    ("recorder", "bag_path"): _RUN, ("recorder", "topics"): _RUN,
+    ("planner", "scenario_file"): _RUN, ("planner", "config_dir"): _RUN,
+    ("planner", "control_rate_hz"): _SCENARIO, ("planner", "duration_s"): _SCENARIO,
+    ("pmac", "controller"): "--position-controller", ("pmac", "control_rate_hz"): _SCENARIO,
+    ("pmac", "config_dir"): _RUN,
+    ("dsp", "controller"): "--force-controller", ("dsp", "control_rate_hz"): _SCENARIO,
+    ("dsp", "redundant"): _SCENARIO, ("dsp", "config_dir"): _RUN,
+    ("plant", "scenario_file"): _RUN, ("plant", "config_dir"): _RUN, ("plant", "control_rate_hz"): _SCENARIO,
+    ("plant", "n_steps"): _SCENARIO, ("plant", "command_timeout_s"): "--command-timeout",
+    ("plant", "load_cell_noise_std_N"): "--load-cell-noise-std", ("plant", "realtime"): "--realtime",
+}
+
+
+def settable() -> dict[str, list[str]]:
+    """Per node, the parameters ``--set`` takes: every declared one the run does not set."""
+    return {n: [p for p in s.names() if (n, p) not in RUN_SET] for n, s in SCHEMAS.items()}
+
+
+def parse_sets(entries: list[str]) -> dict[str, dict]:
+    """``["NODE.PARAM=VALUE", ...]`` -> ``{node: {param: value}}``, each value read as YAML
+    and checked against the node's schema (type, range, choices)."""
+    out: dict[str, dict] = {}
+    for e in entries:
+        key, sep, text = e.partition("=")
+        node, dot, name = key.partition(".")
+        where = f"--set {e}"
+        if not sep or not dot or node not in SCHEMAS or not name:
+            raise InputError("--set", e, "NODE.PARAM=VALUE with NODE one of " + ", ".join(SCHEMAS))
+        schema = SCHEMAS[node]
+        if (node, name) in RUN_SET:
+            raise InputError(f"parameter {name!r} of node {node}", text,
+                             f"not through --set: it is set by {RUN_SET[(node, name)]}; --set takes "
+                             + ", ".join(settable()[node]), where)
+        if name not in schema:
+            raise InputError(f"parameter {name!r} of node {node}", text,
+                             f"one of the parameters {node} declares that --set takes: "
+                             + ", ".join(settable()[node]), where)
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise InputError(f"value of parameter {name!r} of node {node}", text,
+                             f"a YAML value: {schema[name].allowed()} "
+                             f"({str(exc).splitlines()[0]})", where) from None
+        out.setdefault(node, {})[name] = schema.check(name, value, where)
+    return out
+
+
+def check_node_params(params: Mapping[str, Mapping[str, Any]], where: Mapping[tuple[str, str], str]) -> dict:
+    """Every node's values checked and typed by its schema; ``where[(node, name)]`` names
+    the option or ``--set`` a value came from (default: ``node NODE``)."""
+    unknown = sorted(set(params) - set(SCHEMAS))
+    if unknown:
+        raise InputError("node", unknown[0], "one of " + ", ".join(SCHEMAS))
+    return {node: {n: SCHEMAS[node].check(n, v, where.get((node, n), f"node {node}")) for n, v in values.items()}
+            for node, values in params.items()}
+
+
+# --------------------------------------------------------------------------- config copies
+
+#: packages whose ``config/*.yaml`` the model nodes read (planner, pmac, dsp, plant)
+CONFIG_PACKAGES = ("pusupu_dynamics", "pusupu_position_ctrl", "pusupu_force_ctrl", "pusupu_plant_sim")
+SCENARIO_COPY = "scenario.yaml"
+GEOMETRY_COPY = "geometry.yaml"
+
+
+def _package_configs() -> dict[tuple[str, str], Path]:
+    out = {}
+    for pkg in CONFIG_PACKAGES:
+        with resources.as_file(resources.files(pkg) / "config") as d:
+            for f in sorted(Path(d).glob("*.yaml")):
+                out[(pkg, f.name)] = f
+    return out
+
+
+class ConfigSnapshot:
+    """The files a graph run's nodes read, taken once (before validation).
+
+    ``data``: the scenario mapping as read (validate exactly this one). Call
+    :meth:`verify` after validation (refuses a file that changed meanwhile) and
+    :meth:`write` to put the copies into a run folder."""
+
+    def __init__(self, scenario_path: str | Path):
+        self.source = Path(scenario_path)
+        self._files: dict[Path, bytes] = {}
+        self.data = read_yaml(self.source)
+        self._read(self.source)
+        self.geometry_path: Path | None = None
+        geometry = self.data.get("geometry")
+        if isinstance(geometry, str) and geometry != "default":
+            p = Path(geometry)
+            self.geometry_path = p if p.is_absolute() else self.source.parent / p
+            self._read(self.geometry_path)
+        self.packages = {k: self._read(p) for k, p in _package_configs().items()}
+
+    def _read(self, path: Path) -> bytes:
+        try:
+            self._files[path] = b = path.read_bytes()
+        except OSError:                     # a missing geometry file: validation names it
+            b = b""
+        return b
+
+    def scenario_data(self) -> dict:
+        """A copy of the scenario mapping to validate."""
+        return copy.deepcopy(self.data)
+
+    def verify(self) -> None:
+        """Refuse a file that changed between the snapshot and now (after validation)."""
+        for path, content in self._files.items():
+            try:
+                now = path.read_bytes()
+            except OSError:
+                now = None
+            if now != content:
+                raise InputError("configuration file", str(path),
+                                 "unchanged while pusupu run validates it (it changed: run again)")
+
+    def write(self, run_dir: Path) -> Path:
+        """``<run_dir>/config/``: ``scenario.yaml`` (the validated mapping; a geometry file
+        is copied beside it as ``geometry.yaml`` and named so), ``<package>/<file>`` for
+        every packaged configuration YAML. Returns the folder."""
+        out = Path(run_dir) / "config"
+        out.mkdir()
+        data = copy.deepcopy(self.data)
+        if self.geometry_path is not None:
+            (out / GEOMETRY_COPY).write_bytes(self._files[self.geometry_path])
+            data["geometry"] = GEOMETRY_COPY
+        text = (f"# the scenario of this run, as validated: {self.source.absolute()}"
+                + (f"\n# (geometry: a copy of {self.geometry_path.absolute()})" if self.geometry_path else "")
+                + "\n" + yaml.safe_dump(data, sort_keys=False))
+        (out / SCENARIO_COPY).write_text(text)
+        if read_yaml(out / SCENARIO_COPY) != data:       # what the nodes read back is what was validated
+            raise RuntimeError(f"{out / SCENARIO_COPY}: the copy does not read back as the validated scenario")
+        for (pkg, name), content in self.packages.items():
+            (out / pkg).mkdir(exist_ok=True)
+            (out / pkg / name).write_bytes(content)
+        return out
+
+
+# --------------------------------------------------------------------------- run-time changes
+
+TOPIC_PARAMETER_EVENTS = "/parameter_events"
+PARAMETER_EVENT_TYPE = "rcl_interfaces/msg/ParameterEvent"
+# rcl_interfaces/msg/ParameterType -> the ParameterValue field that holds the value
+_VALUE_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "string_value",
+                 5: "byte_array_value", 6: "bool_array_value", 7: "integer_array_value",
+                 8: "double_array_value", 9: "string_array_value"}
+
+
+def parameter_changes(events, start: Mapping[str, Mapping[str, Any]]) -> list[dict]:
+    """The changes of the nodes' parameters recorded on ``/parameter_events`` (decoded
+    messages, in log order): ``{"node", "parameter", "from", "to", "sim_time_s"}`` each,
+    ``from`` chained from ``start`` (``{node: {parameter: value}}``, the values the nodes
+    started with). Only nodes of ``start`` and their declared parameters count."""
+    current = {n: dict(v) for n, v in start.items()}
+    out = []
+    for _, ev in events:
+        node = str(ev.node).lstrip("/")
+        if node not in current:
+            continue
+        t = int(ev.stamp.sec) * 1_000_000_000 + int(ev.stamp.nanosec)
+        for p in ev.changed_parameters:
+            if p.name not in current[node]:
+                continue
+            field = _VALUE_FIELDS.get(int(p.value.type))
+            value = getattr(p.value, field) if field else None
+            if isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
+                value = list(value)
+            out.append({"node": node, "parameter": p.name, "from": current[node][p.name], "to": value,
+                        "sim_time_s": t * 1e-9})
+            current[node][p.name] = value
+    return out

@@ -1,0 +1,191 @@
+"""Node parameter schemas (no ROS): each node's parameters declared once.
+
+A :class:`Schema` is the table of one node's parameters (name, type, default,
+description, range or choices, read-only flag). The node declares its ROS
+parameters from it (``Schema.spec()`` is the spec ``node_base.ManagedNode`` turns
+into ``ParameterDescriptor``\\ s with ranges) and ``pusupu run`` checks every value it
+writes into ``params.yaml`` with the same table (:meth:`Schema.check`) before any
+process starts, so the two cannot disagree.
+
+Each package holds its node's schema beside the node (``pmac_params``, ``dsp_params``,
+``planner_params``, ``plant_params``, ``recorder_params``): the choices and limits come
+from the package's own core, and the orchestrator imports the five. The parameters
+several nodes share (the control rate, the scenario file, the configuration
+directory, the ControllerState rate) are defined here once.
+
+Types: ``double``, ``integer``, ``bool``, ``string``, ``string_array``. Ranges are
+closed ``(lo, hi)``, as ROS' Floating/IntegerRange.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping
+
+from .timebase import CONTROL_RATE_RANGE_HZ
+from .validation import InputError
+
+TYPES = ("double", "integer", "bool", "string", "string_array")
+
+#: depth of every lockstep data topic's KEEP_ALL history (lockstep.DATA_QOS): a
+#: publisher may have at most this many samples not yet acknowledged by every reader
+DATA_QUEUE_DEPTH = 1000
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter: ``range`` for numbers, ``choices`` for strings."""
+    name: str
+    type: str
+    default: Any
+    description: str
+    range: tuple | None = None
+    choices: tuple | None = None
+    read_only: bool = False
+
+    def __post_init__(self):
+        if self.type not in TYPES:
+            raise InputError(f"type of parameter {self.name}", self.type, "one of " + ", ".join(TYPES))
+        if self.range is not None and (self.type not in ("double", "integer") or len(self.range) != 2
+                                       or not self.range[0] <= self.range[1]):
+            raise InputError(f"range of parameter {self.name}", self.range,
+                             "(lo, hi) with lo <= hi, for a double or integer parameter")
+        if self.choices is not None and self.type != "string":
+            raise InputError(f"choices of parameter {self.name}", self.choices, "only for a string parameter")
+        # the default must pass its own checks (and gets its declared Python type)
+        object.__setattr__(self, "default", self.check(self.default, "default"))
+        if self.choices is not None:
+            object.__setattr__(self, "choices", tuple(self.choices))
+
+    def allowed(self) -> str:
+        """What the parameter accepts, in words."""
+        if self.choices is not None:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.type == "double":
+            return "a finite number" + (f" in [{self.range[0]}, {self.range[1]}]" if self.range else "")
+        if self.type == "integer":
+            return "a whole number" + (f" in {self.range[0]} .. {self.range[1]}" if self.range else "")
+        if self.type == "bool":
+            return "true or false"
+        if self.type == "string":
+            return "a string"
+        return "a list of strings"
+
+    def check(self, value: Any, where: str | None = None) -> Any:
+        """``value`` as this parameter's type (an int for a double becomes a float, a
+        number in a string is read), or an InputError naming it and what is allowed."""
+        def refuse():
+            raise InputError(f"parameter {self.name!r}", value, self.allowed(), where)
+        t = self.type
+        if t == "double":
+            if isinstance(value, str):
+                try:
+                    value = float(value)
+                except ValueError:
+                    refuse()
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                refuse()
+            x = float(value)
+            if not math.isfinite(x) or (self.range and not self.range[0] <= x <= self.range[1]):
+                refuse()
+            return x
+        if t == "integer":
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            if isinstance(value, bool) or not isinstance(value, int):
+                refuse()
+            if self.range and not self.range[0] <= value <= self.range[1]:
+                refuse()
+            return int(value)
+        if t == "bool":
+            if not isinstance(value, bool):
+                refuse()
+            return value
+        if t == "string":
+            if not isinstance(value, str) or (self.choices is not None and value not in self.choices):
+                refuse()
+            return value
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+            refuse()
+        return list(value)
+
+    def spec(self) -> dict:
+        """The entry of ``node_base.ManagedNode``'s parameter spec."""
+        out: dict = {"default": self.default, "description": self.description, "read_only": self.read_only}
+        if self.range is not None:
+            out["range"] = self.range
+        if self.choices is not None:
+            out["choices"] = list(self.choices)
+        if self.type == "string_array":
+            out["type"] = "string_array"
+        return out
+
+
+class Schema:
+    """The parameters of one node, in declaration order."""
+
+    def __init__(self, node: str, params: Iterable[Param]):
+        self.node = node
+        self.params: dict[str, Param] = {}
+        for p in params:
+            if p.name in self.params:
+                raise InputError(f"parameter of node {node}", p.name, "each name once")
+            self.params[p.name] = p
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.params
+
+    def __getitem__(self, name: str) -> Param:
+        return self.params[name]
+
+    def names(self) -> list[str]:
+        return list(self.params)
+
+    def default(self, name: str) -> Any:
+        return self.params[name].default
+
+    def spec(self) -> dict[str, dict]:
+        """``{name: {default, description, read_only, [range], [choices], [type]}}``:
+        what ``ManagedNode`` declares."""
+        return {n: p.spec() for n, p in self.params.items()}
+
+    def check(self, name: str, value: Any, where: str | None = None) -> Any:
+        """One value, checked and typed; an unknown name is refused too."""
+        if name not in self.params:
+            raise InputError(f"parameter {name!r} of node {self.node}", value,
+                             f"one of the parameters {self.node} declares: " + ", ".join(self.params), where)
+        return self.params[name].check(value, where or f"node {self.node}")
+
+    def check_all(self, values: Mapping[str, Any], where: Mapping[str, str] | None = None) -> dict:
+        """Every value of ``values`` checked (``where[name]`` says where it came from)."""
+        where = where or {}
+        return {n: self.check(n, v, where.get(n, f"node {self.node}")) for n, v in values.items()}
+
+    def resolved(self, values: Mapping[str, Any]) -> dict:
+        """The value of every parameter a node started with these values has."""
+        return {n: values.get(n, p.default) for n, p in self.params.items()}
+
+
+# --------------------------------------------------------------------------- shared entries
+
+def control_rate_param() -> Param:
+    return Param("control_rate_hz", "double", 1000.0, "lockstep control rate [Hz]",
+                 range=CONTROL_RATE_RANGE_HZ, read_only=True)
+
+
+def scenario_file_param() -> Param:
+    return Param("scenario_file", "string", "", "scenario YAML (validated by the orchestrator; in a graph run "
+                 "the copy in the run folder)", read_only=True)
+
+
+def config_dir_param() -> Param:
+    return Param("config_dir", "string", "", "directory with copies of the packages' configuration YAMLs "
+                 "(<dir>/<package>/<file>), read instead of the installed ones; empty: the installed ones",
+                 read_only=True)
+
+
+def state_every_param() -> Param:
+    return Param("state_every_n_steps", "integer", 10,
+                 "publish the ControllerState topic every n-th step (10: 100 Hz at 1 kHz; 1: every step; "
+                 "commands are always published every step)", range=(1, 1_000_000), read_only=True)

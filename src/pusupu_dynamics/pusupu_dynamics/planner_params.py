@@ -1,0 +1,21 @@
+"""The ``planner`` node's parameters (no ROS): declared by the node, checked by ``pusupu run``."""
+
+from pusupu_common.params import (DATA_QUEUE_DEPTH, Param, Schema, config_dir_param, control_rate_param,
+                                  scenario_file_param)
+
+#: the planner has up to 2 * lookahead_steps + 1 setpoints of each topic out beyond the
+#: plant's step (it streams a burst of lookahead_steps + 1 whenever fewer than
+#: lookahead_steps are ahead); they must fit the topics' KEEP_ALL history, or a reliable
+#: publish blocks on unacknowledged samples and fails, and the planner dies
+MAX_LOOKAHEAD_STEPS = (DATA_QUEUE_DEPTH - 1) // 2
+
+SCHEMA = Schema("planner", [
+    scenario_file_param(),
+    control_rate_param(),
+    config_dir_param(),
+    Param("duration_s", "double", 1.0, "planned duration, trajectory plus settling [s]", range=(0.0, 1.0e6),
+          read_only=True),
+    Param("lookahead_steps", "integer", 50, "setpoints published ahead of /clock (at most "
+          f"{MAX_LOOKAHEAD_STEPS}: twice it must fit the data topics' queue of {DATA_QUEUE_DEPTH})",
+          range=(1, MAX_LOOKAHEAD_STEPS)),
+])

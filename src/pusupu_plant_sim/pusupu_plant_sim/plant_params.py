@@ -1,0 +1,19 @@
+"""The ``plant`` node's parameters (no ROS): declared by the node, checked by ``pusupu run``."""
+
+from pusupu_common.params import Param, Schema, config_dir_param, control_rate_param, scenario_file_param
+
+SCHEMA = Schema("plant", [
+    scenario_file_param(),
+    control_rate_param(),
+    config_dir_param(),
+    Param("n_steps", "integer", 1, "steps to run (t_0 .. t_{n-1})", range=(1, 100_000_000), read_only=True),
+    Param("command_timeout_s", "double", 5.0, "wall-clock wait for a command before a fault [s]",
+          range=(0.001, 600.0)),
+    Param("load_cell_noise_std_N", "double", -1.0, "load-cell noise, 1 sigma [N]; negative: the scenario's "
+          "value. Takes effect from the next step.", range=(-1.0, 1000.0)),
+    Param("realtime", "bool", False, "wall-clock stepping instead of lockstep", read_only=True),
+    Param("branch_force_limit_N", "double", -1.0, "internal-force limit [N]; negative: plant.yaml's value "
+          "(3000 N). Beyond it the drives stop and the run ends.", range=(-1.0, 1.0e6), read_only=True),
+    Param("status_period_s", "double", 0.25, "wall period of the running status (step, sim time, published "
+          "counts) on /diagnostics [s]", range=(0.01, 60.0), read_only=True),
+])
