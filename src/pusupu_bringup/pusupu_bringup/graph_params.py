@@ -96,11 +96,11 @@ def parse_sets(entries: list[str]) -> dict[str, dict]:
 
 def check_node_params(params: Mapping[str, Mapping[str, Any]], where: Mapping[tuple[str, str], str]) -> dict:
     """Every node's values checked and typed by its schema; ``where[(node, name)]`` names
-    the option or ``--set`` a value came from (default: ``node NODE``)."""
+    the option or ``--set`` a value came from."""
     unknown = sorted(set(params) - set(SCHEMAS))
     if unknown:
         raise InputError("node", unknown[0], "one of " + ", ".join(SCHEMAS))
-    return {node: {n: SCHEMAS[node].check(n, v, where.get((node, n), f"node {node}")) for n, v in values.items()}
+    return {node: {n: SCHEMAS[node].check(n, v, where.get((node, n))) for n, v in values.items()}
             for node, values in params.items()}
 
 

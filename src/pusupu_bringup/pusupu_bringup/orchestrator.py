@@ -247,6 +247,14 @@ class GraphRun:
         self.params_file = write_params_file(self.run_dir / "params.yaml", self.params())
         return self.run_dir
 
+    def _parameter_report(self, contents) -> dict:
+        """``parameters_at_start`` (every parameter of every node as it started) and
+        ``parameter_changes`` (each change made while it ran, from /parameter_events in the
+        bag, with its sim time and the value before)."""
+        start = {n: gp.SCHEMAS[n].resolved(v) for n, v in self.params().items()}
+        events = contents.messages.get(gp.TOPIC_PARAMETER_EVENTS, [])
+        return {"parameters_at_start": start, "parameter_changes": gp.parameter_changes(events, start)}
+
     # -- the live part
     def execute(self) -> int:
         """Start, connect, configure, activate, run, stop. Returns 0, or 128 + signal."""
@@ -545,6 +553,7 @@ class GraphRun:
         (self.run_dir / "logs" / "diagnostics_seen.txt").write_text(
             "".join(f"{t} {n} {m}\n" for t, n, m in self.watch.seen))
         summary["steps"] = {"planned": self.n_steps, "in_bag": int(len(rec.t_s))}
+        summary.update(self._parameter_report(contents))
         if compare and self.fault is None:
             from .engine import run_in_process
             ref = run_in_process(sc, self.position_controller, self.force_controller, load_cell_noise_std_N=self.noise,

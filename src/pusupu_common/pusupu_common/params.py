@@ -155,12 +155,15 @@ class Schema:
         if name not in self.params:
             raise InputError(f"parameter {name!r} of node {self.node}", value,
                              f"one of the parameters {self.node} declares: " + ", ".join(self.params), where)
-        return self.params[name].check(value, where or f"node {self.node}")
+        try:
+            return self.params[name].check(value, where)
+        except InputError as exc:          # name the node too
+            raise InputError(f"parameter {name!r} of node {self.node}", exc.value, exc.allowed, where) from None
 
     def check_all(self, values: Mapping[str, Any], where: Mapping[str, str] | None = None) -> dict:
         """Every value of ``values`` checked (``where[name]`` says where it came from)."""
         where = where or {}
-        return {n: self.check(n, v, where.get(n, f"node {self.node}")) for n, v in values.items()}
+        return {n: self.check(n, v, where.get(n)) for n, v in values.items()}
 
     def resolved(self, values: Mapping[str, Any]) -> dict:
         """The value of every parameter a node started with these values has."""
