@@ -215,6 +215,6 @@ def parameter_changes(events, start: Mapping[str, Mapping[str, Any]]) -> list[di
             if isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
                 value = list(value)
             out.append({"node": node, "parameter": p.name, "from": current[node][p.name], "to": value,
-                        "sim_time_s": t * 1e-9})
+                        "sim_time_s": round(t * 1e-9, 9)})
             current[node][p.name] = value
     return out

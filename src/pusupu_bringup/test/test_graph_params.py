@@ -1,0 +1,139 @@
+"""What pusupu run hands its nodes (graph_params): every --set and option checked
+against the nodes' schemas before anything starts, the configuration copies the nodes
+read, the run-time parameter changes for the summary. No ROS, no processes."""
+import math
+from types import SimpleNamespace
+
+import pytest
+import yaml
+
+from pusupu_bringup import graph_params as gp
+from pusupu_bringup.cli import main
+from pusupu_bringup.orchestrator import GraphRun
+from pusupu_common.validation import InputError
+
+TINY = {
+    "kind": "robot", "description": "0.1 s", "control_rate_hz": 1000, "settle_s": 0.05,
+    "geometry": "default", "distribution": "wls", "redundant": True,
+    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.05],
+                   "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.001, 0.0, 0.30, 0.0, 0.0, 0.0]]},
+    "load_cell": {"noise_std_N": 0.5, "seed": 3},
+}
+
+
+def scenario(tmp_path, **changes):
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(dict(TINY, **changes)))
+    return path
+
+
+@pytest.mark.parametrize("entry, words", [
+    ("pmac.nonexistent=1", ["'nonexistent'", "node pmac", "inject_nan_at_step, state_every_n_steps"]),
+    ("pmac.controller=pid", ["'controller'", "node pmac", "'pid'", "--position-controller"]),
+    ("pmac.state_every_n_steps=0", ["'state_every_n_steps'", "node pmac", "= 0", "1 .. 1000000"]),
+    ("planner.lookahead_steps=100000", ["'lookahead_steps'", "node planner", "100000", "1 .. 499"]),
+    ("pmac.state_every_n_steps=[1,", ["'state_every_n_steps'", "node pmac", "'[1,'", "YAML"]),
+    ("plant.scenario_file=x.yaml", ["'scenario_file'", "node plant", "pusupu run"]),
+    ("plant.load_cell_noise_std_N=3", ["--load-cell-noise-std"]),
+    ("recorder.compression=brotli", ["'compression'", "node recorder", "'zstd', 'lz4', 'none'"]),
+    ("nosuchnode.x=1", ["NODE.PARAM=VALUE", "recorder, planner, pmac, dsp, plant"]),
+])
+def test_set_refused_naming_node_parameter_value_and_allowed(entry, words):
+    with pytest.raises(InputError) as info:
+        gp.parse_sets([entry])
+    text = str(info.value)
+    for w in words:
+        assert w in text, (w, text)
+
+
+def test_set_values_typed_by_schema():
+    assert gp.parse_sets(["plant.branch_force_limit_N=200", "planner.lookahead_steps=499",
+                          "plant.status_period_s=1e-1"]) == {
+        "plant": {"branch_force_limit_N": 200.0, "status_period_s": 0.1}, "planner": {"lookahead_steps": 499}}
+
+
+def test_run_set_and_settable_partition_the_declared_parameters():
+    for node, schema in gp.SCHEMAS.items():
+        run_set = {p for n, p in gp.RUN_SET if n == node}
+        assert run_set <= set(schema.names()), node
+        assert set(gp.settable()[node]) == set(schema.names()) - run_set
+    for (node, name) in gp.RUN_SET:
+        with pytest.raises(InputError, match="not through --set"):
+            gp.parse_sets([f"{node}.{name}={gp.SCHEMAS[node].default(name)!r}"])
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--set", "pmac.state_every_n_steps=0"], ["state_every_n_steps", "1 .. 1000000"]),
+    (["--set", "pmac.x=[1,"], ["'x'", "node pmac"]),
+    (["--load-cell-noise-std", "inf"], ["--load-cell-noise-std", "load_cell_noise_std_N", "inf", "1000.0"]),
+    (["--load-cell-noise-std", "1e30"], ["--load-cell-noise-std", "1e+30", "1000.0"]),
+    (["--command-timeout", "0"], ["--command-timeout", "command_timeout_s", "600.0"]),
+])
+def test_bad_parameters_exit_2_before_anything_starts(tmp_path, capsys, argv, words):
+    out = tmp_path / "never"
+    assert main(["run", "--scenario", str(scenario(tmp_path)), "--no-progress", "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err
+    for w in words:
+        assert w in err, (w, err)
+    assert "Traceback" not in err and not out.exists()
+
+
+def test_graph_run_params_are_the_schemas(tmp_path):
+    run = GraphRun(str(scenario(tmp_path)), "three_loop", "pi", 2.0, overrides={"planner": {"lookahead_steps": 7}})
+    p = run.params()
+    assert set(p) == set(gp.SCHEMAS)
+    for node, values in p.items():
+        assert set(values) <= set(gp.SCHEMAS[node].names()), node
+    assert p["pmac"]["controller"] == "three_loop" and p["plant"]["load_cell_noise_std_N"] == 2.0
+    assert p["planner"]["lookahead_steps"] == 7
+    with pytest.raises(InputError, match="lookahead_steps"):
+        GraphRun(str(scenario(tmp_path)), overrides={"planner": {"lookahead_steps": 500}})
+
+
+def test_snapshot_copies_what_was_validated(tmp_path):
+    geom = gp.read_yaml(gp._package_configs()[("pusupu_dynamics", "geometry_default.yaml")])
+    (tmp_path / "geoms").mkdir()
+    (tmp_path / "geoms" / "g.yaml").write_text(yaml.safe_dump(geom))
+    path = scenario(tmp_path, geometry="geoms/g.yaml")
+    snap = gp.ConfigSnapshot(path)
+    snap.verify()
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    out = snap.write(run_dir)
+    copied = gp.read_yaml(out / gp.SCENARIO_COPY)
+    assert copied == dict(TINY, geometry=gp.GEOMETRY_COPY)
+    assert gp.read_yaml(out / gp.GEOMETRY_COPY) == geom
+    for (pkg, name), src in gp._package_configs().items():
+        assert (out / pkg / name).read_bytes() == src.read_bytes()
+    # changed after the snapshot (while validating): refused, naming the file
+    path.write_text(yaml.safe_dump(dict(TINY, geometry="geoms/g.yaml", settle_s=0.5)))
+    with pytest.raises(InputError, match="tiny.yaml"):
+        snap.verify()
+    snap = gp.ConfigSnapshot(path)
+    snap.verify()
+    (tmp_path / "geoms" / "g.yaml").write_text(yaml.safe_dump(dict(geom, home_height_m=0.41)))
+    with pytest.raises(InputError, match="g.yaml"):
+        snap.verify()
+
+
+def _event(node, sec, nsec, **values):
+    types = {float: (3, "double_value"), bool: (1, "bool_value"), int: (2, "integer_value")}
+    params = []
+    for name, v in values.items():
+        code, field = types[type(v)]
+        params.append(SimpleNamespace(name=name, value=SimpleNamespace(type=code, **{field: v})))
+    return SimpleNamespace(node=node, stamp=SimpleNamespace(sec=sec, nanosec=nsec), changed_parameters=params)
+
+
+def test_parameter_changes_chain_from_the_start_values():
+    start = {"plant": {"load_cell_noise_std_N": -1.0, "command_timeout_s": 5.0}, "planner": {"lookahead_steps": 50}}
+    events = [(0, _event("/plant", 0, 120_000_000, load_cell_noise_std_N=3.0)),
+              (1, _event("/other", 0, 130_000_000, x=1.0)),               # not a graph node
+              (2, _event("/plant", 1, 500_000_000, load_cell_noise_std_N=0.0, use_sim_time=True)),
+              (3, _event("/planner", 2, 0, lookahead_steps=20))]
+    changes = gp.parameter_changes(events, start)
+    assert changes == [
+        {"node": "plant", "parameter": "load_cell_noise_std_N", "from": -1.0, "to": 3.0, "sim_time_s": 0.12},
+        {"node": "plant", "parameter": "load_cell_noise_std_N", "from": 3.0, "to": 0.0, "sim_time_s": 1.5},
+        {"node": "planner", "parameter": "lookahead_steps", "from": 50, "to": 20, "sim_time_s": 2.0}]
+    assert math.isclose(changes[0]["sim_time_s"], 0.12)
