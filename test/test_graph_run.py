@@ -251,6 +251,7 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     (res,) = graph.call(plant.set_parameters([Parameter("load_cell_noise_std_N", value=5000.0)])).results
     assert not res.successful and res.reason
     # takes effect: load-cell noise from the next step on
+    sent_after_ns = graph.clock_ns
     (res,) = graph.call(plant.set_parameters([Parameter("load_cell_noise_std_N", value=5.0)])).results
     assert res.successful, res.reason
     changed_at_ns = graph.clock_ns
@@ -271,6 +272,11 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     # std of 1000 samples is 5 +- 0.6 (chi distribution, 5 sigma)
     assert np.max(np.abs(before)) <= 0.01
     assert 4.4 < np.std(after) < 5.6
+    # the summary reports the start value and the change with its sim time
+    s = summary_of(out)
+    assert s["load_cell_noise_std_N"] == 0.0
+    (change,) = [c for c in s["parameter_changes"] if c["parameter"] == "load_cell_noise_std_N"]
+    assert change["node"] == "plant" and change["to"] == 5.0 and change["sim_time_s"] >= sent_after_ns * 1e-9
 
 
 # --------------------------------------------------------------------------- faults

@@ -1,0 +1,73 @@
+"""``pusupu run`` runs what it validated, and records what changed while it ran:
+
+* the nodes read the copies in the run folder (scenario and every packaged configuration
+  YAML), so editing the user's scenario once the run has started changes nothing (the
+  graph still equals the in-process engine on the validated scenario);
+* a parameter set at run time is on ``/parameter_events`` in the bag and in the
+  summary (from, to, sim time).
+
+Graph runs: marked slow.
+"""
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pusupu_bringup import bag, graph_params as gp
+from pusupu_common.config import read_yaml
+
+_spec = importlib.util.spec_from_file_location("graph_run_helpers", Path(__file__).with_name("test_graph_run.py"))
+_h = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_h)
+graph, procs = _h.graph, _h.procs            # fixtures
+scenario, start_run, summary_of = _h.scenario, _h.start_run, _h.summary_of
+
+
+@pytest.mark.slow
+def test_run_uses_its_copies_and_records_parameter_changes(tmp_path, graph, procs):
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    src = scenario(tmp_path, settle_s=2.75)              # 3 s of sim time: changed while it runs
+    validated = read_yaml(src)
+    out = tmp_path / "run"
+    p = start_run(procs, "--scenario", src, "--compare-inprocess", "--out", out)
+    # params.yaml is written before any node starts: from then on the user's file is
+    # edited (another trajectory end, much more noise); the nodes must not see it
+    graph.wait(lambda: (out / "params.yaml").exists(), 180, "the run folder's params.yaml", p)
+    src.write_text(yaml.safe_dump(dict(validated, load_cell={"noise_std_N": 40.0, "seed": 9},
+                                       trajectory=dict(validated["trajectory"], poses=[
+                                           [0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.02, 0.0, 0.31, 0.0, 0.0, 0.0]]))))
+
+    graph.wait(lambda: graph.clock_ns > 50_000_000, 120, "the plant to run", p)
+    plant = AsyncParameterClient(graph.node, "plant")
+    assert plant.wait_for_services(timeout_sec=10)
+    seen_ns = graph.clock_ns
+    (res,) = graph.call(plant.set_parameters([Parameter("command_timeout_s", value=7.5)])).results
+    assert res.successful, res.reason
+
+    p.wait(timeout=240)
+    assert p.returncode == 0, p.stderr.read()[-3000:]
+    s = summary_of(out)
+    assert s["max_abs_diff_vs_inprocess"]["max"] == 0.0
+    # what the nodes read: the copies, as validated
+    params = {n: v["ros__parameters"] for n, v in yaml.safe_load((out / "params.yaml").read_text()).items()}
+    for node in ("planner", "plant"):
+        assert params[node]["scenario_file"] == str(out / "config" / gp.SCENARIO_COPY)
+    for node in ("planner", "pmac", "dsp", "plant"):
+        assert params[node]["config_dir"] == str(out / "config")
+    assert read_yaml(out / "config" / gp.SCENARIO_COPY) == validated
+    for (pkg, name), installed in gp._package_configs().items():
+        assert (out / "config" / pkg / name).read_bytes() == installed.read_bytes()
+
+    # the run-time change: in the bag and in the summary, with the value before
+    events = bag.read_bag(out / "bag", [gp.TOPIC_PARAMETER_EVENTS])[gp.TOPIC_PARAMETER_EVENTS]
+    assert any(e.node == "/plant" and [c.name for c in e.changed_parameters] == ["command_timeout_s"]
+               for _, e in events)
+    assert s["parameters_at_start"]["plant"]["command_timeout_s"] == 5.0
+    (change,) = [c for c in s["parameter_changes"] if c["parameter"] == "command_timeout_s"]
+    assert change["node"] == "plant" and change["from"] == 5.0 and change["to"] == 7.5
+    assert seen_ns * 1e-9 <= change["sim_time_s"] <= s["duration_s"]
