@@ -189,6 +189,8 @@ class ConfigSnapshot:
 
 TOPIC_PARAMETER_EVENTS = "/parameter_events"
 PARAMETER_EVENT_TYPE = "rcl_interfaces/msg/ParameterEvent"
+#: recorded besides lockstep.TOPIC_TYPES (not lockstep topics: no published counts)
+EXTRA_TOPICS = {TOPIC_PARAMETER_EVENTS: PARAMETER_EVENT_TYPE}
 # rcl_interfaces/msg/ParameterType -> the ParameterValue field that holds the value
 _VALUE_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "string_value",
                  5: "byte_array_value", 6: "bool_array_value", 7: "integer_array_value",

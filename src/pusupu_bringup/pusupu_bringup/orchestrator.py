@@ -4,7 +4,11 @@ Order of a run (DESIGN 2, 3, 5, 6):
 
 1. The scenario is validated fully (strict loading and the whole plan) before anything
    starts; a bad one exits 2 with the reason.
-2. A new run folder; ``params.yaml`` (standard ROS params file) for the five nodes.
+2. A new run folder; ``config/`` with the copies of what the nodes read (the scenario
+   as validated, its geometry file, every packaged configuration YAML: taken before
+   validation, see :class:`pusupu_bringup.graph_params.ConfigSnapshot`) and
+   ``params.yaml`` (standard ROS params file) for the five nodes, pointing at them;
+   every value in it checked against the node's parameter schema first (exit 2).
 3. The children ``recorder``, ``planner``, ``pmac``, ``dsp``, ``plant`` start (own
    ROS_DOMAIN_ID unless the user set one; logs in ``logs/``) and are waited for by name
    and lifecycle services.
@@ -72,7 +76,8 @@ MODEL_NODES = ("planner", "pmac", "dsp", "plant")
 GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_timeout_s", "stall_margin_s",
               "drain_timeout_s"}
 # node parameters the orchestrator also uses or passes, with their defaults from the nodes' schemas
-NODE_DEFAULTS = {"command_timeout_s": ("plant", "command_timeout_s"), "lookahead_steps": ("planner", "lookahead_steps"),
+NODE_DEFAULTS = {"command_timeout_s": ("plant", "command_timeout_s"),
+                 "lookahead_steps": ("planner", "lookahead_steps"),
                  "state_every_n_steps": ("pmac", "state_every_n_steps")}
 
 
@@ -219,15 +224,15 @@ class GraphRun:
         rate = float(sc.control_rate_hz)
         p = {
             "recorder": {"bag_path": "" if run is None else str(run / "bag"),
-                         "topics": [f"{t}:{ty}" for t, ty in {**ls.TOPIC_TYPES,
-                                                              gp.TOPIC_PARAMETER_EVENTS: gp.PARAMETER_EVENT_TYPE}.items()]},
+                         "topics": [f"{t}:{ty}" for t, ty in {**ls.TOPIC_TYPES, **gp.EXTRA_TOPICS}.items()]},
             "planner": {"scenario_file": src, "config_dir": conf, "control_rate_hz": rate,
                         "duration_s": float(sc.duration_s), "lookahead_steps": cfg["lookahead_steps"]},
             "pmac": {"controller": self.position_controller, "control_rate_hz": rate, "config_dir": conf,
                      "state_every_n_steps": cfg["state_every_n_steps"]},
             "dsp": {"controller": self.force_controller, "control_rate_hz": rate, "redundant": bool(sc.redundant),
                     "config_dir": conf, "state_every_n_steps": cfg["state_every_n_steps"]},
-            "plant": {"scenario_file": src, "config_dir": conf, "control_rate_hz": rate, "n_steps": int(self.n_steps),
+            "plant": {"scenario_file": src, "config_dir": conf, "control_rate_hz": rate,
+                      "n_steps": int(self.n_steps),
                       "command_timeout_s": cfg["command_timeout_s"],
                       "load_cell_noise_std_N": -1.0 if self.noise is None else self.noise,
                       "realtime": self.realtime},
