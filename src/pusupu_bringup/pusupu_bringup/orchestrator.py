@@ -4,7 +4,11 @@ Order of a run (docs/design.md §11.5):
 
 1. The scenario is validated fully (strict loading and the whole plan) before anything
    starts; a bad one exits 2 with the reason.
-2. A new run folder; ``params.yaml`` (standard ROS params file) for the five nodes.
+2. A new run folder; ``config/`` with the copies of what the nodes read (the scenario
+   as validated, its geometry file, every packaged configuration YAML: taken before
+   validation, see :class:`pusupu_bringup.graph_params.ConfigSnapshot`) and
+   ``params.yaml`` (standard ROS params file) for the five nodes, pointing at them;
+   every value in it checked against the node's parameter schema first (exit 2).
 3. The children ``recorder``, ``planner``, ``pmac``, ``dsp``, ``plant`` start (own
    ROS_DOMAIN_ID unless the user set one; logs in ``logs/``) and are waited for by name
    and lifecycle services.
@@ -53,14 +57,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.validation import InputError
 from pusupu_dynamics.trajectory import DouCircle
 
+from . import graph_params as gp
 from .runs import new_run_dir, write_summary
-from .scenario import load_robot_scenario, resolve, scenario_kind
+from .scenario import resolve, robot_scenario_from_dict, scenario_kind
 from .simulate import (add_controller_arguments, check_controller_arguments, print_robot_table, robot_summary,
                        write_robot_figures)
 
@@ -69,14 +73,18 @@ MODULES = {"recorder": "pusupu_bringup.recorder_node", "planner": "pusupu_dynami
            "pmac": "pusupu_position_ctrl.pmac_node", "dsp": "pusupu_force_ctrl.dsp_node",
            "plant": "pusupu_plant_sim.plant_node"}
 MODEL_NODES = ("planner", "pmac", "dsp", "plant")
-GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_timeout_s", "command_timeout_s",
-              "stall_margin_s", "drain_timeout_s", "lookahead_steps", "state_every_n_steps"}
+GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_timeout_s", "stall_margin_s",
+              "drain_timeout_s"}
+# node parameters the orchestrator also uses or passes, with their defaults from the nodes' schemas
+NODE_DEFAULTS = {"command_timeout_s": ("plant", "command_timeout_s"),
+                 "lookahead_steps": ("planner", "lookahead_steps"),
+                 "state_every_n_steps": ("pmac", "state_every_n_steps")}
 
 
 def graph_defaults() -> dict:
     data = shipped_yaml("pusupu_bringup", "graph.yaml")
     check_keys(data, GRAPH_KEYS, where="pusupu_bringup/config/graph.yaml")
-    return data
+    return {**data, **{k: gp.SCHEMAS[n].default(p) for k, (n, p) in NODE_DEFAULTS.items()}}
 
 
 # --------------------------------------------------------------------------- CLI
@@ -100,14 +108,8 @@ def register(sub) -> None:
 
 
 def parse_sets(entries: list[str]) -> dict[str, dict]:
-    out: dict[str, dict] = {}
-    for e in entries:
-        key, sep, value = e.partition("=")
-        node, dot, name = key.partition(".")
-        if not sep or not dot or node not in NODES or not name:
-            raise InputError("--set", e, "NODE.PARAM=VALUE with NODE one of " + ", ".join(NODES))
-        out.setdefault(node, {})[name] = yaml.safe_load(value)
-    return out
+    """``--set`` entries checked against the nodes' parameter schemas (graph_params)."""
+    return gp.parse_sets(entries)
 
 
 def main(args) -> int:
@@ -118,9 +120,7 @@ def main(args) -> int:
     check_controller_arguments(args)
     cfg = graph_defaults()
     if args.command_timeout is not None:
-        if not 0.001 <= args.command_timeout <= 600.0:
-            raise InputError("--command-timeout", args.command_timeout, "0.001 .. 600 s")
-        cfg["command_timeout_s"] = float(args.command_timeout)
+        cfg["command_timeout_s"] = args.command_timeout      # checked with the plant's schema
     run = GraphRun(str(path), args.position_controller, args.force_controller, args.load_cell_noise_std,
                    realtime=args.realtime, cfg=cfg, overrides=parse_sets(args.set),
                    progress=not args.no_progress)
@@ -184,7 +184,12 @@ class GraphRun:
         from pusupu_common.timebase import control_period_ns
 
         from .engine import plan_scenario
-        self.scenario = load_robot_scenario(scenario)
+        # the files the nodes will read, taken once; this is what is validated and copied
+        self.snapshot = gp.ConfigSnapshot(resolve(scenario))
+        kind = self.snapshot.data.get("kind")
+        if kind != "robot":
+            raise InputError("kind", kind, "'robot' (pusupu run starts the whole graph)", str(self.snapshot.source))
+        self.scenario = robot_scenario_from_dict(self.snapshot.scenario_data(), self.snapshot.source)
         sc = self.scenario
         # the whole plan, before anything starts: an unreachable trajectory is refused here
         # (kept for --compare-inprocess, which runs the engine on the same table)
@@ -204,37 +209,56 @@ class GraphRun:
         self.wall_s = 0.0
         self.domain_id = None
         self.cpu_s: dict = {}
+        self.params()                 # every node parameter checked before anything starts
+        self.snapshot.verify()        # and the files unchanged since they were read
 
     # -- files
     def params(self) -> dict:
+        """The nodes' parameters, checked against their schemas (graph_params.SCHEMAS);
+        before :meth:`prepare` the run-folder paths are empty."""
         from pusupu_common import lockstep as ls
         sc, cfg = self.scenario, self.cfg
-        src = str(Path(sc.source).absolute())
+        run = self.run_dir
+        conf = "" if run is None else str(run / "config")
+        src = "" if run is None else str(run / "config" / gp.SCENARIO_COPY)
         rate = float(sc.control_rate_hz)
         p = {
-            "recorder": {"bag_path": str(self.run_dir / "bag"),
-                         "topics": [f"{t}:{ty}" for t, ty in ls.TOPIC_TYPES.items()]},
-            "planner": {"scenario_file": src, "control_rate_hz": rate, "duration_s": float(sc.duration_s),
-                        "lookahead_steps": int(cfg["lookahead_steps"])},
-            "pmac": {"controller": self.position_controller, "control_rate_hz": rate,
-                     "state_every_n_steps": int(cfg["state_every_n_steps"])},
+            "recorder": {"bag_path": "" if run is None else str(run / "bag"),
+                         "topics": [f"{t}:{ty}" for t, ty in {**ls.TOPIC_TYPES, **gp.EXTRA_TOPICS}.items()]},
+            "planner": {"scenario_file": src, "config_dir": conf, "control_rate_hz": rate,
+                        "duration_s": float(sc.duration_s), "lookahead_steps": cfg["lookahead_steps"]},
+            "pmac": {"controller": self.position_controller, "control_rate_hz": rate, "config_dir": conf,
+                     "state_every_n_steps": cfg["state_every_n_steps"]},
             "dsp": {"controller": self.force_controller, "control_rate_hz": rate, "redundant": bool(sc.redundant),
-                    "state_every_n_steps": int(cfg["state_every_n_steps"])},
-            "plant": {"scenario_file": src, "control_rate_hz": rate, "n_steps": int(self.n_steps),
-                      "command_timeout_s": float(cfg["command_timeout_s"]),
-                      "load_cell_noise_std_N": -1.0 if self.noise is None else float(self.noise),
+                    "config_dir": conf, "state_every_n_steps": cfg["state_every_n_steps"]},
+            "plant": {"scenario_file": src, "config_dir": conf, "control_rate_hz": rate,
+                      "n_steps": int(self.n_steps),
+                      "command_timeout_s": cfg["command_timeout_s"],
+                      "load_cell_noise_std_N": -1.0 if self.noise is None else self.noise,
                       "realtime": self.realtime},
         }
+        where = {k: v for k, v in gp.RUN_SET.items() if v.startswith("--")}
         for node, values in self.overrides.items():
-            p[node].update(values)
-        return p
+            p.setdefault(node, {}).update(values)
+            where.update({(node, n): f"--set {node}.{n}" for n in values})
+        return gp.check_node_params(p, where)
 
     def prepare(self, out: str | None = None) -> Path:
+        """The run folder: ``config/`` (the copies the nodes read) and ``params.yaml``."""
         from pusupu_common.node_base import write_params_file
         name = f"run-{self.scenario.name}-{self.position_controller}-{self.force_controller}"
         self.run_dir = new_run_dir(name, out)
+        self.snapshot.write(self.run_dir)
         self.params_file = write_params_file(self.run_dir / "params.yaml", self.params())
         return self.run_dir
+
+    def _parameter_report(self, contents) -> dict:
+        """``parameters_at_start`` (every parameter of every node as it started) and
+        ``parameter_changes`` (each change made while it ran, from /parameter_events in the
+        bag, with its sim time and the value before)."""
+        start = {n: gp.SCHEMAS[n].resolved(v) for n, v in self.params().items()}
+        events = contents.messages.get(gp.TOPIC_PARAMETER_EVENTS, [])
+        return {"parameters_at_start": start, "parameter_changes": gp.parameter_changes(events, start)}
 
     # -- the live part
     def execute(self) -> int:
@@ -534,6 +558,7 @@ class GraphRun:
         (self.run_dir / "logs" / "diagnostics_seen.txt").write_text(
             "".join(f"{t} {n} {m}\n" for t, n, m in self.watch.seen))
         summary["steps"] = {"planned": self.n_steps, "in_bag": int(len(rec.t_s))}
+        summary.update(self._parameter_report(contents))
         if compare and self.fault is None:
             from .engine import run_in_process
             ref = run_in_process(sc, self.position_controller, self.force_controller, load_cell_noise_std_N=self.noise,
