@@ -1,27 +1,39 @@
-"""Reading bags back for analysis: a thin layer over the ``mcap`` library and its ROS 2
-decoder (``mcap_ros2.decoder.DecoderFactory``), i.e. readers this project did not write.
+"""Reading bags back for analysis: a record scanner over the MCAP file (framing checked
+against the file's size, chunk CRCs checked) with the ``mcap`` library's record parsers
+and its ROS 2 decoder (``mcap_ros2.decoder.DecoderFactory``) for the messages.
 
 A bag is a directory (``metadata.yaml`` + ``*.mcap``) or a single ``.mcap`` file. Reading
-is linear (the non-seeking reader), so it needs no summary: a bag cut short by a crash
-yields every message of every complete chunk, and :func:`iter_bag` reports the cut in
-:attr:`BagContents.truncated` instead of raising.
+is linear, so it needs no summary. A damaged file (cut short by a crash or a copy,
+a record that does not parse, a chunk whose CRC does not match) raises
+:class:`BagDamagedError`, which names the file, the byte offset and the record; with
+``recover=True`` the reader returns every message of every intact chunk before the
+damage instead and reports it in :attr:`BagContents.truncated` / ``.damage``.
+``pusupu bag repair`` (:mod:`pusupu_bringup.bag_repair`) writes a complete bag from it.
 
 Helpers turn message streams into numpy arrays by header stamp (seconds).
 """
 
 from __future__ import annotations
 
+import struct
+import zlib
 from dataclasses import dataclass, field
+from io import BytesIO
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
 import numpy as np
 import yaml
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader, make_reader
+from mcap.opcode import Opcode
+from mcap.reader import make_reader
+from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
 from mcap_ros2.decoder import DecoderFactory
 
 from pusupu_common.validation import InputError
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 def mcap_files(path: str | Path) -> list[Path]:
@@ -35,8 +47,8 @@ def mcap_files(path: str | Path) -> list[Path]:
     if (path / "metadata.yaml").is_file():
         try:
             files = [path / f for f in read_metadata(path).get("relative_file_paths", [])]
-        except KeyError:         # not a rosbag2 metadata.yaml: the *.mcap files below
-            files = []
+        except (KeyError, TypeError, AttributeError, yaml.YAMLError):
+            files = []           # not a (readable) rosbag2 metadata.yaml: the *.mcap files below
         if files and all(f.is_file() for f in files):
             return files
     files = sorted(path.glob("*.mcap"))
@@ -50,41 +62,207 @@ def read_metadata(path: str | Path) -> dict:
     return yaml.safe_load((Path(path) / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
 
 
+# --------------------------------------------------------------------------- the scanner
+
+class BagDamagedError(InputError):
+    """An MCAP file is damaged (or is no MCAP file): ``file``, the byte ``offset`` of the
+    first record that is not intact, which ``record`` that is, and the ``problem``."""
+
+    def __init__(self, file: str | Path, offset: int, record: str, problem: str, intact_messages: int = 0):
+        super().__init__(f"MCAP file {file}", f"damaged at byte {offset}",
+                         "a complete MCAP file (read what is intact with recover=True, or write a "
+                         "complete copy with `pusupu bag repair`)")
+        self.file, self.offset, self.record, self.problem = str(file), int(offset), record, problem
+        self.intact_messages = intact_messages
+        self.args = (f"{file}: damaged at byte {offset}, {record}: {problem} "
+                     f"({intact_messages} messages intact before it; read them with recover=True, "
+                     f"or write a complete bag with `pusupu bag repair`)",)
+
+
+@dataclass
+class ScanReport:
+    """What a scan of one MCAP file found besides the records."""
+    file: Path
+    size: int = 0
+    damage: BagDamagedError | None = None
+    data_end: bool = False       # the DataEnd record was reached: every message is intact
+    footer: bool = False         # the file ends with a footer and the closing magic
+    messages: int = 0
+
+
+def _name(opcode: int) -> str:
+    try:
+        return Opcode(opcode).name.lower().replace("_", " ") + " record"
+    except ValueError:
+        return f"record of unknown opcode 0x{opcode:02x}"
+
+
+_HEAD = struct.Struct("<BQ")
+_MSG = struct.Struct("<HIQQ")
+
+
+def _chunk_records(chunk: Chunk) -> list:
+    """Schemas, channels and messages of a chunk; raises ValueError when it is damaged."""
+    if chunk.compression == "zstd":
+        import zstandard
+        data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+        data = lz4.frame.decompress(chunk.data)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise ValueError(f"unknown chunk compression {chunk.compression!r}")
+    if len(data) != chunk.uncompressed_size:
+        raise ValueError(f"uncompressed size {len(data)} != the recorded {chunk.uncompressed_size}")
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise ValueError("CRC of the uncompressed data does not match")
+    out, pos, n = [], 0, len(data)
+    while pos < n:
+        if pos + 9 > n:
+            raise ValueError(f"inner record header cut at chunk byte {pos}")
+        opcode, length = _HEAD.unpack_from(data, pos)
+        body = pos + 9
+        if body + length > n:
+            raise ValueError(f"inner {_name(opcode)} at chunk byte {pos} runs past the chunk's end")
+        if opcode == Opcode.MESSAGE:
+            if length < _MSG.size:
+                raise ValueError(f"inner message record at chunk byte {pos} is {length} bytes long")
+            ch, seq, log_t, pub_t = _MSG.unpack_from(data, body)
+            out.append(Message(channel_id=ch, sequence=seq, log_time=log_t, publish_time=pub_t,
+                               data=data[body + _MSG.size:body + length]))
+        elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+            stream = ReadDataStream(BytesIO(data[body:body + length]))
+            out.append((Schema if opcode == Opcode.SCHEMA else Channel).read(stream))
+        pos = body + length
+    return out
+
+
+_PARSE_ERRORS = (McapError, struct.error, ValueError, UnicodeDecodeError, MemoryError)
+
+
+def scan_mcap(path: str | Path, report: ScanReport | None = None, recover: bool = False) -> Iterator[Any]:
+    """Yield the Schema, Channel, Message and Metadata records of an MCAP file in file
+    order (a chunk's records only once the whole chunk is known to be intact).
+
+    Damage (a record cut by the end of the file, a record that does not parse, a chunk
+    whose CRC or size does not match, no footer or closing magic) raises
+    :class:`BagDamagedError`; with ``recover=True`` the scan stops there instead and puts
+    the error in ``report.damage``. A file that does not start with the MCAP magic is
+    refused in both modes (nothing in it can be read)."""
+    path = Path(path)
+    report = report if report is not None else ScanReport(path)
+    data = path.read_bytes()
+    n = report.size = len(data)
+    if data[:8] != MCAP_MAGIC:
+        what = "the file is empty" if n == 0 else (
+            "the file ends inside the MCAP magic" if MCAP_MAGIC.startswith(data) else
+            "it does not start with the MCAP magic: not an MCAP file")
+        raise BagDamagedError(path, 0, "magic", what)
+    view = memoryview(data)
+    seen_schemas: set[int] = set()
+    seen_channels: set[int] = set()
+
+    def damaged(offset: int, record: str, problem: str) -> None:
+        err = BagDamagedError(path, offset, record, problem, report.messages)
+        if not recover:
+            raise err
+        report.damage = err
+
+    pos = 8
+    while True:
+        if pos == n:
+            damaged(pos, "end of file", "the file ends without a footer (cut short, or its writer was killed)")
+            return
+        if pos + 9 > n:
+            damaged(pos, "record header", f"only {n - pos} bytes are left where a record header needs 9")
+            return
+        opcode, length = _HEAD.unpack_from(data, pos)
+        name = _name(opcode)
+        body = pos + 9
+        if length > n - body:
+            damaged(pos, name, f"its body needs {length} bytes, the file has {n - body} after its header")
+            return
+        try:
+            records = []
+            if opcode == Opcode.CHUNK:
+                records = _chunk_records(Chunk.read(ReadDataStream(BytesIO(view[body:body + length]))))
+            elif opcode == Opcode.MESSAGE:
+                records = [Message.read(ReadDataStream(BytesIO(view[body:body + length])), length)]
+            elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA, Opcode.FOOTER):
+                cls = {Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.METADATA: Metadata,
+                       Opcode.FOOTER: Footer}[opcode]
+                records = [cls.read(ReadDataStream(BytesIO(view[body:body + length])))]
+        except _PARSE_ERRORS as exc:
+            damaged(pos, name, f"it does not parse ({type(exc).__name__}: {exc})")
+            return
+        for r in records:
+            if isinstance(r, Message):
+                report.messages += 1
+            elif isinstance(r, Schema):          # repeated in the summary: once
+                if r.id in seen_schemas:
+                    continue
+                seen_schemas.add(r.id)
+            elif isinstance(r, Channel):
+                if r.id in seen_channels:
+                    continue
+                seen_channels.add(r.id)
+            elif isinstance(r, Footer):
+                continue
+            yield r
+        pos = body + length
+        if opcode == Opcode.DATA_END:
+            report.data_end = True
+        if opcode == Opcode.FOOTER:
+            if bytes(view[pos:pos + 8]) != MCAP_MAGIC:
+                damaged(pos, "closing magic", f"{n - pos} bytes where the 8-byte closing MCAP magic belongs")
+                return
+            report.footer = True
+            return
+
+
+# --------------------------------------------------------------------------- decoded reading
+
 @dataclass
 class BagContents:
     """Decoded messages of a bag, per topic in log-time order."""
     messages: dict[str, list[tuple[int, Any]]] = field(default_factory=dict)
     types: dict[str, str] = field(default_factory=dict)   # topic -> schema name
-    truncated: bool = False      # True when a file ended without its footer (crash)
-    error: str = ""              # what stopped the read when truncated
+    truncated: bool = False      # True when a file was damaged (read with recover=True)
+    error: str = ""              # what the damage was, when truncated
+    damage: list[BagDamagedError] = field(default_factory=list)
 
     def counts(self) -> dict[str, int]:
         return {t: len(m) for t, m in self.messages.items()}
 
 
 def iter_bag(path: str | Path, topics: Iterable[str] | None = None,
-             contents: BagContents | None = None) -> Iterator[tuple[str, int, Any]]:
-    """Yield ``(topic, log_time_ns, decoded_msg)`` in file order, tolerating a missing
-    summary or a cut tail (recorded in ``contents.truncated`` when given)."""
+             contents: BagContents | None = None, recover: bool = False) -> Iterator[tuple[str, int, Any]]:
+    """Yield ``(topic, log_time_ns, decoded_msg)`` in file order. A damaged file raises
+    :class:`BagDamagedError` (after the messages before the damage were yielded); with
+    ``recover=True`` the intact messages are yielded and the damage recorded in
+    ``contents`` when given."""
     wanted = None if topics is None else set(topics)
     factory = DecoderFactory()
     for f in mcap_files(path):
-        with open(f, "rb") as stream:
-            reader = NonSeekingReader(stream)
-            decoders: dict[int, Any] = {}
-            it = reader.iter_messages(topics=wanted, log_time_order=False)
-            while True:
-                try:
-                    schema, channel, message = next(it)
-                except StopIteration:
-                    break
-                except McapError as exc:   # EndOfFile etc.: file cut short by a crash
-                    if contents is not None:
-                        contents.truncated = True
-                        contents.error = f"{f.name}: {type(exc).__name__}: {exc}"
-                    break
+        report = ScanReport(f)
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
+        decoders: dict[int, Any] = {}
+        for rec in scan_mcap(f, report, recover=recover):
+            if isinstance(rec, Schema):
+                schemas[rec.id] = rec
+            elif isinstance(rec, Channel):
+                channels[rec.id] = rec
+            elif isinstance(rec, Message):
+                channel = channels.get(rec.channel_id)
+                if channel is None:
+                    raise BagDamagedError(f, -1, "message record", f"channel {rec.channel_id} is never defined")
+                if wanted is not None and channel.topic not in wanted:
+                    continue
                 dec = decoders.get(channel.id)
                 if dec is None:
+                    schema = schemas.get(channel.schema_id)
                     dec = factory.decoder_for(channel.message_encoding, schema)
                     if dec is None:
                         raise InputError(f"encoding of topic {channel.topic}", channel.message_encoding,
@@ -92,22 +270,29 @@ def iter_bag(path: str | Path, topics: Iterable[str] | None = None,
                     decoders[channel.id] = dec
                     if contents is not None:
                         contents.types[channel.topic] = schema.name if schema else ""
-                yield channel.topic, message.log_time, dec(message.data)
+                yield channel.topic, rec.log_time, dec(rec.data)
+        if report.damage is not None and contents is not None:
+            contents.truncated = True
+            contents.damage.append(report.damage)
+            contents.error = "; ".join(str(d) for d in contents.damage)
 
 
-def read_bag_contents(path: str | Path, topics: Iterable[str] | None = None) -> BagContents:
-    """All (or the chosen) topics of a bag, decoded, each sorted by log time."""
+def read_bag_contents(path: str | Path, topics: Iterable[str] | None = None,
+                      recover: bool = False) -> BagContents:
+    """All (or the chosen) topics of a bag, decoded, each sorted by log time; a damaged
+    bag raises :class:`BagDamagedError` unless ``recover=True``."""
     contents = BagContents()
-    for topic, t, msg in iter_bag(path, topics, contents):
+    for topic, t, msg in iter_bag(path, topics, contents, recover=recover):
         contents.messages.setdefault(topic, []).append((t, msg))
     for msgs in contents.messages.values():
         msgs.sort(key=lambda tm: tm[0])
     return contents
 
 
-def read_bag(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, list[tuple[int, Any]]]:
+def read_bag(path: str | Path, topics: Iterable[str] | None = None,
+             recover: bool = False) -> dict[str, list[tuple[int, Any]]]:
     """``{topic: [(log_time_ns, decoded_msg), ...]}`` in log-time order."""
-    return read_bag_contents(path, topics).messages
+    return read_bag_contents(path, topics, recover=recover).messages
 
 
 def has_summary(mcap_path: str | Path) -> bool:

@@ -498,7 +498,7 @@ class GraphRun:
             summary["fault"] = self.fault or {"kind": "no_bag", "message": "no bag was written"}
             write_summary(self.run_dir, summary)
             return summary
-        contents = bagmod.read_bag_contents(bag_dir)
+        contents = bagmod.read_bag_contents(bag_dir, recover=True)   # a killed recorder: what is intact
         summary["bag"] = {"path": "bag", "truncated": contents.truncated, "error": contents.error}
         sig = signals_from_bag(contents, self.dt_ns, self.realtime)
         published = self._published_totals()

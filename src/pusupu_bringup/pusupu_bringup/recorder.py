@@ -22,11 +22,14 @@ Decisions (documented here, see also the recorder node):
 * Chunk size: 768 KiB uncompressed by default (the mcap C++ writer's default, which
   rosbag2 uses). A chunk is also closed every ``flush_period_s`` seconds of wall time
   (default 1 s) when it holds any message, so a crash loses at most that much.
-* Crash safety: chunks go to the OS with one unbuffered ``write`` the moment they are
-  closed (no user-space buffer holds half a chunk), and ``metadata.yaml`` is rewritten
-  (atomically) after every flush with the counts so far. After a SIGKILL the file has
-  no summary, but a linear (non-seeking) MCAP read returns every message of every
-  complete chunk; :func:`pusupu_bringup.bag.read_bag` does that tolerantly.
+* Crash safety: every closed chunk is written at once together with a summary section
+  and footer for everything so far (:class:`_RollingFile`), which the next chunk
+  overwrites; ``metadata.yaml`` is rewritten (atomically) after every flush with the
+  counts so far. A recorder killed between two writes leaves a finished MCAP file that
+  every reader (mcap seeking or not, rosbags, ``ros2 bag``) opens, holding every message
+  of every closed chunk; killed during a write, the file ends in a cut chunk, which
+  :func:`pusupu_bringup.bag.read_bag` reports (``recover=True`` reads the rest) and
+  ``pusupu bag repair`` mends.
 * ``close()`` closes the last chunk, writes the ``rosbag2`` metadata record, the summary
   (schemas, channels, statistics, chunk indexes) and the footer, then the final
   ``metadata.yaml``.
@@ -34,6 +37,8 @@ Decisions (documented here, see also the recorder node):
 
 from __future__ import annotations
 
+import copy
+import io
 import json
 import os
 import re
@@ -46,6 +51,7 @@ from typing import Iterable, Mapping
 import struct
 
 import yaml
+from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
@@ -239,31 +245,80 @@ class _FastWriter(Writer):
             self._Writer__finalize_chunk()
 
 
-class _DirectFile:
-    """Unbuffered output for ``mcap.writer.Writer``: each record batch the writer emits
-    (a whole chunk with its message indexes, at once) reaches the OS in one ``write``,
-    so a killed process never leaves part of a chunk in a user-space buffer."""
+class _RollingFile:
+    """Output for ``mcap.writer.Writer`` that keeps the file a complete MCAP file after
+    every commit: the writer's records collect in memory; :meth:`commit` writes them,
+    followed by a summary section and footer for everything written so far (the
+    *trailer*), in one ``pwrite`` at the end of the data; the next commit writes over
+    that trailer. So a recorder killed between two commits leaves a file that every
+    reader opens as a finished one (seeking with its summary, or linearly to the footer);
+    only the messages of the chunk in progress are lost. The final commit (``close``) is
+    the writer's own last chunk, summary and footer: the file is byte for byte what
+    ``mcap.writer.Writer`` writes to a plain stream."""
 
     def __init__(self, path: Path):
-        self._f = open(path, "xb", buffering=0)
-        self._pos = 0
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        self._pos = 0                 # bytes of data committed; the trailer follows them
+        self._end = 0                 # length of the file
+        self._pending = bytearray()
 
     def write(self, data) -> int:
-        view = memoryview(data)
-        while view.nbytes:
-            n = self._f.write(view)
-            view = view[n:]
-        self._pos += len(data)
+        self._pending += data
         return len(data)
 
     def tell(self) -> int:
-        return self._pos
+        return self._pos + len(self._pending)
 
     def flush(self) -> None:
         pass
 
+    @property
+    def pending(self) -> int:
+        return len(self._pending)
+
+    def commit(self, trailer: bytes = b"") -> None:
+        out = memoryview(bytes(self._pending) + trailer)
+        at = self._pos
+        while out.nbytes:
+            n = os.pwrite(self._fd, out, at)
+            out, at = out[n:], at + n
+        self._end = max(self._end, at)
+        self._pos += len(self._pending)
+        self._pending.clear()
+
     def close(self) -> None:
-        self._f.close()
+        self.commit()
+        if self._end > self._pos:     # never the case (the end only grows), but be exact
+            os.ftruncate(self._fd, self._pos)
+        os.close(self._fd)
+
+
+class _TrailerStream(io.BytesIO):
+    """Collects what ``Writer.finish`` writes, at file offsets from ``start``."""
+
+    def __init__(self, start: int):
+        super().__init__()
+        self._start = start
+
+    def tell(self) -> int:
+        return self._start + super().tell()
+
+
+def _trailer(writer: Writer, start: int) -> bytes:
+    """DataEnd, summary section, footer and magic for what ``writer`` has written so far,
+    as ``finish`` would write them at offset ``start``, without changing the writer: a
+    shallow copy finishes into a scratch stream (no chunk in progress, its own record
+    builder and summary-offset list; schemas, channels, statistics and indexes are only
+    read)."""
+    clone = copy.copy(writer)
+    stream = _TrailerStream(start)
+    clone._Writer__stream = stream
+    clone._Writer__record_builder = RecordBuilder()
+    clone._Writer__summary_offsets = []
+    clone._Writer__chunk_builder = None
+    clone._Writer__should_close = False
+    clone.finish()
+    return stream.getvalue()
 
 
 @dataclass
@@ -323,10 +378,11 @@ class BagWriter:
         self.mcap_path = self.path / self.mcap_name
         self._custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self._flush_period_s = float(flush_period_s)
-        self._stream = _DirectFile(self.mcap_path)
+        self._stream = _RollingFile(self.mcap_path)
         self._writer = _FastWriter(self._stream, chunk_size=chunk_size_bytes,
-                              compression=_COMPRESSIONS[compression])
+                                   compression=_COMPRESSIONS[compression])
         self._writer.start(profile="ros2", library=LIBRARY)
+        self._commit()
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, TopicInfo] = {}
         self._t_min: int | None = None
@@ -396,8 +452,14 @@ class BagWriter:
             self._t_min = log_time_ns
         elif log_time_ns > self._t_max:
             self._t_max = log_time_ns
+        if self._stream.pending:          # the chunk was full and is closed: to the file
+            self._commit()
         if time.monotonic() - self._last_flush >= self._flush_period_s:
             self.flush()
+
+    def _commit(self) -> None:
+        """Write the closed chunks with a fresh trailer (see :class:`_RollingFile`)."""
+        self._stream.commit(_trailer(self._writer, self._stream.tell()))
 
     def maybe_flush(self) -> bool:
         """Flush when ``flush_period_s`` of wall time has passed with messages pending."""
@@ -412,6 +474,8 @@ class BagWriter:
         """Close the chunk in progress, hand it to the OS, rewrite ``metadata.yaml``."""
         self._check_open()
         self._writer.flush()
+        if self._stream.pending:
+            self._commit()
         self._unflushed = 0
         self._last_flush = time.monotonic()
         self._write_metadata()

@@ -272,6 +272,12 @@ class CdrTemplate:
         size = _cdr_layout(template, "", 0, numbers, fixed)
         if raw[:2] != b"\x00\x01" or size + 4 > len(raw):
             raise InputError("CDR template", self._type.__name__, "little-endian CDR of the expected size")
+        # The message is the CDR stream's size + 4 bytes. serialize_message can hand back
+        # more: rmw_fastrtps sets the length to its size estimate, which aligns an empty
+        # float64 sequence to 8 although Fast-CDR (rightly, per the CDR rules) writes no
+        # padding for zero elements; the extra bytes are not part of the message, and a
+        # strict reader (rosbags) refuses them. So the template is cut to the stream.
+        raw = raw[:size + 4]
         # the bytes that carry information: encapsulation, strings, sequence lengths and
         # numbers; the alignment padding between them is left as it is by the serializer
         # (whatever its buffer held), here it is zero
@@ -311,7 +317,7 @@ class CdrTemplate:
             values.append(v)
             _set_path(msg, f, v)
         mine, theirs = self.encode(*values), bytes(self._serialize(msg))
-        if len(mine) != len(theirs) or any(mine[a:b] != theirs[a:b] for a, b in self._significant):
+        if len(mine) > len(theirs) or any(mine[a:b] != theirs[a:b] for a, b in self._significant):
             raise RuntimeError(f"CDR template of {self._type.__name__}: encoding differs from serialize_message")
         back = self.decode(self.encode(*values))
         if back is None or [list(b) if n else b for b, n in zip(back, self._counts)] != values:
@@ -330,7 +336,7 @@ class CdrTemplate:
     def decode(self, data: bytes) -> list | None:
         """The numbers of a serialized message (tuples for arrays), or None when its
         layout (length, strings, sequence lengths) is not the template's."""
-        if len(data) != self._length:
+        if not self._length <= len(data) <= self._length + 8:   # + trailing padding (see __init__)
             return None
         for a, b, ref in self._fixed:
             if data[a:b] != ref:

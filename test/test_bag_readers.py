@@ -1,0 +1,115 @@
+"""Every bag opens in rosbags (an independent pure-Python reader) with the values the
+project's reader (mcap + mcap_ros2) decodes: the lockstep topics' CDR templates, and the
+bag of a real graph run, every topic, every message."""
+from __future__ import annotations
+
+import os
+import random
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pusupu_bringup import bag
+from pusupu_bringup.recorder import message_definition
+from pusupu_common import lockstep as ls
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
+from two_readers import assert_bags_read_alike, assert_same, rosbags_messages  # noqa: E402
+
+
+def _typestore_with(type_names):
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for name in type_names:
+        if name.startswith("pusupu_msgs/"):
+            store.register(get_types_from_msg(message_definition(name).split("\n" + "=" * 80)[0], name))
+    return store
+
+
+def _values(template, fields, rnd):
+    out = []
+    for f in fields:
+        cur = template
+        for p in f.split("."):
+            cur = getattr(cur, p)
+        if isinstance(cur, bool):
+            out.append(rnd.random() < 0.5)
+        elif isinstance(cur, int):
+            out.append(rnd.randrange(0, 3) if f in ("mode", "method") else rnd.randrange(0, 10**6))
+        elif isinstance(cur, float):
+            out.append(rnd.uniform(-1e6, 1e6))
+        else:
+            out.append([rnd.uniform(-1e6, 1e6) for _ in range(len(cur))])
+    return out
+
+
+def test_lockstep_templates_decode_in_rosbags():
+    """What each lockstep publisher sends (CdrTemplate bytes) must be a CDR message of
+    exactly its size: rosbags refuses more than 3 trailing bytes, and the slider reference
+    (JointState with an empty effort) used to carry rmw_fastrtps's 4 bytes of estimate."""
+    from mcap_ros2.decoder import DecoderFactory
+    from mcap.records import Schema
+    store = _typestore_with(ls.TOPIC_TYPES.values())
+    factory = DecoderFactory()
+    rnd = random.Random(11)
+    numeric = {
+        ls.TOPIC_JOINT_STATES: ["position", "velocity", "effort"],
+        ls.TOPIC_SLIDER_REFERENCE: ["position", "velocity"],
+        ls.TOPIC_LOAD_CELL: ["wrench.force.z"],
+        ls.TOPIC_PLATFORM_POSE: ["pose.position.x", "pose.orientation.w"],
+        ls.TOPIC_FORCE_SETPOINT: ["step", "method", "branch_force", "generalized_force"],
+        ls.TOPIC_PMAC_COMMAND: ["step", "mode", "command"],
+        ls.TOPIC_DSP_COMMAND: ["step", "mode", "command"],
+        ls.TOPIC_PMAC_STATE: ["step", "reference", "measured", "error", "output", "saturated"],
+        ls.TOPIC_DSP_STATE: ["step", "reference", "measured", "error", "output", "saturated"],
+    }
+    for topic, extra in numeric.items():
+        type_name = ls.TOPIC_TYPES[topic]
+        template = ls.layout_of(topic, controller="fofpid")
+        fields = [*ls.STAMP_FIELDS, *extra]
+        tpl = ls.CdrTemplate(template, fields)
+        schema = Schema(id=1, name=type_name, encoding="ros2msg", data=message_definition(type_name).encode())
+        decode = factory.decoder_for("cdr", schema)
+        for _ in range(5):
+            data = tpl.encode(*_values(template, fields, rnd))
+            assert len(data) % 4 == 0 or topic in (ls.TOPIC_PMAC_STATE, ls.TOPIC_DSP_STATE), (topic, len(data))
+            theirs = store.deserialize_cdr(data, type_name)          # raises on a size mismatch
+            assert_same(decode(data), theirs, topic)
+            assert tpl.decode(data) is not None
+
+
+TINY = {
+    "kind": "robot", "description": "bag readers test: 0.12 s", "control_rate_hz": 1000, "settle_s": 0.02,
+    "geometry": "default", "distribution": "wls", "redundant": True,
+    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.1],
+                   "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.005, 0.0, 0.30, 0.0, 0.0, 0.0]]},
+    "load_cell": {"noise_std_N": 0.5, "seed": 3},
+}
+
+
+@pytest.mark.slow
+def test_graph_run_bag_reads_alike_in_mcap_and_rosbags(tmp_path, ros_env):
+    """A real (short) graph run; its bag read by mcap + mcap_ros2 (the project's reader,
+    strict), mcap's seeking reader and rosbags: the same messages with the same values,
+    on every topic."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(TINY))
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "pusupu_bringup.cli", "run", "--no-progress", "--scenario", str(path),
+                        "--set", "pmac.state_every_n_steps=1", "--out", str(out)],
+                       capture_output=True, text=True, timeout=240, env=os.environ.copy())
+    assert r.returncode == 0, r.stderr[-3000:]
+    ours = bag.read_bag(out / "bag")
+    assert set(ours) == set(ls.TOPIC_TYPES)                     # every topic has messages
+    theirs = rosbags_messages(out / "bag")
+    n = assert_bags_read_alike(ours, theirs)
+    with open(out / "bag" / "bag_0.mcap", "rb") as f:
+        seeking = list(make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages())
+    assert n == len(seeking) == bag.read_metadata(out / "bag")["message_count"]
+    steps = len(ours[ls.TOPIC_JOINT_STATES])
+    assert steps == 121 and len(ours[ls.TOPIC_SLIDER_REFERENCE]) == steps
