@@ -66,12 +66,12 @@ def test_lockstep_templates_decode_in_rosbags():
         ls.TOPIC_PMAC_STATE: ["step", "reference", "measured", "error", "output", "saturated"],
         ls.TOPIC_DSP_STATE: ["step", "reference", "measured", "error", "output", "saturated"],
     }
-    for topic, extra in numeric.items():
+    for sid, (topic, extra) in enumerate(numeric.items(), start=1):
         type_name = ls.TOPIC_TYPES[topic]
         template = ls.layout_of(topic, controller="fofpid")
         fields = [*ls.STAMP_FIELDS, *extra]
         tpl = ls.CdrTemplate(template, fields)
-        schema = Schema(id=1, name=type_name, encoding="ros2msg", data=message_definition(type_name).encode())
+        schema = Schema(id=sid, name=type_name, encoding="ros2msg", data=message_definition(type_name).encode())
         decode = factory.decoder_for("cdr", schema)
         for _ in range(5):
             data = tpl.encode(*_values(template, fields, rnd))

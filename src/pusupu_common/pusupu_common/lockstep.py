@@ -230,9 +230,9 @@ def _cdr_layout(msg, prefix: str, pos: int, numbers: dict, fixed: list) -> int:
                     pos = end
             elif inner in _PRIMITIVES:
                 size = _struct.calcsize(_PRIMITIVES[inner])
-                if n:
-                    pos = _align(pos, size)
-                numbers[path] = (pos + 4, _PRIMITIVES[inner], n)
+                if n:           # no alignment for zero elements (CDR); an empty array has
+                    pos = _align(pos, size)      # no numbers (count 0 would read as a scalar)
+                    numbers[path] = (pos + 4, _PRIMITIVES[inner], n)
                 pos += size * n
             else:
                 raise InputError("CDR template field", path, "primitive, string or arrays of them")
