@@ -101,7 +101,7 @@ def test_graph_run_bag_reads_alike_in_mcap_and_rosbags(tmp_path, ros_env):
     path.write_text(yaml.safe_dump(TINY))
     out = tmp_path / "run"
     r = subprocess.run([sys.executable, "-m", "pusupu_bringup.cli", "run", "--no-progress", "--scenario", str(path),
-                        "--set", "pmac.state_every_n_steps=1", "--out", str(out)],
+                        "--out", str(out)],
                        capture_output=True, text=True, timeout=240, env=os.environ.copy())
     assert r.returncode == 0, r.stderr[-3000:]
     ours = bag.read_bag(out / "bag")

@@ -354,6 +354,7 @@ class BagWriter:
         flush_period_s: wall-clock period after which a non-empty chunk is closed and
             written (bounds what a crash can lose); ``0`` closes one per write.
         custom_data: string key-values for ``metadata.yaml``'s ``custom_data``.
+        mcap_name: the MCAP file's name (default ``<bag_dir name>_0.mcap``).
 
     Use: ``add_topic`` once per topic, ``write`` per message, ``close`` at the end (or
     as a context manager).
@@ -362,7 +363,7 @@ class BagWriter:
     def __init__(self, bag_dir: str | Path, *, compression: str = "zstd",
                  chunk_size_bytes: int = DEFAULT_CHUNK_SIZE_BYTES,
                  flush_period_s: float = DEFAULT_FLUSH_PERIOD_S,
-                 custom_data: Mapping[str, str] | None = None):
+                 custom_data: Mapping[str, str] | None = None, mcap_name: str | None = None):
         if compression not in _COMPRESSIONS:
             raise InputError("compression", compression, "one of " + ", ".join(_COMPRESSIONS))
         if isinstance(chunk_size_bytes, bool) or not isinstance(chunk_size_bytes, int) or chunk_size_bytes < 1:
@@ -374,7 +375,9 @@ class BagWriter:
             raise InputError("bag directory", str(self.path), "a path that does not exist yet (or an empty directory)")
         self.path.mkdir(parents=True, exist_ok=True)
         self.compression = compression
-        self.mcap_name = f"{self.path.name}_0.mcap"
+        self.mcap_name = mcap_name or f"{self.path.name}_0.mcap"
+        if Path(self.mcap_name).name != self.mcap_name or not self.mcap_name.endswith(".mcap"):
+            raise InputError("mcap_name", self.mcap_name, "a file name ending in .mcap, no folders")
         self.mcap_path = self.path / self.mcap_name
         self._custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self._flush_period_s = float(flush_period_s)
@@ -395,9 +398,11 @@ class BagWriter:
 
     # -- topics
     def add_topic(self, topic: str, type_name: str, offered_qos_profiles: list | None = None,
-                  definition_dirs: Iterable[Path] | None = None) -> TopicInfo:
+                  definition_dirs: Iterable[Path] | None = None, definition: str | None = None,
+                  type_description_hash: str | None = None) -> TopicInfo:
         """Register a topic (channel) and, once per type, its schema. Idempotent for the
-        same (topic, type); a topic with a second type is refused."""
+        same (topic, type); a topic with a second type is refused. ``definition`` and
+        ``type_description_hash`` (a copied bag's own) replace the installed ones."""
         self._check_open()
         if topic in self._topics:
             info = self._topics[topic]
@@ -407,10 +412,10 @@ class BagWriter:
         pkg, name = _split_type(type_name)
         full = f"{pkg}/msg/{name}"
         if full not in self._schemas:
-            text = message_definition(full, definition_dirs)
+            text = message_definition(full, definition_dirs) if definition is None else definition
             self._schemas[full] = self._writer.register_schema(full, "ros2msg", text.encode())
         qos = list(offered_qos_profiles) if offered_qos_profiles is not None else [offered_qos()]
-        thash = type_hash(full, definition_dirs)
+        thash = type_hash(full, definition_dirs) if type_description_hash is None else type_description_hash
         channel_id = self._writer.register_channel(
             topic, SERIALIZATION_FORMAT, self._schemas[full],
             metadata={"offered_qos_profiles": _yaml_dump(qos),
