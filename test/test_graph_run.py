@@ -293,7 +293,7 @@ def test_killed_node_is_reported_and_bag_readable(tmp_path, graph, procs, victim
     assert all(c is not None for c in s["nodes"].values())          # every child stopped
     assert s["fault"]["sim_time_s"] * 1e9 >= killed_at_ns - 1e6
     # the bag: readable up to the fault (closed properly unless the recorder was the victim)
-    contents = bag.read_bag_contents(out / "bag")
+    contents = bag.read_bag_contents(out / "bag", recover=True)    # a killed recorder: what is intact
     n = len(contents.messages.get(ls.TOPIC_JOINT_STATES, []))
     if victim == "recorder":
         assert contents.truncated or n >= 0     # cut at the last flushed chunk (1 s period)

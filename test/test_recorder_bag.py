@@ -1,15 +1,6 @@
 """Bag writer + reader: what rosbag2/MCAP writes, read back by the mcap library and its
-ROS 2 decoder; crash safety (SIGKILL) up to the last flushed chunk; and (slow) the real
-graph: talker at 1 kHz + recorder node under the supervisor, published == recorded."""
+ROS 2 decoder. Crashed and truncated bags: test_bag_damage.py."""
 from __future__ import annotations
-
-import json
-import os
-import signal
-import subprocess
-import sys
-import time
-from pathlib import Path
 
 import pytest
 import yaml
@@ -21,8 +12,6 @@ from sensor_msgs.msg import JointState
 from pusupu_bringup import bag
 from pusupu_bringup.recorder import BagWriter, message_definition
 from pusupu_common.validation import InputError
-
-HELPERS = Path(__file__).resolve().parent / "helpers"
 
 
 def _js(k: int) -> JointState:
@@ -104,44 +93,6 @@ def test_refuses_bad_input(tmp_path):
     w.close()
     with pytest.raises(InputError):           # existing, non-empty directory
         BagWriter(tmp_path / "b")
-
-
-def test_sigkill_leaves_flushed_chunks_readable(tmp_path):
-    d = tmp_path / "crash"
-    every, total = 300, 1000
-    p = subprocess.Popen([sys.executable, str(HELPERS / "bag_crash_writer.py"), str(d), str(total), str(every)],
-                         stdout=subprocess.PIPE, text=True, start_new_session=True)
-    try:
-        flushed = 0
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline:
-            line = p.stdout.readline().strip()
-            if line.startswith("flushed"):
-                flushed = int(line.split()[1])
-            if line == "done" or not line:
-                break
-        assert line == "done", f"writer stopped early ({line!r})"
-    finally:
-        os.kill(p.pid, signal.SIGKILL)
-        p.wait(timeout=5)
-    assert p.returncode == -signal.SIGKILL
-    assert flushed == (total // every) * every == 900
-    mcap_path = d / "crash_0.mcap"
-    assert not bag.has_summary(mcap_path)
-    # plain mcap non-seeking read: every flushed message, then EndOfFile at the cut
-    from mcap.exceptions import EndOfFile
-    from mcap.reader import NonSeekingReader
-    got = []
-    with open(mcap_path, "rb") as f:
-        with pytest.raises(EndOfFile):
-            for _, _, m in NonSeekingReader(f).iter_messages(log_time_order=False):
-                got.append(m.log_time)
-    assert got == [k * 1_000_000 for k in range(flushed)]
-    contents = bag.read_bag_contents(d)
-    assert contents.truncated and contents.counts() == {"/joint_states": flushed}
-    assert list(contents.messages["/joint_states"][-1][1].position) == [flushed - 1.0, -(flushed - 1.0)]
-    # metadata.yaml was rewritten at the last flush
-    assert bag.read_metadata(d)["message_count"] == flushed
 
 
 def test_metadata_yaml_is_what_the_pure_python_dumper_writes(tmp_path):

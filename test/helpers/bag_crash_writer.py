@@ -23,6 +23,10 @@ def main() -> None:
         m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
         m.name = ["a", "b"]
         m.position = [float(k), -float(k)]
+        # no empty float64 arrays: for those serialize_message returns rmw's size estimate,
+        # bytes past the CDR message that strict readers (rosbags) refuse
+        m.velocity = [0.5, 0.25]
+        m.effort = [1.0, 2.0]
         w.write("/joint_states", serialize_message(m), k * 1_000_000)
         if (k + 1) % every == 0:
             w.flush()

@@ -103,16 +103,21 @@ _MSG = struct.Struct("<HIQQ")
 
 def _chunk_records(chunk: Chunk) -> list:
     """Schemas, channels and messages of a chunk; raises ValueError when it is damaged."""
-    if chunk.compression == "zstd":
-        import zstandard
-        data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
-    elif chunk.compression == "lz4":
-        import lz4.frame
-        data = lz4.frame.decompress(chunk.data)
-    elif chunk.compression == "":
-        data = chunk.data
-    else:
-        raise ValueError(f"unknown chunk compression {chunk.compression!r}")
+    try:
+        if chunk.compression == "zstd":
+            import zstandard
+            data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+        elif chunk.compression == "lz4":
+            import lz4.frame
+            data = lz4.frame.decompress(chunk.data)
+        elif chunk.compression == "":
+            data = chunk.data
+        else:
+            raise ValueError(f"unknown chunk compression {chunk.compression!r}")
+    except ValueError:
+        raise
+    except Exception as exc:         # zstandard.ZstdError, lz4's RuntimeError: damaged data
+        raise ValueError(f"{chunk.compression} data does not decompress ({type(exc).__name__}: {exc})") from None
     if len(data) != chunk.uncompressed_size:
         raise ValueError(f"uncompressed size {len(data)} != the recorded {chunk.uncompressed_size}")
     if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
@@ -136,6 +141,26 @@ def _chunk_records(chunk: Chunk) -> list:
             out.append((Schema if opcode == Opcode.SCHEMA else Channel).read(stream))
         pos = body + length
     return out
+
+
+def _check_framing(path: Path, data: bytes) -> None:
+    """Walk the record headers to the footer and the closing magic (no parsing)."""
+    n, pos = len(data), 8
+    while True:
+        if pos + 9 > n:
+            problem = ("the file ends without a footer (cut short, or its writer was killed)" if pos == n
+                       else f"only {n - pos} bytes are left where a record header needs 9")
+            raise BagDamagedError(path, pos, "end of file" if pos == n else "record header", problem)
+        opcode, length = _HEAD.unpack_from(data, pos)
+        if length > n - pos - 9:
+            raise BagDamagedError(path, pos, _name(opcode),
+                                  f"its body needs {length} bytes, the file has {n - pos - 9} after its header")
+        pos += 9 + length
+        if opcode == Opcode.FOOTER:
+            if data[pos:pos + 8] != MCAP_MAGIC:
+                raise BagDamagedError(path, pos, "closing magic",
+                                      f"{n - pos} bytes where the 8-byte closing MCAP magic belongs")
+            return
 
 
 _PARSE_ERRORS = (McapError, struct.error, ValueError, UnicodeDecodeError, MemoryError)
@@ -169,6 +194,8 @@ def scan_mcap(path: str | Path, report: ScanReport | None = None, recover: bool 
             raise err
         report.damage = err
 
+    if not recover:        # cheap framing pass first: a cut file fails before any message is decoded
+        _check_framing(path, data)
     pos = 8
     while True:
         if pos == n:
