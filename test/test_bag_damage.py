@@ -102,7 +102,7 @@ def test_truncated_at_every_offset(tmp_path):
         assert got.truncated and got.damage[0].offset == err.offset and str(cut) in got.error
         # exactly the messages of the chunks that end before the cut, values intact
         want = sum(k for end, k in per_chunk if end <= n)
-        assert sum(got.counts().values()) == want, (n, got.counts(), want)
+        assert sum(got.counts().values()) == want == err.intact_messages, (n, got.counts(), want)
         assert _positions(got) == all_positions[:len(_positions(got))]
 
 

@@ -195,7 +195,13 @@ def scan_mcap(path: str | Path, report: ScanReport | None = None, recover: bool 
         report.damage = err
 
     if not recover:        # cheap framing pass first: a cut file fails before any message is decoded
-        _check_framing(path, data)
+        try:
+            _check_framing(path, data)
+        except BagDamagedError as err:
+            probe = ScanReport(path)                 # the first damage, with the intact count
+            for _ in scan_mcap(path, probe, recover=True):
+                pass
+            raise (probe.damage or err) from None
     pos = 8
     while True:
         if pos == n:
