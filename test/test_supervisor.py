@@ -136,7 +136,7 @@ def test_sigkilled_recorder_is_reported_and_bag_readable(tmp_path, ros_env, supe
         sup._raise_if_died()
     assert sup.stop()["talker"] == 0
 
-    assert not bag.has_summary(bag_dir / "bag_0.mcap")
+    assert bag.has_summary(bag_dir / "bag_0.mcap")      # finished after every chunk (recorder.py)
     contents = bag.read_bag_contents(bag_dir)
     js = contents.messages["/joint_states"]
     # every message up to the last flushed chunk, contiguous from the first tick
