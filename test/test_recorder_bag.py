@@ -107,3 +107,51 @@ def test_metadata_yaml_is_what_the_pure_python_dumper_writes(tmp_path):
     text = (d / "metadata.yaml").read_text()
     data = yaml.safe_load(text)
     assert _yaml_dump(data) == yaml.dump(data, Dumper=yaml.SafeDumper, sort_keys=False) == text
+
+
+def test_finished_bag_is_what_mcap_writer_writes_and_complete_after_every_flush(tmp_path):
+    """The recorder rewrites a summary + footer after each chunk it writes (crash safety);
+    after each flush a copy of the file is a finished MCAP with the messages so far, and
+    the closed file is byte for byte what mcap's own Writer writes for the same calls."""
+    import io
+    from mcap.reader import NonSeekingReader
+    from mcap.writer import CompressionType, Writer
+    from pusupu_bringup.recorder import LIBRARY
+    d = tmp_path / "roll"
+    flush_at = {0, 37, 38, 120, 299}
+    w = BagWriter(d, chunk_size_bytes=2048, flush_period_s=1e9)
+    w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+    w.add_topic("/distribution", "pusupu_msgs/msg/ForceDistribution")
+    sent = []
+    for k in range(300):
+        data = serialize_message(_js(k))
+        w.write("/joint_states", data, k * 1_000_000)
+        sent.append(data)
+        if k in flush_at:
+            w.flush()
+            snapshot = (d / "roll_0.mcap").read_bytes()     # the writer is idle here
+            r = make_reader(io.BytesIO(snapshot))
+            assert r.get_summary().statistics.message_count == k + 1
+            assert sum(1 for _ in NonSeekingReader(io.BytesIO(snapshot), validate_crcs=True).iter_messages()) == k + 1
+    w.close()
+    final = (d / "roll_0.mcap").read_bytes()
+
+    r = make_reader(io.BytesIO(final))
+    summ = r.get_summary()
+    (meta,) = list(r.iter_metadata())
+    out = io.BytesIO()
+    ref = Writer(out, chunk_size=2048, compression=CompressionType.ZSTD)
+    ref.start(profile="ros2", library=LIBRARY)
+    registered = set()
+    for ch in sorted(summ.channels.values(), key=lambda c: c.id):     # add_topic's order
+        s = summ.schemas[ch.schema_id]
+        if s.id not in registered:
+            registered.add(ref.register_schema(s.name, s.encoding, s.data))
+        ref.register_channel(ch.topic, ch.message_encoding, ch.schema_id, ch.metadata)
+    for k, data in enumerate(sent):
+        ref.add_message(1, k * 1_000_000, data, k * 1_000_000, k)
+        if k in flush_at:
+            ref.flush()
+    ref.add_metadata(meta.name, meta.metadata)
+    ref.finish()
+    assert out.getvalue() == final

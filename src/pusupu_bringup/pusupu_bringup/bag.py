@@ -15,6 +15,8 @@ Helpers turn message streams into numpy arrays by header stamp (seconds).
 
 from __future__ import annotations
 
+import mmap
+import os
 import struct
 import zlib
 from dataclasses import dataclass, field
@@ -177,14 +179,28 @@ def scan_mcap(path: str | Path, report: ScanReport | None = None, recover: bool 
     refused in both modes (nothing in it can be read)."""
     path = Path(path)
     report = report if report is not None else ScanReport(path)
-    data = path.read_bytes()
+    with open(path, "rb") as fh:
+        n = os.fstat(fh.fileno()).st_size
+        # mapped, not read: a long run's bag need not fit in memory
+        data = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) if n else b""
+    try:
+        view = memoryview(data)
+        try:
+            yield from _scan(path, data, view, report, recover)
+        finally:
+            view.release()
+    finally:
+        if n:
+            data.close()
+
+
+def _scan(path: Path, data, view: memoryview, report: ScanReport, recover: bool) -> Iterator[Any]:
     n = report.size = len(data)
     if data[:8] != MCAP_MAGIC:
         what = "the file is empty" if n == 0 else (
-            "the file ends inside the MCAP magic" if MCAP_MAGIC.startswith(data) else
+            "the file ends inside the MCAP magic" if MCAP_MAGIC.startswith(bytes(data[:8])) else
             "it does not start with the MCAP magic: not an MCAP file")
         raise BagDamagedError(path, 0, "magic", what)
-    view = memoryview(data)
     seen_schemas: set[int] = set()
     seen_channels: set[int] = set()
 
@@ -247,7 +263,7 @@ def scan_mcap(path: str | Path, report: ScanReport | None = None, recover: bool 
         if opcode == Opcode.DATA_END:
             report.data_end = True
         if opcode == Opcode.FOOTER:
-            if bytes(view[pos:pos + 8]) != MCAP_MAGIC:
+            if data[pos:pos + 8] != MCAP_MAGIC:
                 damaged(pos, "closing magic", f"{n - pos} bytes where the 8-byte closing MCAP magic belongs")
                 return
             report.footer = True
