@@ -178,10 +178,10 @@ class StepJoiner:
 # nested message objects) ~18 us more than taking its bytes (measured with two
 # processes on this machine). Every lockstep topic has a fixed layout per run (the
 # same strings and array lengths every step), so a node can serialize once and patch
-# only the numbers: :class:`CdrTemplate`. The bytes are those rclpy would produce
-# (checked at construction against ``serialize_message`` with random numbers, and by
-# the tests); a message whose layout differs from the template is decoded the normal
-# way.
+# only the numbers: :class:`CdrTemplate`. The bytes are the CDR message rclpy would
+# publish (checked at construction against ``serialize_message`` with random numbers,
+# and by the tests, rosbags included); a message whose layout differs from the template
+# is decoded the normal way.
 
 import random as _random
 import struct as _struct
