@@ -86,8 +86,9 @@ def test_truncated_at_every_offset(tmp_path):
     all_positions = _positions(full)
 
     cut = tmp_path / "cut.mcap"
-    for n in range(len(data)):
-        cut.write_bytes(data[:n])
+    cut.write_bytes(data)
+    for n in reversed(range(len(data))):        # every length, each cut from the one before
+        os.truncate(cut, n)
         with pytest.raises(bag.BagDamagedError) as info:
             bag.read_bag(cut)
         err = info.value

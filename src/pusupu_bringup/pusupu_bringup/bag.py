@@ -285,6 +285,21 @@ class BagContents:
         return {t: len(m) for t, m in self.messages.items()}
 
 
+_DECODERS: dict[tuple, Any] = {}
+
+
+def _decoder(message_encoding: str, schema: Schema | None):
+    """mcap_ros2's decoder for a schema, built once per definition text (building one
+    parses the definitions; mcap_ros2 caches per schema id, which is per file)."""
+    if schema is None:
+        return None
+    key = (message_encoding, schema.encoding, schema.name, bytes(schema.data))
+    dec = _DECODERS.get(key)
+    if dec is None:
+        dec = _DECODERS[key] = DecoderFactory().decoder_for(message_encoding, schema)
+    return dec
+
+
 def iter_bag(path: str | Path, topics: Iterable[str] | None = None,
              contents: BagContents | None = None, recover: bool = False) -> Iterator[tuple[str, int, Any]]:
     """Yield ``(topic, log_time_ns, decoded_msg)`` in file order. A damaged file raises
@@ -292,7 +307,6 @@ def iter_bag(path: str | Path, topics: Iterable[str] | None = None,
     ``recover=True`` the intact messages are yielded and the damage recorded in
     ``contents`` when given."""
     wanted = None if topics is None else set(topics)
-    factory = DecoderFactory()
     for f in mcap_files(path):
         report = ScanReport(f)
         schemas: dict[int, Schema] = {}
@@ -312,7 +326,7 @@ def iter_bag(path: str | Path, topics: Iterable[str] | None = None,
                 dec = decoders.get(channel.id)
                 if dec is None:
                     schema = schemas.get(channel.schema_id)
-                    dec = factory.decoder_for(channel.message_encoding, schema)
+                    dec = _decoder(channel.message_encoding, schema)
                     if dec is None:
                         raise InputError(f"encoding of topic {channel.topic}", channel.message_encoding,
                                          "cdr with a ros2msg schema")
