@@ -155,3 +155,21 @@ def test_finished_bag_is_what_mcap_writer_writes_and_complete_after_every_flush(
     ref.add_metadata(meta.name, meta.metadata)
     ref.finish()
     assert out.getvalue() == final
+
+
+def test_metadata_yaml_follows_every_chunk_written(tmp_path):
+    """A chunk closed because it is full goes to the file with its trailer, and
+    metadata.yaml then has the file's counts (what a crash right after would leave)."""
+    d = tmp_path / "full_chunks"
+    w = BagWriter(d, chunk_size_bytes=1024, flush_period_s=1e9)
+    w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+    checked = 0
+    for k in range(200):
+        w.write("/joint_states", serialize_message(_js(k)), k * 1_000_000)
+        with open(d / "full_chunks_0.mcap", "rb") as f:
+            in_file = make_reader(f).get_summary().statistics.message_count
+        if in_file == k + 1:                     # a chunk was just written
+            assert bag.read_metadata(d)["message_count"] == in_file
+            checked += 1
+    w.close()
+    assert checked > 5

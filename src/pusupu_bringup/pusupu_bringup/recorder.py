@@ -459,6 +459,7 @@ class BagWriter:
             self._t_max = log_time_ns
         if self._stream.pending:          # the chunk was full and is closed: to the file
             self._commit()
+            self._write_metadata()        # the counts of the file as it now is
         if time.monotonic() - self._last_flush >= self._flush_period_s:
             self.flush()
 
