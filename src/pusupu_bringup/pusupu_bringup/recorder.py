@@ -22,11 +22,14 @@ Decisions (documented here, see also the recorder node):
 * Chunk size: 768 KiB uncompressed by default (the mcap C++ writer's default, which
   rosbag2 uses). A chunk is also closed every ``flush_period_s`` seconds of wall time
   (default 1 s) when it holds any message, so a crash loses at most that much.
-* Crash safety: chunks go to the OS with one unbuffered ``write`` the moment they are
-  closed (no user-space buffer holds half a chunk), and ``metadata.yaml`` is rewritten
-  (atomically) after every flush with the counts so far. After a SIGKILL the file has
-  no summary, but a linear (non-seeking) MCAP read returns every message of every
-  complete chunk; :func:`pusupu_bringup.bag.read_bag` does that tolerantly.
+* Crash safety: every closed chunk is written at once together with a summary section
+  and footer for everything so far (:class:`_RollingFile`), which the next chunk
+  overwrites; ``metadata.yaml`` is rewritten (atomically) after every flush with the
+  counts so far. A recorder killed between two writes leaves a finished MCAP file that
+  every reader (mcap seeking or not, rosbags, ``ros2 bag``) opens, holding every message
+  of every closed chunk; killed during a write, the file ends in a cut chunk, which
+  :func:`pusupu_bringup.bag.read_bag` reports (``recover=True`` reads the rest) and
+  ``pusupu bag repair`` mends.
 * ``close()`` closes the last chunk, writes the ``rosbag2`` metadata record, the summary
   (schemas, channels, statistics, chunk indexes) and the footer, then the final
   ``metadata.yaml``.
@@ -34,6 +37,8 @@ Decisions (documented here, see also the recorder node):
 
 from __future__ import annotations
 
+import copy
+import io
 import json
 import os
 import re
@@ -46,6 +51,7 @@ from typing import Iterable, Mapping
 import struct
 
 import yaml
+from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
@@ -183,7 +189,7 @@ def offered_qos(reliability: str = "reliable", durability: str = "volatile",
 # --------------------------------------------------------------------------- the writer
 
 # libyaml's emitter when PyYAML has it: the same YAML as the pure-Python one for these
-# plain mappings (test/test_recorder_bag.py), ~20x faster; metadata.yaml is rewritten at
+# plain mappings (pusupu_bringup/test/test_recorder_bag.py), ~20x faster; metadata.yaml is rewritten at
 # every flush, and the pure-Python dump took ~40 ms of the recorder's time per flush.
 _YAML_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
@@ -239,31 +245,80 @@ class _FastWriter(Writer):
             self._Writer__finalize_chunk()
 
 
-class _DirectFile:
-    """Unbuffered output for ``mcap.writer.Writer``: each record batch the writer emits
-    (a whole chunk with its message indexes, at once) reaches the OS in one ``write``,
-    so a killed process never leaves part of a chunk in a user-space buffer."""
+class _RollingFile:
+    """Output for ``mcap.writer.Writer`` that keeps the file a complete MCAP file after
+    every commit: the writer's records collect in memory; :meth:`commit` writes them,
+    followed by a summary section and footer for everything written so far (the
+    *trailer*), in one ``pwrite`` at the end of the data; the next commit writes over
+    that trailer. So a recorder killed between two commits leaves a file that every
+    reader opens as a finished one (seeking with its summary, or linearly to the footer);
+    only the messages of the chunk in progress are lost. The final commit (``close``) is
+    the writer's own last chunk, summary and footer: the file is byte for byte what
+    ``mcap.writer.Writer`` writes to a plain stream."""
 
     def __init__(self, path: Path):
-        self._f = open(path, "xb", buffering=0)
-        self._pos = 0
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        self._pos = 0                 # bytes of data committed; the trailer follows them
+        self._end = 0                 # length of the file
+        self._pending = bytearray()
 
     def write(self, data) -> int:
-        view = memoryview(data)
-        while view.nbytes:
-            n = self._f.write(view)
-            view = view[n:]
-        self._pos += len(data)
+        self._pending += data
         return len(data)
 
     def tell(self) -> int:
-        return self._pos
+        return self._pos + len(self._pending)
 
     def flush(self) -> None:
         pass
 
+    @property
+    def pending(self) -> int:
+        return len(self._pending)
+
+    def commit(self, trailer: bytes = b"") -> None:
+        out = memoryview(bytes(self._pending) + trailer)
+        at = self._pos
+        while out.nbytes:
+            n = os.pwrite(self._fd, out, at)
+            out, at = out[n:], at + n
+        self._end = max(self._end, at)
+        self._pos += len(self._pending)
+        self._pending.clear()
+
     def close(self) -> None:
-        self._f.close()
+        self.commit()
+        if self._end > self._pos:     # never the case (the end only grows), but be exact
+            os.ftruncate(self._fd, self._pos)
+        os.close(self._fd)
+
+
+class _TrailerStream(io.BytesIO):
+    """Collects what ``Writer.finish`` writes, at file offsets from ``start``."""
+
+    def __init__(self, start: int):
+        super().__init__()
+        self._start = start
+
+    def tell(self) -> int:
+        return self._start + super().tell()
+
+
+def _trailer(writer: Writer, start: int) -> bytes:
+    """DataEnd, summary section, footer and magic for what ``writer`` has written so far,
+    as ``finish`` would write them at offset ``start``, without changing the writer: a
+    shallow copy finishes into a scratch stream (no chunk in progress, its own record
+    builder and summary-offset list; schemas, channels, statistics and indexes are only
+    read)."""
+    clone = copy.copy(writer)
+    stream = _TrailerStream(start)
+    clone._Writer__stream = stream
+    clone._Writer__record_builder = RecordBuilder()
+    clone._Writer__summary_offsets = []
+    clone._Writer__chunk_builder = None
+    clone._Writer__should_close = False
+    clone.finish()
+    return stream.getvalue()
 
 
 @dataclass
@@ -299,6 +354,7 @@ class BagWriter:
         flush_period_s: wall-clock period after which a non-empty chunk is closed and
             written (bounds what a crash can lose); ``0`` closes one per write.
         custom_data: string key-values for ``metadata.yaml``'s ``custom_data``.
+        mcap_name: the MCAP file's name (default ``<bag_dir name>_0.mcap``).
 
     Use: ``add_topic`` once per topic, ``write`` per message, ``close`` at the end (or
     as a context manager).
@@ -307,7 +363,7 @@ class BagWriter:
     def __init__(self, bag_dir: str | Path, *, compression: str = "zstd",
                  chunk_size_bytes: int = DEFAULT_CHUNK_SIZE_BYTES,
                  flush_period_s: float = DEFAULT_FLUSH_PERIOD_S,
-                 custom_data: Mapping[str, str] | None = None):
+                 custom_data: Mapping[str, str] | None = None, mcap_name: str | None = None):
         if compression not in _COMPRESSIONS:
             raise InputError("compression", compression, "one of " + ", ".join(_COMPRESSIONS))
         if isinstance(chunk_size_bytes, bool) or not isinstance(chunk_size_bytes, int) or chunk_size_bytes < 1:
@@ -319,14 +375,17 @@ class BagWriter:
             raise InputError("bag directory", str(self.path), "a path that does not exist yet (or an empty directory)")
         self.path.mkdir(parents=True, exist_ok=True)
         self.compression = compression
-        self.mcap_name = f"{self.path.name}_0.mcap"
+        self.mcap_name = mcap_name or f"{self.path.name}_0.mcap"
+        if Path(self.mcap_name).name != self.mcap_name or not self.mcap_name.endswith(".mcap"):
+            raise InputError("mcap_name", self.mcap_name, "a file name ending in .mcap, no folders")
         self.mcap_path = self.path / self.mcap_name
         self._custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self._flush_period_s = float(flush_period_s)
-        self._stream = _DirectFile(self.mcap_path)
+        self._stream = _RollingFile(self.mcap_path)
         self._writer = _FastWriter(self._stream, chunk_size=chunk_size_bytes,
-                              compression=_COMPRESSIONS[compression])
+                                   compression=_COMPRESSIONS[compression])
         self._writer.start(profile="ros2", library=LIBRARY)
+        self._commit()
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, TopicInfo] = {}
         self._t_min: int | None = None
@@ -339,9 +398,11 @@ class BagWriter:
 
     # -- topics
     def add_topic(self, topic: str, type_name: str, offered_qos_profiles: list | None = None,
-                  definition_dirs: Iterable[Path] | None = None) -> TopicInfo:
+                  definition_dirs: Iterable[Path] | None = None, definition: str | None = None,
+                  type_description_hash: str | None = None) -> TopicInfo:
         """Register a topic (channel) and, once per type, its schema. Idempotent for the
-        same (topic, type); a topic with a second type is refused."""
+        same (topic, type); a topic with a second type is refused. ``definition`` and
+        ``type_description_hash`` (a copied bag's own) replace the installed ones."""
         self._check_open()
         if topic in self._topics:
             info = self._topics[topic]
@@ -351,10 +412,10 @@ class BagWriter:
         pkg, name = _split_type(type_name)
         full = f"{pkg}/msg/{name}"
         if full not in self._schemas:
-            text = message_definition(full, definition_dirs)
+            text = message_definition(full, definition_dirs) if definition is None else definition
             self._schemas[full] = self._writer.register_schema(full, "ros2msg", text.encode())
         qos = list(offered_qos_profiles) if offered_qos_profiles is not None else [offered_qos()]
-        thash = type_hash(full, definition_dirs)
+        thash = type_hash(full, definition_dirs) if type_description_hash is None else type_description_hash
         channel_id = self._writer.register_channel(
             topic, SERIALIZATION_FORMAT, self._schemas[full],
             metadata={"offered_qos_profiles": _yaml_dump(qos),
@@ -396,8 +457,15 @@ class BagWriter:
             self._t_min = log_time_ns
         elif log_time_ns > self._t_max:
             self._t_max = log_time_ns
+        if self._stream.pending:          # the chunk was full and is closed: to the file
+            self._commit()
+            self._write_metadata()        # the counts of the file as it now is
         if time.monotonic() - self._last_flush >= self._flush_period_s:
             self.flush()
+
+    def _commit(self) -> None:
+        """Write the closed chunks with a fresh trailer (see :class:`_RollingFile`)."""
+        self._stream.commit(_trailer(self._writer, self._stream.tell()))
 
     def maybe_flush(self) -> bool:
         """Flush when ``flush_period_s`` of wall time has passed with messages pending."""
@@ -412,6 +480,8 @@ class BagWriter:
         """Close the chunk in progress, hand it to the OS, rewrite ``metadata.yaml``."""
         self._check_open()
         self._writer.flush()
+        if self._stream.pending:
+            self._commit()
         self._unflushed = 0
         self._last_flush = time.monotonic()
         self._write_metadata()

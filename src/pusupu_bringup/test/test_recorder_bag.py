@@ -1,15 +1,7 @@
 """Bag writer + reader: what rosbag2/MCAP writes, read back by the mcap library and its
-ROS 2 decoder; crash safety (SIGKILL) up to the last flushed chunk. The recorder node in
-a real graph (published == recorded) is tested in the repository's test/test_supervisor.py."""
+ROS 2 decoder. Crashed and truncated bags: test_bag_damage.py. The recorder node
+in a real graph (published == recorded) is tested in test/test_supervisor.py."""
 from __future__ import annotations
-
-import json
-import os
-import signal
-import subprocess
-import sys
-import time
-from pathlib import Path
 
 import pytest
 import yaml
@@ -21,8 +13,6 @@ from sensor_msgs.msg import JointState
 from pusupu_bringup import bag
 from pusupu_bringup.recorder import BagWriter, message_definition
 from pusupu_common.validation import InputError
-
-HELPERS = Path(__file__).resolve().parent / "helpers"
 
 
 def _js(k: int) -> JointState:
@@ -106,44 +96,6 @@ def test_refuses_bad_input(tmp_path):
         BagWriter(tmp_path / "b")
 
 
-def test_sigkill_leaves_flushed_chunks_readable(tmp_path):
-    d = tmp_path / "crash"
-    every, total = 300, 1000
-    p = subprocess.Popen([sys.executable, str(HELPERS / "bag_crash_writer.py"), str(d), str(total), str(every)],
-                         stdout=subprocess.PIPE, text=True, start_new_session=True)
-    try:
-        flushed = 0
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline:
-            line = p.stdout.readline().strip()
-            if line.startswith("flushed"):
-                flushed = int(line.split()[1])
-            if line == "done" or not line:
-                break
-        assert line == "done", f"writer stopped early ({line!r})"
-    finally:
-        os.kill(p.pid, signal.SIGKILL)
-        p.wait(timeout=5)
-    assert p.returncode == -signal.SIGKILL
-    assert flushed == (total // every) * every == 900
-    mcap_path = d / "crash_0.mcap"
-    assert not bag.has_summary(mcap_path)
-    # plain mcap non-seeking read: every flushed message, then EndOfFile at the cut
-    from mcap.exceptions import EndOfFile
-    from mcap.reader import NonSeekingReader
-    got = []
-    with open(mcap_path, "rb") as f:
-        with pytest.raises(EndOfFile):
-            for _, _, m in NonSeekingReader(f).iter_messages(log_time_order=False):
-                got.append(m.log_time)
-    assert got == [k * 1_000_000 for k in range(flushed)]
-    contents = bag.read_bag_contents(d)
-    assert contents.truncated and contents.counts() == {"/joint_states": flushed}
-    assert list(contents.messages["/joint_states"][-1][1].position) == [flushed - 1.0, -(flushed - 1.0)]
-    # metadata.yaml was rewritten at the last flush
-    assert bag.read_metadata(d)["message_count"] == flushed
-
-
 def test_metadata_yaml_is_what_the_pure_python_dumper_writes(tmp_path):
     # the writer dumps metadata.yaml with libyaml's emitter when PyYAML has it (faster);
     # for a real bag's metadata it must be the text of PyYAML's own SafeDumper
@@ -156,3 +108,69 @@ def test_metadata_yaml_is_what_the_pure_python_dumper_writes(tmp_path):
     text = (d / "metadata.yaml").read_text()
     data = yaml.safe_load(text)
     assert _yaml_dump(data) == yaml.dump(data, Dumper=yaml.SafeDumper, sort_keys=False) == text
+
+
+def test_finished_bag_is_what_mcap_writer_writes_and_complete_after_every_flush(tmp_path):
+    """The recorder rewrites a summary + footer after each chunk it writes (crash safety);
+    after each flush a copy of the file is a finished MCAP with the messages so far, and
+    the closed file is byte for byte what mcap's own Writer writes for the same calls."""
+    import io
+    from mcap.reader import NonSeekingReader
+    from mcap.writer import CompressionType, Writer
+    from pusupu_bringup.recorder import LIBRARY
+    d = tmp_path / "roll"
+    flush_at = {0, 37, 38, 120, 299}
+    w = BagWriter(d, chunk_size_bytes=2048, flush_period_s=1e9)
+    w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+    w.add_topic("/distribution", "pusupu_msgs/msg/ForceDistribution")
+    sent = []
+    for k in range(300):
+        data = serialize_message(_js(k))
+        w.write("/joint_states", data, k * 1_000_000)
+        sent.append(data)
+        if k in flush_at:
+            w.flush()
+            snapshot = (d / "roll_0.mcap").read_bytes()     # the writer is idle here
+            r = make_reader(io.BytesIO(snapshot))
+            assert r.get_summary().statistics.message_count == k + 1
+            assert sum(1 for _ in NonSeekingReader(io.BytesIO(snapshot), validate_crcs=True).iter_messages()) == k + 1
+    w.close()
+    final = (d / "roll_0.mcap").read_bytes()
+
+    r = make_reader(io.BytesIO(final))
+    summ = r.get_summary()
+    (meta,) = list(r.iter_metadata())
+    out = io.BytesIO()
+    ref = Writer(out, chunk_size=2048, compression=CompressionType.ZSTD)
+    ref.start(profile="ros2", library=LIBRARY)
+    registered = set()
+    for ch in sorted(summ.channels.values(), key=lambda c: c.id):     # add_topic's order
+        s = summ.schemas[ch.schema_id]
+        if s.id not in registered:
+            registered.add(ref.register_schema(s.name, s.encoding, s.data))
+        ref.register_channel(ch.topic, ch.message_encoding, ch.schema_id, ch.metadata)
+    for k, data in enumerate(sent):
+        ref.add_message(1, k * 1_000_000, data, k * 1_000_000, k)
+        if k in flush_at:
+            ref.flush()
+    ref.add_metadata(meta.name, meta.metadata)
+    ref.finish()
+    assert out.getvalue() == final
+
+
+def test_metadata_yaml_follows_every_chunk_written(tmp_path):
+    """A chunk closed because it is full goes to the file with its trailer, and
+    metadata.yaml then has the file's counts (what a crash right after would leave)."""
+    d = tmp_path / "full_chunks"
+    w = BagWriter(d, chunk_size_bytes=1024, flush_period_s=1e9)
+    w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+    checked = 0
+    for k in range(200):
+        w.write("/joint_states", serialize_message(_js(k)), k * 1_000_000)
+        with open(d / "full_chunks_0.mcap", "rb") as f:
+            in_file = make_reader(f).get_summary().statistics.message_count
+        if in_file == k + 1:                     # a chunk was just written
+            assert bag.read_metadata(d)["message_count"] == in_file
+            checked += 1
+    w.close()
+    assert checked > 5

@@ -168,10 +168,10 @@ class StepJoiner:
 # nested message objects) ~18 us more than taking its bytes (measured with two
 # processes on this machine). Every lockstep topic has a fixed layout per run (the
 # same strings and array lengths every step), so a node can serialize once and patch
-# only the numbers: :class:`CdrTemplate`. The bytes are those rclpy would produce
-# (checked at construction against ``serialize_message`` with random numbers, and by
-# the tests); a message whose layout differs from the template is decoded the normal
-# way.
+# only the numbers: :class:`CdrTemplate`. The bytes are the CDR message rclpy would
+# publish (checked at construction against ``serialize_message`` with random numbers,
+# and by the tests, rosbags included); a message whose layout differs from the template
+# is decoded the normal way.
 
 import random as _random
 import struct as _struct
@@ -220,9 +220,9 @@ def _cdr_layout(msg, prefix: str, pos: int, numbers: dict, fixed: list) -> int:
                     pos = end
             elif inner in _PRIMITIVES:
                 size = _struct.calcsize(_PRIMITIVES[inner])
-                if n:
-                    pos = _align(pos, size)
-                numbers[path] = (pos + 4, _PRIMITIVES[inner], n)
+                if n:           # no alignment for zero elements (CDR); an empty array has
+                    pos = _align(pos, size)      # no numbers (count 0 would read as a scalar)
+                    numbers[path] = (pos + 4, _PRIMITIVES[inner], n)
                 pos += size * n
             else:
                 raise InputError("CDR template field", path, "primitive, string or arrays of them")
@@ -262,6 +262,12 @@ class CdrTemplate:
         size = _cdr_layout(template, "", 0, numbers, fixed)
         if raw[:2] != b"\x00\x01" or size + 4 > len(raw):
             raise InputError("CDR template", self._type.__name__, "little-endian CDR of the expected size")
+        # The message is the CDR stream's size + 4 bytes. serialize_message can hand back
+        # more: rmw_fastrtps sets the length to its size estimate, which aligns an empty
+        # float64 sequence to 8 although Fast-CDR (rightly, per the CDR rules) writes no
+        # padding for zero elements; the extra bytes are not part of the message, and a
+        # strict reader (rosbags) refuses them. So the template is cut to the stream.
+        raw = raw[:size + 4]
         # the bytes that carry information: encapsulation, strings, sequence lengths and
         # numbers; the alignment padding between them is left as it is by the serializer
         # (whatever its buffer held), here it is zero
@@ -301,7 +307,7 @@ class CdrTemplate:
             values.append(v)
             _set_path(msg, f, v)
         mine, theirs = self.encode(*values), bytes(self._serialize(msg))
-        if len(mine) != len(theirs) or any(mine[a:b] != theirs[a:b] for a, b in self._significant):
+        if len(mine) > len(theirs) or any(mine[a:b] != theirs[a:b] for a, b in self._significant):
             raise RuntimeError(f"CDR template of {self._type.__name__}: encoding differs from serialize_message")
         back = self.decode(self.encode(*values))
         if back is None or [list(b) if n else b for b, n in zip(back, self._counts)] != values:
@@ -320,7 +326,7 @@ class CdrTemplate:
     def decode(self, data: bytes) -> list | None:
         """The numbers of a serialized message (tuples for arrays), or None when its
         layout (length, strings, sequence lengths) is not the template's."""
-        if len(data) != self._length:
+        if not self._length <= len(data) <= self._length + 8:   # + trailing padding (see __init__)
             return None
         for a, b, ref in self._fixed:
             if data[a:b] != ref:
