@@ -6,15 +6,14 @@ Run by tools/bootstrap.py whenever a kernel source changes."""
 import numpy as np
 
 from pusupu_dynamics import fast
-from pusupu_dynamics.geometry import Geometry
-from pusupu_dynamics.kinematics import home_pose
+from pusupu_dynamics.geometry import Geometry, home_pose
 from pusupu_plant_sim.plant import Plant
 
 
 def main() -> None:
     g = Geometry.default()
-    fast.warm(g)
     q = home_pose(g)
+    fast.warm(g, q)
     plant = Plant(g, q, 0.001, initial_branch_force_6_N=100.0)
     plant.measure()
     plant.step(np.zeros(5), 0.1)

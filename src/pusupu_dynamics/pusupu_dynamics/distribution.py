@@ -1,6 +1,9 @@
 """Force distribution G tau = F' for the redundantly actuated 6PUS-UPU (Dou eqs. 44-49; DESIGN 4.2).
 
-Interchangeable distributors with one call and one result type (CASPR style):
+The result type :class:`Distribution` is the production one (``inverse_dynamics`` fills
+it from the compiled kernels in ``fast``). The distributors below are the vectorised
+numpy REFERENCE of those kernels, which the tests compare them against (and which also
+take any WLS weights); production code does not call them. Interchangeable distributors with one call and one result type (CASPR style):
 
     dist = Minimax(force_limits_N=None)          # or WeightedLeastSquares(), NonRedundant()
     res = dist.distribute(G, F_prime)            # G (..., 6, 7), F' (..., 6)
@@ -14,25 +17,14 @@ an InputError naming the sample and the value.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
-from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.validation import InputError, finite_array, positive
 
-BRANCHES = 6
-REDUNDANT_BRANCH = 5   # index of branch 6, the force-controlled one (Dou Fig. 6)
-NON_REDUNDANT_COLUMNS = (0, 1, 2, 3, 4, 6)
-
-
-@lru_cache(maxsize=1)
-def defaults() -> dict:
-    """The shipped distribution defaults (read once)."""
-    data = shipped_yaml("pusupu_dynamics", "distribution_default.yaml")
-    check_keys(data, {"condition_number_max"}, where="distribution_default.yaml")
-    positive("condition_number_max", data["condition_number_max"], where="distribution_default.yaml")
-    return data
+# re-exported: the shared checks, defaults and branch numbering live in checks
+from .checks import (BRANCHES, CONSTRAINT_TORQUE, NON_REDUNDANT_COLUMNS, REDUNDANT_BRANCH, check_force_limits, defaults,  # noqa: F401
+                     refuse_infeasible_limits, refuse_near_singular)
 
 
 @dataclass(frozen=True)
@@ -50,6 +42,12 @@ class Distribution:
     method: str
     condition_number: np.ndarray
     residual: np.ndarray
+
+    @classmethod
+    def of(cls, tau: np.ndarray, method: str, condition_number: np.ndarray, residual: np.ndarray) -> "Distribution":
+        """The result for tau (..., 7) = (F_q1 .. F_q6, M_c)."""
+        return cls(tau=tau, branch_force_N=tau[..., :BRANCHES], constraint_torque_Nm=tau[..., CONSTRAINT_TORQUE],
+                   method=method, condition_number=condition_number, residual=residual)
 
 
 def _check_inputs(G, F_prime):
@@ -70,21 +68,9 @@ def condition_numbers(G: np.ndarray) -> np.ndarray:
         return np.where(lam[..., 0] > 0.0, np.sqrt(lam[..., -1] / lam[..., 0]), np.inf)
 
 
-def refuse_near_singular(cond: np.ndarray, limit: float, what: str) -> None:
-    """InputError naming the first sample whose condition number exceeds ``limit``."""
-    bad = ~(cond <= limit)
-    if np.any(bad):
-        flat = int(np.argmax(bad.reshape(-1)))
-        idx = np.unravel_index(flat, cond.shape) if cond.shape else ()
-        raise InputError(f"condition number of {what}", f"{float(cond.reshape(-1)[flat]):.4g} at sample "
-                         f"{tuple(int(i) for i in idx)}",
-                         f"at most condition_number_max = {limit:g} (near-singular pose refused)")
-
-
 def _result(G, F, tau, method, cond):
     resid = np.max(np.abs(np.einsum("...ij,...j->...i", G, tau) - F), axis=-1)
-    return Distribution(tau=tau, branch_force_N=tau[..., :BRANCHES], constraint_torque_Nm=tau[..., BRANCHES],
-                        method=method, condition_number=cond, residual=resid)
+    return Distribution.of(tau, method, cond, resid)
 
 
 class Distributor:
@@ -202,13 +188,7 @@ class Minimax(Distributor):
 
     def __init__(self, force_limits_N=None, condition_number_max: float | None = None):
         super().__init__(condition_number_max)
-        if force_limits_N is None:
-            self.limits = None
-        else:
-            lim = finite_array("force_limits_N", force_limits_N, (6,))
-            if lim.ndim != 1 or np.any(lim <= 0.0):
-                raise InputError("force_limits_N", lim, "6 positive branch force limits [N]")
-            self.limits = lim
+        self.limits = check_force_limits(force_limits_N)
 
     def _distribute(self, G, F, cond=None):
         cond = condition_numbers(G) if cond is None else cond
@@ -225,14 +205,7 @@ class Minimax(Distributor):
             lo = np.where(small, -np.inf, np.minimum(t1, t2)).max(axis=-1)
             hi = np.where(small, np.inf, np.maximum(t1, t2)).min(axis=-1)
             fixed_bad = np.any(small & (np.abs(a) > lim), axis=-1)
-            infeasible = (lo > hi) | fixed_bad
-            if np.any(infeasible):
-                flat = int(np.argmax(infeasible.reshape(-1)))
-                idx = tuple(int(i) for i in np.unravel_index(flat, infeasible.shape)) if infeasible.shape else ()
-                best = np.max(np.abs(a + t[..., None] * b), axis=-1).reshape(-1)[flat]
-                raise InputError("force_limits_N", self.limits.tolist(),
-                                 f"limits that admit a distribution at sample {idx} (the smallest possible "
-                                 f"largest branch force there is {best:.1f} N)")
+            refuse_infeasible_limits(lim, (lo > hi) | fixed_bad, np.max(np.abs(a + t[..., None] * b), axis=-1))
             t = np.clip(t, lo, hi)
         tau = tau0 + t[..., None] * n
         return _result(G, F, tau, self.method, cond)

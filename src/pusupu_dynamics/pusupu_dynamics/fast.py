@@ -1,27 +1,26 @@
-"""Single-sample numba kernels of the mechanism core (microseconds per call).
+"""The production mechanism model: inverse kinematics, J_A, M, h, F', G and the force
+distributions, compiled with numba, for the planner and the plant alike.
 
-The vectorized modules (kinematics, kane, distribution) are the reference: these
-kernels evaluate the same equations for ONE sample with scalar loops, so that the
-plant simulator (every 1 ms period) and a 1 kHz planner avoid numpy's per-call
-overhead. Conventions, symbols and equation numbers are those of kinematics.py and
-kane.py (Dou et al. 2014); test_fast.py checks every kernel against the reference.
+Each quantity is computed here once, for one sample at a time with scalar loops (no
+numpy per-call overhead), and called by:
 
-Use::
+* the plant every control period: :func:`plant_terms` (s, J_A, M, h, G at (q, q'));
+  ``pusupu_plant_sim.kernels.freeze`` calls the same ``_plant_terms`` in place;
+* the planner, ``pusupu dou``, the calibration and the trajectory and geometry checks,
+  through :func:`solve` (a checked batch: F', G and the requested distributions).
 
-    pg = pack(geometry)                                # once: FastGeometry of float64 arrays
-    s, J_A, M, h, G = plant_terms(pg, q, qd)           # plant, one period (no checks)
-    tau, cond = single_pose_inverse_dynamics(pg, q, qd, qdd, "minimax")   # planner (checked)
+The vectorised numpy modules ``kinematics``, ``kane`` and ``distribution`` are the
+labelled *reference*: the same equations (Dou et al. 2014; symbols and equation numbers
+as there), written with whole-array operations, which the tests compare these kernels
+against and which production code does not call.
 
-Every public function taking ``pg`` is a thin Python wrapper around a ``*_kernel``
-function of the same name that takes ``pg.data`` (one flat float64 vector) instead;
-callers counting every microsecond may call the kernels directly. Inputs must be
-contiguous float64 arrays of shape (6,) (``q``, ``qd``, ``qdd``), (6, 7) (``G``).
-
-The plant-side kernels do no checks (a pose whose link cannot reach its rail gives
-inf/NaN Jacobian rows, where the reference refuses the pose); the planner's
-``single_pose_inverse_dynamics`` refuses bad input with the reference's InputError.
-The compiled code is cached next to this file (numba ``cache=True``): the first call
-in a fresh checkout compiles (seconds), later processes load the cache.
+The geometry reaches the kernels as a named record (``Geometry.record``, a one-element
+structured array; fields named as the Geometry's attributes); inside, the pose terms and
+the partial velocities travel as named tuples (``Pose``, ``Partials``). The kernels do
+no checks (a link that cannot reach its rail gives inf/NaN rows); :func:`solve` refuses
+bad input with the messages of ``checks`` (the same as the reference's). The compiled
+code is cached next to this file (numba ``cache=True``): the first call in a fresh
+checkout compiles (seconds), later processes load the cache.
 """
 
 from __future__ import annotations
@@ -32,90 +31,62 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from pusupu_common.validation import InputError, finite_array, one_of
+from pusupu_common.validation import one_of
 
-from .geometry import Geometry
+from . import checks
 
 # error_model="numpy": a float division by zero gives inf/NaN (as in the numpy reference)
 # instead of raising, and the compiled loops carry no Python-style checks.
 _jit = njit(cache=True, error_model="numpy")
 
-# ------------------------------------------------------------------ packing
-# Layout of FastGeometry.data (flat float64); the kernels index it with these constants.
-_RAIL = 0            # (6, 2) rail xy [m], row-major
-_JOINT = 12          # (6, 3) platform joints b_i in the platform frame [m]
-_UPU_LOCAL = 30      # (3,) platform-side UPU joint in the platform frame [m]
-_I_BODY = 33         # (3, 3) platform inertia about its centre, platform frame [kg m^2]
-_L = 42              # PUS link length [m]
-_M_PLATFORM = 43     # masses [kg]
-_M_SLIDER = 44
-_M_LINK = 45
-_K_LINK = 46         # transverse link inertia [kg m^2]
-_M_MU = 47           # base-side UPU link mass [kg]
-_M_MD = 48           # platform-side UPU link mass [kg]
-_K_UPU = 49          # sum of the two UPU link transverse inertias [kg m^2]
-_L_MU = 50           # base-side UPU link centre of mass from the base U-joint [m]
-_L_MD = 51           # platform-side UPU link centre of mass from the platform U-joint [m]
-_UPU_BASE_Z = 52     # base U-joint height [m]
-_GRAVITY = 53        # [m/s^2]
-_SLIDER_MIN = 54     # stroke [m]
-_SLIDER_MAX = 55
-_N_DATA = 56
 
+class Pose(NamedTuple):
+    """Position-level terms of one pose (reference: kinematics.PoseTerms, Dou eqs. 3-5).
 
-class FastGeometry(NamedTuple):
-    """A Geometry packed into float64 arrays for the kernels (build with :func:`pack`).
-
-    data: flat (56,) vector the kernels read (layout: the ``_RAIL`` ... constants);
-    the other fields are read-only views / copies for people: rail_xy_m (6, 2),
-    joint_local_m (6, 3), upu_local_m (3,), platform_inertia_body_kgm2 (3, 3);
-    geometry: the source Geometry (used only to build error messages).
+    R, J_d (3, 3); r_b (6, 3) platform joints relative to P, world frame; d = B - A (6, 3);
+    slider_m (6,); r_pu (3,) UPU platform joint relative to P; s (3,) UPU axis and l_mid
+    its length [m]; reach_m2 (6,) = L^2 - h_i^2 (> 0: link i reaches its rail).
     """
 
-    data: np.ndarray
-    rail_xy_m: np.ndarray
-    joint_local_m: np.ndarray
-    upu_local_m: np.ndarray
-    platform_inertia_body_kgm2: np.ndarray
-    geometry: Geometry
+    R: np.ndarray
+    Jd: np.ndarray
+    r_b: np.ndarray
+    d: np.ndarray
+    slider_m: np.ndarray
+    r_pu: np.ndarray
+    s: np.ndarray
+    l_mid: float
+    reach_m2: np.ndarray
 
 
-def pack(geometry: Geometry) -> FastGeometry:
-    """Pack ``geometry`` once into the flat float64 layout the kernels take."""
-    g = geometry
-    d = np.zeros(_N_DATA)
-    d[_RAIL:_RAIL + 12] = g.rail_xy_m.reshape(-1)
-    d[_JOINT:_JOINT + 18] = g.joint_local_m.reshape(-1)
-    d[_UPU_LOCAL:_UPU_LOCAL + 3] = g.upu_local_m
-    d[_I_BODY:_I_BODY + 9] = g.platform_inertia_body_kgm2.reshape(-1)
-    d[_L] = g.link_length_m
-    d[_M_PLATFORM] = g.platform_mass_kg
-    d[_M_SLIDER] = g.slider_mass_kg
-    d[_M_LINK] = g.link_mass_kg
-    d[_K_LINK] = g.link_inertia_kgm2
-    d[_M_MU] = g.upu_base_link_mass_kg
-    d[_M_MD] = g.upu_platform_link_mass_kg
-    d[_K_UPU] = g.upu_base_link_inertia_kgm2 + g.upu_platform_link_inertia_kgm2
-    d[_L_MU] = g.upu_base_link_com_m
-    d[_L_MD] = g.upu_platform_link_com_m
-    d[_UPU_BASE_Z] = g.upu_base_joint_z_m
-    d[_GRAVITY] = g.gravity_m_s2
-    d[_SLIDER_MIN] = g.slider_min_m
-    d[_SLIDER_MAX] = g.slider_max_m
-    d.setflags(write=False)
-    return FastGeometry(data=d, rail_xy_m=d[_RAIL:_RAIL + 12].reshape(6, 2),
-                        joint_local_m=d[_JOINT:_JOINT + 18].reshape(6, 3), upu_local_m=d[_UPU_LOCAL:_UPU_LOCAL + 3],
-                        platform_inertia_body_kgm2=d[_I_BODY:_I_BODY + 9].reshape(3, 3), geometry=g)
+class Partials(NamedTuple):
+    """Partial velocities (reference: kane.PartialVelocities, Dou eqs. 28-36).
+
+    J_A (6, 6); V_l, W_l (6, 3, 6) of the PUS links; V_mu, V_md, W_mid (3, 6) of the UPU links.
+    """
+
+    J_A: np.ndarray
+    V_l: np.ndarray
+    W_l: np.ndarray
+    V_mu: np.ndarray
+    V_md: np.ndarray
+    W_mid: np.ndarray
+
+
+class PlantTerms(NamedTuple):
+    """What the plant needs per period: slider_m (6,), J_A (6, 6), M (6, 6), h (6,), G (6, 7)."""
+
+    slider_m: np.ndarray
+    J_A: np.ndarray
+    M: np.ndarray
+    h: np.ndarray
+    G: np.ndarray
 
 
 # ------------------------------------------------------------ pose terms
 @_jit
-def _pose(p, q):
-    """R, J_d, r_b (6,3), d = B - A (6,3), slider heights (6), r_pu, UPU axis s, l_mid, min reach margin.
-
-    Same quantities as kinematics.PoseTerms (Dou eqs. 3-5) and the UPU part of
-    kane.PartialVelocities; reach margin = min_i (L^2 - h_i^2) [m^2] (> 0: reachable).
-    """
+def _pose(g, q):
+    """Pose terms of q (Dou eqs. 3-5) and the UPU axis (the UPU part of eqs. 13-15)."""
     sa, ca = math.sin(q[3]), math.cos(q[3])
     sb, cb = math.sin(q[4]), math.cos(q[4])
     sg, cg = math.sin(q[5]), math.cos(q[5])
@@ -136,41 +107,44 @@ def _pose(p, q):
     Jd[1, 2] = -sa * cb
     Jd[2, 1] = sa
     Jd[2, 2] = ca * cb
-    L = p[_L]
+    L = g.link_length_m
+    joint = g.joint_local_m
+    rail = g.rail_xy_m
     rb = np.empty((6, 3))
     d = np.empty((6, 3))
     sl = np.empty(6)
-    margin = np.inf
+    reach = np.empty(6)
     for i in range(6):
-        bx, by, bz = p[_JOINT + 3 * i], p[_JOINT + 3 * i + 1], p[_JOINT + 3 * i + 2]
+        bx, by, bz = joint[i, 0], joint[i, 1], joint[i, 2]
         for r in range(3):
             rb[i, r] = R[r, 0] * bx + R[r, 1] * by + R[r, 2] * bz
-        hx = q[0] + rb[i, 0] - p[_RAIL + 2 * i]
-        hy = q[1] + rb[i, 1] - p[_RAIL + 2 * i + 1]
+        hx = q[0] + rb[i, 0] - rail[i, 0]
+        hy = q[1] + rb[i, 1] - rail[i, 1]
         rad = L * L - hx * hx - hy * hy
-        margin = min(margin, rad)
+        reach[i] = rad
         dz = math.sqrt(max(rad, 0.0))
         sl[i] = q[2] + rb[i, 2] - dz         # eq. 5, slider below its platform joint
         d[i, 0] = hx
         d[i, 1] = hy
         d[i, 2] = dz
     rp = np.empty(3)
-    ux, uy, uz = p[_UPU_LOCAL], p[_UPU_LOCAL + 1], p[_UPU_LOCAL + 2]
+    u = g.upu_local_m
     for r in range(3):
-        rp[r] = R[r, 0] * ux + R[r, 1] * uy + R[r, 2] * uz
+        rp[r] = R[r, 0] * u[0] + R[r, 1] * u[1] + R[r, 2] * u[2]
     s = np.empty(3)
     s[0] = q[0] + rp[0]
     s[1] = q[1] + rp[1]
-    s[2] = q[2] + rp[2] - p[_UPU_BASE_Z]
+    s[2] = q[2] + rp[2] - g.upu_base_joint_z_m
     lmid = math.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
     s /= lmid
-    return R, Jd, rb, d, sl, rp, s, lmid, margin
+    return Pose(R, Jd, rb, d, sl, rp, s, lmid, reach)
 
 
 @_jit
-def _jacobian(Jd, rb, d):
+def _jacobian(t):
     """Rows J_Ai (Dou eq. 6): l_dot_i = (d_i / d_iz)^T [I, -[r_b]x J_d] q_dot."""
     JA = np.empty((6, 6))
+    Jd, rb, d = t.Jd, t.r_b, t.d
     for i in range(6):
         dz = d[i, 2]
         lx, ly, lz = d[i, 0] / dz, d[i, 1] / dz, d[i, 2] / dz
@@ -187,12 +161,11 @@ def _jacobian(Jd, rb, d):
 
 
 @_jit
-def _partials(p, Jd, rb, d, rp, s, lmid, JA):
-    """Partial velocities (Dou eqs. 28-36) as in kane.PartialVelocities.
-
-    Returns V_l, W_l (6, 3, 6) of the PUS links, V_mu, V_md, W_mid (3, 6) of the UPU links.
-    """
-    L = p[_L]
+def _partials(g, t):
+    """Partial velocities of every body (Dou eqs. 28-36)."""
+    JA = _jacobian(t)
+    Jd, rb, d, rp, s = t.Jd, t.r_b, t.d, t.r_pu, t.s
+    L = g.link_length_m
     Vl = np.empty((6, 3, 6))
     Wl = np.empty((6, 3, 6))
     for i in range(6):
@@ -217,9 +190,10 @@ def _partials(p, Jd, rb, d, rp, s, lmid, JA):
     Vmu = np.empty((3, 6))
     Vmd = np.empty((3, 6))
     Wm = np.empty((3, 6))
+    lmid = t.l_mid
     inv_l = 1.0 / lmid
-    f_mu = p[_L_MU] * inv_l
-    f_md = (lmid - p[_L_MD]) * inv_l
+    f_mu = g.upu_base_link_com_m * inv_l
+    f_md = (lmid - g.upu_platform_link_com_m) * inv_l
     sx, sy, sz = s[0], s[1], s[2]
     rx, ry, rz = rp[0], rp[1], rp[2]
     for k in range(6):
@@ -241,18 +215,19 @@ def _partials(p, Jd, rb, d, rp, s, lmid, JA):
         Vmd[0, k] = ax + (vx - ax) * f_md         # eq. 35
         Vmd[1, k] = ay + (vy - ay) * f_md
         Vmd[2, k] = az + (vz - az) * f_md
-    return Vl, Wl, Vmu, Vmd, Wm
+    return Partials(JA, Vl, Wl, Vmu, Vmd, Wm)
 
 
 @_jit
-def _platform_inertia_world(p, R):
+def _platform_inertia_world(g, R):
     """I_d = R I_body R^T."""
+    Ib = g.platform_inertia_body_kgm2
     T = np.empty((3, 3))
     for a in range(3):
         for b in range(3):
             acc = 0.0
             for c in range(3):
-                acc += R[a, c] * p[_I_BODY + 3 * c + b]
+                acc += R[a, c] * Ib[c, b]
             T[a, b] = acc
     I = np.empty((3, 3))
     for a in range(3):
@@ -262,21 +237,23 @@ def _platform_inertia_world(p, R):
 
 
 @_jit
-def _mass(p, R, Jd, JA, Vl, Wl, Vmu, Vmd, Wm):
-    """M(q) = sum_b m_b V_b^T V_b + W_b^T I_b W_b (same terms as kane.mass_matrix)."""
-    Id = _platform_inertia_world(p, R)
+def _mass(g, t, pv):
+    """M(q) = sum_b m_b V_b^T V_b + W_b^T I_b W_b (the reference's kane.mass_matrix terms)."""
+    Jd = t.Jd
+    JA, Vl, Wl, Vmu, Vmd, Wm = pv.J_A, pv.V_l, pv.W_l, pv.V_mu, pv.V_md, pv.W_mid
+    Id = _platform_inertia_world(g, t.R)
     IJ = np.empty((3, 3))                    # I_d J_d
     for a in range(3):
         for b in range(3):
             IJ[a, b] = Id[a, 0] * Jd[0, b] + Id[a, 1] * Jd[1, b] + Id[a, 2] * Jd[2, b]
-    m_s, m_l, k_l = p[_M_SLIDER], p[_M_LINK], p[_K_LINK]
-    m_mu, m_md, k_u = p[_M_MU], p[_M_MD], p[_K_UPU]
+    m_s, m_l, k_l = g.slider_mass_kg, g.link_mass_kg, g.link_inertia_kgm2
+    m_mu, m_md, k_u = g.upu_base_link_mass_kg, g.upu_platform_link_mass_kg, g.upu_link_inertia_kgm2
     M = np.empty((6, 6))
     for a in range(6):
         for b in range(a, 6):
             acc = 0.0
             if a < 3 and b < 3 and a == b:
-                acc += p[_M_PLATFORM]
+                acc += g.platform_mass_kg
             if a >= 3 and b >= 3:             # W_d^T I_d W_d, W_d = [0, J_d]
                 acc += Jd[0, a - 3] * IJ[0, b - 3] + Jd[1, a - 3] * IJ[1, b - 3] + Jd[2, a - 3] * IJ[2, b - 3]
             sj = 0.0
@@ -299,15 +276,16 @@ def _mass(p, R, Jd, JA, Vl, Wl, Vmu, Vmd, Wm):
             M[a, b] = acc
             M[b, a] = acc
     return M
-
-
 @_jit
-def _force(p, q, qd, qdd, wrench, R, Jd, rb, d, rp, s, lmid, JA, Vl, Wl, Vmu, Vmd, Wm):
-    """F' (Dou eqs. 37-43), the same body motions and sums as kane.BodyMotion / _generalized_force."""
-    L, g = p[_L], p[_GRAVITY]
+def _force(geo, t, pv, q, qd, qdd, wrench):
+    """F' (Dou eqs. 37-43) at (q, qd, qdd) with an external wrench (F [N], M [Nm]) on the
+    platform (reference: kane.BodyMotion and kane._generalized_force)."""
+    R, Jd, rb, d, rp, s, lmid = t.R, t.Jd, t.r_b, t.d, t.r_pu, t.s, t.l_mid
+    JA, Vl, Wl, Vmu, Vmd, Wm = pv.J_A, pv.V_l, pv.W_l, pv.V_mu, pv.V_md, pv.W_mid
+    L, g = geo.link_length_m, geo.gravity_m_s2
     sa, ca, sb, cb = math.sin(q[3]), math.cos(q[3]), math.sin(q[4]), math.cos(q[4])
     ad_, bd_ = qd[3], qd[4]
-    # J_d_dot (kinematics.angular_velocity_map_rate)
+    # J_d_dot (reference: kinematics.angular_velocity_map_rate)
     Jdd = np.zeros((3, 3))
     Jdd[0, 2] = cb * bd_
     Jdd[1, 1] = -sa * ad_
@@ -324,11 +302,11 @@ def _force(p, q, qd, qdd, wrench, R, Jd, rb, d, rp, s, lmid, JA, Vl, Wl, Vmu, Vm
     ex, ey, ez = e[0], e[1], e[2]
     F = np.zeros(6)
     # platform: m_d (a_d - g) and J_d^T (I_d eps_d + omega_d x I_d omega_d)  (eqs. 38, 39)
-    m_d = p[_M_PLATFORM]
+    m_d = geo.platform_mass_kg
     F[0] = m_d * qdd[0]
     F[1] = m_d * qdd[1]
     F[2] = m_d * (qdd[2] + g)
-    Id = _platform_inertia_world(p, R)
+    Id = _platform_inertia_world(geo, R)
     Iw = np.empty(3)
     Ie = np.empty(3)
     for r in range(3):
@@ -346,7 +324,7 @@ def _force(p, q, qd, qdd, wrench, R, Jd, rb, d, rp, s, lmid, JA, Vl, Wl, Vmu, Vm
     tz -= wrench[5]
     for k in range(3):
         F[3 + k] += Jd[0, k] * tx + Jd[1, k] * ty + Jd[2, k] * tz
-    m_s, m_l, k_l = p[_M_SLIDER], p[_M_LINK], p[_K_LINK]
+    m_s, m_l, k_l = geo.slider_mass_kg, geo.link_mass_kg, geo.link_inertia_kgm2
     for i in range(6):
         rx, ry, rz = rb[i, 0], rb[i, 1], rb[i, 2]
         # v_b = v_d + w x r_b, a_b = a_d + e x r_b + w x (w x r_b)   (eqs. 9, 19)
@@ -401,8 +379,8 @@ def _force(p, q, qd, qdd, wrench, R, Jd, rb, d, rp, s, lmid, JA, Vl, Wl, Vmu, Vm
     sddx = (emy * sz - emz * sy) + (wmy * sdz - wmz * sdy)   # s_ddot = e_m x s + w_m x s_dot
     sddy = (emz * sx - emx * sz) + (wmz * sdx - wmx * sdz)
     sddz = (emx * sy - emy * sx) + (wmx * sdy - wmy * sdx)
-    l_mu, l_md = p[_L_MU], p[_L_MD]
-    m_mu, m_md, k_u = p[_M_MU], p[_M_MD], p[_K_UPU]
+    l_mu, l_md = geo.upu_base_link_com_m, geo.upu_platform_link_com_m
+    m_mu, m_md, k_u = geo.upu_base_link_mass_kg, geo.upu_platform_link_mass_kg, geo.upu_link_inertia_kgm2
     fmux, fmuy, fmuz = m_mu * sddx * l_mu, m_mu * sddy * l_mu, m_mu * (sddz * l_mu + g)
     c_md = l - l_md
     fmdx = m_md * (sddx * c_md + 2.0 * sdx * l_dot + sx * l_ddot)
@@ -427,56 +405,28 @@ def _force_matrix(JA):
     return G
 
 
+
+
 # ------------------------------------------------------- mechanism kernels
 @_jit
-def slider_heights_kernel(p, q):
-    return _pose(p, q)[4]
-
-
-@_jit
-def slider_jacobian_kernel(p, q):
-    R, Jd, rb, d, sl, rp, s, lmid, margin = _pose(p, q)
-    return _jacobian(Jd, rb, d)
-
-
-@_jit
-def force_matrix_kernel(p, q):
-    R, Jd, rb, d, sl, rp, s, lmid, margin = _pose(p, q)
-    return _force_matrix(_jacobian(Jd, rb, d))
-
-
-@_jit
-def generalized_force_kernel(p, q, qd, qdd, wrench):
-    R, Jd, rb, d, sl, rp, s, lmid, margin = _pose(p, q)
-    JA = _jacobian(Jd, rb, d)
-    Vl, Wl, Vmu, Vmd, Wm = _partials(p, Jd, rb, d, rp, s, lmid, JA)
-    return _force(p, q, qd, qdd, wrench, R, Jd, rb, d, rp, s, lmid, JA, Vl, Wl, Vmu, Vmd, Wm)
-
-
-@_jit
-def mass_matrix_kernel(p, q):
-    R, Jd, rb, d, sl, rp, s, lmid, margin = _pose(p, q)
-    JA = _jacobian(Jd, rb, d)
-    Vl, Wl, Vmu, Vmd, Wm = _partials(p, Jd, rb, d, rp, s, lmid, JA)
-    return _mass(p, R, Jd, JA, Vl, Wl, Vmu, Vmd, Wm)
-
-
-@_jit
-def bias_force_kernel(p, q, qd):
+def _plant_terms(geo, q, qd):
+    """(Pose, Partials, M, h) at (q, qd) sharing one evaluation of the pose terms."""
+    t = _pose(geo, q)
+    pv = _partials(geo, t)
     zero = np.zeros(6)
-    return generalized_force_kernel(p, q, qd, zero, zero)
+    return t, pv, _mass(geo, t, pv), _force(geo, t, pv, q, qd, zero, zero)
 
 
 @_jit
-def plant_terms_kernel(p, q, qd):
-    """(s (6), J_A (6,6), M (6,6), h (6), G (6,7)) sharing one evaluation of the pose terms."""
-    R, Jd, rb, d, sl, rp, s, lmid, margin = _pose(p, q)
-    JA = _jacobian(Jd, rb, d)
-    Vl, Wl, Vmu, Vmd, Wm = _partials(p, Jd, rb, d, rp, s, lmid, JA)
-    M = _mass(p, R, Jd, JA, Vl, Wl, Vmu, Vmd, Wm)
-    zero = np.zeros(6)
-    h = _force(p, q, qd, zero, zero, R, Jd, rb, d, rp, s, lmid, JA, Vl, Wl, Vmu, Vmd, Wm)
-    return sl, JA, M, h, _force_matrix(JA)
+def plant_terms_kernel(geo, q, qd):
+    t, pv, M, h = _plant_terms(geo[0], q, qd)
+    return PlantTerms(t.slider_m, pv.J_A, M, h, _force_matrix(pv.J_A))
+
+
+def plant_terms(geometry, q, qd) -> PlantTerms:
+    """s (6,) [m], J_A (6, 6), M (6, 6), h (6,) and G (6, 7) at (q, qd) (no checks: a link
+    out of reach gives non-finite rows)."""
+    return plant_terms_kernel(geometry.record, q, qd)
 
 
 # ------------------------------------------------------ small dense algebra
@@ -682,7 +632,7 @@ def _null_vector(G, C):
 
 @_jit
 def minimax_parameter_kernel(a, b):
-    """t minimising max_i |a_i + t b_i| exactly (as distribution.minimax_parameter).
+    """(t, f(t)): t minimising f(t) = max_i |a_i + t b_i| exactly (reference: distribution.minimax_parameter).
 
     The convex piecewise-linear minimum lies at a breakpoint; candidates in the reference's
     order (pair crossings a_i + t b_i = a_k + t b_k, then = -(a_k + t b_k), then zeros, then 0),
@@ -712,15 +662,16 @@ def minimax_parameter_kernel(a, b):
         if f < best_f:
             best_f = f
             best_t = t
-    return best_t
+    return best_t, best_f
 
 
 @_jit
 def minimax_tau_kernel(G, F, limits):
     """Exact minimax tau = tau_0 + t n (DESIGN 4.2) with |F_qi| <= limits_i (inf: no limit).
 
-    Returns (tau (7,), feasible). As distribution.Minimax: t minimises the largest |F_qi|
-    and is then clipped to the interval the limits allow (empty interval: feasible False).
+    Returns (tau (7,), feasible, the smallest possible largest |F_qi| without limits). As the
+    reference distribution.Minimax: t minimises the largest |F_qi| and is then clipped to the
+    interval the limits allow (empty interval: feasible False).
     """
     C = _cholesky(_gram(G))
     lam = _chol_solve(C, F)
@@ -733,7 +684,7 @@ def minimax_tau_kernel(G, F, limits):
     n = _null_vector(G, C)
     a = tau0[:6]
     b = n[:6]
-    t = minimax_parameter_kernel(a, b)
+    t, best_f = minimax_parameter_kernel(a, b)
     lo = -np.inf
     hi = np.inf
     feasible = True
@@ -752,230 +703,160 @@ def minimax_tau_kernel(G, F, limits):
     tau = np.empty(7)
     for i in range(7):
         tau[i] = tau0[i] + t * n[i]
-    return tau, feasible
+    return tau, feasible, best_f
 
 
-# status codes of single_pose_kernel
-OK = 0
-NOT_FINITE = 1
-UNREACHABLE = 2
-OUTSIDE_STROKE = 3
-INFEASIBLE_LIMITS = 4
+# ---------------------------------------------------------- the batch solve
 METHOD_NON_REDUNDANT = 0
 METHOD_WLS = 1
 METHOD_MINIMAX = 2
+METHOD_CODES = {"non_redundant": METHOD_NON_REDUNDANT, "wls": METHOD_WLS, "minimax": METHOD_MINIMAX}
+
+
+class RawSolution(NamedTuple):
+    """solve_kernel's result for n samples and m methods (NaN where a sample is refused)."""
+
+    slider_m: np.ndarray             # (n, 6)
+    reach_m2: np.ndarray             # (n, 6) L^2 - h_i^2
+    slider_velocity_m_s: np.ndarray  # (n, 6) J_A q_dot
+    F_prime: np.ndarray              # (n, 6)
+    G: np.ndarray                    # (n, 6, 7)
+    tau: np.ndarray                  # (m, n, 7)
+    condition_number: np.ndarray     # (m, n) of the G each method uses
+    residual: np.ndarray             # (m, n) max |G tau - F'|
+    feasible: np.ndarray             # (m, n) minimax limits admit a distribution
+    best_N: np.ndarray               # (m, n) minimax: the smallest possible largest |F_qi| without limits
 
 
 @_jit
-def single_pose_kernel(p, q, qd, qdd, wrench, method, limits):
-    """F', G and one distribution for one sample: (tau (7,), condition number, status).
-
-    status: OK, NOT_FINITE (q, qd, qdd or wrench), UNREACHABLE (a link cannot reach its
-    rail), OUTSIDE_STROKE, INFEASIBLE_LIMITS (minimax); tau is NaN unless OK.
-    The condition number is that of the G the method uses (6x7, or 6x6 for non_redundant).
-    """
-    tau = np.full(7, np.nan)
-    for k in range(6):
-        if not (math.isfinite(q[k]) and math.isfinite(qd[k]) and math.isfinite(qdd[k])
-                and math.isfinite(wrench[k])):
-            return tau, np.nan, NOT_FINITE
-    R, Jd, rb, d, sl, rp, s, lmid, margin = _pose(p, q)
-    if not margin > 0.0:
-        return tau, np.nan, UNREACHABLE
-    for i in range(6):
-        if sl[i] < p[_SLIDER_MIN] or sl[i] > p[_SLIDER_MAX]:
-            return tau, np.nan, OUTSIDE_STROKE
-    JA = _jacobian(Jd, rb, d)
-    Vl, Wl, Vmu, Vmd, Wm = _partials(p, Jd, rb, d, rp, s, lmid, JA)
-    F = _force(p, q, qd, qdd, wrench, R, Jd, rb, d, rp, s, lmid, JA, Vl, Wl, Vmu, Vmd, Wm)
-    G = _force_matrix(JA)
-    if method == METHOD_NON_REDUNDANT:
-        tau, cond = non_redundant_tau_kernel(G, F)
-        return tau, cond, OK
-    cond = condition_number_kernel(G)
-    if method == METHOD_WLS:
-        return wls_tau_kernel(G, F), cond, OK
-    tau, feasible = minimax_tau_kernel(G, F, limits)
-    return tau, cond, OK if feasible else INFEASIBLE_LIMITS
-
-
-@_jit
-def batch_kernel(p, q, qd, qdd, wrench, method, limits):
-    """single_pose_kernel over n samples: (tau (n, 7), cond (n,), status (n,))."""
+def solve_kernel(geo, q, qd, qdd, wrench, methods, limits):
+    """F', G and the distributions ``methods`` (METHOD_* codes) for n samples (n, 6);
+    ``wrench`` (n, 6), ``limits`` (6,) minimax branch force limits (inf: none). A sample
+    whose link cannot reach its rail or whose slider leaves the stroke is left NaN."""
+    g = geo[0]
     n = q.shape[0]
-    tau = np.empty((n, 7))
-    cond = np.empty(n)
-    status = np.empty(n, dtype=np.int64)
+    m = methods.shape[0]
+    slider = np.empty((n, 6))
+    reach = np.empty((n, 6))
+    ld = np.full((n, 6), np.nan)
+    F = np.full((n, 6), np.nan)
+    G = np.full((n, 6, 7), np.nan)
+    tau = np.full((m, n, 7), np.nan)
+    cond = np.full((m, n), np.nan)
+    resid = np.full((m, n), np.nan)
+    feasible = np.ones((m, n), dtype=np.bool_)
+    best = np.full((m, n), np.nan)
     for k in range(n):
-        t, c, st = single_pose_kernel(p, q[k], qd[k], qdd[k], wrench, method, limits)
-        tau[k] = t
-        cond[k] = c
-        status[k] = st
-    return tau, cond, status
+        t = _pose(g, q[k])
+        slider[k] = t.slider_m
+        reach[k] = t.reach_m2
+        ok = True
+        for i in range(6):
+            ok = ok and t.reach_m2[i] > 0.0 and g.slider_min_m <= t.slider_m[i] <= g.slider_max_m
+        if not ok:
+            continue
+        pv = _partials(g, t)
+        Fk = _force(g, t, pv, q[k], qd[k], qdd[k], wrench[k])
+        Gk = _force_matrix(pv.J_A)
+        F[k] = Fk
+        G[k] = Gk
+        for i in range(6):
+            acc = 0.0
+            for c in range(6):
+                acc += pv.J_A[i, c] * qd[k, c]
+            ld[k, i] = acc
+        cond_full = -1.0
+        for j in range(m):
+            if methods[j] == METHOD_NON_REDUNDANT:
+                tj, cj = non_redundant_tau_kernel(Gk, Fk)
+            else:
+                if cond_full < 0.0:
+                    cond_full = condition_number_kernel(Gk)
+                cj = cond_full
+                if methods[j] == METHOD_WLS:
+                    tj = wls_tau_kernel(Gk, Fk)
+                else:
+                    tj, feas, bj = minimax_tau_kernel(Gk, Fk, limits)
+                    feasible[j, k] = feas
+                    best[j, k] = bj
+            tau[j, k] = tj
+            cond[j, k] = cj
+            r = 0.0
+            for a in range(6):
+                acc = -Fk[a]
+                for c in range(7):
+                    acc += Gk[a, c] * tj[c]
+                r = max(r, abs(acc))
+            resid[j, k] = r
+    return RawSolution(slider, reach, ld, F, G, tau, cond, resid, feasible, best)
 
 
-# --------------------------------------------------------- Python wrappers
-def slider_heights(pg: FastGeometry, q: np.ndarray) -> np.ndarray:
-    """Slider heights l_i [m] (6,) at pose q (6,) (Dou eq. 5; no stroke or reach check)."""
-    return slider_heights_kernel(pg.data, q)
+class Solution(NamedTuple):
+    """:func:`solve`'s result; sample dimensions ``...`` as q's.
 
-
-def slider_jacobian(pg: FastGeometry, q: np.ndarray) -> np.ndarray:
-    """J_A (6, 6), row i maps q_dot to l_dot_i (Dou eq. 6)."""
-    return slider_jacobian_kernel(pg.data, q)
-
-
-def force_matrix(pg: FastGeometry, q: np.ndarray) -> np.ndarray:
-    """G (6, 7) with G tau = F' (Dou eq. 43)."""
-    return force_matrix_kernel(pg.data, q)
-
-
-_ZERO6 = np.zeros(6)
-_ZERO6.setflags(write=False)
-_NO_LIMITS = np.full(6, np.inf)
-_NO_LIMITS.setflags(write=False)
-
-
-def generalized_force(pg: FastGeometry, q, qd, qdd, external_wrench=None) -> np.ndarray:
-    """Kane F' (6,) [N, Nm] for one sample; external_wrench (F [N], M [Nm]) on the platform."""
-    return generalized_force_kernel(pg.data, q, qd, qdd, _ZERO6 if external_wrench is None else external_wrench)
-
-
-def mass_matrix(pg: FastGeometry, q) -> np.ndarray:
-    """M(q) (6, 6), F' = M q_ddot + h, built from the partial velocities."""
-    return mass_matrix_kernel(pg.data, q)
-
-
-def bias_force(pg: FastGeometry, q, qd) -> np.ndarray:
-    """h(q, q_dot) (6,): velocity-product and gravity terms."""
-    return bias_force_kernel(pg.data, q, qd)
-
-
-def plant_terms(pg: FastGeometry, q, qd):
-    """(s (6,) [m], J_A (6, 6), M (6, 6), h (6,), G (6, 7)) at (q, qd): the plant's per-period need."""
-    return plant_terms_kernel(pg.data, q, qd)
-
-
-_METHOD_CODES = {"non_redundant": METHOD_NON_REDUNDANT, "wls": METHOD_WLS, "minimax": METHOD_MINIMAX}
-_COND_MAX: list[float] = []
-
-
-def _condition_number_max() -> float:
-    if not _COND_MAX:
-        from .distribution import defaults
-        _COND_MAX.append(float(defaults()["condition_number_max"]))
-    return _COND_MAX[0]
-
-
-def _as_vector6(name: str, x) -> np.ndarray:
-    """x as a contiguous float64 (6,) array (fast when it already is one); finiteness is checked
-    by the kernel."""
-    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (6,) and x.flags.c_contiguous:
-        return x
-    arr = finite_array(name, x, (6,))
-    if arr.shape != (6,):
-        raise InputError(name + " shape", arr.shape, "(6,) (one sample; use inverse_dynamics for a batch)")
-    return np.ascontiguousarray(arr, dtype=np.float64)
-
-
-def single_pose_inverse_dynamics(pg: FastGeometry, q, qd, qdd, method: str = "wls", external_wrench=None,
-                                 force_limits_N=None, condition_number_max: float | None = None):
-    """(tau (7,), condition_number) for one sample: F', G and one distribution.
-
-    tau = (F_q1 .. F_q6 [N], M_c [Nm]); method "wls" (W = I), "non_redundant" (branch 6
-    removed) or "minimax" (optional force_limits_N, 6 positive values). The condition
-    number is that of the G the method uses. Bad input (NaN/Inf, wrong shape, a pose
-    outside the stroke or out of reach, a near-singular G above condition_number_max,
-    default from distribution_default.yaml, infeasible limits) raises the InputError of
-    the vectorized path (inverse_dynamics.inverse_dynamics).
+    slider_m, slider_velocity_m_s, F_prime (..., 6); G (..., 6, 7); tau, condition_number,
+    residual: method name -> (..., 7), (...), (...).
     """
-    code = _METHOD_CODES.get(method)
-    if code is None:
-        one_of("distribution method", method, tuple(_METHOD_CODES))
-    q = _as_vector6("q (x, y, z [m], alpha, beta, gamma [rad])", q)
-    qd = _as_vector6("qd (velocity of q)", qd)
-    qdd = _as_vector6("qdd (acceleration of q)", qdd)
-    wrench = _ZERO6 if external_wrench is None else _as_vector6(
-        "external_wrench (Fx, Fy, Fz [N], Mx, My, Mz [Nm])", external_wrench)
-    if force_limits_N is None:
-        limits = _NO_LIMITS
+
+    slider_m: np.ndarray
+    slider_velocity_m_s: np.ndarray
+    F_prime: np.ndarray
+    G: np.ndarray
+    tau: dict
+    condition_number: dict
+    residual: dict
+
+
+def solve(geometry, q, qd, qdd, methods=("non_redundant", "wls", "minimax"), external_wrench=None,
+          force_limits_N=None, condition_number_max: float | None = None,
+          check_conditioning: bool = True) -> Solution:
+    """Checked batch inverse dynamics: inverse kinematics, J_A q_dot, F', G and the
+    distributions ``methods`` ("non_redundant", "wls" with W = I, "minimax" with optional
+    ``force_limits_N``) for samples (..., 6).
+
+    Refused with the reference's InputError: non-finite or mis-shaped input, a link that
+    cannot reach its rail, a slider outside the stroke, a G above condition_number_max
+    (default from distribution_default.yaml; skipped with ``check_conditioning=False``),
+    minimax limits that admit no distribution.
+    """
+    q, qd, qdd = checks.check_state(q, qd, qdd)
+    codes = []
+    for name in methods:
+        if name not in METHOD_CODES:
+            one_of("distribution method", name, tuple(METHOD_CODES))
+        codes.append(METHOD_CODES[name])
+    shape = q.shape[:-1]
+    flat = [np.ascontiguousarray(x.reshape(-1, 6)) for x in (q, qd, qdd)]
+    if external_wrench is None:
+        wrench = np.zeros_like(flat[0])
     else:
-        limits = _as_vector6("force_limits_N", force_limits_N)
-        if not np.all(limits > 0.0):
-            raise InputError("force_limits_N", limits, "6 positive branch force limits [N]")
-    tau, cond, status = single_pose_kernel(pg.data, q, qd, qdd, wrench, code, limits)
-    limit = _condition_number_max() if condition_number_max is None else condition_number_max
-    if status == OK and cond <= limit:
-        return tau, cond
-    _raise_reference_error(pg, q, qd, qdd, wrench, method, limits if force_limits_N is not None else None,
-                           limit, status, cond)
-    raise AssertionError("unreachable")  # pragma: no cover
+        wrench = np.ascontiguousarray(np.broadcast_to(checks.check_wrench(external_wrench), q.shape).reshape(-1, 6))
+    lim = checks.check_force_limits(force_limits_N)
+    raw = solve_kernel(geometry.record, *flat, wrench, np.array(codes, dtype=np.int64),
+                       np.full(6, np.inf) if lim is None else lim)
+    checks.refuse_pose(geometry, q, raw.slider_m.reshape(q.shape), raw.reach_m2.reshape(q.shape))
+    limit = checks.defaults()["condition_number_max"] if condition_number_max is None else condition_number_max
+    for j, name in enumerate(methods):
+        if check_conditioning:
+            checks.refuse_near_singular(raw.condition_number[j].reshape(shape), limit,
+                                        checks.G_WHAT[name != "non_redundant"])
+        if lim is not None and codes[j] == METHOD_MINIMAX:
+            checks.refuse_infeasible_limits(lim, ~raw.feasible[j].reshape(shape), raw.best_N[j].reshape(shape))
+    return Solution(slider_m=raw.slider_m.reshape(q.shape), slider_velocity_m_s=raw.slider_velocity_m_s.reshape(q.shape),
+                    F_prime=raw.F_prime.reshape(q.shape), G=raw.G.reshape(shape + (6, 7)),
+                    tau={name: raw.tau[j].reshape(shape + (7,)) for j, name in enumerate(methods)},
+                    condition_number={name: raw.condition_number[j].reshape(shape) for j, name in enumerate(methods)},
+                    residual={name: raw.residual[j].reshape(shape) for j, name in enumerate(methods)})
 
 
-def _raise_reference_error(pg, q, qd, qdd, wrench, method, limits, limit, status, cond):
-    """Build the error through the vectorized reference, so that messages are identical."""
-    from .distribution import Minimax, refuse_near_singular
-    from .inverse_dynamics import inverse_dynamics
-    from .kane import _check_state
-    from .kinematics import inverse_kinematics
-    geom = pg.geometry
-    if status == NOT_FINITE:
-        _check_state(q, qd, qdd)
-        finite_array("external_wrench (Fx, Fy, Fz [N], Mx, My, Mz [Nm])", wrench, (6,))
-    elif status in (UNREACHABLE, OUTSIDE_STROKE):
-        inverse_kinematics(geom, q)
-    elif status == INFEASIBLE_LIMITS:
-        inverse_dynamics(geom, q, qd, qdd, external_wrench=wrench,
-                         methods=(Minimax(force_limits_N=limits, condition_number_max=limit),))
-    what = "G without branch 6 (6x6)" if method == "non_redundant" else "G (6x7)"
-    refuse_near_singular(np.asarray(cond), limit, what)
-    # rounding put the reference on the other side of a bound: refuse all the same
-    raise InputError("single pose (fast path)", f"status {status}", "a reachable pose inside the stroke, "
-                     "finite inputs and force limits that admit a distribution")
+def warm(geometry, q) -> None:
+    """Call every kernel once at the pose q (6,): compiles it, or loads it from numba's cache."""
+    z = np.zeros(6)
+    plant_terms(geometry, q, z)
+    solve(geometry, q, z, z)
+    solve(geometry, q, z, z, methods=("minimax",), force_limits_N=np.full(6, 1e4))
 
 
-__all__ = ["FastGeometry", "pack", "slider_heights", "slider_jacobian", "force_matrix", "generalized_force",
-           "mass_matrix", "bias_force", "plant_terms", "single_pose_inverse_dynamics", "wls_tau_kernel",
-           "non_redundant_tau_kernel", "minimax_tau_kernel", "minimax_parameter_kernel",
-           "condition_number_kernel", "single_pose_kernel", "plant_terms_kernel"]
-
-
-def batch_inverse_dynamics(pg: FastGeometry, q, qd, qdd, method: str = "wls",
-                           condition_number_max: float | None = None):
-    """(tau (n, 7), condition_number (n,)) for a batch of samples (n, 6), compiled.
-
-    The same kernel as :func:`single_pose_inverse_dynamics` in a compiled loop: the fast
-    way to plan a long trajectory. Any refused sample (NaN/Inf, out of reach or stroke,
-    near-singular G) raises the vectorized path's InputError for the first such sample.
-    """
-    code = _METHOD_CODES.get(method)
-    if code is None:
-        one_of("distribution method", method, tuple(_METHOD_CODES))
-    arrays = [np.ascontiguousarray(finite_array(name, x, (6,)), dtype=np.float64).reshape(-1, 6)
-              for name, x in (("q", q), ("qd", qd), ("qdd", qdd))]
-    if not (arrays[0].shape == arrays[1].shape == arrays[2].shape):
-        raise InputError("q, qd, qdd shapes", [a.shape for a in arrays], "the same (n, 6) shape")
-    tau, cond, status = batch_kernel(pg.data, arrays[0], arrays[1], arrays[2], _ZERO6, code, _NO_LIMITS)
-    limit = _condition_number_max() if condition_number_max is None else condition_number_max
-    bad = np.flatnonzero((status != OK) | ~(cond <= limit))
-    if bad.size:
-        k = int(bad[0])
-        _raise_reference_error(pg, arrays[0][k], arrays[1][k], arrays[2][k], _ZERO6, method, None, limit,
-                               int(status[k]), float(cond[k]))
-    return tau, cond
-
-
-def warm(geometry: Geometry | None = None) -> None:
-    """Call every kernel once: compiles it, or loads it from numba's cache."""
-    from .kinematics import home_pose
-    geometry = Geometry.default() if geometry is None else geometry
-    pg = pack(geometry)
-    q, z = home_pose(geometry), np.zeros(6)
-    plant_terms(pg, q, z)
-    for m in ("wls", "non_redundant", "minimax"):
-        single_pose_inverse_dynamics(pg, q, z, z, m)
-        batch_inverse_dynamics(pg, q[None], z[None], z[None], m)
-    for f in (slider_heights, slider_jacobian, force_matrix, mass_matrix):
-        f(pg, q)
-    bias_force(pg, q, z)
-    generalized_force(pg, q, z, z)
+__all__ = ["Pose", "Partials", "PlantTerms", "plant_terms", "plant_terms_kernel", "solve", "solve_kernel",
+           "Solution", "RawSolution", "METHOD_CODES", "wls_tau_kernel", "non_redundant_tau_kernel",
+           "minimax_tau_kernel", "minimax_parameter_kernel", "condition_number_kernel", "warm"]

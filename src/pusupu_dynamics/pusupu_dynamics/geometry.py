@@ -26,6 +26,7 @@ sliders only translate (no inertia tensor needed).
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -33,6 +34,8 @@ import numpy as np
 
 from pusupu_common.config import check_keys, read_yaml, shipped_yaml, shipped_path
 from pusupu_common.validation import InputError, finite, finite_array, positive
+
+from . import fast
 
 _PACKAGE = "pusupu_dynamics"
 DEFAULT_FILE = "geometry_default.yaml"
@@ -47,6 +50,18 @@ _SCALAR_POSITIVE = (
 _SCALAR_FINITE = ("slider_min_m", "slider_max_m", "upu_base_joint_z_m", "upu_platform_joint_offset_m")
 _ANGLES = ("rail_angles_deg", "joint_angles_deg")
 YAML_KEYS = frozenset(_SCALAR_POSITIVE + _SCALAR_FINITE + _ANGLES)
+
+_F8 = np.float64
+#: The named record the compiled kernels read (``Geometry.record``); every field is the
+#: Geometry attribute or property of the same name.
+RECORD_DTYPE = np.dtype([
+    ("rail_xy_m", _F8, (6, 2)), ("joint_local_m", _F8, (6, 3)), ("upu_local_m", _F8, (3,)),
+    ("platform_inertia_body_kgm2", _F8, (3, 3)), ("link_length_m", _F8), ("platform_mass_kg", _F8),
+    ("slider_mass_kg", _F8), ("link_mass_kg", _F8), ("link_inertia_kgm2", _F8), ("upu_base_link_mass_kg", _F8),
+    ("upu_platform_link_mass_kg", _F8), ("upu_link_inertia_kgm2", _F8), ("upu_base_link_com_m", _F8),
+    ("upu_platform_link_com_m", _F8), ("upu_base_joint_z_m", _F8), ("gravity_m_s2", _F8),
+    ("slider_min_m", _F8), ("slider_max_m", _F8),
+])
 
 
 @dataclass(frozen=True)
@@ -160,14 +175,24 @@ class Geometry:
                              f"{l_mid:.4f} m <= {self.upu_base_link_length_m + self.upu_platform_link_length_m} m)",
                              src)
         # Home pose: each link must reach its rail with the slider inside the stroke.
-        from .kinematics import home_pose, inverse_kinematics  # local: kinematics imports Geometry
         try:
-            inverse_kinematics(self, home_pose(self))
+            z = np.zeros(6)
+            fast.solve(self, home_pose(self), z, z, methods=())
         except InputError as exc:
             raise InputError("home_height_m", self.home_height_m,
                              f"a home pose the mechanism reaches ({exc})", src) from None
 
     # ------------------------------------------------------------ derived data
+    @cached_property
+    def record(self) -> np.ndarray:
+        """This geometry as the kernels' named record: a read-only one-element array of
+        RECORD_DTYPE (built once per Geometry)."""
+        rec = np.zeros(1, RECORD_DTYPE)
+        for name in RECORD_DTYPE.names:
+            rec[name][0] = getattr(self, name)
+        rec.setflags(write=False)
+        return rec
+
     @property
     def rail_xy_m(self) -> np.ndarray:
         """(6, 2) horizontal positions of the rails [m]."""
@@ -208,9 +233,19 @@ class Geometry:
         return self.upu_platform_link_mass_kg * self.upu_platform_link_length_m ** 2 / 12.0
 
     @property
+    def upu_link_inertia_kgm2(self) -> float:
+        """Sum of the two UPU links' transverse inertias: they turn together about s [kg m^2]."""
+        return self.upu_base_link_inertia_kgm2 + self.upu_platform_link_inertia_kgm2
+
+    @property
     def total_mass_kg(self) -> float:
         return (self.platform_mass_kg + 6.0 * (self.slider_mass_kg + self.link_mass_kg)
                 + self.upu_base_link_mass_kg + self.upu_platform_link_mass_kg)
 
 
-__all__ = ["Geometry", "YAML_KEYS", "DEFAULT_FILE"]
+def home_pose(geom: Geometry) -> np.ndarray:
+    """The centred home pose (0, 0, home_height_m, 0, 0, 0)."""
+    return np.array([0.0, 0.0, geom.home_height_m, 0.0, 0.0, 0.0])
+
+
+__all__ = ["Geometry", "YAML_KEYS", "DEFAULT_FILE", "RECORD_DTYPE", "home_pose"]

@@ -1,6 +1,7 @@
-"""Trajectory samples -> F', G and the force distributions (the one entry point).
+"""Trajectory samples -> F', G and the force distributions: the production entry point.
 
-Used by the ``pusupu dou`` job and by the planner node: ::
+Used by the ``pusupu dou`` job, the planner and the calibration; the numbers come from
+the compiled kernels (``fast.solve``), the same code the plant uses for M, h and G: ::
 
     res = inverse_dynamics(geom, q, qd, qdd)                 # batch (..., 6)
     res.F_prime, res.G, res.distributions["wls"].branch_force_N
@@ -10,16 +11,16 @@ Used by the ``pusupu dou`` job and by the planner node: ::
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pusupu_common.validation import InputError
+from . import fast
+from .distribution import Distribution
 
-from .distribution import METHODS, Distribution, Distributor, condition_numbers
-from .geometry import Geometry
-from .kane import BodyMotion, PartialVelocities, _check_state, _generalized_force, force_matrix_from_jacobian
-from .kinematics import PoseTerms
-from .trajectory import PoseTrajectory
+if TYPE_CHECKING:
+    from .geometry import Geometry
+    from .trajectory import PoseTrajectory
 
 DEFAULT_METHODS = ("non_redundant", "wls", "minimax")
 
@@ -40,36 +41,18 @@ class InverseDynamicsResult:
     distributions: dict[str, Distribution]
 
 
-def _distributors(methods) -> list[Distributor]:
-    out = []
-    for m in methods:
-        if isinstance(m, Distributor):
-            out.append(m)
-        elif m in METHODS:
-            out.append(METHODS[m]())
-        else:
-            raise InputError("distribution method", m, "one of " + ", ".join(repr(k) for k in METHODS)
-                             + " or a Distributor instance")
-    return out
-
-
 def inverse_dynamics(geom: Geometry, q, qd, qdd, external_wrench=None, methods=DEFAULT_METHODS,
-                     t_s=None) -> InverseDynamicsResult:
-    """F' = M q_ddot + h, G and every requested distribution for a batch of samples."""
-    q, qd, qdd = _check_state(q, qd, qdd)
-    dists = _distributors(methods)
-    terms = PoseTerms(geom, q)
-    pv = PartialVelocities(geom, terms)
-    motion = BodyMotion(pv, qd, qdd)
-    F = _generalized_force(geom, pv, motion, external_wrench)
-    G = force_matrix_from_jacobian(pv.J_A)
-    out = {}
-    cond_full = condition_numbers(G) if any(d.uses_full_G for d in dists) else None
-    for d in dists:
-        out[d.method] = d._distribute(G, F, cond=cond_full if d.uses_full_G else None)
-    return InverseDynamicsResult(t_s=t_s, q=q, qd=qd, qdd=qdd, slider_m=terms.slider_m,
-                                 slider_velocity_m_s=motion.ld,
-                                 F_prime=F, G=G, distributions=out)
+                     t_s=None, force_limits_N=None) -> InverseDynamicsResult:
+    """F' = M q_ddot + h, G and every requested distribution ("non_redundant", "wls",
+    "minimax"; ``force_limits_N`` for minimax) for a batch of samples (..., 6)."""
+    methods = tuple(methods)
+    sol = fast.solve(geom, q, qd, qdd, methods=methods, external_wrench=external_wrench,
+                     force_limits_N=force_limits_N)
+    out = {m: Distribution.of(sol.tau[m], m, sol.condition_number[m], sol.residual[m]) for m in methods}
+    return InverseDynamicsResult(t_s=t_s, q=np.asarray(q, dtype=float), qd=np.asarray(qd, dtype=float),
+                                 qdd=np.asarray(qdd, dtype=float), slider_m=sol.slider_m,
+                                 slider_velocity_m_s=sol.slider_velocity_m_s, F_prime=sol.F_prime, G=sol.G,
+                                 distributions=out)
 
 
 def run_trajectory(geom: Geometry, trajectory: PoseTrajectory, dt_s: float = 0.001, external_wrench=None,

@@ -1,4 +1,10 @@
-"""Kane inverse dynamics of the 6PUS-UPU robot (Dou et al. 2014, eqs. 7-43).
+"""Kane inverse dynamics of the 6PUS-UPU robot (Dou et al. 2014, eqs. 7-43): the
+vectorised numpy REFERENCE.
+
+Production code computes M, h, F' and G in ``fast`` (compiled, one sample at a time);
+this module writes the same model with whole-array numpy operations, and the body
+positions, velocities and energies the validation tests build Lagrange's equations and
+the power balance from. Production code does not call it.
 
 Bodies: the platform, 6 sliders, 6 PUS links and the two UPU links. For each body
 we form the partial velocity V (3 x 6) and partial angular velocity W (3 x 6) with
@@ -29,24 +35,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from pusupu_common.validation import InputError, finite_array
-
+from .checks import check_q, check_state as _check_state, check_wrench
 from .geometry import Geometry
-from .kinematics import PoseTerms, angular_velocity_map_rate, check_q, skew, slider_jacobian_from_terms
+from .kinematics import (PoseTerms, angular_velocity_map_rate, rotation_matrix, skew,
+                         slider_jacobian_from_terms)
 
 E_GAMMA = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
-
-
-def _check_state(q, qd, qdd=None):
-    q = check_q(q)
-    qd = finite_array("qd (velocity of q)", qd, (6,))
-    if qd.shape != q.shape:
-        raise InputError("qd (velocity of q) shape", qd.shape, f"the shape of q, {q.shape}")
-    if qdd is not None:
-        qdd = finite_array("qdd (acceleration of q)", qdd, (6,))
-        if qdd.shape != q.shape:
-            raise InputError("qdd (acceleration of q) shape", qdd.shape, f"the shape of q, {q.shape}")
-    return q, qd, qdd
 
 
 def _mv(M, v):
@@ -156,12 +150,12 @@ def _generalized_force(g: Geometry, pv: PartialVelocities, m: BodyMotion, extern
     F = F + np.einsum("...jki,...jk->...i", pv.V_l, g.link_mass_kg * (m.a_l - grav))
     F = F + np.einsum("...jki,...jk->...i", pv.W_l, g.link_inertia_kgm2 * m.e_l)
     # UPU links (same rod argument about the axis s)
-    k_u = g.upu_base_link_inertia_kgm2 + g.upu_platform_link_inertia_kgm2
+    k_u = g.upu_link_inertia_kgm2
     F = F + np.einsum("...ki,...k->...i", pv.V_mu, g.upu_base_link_mass_kg * (m.a_mu - grav))
     F = F + np.einsum("...ki,...k->...i", pv.V_md, g.upu_platform_link_mass_kg * (m.a_md - grav))
     F = F + np.einsum("...ki,...k->...i", pv.W_mid, k_u * m.e_m)
     if external_wrench is not None:
-        w = finite_array("external_wrench (Fx, Fy, Fz [N], Mx, My, Mz [Nm])", external_wrench, (6,))
+        w = check_wrench(external_wrench)
         w = np.broadcast_to(w, F.shape)  # one wrench for every sample, or one per sample
         F = F - np.concatenate([w[..., :3], np.einsum("...ki,...k->...i", pv.W_d[..., 3:], w[..., 3:])], axis=-1)
     return F
@@ -207,8 +201,7 @@ def mass_matrix(geom: Geometry, q) -> np.ndarray:
     M = M + g.link_inertia_kgm2 * np.einsum("...jai,...jak->...ik", pv.W_l, pv.W_l)
     M = M + g.upu_base_link_mass_kg * np.swapaxes(pv.V_mu, -1, -2) @ pv.V_mu
     M = M + g.upu_platform_link_mass_kg * np.swapaxes(pv.V_md, -1, -2) @ pv.V_md
-    k_u = g.upu_base_link_inertia_kgm2 + g.upu_platform_link_inertia_kgm2
-    M = M + k_u * np.swapaxes(pv.W_mid, -1, -2) @ pv.W_mid
+    M = M + g.upu_link_inertia_kgm2 * np.swapaxes(pv.W_mid, -1, -2) @ pv.W_mid
     return M
 
 
@@ -257,13 +250,12 @@ def kinetic_energy(geom: Geometry, q, qd) -> np.ndarray:
     T = T + 0.5 * g.link_mass_kg * sq(v["link_v"]).sum(-1) + 0.5 * g.link_inertia_kgm2 * sq(v["link_w"]).sum(-1)
     T = T + 0.5 * g.upu_base_link_mass_kg * sq(v["upu_base_link_v"])
     T = T + 0.5 * g.upu_platform_link_mass_kg * sq(v["upu_platform_link_v"])
-    T = T + 0.5 * (g.upu_base_link_inertia_kgm2 + g.upu_platform_link_inertia_kgm2) * sq(v["upu_w"])
+    T = T + 0.5 * g.upu_link_inertia_kgm2 * sq(v["upu_w"])
     return T
 
 
 def rotation_of(geom: Geometry, q) -> np.ndarray:
     q = check_q(q)
-    from .kinematics import rotation_matrix
     return rotation_matrix(q[..., 3], q[..., 4], q[..., 5])
 
 

@@ -1,4 +1,12 @@
-"""Inverse kinematics and slider Jacobian of the 6PUS-UPU robot (Dou et al. 2014, eqs. 3-6).
+"""Inverse kinematics and slider Jacobian of the 6PUS-UPU robot (Dou et al. 2014, eqs. 3-6):
+the vectorised numpy REFERENCE.
+
+Production code (planner, plant, checks) computes these quantities in ``fast`` (compiled,
+one sample at a time); this module writes the same equations with whole-array numpy
+operations so that the tests can compare the production kernels against an independent
+form. It refuses bad input exactly as production does (``checks``). Only
+:func:`orientation_quaternion` is used in production (by the plant node and the
+orchestrator): it is not part of the mechanism model.
 
 Generalized coordinates q = (x, y, z, alpha, beta, gamma) [m, rad]; every function is
 vectorized over leading sample dimensions (q has shape (..., 6)).
@@ -10,19 +18,8 @@ import math
 
 import numpy as np
 
-from pusupu_common.validation import InputError, finite_array
-
-from .geometry import Geometry
-
-
-def check_q(q, name: str = "q") -> np.ndarray:
-    """q as a float array of shape (..., 6), finite; InputError otherwise."""
-    return finite_array(name + " (x, y, z [m], alpha, beta, gamma [rad])", q, (6,))
-
-
-def home_pose(geom: Geometry) -> np.ndarray:
-    """The centred home pose (0, 0, home_height_m, 0, 0, 0)."""
-    return np.array([0.0, 0.0, geom.home_height_m, 0.0, 0.0, 0.0])
+from .checks import check_q, refuse_pose
+from .geometry import Geometry, home_pose  # noqa: F401  (home_pose: re-exported for importers)
 
 
 def rotation_matrix(alpha, beta, gamma) -> np.ndarray:
@@ -110,15 +107,8 @@ def skew(v: np.ndarray) -> np.ndarray:
     return S
 
 
-def _sample_label(shape: tuple[int, ...], flat_index: int) -> str:
-    if not shape:
-        return "the pose"
-    return f"sample {tuple(int(i) for i in np.unravel_index(flat_index, shape))}" if len(shape) > 1 \
-        else f"sample {flat_index}"
-
-
 class PoseTerms:
-    """Position-level quantities of one batch of poses (internal, shared by kane.py).
+    """Position-level quantities of one batch of poses (reference, shared by kane.py).
 
     Attributes (shapes with leading sample dims ``...``):
         R (...,3,3); Jd (...,3,3); r_b (...,6,3) platform joints relative to P, world frame;
@@ -141,25 +131,9 @@ class PoseTerms:
         hy = self.B[..., 1] - rail[:, 1]
         L = geom.link_length_m
         rad = L * L - hx * hx - hy * hy
-        if not np.all(rad > 0.0):
-            flat = int(np.argmax((rad <= 0.0).reshape(-1)))
-            s_idx, branch = divmod(flat, 6)
-            horiz = float(np.sqrt(hx.reshape(-1)[flat] ** 2 + hy.reshape(-1)[flat] ** 2))
-            raise InputError(
-                f"horizontal distance from rail {branch + 1} to platform joint {branch + 1} [m]", horiz,
-                f"less than the link length {L} m (the link cannot reach its rail at "
-                f"{_sample_label(q.shape[:-1], s_idx)}, q = {np.array2string(q.reshape(-1, 6)[s_idx], precision=4)})")
         dz = np.sqrt(np.maximum(rad, 0.0))
         self.slider_m = self.B[..., 2] - dz
-        low, high = geom.slider_min_m, geom.slider_max_m
-        bad = (self.slider_m < low) | (self.slider_m > high)
-        if np.any(bad):
-            flat = int(np.argmax(bad.reshape(-1)))
-            s_idx, branch = divmod(flat, 6)
-            raise InputError(
-                f"slider {branch + 1} height [m]", float(self.slider_m.reshape(-1)[flat]),
-                f"the stroke [{low}, {high}] m (at {_sample_label(q.shape[:-1], s_idx)}, "
-                f"q = {np.array2string(q.reshape(-1, 6)[s_idx], precision=4)})")
+        refuse_pose(geom, q, self.slider_m, rad)
         self.d = np.stack([hx, hy, dz], axis=-1)
         self.n = self.d / L
         self.A = self.B - self.d

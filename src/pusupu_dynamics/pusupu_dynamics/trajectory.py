@@ -46,17 +46,18 @@ class PoseTrajectory:
 
         The InputError names the time [s] and the branch (from the kinematics messages).
         """
-        from .distribution import condition_numbers, defaults
-        from .kane import force_matrix
+        from .checks import G_WHAT, defaults
+        from .fast import solve
         t = self.times(dt_s)
         q, _, _ = self.sample(t)
-        try:
-            G = force_matrix(geom, q)
+        z = np.zeros_like(q)
+        try:   # the production kernels: the same G and condition numbers the planner gets
+            sol = solve(geom, q, z, z, methods=("wls", "non_redundant"), check_conditioning=False)
         except InputError as exc:
             raise _at_time(exc, t) from None
         limit = defaults()["condition_number_max"]
-        for what, mat in (("G (6x7)", G), ("G without branch 6 (6x6)", G[..., :, [0, 1, 2, 3, 4, 6]])):
-            cond = condition_numbers(mat)
+        for what, cond in ((G_WHAT[True], sol.condition_number["wls"]),
+                           (G_WHAT[False], sol.condition_number["non_redundant"])):
             if np.any(~(cond <= limit)):
                 i = int(np.argmax(~(cond <= limit)))
                 raise InputError(f"condition number of {what}", f"{cond[i]:.4g} at t = {t[i]:.4f} s",

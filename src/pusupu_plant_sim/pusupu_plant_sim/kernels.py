@@ -8,6 +8,11 @@ modified in place. The equations are documented where they are set up:
 frozen mechanism matrices, semi-implicit Euler).
 
 Drive state layout per axis a: x[a, :] = (z_I, v, i, omega, theta).
+
+The mechanism side travels as one named record (``MECH_DTYPE``, a one-element
+structured array that :class:`~pusupu_plant_sim.mechanism.MechanismSim` owns and
+exposes as views): its state, the matrices frozen for the period and the branch
+constants, so the compiled calls take one argument for all of them.
 """
 
 from __future__ import annotations
@@ -15,8 +20,22 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from pusupu_dynamics.fast import _force_matrix, _plant_terms
+
 IX_W = 3
 IX_TH = 4
+N_FREE = 5   # free coordinates x, y, z, alpha, beta (q[0:5]); gamma (q[5]) is held by the UPU
+GAMMA = 5    # the twist's coordinate, and the row of Dou eq. 43 that gives M_c
+
+_F8 = np.float64
+MECH_DTYPE = np.dtype([
+    ("q", _F8, (6,)), ("qd", _F8, (6,)),               # state (x, y, z [m], alpha, beta, gamma [rad])
+    ("q_k", _F8, (6,)), ("s_k", _F8, (6,)),             # period start: pose, exact slider heights [m]
+    ("J", _F8, (6, 6)), ("M", _F8, (6, 6)), ("h", _F8, (6,)), ("G", _F8, (6, 7)),   # frozen at q_k
+    ("A_f", _F8, (N_FREE, 6)), ("b_f", _F8, (N_FREE,)),  # q_f'' = A_f F - b_f
+    ("lead_over_2pi", _F8, (6,)), ("stiffness", _F8, (6,)), ("damping", _F8, (6,)),  # per branch
+    ("forces", _F8, (6,)),                              # branch forces of the last sub-step [N]
+])
 
 
 @njit(cache=True)
@@ -55,52 +74,93 @@ def drive_substep(x, w, Ad, Bd, z_speed, cmd, load, speed_mode, kv, kv_int, inv_
 
 
 @njit(cache=True)
-def branch_forces(out, x, lead_over_2pi, stiffness, damping, J, s_k, q_k, q, qd):
-    """F_i = k (p_i - s_i) + c (p_i' - s_i'), s = s_k + J (q - q_k), s' = J q' [N]."""
-    n = out.shape[0]
-    for i in range(n):
-        s = s_k[i]
+def _slider(m, i):
+    """s_i = s_k,i + J_i (q - q_k) [m] (the period's linearised slider height, mechanism.py)."""
+    s = m.s_k[i]
+    for j in range(6):
+        s += m.J[i, j] * (m.q[j] - m.q_k[j])
+    return s
+
+
+@njit(cache=True)
+def branch_forces(out, x, m):
+    """F_i = k (p_i - s_i) + c (p_i' - s_i'), s' = J q' [N], into ``out``."""
+    for i in range(out.shape[0]):
         sd = 0.0
         for j in range(6):
-            s += J[i, j] * (q[j] - q_k[j])
-            sd += J[i, j] * qd[j]
-        nut = lead_over_2pi[i] * x[i, IX_TH]
-        nut_v = lead_over_2pi[i] * x[i, IX_W]
-        out[i] = stiffness[i] * (nut - s) + damping[i] * (nut_v - sd)
+            sd += m.J[i, j] * m.qd[j]
+        nut = m.lead_over_2pi[i] * x[i, IX_TH]
+        nut_v = m.lead_over_2pi[i] * x[i, IX_W]
+        out[i] = m.stiffness[i] * (nut - _slider(m, i)) + m.damping[i] * (nut_v - sd)
+
+
+@njit(cache=True)
+def measurement(x, mech, forces, slider):
+    """Branch forces and slider heights into ``forces``, ``slider``; returns M_c [N m],
+    from the gamma row of Dou eq. 43 at the current acceleration q_f'' = A_f F - b_f."""
+    m = mech[0]
+    branch_forces(forces, x, m)
+    for i in range(6):
+        slider[i] = _slider(m, i)
+    row = m.h[GAMMA]
+    for r in range(N_FREE):
+        qdd = -m.b_f[r]
+        for i in range(6):
+            qdd += m.A_f[r, i] * forces[i]
+        row += m.M[GAMMA, r] * qdd
+    for i in range(6):
+        row -= m.G[GAMMA, i] * forces[i]
+    return row / m.G[GAMMA, 6]
 
 
 @njit(cache=True)
 def plant_period(n_sub, dt_sub, x, w, Ad, Bd, z_speed, cmd, disturbance, speed_mode, kv, kv_int, inv_ke,
-                 i_max, w_max, lead_over_2pi, stiffness, damping, A_f, b_f, J, s_k, q_k, q, qd, forces):
+                 i_max, w_max, mech):
     """``n_sub`` coupled sub-steps: forces, drives (ZOH), mechanism (semi-implicit Euler).
 
-    The free coordinates are q[0:5] (x, y, z, alpha, beta); gamma (q[5]) is
-    held by the UPU. q_f'' = A_f F - b_f with the matrices frozen for the period.
-    ``forces`` holds the branch forces used in the last sub-step on return.
+    The free coordinates are q[0:5]; gamma (q[5]) is held by the UPU. q_f'' = A_f F - b_f
+    with the matrices frozen for the period. ``mech.forces`` holds the branch forces used
+    in the last sub-step on return.
     """
+    m = mech[0]
     n = x.shape[0]
     load = np.empty(n)
+    forces = m.forces
+    q, qd = m.q, m.qd
     for _ in range(n_sub):
-        branch_forces(forces, x, lead_over_2pi, stiffness, damping, J, s_k, q_k, q, qd)
+        branch_forces(forces, x, m)
         for a in range(n):
-            load[a] = forces[a] * lead_over_2pi[a] + disturbance[a]
+            load[a] = forces[a] * m.lead_over_2pi[a] + disturbance[a]
         drive_substep(x, w, Ad, Bd, z_speed, cmd, load, speed_mode, kv, kv_int, inv_ke, i_max, w_max)
-        for r in range(5):
-            acc = -b_f[r]
+        for r in range(N_FREE):
+            acc = -m.b_f[r]
             for i in range(n):
-                acc += A_f[r, i] * forces[i]
+                acc += m.A_f[r, i] * forces[i]
             qd[r] += dt_sub * acc
             q[r] += dt_sub * qd[r]
 
 
 @njit(cache=True)
-def free_dynamics(M, h, G):
-    """A_f = M_ff^-1 G_f(:, :6) and b_f = M_ff^-1 h_f over the free coordinates
-    x, y, z, alpha, beta (the first five): one LU solve for both."""
-    rhs = np.empty((5, 7))
-    for r in range(5):
+def freeze(geo, mech):
+    """Start a period at the current state: q_k = q, the exact slider heights s_k and
+    J_A, M, h(q, q'), G there (``pusupu_dynamics.fast``, the planner's kernels), and
+    A_f = M_ff^-1 G_f(:, :6), b_f = M_ff^-1 h_f over the free coordinates (one LU solve).
+    Returns min_i (L^2 - h_i^2): not > 0 when a link cannot reach its rail."""
+    m = mech[0]
+    t, pv, M, h = _plant_terms(geo[0], m.q, m.qd)
+    G = _force_matrix(pv.J_A)
+    m.q_k[:] = m.q
+    m.s_k[:] = t.slider_m
+    m.J[:] = pv.J_A
+    m.M[:] = M
+    m.h[:] = h
+    m.G[:] = G
+    rhs = np.empty((N_FREE, 7))
+    for r in range(N_FREE):
         for c in range(6):
             rhs[r, c] = G[r, c]
         rhs[r, 6] = h[r]
-    sol = np.linalg.solve(np.ascontiguousarray(M[:5, :5]), rhs)
-    return np.ascontiguousarray(sol[:, :6]), np.ascontiguousarray(sol[:, 6])
+    sol = np.linalg.solve(np.ascontiguousarray(M[:N_FREE, :N_FREE]), rhs)
+    m.A_f[:] = sol[:, :6]
+    m.b_f[:] = sol[:, 6]
+    return t.reach_m2.min()

@@ -48,13 +48,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from pusupu_common.validation import InputError, finite_array, positive, non_negative
-from pusupu_dynamics import fast, kane, kinematics
-
-from . import kernels
+from pusupu_dynamics import fast
+from pusupu_dynamics.checks import NON_REDUNDANT_COLUMNS, REDUNDANT_BRANCH
 from pusupu_dynamics.geometry import Geometry
 
-FREE = np.array([0, 1, 2, 3, 4])  # x, y, z, alpha, beta; gamma (5) is held by the UPU
-GAMMA = 5
+from . import kernels
+
+FREE = np.arange(kernels.N_FREE)  # x, y, z, alpha, beta; gamma (5) is held by the UPU
+GAMMA = kernels.GAMMA
 
 
 @dataclass(frozen=True)
@@ -72,47 +73,54 @@ class ComplianceParams:
 
 
 class MechanismSim:
-    """State (q, q') of the mechanism and its frozen per-period matrices.
+    """State (q, q') of the mechanism, its frozen per-period matrices and the branch constants.
 
-    The sub-step arithmetic (branch forces, semi-implicit Euler) is compiled in
-    ``kernels.plant_period``; this class sets up what it needs.
+    All of it lives in one named record (``record``, of ``kernels.MECH_DTYPE``) that the
+    compiled sub-steps take as one argument; the attributes ``q``, ``qd``, ``q_k``,
+    ``s_k``, ``J``, ``M``, ``h``, ``G``, ``A_f``, ``b_f`` are views into it.
 
     Args:
         geometry: the robot (the same object the planner uses).
         compliance: branch stiffness and damping.
         q0: initial generalized coordinates (x, y, z [m], alpha, beta, gamma [rad]).
+        lead_over_2pi: the six screws' lead / (2 pi) [m/rad].
+        branch6_connected: False disconnects branch 6 (no stiffness, no damping).
     """
 
-    def __init__(self, geometry: Geometry, compliance: ComplianceParams, q0: np.ndarray):
+    def __init__(self, geometry: Geometry, compliance: ComplianceParams, q0: np.ndarray,
+                 lead_over_2pi=None, branch6_connected: bool = True):
         self.geometry = geometry
         self.compliance = compliance
-        self.q = finite_array("initial pose q0", q0, (6,)).copy()
-        self.qd = np.zeros(6)
-        self._packed = fast.pack(geometry)
+        self.record = np.zeros(1, kernels.MECH_DTYPE)
+        r = self.record[0]
+        for name in kernels.MECH_DTYPE.names:
+            setattr(self, name, r[name])
+        self.q[:] = finite_array("initial pose q0", q0, (6,))
+        if lead_over_2pi is not None:
+            self.lead_over_2pi[:] = lead_over_2pi
+        self.stiffness[:] = compliance.stiffness_N_m
+        self.damping[:] = compliance.damping_N_s_m
+        if not branch6_connected:
+            # Non-redundant reference: branch 6 carries no force at all.
+            self.stiffness[REDUNDANT_BRANCH] = 0.0
+            self.damping[REDUNDANT_BRANCH] = 0.0
+        self._geo = geometry.record
         self._freeze()
 
     # -- per control period -------------------------------------------------
     def _freeze(self) -> None:
-        """Evaluate the configuration-dependent matrices at the current state.
-
-        One compiled call (``pusupu_dynamics.fast.plant_terms``, tested equal
-        to the vectorised Kane model to 1e-9) gives s(q), J_A, M, h and G.
-        """
-        s, J, M, h, G = fast.plant_terms(self._packed, self.q, self.qd)
-        if not math.isfinite(float(s.sum() + J.sum())):
-            # Out of reach: let the reference code say which branch and why.
-            kinematics.inverse_kinematics(self.geometry, self.q)
+        """Evaluate the configuration-dependent matrices at the current state: one
+        compiled call (``kernels.freeze``, the planner's kernels from
+        ``pusupu_dynamics.fast``) gives s(q), J_A, M, h, G and the free dynamics."""
+        if not kernels.freeze(self._geo, self.record) > 0.0:
+            # Out of reach: the checked solve says which branch and why.
+            z = np.zeros(6)
+            fast.solve(self.geometry, self.q.copy(), z, z, methods=())
             raise InputError("mechanism pose q", self.q.tolist(), "a pose every link can reach")
-        self.M, self.h, self.G, self.J = M, h, G, J
-        self.q_k = self.q.copy()
-        self.s_k = s
-        # q_f'' = A_f F - b_f with A_f = M_ff^-1 G_f(:, :6), b_f = M_ff^-1 h_f
-        self.A_f, self.b_f = kernels.free_dynamics(M, h, G)
 
     def begin_period(self) -> None:
         """Re-evaluate the frozen matrices at the current state (once per control period)."""
         self._freeze()
-
     def stiffest_mode_rad_s(self) -> float:
         """Highest natural frequency of the mechanism on its six springs (frozen matrices)."""
         k = self.compliance.stiffness_N_m
@@ -125,17 +133,6 @@ class MechanismSim:
         w2 = max(w2, k / self.geometry.slider_mass_kg)
         return math.sqrt(w2)
 
-    def slider_heights_m(self) -> np.ndarray:
-        """Slider heights s(q), linearised about the period's start (module docstring) [m]."""
-        return self.s_k + self.J @ (self.q - self.q_k)
-
-    def constraint_torque_Nm(self, branch_force_N: np.ndarray) -> float:
-        """M_c from the gamma row of Dou eq. 43 at the current acceleration."""
-        qdd = np.zeros(6)
-        qdd[FREE] = self.A_f @ branch_force_N - self.b_f
-        row = self.M[GAMMA] @ qdd + self.h[GAMMA] - self.G[GAMMA, :6] @ branch_force_N
-        return float(row / self.G[GAMMA, 6])
-
     def static_branch_forces_N(self, redundant_force_6_N: float) -> np.ndarray:
         """Branch forces that hold the current pose at rest with F_6 given.
 
@@ -143,11 +140,10 @@ class MechanismSim:
         and M_c are then determined (branch 6 removed, G is 6 x 6).
         """
         G = self.G
-        h = kane.bias_force(self.geometry, self.q, np.zeros(6))
-        cols = [0, 1, 2, 3, 4, 6]
-        rhs = h - G[:, 5] * redundant_force_6_N
-        sol = np.linalg.solve(G[:, cols], rhs)
+        h = fast.plant_terms(self.geometry, self.q, np.zeros(6)).h   # h(q, 0): at rest
+        rhs = h - G[:, REDUNDANT_BRANCH] * redundant_force_6_N
+        sol = np.linalg.solve(G[:, NON_REDUNDANT_COLUMNS], rhs)
         forces = np.empty(6)
-        forces[:5] = sol[:5]
-        forces[5] = redundant_force_6_N
+        forces[:REDUNDANT_BRANCH] = sol[:REDUNDANT_BRANCH]
+        forces[REDUNDANT_BRANCH] = redundant_force_6_N
         return forces

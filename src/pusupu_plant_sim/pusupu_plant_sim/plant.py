@@ -25,6 +25,7 @@ import numpy as np
 
 from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.validation import InputError, finite, finite_array, in_range, integer, positive
+from pusupu_dynamics.checks import BRANCHES, REDUNDANT_BRANCH
 from pusupu_dynamics.geometry import Geometry
 
 from . import kernels
@@ -32,8 +33,9 @@ from .drive import DriveBank, DriveParams, load_drive_config
 from .mechanism import ComplianceParams, MechanismSim
 from .sensors import EncoderParams, LoadCell, LoadCellParams, encoder_reading_m
 
-N_AXES = 6
-POSITION_AXES = 5  # axes 1-5 speed mode (pmac); axis 6 torque mode (dsp)
+N_AXES = BRANCHES
+FORCE_AXIS = REDUNDANT_BRANCH      # axis 6 (index 5): torque mode (dsp)
+POSITION_AXES = FORCE_AXIS         # axes 1-5 (indices 0-4): speed mode (pmac)
 
 
 @dataclass(frozen=True)
@@ -145,7 +147,6 @@ class Plant:
         self.geometry = geometry
         self.config = config or default_plant_config()
         self.dt_s = positive("control_period_s", control_period_s, "Plant")
-        self.mechanism = MechanismSim(geometry, self.config.compliance, q0)
         params, modes = load_drive_config()
         if drive_params is None:
             drive_params = [params] * N_AXES
@@ -154,6 +155,9 @@ class Plant:
         expected_modes = ("speed",) * POSITION_AXES + ("torque",)
         if tuple(modes) != expected_modes:
             raise InputError("drives.yaml modes", list(modes), f"{list(expected_modes)}")
+        self.mechanism = MechanismSim(geometry, self.config.compliance, q0,
+                                      lead_over_2pi=[p.screw_m_per_rad for p in drive_params],
+                                      branch6_connected=self.config.branch6_connected)
         omega_max = self.mechanism.stiffest_mode_rad_s()
         n_sub = max(1, math.ceil(self.dt_s * omega_max / self.config.omega_dt_max))
         if n_sub > self.config.max_substeps:
@@ -163,24 +167,17 @@ class Plant:
         self.n_substeps = n_sub
         self.dt_sub_s = self.dt_s / n_sub
         self.drives = DriveBank(drive_params, expected_modes, self.dt_sub_s)
-        self._lead_over_2pi = np.array([p.screw_m_per_rad for p in drive_params])
         # the encoders count motor turns: their slider resolution follows each drive's screw
         self._screw_lead_m = np.array([p.screw_lead_m for p in drive_params])
         # accepted command ranges (a rounding margin above the limits the controllers clamp to)
         self._speed_range = np.array([p.speed_limit_rad_s for p in drive_params[:POSITION_AXES]]) * (1 + 1e-9)
-        self._torque_range = drive_params[5].current_limit_A * drive_params[5].torque_constant_Nm_A * (1 + 1e-9)
-        self._stiffness = np.full(N_AXES, self.config.compliance.stiffness_N_m)
-        self._damping = np.full(N_AXES, self.config.compliance.damping_N_s_m)
-        if not self.config.branch6_connected:
-            # Non-redundant reference: branch 6 carries no force at all.
-            self._stiffness[5] = 0.0
-            self._damping[5] = 0.0
+        force_drive = drive_params[FORCE_AXIS]
+        self._torque_range = force_drive.current_limit_A * force_drive.torque_constant_Nm_A * (1 + 1e-9)
         self.load_cell = LoadCell(self.config.load_cell)
         self._load_steps = sorted(self.config.load_torque_steps, key=lambda s: s.time_s)
         self._inertia_changes = sorted(self.config.inertia_changes, key=lambda c: c.time_s)
         self._next_inertia = 0
         self.step_index = 0
-        self._last_forces = np.zeros(N_AXES)
         self._start_at_rest(finite("initial_branch_force_6_N", initial_branch_force_6_N, "Plant"))
 
     # ------------------------------------------------------------------
@@ -188,24 +185,17 @@ class Plant:
         mech = self.mechanism
         f6 = force6_N if self.config.branch6_connected else 0.0
         forces = mech.static_branch_forces_N(f6)
-        s = mech.slider_heights_m()
+        s = mech.s_k.copy()   # at the period's start the slider heights are the exact s_k
         with np.errstate(divide="ignore", invalid="ignore"):
-            deflection = np.where(self._stiffness > 0, forces / self._stiffness, 0.0)
+            deflection = np.where(mech.stiffness > 0, forces / mech.stiffness, 0.0)
         nut = s + deflection
-        torques = forces * self._lead_over_2pi
-        self.drives.set_equilibrium(nut / self._lead_over_2pi, torques)
+        torques = forces * mech.lead_over_2pi
+        self.drives.set_equilibrium(nut / mech.lead_over_2pi, torques)
         self._apply_inertia_changes(0.0)
 
     @property
     def t_s(self) -> float:
         return self.step_index * self.dt_s
-
-    def _forces(self) -> np.ndarray:
-        mech = self.mechanism
-        out = np.empty(N_AXES)
-        kernels.branch_forces(out, self.drives.kernel_arguments()[0], self._lead_over_2pi, self._stiffness,
-                              self._damping, mech.J, mech.s_k, mech.q_k, mech.q, mech.qd)
-        return out
 
     def _disturbance_torque_Nm(self, t_s: float) -> np.ndarray:
         torque = np.zeros(N_AXES)
@@ -227,8 +217,10 @@ class Plant:
     # ------------------------------------------------------------------
     def measure(self) -> PlantMeasurement:
         """Sensor readings of the current state (t_k). Call once per period."""
-        forces = self._forces()
         mech = self.mechanism
+        forces = np.empty(N_AXES)
+        slider = np.empty(N_AXES)
+        constraint_torque = kernels.measurement(self.drives.kernel_arguments()[0], mech.record, forces, slider)
         return PlantMeasurement(
             step=self.step_index,
             t_s=self.t_s,
@@ -236,11 +228,11 @@ class Plant:
                                                  self._screw_lead_m),
             encoder_velocity_m_s=self.drives.nut_velocity_m_s,
             branch_force_N=forces,
-            load_cell_N=self.load_cell.read(float(forces[5])),
-            slider_position_m=mech.slider_heights_m(),
+            load_cell_N=self.load_cell.read(float(forces[FORCE_AXIS])),
+            slider_position_m=slider,
             pose=mech.q.copy(),
             motor_torque_Nm=self.drives.torque_Nm.copy(),
-            constraint_torque_Nm=mech.constraint_torque_Nm(forces),
+            constraint_torque_Nm=constraint_torque,
         )
 
     def overload(self, measurement: PlantMeasurement) -> str | None:
@@ -275,14 +267,12 @@ class Plant:
                              f"|command| <= {self._torque_range:.6g} N m (drive 6's current limit x K_e)", "Plant.step")
         commands = np.empty(N_AXES)
         commands[:POSITION_AXES] = speed
-        commands[5] = torque
+        commands[FORCE_AXIS] = torque
         mech = self.mechanism
         disturbance = self._disturbance_torque_Nm(self.t_s)
         (x, w, Ad, Bd, z_speed, speed_mode, kv, kv_int, inv_ke, i_max, w_max) = self.drives.kernel_arguments()
         kernels.plant_period(self.n_substeps, self.dt_sub_s, x, w, Ad, Bd, z_speed, commands, disturbance,
-                             speed_mode, kv, kv_int, inv_ke, i_max, w_max, self._lead_over_2pi,
-                             self._stiffness, self._damping, mech.A_f, mech.b_f, mech.J, mech.s_k, mech.q_k,
-                             mech.q, mech.qd, self._last_forces)
+                             speed_mode, kv, kv_int, inv_ke, i_max, w_max, mech.record)
         if not (np.all(np.isfinite(mech.q)) and np.all(np.isfinite(x))):
             raise InputError("plant state", mech.q.tolist(),
                              "finite values (the simulation diverged: sub-step too large?)", "Plant.step")
