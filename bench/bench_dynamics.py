@@ -1,18 +1,17 @@
-"""Benchmark (not a test): inverse dynamics + force distribution throughput and single-pose cost.
+"""Benchmark (not a test): the mechanism model's cost on the production path (pusupu_dynamics.fast).
 
     ./with-venv python bench/bench_dynamics.py [--batch 10000] [--repeats 7] [--calls 10000] [--no-compile]
 
-Prints medians over repeats: samples/s for a batch of random reachable states
-(F', G and the non-redundant, WLS and minimax distributions, condition numbers
-included) and microseconds per call for one pose (what a 1 kHz planner pays per tick).
-Goals (issue 2): >= 100,000 samples/s batched, <= 100 us per single pose.
-
-Then the numba single-sample kernels (pusupu_dynamics.fast): median and p99 over
-``--calls`` timed calls after warm-up (cycling over 100 states, timer overhead included)
-of plant_terms (the plant's per-period need; goal <= 20 us) and of
-single_pose_inverse_dynamics per method (goal <= 100 us), the time to load the compiled
-kernels from numba's cache in this process and, unless --no-compile, the time to compile
-them from scratch (a fresh interpreter with an empty NUMBA_CACHE_DIR).
+Prints medians over repeats: samples/s of ``inverse_dynamics`` for a batch of random
+reachable states (F', G and the non-redundant, WLS and minimax distributions, condition
+numbers included; the compiled kernels, checks included) and per method, and microseconds
+per call for one pose; the same batch through the numpy reference (kane + distribution,
+which production no longer calls) for comparison. Then median and p99 over ``--calls``
+timed calls after warm-up (cycling over 100 states, timer overhead included) of
+``fast.plant_terms`` and of the plant's ``kernels.freeze`` (its per-period need), the
+time to load the compiled kernels from numba's cache in this process and, unless
+--no-compile, the time to compile them from scratch (a fresh interpreter with an empty
+NUMBA_CACHE_DIR). Goals (issue 2): >= 100,000 samples/s batched, <= 100 us per single pose.
 """
 
 from __future__ import annotations
@@ -28,9 +27,11 @@ import time
 import numpy as np
 
 from pusupu_common.validation import InputError
-from pusupu_dynamics.geometry import Geometry
+from pusupu_dynamics import fast
+from pusupu_dynamics.distribution import METHODS
+from pusupu_dynamics.geometry import Geometry, home_pose
 from pusupu_dynamics.inverse_dynamics import inverse_dynamics
-from pusupu_dynamics.kinematics import inverse_kinematics
+from pusupu_dynamics.kane import force_matrix, generalized_force
 
 
 def states(geom, n, seed=0):
@@ -40,7 +41,8 @@ def states(geom, n, seed=0):
     ok = np.ones(n, bool)
     for i in range(0, n, 1000):
         try:
-            inverse_kinematics(geom, q[i:i + 1000])
+            z = np.zeros_like(q[i:i + 1000])
+            fast.solve(geom, q[i:i + 1000], z, z, methods=())
         except InputError:
             ok[i:i + 1000] = False   # coarse: drop a chunk that has an unreachable pose
     q = q[ok]
@@ -73,23 +75,37 @@ def main(argv=None) -> int:
         return 0
     q, qd, qdd = states(geom, args.batch)
     n = q.shape[0]
-    inverse_dynamics(geom, q, qd, qdd)   # warm-up
+    warm_all_kernels(geom)
     tb = median_time(lambda: inverse_dynamics(geom, q, qd, qdd), args.repeats)
-    print(f"batched: {n} samples in {tb * 1e3:.1f} ms -> {n / tb:,.0f} samples/s (goal >= 100,000)")
+    print(f"batched (all three distributions): {n} samples in {tb * 1e3:.1f} ms -> {n / tb:,.0f} samples/s "
+          f"(goal >= 100,000)")
+    for method in METHODS:
+        tm = median_time(lambda: inverse_dynamics(geom, q, qd, qdd, methods=(method,)), args.repeats)
+        print(f"batched ({method}): {n / tm:,.0f} samples/s")
     q1, qd1, qdd1 = q[0], qd[0], qdd[0]
     ts = median_time(lambda: inverse_dynamics(geom, q1, qd1, qdd1), args.repeats, inner=200)
-    print(f"single pose (all three distributions): {ts * 1e6:.0f} us per call (goal <= 100)")
+    print(f"single pose (all three distributions): {ts * 1e6:.1f} us per call (goal <= 100)")
     ts1 = median_time(lambda: inverse_dynamics(geom, q1, qd1, qdd1, methods=("wls",)), args.repeats, inner=200)
-    print(f"single pose (WLS only): {ts1 * 1e6:.0f} us per call")
+    print(f"single pose (WLS only): {ts1 * 1e6:.1f} us per call")
+
+    def reference():
+        G, F = force_matrix(geom, q), generalized_force(geom, q, qd, qdd)
+        return [dist().distribute(G, F) for dist in METHODS.values()]
+
+    tr = median_time(reference, args.repeats)
+    print(f"numpy reference (not production), all three: {n / tr:,.0f} samples/s")
     bench_fast(geom, q, qd, qdd, args.calls, compile_time=not args.no_compile)
     return 0
 
 
 def warm_all_kernels(geom) -> float:
-    """Call every fast kernel once (compiling or loading it from the cache); seconds taken."""
+    """Call every production kernel once (compiling or loading it from the cache); seconds taken."""
     t0 = time.perf_counter()
-    from pusupu_dynamics import fast
-    fast.warm(geom)
+    fast.warm(geom, home_pose(geom))
+    from pusupu_plant_sim.kernels import MECH_DTYPE, freeze
+    mech = np.zeros(1, MECH_DTYPE)
+    mech["q"][0] = home_pose(geom)
+    freeze(geom.record, mech)
     return time.perf_counter() - t0
 
 
@@ -117,28 +133,20 @@ def bench_fast(geom, q, qd, qdd, calls, compile_time=True):
         print(f"fast: compile all kernels from scratch (fresh interpreter, empty NUMBA_CACHE_DIR): "
               f"{float(out.stdout.split()[-1]):.1f} s")
     tw = warm_all_kernels(geom)
-    from pusupu_dynamics import fast
-    pg = fast.pack(geom)
-    print(f"fast: import + first call of every kernel in this process (cache load; a compile if the cache is "
+    print(f"fast: first call of every kernel in this process (cache load; a compile if the cache is "
           f"cold): {tw * 1e3:.0f} ms")
-    pv = [(pg, q[i].copy(), qd[i].copy()) for i in range(100)]
+    pv = [(geom, q[i].copy(), qd[i].copy()) for i in range(100)]
     med, p99 = per_call_us(fast.plant_terms, pv, calls)
-    print(f"fast: plant_terms (s, J_A, M, h, G): median {med:.2f} us, p99 {p99:.2f} us over {calls} calls "
-          f"(goal <= 20)")
-    kstates = [(pg.data, a[1], a[2]) for a in pv]
-    med, p99 = per_call_us(fast.plant_terms_kernel, kstates, calls)
-    print(f"fast: plant_terms_kernel (no wrapper): median {med:.2f} us, p99 {p99:.2f} us")
-    for method in ("non_redundant", "wls", "minimax"):
-        sp = [(pg, q[i].copy(), qd[i].copy(), qdd[i].copy(), method) for i in range(100)]
-        med, p99 = per_call_us(fast.single_pose_inverse_dynamics, sp, calls)
-        print(f"fast: single_pose_inverse_dynamics({method!r}): median {med:.2f} us, p99 {p99:.2f} us "
-              f"(goal <= 100)")
-    n = q.shape[0]
-    for method in ("non_redundant", "wls", "minimax"):
-        fast.batch_inverse_dynamics(pg, q, qd, qdd, method)   # warm-up
-        tb = median_time(lambda: fast.batch_inverse_dynamics(pg, q, qd, qdd, method), 5)
-        print(f"fast: batch_inverse_dynamics({method!r}): {n} samples in {tb * 1e3:.1f} ms -> "
-              f"{n / tb:,.0f} samples/s (goal >= 100,000)")
+    print(f"fast: plant_terms (s, J_A, M, h, G as a named tuple): median {med:.2f} us, p99 {p99:.2f} us over "
+          f"{calls} calls (goal <= 20)")
+    from pusupu_plant_sim.kernels import MECH_DTYPE, freeze
+    mechs = []
+    for i in range(100):
+        m = np.zeros(1, MECH_DTYPE)
+        m["q"][0], m["qd"][0] = q[i], qd[i]
+        mechs.append((geom.record, m))
+    med, p99 = per_call_us(freeze, mechs, calls)
+    print(f"plant: kernels.freeze (the same terms + free dynamics, in place): median {med:.2f} us, p99 {p99:.2f} us")
 
 
 if __name__ == "__main__":

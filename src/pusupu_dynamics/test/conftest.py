@@ -34,3 +34,43 @@ def random_states(geom, n, seed=0):
 def states():
     """The random_states function (test modules cannot import conftest under importlib mode)."""
     return random_states
+
+
+class Production:
+    """The production path's quantities over a batch (..., 6), from the compiled kernels in
+    ``fast`` (what the planner and the plant call), for the validation tests to check."""
+
+    def __init__(self, geom):
+        from pusupu_dynamics import fast
+        self.geom, self.fast = geom, fast
+
+    def _per_sample(self, field, q, qd=None):
+        q = np.asarray(q, dtype=float)
+        qd = np.zeros_like(q) if qd is None else np.asarray(qd, dtype=float)
+        flat = [getattr(self.fast.plant_terms(self.geom, a, b), field)
+                for a, b in zip(q.reshape(-1, 6), qd.reshape(-1, 6))]
+        return np.stack(flat).reshape(q.shape[:-1] + flat[0].shape)
+
+    def inverse_kinematics(self, q):
+        z = np.zeros_like(np.asarray(q, dtype=float))
+        return self.fast.solve(self.geom, q, z, z, methods=()).slider_m
+
+    def slider_jacobian(self, q):
+        return self._per_sample("J_A", q)
+
+    def mass_matrix(self, q):
+        return self._per_sample("M", q)
+
+    def bias_force(self, q, qd):
+        return self._per_sample("h", q, qd)
+
+    def force_matrix(self, q):
+        return self._per_sample("G", q)
+
+    def generalized_force(self, q, qd, qdd, external_wrench=None):
+        return self.fast.solve(self.geom, q, qd, qdd, methods=(), external_wrench=external_wrench).F_prime
+
+
+@pytest.fixture(scope="session")
+def production(geom):
+    return Production(geom)

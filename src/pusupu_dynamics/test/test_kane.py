@@ -30,28 +30,35 @@ def lagrange_force(geom, q, qd, qdd):
     return dpdt - dT_dq + dV_dq
 
 
-def test_kane_matches_lagrange_on_random_states(geom, states):
+@pytest.mark.parametrize("form", ["production", "reference"])
+def test_kane_matches_lagrange_on_random_states(geom, states, production, form):
     # 40 random states over the workspace with large rates (inertial terms ~ 10-100 N, gravity
     # ~ 1000 N). Numerical-differentiation error: rounding of T (~1 J) over h_v*h_t = 1e-8 gives
     # ~1e-8 N, of V (~500 J) over h_q = 1e-6 gives ~1e-7 N; truncation O(h^2) below that.
     # Tolerance 1e-5 N (Nm): 8 orders below the forces, far above the numerical noise, and a
     # wrong term (e.g. a missing Coriolis term ~ 1 N) would fail it.
+    # Production: the compiled kernels (planner and plant); reference: the numpy kane module.
     q, qd, qdd = states(geom, 40, seed=10)
-    F = generalized_force(geom, q, qd, qdd)
+    F = (production.generalized_force(q, qd, qdd) if form == "production"
+         else generalized_force(geom, q, qd, qdd))
     FL = lagrange_force(geom, q, qd, qdd)
     assert np.max(np.abs(F - FL)) < 1e-5, np.max(np.abs(F - FL), axis=0)
     # and the check is not vacuous: without gravity the inertial part alone is large
     assert np.max(np.abs(F - bias_force(geom, q, np.zeros_like(qd)))) > 10.0
 
 
-def test_mass_matrix_and_bias_reproduce_generalized_force(geom, states):
+@pytest.mark.parametrize("form", ["production", "reference"])
+def test_mass_matrix_and_bias_reproduce_generalized_force(geom, states, production, form):
     # F' is affine in qdd, so F' = M qdd + h must hold to rounding (1e-9 of ~1e3 N).
+    # Production: M and h as the plant gets them, F' as the planner gets it.
     q, qd, qdd = states(geom, 30, seed=11)
-    M = mass_matrix(geom, q)
+    impl = production if form == "production" else None
+    M = impl.mass_matrix(q) if impl else mass_matrix(geom, q)
     assert np.allclose(M, np.swapaxes(M, -1, -2), atol=1e-12)
     assert np.all(np.linalg.eigvalsh(M) > 0)
-    F = generalized_force(geom, q, qd, qdd)
-    assert np.allclose(np.einsum("nij,nj->ni", M, qdd) + bias_force(geom, q, qd), F, atol=1e-9)
+    F = impl.generalized_force(q, qd, qdd) if impl else generalized_force(geom, q, qd, qdd)
+    h = impl.bias_force(q, qd) if impl else bias_force(geom, q, qd)
+    assert np.allclose(np.einsum("nij,nj->ni", M, qdd) + h, F, atol=1e-9)
     # T = 1/2 qd^T M qd (same body velocities)
     assert np.allclose(0.5 * np.einsum("ni,nij,nj->n", qd, M, qd), kinetic_energy(geom, q, qd), rtol=1e-12)
 
@@ -92,16 +99,21 @@ def test_residual_of_g_tau(geom):
 def test_symmetry_at_home(geom):
     # The default geometry is 3-fold symmetric with mirror pairs, so at the centred home pose at
     # rest every branch is equivalent: WLS (and minimax) forces are equal and the constraint
-    # torque is zero (rounding tolerance 1e-9 N).
+    # torque is zero (rounding tolerance 1e-9 N). Production path (what the planner plans).
     q = home_pose(geom)
-    F = generalized_force(geom, q, np.zeros(6), np.zeros(6))
-    G = force_matrix(geom, q)
-    for dist in (WeightedLeastSquares(), Minimax()):
-        r = dist.distribute(G, F)
+    res = inverse_dynamics(geom, q, np.zeros(6), np.zeros(6), methods=("wls", "minimax"))
+    F = res.F_prime
+    for r in res.distributions.values():
         assert np.allclose(r.branch_force_N, r.branch_force_N[0], atol=1e-9)
         assert abs(r.constraint_torque_Nm) < 1e-9
     # and the six share what the platform side must carry in z (sum of z rows of J_A is 6)
     assert np.isclose(r.branch_force_N.sum(), F[2], rtol=1e-12)
+
+
+def _explicit_wls(G, F, w):
+    Wi = np.diag(1 / w)
+    return np.einsum("ij,njk,nk->ni", Wi, np.swapaxes(G, -1, -2),
+                     np.linalg.solve(G @ Wi @ np.swapaxes(G, -1, -2), F[..., None])[..., 0])
 
 
 def test_wls_equals_explicit_formula_and_minimax_is_optimal(geom, states):
@@ -109,13 +121,14 @@ def test_wls_equals_explicit_formula_and_minimax_is_optimal(geom, states):
     G = force_matrix(geom, q)
     F = generalized_force(geom, q, qd, qdd)
     w = np.array([1.0, 2.0, 0.5, 1.0, 3.0, 1.0, 0.1])
+    # weights exist in the reference only; production plans with W = I
     r = WeightedLeastSquares(weights=w).distribute(G, F)
-    Wi = np.diag(1 / w)
-    explicit = np.einsum("ij,njk,nk->ni", Wi, np.swapaxes(G, -1, -2),
-                         np.linalg.solve(G @ Wi @ np.swapaxes(G, -1, -2), F[..., None])[..., 0])
-    assert np.allclose(r.tau, explicit, atol=1e-9)
-    mm = Minimax().distribute(G, F)
-    wls = WeightedLeastSquares().distribute(G, F)
+    assert np.allclose(r.tau, _explicit_wls(G, F, w), atol=1e-9)
+    # production (W = I, and minimax) against the explicit formula and a brute-force search
+    res = inverse_dynamics(geom, q, qd, qdd, methods=("wls", "minimax"))
+    G, F = res.G, res.F_prime
+    wls, mm = res.distributions["wls"], res.distributions["minimax"]
+    assert np.allclose(wls.tau, _explicit_wls(G, F, np.ones(7)), atol=1e-9)
     peak = np.max(np.abs(mm.branch_force_N), axis=-1)
     assert np.all(peak <= np.max(np.abs(wls.branch_force_N), axis=-1) + 1e-9)
     # brute force over the null-space line: no t on a fine grid does better (tolerance 1e-9 N)
@@ -127,33 +140,39 @@ def test_wls_equals_explicit_formula_and_minimax_is_optimal(geom, states):
     assert np.all(np.abs(vals.min(axis=1) - peak) < 0.2)   # grid step 0.1 x |n| <= 1: within 0.2 N
 
 
-def test_minimax_with_limits(geom, states):
+@pytest.mark.parametrize("form", ["production", "reference"])
+def test_minimax_with_limits(geom, states, form):
     q, qd, qdd = states(geom, 10, seed=13)
     G = force_matrix(geom, q)
     F = generalized_force(geom, q, qd, qdd)
-    free = Minimax().distribute(G, F)
+
+    def minimax(limits=None):
+        if form == "reference":
+            return Minimax(force_limits_N=limits).distribute(G, F)
+        return inverse_dynamics(geom, q, qd, qdd, methods=("minimax",), force_limits_N=limits).distributions["minimax"]
+
+    free = minimax()
     # a generous limit does not change the answer; a tight limit on branch 1 is respected
-    same = Minimax(force_limits_N=[5000.0] * 6).distribute(G, F)
+    same = minimax([5000.0] * 6)
     assert np.allclose(same.tau, free.tau)
     lim1 = 0.9 * np.min(np.abs(free.branch_force_N[:, 0]))
     lims = [lim1, 5000, 5000, 5000, 5000, 5000]
-    r = Minimax(force_limits_N=lims).distribute(G, F)
+    r = minimax(lims)
     assert np.all(np.abs(r.branch_force_N[:, 0]) <= lim1 + 1e-9)
+    assert not np.allclose(r.tau, free.tau)   # the limit is active
     assert np.max(r.residual) < 1e-8
 
 
-def test_single_external_wrench_applies_to_every_sample():
+@pytest.mark.parametrize("form", ["production", "reference"])
+def test_single_external_wrench_applies_to_every_sample(geom, production, form):
     """A (6,) wrench with a batch of states equals the same wrench tiled per sample."""
-    import numpy as np
-    from pusupu_dynamics import kane
-    from pusupu_dynamics.geometry import Geometry
-    from pusupu_dynamics.kinematics import home_pose
-    g = Geometry.default()
-    q = np.tile(home_pose(g), (3, 1))
+    F = production.generalized_force if form == "production" else (
+        lambda *a, **k: generalized_force(geom, *a, **k))
+    q = np.tile(home_pose(geom), (3, 1))
     q[:, 0] += [0.0, 0.01, 0.02]
     z = np.zeros_like(q)
     w = np.array([10.0, -5.0, 30.0, 1.0, 2.0, -0.5])
-    one = kane.generalized_force(g, q, z, z, external_wrench=w)
-    tiled = kane.generalized_force(g, q, z, z, external_wrench=np.tile(w, (3, 1)))
+    one = F(q, z, z, external_wrench=w)
+    tiled = F(q, z, z, external_wrench=np.tile(w, (3, 1)))
     assert np.array_equal(one, tiled)
-    assert not np.allclose(one, kane.generalized_force(g, q, z, z))
+    assert not np.allclose(one, F(q, z, z))

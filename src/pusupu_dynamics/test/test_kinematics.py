@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from pusupu_dynamics.kane import body_positions, body_velocities
 from pusupu_dynamics.kinematics import (angular_velocity_map, home_pose, inverse_kinematics,
@@ -44,16 +45,21 @@ def test_angular_velocity_map_matches_rotation_derivative():
         assert np.allclose(omega, angular_velocity_map(ang[0], ang[1]) @ rate, atol=1e-8)
 
 
-def test_slider_jacobian_matches_finite_differences_of_ik(geom, states):
+@pytest.mark.parametrize("form", ["production", "reference"])
+def test_slider_jacobian_matches_finite_differences_of_ik(geom, states, production, form):
     # Central differences with h = 1e-6 of slider heights of order 0.1 m: truncation
     # ~h^2 * l''' ~ 1e-12, rounding ~1e-17 / 1e-6 = 1e-11; tolerance 1e-8 (dimensionless / m).
+    # Both forms: the compiled kernels the planner and plant use, and the numpy reference.
     q, _, _ = states(geom, 50, seed=2)
-    J = slider_jacobian(geom, q)
+    if form == "production":
+        J, ik = production.slider_jacobian(q), production.inverse_kinematics
+    else:
+        J, ik = slider_jacobian(geom, q), lambda x: inverse_kinematics(geom, x)
     h = 1e-6
     for k in range(6):
         e = np.zeros(6)
         e[k] = h
-        fd = (inverse_kinematics(geom, q + e) - inverse_kinematics(geom, q - e)) / (2 * h)
+        fd = (ik(q + e) - ik(q - e)) / (2 * h)
         assert np.allclose(J[..., :, k], fd, atol=1e-8), k
     assert np.allclose(J[..., :, 2], 1.0)   # the vertical row is 1 for every branch
 
@@ -75,8 +81,9 @@ def test_body_velocities_match_finite_differences_of_positions(geom, states):
     assert np.allclose(s_dot, np.cross(v["upu_w"], body_positions(geom, q)["s"]), atol=1e-7)
 
 
-def test_home_pose_is_mid_stroke_and_symmetric(geom):
-    l = inverse_kinematics(geom, home_pose(geom))
+def test_home_pose_is_mid_stroke_and_symmetric(geom, production):
+    l = production.inverse_kinematics(home_pose(geom))
+    assert np.allclose(l, inverse_kinematics(geom, home_pose(geom)), atol=1e-15)
     assert np.allclose(l, l[0], atol=1e-12)
     assert geom.slider_min_m < l[0] < geom.slider_max_m
 
