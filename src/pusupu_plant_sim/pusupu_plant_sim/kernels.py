@@ -114,33 +114,6 @@ def measurement(x, mech, forces, slider):
 
 
 @njit(cache=True)
-def plant_period(n_sub, dt_sub, x, w, Ad, Bd, z_speed, cmd, disturbance, speed_mode, kv, kv_int, inv_ke,
-                 i_max, w_max, mech):
-    """``n_sub`` coupled sub-steps: forces, drives (ZOH), mechanism (semi-implicit Euler).
-
-    The free coordinates are q[0:5]; gamma (q[5]) is held by the UPU. q_f'' = A_f F - b_f
-    with the matrices frozen for the period. ``mech.forces`` holds the branch forces used
-    in the last sub-step on return.
-    """
-    m = mech[0]
-    n = x.shape[0]
-    load = np.empty(n)
-    forces = m.forces
-    q, qd = m.q, m.qd
-    for _ in range(n_sub):
-        branch_forces(forces, x, m)
-        for a in range(n):
-            load[a] = forces[a] * m.lead_over_2pi[a] + disturbance[a]
-        drive_substep(x, w, Ad, Bd, z_speed, cmd, load, speed_mode, kv, kv_int, inv_ke, i_max, w_max)
-        for r in range(N_FREE):
-            acc = -m.b_f[r]
-            for i in range(n):
-                acc += m.A_f[r, i] * forces[i]
-            qd[r] += dt_sub * acc
-            q[r] += dt_sub * qd[r]
-
-
-@njit(cache=True)
 def freeze(geo, mech):
     """Start a period at the current state: q_k = q, the exact slider heights s_k and
     J_A, M, h(q, q'), G there (``pusupu_dynamics.fast``, the planner's kernels), and
@@ -164,3 +137,35 @@ def freeze(geo, mech):
     m.A_f[:] = sol[:, :6]
     m.b_f[:] = sol[:, 6]
     return t.reach_m2.min()
+
+
+@njit(cache=True)
+def plant_period(n_sub, dt_sub, x, w, Ad, Bd, z_speed, cmd, disturbance, speed_mode, kv, kv_int, inv_ke,
+                 i_max, w_max, mech, geo):
+    """One control period: ``n_sub`` coupled sub-steps (forces, drives (ZOH), mechanism
+    (semi-implicit Euler)), then :func:`freeze` at the new state for the next period.
+
+    The free coordinates are q[0:5]; gamma (q[5]) is held by the UPU. q_f'' = A_f F - b_f
+    with the matrices frozen for the period. ``mech.forces`` holds the branch forces used
+    in the last sub-step on return. Returns freeze's reach margin, or NaN (nothing frozen)
+    when the state is no longer finite (the simulation diverged).
+    """
+    m = mech[0]
+    n = x.shape[0]
+    load = np.empty(n)
+    forces = m.forces
+    q, qd = m.q, m.qd
+    for _ in range(n_sub):
+        branch_forces(forces, x, m)
+        for a in range(n):
+            load[a] = forces[a] * m.lead_over_2pi[a] + disturbance[a]
+        drive_substep(x, w, Ad, Bd, z_speed, cmd, load, speed_mode, kv, kv_int, inv_ke, i_max, w_max)
+        for r in range(N_FREE):
+            acc = -m.b_f[r]
+            for i in range(n):
+                acc += m.A_f[r, i] * forces[i]
+            qd[r] += dt_sub * acc
+            q[r] += dt_sub * qd[r]
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(x))):
+        return np.nan
+    return freeze(geo, mech)

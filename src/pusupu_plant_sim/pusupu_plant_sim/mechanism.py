@@ -112,15 +112,21 @@ class MechanismSim:
         """Evaluate the configuration-dependent matrices at the current state: one
         compiled call (``kernels.freeze``, the planner's kernels from
         ``pusupu_dynamics.fast``) gives s(q), J_A, M, h, G and the free dynamics."""
-        if not kernels.freeze(self._geo, self.record) > 0.0:
-            # Out of reach: the checked solve says which branch and why.
+        self.check_reach(kernels.freeze(self._geo, self.record))
+
+    def check_reach(self, reach_margin_m2: float) -> None:
+        """Refuse the frozen state when freeze's reach margin says a link cannot reach its rail."""
+        if not reach_margin_m2 > 0.0:
+            # the checked solve says which branch and why
             z = np.zeros(6)
             fast.solve(self.geometry, self.q.copy(), z, z, methods=())
             raise InputError("mechanism pose q", self.q.tolist(), "a pose every link can reach")
 
     def begin_period(self) -> None:
-        """Re-evaluate the frozen matrices at the current state (once per control period)."""
+        """Re-evaluate the frozen matrices at the current state (once per control period;
+        ``Plant.step`` has the compiled period do it)."""
         self._freeze()
+
     def stiffest_mode_rad_s(self) -> float:
         """Highest natural frequency of the mechanism on its six springs (frozen matrices)."""
         k = self.compliance.stiffness_N_m

@@ -173,6 +173,7 @@ class Plant:
         self._speed_range = np.array([p.speed_limit_rad_s for p in drive_params[:POSITION_AXES]]) * (1 + 1e-9)
         force_drive = drive_params[FORCE_AXIS]
         self._torque_range = force_drive.current_limit_A * force_drive.torque_constant_Nm_A * (1 + 1e-9)
+        self._geo = geometry.record
         self.load_cell = LoadCell(self.config.load_cell)
         self._load_steps = sorted(self.config.load_torque_steps, key=lambda s: s.time_s)
         self._inertia_changes = sorted(self.config.inertia_changes, key=lambda c: c.time_s)
@@ -271,12 +272,13 @@ class Plant:
         mech = self.mechanism
         disturbance = self._disturbance_torque_Nm(self.t_s)
         (x, w, Ad, Bd, z_speed, speed_mode, kv, kv_int, inv_ke, i_max, w_max) = self.drives.kernel_arguments()
-        kernels.plant_period(self.n_substeps, self.dt_sub_s, x, w, Ad, Bd, z_speed, commands, disturbance,
-                             speed_mode, kv, kv_int, inv_ke, i_max, w_max, mech.record)
-        if not (np.all(np.isfinite(mech.q)) and np.all(np.isfinite(x))):
+        # one compiled call: the sub-steps, then exact kinematics and fresh matrices at t_k+1
+        # for its measurement and period
+        reach = kernels.plant_period(self.n_substeps, self.dt_sub_s, x, w, Ad, Bd, z_speed, commands, disturbance,
+                                     speed_mode, kv, kv_int, inv_ke, i_max, w_max, mech.record, self._geo)
+        if not math.isfinite(reach):
             raise InputError("plant state", mech.q.tolist(),
                              "finite values (the simulation diverged: sub-step too large?)", "Plant.step")
         self.step_index += 1
-        # Exact kinematics and fresh matrices at t_k+1, for its measurement and period.
-        mech.begin_period()
+        mech.check_reach(reach)
         self._apply_inertia_changes(self.t_s)
