@@ -207,3 +207,27 @@ def test_fresh_process_loads_compiled_kernels_from_cache(geom, warm):
     q = kinematics.home_pose(geom)
     assert float(h2) == fast.plant_terms(geom, q, z).h[2]
     assert float(tau0) == fast.solve(geom, q, z, z, methods=("minimax",)).tau["minimax"][0]
+
+
+def test_production_code_does_not_use_the_reference():
+    # The planner, the trajectory and geometry checks and the plant run on the compiled
+    # kernels alone: in a fresh interpreter, planning a run and stepping the plant must not
+    # import the numpy reference modules (nor make geometry import kinematics).
+    code = textwrap.dedent("""
+        import sys
+        import numpy as np
+        from pusupu_dynamics.geometry import Geometry, home_pose
+        assert "pusupu_dynamics.kinematics" not in sys.modules
+        from pusupu_dynamics.planner import plan_setpoints
+        from pusupu_dynamics.trajectory import DouCircle
+        from pusupu_plant_sim.plant import Plant
+        g = Geometry.default()
+        table = plan_setpoints(g, DouCircle(g), 0.01)
+        plant = Plant(g, table.pose[0], 0.001, initial_branch_force_6_N=float(table.branch_force_N[0, 5]))
+        plant.measure()
+        plant.step(np.zeros(5), 0.0)
+        print(sorted(m for m in sys.modules if m in ("pusupu_dynamics.kane", "pusupu_dynamics.kinematics")))
+    """)
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == ["[]"]

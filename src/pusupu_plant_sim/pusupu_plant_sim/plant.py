@@ -174,6 +174,7 @@ class Plant:
         force_drive = drive_params[FORCE_AXIS]
         self._torque_range = force_drive.current_limit_A * force_drive.torque_constant_Nm_A * (1 + 1e-9)
         self._geo = geometry.record
+        self._commands = np.empty(N_AXES)   # the held commands, rewritten every step
         self.load_cell = LoadCell(self.config.load_cell)
         self._load_steps = sorted(self.config.load_torque_steps, key=lambda s: s.time_s)
         self._inertia_changes = sorted(self.config.inertia_changes, key=lambda c: c.time_s)
@@ -250,11 +251,10 @@ class Plant:
                     f"{self.config.branch_force_limit_N:g} N")
         return None
 
-    def step(self, speed_commands_rad_s, torque_command_Nm) -> None:
-        """Hold the commands for one control period and integrate to t_k+1."""
+    def _checked_speed(self, speed_commands_rad_s) -> np.ndarray:
+        """The speed commands as a (5,) array, or the InputError that names what is wrong."""
         speed = finite_array("pmac speed command [rad/s]", speed_commands_rad_s, (POSITION_AXES,),
                              "Plant.step")
-        torque = finite("dsp torque command [N m]", torque_command_Nm, "Plant.step")
         if speed.ndim != 1:
             raise InputError("pmac speed command shape", speed.shape, f"({POSITION_AXES},)", "Plant.step")
         # A drive's command input has a range (its analog +-10 V): beyond it is refused.
@@ -263,10 +263,20 @@ class Plant:
             a = int(over[0])
             raise InputError(f"pmac speed command of axis {a + 1} [rad/s]", float(speed[a]),
                              f"|command| <= {self._speed_range[a]:.6g} rad/s (the drive's speed limit)", "Plant.step")
+        return speed
+
+    def step(self, speed_commands_rad_s, torque_command_Nm) -> None:
+        """Hold the commands for one control period and integrate to t_k+1."""
+        speed = speed_commands_rad_s
+        # fast path (every tick): a float64 (5,) array within the range; NaN fails the comparison
+        if not (type(speed) is np.ndarray and speed.dtype == np.float64 and speed.shape == (POSITION_AXES,)
+                and (np.abs(speed) <= self._speed_range).all()):
+            speed = self._checked_speed(speed)
+        torque = finite("dsp torque command [N m]", torque_command_Nm, "Plant.step")
         if abs(torque) > self._torque_range:
             raise InputError("dsp torque command [N m]", torque,
                              f"|command| <= {self._torque_range:.6g} N m (drive 6's current limit x K_e)", "Plant.step")
-        commands = np.empty(N_AXES)
+        commands = self._commands
         commands[:POSITION_AXES] = speed
         commands[FORCE_AXIS] = torque
         mech = self.mechanism
