@@ -24,11 +24,12 @@ from scipy.optimize import brentq
 
 from .geometry import Geometry
 from .inverse_dynamics import run_trajectory
+from .papers import DOU_PEAK_BRANCH_FORCE_N
 from .trajectory import DouCircle
 
 PAIR_CENTRES_DEG = (120.0, 240.0, 240.0, 0.0, 0.0, 120.0)   # branches 1..6: pairs (6,1), (2,3), (4,5)
 PAIR_SIGNS = (1.0, -1.0, 1.0, -1.0, 1.0, -1.0)
-TARGET_NON_REDUNDANT_PEAK_N = 660.0                          # Dou 3.2, Fig. 3
+TARGET_NON_REDUNDANT_PEAK_N = DOU_PEAK_BRANCH_FORCE_N["numerical"]["non_redundant"]   # Dou 3.2, Fig. 3
 
 
 def joint_angles_for_half_angle(delta_deg: float) -> list[float]:
