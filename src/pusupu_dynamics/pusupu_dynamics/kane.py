@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .checks import check_q, check_state as _check_state, check_wrench
+from .checks import check_q, check_state, check_wrench
 from .geometry import Geometry
 from .kinematics import (PoseTerms, angular_velocity_map_rate, rotation_matrix, skew,
                          slider_jacobian_from_terms)
@@ -167,7 +167,7 @@ def generalized_force(geom: Geometry, q, qd, qdd, external_wrench=None) -> np.nd
     Actuators and constraint satisfy G tau = F' (Dou eqs. 42-43). ``external_wrench``
     (..., 6) = (F [N], M [Nm]) acts on the platform at its centre, world frame.
     """
-    q, qd, qdd = _check_state(q, qd, qdd)
+    q, qd, qdd = check_state(q, qd, qdd)
     t = PoseTerms(geom, q)
     pv = PartialVelocities(geom, t)
     return _generalized_force(geom, pv, BodyMotion(pv, qd, qdd), external_wrench)
@@ -207,7 +207,7 @@ def mass_matrix(geom: Geometry, q) -> np.ndarray:
 
 def bias_force(geom: Geometry, q, qd) -> np.ndarray:
     """h(q, q_dot) (..., 6): velocity-product and gravity terms, F' = M q_ddot + h."""
-    q, qd, _ = _check_state(q, qd)
+    q, qd, _ = check_state(q, qd)
     return generalized_force(geom, q, qd, np.zeros_like(q))
 
 
@@ -227,7 +227,7 @@ def body_positions(geom: Geometry, q) -> dict[str, np.ndarray]:
 
 def body_velocities(geom: Geometry, q, qd) -> dict[str, np.ndarray]:
     """Body velocities (Dou eqs. 3-17) from the partial velocities: v [m/s], w [rad/s]."""
-    q, qd, _ = _check_state(q, qd)
+    q, qd, _ = check_state(q, qd)
     pv = PartialVelocities(geom, PoseTerms(geom, q))
     m = BodyMotion(pv, qd, np.zeros_like(q))
     return {"platform_v": m.v_d, "platform_w": m.w_d, "slider_v": m.v_A, "link_v": m.v_l,

@@ -141,3 +141,10 @@ def test_internal_force_limit(geometry):
     assert reason is not None and "internal-force limit 600 N" in reason
     with pytest.raises(InputError, match="branch_force_limit_N"):
         make_plant(geometry, branch_force_limit_N=0.0)
+
+
+def test_pose_out_of_reach_is_refused_naming_the_branch(geometry):
+    # the compiled freeze only reports the reach margin; the message comes from the checked solve
+    q = kinematics.home_pose(geometry) + [0.5, 0, 0, 0, 0, 0]
+    with pytest.raises(InputError, match=r"rail \d to platform joint \d.*cannot reach its rail"):
+        Plant(geometry, q, DT, default_plant_config())
