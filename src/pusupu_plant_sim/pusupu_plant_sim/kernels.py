@@ -128,6 +128,9 @@ def freeze(geo, mech):
     m.M[:] = M
     m.h[:] = h
     m.G[:] = G
+    reach = t.reach_m2.min()
+    if not reach > 0.0:
+        return reach   # out of reach: J_A has inf rows, and the LU solve would refuse them
     rhs = np.empty((N_FREE, 7))
     for r in range(N_FREE):
         for c in range(6):
@@ -136,7 +139,7 @@ def freeze(geo, mech):
     sol = np.linalg.solve(np.ascontiguousarray(M[:N_FREE, :N_FREE]), rhs)
     m.A_f[:] = sol[:, :6]
     m.b_f[:] = sol[:, 6]
-    return t.reach_m2.min()
+    return reach
 
 
 @njit(cache=True)
