@@ -9,7 +9,8 @@ whose height s_i(q) the mechanism fixes. The branch force along the rail is
 
 so branch forces, the load cell and the internal force of position loops that
 fight each other are results of the simulation, not inputs. The mechanism obeys
-the same Kane model the planner uses (``pusupu_dynamics.kane``):
+the same Kane model, computed by the same compiled kernels, as the planner
+(``pusupu_dynamics.fast``):
 
     M(q) q'' + h(q, q') = G(q) (F_1..F_6, M_c)              (Dou eq. 43)
 
