@@ -431,11 +431,14 @@ def test_fast_mcap_writer_writes_the_bytes_of_mcap_writer():
 
 @pytest.mark.slow
 def test_fatal_following_error_stops_graph_and_engine_alike(tmp_path, ros_env):
-    """A move far too fast for the drives (0.1 m in 0.15 s) drives the following error past
-    the fatal limit: pmac stops as a PMAC aborts a motion, in the graph and in the engine."""
-    fast_move = {"type": "waypoints", "times_s": [0.0, 0.15],
-                 "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.1, 0.0, 0.30, 0.0, 0.0, 0.0]]}
-    path = scenario(tmp_path, name="fast", settle_s=0.1, trajectory=fast_move)
+    """Rotors far too heavy for their drives (1 kg m^2 on axes 1-5) under a 30 mm heave
+    drive the following error past the fatal limit: pmac stops as a PMAC aborts a motion,
+    in the graph and in the engine. (A move beyond the drives' own speed or acceleration
+    is refused before the run.)"""
+    heave = {"type": "waypoints", "times_s": [0.0, 0.5],
+             "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.0, 0.0, 0.33, 0.0, 0.0, 0.0]]}
+    heavy = {"inertia_changes": [{"axis": a, "time_s": 0.0, "inertia_kg_m2": 1.0} for a in range(1, 6)]}
+    path = scenario(tmp_path, name="heavy", settle_s=0.1, trajectory=heave, disturbances=heavy)
     from pusupu_bringup.engine import run_in_process
     from pusupu_bringup.scenario import load_robot_scenario
     rec = run_in_process(load_robot_scenario(str(path)), "imc", "fofpid")

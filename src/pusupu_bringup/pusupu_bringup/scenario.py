@@ -30,6 +30,13 @@ Robot scenario keys::
     disturbances:                    # optional
       load_torque_steps: [{axis: 1, time_s: 2.0, torque_Nm: 5.0}]
       inertia_changes: [{axis: 1, time_s: 0.0, inertia_kg_m2: 5.5e-3}]
+
+Limits: a run (trajectory + settle_s) lasts at most
+``pusupu_common.timebase.MAX_RUN_DURATION_S`` (600 s) and ``MAX_RUN_STEPS`` control
+steps; no slider may need more speed (0.5 m/s, the drives' 3000 rpm) or acceleration
+than its drive can give (``pusupu_plant_sim.scenario_spec.slider_rate_limits``);
+disturbances happen inside the run and within the physical bounds of
+``pusupu_plant_sim.scenario_spec``.
 """
 
 from __future__ import annotations
@@ -40,14 +47,14 @@ from importlib import resources
 from pathlib import Path
 
 from pusupu_common.config import check_keys, read_yaml
-from pusupu_common.timebase import CONTROL_RATE_RANGE_HZ, control_period_s
-from pusupu_common.validation import InputError, in_range, located, non_negative, one_of
+from pusupu_common.timebase import CONTROL_RATE_RANGE_HZ, MAX_RUN_DURATION_S, check_run_length, control_period_s
+from pusupu_common.validation import InputError, in_range, located, one_of
 from pusupu_dynamics.geometry import Geometry
 from pusupu_dynamics.planner import PLANNER_METHODS, check_twist
 from pusupu_dynamics.scenario_spec import geometry_from_spec, trajectory_from_spec
 from pusupu_dynamics.trajectory import PoseTrajectory
 from pusupu_plant_sim.plant import PlantConfig
-from pusupu_plant_sim.scenario_spec import plant_config_from_scenario
+from pusupu_plant_sim.scenario_spec import plant_config_from_scenario, slider_rate_limits
 
 KINDS = ("robot", "single_axis")
 ROBOT_REQUIRED = {"kind", "description", "control_rate_hz", "settle_s", "geometry", "trajectory",
@@ -125,16 +132,21 @@ def robot_scenario_from_dict(data: dict, path: Path) -> RobotScenario:
     where = str(path)
     check_keys(data, ROBOT_REQUIRED, ROBOT_OPTIONAL, where=where)
     rate = in_range("control_rate_hz", data["control_rate_hz"], *CONTROL_RATE_RANGE_HZ, where)
-    settle = non_negative("settle_s", data["settle_s"], where)
+    settle = in_range("settle_s", data["settle_s"], 0.0, MAX_RUN_DURATION_S, where)
     geometry = geometry_from_spec(data["geometry"], path)
     distribution = one_of("distribution", data["distribution"], PLANNER_METHODS, where)
     if not isinstance(data["redundant"], bool):
         raise InputError("redundant", data["redundant"], "true or false", where)
     trajectory = trajectory_from_spec(data["trajectory"], geometry, f"{where}: trajectory")
-    located(f"{where}: trajectory", lambda: trajectory.check(geometry, control_period_s(rate)))
-    t = trajectory.times(control_period_s(rate))
+    # before any sample is made: bounds the plan's and the record's memory
+    duration = check_run_length(trajectory.duration_s + settle, rate, where,
+                                "run duration (trajectory + settle_s) [s]")
+    dt = control_period_s(rate)
+    located(f"{where}: trajectory", lambda: trajectory.check(geometry, dt))
+    located(f"{where}: trajectory", lambda: trajectory.check_slider_rates(geometry, *slider_rate_limits(), dt))
+    t = trajectory.times(dt)
     check_twist(t, trajectory.sample(t)[0], f"{where}: trajectory")
-    plant = plant_config_from_scenario(data, where)
+    plant = plant_config_from_scenario(data, where, duration_s=duration)
     return RobotScenario(name=path.stem, source=where, description=str(data["description"]).strip(),
                          geometry=geometry, trajectory=trajectory, control_rate_hz=rate, settle_s=settle,
                          distribution=distribution, redundant=data["redundant"], plant_config=plant)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pusupu_common.validation import InputError
+from pusupu_common.validation import InputError, in_range
 
 from . import analysis, figures
 from .engine import RunRecord, run_in_process
@@ -116,8 +116,55 @@ def print_robot_table(summary: dict, file=sys.stdout) -> None:
 
 def check_controller_arguments(args) -> None:
     """Refuse what :func:`add_controller_arguments` lets through but no run takes."""
-    if args.load_cell_noise_std is not None and not args.load_cell_noise_std >= 0:
-        raise InputError("--load-cell-noise-std", args.load_cell_noise_std, "a number >= 0 [N]")
+    if args.load_cell_noise_std is not None:
+        from pusupu_plant_sim.plant import default_plant_config
+        limit = default_plant_config().branch_force_limit_N   # the same bound as a scenario's load_cell
+        in_range("--load-cell-noise-std", args.load_cell_noise_std, 0.0, limit)
+
+
+def simulate_single_axis(path: Path, args) -> int:
+    """``pusupu simulate`` on a single-axis scenario (Wen Figs. 7-9): one drive and its
+    position controller; ``summary.json`` (the keys of a robot run where they apply, plus
+    the single-axis metrics), ``position_error.png`` and ``signals.npz``."""
+    from .single_axis import run_single_axis, load_scenario
+
+    if args.load_cell_noise_std is not None:
+        raise InputError("--load-cell-noise-std", args.load_cell_noise_std,
+                         "nothing for a single-axis scenario (one drive, no load cell)")
+    scenario = load_scenario(path)            # validated before the folder is made
+    run_dir = new_run_dir(f"simulate-{path.stem}-{args.position_controller}", args.out)
+    result = run_single_axis(scenario, args.position_controller)
+    m = result.metrics
+    duration = float(result.t_s[-1])
+    dt = float(result.t_s[1] - result.t_s[0])
+    summary = {
+        "scenario": result.scenario, "kind": "single_axis", "engine": "in_process",
+        "position_controller": args.position_controller, "force_controller": "none",
+        "duration_s": duration, "control_rate_hz": 1.0 / dt,
+        "position_error_mm": analysis.position_error_mm(result.error_m[:, None]),
+        "peak_error_mm": m["peak_error_m"] * 1e3,
+        "peak_error_after_step_mm": m["peak_error_after_event_m"] * 1e3,
+        "settling_time_s": m["settling_time_s"], "settled": m["settled"],
+        "steady_state_error_mm": m["steady_state_error_m"] * 1e3,
+        # one drive, no mechanism: there are no branch forces
+        "branch_force_error_N": None, "peak_branch_force_N": None,
+        "wall_time_s": m["wall_time_s"],
+        "real_time_factor": duration / m["wall_time_s"] if m["wall_time_s"] > 0 else float("inf"),
+        "fault": None,
+    }
+    fig = figures.position_errors(run_dir / "position_error.png", result.t_s, result.error_m[:, None],
+                                  f"{result.scenario}: following error ({args.position_controller})")
+    summary["figures"] = [fig.name]
+    np.savez_compressed(run_dir / "signals.npz", t_s=result.t_s, reference_m=result.ref_m,
+                        position_m=result.pos_m, error_m=result.error_m,
+                        speed_command_rad_s=result.speed_cmd_rad_s, current_A=result.current_A)
+    write_summary(run_dir, summary)
+    settle = f"{m['settling_time_s']:.3f} s" if m["settled"] else "not settled"
+    print(f"{result.scenario} with {args.position_controller}: peak error {summary['peak_error_mm']:.3f} mm, "
+          f"after the step {summary['peak_error_after_step_mm']:.3f} mm, settling {settle}, "
+          f"steady-state error {summary['steady_state_error_mm']:.4f} mm")
+    print(f"run folder: {run_dir}")
+    return 0
 
 
 def main(args) -> int:
@@ -125,8 +172,7 @@ def main(args) -> int:
     kind, _ = scenario_kind(path)
     check_controller_arguments(args)
     if kind == "single_axis":
-        from .single_axis import simulate_single_axis_command
-        return simulate_single_axis_command(path, args)
+        return simulate_single_axis(path, args)
     scenario = load_robot_scenario(str(path))
     run_dir = new_run_dir(f"simulate-{scenario.name}-{args.position_controller}-{args.force_controller}",
                           args.out)

@@ -28,9 +28,11 @@ from typing import Mapping
 
 import numpy as np
 
-from pusupu_common.config import check_keys, read_yaml, shipped_path
+from pusupu_common.config import check_keys, read_yaml
 from pusupu_common.validation import InputError, in_range, integer, one_of, positive
+from pusupu_common.timebase import check_run_length
 from pusupu_plant_sim.drive import DriveBank, load_drive_config
+from pusupu_plant_sim.scenario_spec import MAX_INERTIA_KG_M2, MAX_LOAD_TORQUE_NM
 from pusupu_position_ctrl import make_position_controller
 
 from . import analysis
@@ -53,13 +55,13 @@ def load_scenario(scenario: str | Path | Mapping) -> dict:
         data = dict(scenario)
         where = str(data.pop("_source", "scenario"))  # a dict from an earlier load_scenario
     else:
-        text = str(scenario)
-        path = Path(text)
-        if text in SCENARIOS:
-            path = shipped_path(PKG, f"scenarios/{text}.yaml")
+        from .scenario import resolve
+        path = resolve(str(scenario))
         data, where = read_yaml(path), str(path)
+    if data.get("kind") != "single_axis":
+        raise InputError("kind", data.get("kind", "missing"),
+                         "'single_axis' (a robot scenario runs with pusupu simulate or pusupu run)", where)
     check_keys(data, _TOP, where=where)
-    one_of("kind", data["kind"], ["single_axis"], where)
     if not isinstance(data["description"], str):
         raise InputError("key 'description'", data["description"], "a string", where)
     dur = in_range("key 'duration_s'", data["duration_s"], 0.0, 60.0, where, low_open=True)
@@ -82,11 +84,12 @@ def load_scenario(scenario: str | Path | Mapping) -> dict:
 
     drv = data["drive"]
     check_keys(drv, _DRIVE, where=f"{where}: drive")
-    in_range("key 'drive.inertia_kg_m2'", drv["inertia_kg_m2"], 0.0, 1.0, where, low_open=True)
+    in_range("key 'drive.inertia_kg_m2'", drv["inertia_kg_m2"], 0.0, MAX_INERTIA_KG_M2, where, low_open=True)
     in_range("key 'drive.current_limit_A'", drv["current_limit_A"], 0.0, 1000.0, where, low_open=True)
     dist = data["disturbance"]
     check_keys(dist, _DIST, where=f"{where}: disturbance")
-    in_range("key 'disturbance.load_torque_Nm'", dist["load_torque_Nm"], -100.0, 100.0, where)
+    in_range("key 'disturbance.load_torque_Nm'", dist["load_torque_Nm"], -MAX_LOAD_TORQUE_NM, MAX_LOAD_TORQUE_NM,
+             where)
     in_range("key 'disturbance.load_step_time_s'", dist["load_step_time_s"], 0.0, dur, where, high_open=True)
     met = data["metrics"]
     check_keys(met, _METRICS, where=f"{where}: metrics")
@@ -139,6 +142,7 @@ def run_single_axis(scenario: str | Path | Mapping, position_controller: str,
     """Run one Wen single-axis scenario with ``position_controller`` ("three_loop", "imc", ...)."""
     sc = load_scenario(scenario)
     dt_s = positive("dt_s", dt_s, "run_single_axis")
+    check_run_length(sc["duration_s"], 1.0 / dt_s, sc["_source"], "duration_s at this dt_s")
     params, _ = load_drive_config()
     params = params.replace(inertia_kg_m2=sc["drive"]["inertia_kg_m2"],
                             current_limit_A=sc["drive"]["current_limit_A"])
@@ -185,14 +189,27 @@ def results_table(controllers=("three_loop", "imc"), scenarios=SCENARIOS, dt_s: 
     return rows
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     """Print the single-axis results table (python -m pusupu_bringup.single_axis)."""
     import argparse
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    import sys
+    ap = argparse.ArgumentParser(prog="python -m pusupu_bringup.single_axis", description=__doc__.splitlines()[0])
     ap.add_argument("--controllers", default="three_loop,imc")
+    ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), metavar="NAME|PATH",
+                    help="single-axis scenarios: shipped names or YAML paths (default: Wen's three)")
     ap.add_argument("--dt", type=float, default=0.001)
-    a = ap.parse_args()
-    rows = results_table(tuple(a.controllers.split(",")), dt_s=a.dt)
+    a = ap.parse_args(argv)
+    try:
+        controllers = tuple(a.controllers.split(","))
+        scenarios = [load_scenario(s) for s in a.scenarios]     # every one checked before any run
+        for sc in scenarios:
+            check_run_length(sc["duration_s"], 1.0 / positive("--dt", a.dt), sc["_source"], "duration_s at this --dt")
+        rows = []
+        for name, sc in zip(a.scenarios, scenarios):
+            rows += [dict(r, scenario=name) for r in results_table(controllers, [sc], dt_s=a.dt)]
+    except InputError as exc:
+        print(f"single_axis: error: {exc}", file=sys.stderr)
+        return 2
     print(f"{'scenario':28s} {'controller':11s} {'peak err mm':>11s} {'peak after mm':>13s} "
           f"{'settle s':>9s} {'settled':>7s} {'ss err mm':>10s}")
     for r in rows:
@@ -200,7 +217,8 @@ def main() -> None:
         print(f"{r['scenario']:28s} {r['controller']:11s} {r['peak_error_m'] * 1e3:11.4f} "
               f"{r['peak_error_after_event_m'] * 1e3:13.4f} {settle} "
               f"{str(r['settled']):>7s} {r['steady_state_error_m'] * 1e3:10.5f}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -85,19 +85,20 @@ def test_waypoints_and_twist(tmp_path):
         load_robot_scenario(str(write(tmp_path, twisted, "t.yaml")))
 
 
-def test_fatal_following_error_stops_the_run(tmp_path, monkeypatch):
-    """A far-off first waypoint makes axis errors exceed the fatal limit: the run stops
-    there with the reason, as a PMAC aborts a motion."""
+def test_fatal_following_error_stops_the_run(tmp_path):
+    """Rotors far too heavy for their drives (1 kg m^2, the bound) on axes 1-5 under a
+    heave the shipped drives could follow: the axes fall behind, the following error
+    exceeds the fatal limit and the run stops there with the reason, as a PMAC aborts a
+    motion (a move the drives cannot follow at all is refused before the run)."""
     from pusupu_bringup.engine import run_in_process
-    from pusupu_position_ctrl import following_error as fe
-    monkeypatch.setattr(fe.FollowingErrorLimits, "default",
-                        classmethod(lambda cls: cls(warning_m=1e-4, fatal_m=2e-4)))
     data = base()
-    data["trajectory"] = {"type": "waypoints", "times_s": [0.0, 0.3],
-                          "poses": [[0, 0, 0.4, 0, 0, 0], [0.05, 0, 0.4, 0, 0, 0]]}
+    data["trajectory"] = {"type": "waypoints", "times_s": [0.0, 0.5],
+                          "poses": [[0, 0, 0.30, 0, 0, 0], [0, 0, 0.33, 0, 0, 0]]}
+    data["disturbances"] = {"inertia_changes": [{"axis": a, "time_s": 0.0, "inertia_kg_m2": 1.0}
+                                                for a in range(1, 6)]}
     data["settle_s"] = 0.0
     rec = run_in_process(load_robot_scenario(str(write(tmp_path, data))), "three_loop", "pi")
     fault = rec.meta["fault"]
     assert fault is not None and fault["node"] == "pmac" and "fatal" in fault["reason"]
-    assert len(rec.t_s) == fault["step"] + 1 < 301
+    assert len(rec.t_s) == fault["step"] + 1 < 501
     assert rec.speed_command_rad_s[-1].tolist() == [0.0] * 5

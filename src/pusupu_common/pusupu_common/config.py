@@ -2,7 +2,10 @@
 
 A file with an unknown key, a missing required key or a value of the wrong kind
 is refused with an :class:`~pusupu_common.validation.InputError` that names the
-file and the key, before anything runs.
+file and the key, before anything runs. So is a file that is not YAML text: one
+larger than :data:`MAX_FILE_BYTES`, one that is not UTF-8 (a binary file), one
+nested deeper than :data:`MAX_DEPTH` levels, or a mapping that gives the same key
+twice (YAML 1.2 forbids it; PyYAML would silently keep the last value).
 """
 
 from __future__ import annotations
@@ -16,14 +19,49 @@ import yaml
 
 from .validation import InputError
 
+#: the largest YAML file pusupu reads [bytes] (the shipped ones are a few kB)
+MAX_FILE_BYTES = 4 * 1024 * 1024
+#: the deepest nesting of mappings and lists accepted (the shipped files use 3)
+MAX_DEPTH = 32
+
 
 class _Loader(yaml.SafeLoader):
     """SafeLoader that also reads ``2.0e7`` and ``1e-3`` as floats.
 
     YAML 1.1 (PyYAML) requires a dot and a signed exponent, so ``2.0e7`` would
     silently become the string "2.0e7"; YAML 1.2 and every engineer read it as
-    a number.
+    a number. It also refuses duplicate keys and nesting beyond MAX_DEPTH (the
+    composer recurses once per level: 20 000 levels would be a RecursionError).
     """
+
+    _depth = 0
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                mark = self.peek_event().start_mark
+                raise InputError("nesting depth", f"more than {MAX_DEPTH} levels at line {mark.line + 1}",
+                                 f"at most {MAX_DEPTH} nested mappings or lists", self.name)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":   # '<<' merges may override
+                continue
+            key = self.construct_object(key_node, deep=True)
+            line = key_node.start_mark.line + 1
+            try:
+                if key in seen:
+                    raise InputError(f"key {key!r}", f"given twice (lines {seen[key]} and {line})",
+                                     "each key once in a mapping", self.name)
+                seen[key] = line
+            except TypeError:       # an unhashable key: SafeConstructor refuses it below
+                continue
+        return super().construct_mapping(node, deep=deep)
 
 
 _Loader.add_implicit_resolver(
@@ -36,13 +74,28 @@ def read_yaml(path: str | Path) -> dict:
     """Read a YAML mapping from ``path``; refuse anything else, naming the file."""
     path = Path(path)
     try:
-        text = path.read_text()
+        with open(path, "rb") as f:
+            raw = f.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise InputError("file", str(path), f"a readable YAML file ({exc.strerror})") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise InputError("file size", f"more than {MAX_FILE_BYTES} bytes", f"a YAML file of at most "
+                         f"{MAX_FILE_BYTES} bytes", str(path))
     try:
-        data = yaml.load(text, Loader=_Loader)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError("file", str(path), f"a UTF-8 text YAML file (byte {exc.start} is not UTF-8: "
+                         "is it a binary file?)") from None
+    if "\0" in text:
+        raise InputError("file", str(path), "a YAML text file (it holds NUL bytes: is it a binary file?)")
+    loader = _Loader(text)
+    loader.name = str(path)       # InputErrors raised while loading name the file
+    try:
+        data = loader.get_single_data()
     except yaml.YAMLError as exc:
         raise InputError("file", str(path), f"valid YAML ({exc})".replace("\n", " ")) from None
+    finally:
+        loader.dispose()
     if not isinstance(data, dict):
         raise InputError("top level", type(data).__name__, "a mapping of keys to values", str(path))
     return data

@@ -8,10 +8,26 @@ graph use that same rounded period, so their sample times agree exactly.
 
 from __future__ import annotations
 
-from .validation import in_range
+from .validation import InputError, in_range
 
 #: the control rates pusupu accepts [Hz] (scenarios, node parameters, periods)
 CONTROL_RATE_RANGE_HZ = (10.0, 20000.0)
+#: the longest run (trajectory + settling) a scenario may ask for [s]
+MAX_RUN_DURATION_S = 600.0
+#: the most control steps (samples) of one run: bounds the plan's and the record's memory
+#: (a few hundred bytes per step each), whatever the control rate
+MAX_RUN_STEPS = 1_200_000
+
+
+def check_run_length(duration_s: float, control_rate_hz: float, where: str | None = None,
+                     quantity: str = "run duration [s]") -> float:
+    """Refuse a run longer than MAX_RUN_DURATION_S or with more than MAX_RUN_STEPS steps."""
+    duration = in_range(quantity, duration_s, 0.0, MAX_RUN_DURATION_S, where)
+    steps = duration * control_rate_hz
+    if steps > MAX_RUN_STEPS:
+        raise InputError(quantity, duration_s, f"at most {MAX_RUN_STEPS} control steps: "
+                         f"{MAX_RUN_STEPS / control_rate_hz:g} s at {control_rate_hz:g} Hz", where)
+    return duration
 
 
 def control_period_ns(control_rate_hz: float) -> int:

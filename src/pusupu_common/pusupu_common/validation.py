@@ -42,8 +42,11 @@ def finite_array(quantity: str, value: Any, shape: tuple[int | None, ...] | None
     """Return ``value`` as a float array after checking shape and finiteness.
 
     ``shape`` may hold ``None`` for free dimensions and may start with ``...``
-    semantics by being matched against the trailing dimensions.
+    semantics by being matched against the trailing dimensions. Booleans are
+    refused: ``true`` in a YAML list of times is a mistake, not 1.0.
     """
+    if _holds_bool(value):
+        raise InputError(quantity, value, "an array of real numbers (true/false are not numbers)", where)
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -61,9 +64,20 @@ def finite_array(quantity: str, value: Any, shape: tuple[int | None, ...] | None
     return arr
 
 
+def _holds_bool(value: Any) -> bool:
+    """Whether ``value`` is or holds (in nested lists and tuples) a boolean."""
+    if isinstance(value, np.ndarray):
+        return value.dtype == bool or (value.dtype == object and any(_holds_bool(v) for v in value.flat))
+    if isinstance(value, (bool, np.bool_)):
+        return True
+    if isinstance(value, (list, tuple)):
+        return any(_holds_bool(v) for v in value)
+    return False
+
+
 def finite(quantity: str, value: Any, where: str | None = None) -> float:
     """Return ``value`` as a finite float."""
-    if isinstance(value, bool):
+    if isinstance(value, (bool, np.bool_)):
         raise InputError(quantity, value, "a finite real number", where)
     try:
         x = float(value)

@@ -2,7 +2,10 @@
 
 ``PoseTrajectory.sample(t_s)`` returns (q, qd, qdd), each (..., 6) for t_s of shape (...).
 ``check(geom)`` refuses, before a run, a trajectory that leaves a stroke, cannot be
-reached by a link, or passes a near-singular G, naming the time and the branch.
+reached by a link, or passes a near-singular G, naming the time and the branch;
+``check_slider_rates(geom, speed, accel)`` one that asks a slider for more speed or
+acceleration than its drive can give, naming the segment (waypoints) and the limit.
+``times(dt)`` refuses more than ``pusupu_common.timebase.MAX_RUN_STEPS`` samples.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from typing import Callable
 
 import numpy as np
 
+from pusupu_common.timebase import MAX_RUN_STEPS
 from pusupu_common.validation import InputError, finite_array, positive
 
 from .geometry import Geometry
@@ -35,7 +39,11 @@ class PoseTrajectory:
     def times(self, dt_s: float) -> np.ndarray:
         """Sample times 0, dt, ..., duration (the end included) [s]."""
         dt = positive("dt_s", dt_s)
-        n = int(math.floor(self.duration_s / dt + 1e-9))
+        n_float = self.duration_s / dt
+        if not n_float < MAX_RUN_STEPS:       # also NaN/inf durations: no array of that size
+            raise InputError("samples of the trajectory", f"{n_float:.4g} ({self.duration_s:.6g} s every {dt:g} s)",
+                             f"at most {MAX_RUN_STEPS} (pusupu_common.timebase.MAX_RUN_STEPS)")
+        n = int(math.floor(n_float + 1e-9))
         t = np.arange(n + 1) * dt
         if self.duration_s - t[-1] > 1e-9:
             t = np.append(t, self.duration_s)
@@ -61,6 +69,34 @@ class PoseTrajectory:
                 i = int(np.argmax(~(cond <= limit)))
                 raise InputError(f"condition number of {what}", f"{cond[i]:.4g} at t = {t[i]:.4f} s",
                                  f"at most condition_number_max = {limit:g}")
+
+
+    def segments(self) -> list[tuple[str, np.ndarray]]:
+        """(label, times) of the parts whose own extremes the rate check must see
+        besides the control grid (waypoints: each segment's own samples)."""
+        return []
+
+    def check_slider_rates(self, geom: Geometry, speed_max_m_s: float, accel_max_m_s2: float,
+                           dt_s: float = 0.001) -> None:
+        """Refuse a trajectory whose slider speed |l_dot_i| or acceleration |l_ddot_i| exceeds
+        what a drive can give (``speed_max_m_s``, ``accel_max_m_s2``), on the control grid and
+        on each segment's own samples, naming the segment, the time, the branch and the limit."""
+        from .kane import BodyMotion, PartialVelocities
+        from .kinematics import PoseTerms
+        vmax = positive("slider speed limit [m/s]", speed_max_m_s)
+        amax = positive("slider acceleration limit [m/s^2]", accel_max_m_s2)
+        for label, t in [("", self.times(dt_s))] + self.segments():
+            q, qd, qdd = self.sample(t)
+            m = BodyMotion(PartialVelocities(geom, PoseTerms(geom, q)), qd, qdd)
+            for what, x, limit, unit in (("speed", m.ld, vmax, "m/s"), ("acceleration", m.ldd, amax, "m/s^2")):
+                over = ~(np.abs(x) <= limit)
+                if np.any(over):
+                    k, i = np.unravel_index(int(np.argmax(over)), over.shape)
+                    seg = f"{label}, " if label else ""
+                    raise InputError(f"slider {i + 1} {what} [{unit}]",
+                                     f"{x[k, i]:.4g} ({seg}t = {t[k]:.6g} s)",
+                                     f"at most {limit:.4g} {unit}, what the drive can give "
+                                     "(pusupu_plant_sim/config/drives.yaml)")
 
 
 def _at_time(exc: InputError, t: np.ndarray) -> InputError:
@@ -154,6 +190,13 @@ class WaypointTrajectory(PoseTrajectory):
             raise InputError("times_s", t, "strictly increasing times starting at 0 s")
         self.times_s, self.poses = t, q
         self.duration_s = float(t[-1])
+
+    def segments(self) -> list[tuple[str, np.ndarray]]:
+        # a quintic's peak speed is at mid-segment, its peak accelerations at u = 0.21, 0.79:
+        # 33 points per segment see both however short the segment is against the control period
+        u = np.linspace(0.0, 1.0, 33)
+        return [(f"segment {j + 1} (t = {t0:.6g} .. {t1:.6g} s)", t0 + (t1 - t0) * u)
+                for j, (t0, t1) in enumerate(zip(self.times_s[:-1], self.times_s[1:]))]
 
     def _sample(self, t):
         k = np.clip(np.searchsorted(self.times_s, t, side="right") - 1, 0, self.times_s.size - 2)

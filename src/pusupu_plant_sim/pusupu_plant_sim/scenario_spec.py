@@ -8,6 +8,13 @@ Strict: unknown or missing keys are errors naming the file and the key::
     disturbances:
       load_torque_steps: [{axis: 1, time_s: 2.0, torque_Nm: 5.0}]
       inertia_changes: [{axis: 1, time_s: 0.0, inertia_kg_m2: 5.5e-3}]
+
+Physical bounds (refused beyond them, naming the key): a load torque within
++-MAX_LOAD_TORQUE_NM (Wen's step is 20 N m, 20 times what drive 6 can give),
+an inertia in (0, MAX_INERTIA_KG_M2], a disturbance time inside the run
+[0, duration), a load-cell bias and noise within the plant's internal-force
+limit (``branch_force_limit_N``, 3000 N: a reading beyond it stops the run) and a
+resolution up to MAX_LOAD_CELL_RESOLUTION_N.
 """
 
 from __future__ import annotations
@@ -15,23 +22,50 @@ from __future__ import annotations
 import dataclasses
 
 from pusupu_common.config import check_keys
-from pusupu_common.validation import InputError, located
+from pusupu_common.validation import InputError, in_range, located
 
 from .plant import InertiaChange, LoadTorqueStep, PlantConfig, default_plant_config
 
+#: largest load-torque disturbance on a motor shaft [N m] (single-axis scenarios too)
+MAX_LOAD_TORQUE_NM = 100.0
+#: largest rotor + screw inertia [kg m^2] (the drive's own is 6.2e-3)
+MAX_INERTIA_KG_M2 = 1.0
+#: coarsest load-cell resolution [N]
+MAX_LOAD_CELL_RESOLUTION_N = 100.0
 
-def _entries(items, cls, keys, where):
+
+def slider_rate_limits() -> tuple[float, float]:
+    """What the shipped drive (config/drives.yaml) can give a slider: speed [m/s] at its
+    speed limit, and acceleration [m/s^2] of the unloaded rotor at its current limit (a
+    loaded one gets less, so a trajectory beyond this is out of reach for certain)."""
+    from .drive import default_drive_params
+    p = default_drive_params()
+    speed = p.speed_limit_rad_s * p.screw_m_per_rad
+    accel = p.current_limit_A * p.torque_constant_Nm_A / p.inertia_kg_m2 * p.screw_m_per_rad
+    return speed, accel
+
+
+def _entries(items, cls, keys, where, bounds, duration_s):
     if not isinstance(items, list):
         raise InputError("value", items, "a list of mappings", where)
     out = []
     for i, item in enumerate(items):
-        check_keys(item, keys, where=f"{where}[{i}]")
-        out.append(located(f"{where}[{i}]", lambda: cls(**item)))
+        here = f"{where}[{i}]"
+        check_keys(item, keys, where=here)
+        # inside the run: a step before 0 or after the end is a mistake, not a no-op
+        if duration_s is not None:
+            in_range("time_s", item["time_s"], 0.0, duration_s, here, high_open=True)
+        else:
+            in_range("time_s", item["time_s"], 0.0, float("inf"), here)
+        for key, (low, high, low_open) in bounds.items():
+            in_range(key, item[key], low, high, here, low_open=low_open)
+        out.append(located(here, lambda: cls(**item)))
     return tuple(out)
 
 
-def plant_config_from_scenario(data: dict, where: str) -> PlantConfig:
-    """The PlantConfig a scenario asks for: shipped plant.yaml defaults plus its sections."""
+def plant_config_from_scenario(data: dict, where: str, duration_s: float | None = None) -> PlantConfig:
+    """The PlantConfig a scenario asks for: shipped plant.yaml defaults plus its sections.
+    With ``duration_s`` (the run's), disturbance times must fall inside [0, duration_s)."""
     redundant = data.get("redundant", True)
     if not isinstance(redundant, bool):
         raise InputError("redundant", redundant, "true or false", where)
@@ -39,6 +73,12 @@ def plant_config_from_scenario(data: dict, where: str) -> PlantConfig:
     if "load_cell" in data:
         cell = data["load_cell"]
         check_keys(cell, set(), {"noise_std_N", "bias_N", "resolution_N", "seed"}, where=f"{where}: load_cell")
+        limit = plant.branch_force_limit_N
+        for key, low in (("bias_N", -limit), ("noise_std_N", 0.0)):
+            if key in cell:
+                in_range(key, cell[key], low, limit, f"{where}: load_cell")
+        if "resolution_N" in cell:
+            in_range("resolution_N", cell["resolution_N"], 0.0, MAX_LOAD_CELL_RESOLUTION_N, f"{where}: load_cell")
         plant = dataclasses.replace(plant, load_cell=located(
             f"{where}: load_cell", lambda: dataclasses.replace(plant.load_cell, **cell)))
     steps, changes = (), ()
@@ -46,9 +86,11 @@ def plant_config_from_scenario(data: dict, where: str) -> PlantConfig:
         dist = data["disturbances"]
         check_keys(dist, set(), {"load_torque_steps", "inertia_changes"}, where=f"{where}: disturbances")
         steps = _entries(dist.get("load_torque_steps", []), LoadTorqueStep, {"axis", "time_s", "torque_Nm"},
-                         f"{where}: disturbances.load_torque_steps")
+                         f"{where}: disturbances.load_torque_steps",
+                         {"torque_Nm": (-MAX_LOAD_TORQUE_NM, MAX_LOAD_TORQUE_NM, False)}, duration_s)
         changes = _entries(dist.get("inertia_changes", []), InertiaChange, {"axis", "time_s", "inertia_kg_m2"},
-                           f"{where}: disturbances.inertia_changes")
+                           f"{where}: disturbances.inertia_changes",
+                           {"inertia_kg_m2": (0.0, MAX_INERTIA_KG_M2, True)}, duration_s)
     return dataclasses.replace(plant, branch6_connected=redundant, load_torque_steps=steps,
                                inertia_changes=changes)
 
