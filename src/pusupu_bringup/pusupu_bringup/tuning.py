@@ -297,6 +297,8 @@ def main(argv: list[str] | None = None) -> int:
         kwargs = dict(budget=args.budget, n_explore=args.explore, seed=args.seed, scenario=args.scenario,
                       duration_s=args.duration, progress=_print_progress)
         from .runs import new_run_dir, write_summary
+        from .scenario import load_robot_scenario
+        load_robot_scenario(args.scenario)      # a bad scenario is refused before the folder is made
         run_dir = new_run_dir("tuning", args.out)
         t0 = time.perf_counter()
         if args.jobs > 1 and len(args.controllers) > 1:
