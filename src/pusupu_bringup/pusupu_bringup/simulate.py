@@ -98,7 +98,8 @@ def save_signals(run_dir: Path, record: RunRecord) -> None:
     np.savez_compressed(run_dir / "signals.npz", **arrays)
 
 
-def print_robot_table(summary: dict, file=sys.stdout) -> None:
+def print_robot_table(summary: dict, file=None) -> None:
+    file = sys.stdout if file is None else file     # at call time: the stream may have been replaced
     pe = summary["position_error_mm"]
     fe = summary["branch_force_error_N"]["mean_abs"]
     pk = summary["peak_branch_force_N"]
