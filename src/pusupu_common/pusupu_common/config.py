@@ -37,6 +37,8 @@ class _Loader(yaml.SafeLoader):
     _depth = 0
 
     def compose_node(self, parent, index):
+        if self.check_event(yaml.ScalarEvent, yaml.AliasEvent):     # leaves do not nest
+            return super().compose_node(parent, index)
         self._depth += 1
         try:
             if self._depth > MAX_DEPTH:

@@ -105,3 +105,32 @@ def test_incomplete_geometry_yaml(tmp_path, geom):
 
 def test_yaml_round_trip(tmp_path, geom):
     assert Geometry.from_yaml(_write(tmp_path, geom.to_dict())).to_dict() == geom.to_dict()
+
+
+def test_slider_rates_beyond_the_drive_are_refused_naming_segment_and_limit(geom):
+    from pusupu_dynamics.trajectory import DouCircle, WaypointTrajectory
+    rest = [0.0, 0.0, 0.30, 0.0, 0.0, 0.0]
+    moved = [0.05, 0.0, 0.30, 0.0, 0.0, 0.0]
+    # 50 mm in 1 us, and the same jump hidden between two control samples of a slow tour
+    for times, poses, seg in (([0.0, 1e-6], [rest, moved], "segment 1"),
+                              ([0.0, 0.4, 0.4000005, 1.0], [rest, rest, moved, moved], "segment 2")):
+        with pytest.raises(InputError, match=seg) as info:
+            WaypointTrajectory(times, poses).check_slider_rates(geom, 0.5, 1.3)
+        assert "at most" in str(info.value)
+    # speed-limited: a 0.5 s move of 50 mm needs ~0.2 m/s at the sliders
+    slow = WaypointTrajectory([0.0, 0.5], [rest, moved])
+    with pytest.raises(InputError, match=r"speed \[m/s\].*at most 0.05 m/s"):
+        slow.check_slider_rates(geom, 0.05, 100.0)
+    with pytest.raises(InputError, match=r"acceleration \[m/s\^2\].*at most 0.1 m/s\^2"):
+        slow.check_slider_rates(geom, 10.0, 0.1)
+    slow.check_slider_rates(geom, 0.5, 10.0)
+    DouCircle(geom).check_slider_rates(geom, 0.5, 1.3)       # Dou's circle is well inside
+
+
+def test_sample_count_is_bounded(geom):
+    from pusupu_common.timebase import MAX_RUN_STEPS
+    from pusupu_dynamics.trajectory import DouCircle
+    with pytest.raises(InputError, match=str(MAX_RUN_STEPS)):
+        DouCircle(geom).times(1e-9)
+    with pytest.raises(InputError, match="samples"):
+        DouCircle(geom, mean_speed_m_s=1e-12, accel_m_s2=1.0).times(1e-3)
