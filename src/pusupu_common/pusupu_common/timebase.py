@@ -14,9 +14,9 @@ from .validation import InputError, in_range
 CONTROL_RATE_RANGE_HZ = (10.0, 20000.0)
 #: the longest run (trajectory + settling) a scenario may ask for [s]
 MAX_RUN_DURATION_S = 600.0
-#: the most control steps (samples) of one run: bounds the plan's and the record's memory
-#: (a few hundred bytes per step each), whatever the control rate
-MAX_RUN_STEPS = 1_200_000
+#: the most control steps of one run, whatever the control rate: bounds its memory (the
+#: plan holds 320 bytes per step and the in-process record 408: about 440 MB at this bound)
+MAX_RUN_STEPS = 600_000
 
 
 def check_run_length(duration_s: float, control_rate_hz: float, where: str | None = None,

@@ -40,7 +40,7 @@ class PoseTrajectory:
         """Sample times 0, dt, ..., duration (the end included) [s]."""
         dt = positive("dt_s", dt_s)
         n_float = self.duration_s / dt
-        if not n_float < MAX_RUN_STEPS:       # also NaN/inf durations: no array of that size
+        if not n_float <= MAX_RUN_STEPS:      # also NaN/inf durations: no array of that size
             raise InputError("samples of the trajectory", f"{n_float:.4g} ({self.duration_s:.6g} s every {dt:g} s)",
                              f"at most {MAX_RUN_STEPS} (pusupu_common.timebase.MAX_RUN_STEPS)")
         n = int(math.floor(n_float + 1e-9))
