@@ -222,12 +222,17 @@ def test_single_axis_tool_refuses_a_robot_scenario(capsys, name):
 # --------------------------------------------------------------------------- run (the graph)
 
 @pytest.mark.parametrize("name", SINGLE_AXIS)
-def test_run_refuses_a_single_axis_scenario(tmp_path, name):
+def test_run_refuses_a_single_axis_scenario(tmp_path, runs_root, capsys, name):
+    """Refused before any process starts: in process (nothing to start), and once through
+    the console script."""
     out = tmp_path / "out"
-    r = subprocess.run([PUSUPU, "run", "--no-progress", "--scenario", name, "--out", str(out)],
-                       capture_output=True, text=True, timeout=120, env=dict(os.environ, PUSUPU_RUNS=str(tmp_path)))
-    assert_refused(r.returncode, r.stderr, "robot scenario", name)
-    assert not out.exists()
+    code = cli.main(["run", "--no-progress", "--scenario", name, "--out", str(out)])
+    assert_refused(code, capsys.readouterr().err, "robot scenario", name)
+    if name == SINGLE_AXIS[0]:
+        r = subprocess.run([PUSUPU, "run", "--no-progress", "--scenario", name, "--out", str(out)],
+                           capture_output=True, text=True, timeout=120, env=os.environ.copy())
+        assert_refused(r.returncode, r.stderr, "robot scenario", name)
+    nothing_written(runs_root, out)
 
 
 @pytest.mark.slow
