@@ -18,7 +18,9 @@ def position_error_mm(error_m: np.ndarray) -> dict:
     """Range and RMS of position errors per axis.
 
     Args:
-        error_m: (n_samples, n_axes) position error (actual - reference) [m].
+        error_m: (n_samples, n_axes) following error, reference minus encoder
+            reading (the PMAC convention, ``RunRecord.position_error_m``) [m]; a
+            slider lagging a rising reference gives a positive error.
     Returns:
         ``{"min": [...], "max": [...], "rms": [...]}`` per axis [mm].
     """
