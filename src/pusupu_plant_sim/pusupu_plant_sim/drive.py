@@ -337,30 +337,50 @@ class DriveBank:
 
 
 def identify_speed_loop(params: DriveParams | None = None, dt_sub_s: float = 1.0e-4,
-                        duration_s: float = 0.3, step_rad_s: float = 10.0) -> dict:
+                        duration_s: float = 0.3, step_rad_s: float = 2.0) -> dict:
     """Identify M(s) = K / (s (T s + 1)) from speed command [rad/s] to slider position [m].
 
     Procedure (reproducible, deterministic): one speed-mode drive at rest, no load, a
-    speed-command step of ``step_rad_s`` (small enough that no limit is reached), run
-    for ``duration_s``; least-squares fit of the speed response to
-    ``omega(t) = K_w step (1 - exp(-t / T))`` (scipy.optimize.curve_fit). Then
-    K = K_w * lead / (2 pi) [m/rad] and T [s].
+    speed-command step of ``step_rad_s`` run for ``duration_s``; least-squares fit of the
+    speed response to ``omega(t) = K_w step (1 - exp(-t / T))``
+    (scipy.optimize.curve_fit). Then K = K_w * lead / (2 pi) [m/rad] and T [s].
 
-    Returns a dict with K_m_per_rad, T_s, K_speed (dimensionless speed-loop gain) and
-    the fit's rms residual relative to the step.
+    The fit is only meaningful in the linear range: the speed PI's first output is
+    K_V * step [N m], so with the shipped drive (K_V = 1 N m s/rad, 30 A = 5 N m) a
+    step above 5 rad/s saturates the current reference and the fit describes the
+    clamp, not the loop (a 10 rad/s step asks for 60 A and gives T = 9.31 ms instead
+    of 7.09 ms). The default 2 rad/s peaks at 12 A. The drive's own held current
+    reference and speed are watched on every sub-step, and InputError is raised if
+    the current limit or the speed limit is reached.
+
+    Returns a dict with K_m_per_rad, T_s, K_speed (dimensionless speed-loop gain), the
+    fit's rms residual relative to the step, and the peaks the identification reached
+    (peak_current_ref_A, peak_speed_rad_s) next to the drive's limits.
     """
     from scipy.optimize import curve_fit
 
     p = params if params is not None else default_drive_params()
+    where = "identify_speed_loop"
+    step_rad_s = positive("step_rad_s", step_rad_s, where)
     bank = DriveBank([p], ["speed"], dt_sub_s)
-    n = int(round(duration_s / dt_sub_s))
+    n = int(round(positive("duration_s", duration_s, where) / dt_sub_s))
     t = np.arange(1, n + 1) * dt_sub_s
     w = np.empty(n)
+    i_ref = np.empty(n)
     cmd = np.array([step_rad_s])
     zero = np.zeros(1)
     for k in range(n):
         bank.step(cmd, zero)
         w[k] = bank.speed_rad_s[0]
+        i_ref[k] = bank.current_reference_A[0]
+    peak_i = float(np.max(np.abs(i_ref)))
+    peak_w = float(np.max(np.abs(w)))
+    # the drive clips i_ref to exactly +-current_limit_A, so reaching it means clamped
+    if peak_i >= p.current_limit_A or max(peak_w, step_rad_s) >= p.speed_limit_rad_s:
+        raise InputError("step_rad_s", step_rad_s,
+                         f"a step that keeps the drive linear (it reached {peak_i:.3g} A of "
+                         f"{p.current_limit_A:g} A, {peak_w:.3g} rad/s of {p.speed_limit_rad_s:g} rad/s)",
+                         where)
 
     def model(tt, kw, tau):
         return kw * step_rad_s * (1.0 - np.exp(-tt / tau))
@@ -368,7 +388,9 @@ def identify_speed_loop(params: DriveParams | None = None, dt_sub_s: float = 1.0
     (kw, tau), _ = curve_fit(model, t, w, p0=(1.0, 0.01))
     resid = float(np.sqrt(np.mean((model(t, kw, tau) - w) ** 2)) / step_rad_s)
     return {"K_m_per_rad": float(kw * p.screw_m_per_rad), "T_s": float(tau),
-            "K_speed": float(kw), "rms_residual_rel": resid}
+            "K_speed": float(kw), "rms_residual_rel": resid,
+            "peak_current_ref_A": peak_i, "current_limit_A": float(p.current_limit_A),
+            "peak_speed_rad_s": peak_w, "speed_limit_rad_s": float(p.speed_limit_rad_s)}
 
 
 def make_drive_bank(dt_sub_s: float, overrides: Mapping | None = None) -> DriveBank:

@@ -237,7 +237,43 @@ def test_three_loop_closed_loop_poles_match_design_rule():
 def test_identified_model_matches_shipped_yaml():
     from pusupu_plant_sim.drive import identify_speed_loop
     ident = identify_speed_loop()
-    assert ident["rms_residual_rel"] < 0.05  # first-order fit of a zeta ~0.8 loop
-    assert ident["K_m_per_rad"] == pytest.approx(K, rel=1e-3)
+    # identified inside the linear range: no limit reached, asserted from the drive's own
+    # held current reference and speed (a 10 rad/s step used to hit the 30 A clamp)
+    assert ident["peak_current_ref_A"] < 0.5 * ident["current_limit_A"]
+    assert ident["peak_speed_rad_s"] < 0.1 * ident["speed_limit_rad_s"]
+    assert ident["rms_residual_rel"] < 0.02  # first-order fit of a zeta ~0.8 loop
+    # the YAML rounds to 5 (K) and 4 (T) significant digits
+    assert ident["K_m_per_rad"] == pytest.approx(K, rel=1e-4)
     assert ident["T_s"] == pytest.approx(T, rel=1e-3)
     assert CFG["imc_pid"]["model_K_m_per_rad"] == K and CFG["imc_pid"]["model_T_s"] == T
+
+
+def test_identification_is_linear_and_refuses_saturating_steps():
+    from pusupu_plant_sim.drive import identify_speed_loop
+    small, larger = identify_speed_loop(step_rad_s=0.5), identify_speed_loop(step_rad_s=4.0)
+    # linear range: the fit does not depend on the step size (homogeneity)
+    assert larger["T_s"] == pytest.approx(small["T_s"], rel=1e-9)
+    assert larger["K_m_per_rad"] == pytest.approx(small["K_m_per_rad"], rel=1e-9)
+    with pytest.raises(InputError, match="step_rad_s"):
+        identify_speed_loop(step_rad_s=10.0)    # 60 A asked of the 30 A limit
+
+
+def test_identified_model_reproduces_the_linear_speed_loop():
+    # The unlimited continuous loop (continuous speed PI) fitted the same way gives the same
+    # first-order model to within the sampling of the speed PI (0.1 ms of a 7 ms lag).
+    from scipy.optimize import curve_fit
+    from pusupu_plant_sim.drive import (IX_W, continuous_speed_loop_model, default_drive_params,
+                                        identify_speed_loop, zoh)
+    p = default_drive_params()
+    A, B = continuous_speed_loop_model(p)
+    dt, n = 1.0e-4, 3000
+    Ad, Bd = zoh(A, B, dt)
+    x, w = np.zeros(A.shape[0]), np.empty(n)
+    for k in range(n):
+        x = Ad @ x + Bd @ np.array([1.0, 0.0])
+        w[k] = x[IX_W]
+    t = np.arange(1, n + 1) * dt
+    (kw, tau), _ = curve_fit(lambda tt, a, b: a * (1.0 - np.exp(-tt / b)), t, w, p0=(1.0, 0.01))
+    ident = identify_speed_loop()
+    assert ident["K_speed"] == pytest.approx(kw, rel=2e-3)
+    assert ident["T_s"] == pytest.approx(tau, rel=0.02)

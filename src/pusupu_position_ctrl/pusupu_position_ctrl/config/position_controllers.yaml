@@ -25,19 +25,21 @@ imc:
   lambda2_s: 0.023
   # Model M(s) = K / (s (T s + 1)), speed command [rad/s] -> slider position [m], eq. 17.
   # Identified by pusupu_plant_sim.drive.identify_speed_loop() on the shipped drive
-  # (least-squares first-order fit of the closed speed loop's response to a 10 rad/s
-  # speed-command step, 0.3 s at 0.1 ms sub-steps): speed gain 1.0054, T = 9.31 ms,
-  # K = 1.0054 * lead / (2 pi) = 1.6002e-3 m/rad. A test re-runs the identification
-  # and checks these numbers.
-  model_K_m_per_rad: 1.6002e-3
-  model_T_s: 0.009311
+  # (least-squares first-order fit of the closed speed loop's response to a 2 rad/s
+  # speed-command step, 0.3 s at 0.1 ms sub-steps; the current reference peaks at
+  # 12 A of the 30 A limit, so the fit sees the linear loop): speed gain 1.00496,
+  # T = 7.086 ms, K = 1.00496 * lead / (2 pi) = 1.5994e-3 m/rad. A test re-runs the
+  # identification and checks these numbers. (Until this was checked the step was
+  # 10 rad/s, which asks for 60 A: the clamped response gave T = 9.311 ms.)
+  model_K_m_per_rad: 1.5994e-3
+  model_T_s: 0.007086
 
 imc_pid:
   # One-parameter IMC-PID of eq. 19 (cross-check), same model M. lambda = sqrt(3) *
   # lambda2 gives it the same low-frequency sensitivity (1 - f ~ lambda^2 s^2) and the
   # same integral gain 1/(K lambda^2) as the 2-DOF feedback part (1 - f2 ~ 3 lambda2^2 s^2).
   lambda_s: 0.039837
-  model_K_m_per_rad: 1.6002e-3
-  model_T_s: 0.009311
+  model_K_m_per_rad: 1.5994e-3
+  model_T_s: 0.007086
   # The derivative term K_D s is run as K_D s / (tau_d s + 1) so the controller is proper.
   derivative_filter_s: 0.002
