@@ -57,7 +57,7 @@ class FOFPIDForceController(FuzzyScaledController):
                  torque_limit_Nm: float, lambda_order: float = 0.1, mu_order: float = 0.75,
                  method: str = "improved_oustaloup", band_rad_s=(1e-2, 1e2), n: int = 4, b: float = 10.0,
                  d: float = 9.0, prewarp_rad_s: float | None = None, gl_memory_samples: int = 1000,
-                 fuzzy_grid_points: int = 61, feedforward_gain: float = 1.0, lead_m: float = 0.01):
+                 fuzzy_grid_points: int = 121, feedforward_gain: float = 1.0, lead_m: float = 0.01):
         super().__init__(dt_s, torque_limit_Nm, feedforward_gain, lead_m)
         where = f"{self.name} force controller"
         self._init_fuzzy(k_e_per_N, k_ec, k_u_Nm, k_p, k_i, fuzzy_grid_points)

@@ -30,7 +30,7 @@ class FuzzyPIDForceController(FuzzyScaledController):
     name = "fuzzy_pid"
 
     def __init__(self, dt_s: float, k_e_per_N: float, k_ec: float, k_u_Nm: float, k_p: float, k_i: float,
-                 torque_limit_Nm: float, ec_filter_tau_s: float = 0.0, fuzzy_grid_points: int = 61,
+                 torque_limit_Nm: float, ec_filter_tau_s: float = 0.0, fuzzy_grid_points: int = 121,
                  feedforward_gain: float = 1.0, lead_m: float = 0.01):
         super().__init__(dt_s, torque_limit_Nm, feedforward_gain, lead_m)
         self._init_fuzzy(k_e_per_N, k_ec, k_u_Nm, k_p, k_i, fuzzy_grid_points)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from pusupu_common.validation import InputError
-from pusupu_force_ctrl.fuzzy import FuzzySurface, direct_inference, rule_table, surface_grid
+from pusupu_force_ctrl.fuzzy import (MAX_ERROR, FuzzySurface, direct_inference, rule_table, surface_grid,
+                                     surface_nodes)
 
 RNG = np.random.default_rng(20261212)
 
@@ -35,17 +36,44 @@ def test_surface_matches_direct_inference_on_random_points():
     # 300 random points, some outside the universe (clamped in both paths)
     pts = RNG.uniform(-1.3, 1.3, (300, 2))
     direct = np.array([direct_inference(a, b) for a, b in pts])
-    err61 = _interp_error(61, pts, direct)
-    # Tolerance 0.01 (1 % of the universe, about 1.1 % of F's range +-0.89): bilinear
-    # interpolation is exact on planes, so the error comes from the kinks of min() that
-    # lie inside cells of width 1/30; measured about 0.007.
-    assert err61 < 0.01
+    err = _interp_error(121, pts, direct)
+    assert err < MAX_ERROR
     # and it is interpolation error: a coarser grid is worse
-    assert _interp_error(31, pts, direct) > err61
+    assert _interp_error(61, pts, direct) > err
+
+
+def test_surface_is_odd_and_symmetric_like_F():
+    # F(-e, -ec) = -F(e, ec) and F(e, ec) = F(ec, e); the interpolant keeps both, which
+    # lets the dense scan below cover only e >= 0
+    s = FuzzySurface()
+    for a, b in RNG.uniform(-1.1, 1.1, (2000, 2)):
+        assert abs(s(a, b) + s(-a, -b)) < 1e-12
+        assert abs(s(a, b) - s(b, a)) < 1e-12
+
+
+def test_surface_error_bound_on_a_dense_scan():
+    # The bound in the docs (MAX_ERROR) on a scan that finds the worst case: every node
+    # and 3 points between neighbouring nodes on each axis (F is smooth inside each
+    # interpolation piece, so the error is too; 15 points per cell around the worst
+    # cells find no larger error), e >= 0 by oddness. The reference is the vectorised
+    # inference, equal to scikit-fuzzy's to 1e-9 (test above).
+    s = FuzzySurface()
+    nodes = surface_nodes(s.grid_points)
+    between = (nodes[:-1, None] + np.arange(1, 4)[None, :] / 4.0 * np.diff(nodes)[:, None]).ravel()
+    ec = np.sort(np.concatenate([nodes, between]))
+    e = ec[ec >= 0.0]
+    worst = 0.0
+    for k in range(0, e.size, 40):
+        ref = surface_grid(e[k:k + 40], ec)
+        got = np.array([[s(a, b) for b in ec] for a in e[k:k + 40]])
+        worst = max(worst, float(np.max(np.abs(got - ref))))
+    assert worst < MAX_ERROR
+    # the bound is tight (the documented number is the measured worst case, rounded up)
+    assert worst > 0.95 * MAX_ERROR
 
 
 def test_surface_exact_at_nodes_and_clamped():
-    s = FuzzySurface(61)
+    s = FuzzySurface()
     nodes = s.nodes
     for i, j in [(0, 0), (30, 30), (17, 44), (60, 3)]:
         assert s(nodes[i], nodes[j]) == pytest.approx(direct_inference(nodes[i], nodes[j]), abs=1e-12)
@@ -54,7 +82,7 @@ def test_surface_exact_at_nodes_and_clamped():
 
 
 def test_surface_odd_sign_consistent_not_monotone():
-    s = FuzzySurface(61)
+    s = FuzzySurface()
     v, x = s.values, s.nodes
     assert np.array_equal(v, -v[::-1, ::-1])              # F(-e, -ec) = -F(e, ec)
     quadrant = (x[:, None] >= 0) & (x[None, :] >= 0)
@@ -68,3 +96,5 @@ def test_surface_odd_sign_consistent_not_monotone():
 def test_bad_grid():
     with pytest.raises(InputError, match="grid_points"):
         FuzzySurface(3)
+    with pytest.raises(InputError, match="multiple of 12"):
+        FuzzySurface(31)    # the kinks between set peaks would not fall on cell diagonals

@@ -23,7 +23,7 @@ common:
   lead_m: 0.01              # ball screw lead [m/rev] (DESIGN 4.3: 10 mm)
   feedforward_gain: 1.0     # static feedforward weight: tau_ff = gain * F_ref * lead / (2 pi); same for all
   torque_limit_Nm: 2.0      # DSP torque command clamp [N m] = 1257 N static at the slider: twice Dou's 660 N non-redundant peak, below drive 6's 5 N m (30 A); it bounds the internal force branch 6 can impose (DESIGN 6)
-  fuzzy_grid_points: 61     # nodes per axis of the precomputed fuzzy surface over [-1, 1]^2
+  fuzzy_grid_points: 121    # nodes per axis of the precomputed fuzzy surface over [-1, 1]^2 (1 + a multiple of 12)
 
 pi:
   kp_Nm_per_N: 0.0106       # tuned [N m / N]
