@@ -5,7 +5,8 @@ Runs every controller from the shipped YAML for ``--ticks`` ticks (default
 300 N with a slow sine plus white load-cell noise), times each ``step()`` call
 with ``time.perf_counter_ns`` (the timer's own cost, ~0.1 us, is included) and
 prints median, 99th and 99.9th percentile and maximum in microseconds (on a
-shared machine the maximum is OS preemption, not the controller). Goal: FOFPID p99 < 50 us.
+shared machine the maximum is OS preemption, not the controller). Goal: FOFPID p99 < 50 us;
+the fuzzy-PID (the same fuzzy surface, without the fractional filters) is reported against it too.
 
     ./with-venv python bench/bench_force_ctrl.py [--ticks N] [--dt-s 0.001] [--check]
 """
@@ -59,7 +60,7 @@ def main(argv=None) -> int:
     print(f"force controller cost per tick, {args.ticks} ticks, dt = {args.dt_s * 1e3:g} ms, "
           f"Python {sys.version.split()[0]}")
     print(f"{'controller':<34} {'median us':>10} {'p99 us':>10} {'p99.9 us':>10} {'max us':>10}")
-    worst = 0.0
+    worst = fuzzy_p99 = 0.0
     for name, over in CASES:
         us = bench(name, over, args.ticks, args.dt_s)
         label = name + (f" ({over['method']})" if over else "")
@@ -67,8 +68,11 @@ def main(argv=None) -> int:
         print(f"{label:<34} {med:>10.2f} {p99:>10.2f} {p999:>10.2f} {mx:>10.1f}")
         if name == "fofpid" and not over:
             worst = p99
+        if name == "fuzzy_pid":
+            fuzzy_p99 = p99
     ok = worst < GOAL_P99_US
-    print(f"goal: FOFPID (improved Oustaloup) p99 < {GOAL_P99_US:g} us: {'met' if ok else 'NOT met'} ({worst:.2f} us)")
+    print(f"goal: FOFPID (improved Oustaloup) p99 < {GOAL_P99_US:g} us: {'met' if ok else 'NOT met'} ({worst:.2f} us); "
+          f"fuzzy-PID p99 {fuzzy_p99:.2f} us")
     return 0 if (ok or not args.check) else 1
 
 
