@@ -118,8 +118,10 @@ def print_robot_table(summary: dict, file=None) -> None:
 def check_controller_arguments(args) -> None:
     """Refuse what :func:`add_controller_arguments` lets through but no run takes."""
     if args.load_cell_noise_std is not None:
-        from pusupu_plant_sim.plant import default_plant_config
-        limit = default_plant_config().branch_force_limit_N   # the same bound as a scenario's load_cell
+        # the plant node's declared range (one bound for simulate, run and a run-time
+        # change); its negative values mean "the scenario's" and are no option value
+        from pusupu_plant_sim.plant_params import SCHEMA
+        limit = SCHEMA["load_cell_noise_std_N"].range[1]
         in_range("--load-cell-noise-std", args.load_cell_noise_std, 0.0, limit)
 
 

@@ -65,7 +65,7 @@ def test_run_set_and_settable_partition_the_declared_parameters():
 @pytest.mark.parametrize("argv, words", [
     (["--set", "pmac.state_every_n_steps=0"], ["state_every_n_steps", "1 .. 1000000"]),
     (["--set", "pmac.x=[1,"], ["'x'", "node pmac"]),
-    (["--load-cell-noise-std", "inf"], ["--load-cell-noise-std", "load_cell_noise_std_N", "inf", "1000.0"]),
+    (["--load-cell-noise-std", "inf"], ["--load-cell-noise-std", "inf", "finite"]),
     (["--load-cell-noise-std", "1e30"], ["--load-cell-noise-std", "1e+30", "1000.0"]),
     (["--command-timeout", "0"], ["--command-timeout", "command_timeout_s", "600.0"]),
 ])
