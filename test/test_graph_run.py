@@ -409,32 +409,6 @@ def test_cdr_templates_give_rclpy_bytes_and_read_them_back():
             assert tpl.decode(serialize_message(other)) is None, topic
 
 
-def test_fast_mcap_writer_writes_the_bytes_of_mcap_writer():
-    """The recorder's MCAP writer (one struct.pack per message) must write the same file
-    as mcap's own Writer, byte for byte, compressed or not."""
-    import io
-    import random
-    from mcap.writer import CompressionType, Writer
-    from pusupu_bringup.recorder import _FastWriter
-
-    def write(cls, comp):
-        out = io.BytesIO()
-        w = cls(out, chunk_size=4096, compression=comp)
-        w.start(profile="ros2", library="test")
-        schema = w.register_schema("a/msg/B", "ros2msg", b"int32 x")
-        chans = [w.register_channel(f"/t{i}", "cdr", schema) for i in range(3)]
-        rnd = random.Random(3)
-        for i in range(2000):
-            t = rnd.randrange(0, 10**9)
-            w.add_message(rnd.choice(chans), t, bytes(rnd.randrange(256) for _ in range(rnd.randrange(0, 100))),
-                          t + 1, i)
-        w.finish()
-        return out.getvalue()
-
-    for comp in (CompressionType.NONE, CompressionType.ZSTD):
-        assert write(_FastWriter, comp) == write(Writer, comp)
-
-
 @pytest.mark.slow
 def test_fatal_following_error_stops_graph_and_engine_alike(tmp_path, ros_env):
     """A move far too fast for the drives (0.1 m in 0.15 s) drives the following error past

@@ -30,6 +30,10 @@ Decisions (documented here, see also the recorder node):
   of every closed chunk; killed during a write, the file ends in a cut chunk, which
   :func:`pusupu_bringup.bag.read_bag` reports (``recover=True`` reads the rest) and
   ``pusupu bag repair`` mends.
+* The MCAP writer (:class:`_McapWriter`) is the project's own, built on the mcap
+  library's public record classes and the MCAP spec (no ``mcap.writer.Writer``
+  internals); it writes the same bytes as mcap's ``Writer`` with its defaults for the
+  same calls (the tests compare them after every chunk), one ``struct.pack`` per message.
 * ``close()`` closes the last chunk, writes the ``rosbag2`` metadata record, the summary
   (schemas, channels, statistics, chunk indexes) and the footer, then the final
   ``metadata.yaml``.
@@ -37,25 +41,27 @@ Decisions (documented here, see also the recorder node):
 
 from __future__ import annotations
 
-import copy
-import io
 import json
 import os
 import re
+import struct
 import sys
 import time
+import zlib
 from dataclasses import dataclass, field
+from itertools import chain
 from pathlib import Path
 from typing import Iterable, Mapping
 
-import struct
-
+import lz4.frame
 import yaml
+import zstandard
+from mcap import __version__ as _MCAP_VERSION
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.records import MessageIndex
-from mcap.writer import CompressionType, Writer
-from mcap import __version__ as _MCAP_VERSION
+from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex,
+                          Schema, Statistics, SummaryOffset)
+from mcap.writer import MCAP0_MAGIC
 
 from pusupu_common.validation import InputError
 
@@ -65,7 +71,6 @@ SERIALIZATION_FORMAT = "cdr"
 LIBRARY = f"pusupu recorder (mcap-python {_MCAP_VERSION})"
 DEFAULT_CHUNK_SIZE_BYTES = 768 * 1024
 DEFAULT_FLUSH_PERIOD_S = 1.0
-_COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 _SEPARATOR = "=" * 80
 
 # rmw's "infinite" duration as rosbag2 writes it (RMW_DURATION_INFINITE).
@@ -198,127 +203,258 @@ def _yaml_dump(data) -> str:
     return yaml.dump(data, Dumper=_YAML_DUMPER, sort_keys=False)
 
 
-# one MCAP Message record header: opcode, record length, channel id, sequence, log time,
-# publish time (the layout mcap.records.Message.write produces, field by field)
-_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+# MCAP records (mcap.dev/spec): opcode uint8, record length uint64, then the fields, all
+# little-endian. The two written per message or per chunk and channel, Message and
+# MessageIndex, are packed here in one struct call each (field order as in the spec and
+# as mcap.records writes them; the tests compare the bytes with mcap's own Writer);
+# every other record is mcap.records' dataclass written with its public write().
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")       # opcode, length, channel id, sequence, log time, publish time
 _MESSAGE_FIXED = 2 + 4 + 8 + 8
+_MESSAGE_INDEX_HEAD = struct.Struct("<BQHI")   # opcode, length, channel id, byte length of the entries
+_FOOTER_HEAD = struct.Struct("<BQQQ")          # opcode, length, summary start, summary offset start
+_NO_TIME = 1 << 64                             # above every uint64 time: the first message sets a chunk's start
+
+# what the Chunk record's `compression` field says, and the compressor: zstd at its
+# default level 3 and lz4's frame format, as mcap's Writer compresses
+_COMPRESSIONS = {"zstd": "zstd", "lz4": "lz4", "none": ""}
 
 
-class _FastWriter(Writer):
-    """``mcap.writer.Writer`` with a faster :meth:`add_message` for the chunked case:
-    the same bytes, statistics, chunk and message indexes as mcap 1.6's own
-    ``add_message`` (pinned in requirements.txt; test/test_graph_run.py compares the files byte
-    for byte), but the record written with one ``struct.pack`` instead of a Message
-    dataclass and five field writes (the recorder's main per-message cost)."""
+def _compressor(compression: str):
+    if compression == "zstd":
+        return zstandard.ZstdCompressor(level=3).compress
+    if compression == "lz4":
+        return lz4.frame.compress
+    return None
 
-    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0):
-        cb = self._Writer__chunk_builder
-        if cb is None:
-            return super().add_message(channel_id, log_time, data, publish_time, sequence)
-        st = self._Writer__statistics
-        if st.message_count == 0:
-            st.message_start_time = log_time
-        elif log_time < st.message_start_time:
-            st.message_start_time = log_time
-        if log_time > st.message_end_time:
-            st.message_end_time = log_time
-        st.channel_message_counts[channel_id] += 1
-        st.message_count += 1
-        # ChunkBuilder.add_message
-        if cb.num_messages == 0:
-            cb.message_start_time = log_time
-        elif log_time < cb.message_start_time:
-            cb.message_start_time = log_time
-        if log_time > cb.message_end_time:
-            cb.message_end_time = log_time
-        index = cb.message_indices.get(channel_id)
-        if not index:
-            index = cb.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
-        buf = cb.record_writer._buffer
-        offset = buf.tell()
-        index.records.append((log_time, offset))
-        cb.num_messages += 1
-        buf.write(_MESSAGE_HEAD.pack(Opcode.MESSAGE, _MESSAGE_FIXED + len(data), channel_id, sequence,
-                                     log_time, publish_time))
-        buf.write(data)
-        if buf.tell() > self._Writer__chunk_size:
-            self._Writer__finalize_chunk()
+
+def _record(rec) -> bytes:
+    """The bytes of one mcap.records dataclass."""
+    b = RecordBuilder()
+    rec.write(b)
+    return b.end()
 
 
 class _RollingFile:
-    """Output for ``mcap.writer.Writer`` that keeps the file a complete MCAP file after
-    every commit: the writer's records collect in memory; :meth:`commit` writes them,
-    followed by a summary section and footer for everything written so far (the
-    *trailer*), in one ``pwrite`` at the end of the data; the next commit writes over
-    that trailer. So a recorder killed between two commits leaves a file that every
-    reader opens as a finished one (seeking with its summary, or linearly to the footer);
-    only the messages of the chunk in progress are lost. The final commit (``close``) is
-    the writer's own last chunk, summary and footer: the file is byte for byte what
-    ``mcap.writer.Writer`` writes to a plain stream."""
+    """The MCAP file, kept a complete MCAP file after every commit: records collect in
+    memory; :meth:`commit` writes them, followed by a summary section and footer for
+    everything written so far (the *trailer*), in one ``pwrite`` at the end of the data;
+    the next commit writes over that trailer. So a recorder killed between two commits
+    leaves a file that every reader opens as a finished one (seeking with its summary, or
+    linearly to the footer); only the messages of the chunk in progress are lost."""
 
     def __init__(self, path: Path):
         self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         self._pos = 0                 # bytes of data committed; the trailer follows them
+        self._tail = 0                # end of the last commit (data and trailer)
         self._end = 0                 # length of the file
         self._pending = bytearray()
 
-    def write(self, data) -> int:
+    def write(self, data) -> None:
         self._pending += data
-        return len(data)
 
     def tell(self) -> int:
         return self._pos + len(self._pending)
-
-    def flush(self) -> None:
-        pass
 
     @property
     def pending(self) -> int:
         return len(self._pending)
 
     def commit(self, trailer: bytes = b"") -> None:
-        out = memoryview(bytes(self._pending) + trailer)
-        at = self._pos
-        while out.nbytes:
-            n = os.pwrite(self._fd, out, at)
-            out, at = out[n:], at + n
-        self._end = max(self._end, at)
-        self._pos += len(self._pending)
+        self._pending += trailer
+        view = memoryview(self._pending)
+        try:
+            done = 0
+            while done < len(view):
+                done += os.pwrite(self._fd, view[done:], self._pos + done)
+        finally:
+            view.release()
+        self._tail = self._pos + done
+        self._end = max(self._end, self._tail)
+        self._pos = self._tail - len(trailer)
         self._pending.clear()
 
     def close(self) -> None:
-        self.commit()
-        if self._end > self._pos:     # never the case (the end only grows), but be exact
-            os.ftruncate(self._fd, self._pos)
+        if self._end > self._tail:    # a longer trailer before (never, they only grow): cut it
+            os.ftruncate(self._fd, self._tail)
         os.close(self._fd)
 
 
-class _TrailerStream(io.BytesIO):
-    """Collects what ``Writer.finish`` writes, at file offsets from ``start``."""
+class _McapWriter:
+    """A chunked MCAP file written from serialized messages, complete after every chunk.
 
-    def __init__(self, start: int):
-        super().__init__()
-        self._start = start
+    The same file as ``mcap.writer.Writer(path, chunk_size, compression)`` with its
+    defaults (every index, repeated schemas and channels, statistics, summary offsets,
+    summary CRC, no data-section CRC) writes for the same calls, byte for byte
+    (pusupu_bringup/test/test_recorder_bag.py compares them), built only from the mcap
+    library's public record classes and the MCAP spec, and with each closed chunk
+    written at once with a trailer (:class:`_RollingFile`). Schemas and channels go into
+    the chunk in progress (and the summary); a chunk is closed when its records pass
+    ``chunk_size`` bytes, or by :meth:`flush`, unless it holds no message. Statistics are
+    counted per chunk, when it is closed: the trailer only ever describes closed chunks.
+    """
 
-    def tell(self) -> int:
-        return self._start + super().tell()
+    def __init__(self, path: Path, *, chunk_size: int, compression: str, profile: str, library: str):
+        self._file = _RollingFile(path)
+        self._chunk_size = chunk_size
+        self._compression = _COMPRESSIONS[compression]
+        self._compress = _compressor(compression)
+        self._schemas = 0
+        self._channels = 0
+        self._schema_records = bytearray()       # the summary's groups, serialized once
+        self._channel_records = bytearray()
+        self._chunk_index_records = bytearray()
+        self._metadata_index_records = bytearray()
+        self._channel_counts: dict[int, int] = {}    # first-message order, as mcap's Statistics
+        self._message_count = 0
+        self._start = 0
+        self._end = 0
+        self._chunk_count = 0
+        self._metadata_count = 0
+        self.commits = 0                          # how often the file was written
+        self._reset_chunk()
+        self._file.write(MCAP0_MAGIC)
+        self._file.write(_record(Header(profile=profile, library=library)))
+        self._commit()
 
+    def _reset_chunk(self) -> None:
+        self._chunk = bytearray()
+        self._index: dict[int, list[tuple[int, int]]] = {}   # channel -> (log time, offset in chunk)
+        self._chunk_start = _NO_TIME
+        self._chunk_end = 0
 
-def _trailer(writer: Writer, start: int) -> bytes:
-    """DataEnd, summary section, footer and magic for what ``writer`` has written so far,
-    as ``finish`` would write them at offset ``start``, without changing the writer: a
-    shallow copy finishes into a scratch stream (no chunk in progress, its own record
-    builder and summary-offset list; schemas, channels, statistics and indexes are only
-    read)."""
-    clone = copy.copy(writer)
-    stream = _TrailerStream(start)
-    clone._Writer__stream = stream
-    clone._Writer__record_builder = RecordBuilder()
-    clone._Writer__summary_offsets = []
-    clone._Writer__chunk_builder = None
-    clone._Writer__should_close = False
-    clone.finish()
-    return stream.getvalue()
+    @property
+    def message_count(self) -> int:
+        """Messages in the file (closed chunks)."""
+        return self._message_count
+
+    # -- records
+    def add_schema(self, name: str, encoding: str, data: bytes) -> int:
+        self._schemas += 1
+        rec = _record(Schema(id=self._schemas, data=data, encoding=encoding, name=name))
+        self._schema_records += rec
+        self._chunk += rec
+        self._maybe_close_chunk()
+        return self._schemas
+
+    def add_channel(self, topic: str, message_encoding: str, schema_id: int, metadata: Mapping[str, str]) -> int:
+        self._channels += 1
+        rec = _record(Channel(id=self._channels, topic=topic, message_encoding=message_encoding,
+                              metadata=dict(metadata), schema_id=schema_id))
+        self._channel_records += rec
+        self._chunk += rec
+        self._maybe_close_chunk()
+        return self._channels
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> bool:
+        """Append one message to the chunk in progress; True when that closed the chunk
+        and wrote it to the file (the recorder's main per-message cost: keep it lean)."""
+        chunk = self._chunk
+        index = self._index.get(channel_id)
+        if index is None:
+            index = self._index[channel_id] = []
+        index.append((log_time, len(chunk)))
+        if log_time < self._chunk_start:
+            self._chunk_start = log_time
+        if log_time > self._chunk_end:
+            self._chunk_end = log_time
+        chunk += _MESSAGE_HEAD.pack(Opcode.MESSAGE, _MESSAGE_FIXED + len(data), channel_id, sequence,
+                                    log_time, publish_time)
+        chunk += data
+        if len(chunk) > self._chunk_size:
+            self._close_chunk()
+            self._commit()
+            return True
+        return False
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        """A Metadata record in the data section (between chunks), indexed in the summary."""
+        rec = _record(Metadata(name=name, metadata=dict(data)))
+        self._metadata_index_records += _record(MetadataIndex(offset=self._file.tell(), length=len(rec), name=name))
+        self._file.write(rec)
+        self._metadata_count += 1
+
+    def flush(self) -> bool:
+        """Close the chunk in progress (if it holds a message) and write everything to
+        the file with a trailer; True when anything was written."""
+        self._close_chunk()
+        if not self._file.pending:
+            return False
+        self._commit()
+        return True
+
+    def close(self) -> None:
+        """The last chunk, then the final summary and footer (the last trailer)."""
+        self._close_chunk()
+        self._commit()
+        self._file.close()
+
+    # -- chunks and the trailer
+    def _maybe_close_chunk(self) -> None:
+        if len(self._chunk) > self._chunk_size and self._index:
+            self._close_chunk()
+            self._commit()
+
+    def _close_chunk(self) -> None:
+        if not self._index:                       # no message: schemas/channels stay for the next
+            return
+        data = bytes(self._chunk)
+        packed = data if self._compress is None else self._compress(data)
+        start = self._file.tell()
+        rec = _record(Chunk(compression=self._compression, data=packed, message_start_time=self._chunk_start,
+                            message_end_time=self._chunk_end, uncompressed_crc=zlib.crc32(data),
+                            uncompressed_size=len(data)))
+        self._file.write(rec)
+        index_start = start + len(rec)
+        indexes = bytearray()
+        offsets = {}
+        counts = self._channel_counts
+        for channel_id, entries in self._index.items():
+            offsets[channel_id] = index_start + len(indexes)
+            n = len(entries)
+            indexes += _MESSAGE_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + 16 * n, channel_id, 16 * n)
+            indexes += struct.pack(f"<{2 * n}Q", *chain.from_iterable(entries))
+            counts[channel_id] = counts.get(channel_id, 0) + n
+            self._message_count += n
+        self._file.write(indexes)
+        self._chunk_index_records += _record(ChunkIndex(
+            message_start_time=self._chunk_start, message_end_time=self._chunk_end,
+            chunk_start_offset=start, chunk_length=len(rec), message_index_offsets=offsets,
+            message_index_length=len(indexes), compression=self._compression,
+            compressed_size=len(packed), uncompressed_size=len(data)))
+        if self._chunk_count == 0:
+            self._start, self._end = self._chunk_start, self._chunk_end
+        else:
+            self._start, self._end = min(self._start, self._chunk_start), max(self._end, self._chunk_end)
+        self._chunk_count += 1
+        self._reset_chunk()
+
+    def _commit(self) -> None:
+        self._file.commit(self._trailer(self._file.tell()))
+        self.commits += 1
+
+    def _trailer(self, at: int) -> bytes:
+        """DataEnd, summary section, footer and magic for the closed chunks, at file
+        offset ``at``: what ``mcap.writer.Writer.finish`` writes there."""
+        data_end = _record(DataEnd(data_section_crc=0))
+        summary_start = at + len(data_end)
+        stats = _record(Statistics(
+            attachment_count=0, channel_count=self._channels, channel_message_counts=self._channel_counts,
+            chunk_count=self._chunk_count, message_count=self._message_count,
+            message_end_time=self._end, message_start_time=self._start,
+            metadata_count=self._metadata_count, schema_count=self._schemas))
+        summary = bytearray()
+        offsets = bytearray()
+        for opcode, group in ((Opcode.SCHEMA, self._schema_records), (Opcode.CHANNEL, self._channel_records),
+                              (Opcode.STATISTICS, stats), (Opcode.CHUNK_INDEX, self._chunk_index_records),
+                              (Opcode.ATTACHMENT_INDEX, b""), (Opcode.METADATA_INDEX, self._metadata_index_records)):
+            offsets += _record(SummaryOffset(group_opcode=opcode, group_start=summary_start + len(summary),
+                                             group_length=len(group)))
+            summary += group
+        offset_start = summary_start + len(summary)
+        summary += offsets
+        crc = zlib.crc32(_FOOTER_HEAD.pack(Opcode.FOOTER, 8 + 8 + 4, summary_start, offset_start), zlib.crc32(summary))
+        footer = _record(Footer(summary_start=summary_start, summary_offset_start=offset_start, summary_crc=crc))
+        return data_end + bytes(summary) + footer + MCAP0_MAGIC
 
 
 @dataclass
@@ -381,11 +517,8 @@ class BagWriter:
         self.mcap_path = self.path / self.mcap_name
         self._custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self._flush_period_s = float(flush_period_s)
-        self._stream = _RollingFile(self.mcap_path)
-        self._writer = _FastWriter(self._stream, chunk_size=chunk_size_bytes,
-                                   compression=_COMPRESSIONS[compression])
-        self._writer.start(profile="ros2", library=LIBRARY)
-        self._commit()
+        self._writer = _McapWriter(self.mcap_path, chunk_size=chunk_size_bytes, compression=compression,
+                                   profile="ros2", library=LIBRARY)
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, TopicInfo] = {}
         self._t_min: int | None = None
@@ -411,17 +544,20 @@ class BagWriter:
             return info
         pkg, name = _split_type(type_name)
         full = f"{pkg}/msg/{name}"
+        commits = self._writer.commits
         if full not in self._schemas:
             text = message_definition(full, definition_dirs) if definition is None else definition
-            self._schemas[full] = self._writer.register_schema(full, "ros2msg", text.encode())
+            self._schemas[full] = self._writer.add_schema(full, "ros2msg", text.encode())
         qos = list(offered_qos_profiles) if offered_qos_profiles is not None else [offered_qos()]
         thash = type_hash(full, definition_dirs) if type_description_hash is None else type_description_hash
-        channel_id = self._writer.register_channel(
+        channel_id = self._writer.add_channel(
             topic, SERIALIZATION_FORMAT, self._schemas[full],
             metadata={"offered_qos_profiles": _yaml_dump(qos),
                       "topic_type_hash": thash})
         info = TopicInfo(topic, full, channel_id, qos, thash)
         self._topics[topic] = info
+        if self._writer.commits != commits:   # the records filled a chunk: it went to the file
+            self._write_metadata()
         return info
 
     @property
@@ -446,8 +582,9 @@ class BagWriter:
         if log_time_ns < 0:
             raise InputError("log_time_ns", log_time_ns, "a time >= 0 [ns]")
         seq = info.message_count          # sequence = messages written before on the topic
-        self._writer.add_message(info.channel_id, log_time_ns, data if type(data) is bytes else bytes(data),
-                                 log_time_ns if publish_time_ns is None else int(publish_time_ns), seq)
+        chunk_written = self._writer.add_message(
+            info.channel_id, log_time_ns, data if type(data) is bytes else bytes(data),
+            log_time_ns if publish_time_ns is None else int(publish_time_ns), seq)
         info.message_count += 1
         self._total += 1
         self._unflushed += 1
@@ -457,15 +594,10 @@ class BagWriter:
             self._t_min = log_time_ns
         elif log_time_ns > self._t_max:
             self._t_max = log_time_ns
-        if self._stream.pending:          # the chunk was full and is closed: to the file
-            self._commit()
+        if chunk_written:                 # the chunk was full and went to the file
             self._write_metadata()        # the counts of the file as it now is
         if time.monotonic() - self._last_flush >= self._flush_period_s:
             self.flush()
-
-    def _commit(self) -> None:
-        """Write the closed chunks with a fresh trailer (see :class:`_RollingFile`)."""
-        self._stream.commit(_trailer(self._writer, self._stream.tell()))
 
     def maybe_flush(self) -> bool:
         """Flush when ``flush_period_s`` of wall time has passed with messages pending."""
@@ -480,8 +612,6 @@ class BagWriter:
         """Close the chunk in progress, hand it to the OS, rewrite ``metadata.yaml``."""
         self._check_open()
         self._writer.flush()
-        if self._stream.pending:
-            self._commit()
         self._unflushed = 0
         self._last_flush = time.monotonic()
         self._write_metadata()
@@ -497,8 +627,7 @@ class BagWriter:
                 "serialization_format": SERIALIZATION_FORMAT,
                 "library": LIBRARY,
             })
-            self._writer.finish()
-            self._stream.close()
+            self._writer.close()
             self._closed = True
             self._write_metadata()
         return BagSummary(self.path, self.mcap_path, self._total, self.counts,

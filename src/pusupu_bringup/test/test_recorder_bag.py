@@ -174,3 +174,92 @@ def test_metadata_yaml_follows_every_chunk_written(tmp_path):
             checked += 1
     w.close()
     assert checked > 5
+
+
+
+def _mcap_writer_bytes(calls, chunk_size: int, compression: str) -> bytes:
+    """What mcap's own Writer (the reference) writes for ``calls``, then ``finish``."""
+    import io
+    from mcap.writer import CompressionType, Writer
+    out = io.BytesIO()
+    ref = Writer(out, chunk_size=chunk_size, compression={
+        "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression])
+    for name, *args in calls:
+        {"start": ref.start, "schema": ref.register_schema, "channel": ref.register_channel,
+         "message": ref.add_message, "metadata": ref.add_metadata, "flush": ref.flush}[name](*args)
+    ref.finish()
+    return out.getvalue()
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_writer_is_mcap_writer_byte_for_byte_after_every_write(tmp_path, compression):
+    """The recorder's own MCAP writer (mcap's public record classes, no Writer internals):
+    random channels, sizes (empty too), times out of order, schemas and channels added
+    between messages, flushes, a metadata record. After every call that wrote to the file
+    it is byte for byte what mcap's Writer writes when finished after the same calls (so
+    the rolling summary, statistics, chunk and message indexes and summary offsets are
+    mcap's), and the closed file is what it writes for all of them."""
+    import random
+    from pusupu_bringup.recorder import _McapWriter
+    path = tmp_path / "w.mcap"
+    chunk_size = 3000
+    w = _McapWriter(path, chunk_size=chunk_size, compression=compression, profile="ros2", library="test")
+    calls: list[tuple] = [("start", "ros2", "test")]
+    rnd = random.Random(5)
+    schemas: list[int] = []
+    channels: list[int] = []
+    commits, compared = -1, 0
+
+    def compare_if_written():
+        nonlocal commits, compared
+        if w.commits != commits:
+            assert path.read_bytes() == _mcap_writer_bytes(calls, chunk_size, compression), (len(calls), calls[-1][0])
+            commits, compared = w.commits, compared + 1
+
+    compare_if_written()                            # the header alone: already a finished file
+    for i in range(600):
+        if not channels or rnd.random() < 0.02:     # a new topic, now and then of a new schema
+            if not schemas or rnd.random() < 0.5:
+                args = (f"p/msg/T{i}", "ros2msg", b"int32 x\n" * rnd.randrange(1, 60))
+                schemas.append(w.add_schema(*args))
+                calls.append(("schema", *args))
+                assert schemas[-1] == len(schemas)
+                compare_if_written()
+            args = (f"/t{i}", "cdr", rnd.choice(schemas), {"k": "v" * rnd.randrange(0, 300)})
+            channels.append(w.add_channel(*args))
+            calls.append(("channel", *args))
+            assert channels[-1] == len(channels)
+            compare_if_written()
+        t = rnd.randrange(0, 10**12)
+        args = (rnd.choice(channels), t, bytes(rnd.randrange(256) for _ in range(rnd.choice([0, 7, 100, 600]))),
+                t + rnd.randrange(0, 1000), rnd.randrange(0, 2**32))
+        written = w.add_message(*args)
+        calls.append(("message", *args))
+        assert written == (w.commits != commits)
+        compare_if_written()
+        if rnd.random() < 0.02:
+            w.flush()
+            calls.append(("flush",))
+            compare_if_written()
+    w.add_metadata("rosbag2", {"a": "b", "c": "d" * 50})
+    calls.append(("metadata", "rosbag2", {"a": "b", "c": "d" * 50}))
+    w.close()
+    assert path.read_bytes() == _mcap_writer_bytes(calls, chunk_size, compression)
+    assert compared > 20                            # many chunks and flushes compared
+    assert w.message_count == 600
+
+
+def test_writer_reaches_into_no_library_internals():
+    """The rule behind the writer: no private member of another library's objects. Every
+    underscore attribute the recorder module uses is one of its own (on ``self``)."""
+    import ast
+    import inspect
+    from pusupu_bringup import recorder
+    tree = ast.parse(inspect.getsource(recorder))
+    def private(a) -> bool:
+        dunder = a.attr.startswith("__") and a.attr.endswith("__")
+        own = isinstance(a.value, ast.Name) and a.value.id == "self" and "__" not in a.attr   # no name mangling
+        return a.attr.startswith("_") and not dunder and not own
+
+    private = [(a.lineno, ast.unparse(a)) for a in ast.walk(tree) if isinstance(a, ast.Attribute) and private(a)]
+    assert private == []
