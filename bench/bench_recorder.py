@@ -1,0 +1,119 @@
+"""The recorder's per-message cost: ``BagWriter.write`` throughput for ~600-byte messages.
+
+    ./with-venv python bench/bench_recorder.py [--n 100000] [--repeat 7] [--base REV]
+
+Writes ``--n`` messages (604 bytes each: a CDR encapsulation, a stamp and 74 float64 of
+slowly varying signals, so zstd sees data like the lockstep topics') round-robin on
+three topics into a new bag with the recorder's defaults (zstd, 768 KiB chunks, 1 s
+flush period), timing the ``write`` calls (chunk compression and the rolling summary
+included) and then ``close``. Prints messages/s and us per message, the median over
+``--repeat`` runs, by wall time and by this process's CPU time (less moved by the
+other loads of a shared machine). With ``--base REV`` the ``recorder.py`` of that git revision is
+loaded too and the two run alternately (base, new, base, new, ...), so a busy shared
+machine slows both alike; it prints the ratio new/base of the medians and the median of
+the per-pair ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import math
+import statistics
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+RECORDER = "src/pusupu_bringup/pusupu_bringup/recorder.py"
+TOPICS = ("/joint_states", "/slider_reference", "/pmac/state")
+N_FLOATS = 74
+
+
+def _payloads(k: int) -> list[bytes]:
+    """``k`` distinct messages; the timed loop cycles through them."""
+    out = []
+    for i in range(k):
+        sec, nsec = divmod(i * 1_000_000, 1_000_000_000)
+        values = [math.sin(0.001 * i + 0.1 * j) for j in range(N_FLOATS)]
+        out.append(b"\x00\x01\x00\x00" + struct.pack(f"<iI{N_FLOATS}d", sec, nsec, *values))
+    return out
+
+
+def _load(path: Path, name: str):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module            # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+def run_once(recorder, n: int, payloads: list[bytes], root: Path, tag: str) -> tuple[float, float, float]:
+    """(write loop wall time [s], its CPU time [s], close [s]) for ``n`` messages into a
+    new bag under ``root``."""
+    d = root / tag
+    w = recorder.BagWriter(d)
+    for t in TOPICS:
+        w.add_topic(t, "sensor_msgs/msg/JointState")
+    write, k = w.write, len(payloads)
+    c0, t0 = time.process_time(), time.perf_counter()
+    for i in range(n):
+        write(TOPICS[i % 3], payloads[i % k], i * 333_333)
+    t1, c1 = time.perf_counter(), time.process_time()
+    w.close()
+    t2 = time.perf_counter()
+    for p in d.iterdir():
+        p.unlink()
+    d.rmdir()
+    return t1 - t0, c1 - c0, t2 - t1
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=int, default=100_000, help="messages per run")
+    ap.add_argument("--repeat", type=int, default=7, help="runs per writer")
+    ap.add_argument("--base", default=None, help="git revision whose recorder.py to compare with")
+    args = ap.parse_args(argv)
+
+    payloads = _payloads(5000)
+    size = len(payloads[0])
+    with tempfile.TemporaryDirectory(prefix="bench_recorder_") as tmp:
+        root = Path(tmp)
+        writers = {}
+        if args.base:
+            base_src = subprocess.run(["git", "show", f"{args.base}:{RECORDER}"], cwd=REPO, check=True,
+                                      capture_output=True, text=True).stdout
+            (root / "recorder_base.py").write_text(base_src)
+            writers["base"] = _load(root / "recorder_base.py", "recorder_base")
+        writers["new"] = _load(REPO / RECORDER, "recorder_new")
+        times: dict[str, list[tuple[float, float, float]]] = {k: [] for k in writers}
+        run_once(writers["new"], min(args.n, 10_000), payloads, root, "warmup")
+        for r in range(args.repeat):
+            for name, module in writers.items():
+                times[name].append(run_once(module, args.n, payloads, root, f"{name}{r}"))
+
+    print(f"BagWriter.write, {args.n} messages of {size} bytes on {len(TOPICS)} topics, zstd, "
+          f"768 KiB chunks, 1 s flush; median of {args.repeat} runs"
+          + (" (alternating base, new)" if args.base else ""))
+    rates: dict[tuple[str, str], list[float]] = {}
+    for clock, col in (("wall", 0), ("CPU", 1)):
+        for name, runs in times.items():
+            rate = rates[clock, name] = [args.n / r[col] for r in runs]
+            med = statistics.median(rate)
+            print(f"  {name:4s} {clock:4s}: {med:9.0f} messages/s  ({1e6 / med:.2f} us per message; "
+                  f"runs {min(rate):.0f}-{max(rate):.0f}/s)")
+        if args.base:
+            ratio_of_medians = statistics.median(rates[clock, "new"]) / statistics.median(rates[clock, "base"])
+            pairs = [a / b for a, b in zip(rates[clock, "new"], rates[clock, "base"])]
+            print(f"  new/base {clock}: {ratio_of_medians:.2f} (ratio of medians), "
+                  f"{statistics.median(pairs):.2f} (median of per-pair ratios, {min(pairs):.2f}-{max(pairs):.2f})")
+    for name, runs in times.items():
+        print(f"  {name:4s} close: {statistics.median(r[2] for r in runs) * 1e3:.1f} ms")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
