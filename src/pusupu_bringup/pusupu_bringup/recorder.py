@@ -209,6 +209,8 @@ def _yaml_dump(data) -> str:
 # as mcap.records writes them; the tests compare the bytes with mcap's own Writer);
 # every other record is mcap.records' dataclass written with its public write().
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")       # opcode, length, channel id, sequence, log time, publish time
+_pack_message_head = _MESSAGE_HEAD.pack
+_OP_MESSAGE = int(Opcode.MESSAGE)
 _MESSAGE_FIXED = 2 + 4 + 8 + 8
 _MESSAGE_INDEX_HEAD = struct.Struct("<BQHI")   # opcode, length, channel id, byte length of the entries
 _FOOTER_HEAD = struct.Struct("<BQQQ")          # opcode, length, summary start, summary offset start
@@ -260,17 +262,15 @@ class _RollingFile:
         return len(self._pending)
 
     def commit(self, trailer: bytes = b"") -> None:
-        self._pending += trailer
-        view = memoryview(self._pending)
-        try:
-            done = 0
-            while done < len(view):
-                done += os.pwrite(self._fd, view[done:], self._pos + done)
-        finally:
-            view.release()
+        # one buffer, one pwrite (a copy per chunk: cheap next to its compression); if
+        # the write fails (disk full) nothing changes here and the next commit redoes it
+        out = memoryview(bytes(self._pending) + trailer)
+        done = 0
+        while done < len(out):
+            done += os.pwrite(self._fd, out[done:], self._pos + done)
         self._tail = self._pos + done
         self._end = max(self._end, self._tail)
-        self._pos = self._tail - len(trailer)
+        self._pos += len(self._pending)
         self._pending.clear()
 
     def close(self) -> None:
@@ -357,7 +357,7 @@ class _McapWriter:
             self._chunk_start = log_time
         if log_time > self._chunk_end:
             self._chunk_end = log_time
-        chunk += _MESSAGE_HEAD.pack(Opcode.MESSAGE, _MESSAGE_FIXED + len(data), channel_id, sequence,
+        chunk += _pack_message_head(_OP_MESSAGE, _MESSAGE_FIXED + len(data), channel_id, sequence,
                                     log_time, publish_time)
         chunk += data
         if len(chunk) > self._chunk_size:

@@ -263,3 +263,35 @@ def test_writer_reaches_into_no_library_internals():
 
     private = [(a.lineno, ast.unparse(a)) for a in ast.walk(tree) if isinstance(a, ast.Attribute) and private(a)]
     assert private == []
+
+
+def test_failed_file_write_is_redone_by_the_next_flush(tmp_path, monkeypatch):
+    """A write that fails (disk full) leaves the chunk pending: the next flush writes it
+    with a fresh trailer, and the file is still exactly mcap Writer's."""
+    import os
+    from pusupu_bringup.recorder import _McapWriter
+    path = tmp_path / "f.mcap"
+    w = _McapWriter(path, chunk_size=10**6, compression="zstd", profile="ros2", library="test")
+    calls: list[tuple] = [("start", "ros2", "test"), ("schema", "p/msg/T", "ros2msg", b"int32 x"),
+                          ("channel", "/t", "cdr", 1, {})]
+    w.add_schema(*calls[1][1:])
+    w.add_channel(*calls[2][1:])
+    real_pwrite = os.pwrite
+
+    def full(fd, data, at):
+        real_pwrite(fd, bytes(data[:len(data) // 2]), at)       # part of it, then the disk is full
+        raise OSError(28, "No space left on device")
+    for k in range(40):
+        args = (1, k * 1000, bytes([k]) * 50, k * 1000, k)
+        w.add_message(*args)
+        calls.append(("message", *args))
+        if k == 20:
+            monkeypatch.setattr(os, "pwrite", full)
+            with pytest.raises(OSError):
+                w.flush()
+            monkeypatch.setattr(os, "pwrite", real_pwrite)
+            assert w.flush()
+            calls.append(("flush",))
+            assert path.read_bytes() == _mcap_writer_bytes(calls, 10**6, "zstd")
+    w.close()
+    assert path.read_bytes() == _mcap_writer_bytes(calls, 10**6, "zstd")
