@@ -11,7 +11,7 @@ included) and then ``close``. Prints messages/s and us per message, the median o
 other loads of a shared machine). With ``--base REV`` the ``recorder.py`` of that git revision is
 loaded too and the two run alternately (base, new, base, new, ...), so a busy shared
 machine slows both alike; it prints the ratio new/base of the medians and the median of
-the per-pair ratios.
+the per-pair ratios. Then the same for the MCAP writer's ``add_message`` alone (CPU).
 """
 
 from __future__ import annotations
@@ -71,6 +71,34 @@ def run_once(recorder, n: int, payloads: list[bytes], root: Path, tag: str) -> t
     return t1 - t0, c1 - c0, t2 - t1
 
 
+def run_writer_once(recorder, n: int, payloads: list[bytes], root: Path, tag: str) -> float:
+    """CPU time [s] of the MCAP writer's own ``add_message`` for ``n`` messages (chunks
+    written to the file with their trailers as BagWriter writes them), without
+    BagWriter's checks and bookkeeping: the part this writer and the base differ in."""
+    d = root / tag
+    w = recorder.BagWriter(d)
+    ids = [w.add_topic(t, "sensor_msgs/msg/JointState").channel_id for t in TOPICS]
+    k = len(payloads)
+    if hasattr(recorder, "_FastWriter"):         # the mcap-Writer-based one: BagWriter commits
+        add, stream, commit = w._writer.add_message, w._stream, w._commit
+        c0 = time.process_time()
+        for i in range(n):
+            add(ids[i % 3], i * 333_333, payloads[i % k], i * 333_333, i)
+            if stream.pending:
+                commit()
+    else:                                        # the own writer: commits itself
+        add = w._writer.add_message
+        c0 = time.process_time()
+        for i in range(n):
+            add(ids[i % 3], i * 333_333, payloads[i % k], i * 333_333, i)
+    c1 = time.process_time()
+    w.close()
+    for p in d.iterdir():
+        p.unlink()
+    d.rmdir()
+    return c1 - c0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=100_000, help="messages per run")
@@ -90,10 +118,12 @@ def main(argv: list[str] | None = None) -> int:
             writers["base"] = _load(root / "recorder_base.py", "recorder_base")
         writers["new"] = _load(REPO / RECORDER, "recorder_new")
         times: dict[str, list[tuple[float, float, float]]] = {k: [] for k in writers}
+        writer_cpu: dict[str, list[float]] = {k: [] for k in writers}
         run_once(writers["new"], min(args.n, 10_000), payloads, root, "warmup")
         for r in range(args.repeat):
             for name, module in writers.items():
                 times[name].append(run_once(module, args.n, payloads, root, f"{name}{r}"))
+                writer_cpu[name].append(run_writer_once(module, args.n, payloads, root, f"{name}w{r}"))
 
     print(f"BagWriter.write, {args.n} messages of {size} bytes on {len(TOPICS)} topics, zstd, "
           f"768 KiB chunks, 1 s flush; median of {args.repeat} runs"
@@ -110,8 +140,18 @@ def main(argv: list[str] | None = None) -> int:
             pairs = [a / b for a, b in zip(rates[clock, "new"], rates[clock, "base"])]
             print(f"  new/base {clock}: {ratio_of_medians:.2f} (ratio of medians), "
                   f"{statistics.median(pairs):.2f} (median of per-pair ratios, {min(pairs):.2f}-{max(pairs):.2f})")
+    print("MCAP writer's add_message alone (chunks and trailers included), CPU time:")
+    for name, runs in writer_cpu.items():
+        rate = [args.n / c for c in runs]
+        med = statistics.median(rate)
+        print(f"  {name:4s}: {med:9.0f} messages/s  ({1e6 / med:.2f} us per message; runs {min(rate):.0f}-{max(rate):.0f}/s)")
+    if args.base:
+        pairs = [b / a for a, b in zip(writer_cpu["new"], writer_cpu["base"])]
+        print(f"  new/base: {statistics.median(writer_cpu['base']) / statistics.median(writer_cpu['new']):.2f} "
+              f"(ratio of medians), {statistics.median(pairs):.2f} (median of per-pair ratios, "
+              f"{min(pairs):.2f}-{max(pairs):.2f})")
     for name, runs in times.items():
-        print(f"  {name:4s} close: {statistics.median(r[2] for r in runs) * 1e3:.1f} ms")
+        print(f"  {name:4s} BagWriter.close: {statistics.median(r[2] for r in runs) * 1e3:.1f} ms")
     return 0
 
 
