@@ -204,10 +204,10 @@ def _yaml_dump(data) -> str:
 
 
 # MCAP records (mcap.dev/spec): opcode uint8, record length uint64, then the fields, all
-# little-endian. The two written per message or per chunk and channel, Message and
-# MessageIndex, are packed here in one struct call each (field order as in the spec and
-# as mcap.records writes them; the tests compare the bytes with mcap's own Writer);
-# every other record is mcap.records' dataclass written with its public write().
+# little-endian. Message (one per message) and MessageIndex (one per chunk and channel,
+# an entry per message) are packed here with one struct call each, field order as in the
+# spec and as mcap.records writes them (the tests compare the bytes with mcap's own
+# Writer); every other record is mcap.records' dataclass written by its public write().
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")       # opcode, length, channel id, sequence, log time, publish time
 _pack_message_head = _MESSAGE_HEAD.pack
 _OP_MESSAGE = int(Opcode.MESSAGE)
