@@ -71,8 +71,11 @@ class Talker(ManagedNode):
         self.js_pub.publish(m)
         self.k += 1
         if self.k == self.param("count") and self.param("out_path"):
-            with open(self.param("out_path"), "w") as f:
+            # atomically: a reader that sees the file sees all of it
+            path = self.param("out_path")
+            with open(path + ".tmp", "w") as f:
                 json.dump({"published": {"/clock": self.k, "/joint_states": self.k}}, f)
+            os.replace(path + ".tmp", path)
 
 
 if __name__ == "__main__":

@@ -45,6 +45,7 @@ Exit codes: 0 complete; 1 fault (node died, ERROR status, timeout, counts mismat
 
 from __future__ import annotations
 
+import errno
 import math
 import signal
 import sys
@@ -124,11 +125,17 @@ def main(args) -> int:
     run = GraphRun(str(path), args.position_controller, args.force_controller, args.load_cell_noise_std,
                    realtime=args.realtime, cfg=cfg, overrides=parse_sets(args.set),
                    progress=not args.no_progress)
-    run.prepare(args.out)
+    # the environment (ROS_DOMAIN_ID, nobody else on it) before the run folder exists
+    run.claim_domain()
+    try:
+        run.prepare(args.out)
+    except OSError as exc:        # nothing started yet; a full disk is not bad input
+        print(f"pusupu run: cannot write the run folder: {exc}", file=sys.stderr)
+        return 1
     code = run.execute()
-    summary = run.finish(compare=args.compare_inprocess)
-    if summary is not None and isinstance(run.scenario.trajectory, DouCircle):
-        add_dou_example(run.run_dir, run.scenario, summary)
+    dou = add_dou_example if isinstance(run.scenario.trajectory, DouCircle) else None
+    summary = run.finish(compare=args.compare_inprocess, extra=dou)
+    code = code or run.finish_code
     if summary is not None and "position_error_mm" in summary:
         print_robot_table(summary)
     if summary is not None and "max_abs_diff_vs_inprocess" in summary:
@@ -173,6 +180,9 @@ class Watch:
     recorded_live: dict = field(default_factory=dict)   # topic -> n, from the recorder's status
     final: dict = field(default_factory=dict)           # node -> {key: value} of its last status
     seen: list = field(default_factory=list)            # (stamp ns, node, message) of every status
+    plant_steps: list = field(default_factory=list)     # the step of every plant status, in order
+    recorder_statuses: int = 0                          # counts statuses of the recorder received
+    stalled: dict = field(default_factory=dict)         # node -> step, from a command timeout
 
 
 class GraphRun:
@@ -204,6 +214,44 @@ class GraphRun:
         self.wall_s = 0.0
         self.domain_id = None
         self.cpu_s: dict = {}
+        self.lease = None                 # claim_domain()
+        self.finish_code = 0              # 128 + N when a signal stopped finish()
+        self.summary: dict | None = None  # as far as finish() got
+        self._clock_sub = None
+        import secrets
+        # every status of this run's nodes carries it (node_base.RUN_TOKEN_ENV): a node of
+        # another graph on the same domain cannot end this run
+        self.run_token = secrets.token_hex(8)
+
+    # -- the environment
+    def claim_domain(self) -> int:
+        """Hold this run's ROS domain (ROS_DOMAIN_ID when set, else a free one) and check
+        that no node with one of our names is already on it (an orphan of an old run,
+        another graph). ``InputError`` (exit 2, nothing started or written) if so."""
+        from .supervisor import LifecycleClient, claim_run_domain
+        self.lease = claim_run_domain()
+        self.domain_id = self.lease.domain_id
+        try:
+            probe = LifecycleClient(self.domain_id, node_name="pusupu_probe")
+        except Exception:
+            self.lease.release()
+            raise
+        try:
+            # discovery of participants already there (localhost: well under a second);
+            # not a synchronisation, a look before anything starts
+            end = time.monotonic() + float(self.cfg["settle_s"])
+            taken: set = set()
+            while time.monotonic() < end and not taken:
+                probe.executor.spin_once(timeout_sec=0.05)
+                taken = {n.rsplit("/", 1)[-1] for n in probe.node_names()} & set(NODES)
+        finally:
+            probe.close()
+        if taken:
+            self.lease.release()
+            raise InputError("ROS_DOMAIN_ID", self.domain_id,
+                             f"a domain without nodes named {', '.join(sorted(taken))} (they are already "
+                             "running there: another graph, or processes left by an earlier run)")
+        return self.domain_id
 
     # -- files
     def params(self) -> dict:
@@ -241,16 +289,19 @@ class GraphRun:
         """Start, connect, configure, activate, run, stop. Returns 0, or 128 + signal."""
         from pusupu_common.node_base import params_file_args
 
-        from .supervisor import ChildDied, ChildSpec, StopRequested, Supervisor, raise_on_signals
+        from pusupu_common.node_base import RUN_TOKEN_ENV
 
-        specs = [ChildSpec.module(n, MODULES[n], *params_file_args(self.params_file)) for n in NODES]
-        old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+        from .supervisor import STOP_SIGNALS, ChildDied, ChildSpec, StopRequested, Supervisor, raise_on_signals
+
+        specs = [ChildSpec.module(n, MODULES[n], *params_file_args(self.params_file),
+                                  env={RUN_TOKEN_ENV: self.run_token}) for n in NODES]
+        old = {s: signal.getsignal(s) for s in STOP_SIGNALS}
         raise_on_signals()
         self.t0 = time.monotonic()
         code = 0
         sup = None
         try:
-            sup = Supervisor(specs, log_dir=self.run_dir / "logs")
+            sup = Supervisor(specs, log_dir=self.run_dir / "logs", lease=self.lease)
             self.sup = sup
             self.domain_id = sup.domain_id
             sup.start()
@@ -280,9 +331,11 @@ class GraphRun:
         except ChildDied as exc:
             e = exc.exits[0]
             if e.name != "plant":
-                self._await_plant_status()
+                self._await_fresh_sim_time()
+            why = self._last_error_line(e.name)
             self._set_fault("died", e.name, f"node {e.name} died (exit code {e.returncode}) "
                             f"{e.after_s:.2f} s after it started, at sim time {self._sim_s():.3f} s"
+                            + (f" ({why})" if why else "")
                             + (f"; also: {exc}" if len(exc.exits) > 1 else ""))
         except Fault:
             pass
@@ -346,16 +399,22 @@ class GraphRun:
         from diagnostic_msgs.msg import DiagnosticStatus
 
         from pusupu_common import lockstep as ls
+        from pusupu_common.node_base import RUN_TOKEN_KEY
         w = self.watch
         stamp = ls.stamp_ns(arr.header.stamp)
         for st in arr.status:
             node = st.hardware_id.lstrip("/")
             values = {kv.key: kv.value for kv in st.values}
+            # only this run's nodes: by name and by the run's token (a node of another
+            # graph on this domain, even one with our names, must not end this run)
+            if node not in NODES or values.pop(RUN_TOKEN_KEY, None) != self.run_token:
+                continue
             w.seen.append((stamp, node, st.message))
             if node == "recorder":
                 if st.name.endswith(": counts"):
                     w.recorded_live = {k[len("recorded "):]: int(v) for k, v in values.items()
                                        if k.startswith("recorded ")}
+                    w.recorder_statuses += 1
                 continue
             counts = ls.counts_of(st)
             if counts:
@@ -364,32 +423,106 @@ class GraphRun:
             if st.level == DiagnosticStatus.ERROR:
                 w.errors.append((node, st.message, stamp))
             if node == "plant" and "step" in values:
+                w.plant_steps.append(int(values["step"]))
                 ns = int(values["step"]) * self.dt_ns
                 if ns > w.clock_ns:
                     w.clock_ns, w.clock_wall = ns, time.monotonic()
             if node == "plant" and st.message == "run complete" and not w.done:
                 w.done, w.done_wall = True, time.monotonic()
+                w.clock_ns = max(w.clock_ns, (self.n_steps - 1) * self.dt_ns)
 
     def _check_errors(self) -> None:
         if self.watch.errors:
             node, message, stamp = self.watch.errors[0]
+            culprit, why = (None, "")
+            if node == "plant" and message.startswith("command timeout"):
+                culprit, why = self._who_stalled(stamp)
             self._set_fault("error", node, f"node {node} reported an ERROR at sim time {stamp * 1e-9:.3f} s: "
-                            f"{message}")
+                            f"{message}" + (f"; {why}" if why else ""))
+            if culprit is not None:
+                self.fault["stalled_node"] = culprit
             raise Fault(self.fault["message"])
 
-    def _await_plant_status(self, timeout_s: float = 0.4) -> None:
-        """After another node died, wait (up to a little more than the plant's status
-        period) for a plant status newer than now, so the fault's sim time is not the
-        coarse status from before the death (the bag cannot tell when the recorder died)."""
-        if getattr(self, "ros", None) is None:
-            return
-        t = time.monotonic()
-        end = t + timeout_s
+    def _who_stalled(self, stamp_ns: int, timeout_s: float = 5.0) -> tuple[str | None, str]:
+        """Which node held the lockstep up when the plant waited in vain for a command at
+        step k = ``stamp_ns`` / dt: a stopped process (``T`` in /proc), else the first one
+        along the chain whose output for step k never reached the recorder: the planner
+        (setpoints), else pmac/dsp (commands); with both commands recorded, the plant
+        itself did not take them in time. The recorder's counts come from its periodic
+        status: one received after the fault is waited for (bounded by ``timeout_s``)."""
+        from pusupu_common import lockstep as ls
+        w = self.watch
+        k = stamp_ns // self.dt_ns
+        for name in ("planner", "pmac", "dsp", "plant"):
+            if _process_state(self.sup.children[name].proc.pid) == "T":
+                return name, f"node {name} is stopped (process state T): it stalled the graph at step {k}"
+        n0, end = w.recorder_statuses, time.monotonic() + timeout_s
         try:
-            while self.watch.clock_wall < t and time.monotonic() < end:
+            while w.recorder_statuses == n0 and time.monotonic() < end:
                 self.ros.executor.spin_once(timeout_sec=0.05)
         except Exception:  # noqa: BLE001 - best effort on the fault path
             pass
+        if w.recorder_statuses == n0:
+            return None, ""
+        rec = w.recorded_live
+        chain = (("planner", (ls.TOPIC_SLIDER_REFERENCE, ls.TOPIC_FORCE_SETPOINT)),
+                 ("pmac", (ls.TOPIC_PMAC_COMMAND,)), ("dsp", (ls.TOPIC_DSP_COMMAND,)))
+        for name, topics in chain:
+            have = min(rec.get(t, 0) for t in topics)       # steps 0 .. have - 1 recorded
+            if have <= k:
+                return name, (f"node {name} stalled: its {' and '.join(topics)} reached step {have - 1} "
+                              f"only (recorder's counts), the plant waited at step {k}")
+        return "plant", (f"the pmac and dsp commands for step {k} were sent (recorded), the plant did not "
+                         f"take them in time: the plant stalled")
+
+    def _await_fresh_sim_time(self, timeout_s: float = 10.0) -> None:
+        """After another node died: the plant's sim time now, not the plant's last
+        periodic status (0.25 s of wall time old, more on a loaded machine; the bag
+        cannot tell when the recorder died). A /clock subscription made now takes only
+        ticks published after it matched, so after the death: wait for one. A plant that
+        does not step any more (a controller or the planner died: it waits for a command)
+        publishes no tick; its statuses then tell its step: two received after the
+        subscription with the same step mean it stands still. Bounded by ``timeout_s``
+        and by the plant's own end."""
+        if getattr(self, "ros", None) is None:
+            return
+        from rosgraph_msgs.msg import Clock
+
+        from pusupu_common import lockstep as ls
+        w = self.watch
+        fresh: list[int] = []
+        try:
+            if self._clock_sub is None:
+                self._clock_sub = self.ros.node.create_subscription(
+                    Clock, ls.TOPIC_CLOCK, lambda m: fresh.append(ls.stamp_ns(m.clock)), ls.CLOCK_QOS)
+            n0 = len(w.plant_steps)
+            end = time.monotonic() + timeout_s
+            while not fresh and time.monotonic() < end and not w.done:
+                if self.sup.children["plant"].proc.poll() is not None:
+                    break
+                steps = w.plant_steps[n0:]
+                if len(steps) >= 2 and steps[-1] == steps[-2]:
+                    break
+                self.ros.executor.spin_once(timeout_sec=0.05)
+            if fresh and max(fresh) > w.clock_ns:
+                w.clock_ns, w.clock_wall = max(fresh), time.monotonic()
+        except Exception:  # noqa: BLE001 - best effort on the fault path
+            pass
+
+    def _last_error_line(self, name: str) -> str:
+        """The last line of a dead node's log when it is an exception (``OSError: [Errno
+        28] No space left on device``), so the fault says why it died."""
+        try:
+            path = self.sup.children[name].log_path
+            with open(path, "rb") as f:
+                f.seek(0, 2)
+                f.seek(max(0, f.tell() - 4096))
+                lines = [ln.strip() for ln in f.read().decode(errors="replace").splitlines() if ln.strip()]
+        except (OSError, AttributeError, KeyError):
+            return ""
+        last = lines[-1] if lines else ""
+        head = last.split(":", 1)[0]
+        return last[:300] if head.endswith(("Error", "Exception", "Interrupt")) else ""
 
     def _spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -443,8 +576,9 @@ class GraphRun:
                 self.sup._raise_if_died()
                 self._check_errors()
                 if now - w.clock_wall > stall:
-                    self._set_fault("timeout", None, f"no /clock progress for {stall:.1f} s wall "
-                                    f"(stuck at sim time {self._sim_s():.3f} s)")
+                    culprit, why = self._who_stalled(w.clock_ns) if w.clock_ns >= 0 else (None, "")
+                    self._set_fault("timeout", culprit, f"no /clock progress for {stall:.1f} s wall "
+                                    f"(stuck at sim time {self._sim_s():.3f} s)" + (f"; {why}" if why else ""))
                     raise Fault(self.fault["message"])
             if bar is not None and now - last_ui > 0.2:
                 last_ui = now
@@ -487,20 +621,70 @@ class GraphRun:
         return out
 
     # -- after the run: everything from the bag
-    def finish(self, compare: bool = False) -> dict | None:
+    def finish(self, compare: bool = False, extra=None) -> dict | None:
+        """The results (:meth:`_finish`, then ``extra(run_dir, scenario, summary)``), so
+        that whatever ends them ends with a summary naming why: SIGINT/SIGTERM/SIGHUP
+        while the bag is read or the figures drawn (``finish_code`` = 128 + N), a full
+        disk or another OSError at any write. Returns the summary written, or None when
+        not even that could be written (the fault is then only on stderr)."""
+        from .supervisor import STOP_SIGNALS, StopRequested, raise_on_signals
+        old = {s: signal.getsignal(s) for s in STOP_SIGNALS}
+        raise_on_signals()
+        try:
+            summary = self._finish(compare)
+            if extra is not None:
+                extra(self.run_dir, self.scenario, summary)
+            return summary
+        except StopRequested as exc:
+            for s in STOP_SIGNALS:        # a second signal must not cut the fault summary
+                signal.signal(s, signal.SIG_IGN)
+            self.finish_code = 128 + exc.signum
+            return self._fault_summary("signal", f"stopped by {signal.Signals(exc.signum).name} while the "
+                                                 "results were written (after the nodes had stopped)")
+        except OSError as exc:
+            for s in STOP_SIGNALS:
+                signal.signal(s, signal.SIG_IGN)
+            what = "the disk is full" if exc.errno == errno.ENOSPC else "a write failed"
+            return self._fault_summary("write", f"the results are incomplete, {what}: {exc}")
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+
+    def _fault_summary(self, kind: str, message: str) -> dict | None:
+        """The summary as far as :meth:`_finish` got, with the fault that stopped it (the
+        run's own fault, when it had one, stays ``fault``; this one is ``finish_error``)."""
+        summary = dict(self.summary or self._summary_head())
+        summary.pop("figures", None)          # maybe half written
+        if self.fault is None:
+            self._set_fault(kind, None, message)
+        else:
+            summary["finish_error"] = {"kind": kind, "message": message}
+            self.fault["message"] += f"; then {message}"
+        summary["fault"] = self.fault
+        try:
+            write_summary(self.run_dir, summary)
+        except OSError as exc:
+            self.fault["message"] += f" (summary.json not written either: {exc})"
+            return None
+        return summary
+
+    def _summary_head(self) -> dict:
+        return {"engine": "graph", "scenario": self.scenario.name, "realtime_mode": self.realtime,
+                "ros_domain_id": self.domain_id, "nodes": {n: self.exit_codes.get(n) for n in NODES}}
+
+    def _finish(self, compare: bool = False) -> dict:
         from . import bag as bagmod
         from pusupu_common import lockstep as ls
         bag_dir = self.run_dir / "bag"
-        summary: dict = {"engine": "graph", "scenario": self.scenario.name, "realtime_mode": self.realtime,
-                         "ros_domain_id": self.domain_id,
-                         "nodes": {n: self.exit_codes.get(n) for n in NODES}}
+        summary: dict = self._summary_head()
+        self.summary = summary
         if not (bag_dir / "metadata.yaml").exists() and not list(bag_dir.glob("*.mcap")):
             summary["fault"] = self.fault or {"kind": "no_bag", "message": "no bag was written"}
             write_summary(self.run_dir, summary)
             return summary
         contents = bagmod.read_bag_contents(bag_dir)
         summary["bag"] = {"path": "bag", "truncated": contents.truncated, "error": contents.error}
-        sig = signals_from_bag(contents, self.dt_ns, self.realtime)
+        sig = signals_from_bag(contents, self.dt_ns, self.realtime, run_token=self.run_token)
         published = self._published_totals()
         recorded = dict(contents.counts())
         recorded[ls.TOPIC_DIAGNOSTICS] = sig["diagnostics_from_model_nodes"]
@@ -526,7 +710,7 @@ class GraphRun:
         try:
             s = robot_summary(rec, sc, self.position_controller, self.force_controller, noise)
             s.update(summary)
-            summary = s
+            summary = self.summary = s
             summary["figures"] = write_robot_figures(self.run_dir, rec, label)
         except (InputError, ValueError, IndexError) as exc:
             summary["analysis_error"] = str(exc)
@@ -562,6 +746,14 @@ class GraphRun:
         return summary
 
 
+def _process_state(pid: int) -> str:
+    """The state letter of a process (``R``, ``S``, ``T`` stopped, ...), '' if gone."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return ""
+
+
 def _num(v):
     if v is None:
         return None
@@ -574,13 +766,15 @@ def _num(v):
 
 # --------------------------------------------------------------------------- bag -> signals
 
-def signals_from_bag(contents, dt_ns: int, realtime: bool = False) -> dict:
+def signals_from_bag(contents, dt_ns: int, realtime: bool = False, run_token: str | None = None) -> dict:
     """Every signal of a graph run, per step k = stamp / dt, from a bag's decoded messages.
 
     Returns ``record`` (a :class:`~pusupu_bringup.engine.RunRecord` of the steps present on
     every lockstep topic, from step 0 on; fields the bag does not carry, such as the true
     slider positions, are NaN), the raw arrays by name and ``n_substeps`` (from the
-    plant's ``configured`` status in the bag)."""
+    plant's ``configured`` status in the bag). ``diagnostics_from_model_nodes`` counts
+    the statuses of planner, pmac, dsp and plant (with ``run_token``: of this run's)."""
+    from pusupu_common.node_base import RUN_TOKEN_KEY
     from pusupu_common import lockstep as ls
 
     from .engine import RunRecord
@@ -625,7 +819,9 @@ def signals_from_bag(contents, dt_ns: int, realtime: bool = False) -> dict:
     for _, arr in msgs.get(ls.TOPIC_DIAGNOSTICS, []):
         for st in arr.status:
             node = st.hardware_id.lstrip("/")
-            if node != "recorder":
+            if run_token is not None and {kv.key: kv.value for kv in st.values}.get(RUN_TOKEN_KEY) != run_token:
+                continue          # another graph's node on this domain
+            if node in MODEL_NODES:
                 diag_model += 1
             if node == "plant" and st.message == "configured":
                 n_sub = _num({kv.key: kv.value for kv in st.values}.get("substeps"))

@@ -41,14 +41,52 @@ _LOCK_DIR = Path(os.environ.get("TMPDIR", "/tmp"))
 
 @dataclass
 class DomainLease:
-    """A ROS domain id held for this process (lock file released on :meth:`release`)."""
+    """A ROS domain id held for this process (lock files released on :meth:`release`;
+    the kernel releases them too when the process dies, SIGKILL included)."""
     domain_id: int
     _fd: int | None = None
+    _run_fd: int | None = None
 
     def release(self) -> None:
-        if self._fd is not None:
-            os.close(self._fd)
-            self._fd = None
+        for attr in ("_fd", "_run_fd"):
+            fd = getattr(self, attr)
+            if fd is not None:
+                os.close(fd)
+                setattr(self, attr, None)
+
+
+def _try_lock(path: Path) -> int | None:
+    """An fd holding an exclusive flock on ``path``, or None when another process holds it."""
+    fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        os.close(fd)
+        if exc.errno in (errno.EWOULDBLOCK, errno.EACCES):
+            return None
+        raise
+    return fd
+
+
+def run_lock_path(domain_id: int) -> Path:
+    """One pusupu run per domain: the lock a run holds while it lasts. (Apart from the
+    reservation lock of :func:`reserve_domain_id`, which a test fixture may hold for the
+    domain it hands to ``pusupu run`` in ROS_DOMAIN_ID.)"""
+    return _LOCK_DIR / f"pusupu_run_{int(domain_id)}.lock"
+
+
+def claim_run_domain(respect_env: bool = True) -> DomainLease:
+    """The domain of one ``pusupu run`` (:func:`reserve_domain_id`) plus its run lock;
+    ``InputError`` (exit 2) when another pusupu run holds that domain."""
+    lease = reserve_domain_id(respect_env)
+    fd = _try_lock(run_lock_path(lease.domain_id))
+    if fd is None:
+        lease.release()
+        raise InputError("ROS_DOMAIN_ID", lease.domain_id,
+                         "a domain no other pusupu run is using (another pusupu run holds "
+                         f"{run_lock_path(lease.domain_id)}; unset ROS_DOMAIN_ID to get a free one)")
+    lease._run_fd = fd
+    return lease
 
 
 def _port_free(port: int) -> bool:
@@ -75,18 +113,24 @@ def reserve_domain_id(respect_env: bool = True, candidates: Iterable[int] | None
     ids = list(candidates) if candidates is not None else list(range(1, MAX_DOMAIN_ID + 1))
     random.shuffle(ids)
     for d in ids:
-        fd = os.open(_LOCK_DIR / f"pusupu_domain_{d}.lock", os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            os.close(fd)
-            if exc.errno in (errno.EWOULDBLOCK, errno.EACCES):
-                continue
-            raise
+        fd = _try_lock(_LOCK_DIR / f"pusupu_domain_{d}.lock")
+        if fd is None or not _try_free_run_lock(d):
+            if fd is not None:
+                os.close(fd)
+            continue
         if _port_free(_PB + _DG * d + _D1) and _port_free(_PB + _DG * d + _D1 + 2):
             return DomainLease(d, fd)
         os.close(fd)
     raise RuntimeError("no free ROS domain id found (all locked or in use)")
+
+
+def _try_free_run_lock(domain_id: int) -> bool:
+    """True when no pusupu run holds ``domain_id`` (its run lock is free right now)."""
+    fd = _try_lock(run_lock_path(domain_id))
+    if fd is None:
+        return False
+    os.close(fd)
+    return True
 
 
 # --------------------------------------------------------------------------- children
@@ -135,16 +179,20 @@ class Supervisor:
         specs: the children, in start order.
         domain_id: ROS domain for all of them; ``None`` reserves one
             (:func:`reserve_domain_id`, honouring a user-set ROS_DOMAIN_ID).
+        lease: a domain already held (:func:`claim_run_domain`); released by :meth:`close`.
         log_dir: when given, each child's stdout+stderr go to ``<log_dir>/<name>.log``;
             else they are inherited.
     """
 
     def __init__(self, specs: Sequence[ChildSpec], domain_id: int | None = None,
-                 log_dir: str | Path | None = None):
+                 log_dir: str | Path | None = None, lease: DomainLease | None = None):
         names = [s.name for s in specs]
         if len(set(names)) != len(names):
             raise InputError("node names", names, "distinct names, one per child")
-        self._lease = reserve_domain_id() if domain_id is None else DomainLease(int(domain_id))
+        if lease is not None:
+            self._lease = lease
+        else:
+            self._lease = reserve_domain_id() if domain_id is None else DomainLease(int(domain_id))
         self.domain_id = self._lease.domain_id
         self.children: dict[str, Child] = {s.name: Child(s) for s in specs}
         self.log_dir = Path(log_dir) if log_dir is not None else None
@@ -156,6 +204,8 @@ class Supervisor:
         env["ROS_DOMAIN_ID"] = str(self.domain_id)
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         env["PYTHONUNBUFFERED"] = "1"
+        # the children end with this process, however it ends (node_base.die_with_parent)
+        env["PUSUPU_PARENT_PID"] = str(os.getpid())
         return env
 
     # -- start / watch
@@ -211,6 +261,8 @@ class Supervisor:
                     break
                 try:
                     os.kill(child.proc.pid, sig)
+                    if sig != signal.SIGKILL:
+                        os.kill(child.proc.pid, signal.SIGCONT)   # a stopped (T) child acts on it
                 except ProcessLookupError:
                     break
                 try:
@@ -276,8 +328,12 @@ class StopRequested(Exception):
         super().__init__(f"stopped by signal {signal.Signals(signum).name}")
 
 
-def raise_on_signals(signals: Iterable[int] = (signal.SIGINT, signal.SIGTERM)) -> None:
-    """Make SIGINT/SIGTERM raise :class:`StopRequested` in the main thread, so the
+#: the signals that stop a run in order: Ctrl-C, kill, and a closed terminal
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def raise_on_signals(signals: Iterable[int] = STOP_SIGNALS) -> None:
+    """Make SIGINT/SIGTERM/SIGHUP raise :class:`StopRequested` in the main thread, so the
     orchestrator's ``try/finally`` runs ``Supervisor.stop()`` (children are in their own
     sessions and get their signals from there, recorder last, so the bag is closed)."""
     def handler(signum, frame):

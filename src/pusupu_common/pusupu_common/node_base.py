@@ -57,7 +57,8 @@ from .config import check_keys, read_yaml
 from .lockstep import DIAGNOSTICS_QOS
 from .validation import InputError, one_of
 
-__all__ = ["ManagedNode", "main", "make_executor", "read_params_file", "write_params_file",
+__all__ = ["ManagedNode", "main", "make_executor", "die_with_parent", "PARENT_PID_ENV",
+           "RUN_TOKEN_ENV", "RUN_TOKEN_KEY", "read_params_file", "write_params_file",
            "params_file_args", "SPEC_KEYS", "TransitionCallbackReturn", "LifecycleState"]
 
 SPEC_KEYS = frozenset({"default", "description", "range", "read_only", "choices", "type"})
@@ -68,6 +69,10 @@ _LEVELS = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
            "ERROR": DiagnosticStatus.ERROR, "STALE": DiagnosticStatus.STALE}
 # parameters every rclpy node may receive from a params file without declaring them itself
 _STANDARD_PARAMS = frozenset({"use_sim_time", "start_type_description_service"})
+#: the orchestrator gives each run's nodes a token in this variable; every status they
+#: send carries it under RUN_TOKEN_KEY, so the orchestrator listens to its own nodes only
+RUN_TOKEN_ENV = "PUSUPU_RUN_TOKEN"
+RUN_TOKEN_KEY = "run_token"
 
 
 # --------------------------------------------------------------------------- params files
@@ -168,6 +173,9 @@ class ManagedNode(LifecycleNode):
                 self.declare_parameter(name, default, descriptor)
             self._check_choice(name, self.get_parameter(name).value, raise_=True)
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        import os
+        token = os.environ.get(RUN_TOKEN_ENV, "")
+        self._token_kv = [KeyValue(key=RUN_TOKEN_KEY, value=token)] if token else []
         self._sim_ns = -1
         self._drop_clock_subscription()
         self._guard_lifecycle()
@@ -291,7 +299,8 @@ class ManagedNode(LifecycleNode):
             raise InputError("diagnostic level", level, "one of " + ", ".join(_LEVELS))
         status = DiagnosticStatus(level=_LEVELS[level], name=f"{self.get_name()}: {name or self.get_name()}",
                                   message=str(message), hardware_id=self.get_fully_qualified_name(),
-                                  values=[KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()])
+                                  values=[KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()]
+                                  + self._token_kv)
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = self.get_clock().now().to_msg()
         self._diagnostics.publish(arr)
@@ -368,11 +377,49 @@ def _stop_profile(prof, name: str) -> None:
     (out / f"{name}.threads").write_text("\n".join(lines) + "\n")
 
 
+#: set by the orchestrator's Supervisor in each child's environment: the pid the child
+#: must end with (see :func:`die_with_parent`)
+PARENT_PID_ENV = "PUSUPU_PARENT_PID"
+_PR_SET_PDEATHSIG = 1     # linux/prctl.h
+
+
+def die_with_parent(signum: int = 15) -> int | None:
+    """Ask the kernel to send ``signum`` (SIGTERM: the node closes its files on the way
+    out) when the process that started this one dies, however it dies (SIGKILL
+    included), if ``$PUSUPU_PARENT_PID`` names that parent. Returns that pid, or None
+    when not started by a supervisor. Exits at once (code 1) when the parent is already
+    gone (it died between the fork and this call)."""
+    import ctypes
+    import os
+    value = os.environ.get(PARENT_PID_ENV, "")
+    if not value.isdigit():
+        return None
+    parent = int(value)
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signum, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass              # not Linux: the parent-pid watch in main() still ends the node
+    if os.getppid() != parent:
+        print(f"parent process {parent} is gone; not starting", file=sys.stderr)
+        raise SystemExit(1)
+    return parent
+
+
+def _orphaned(parent: int | None) -> bool:
+    import os
+    return parent is not None and os.getppid() != parent
+
+
 def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = None,
          executor: str = "events", **node_kwargs) -> int:
     """Run one node until SIGINT/SIGTERM (rclpy's handlers shut the context down, the
     executor returns), then call its exit hook, destroy it and shut rclpy down.
-    Returns the node's ``exit_code`` (0 unless the node set it)."""
+    Returns the node's ``exit_code`` (0 unless the node set it).
+
+    Started by the orchestrator (``$PUSUPU_PARENT_PID``), the node also ends when that
+    process dies: SIGTERM from the kernel (:func:`die_with_parent`) and, as a fallback,
+    a check of the parent pid in the spin loop (at least every 0.1 s)."""
+    parent = die_with_parent()
     rclpy.init(args=list(sys.argv if args is None else args))
     node = None
     try:
@@ -389,7 +436,7 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
             if batch_s > 0:
                 import time
                 progress, sleep = node.progress, time.sleep
-                while ok():
+                while ok() and not _orphaned(parent):
                     spin_once(0.1)
                     sleep(batch_s)
                     while True:          # what arrived meanwhile, until a call takes no message
@@ -397,8 +444,10 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
                         spin_once(0.0)
                         if progress() == n:
                             break
-            while ok():
+            while ok() and not _orphaned(parent):
                 spin_once(0.1)
+            if _orphaned(parent):
+                node.get_logger().error(f"parent process {parent} is gone: ending")
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:
