@@ -257,8 +257,20 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     (val,) = graph.call(plant.get_parameters(["load_cell_noise_std_N"])).values
     assert val.double_value == 5.0
 
+    # ERRORs on /diagnostics from nodes not of this run (one even named like ours) do not
+    # end it: the orchestrator listens to its own nodes only
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    pub = graph.node.create_publisher(DiagnosticArray, ls.TOPIC_DIAGNOSTICS, ls.DIAGNOSTICS_QOS)
+    graph.wait(lambda: pub.get_subscription_count() >= 2, 60, "the orchestrator and recorder to match", p)
+    for hw in ("/foreign_driver", "/plant"):
+        pub.publish(DiagnosticArray(status=[DiagnosticStatus(level=DiagnosticStatus.ERROR, name=f"{hw}: x",
+                                                             message="foreign fault", hardware_id=hw)]))
+
     p.wait(timeout=180)
     assert p.returncode == 0, p.stderr.read()[-3000:]
+    diag = bag.read_bag(out / "bag", [ls.TOPIC_DIAGNOSTICS])[ls.TOPIC_DIAGNOSTICS]
+    assert {"/foreign_driver", "/plant"} <= {st.hardware_id for _, a in diag for st in a.status
+                                             if st.message == "foreign fault"}     # they were there
     msgs = bag.read_bag(out / "bag", [ls.TOPIC_JOINT_STATES, ls.TOPIC_LOAD_CELL])
     js = bag.joint_states_to_arrays(msgs[ls.TOPIC_JOINT_STATES])
     cell = bag.wrenches_to_arrays(msgs[ls.TOPIC_LOAD_CELL])
@@ -472,3 +484,97 @@ def test_internal_force_limit_stops_the_plant(tmp_path, ros_env):
     errors = [st.message for _, a in msgs[ls.TOPIC_DIAGNOSTICS] for st in a.status
               if st.hardware_id == "/plant" and st.level in (2, b"\x02")]
     assert errors and "internal-force limit" in errors[0]
+
+
+# --------------------------------------------------------------------------- the orchestrator's own end
+
+def _gone(pid: int) -> bool:
+    """Exited (a zombie not yet reaped by its new parent counts as exited)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+    except (OSError, IndexError):
+        return True
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGHUP])
+def test_children_end_with_the_orchestrator(tmp_path, graph, procs, sig):
+    """Whatever ends ``pusupu run`` (SIGKILL: no handler runs; SIGHUP: a closed terminal),
+    its five nodes end too, within a bounded time, and the recorder closes its bag."""
+    out = tmp_path / "run"
+    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=2.75), "--out", out)
+    graph.wait(lambda: graph.clock_ns > 100_000_000, 120, "the plant to run", p)
+    kids = children_of(p.pid)
+    assert set(kids) == {"recorder", "planner", "pmac", "dsp", "plant"}
+    os.kill(p.pid, sig)
+    _, err = p.communicate(timeout=120)
+    deadline = time.monotonic() + 60
+    while not all(_gone(pid) for pid in kids.values()):
+        assert time.monotonic() < deadline, {n: pid for n, pid in kids.items() if not _gone(pid)}
+        time.sleep(0.1)
+    assert bag.has_summary(out / "bag" / "bag_0.mcap")          # closed on the way out, not cut
+    contents = bag.read_bag_contents(out / "bag")
+    assert not contents.truncated and contents.counts().get(ls.TOPIC_JOINT_STATES, 0) > 100
+    if sig == signal.SIGKILL:
+        assert p.returncode == -signal.SIGKILL
+        from pusupu_bringup.supervisor import claim_run_domain
+        claim_run_domain().release()          # the next run may have the domain (the lock died with it)
+    else:
+        assert p.returncode == 128 + signal.SIGHUP, err[-2000:]
+        s = summary_of(out)
+        assert s["fault"]["kind"] == "signal" and "SIGHUP" in s["fault"]["message"]
+        assert s["nodes"]["recorder"] == 0
+
+
+def test_environment_checked_before_the_run_folder(tmp_path, ros_env, monkeypatch):
+    """A bad ROS_DOMAIN_ID, and a domain another pusupu run holds: exit 2, no folder."""
+    from pusupu_bringup.supervisor import claim_run_domain
+    out = tmp_path / "never"
+    monkeypatch.setenv("ROS_DOMAIN_ID", "abc")
+    r = pusupu_run("--scenario", scenario(tmp_path), "--out", out, timeout=120)
+    assert r.returncode == 2 and "ROS_DOMAIN_ID" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(ros_env))
+    held = claim_run_domain()                 # as another pusupu run on this domain holds it
+    try:
+        r = pusupu_run("--scenario", scenario(tmp_path), "--out", out, timeout=120)
+    finally:
+        held.release()
+    assert r.returncode == 2 and "another pusupu run" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()
+
+
+def test_nodes_of_our_names_on_the_domain_refused(tmp_path, spawn):
+    """A node named like one of ours already on the domain (an orphan of an old run,
+    another graph): refused with the name, exit 2, nothing started or written."""
+    from pusupu_bringup.supervisor import LifecycleClient
+    imposter = spawn([sys.executable, str(Path(__file__).parent / "helpers" / "talker.py"),
+                      "--ros-args", "-r", "__node:=pmac"])
+    lc = LifecycleClient(int(os.environ["ROS_DOMAIN_ID"]), node_name="probe_test")
+    try:
+        end = time.monotonic() + 120
+        while "/pmac" not in lc.node_names():
+            assert imposter.poll() is None and time.monotonic() < end, "the imposter did not come up"
+            lc.executor.spin_once(timeout_sec=0.05)
+    finally:
+        lc.close()
+    out = tmp_path / "never"
+    r = pusupu_run("--scenario", scenario(tmp_path), "--out", out, timeout=120)
+    assert r.returncode == 2 and "nodes named pmac" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_stalled_planner_is_named(tmp_path, graph, procs):
+    """The planner stops (SIGSTOP) mid-run: the plant's watchdog sees no pmac and dsp
+    command; the fault names the planner that held the lockstep up."""
+    out = tmp_path / "run"
+    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=2.75), "--out", out, "--command-timeout", 2.0)
+    graph.wait(lambda: graph.clock_ns > 200_000_000, 120, "the plant to pass 0.2 s", p)
+    os.kill(children_of(p.pid)["planner"], signal.SIGSTOP)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 1, err[-3000:]
+    s = summary_of(out)
+    assert s["fault"]["node"] == "plant" and "command timeout" in s["fault"]["message"]
+    assert s["fault"]["stalled_node"] == "planner" and "node planner is stopped" in err
+    assert all(c is not None for c in s["nodes"].values())          # the stopped one too

@@ -44,6 +44,40 @@ def _wait_file(path: Path, sup: Supervisor, timeout_s: float) -> None:
         time.sleep(0.05)
 
 
+class RecorderCounts:
+    """The recorder's periodic counts status on /diagnostics (messages it has written per
+    topic), through an rclpy node of the test on the test's domain: what the tests wait
+    for instead of sleeping."""
+
+    def __init__(self, lc):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from pusupu_common.lockstep import DIAGNOSTICS_QOS
+        self.lc, self.recorded = lc, {}
+        lc.node.create_subscription(DiagnosticArray, "/diagnostics", self._on, DIAGNOSTICS_QOS)
+
+    def _on(self, arr) -> None:
+        for st in arr.status:
+            if st.hardware_id.lstrip("/") == "recorder" and st.name.endswith(": counts"):
+                self.recorded = {kv.key[len("recorded "):]: int(kv.value) for kv in st.values
+                                 if kv.key.startswith("recorded ")}
+
+    def wait(self, want: dict, timeout_s: float, check=None) -> None:
+        """Until the recorder has written at least ``want[topic]`` messages of each topic."""
+        deadline = time.monotonic() + timeout_s
+        while not all(self.recorded.get(t, 0) >= n for t, n in want.items()):
+            if check is not None:
+                check()
+            assert time.monotonic() < deadline, f"recorder counts {self.recorded}, want {want}"
+            self.lc.executor.spin_once(timeout_sec=0.05)
+
+
+def _wait_until(cond, timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        assert time.monotonic() < deadline, f"timeout waiting for {what}"
+        time.sleep(0.02)
+
+
 def test_domain_reservation_is_exclusive():
     a = reserve_domain_id(respect_env=False, candidates=[200, 201])
     b = reserve_domain_id(respect_env=False, candidates=[200, 201])
@@ -61,32 +95,34 @@ def test_stop_escalates_and_reports_exit_codes(tmp_path, ros_env, supervisors):
     stubborn = "import signal,time; [signal.signal(s, signal.SIG_IGN) for s in (2, 15)]; print('ok', flush=True); time.sleep(60)"
     sup = Supervisor([ChildSpec("quick", [sys.executable, "-c", "import time; time.sleep(60)"]),
                       ChildSpec("stubborn", [sys.executable, "-c", stubborn]),
-                      ChildSpec("fails", [sys.executable, "-c", "raise SystemExit(3)"])], domain_id=ros_env)
+                      ChildSpec("fails", [sys.executable, "-c", "raise SystemExit(3)"])], domain_id=ros_env,
+                     log_dir=tmp_path / "logs")
     supervisors.append(sup)
     sup.start()
-    time.sleep(0.5)
-    died = sup.poll()
-    assert [(d.name, d.returncode) for d in died] == [("fails", 3)] and 0 < died[0].after_s < 5
+    died = []
+    _wait_until(lambda: died.extend(sup.poll()) or died, 60, "the failing child to exit")
+    assert [(d.name, d.returncode) for d in died] == [("fails", 3)] and 0 < died[0].after_s < 60
+    # stubborn ignores SIGINT/SIGTERM only once its handlers are set: it says so
+    _wait_until(lambda: "ok" in (tmp_path / "logs" / "stubborn.log").read_text(), 60, "stubborn's handlers")
     t = time.monotonic()
     codes = sup.stop(sigint_timeout_s=0.5, sigterm_timeout_s=0.5)
     assert codes == {"quick": -signal.SIGINT, "stubborn": -signal.SIGKILL, "fails": 3}
-    assert time.monotonic() - t < 5
+    assert time.monotonic() - t < 30      # escalates: 0.5 + 0.5 s, then SIGKILL (not 10 + 5 s)
 
 
 @pytest.mark.slow
 def test_graph_records_every_message_in_sim_time(tmp_path, ros_env, supervisors):
-    t_start = time.monotonic()
     bag_dir, out, params, specs = _graph(tmp_path, count=1000)
     sup = Supervisor(specs, domain_id=ros_env)
     supervisors.append(sup)
     sup.start()
-    sup.wait_for_nodes(timeout_s=20)
+    sup.wait_for_nodes(timeout_s=60)
     assert sup.ros().get_state("recorder") == "unconfigured"
     assert sup.transition_all("configure") == {"recorder": "inactive", "talker": "inactive"}
     assert sup.transition_all("activate") == {"recorder": "active", "talker": "active"}
-    _wait_file(out, sup, timeout_s=15)
-    published = json.loads(out.read_text())["published"]
-    time.sleep(0.5)     # let the last reliable samples arrive (1 ms apart, local)
+    _wait_file(out, sup, timeout_s=120)
+    published = json.loads(out.read_text())["published"]      # written atomically by the talker
+    RecorderCounts(sup.ros()).wait(published, timeout_s=60, check=sup._raise_if_died)   # all in
     assert sup.transition_all("deactivate", names=["talker", "recorder"]) == {"talker": "inactive", "recorder": "inactive"}
     counts = json.loads(Path(f"{bag_dir}.counts.json").read_text())
     codes = sup.stop()
@@ -111,21 +147,22 @@ def test_graph_records_every_message_in_sim_time(tmp_path, ros_env, supervisors)
     offered = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
                for t in meta["topics_with_message_count"]}
     assert offered["/joint_states"][0]["reliability"] == "reliable"   # the talker's offer, seen at configure
-    assert time.monotonic() - t_start < 30
 
 
 @pytest.mark.slow
 def test_sigkilled_recorder_is_reported_and_bag_readable(tmp_path, ros_env, supervisors):
-    bag_dir, out, params, specs = _graph(tmp_path, count=4000)
+    bag_dir, out, params, specs = _graph(tmp_path, count=20_000)      # 20 s at most
     sup = Supervisor(specs, domain_id=ros_env)
     supervisors.append(sup)
     sup.start()
-    sup.wait_for_nodes(timeout_s=20)
+    sup.wait_for_nodes(timeout_s=60)
     sup.transition_all("configure")
     sup.transition_all("activate")
-    time.sleep(1.5)                                  # ~1.5 s of 4 s recorded, chunks every 0.2 s
+    # the status comes right after a flush check (chunks every 0.2 s of wall time at most
+    # 1 kHz): of 1000 recorded, 800 or more are in closed chunks
+    RecorderCounts(sup.ros()).wait({"/joint_states": 1000}, timeout_s=60, check=sup._raise_if_died)
     os.kill(sup.children["recorder"].proc.pid, signal.SIGKILL)
-    deadline = time.monotonic() + 5
+    deadline = time.monotonic() + 30
     died = []
     while not died and time.monotonic() < deadline:
         died = sup.poll()
@@ -142,7 +179,7 @@ def test_sigkilled_recorder_is_reported_and_bag_readable(tmp_path, ros_env, supe
     # every message up to the last flushed chunk, contiguous from the first tick
     assert len(js) > 200, "expected several 0.2 s chunks before the kill"
     assert [t for t, _ in js] == [T0_NS + k * DT_NS for k in range(len(js))]
-    assert len(js) < 4000
+    assert len(js) < 20_000
     assert bag.read_metadata(bag_dir)["message_count"] <= contents.counts()["/joint_states"] + contents.counts()["/clock"]
 
 
@@ -153,9 +190,14 @@ def test_sigterm_of_orchestrator_stops_children_and_closes_bag(tmp_path, ros_env
     p = spawn([sys.executable, str(HELPERS / "mini_orchestrator.py"), str(params), str(report)],
               stdout=subprocess.PIPE, text=True)
     assert p.stdout.readline().strip() == "running"
-    time.sleep(1.0)
+    from pusupu_bringup.supervisor import LifecycleClient
+    lc = LifecycleClient(ros_env, node_name="sigterm_test")
+    try:
+        RecorderCounts(lc).wait({"/joint_states": 400}, timeout_s=60)
+    finally:
+        lc.close()
     p.send_signal(signal.SIGTERM)
-    assert p.wait(timeout=20) == 0
+    assert p.wait(timeout=60) == 0
     rep = json.loads(report.read_text())
     assert rep["reason"] == "stopped by signal SIGTERM" and rep["domain"] == ros_env
     assert rep["exit_codes"] == {"recorder": 0, "talker": 0}

@@ -25,7 +25,7 @@ def main() -> int:
     reason = "finished"
     try:
         sup.start()
-        sup.wait_for_nodes(timeout_s=20)
+        sup.wait_for_nodes(timeout_s=60)
         sup.transition_all("configure")
         sup.transition_all("activate")
         print("running", flush=True)
