@@ -509,9 +509,14 @@ def test_children_end_with_the_orchestrator(tmp_path, graph, procs, sig):
     os.kill(p.pid, sig)
     _, err = p.communicate(timeout=120)
     deadline = time.monotonic() + 60
-    while not all(_gone(pid) for pid in kids.values()):
-        assert time.monotonic() < deadline, {n: pid for n, pid in kids.items() if not _gone(pid)}
-        time.sleep(0.1)
+    try:
+        while not all(_gone(pid) for pid in kids.values()):
+            assert time.monotonic() < deadline, {n: pid for n, pid in kids.items() if not _gone(pid)}
+            time.sleep(0.1)
+    finally:                 # no orphans left behind by a failing test either (by pid)
+        for pid in kids.values():
+            if not _gone(pid):
+                os.kill(pid, signal.SIGKILL)
     assert bag.has_summary(out / "bag" / "bag_0.mcap")          # closed on the way out, not cut
     contents = bag.read_bag_contents(out / "bag")
     assert not contents.truncated and contents.counts().get(ls.TOPIC_JOINT_STATES, 0) > 100
@@ -578,3 +583,126 @@ def test_stalled_planner_is_named(tmp_path, graph, procs):
     assert s["fault"]["node"] == "plant" and "command timeout" in s["fault"]["message"]
     assert s["fault"]["stalled_node"] == "planner" and "node planner is stopped" in err
     assert all(c is not None for c in s["nodes"].values())          # the stopped one too
+
+
+# --------------------------------------------------------------------------- the results stage
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    """One complete graph run (scenario file, run folder), for the results-stage tests."""
+    from pusupu_bringup.supervisor import reserve_domain_id
+    d = tmp_path_factory.mktemp("finished")
+    lease = reserve_domain_id(respect_env=False)
+    try:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        path = scenario(d)
+        r = subprocess.run(run_cmd("--scenario", path, "--out", d / "run"), capture_output=True, text=True,
+                           timeout=240, env=env)
+    finally:
+        lease.release()
+    assert r.returncode == 0, r.stderr[-3000:]
+    return path, d / "run"
+
+
+def results_stage(finished_run, tmp_path):
+    """A GraphRun whose nodes have stopped: its bag (a copy of a finished run's), before finish()."""
+    import shutil
+    from pusupu_bringup.orchestrator import NODES, GraphRun
+    path, src = finished_run
+    run = GraphRun(str(path), progress=False)
+    run.run_dir = tmp_path / "run"
+    shutil.copytree(src / "bag", run.run_dir / "bag")
+    (run.run_dir / "logs").mkdir()
+    run.exit_codes = {n: 0 for n in NODES}
+    run.wall_s = 1.0
+    return run
+
+
+def _disk_full(*args, **kwargs):
+    import errno
+    raise OSError(errno.ENOSPC, "No space left on device")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("where", ["figures", "summary", "everywhere"])
+def test_full_disk_while_results_are_written(finished_run, tmp_path, monkeypatch, where):
+    """ENOSPC at a write of the results stage (injected at the write itself: the stage
+    is the unit) ends with a summary naming it, or, when not even that can be written,
+    with the fault kept for stderr; never an OSError out of finish()."""
+    from pusupu_bringup import orchestrator
+    run = results_stage(finished_run, tmp_path)
+    real_write = orchestrator.write_summary
+    calls = []
+
+    def write_summary(run_dir, summary, *a, **kw):
+        calls.append(summary)
+        if where == "everywhere" or (where == "summary" and len(calls) == 1):
+            _disk_full()
+        return real_write(run_dir, summary, *a, **kw)
+
+    monkeypatch.setattr(orchestrator, "write_summary", write_summary)
+    if where in ("figures", "everywhere"):
+        monkeypatch.setattr(orchestrator, "write_robot_figures", _disk_full)
+    summary = run.finish()
+    assert "disk is full" in run.fault["message"] and "No space left" in run.fault["message"]
+    if where == "everywhere":
+        assert summary is None and not (run.run_dir / "summary.json").exists()
+        assert "summary.json not written either" in run.fault["message"]
+    else:
+        on_disk = json.loads((run.run_dir / "summary.json").read_text())
+        assert on_disk["fault"] == summary["fault"] and "disk is full" in on_disk["fault"]["message"]
+        assert on_disk["nodes"] == {n: 0 for n in on_disk["nodes"]} and "figures" not in on_disk
+
+
+@pytest.mark.slow
+def test_signal_while_results_are_written(finished_run, tmp_path, monkeypatch):
+    """SIGTERM while the figures are drawn (the nodes have stopped): a summary that says
+    so, the signal's exit code, and the handlers as they were."""
+    from pusupu_bringup import orchestrator
+    run = results_stage(finished_run, tmp_path)
+    before = signal.getsignal(signal.SIGTERM)
+
+    def figures(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(30)                       # the handler raises out of this sleep
+        raise AssertionError("SIGTERM did not stop the results stage")
+
+    monkeypatch.setattr(orchestrator, "write_robot_figures", figures)
+    summary = run.finish()
+    assert run.finish_code == 128 + signal.SIGTERM
+    on_disk = json.loads((run.run_dir / "summary.json").read_text())
+    assert on_disk["fault"]["kind"] == "signal" and "SIGTERM" in on_disk["fault"]["message"]
+    assert "after the nodes had stopped" in summary["fault"]["message"]
+    assert signal.getsignal(signal.SIGTERM) == before
+
+
+def test_who_stalled_follows_the_chain_of_topics(tmp_path):
+    """The plant waits at step k for commands: the first node along planner -> pmac/dsp
+    whose output for step k the recorder has not seen is named; with both commands
+    recorded the plant itself is (only the ROS side is stubbed: the recorder's status)."""
+    from types import SimpleNamespace
+    from pusupu_bringup.orchestrator import NODES, GraphRun
+    run = GraphRun(str(scenario(tmp_path)), progress=False)
+    me = SimpleNamespace(proc=SimpleNamespace(pid=os.getpid()))          # running, not stopped
+    run.sup = SimpleNamespace(children={n: me for n in NODES})
+    k = 150
+    cases = {
+        "planner": {ls.TOPIC_SLIDER_REFERENCE: 120, ls.TOPIC_FORCE_SETPOINT: 200,
+                    ls.TOPIC_PMAC_COMMAND: 120, ls.TOPIC_DSP_COMMAND: 120},
+        "pmac": {ls.TOPIC_SLIDER_REFERENCE: 201, ls.TOPIC_FORCE_SETPOINT: 201,
+                 ls.TOPIC_PMAC_COMMAND: k, ls.TOPIC_DSP_COMMAND: k + 1},
+        "dsp": {ls.TOPIC_SLIDER_REFERENCE: 201, ls.TOPIC_FORCE_SETPOINT: 201,
+                ls.TOPIC_PMAC_COMMAND: k + 1, ls.TOPIC_DSP_COMMAND: k},
+        "plant": {ls.TOPIC_SLIDER_REFERENCE: 201, ls.TOPIC_FORCE_SETPOINT: 201,
+                  ls.TOPIC_PMAC_COMMAND: k + 1, ls.TOPIC_DSP_COMMAND: k + 1},
+    }
+    for expected, counts in cases.items():
+        w = run.watch
+
+        def status(timeout_sec, counts=counts, w=w):     # the recorder's next counts status
+            w.recorded_live, w.recorder_statuses = dict(counts), w.recorder_statuses + 1
+
+        run.ros = SimpleNamespace(executor=SimpleNamespace(spin_once=status))
+        node, why = run._who_stalled(k * run.dt_ns)
+        assert node == expected, (expected, why)
+        assert expected in why and str(k) in why

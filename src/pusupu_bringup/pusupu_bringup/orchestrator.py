@@ -214,6 +214,7 @@ class GraphRun:
         self.wall_s = 0.0
         self.domain_id = None
         self.cpu_s: dict = {}
+        self.t0 = time.monotonic()        # execute() sets it again when the children start
         self.lease = None                 # claim_domain()
         self.finish_code = 0              # 128 + N when a signal stopped finish()
         self.summary: dict | None = None  # as far as finish() got
@@ -662,7 +663,11 @@ class GraphRun:
             self.fault["message"] += f"; then {message}"
         summary["fault"] = self.fault
         try:
-            write_summary(self.run_dir, summary)
+            try:
+                write_summary(self.run_dir, summary)
+            except ValueError:            # a half-made value (inf): the head and the fault then
+                summary = dict(self._summary_head(), fault=self.fault)
+                write_summary(self.run_dir, summary)
         except OSError as exc:
             self.fault["message"] += f" (summary.json not written either: {exc})"
             return None
