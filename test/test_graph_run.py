@@ -250,10 +250,11 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     # out of range: refused with a reason
     (res,) = graph.call(plant.set_parameters([Parameter("load_cell_noise_std_N", value=5000.0)])).results
     assert not res.successful and res.reason
-    # takes effect: load-cell noise from the next step on
+    # takes effect: load-cell noise from the next step on. The plant cannot have changed
+    # it before the step this test saw before asking (its /clock lags the plant's).
+    asked_at_ns = graph.clock_ns
     (res,) = graph.call(plant.set_parameters([Parameter("load_cell_noise_std_N", value=5.0)])).results
     assert res.successful, res.reason
-    changed_at_ns = graph.clock_ns
     (val,) = graph.call(plant.get_parameters(["load_cell_noise_std_N"])).values
     assert val.double_value == 5.0
 
@@ -275,14 +276,21 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     js = bag.joint_states_to_arrays(msgs[ls.TOPIC_JOINT_STATES])
     cell = bag.wrenches_to_arrays(msgs[ls.TOPIC_LOAD_CELL])
     resid = cell["force_N"][:, 2] - js["effort"][:, 5]
-    t = js["t_s"]
-    before = resid[t * 1e9 < changed_at_ns - 20e6]
-    after = resid[t > t[-1] - 1.0]
-    assert before.size > 20 and after.size > 500
-    # without noise the load cell only quantises (resolution 0.01 N); with 5 N the sample
-    # std of 1000 samples is 5 +- 0.6 (chi distribution, 5 sigma)
-    assert np.max(np.abs(before)) <= 0.01
-    assert 4.4 < np.std(after) < 5.6
+    t_ns = np.round(js["t_s"] * 1e9)
+    # without noise the load cell only quantises (resolution 0.01 N): every sample before
+    # the request; the change is where the first larger residual is (with 5 N noise a
+    # sample within 0.01 N has a probability of 0.2 %), and after it the noise is 5 N
+    before = resid[t_ns < asked_at_ns]
+    assert before.size > 20 and np.max(np.abs(before)) <= 0.01
+    noisy = np.flatnonzero(np.abs(resid) > 0.01)
+    assert noisy.size and t_ns[noisy[0]] >= asked_at_ns
+    after = resid[noisy[0]:]
+    # (how many steps are left after the change depends on how fast this machine ran the
+    # inspection above, not on the product: at least 100 of the 3000)
+    assert after.size >= 100
+    # sample std of n samples: 5 N +- 5 sigma, sigma = 5 / sqrt(2 n) (chi distribution)
+    tol = 5 * 5.0 / np.sqrt(2 * after.size)
+    assert 5.0 - tol < np.std(after) < 5.0 + tol
 
 
 # --------------------------------------------------------------------------- faults
