@@ -3,7 +3,9 @@
 Order of a run (DESIGN 2, 3, 5, 6):
 
 1. The scenario is validated fully (strict loading and the whole plan) before anything
-   starts; a bad one exits 2 with the reason.
+   starts; a bad one exits 2 with the reason. So is the environment: ROS_DOMAIN_ID, a
+   domain no other pusupu run holds (a lock file per domain) and with no node of our
+   names already on it (exit 2, no run folder).
 2. A new run folder; ``params.yaml`` (standard ROS params file) for the five nodes.
 3. The children ``recorder``, ``planner``, ``pmac``, ``dsp``, ``plant`` start (own
    ROS_DOMAIN_ID unless the user set one; logs in ``logs/``) and are waited for by name
@@ -19,9 +21,14 @@ Order of a run (DESIGN 2, 3, 5, 6):
    The end is the plant's ``run complete`` status (its last step). A child that exits,
    an ERROR status on ``/diagnostics`` from a node, or ``/clock`` silent for
    ``command_timeout_s + stall_margin_s`` ends the run as a fault: the reason (which
-   node, how, when in wall and sim time) is printed and the exit code is 1. SIGINT and
-   SIGTERM stop the run (exit 128 + signal number). Every path stops every child
-   (recorder last), so the bag is closed properly whenever the recorder is alive.
+   node, how, when in wall and sim time) is printed and the exit code is 1; a plant
+   that waited in vain for a command names the node that stalled (``stalled_node``).
+   Only this run's nodes are listened to (their statuses carry the run's token). SIGINT,
+   SIGTERM and SIGHUP stop the run (exit 128 + signal number). Every path stops every
+   child (recorder last), so the bag is closed properly whenever the recorder is alive;
+   when the orchestrator dies without stopping them (SIGKILL), the kernel sends each
+   node SIGTERM (``node_base.die_with_parent``) and they end, the recorder closing its
+   bag.
 6. After a complete run the nodes are deactivated (plant first); each sends a final
    status with its per-topic published counts (``published TOPIC`` key-values, see
    :class:`pusupu_common.lockstep.CountedDiagnostics`); the orchestrator waits until the
@@ -37,7 +44,9 @@ Order of a run (DESIGN 2, 3, 5, 6):
    not the recorder's own), ``realtime`` (deadline misses, tick jitter) with
    ``--realtime``, ``fault`` when there was one, and ``max_abs_diff_vs_inprocess`` with
    ``--compare-inprocess`` (the same scenario stepped by ``run_in_process``, compared
-   on every recorded signal).
+   on every recorded signal). A signal or a failed write (a full disk) while these are
+   made still ends with a summary naming it (``finish_error`` when the run had its own
+   fault).
 
 Exit codes: 0 complete; 1 fault (node died, ERROR status, timeout, counts mismatch);
 2 bad input; 128 + N stopped by signal N.
@@ -182,7 +191,6 @@ class Watch:
     seen: list = field(default_factory=list)            # (stamp ns, node, message) of every status
     plant_steps: list = field(default_factory=list)     # the step of every plant status, in order
     recorder_statuses: int = 0                          # counts statuses of the recorder received
-    stalled: dict = field(default_factory=dict)         # node -> step, from a command timeout
 
 
 class GraphRun:
@@ -229,24 +237,29 @@ class GraphRun:
         """Hold this run's ROS domain (ROS_DOMAIN_ID when set, else a free one) and check
         that no node with one of our names is already on it (an orphan of an old run,
         another graph). ``InputError`` (exit 2, nothing started or written) if so."""
-        from .supervisor import LifecycleClient, claim_run_domain
+        from .supervisor import LifecycleClient, claim_run_domain, participants_on_domain
         self.lease = claim_run_domain()
         self.domain_id = self.lease.domain_id
-        try:
-            probe = LifecycleClient(self.domain_id, node_name="pusupu_probe")
-        except Exception:
-            self.lease.release()
-            raise
-        try:
-            # discovery of participants already there (localhost: well under a second);
-            # not a synchronisation, a look before anything starts
-            end = time.monotonic() + float(self.cfg["settle_s"])
-            taken: set = set()
-            while time.monotonic() < end and not taken:
-                probe.executor.spin_once(timeout_sec=0.05)
-                taken = {n.rsplit("/", 1)[-1] for n in probe.node_names()} & set(NODES)
-        finally:
-            probe.close()
+        others = participants_on_domain(self.domain_id)      # exact: bound ports
+        taken: set = set()
+        if others:
+            try:
+                probe = LifecycleClient(self.domain_id, node_name="pusupu_probe")
+            except Exception:
+                self.lease.release()
+                raise
+            try:
+                # until the nodes of every participant there are discovered (one node at
+                # least each), a name of ours is seen, or connect_timeout_s
+                end = time.monotonic() + float(self.cfg["connect_timeout_s"])
+                while time.monotonic() < end and not taken:
+                    probe.executor.spin_once(timeout_sec=0.05)
+                    names = {n.rsplit("/", 1)[-1] for n in probe.node_names()} - {"pusupu_probe"}
+                    taken = names & set(NODES)
+                    if len(names) >= others:
+                        break
+            finally:
+                probe.close()
         if taken:
             self.lease.release()
             raise InputError("ROS_DOMAIN_ID", self.domain_id,
@@ -288,9 +301,7 @@ class GraphRun:
     # -- the live part
     def execute(self) -> int:
         """Start, connect, configure, activate, run, stop. Returns 0, or 128 + signal."""
-        from pusupu_common.node_base import params_file_args
-
-        from pusupu_common.node_base import RUN_TOKEN_ENV
+        from pusupu_common.node_base import RUN_TOKEN_ENV, params_file_args
 
         from .supervisor import STOP_SIGNALS, ChildDied, ChildSpec, StopRequested, Supervisor, raise_on_signals
 

@@ -100,6 +100,17 @@ def _port_free(port: int) -> bool:
         s.close()
 
 
+_PG = 2                        # RTPS participant gain: participant i adds PG * i
+
+
+def participants_on_domain(domain_id: int, max_participants: int = 120) -> int:
+    """How many DDS participants on this machine are on ``domain_id`` now: their unicast
+    metatraffic ports (one per participant index, bound as long as it lives) taken.
+    Exact and immediate, unlike discovery; says nothing of their node names."""
+    base = _PB + _DG * int(domain_id) + _D1
+    return sum(not _port_free(base + _PG * i) for i in range(max_participants))
+
+
 def reserve_domain_id(respect_env: bool = True, candidates: Iterable[int] | None = None) -> DomainLease:
     """A free ROS domain id: the user's ``ROS_DOMAIN_ID`` when set (and ``respect_env``),
     else one in 1..MAX_DOMAIN_ID, tried in random order, whose first participant port
