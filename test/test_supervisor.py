@@ -206,3 +206,21 @@ def test_sigterm_of_orchestrator_stops_children_and_closes_bag(tmp_path, ros_env
     n = contents.counts()["/joint_states"]
     assert 300 < n < 100_000 and not contents.truncated
     assert bag.read_metadata(bag_dir)["message_count"] == n + contents.counts()["/clock"]
+
+
+def test_participants_on_domain_counts_bound_ports():
+    """A participant of a domain holds its metatraffic port: counted at once (no
+    discovery); the largest domain's ports end at 65535."""
+    import socket
+    from pusupu_bringup import supervisor
+    assert supervisor.participants_on_domain(supervisor.MAX_DOMAIN_ID) >= 0     # no port past 65535
+    lease = reserve_domain_id(respect_env=False)          # a domain nobody uses, held by this test
+    d = lease.domain_id
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        n0 = supervisor.participants_on_domain(d)
+        s.bind(("127.0.0.1", supervisor._PB + supervisor._DG * d + supervisor._D1 + supervisor._PG * 3))
+        assert supervisor.participants_on_domain(d) == n0 + 1       # as participant index 3 would
+    finally:
+        s.close()
+        lease.release()

@@ -108,7 +108,8 @@ def participants_on_domain(domain_id: int, max_participants: int = 120) -> int:
     metatraffic ports (one per participant index, bound as long as it lives) taken.
     Exact and immediate, unlike discovery; says nothing of their node names."""
     base = _PB + _DG * int(domain_id) + _D1
-    return sum(not _port_free(base + _PG * i) for i in range(max_participants))
+    ports = [base + _PG * i for i in range(max_participants)]
+    return sum(not _port_free(p) for p in ports if p <= 65535)     # domain 232 ends at the top
 
 
 def reserve_domain_id(respect_env: bool = True, candidates: Iterable[int] | None = None) -> DomainLease:
