@@ -250,33 +250,52 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     # out of range: refused with a reason
     (res,) = graph.call(plant.set_parameters([Parameter("load_cell_noise_std_N", value=5000.0)])).results
     assert not res.successful and res.reason
-    # takes effect: load-cell noise from the next step on
-    sent_after_ns = graph.clock_ns
+    # takes effect: load-cell noise from the next step on. The plant cannot have changed
+    # it before the step this test saw before asking (its /clock lags the plant's).
+    asked_at_ns = graph.clock_ns
     (res,) = graph.call(plant.set_parameters([Parameter("load_cell_noise_std_N", value=5.0)])).results
     assert res.successful, res.reason
-    changed_at_ns = graph.clock_ns
     (val,) = graph.call(plant.get_parameters(["load_cell_noise_std_N"])).values
     assert val.double_value == 5.0
 
+    # ERRORs on /diagnostics from nodes not of this run (one even named like ours) do not
+    # end it: the orchestrator listens to its own nodes only
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    pub = graph.node.create_publisher(DiagnosticArray, ls.TOPIC_DIAGNOSTICS, ls.DIAGNOSTICS_QOS)
+    graph.wait(lambda: pub.get_subscription_count() >= 2, 60, "the orchestrator and recorder to match", p)
+    for hw in ("/foreign_driver", "/plant"):
+        pub.publish(DiagnosticArray(status=[DiagnosticStatus(level=DiagnosticStatus.ERROR, name=f"{hw}: x",
+                                                             message="foreign fault", hardware_id=hw)]))
+
     p.wait(timeout=180)
     assert p.returncode == 0, p.stderr.read()[-3000:]
+    diag = bag.read_bag(out / "bag", [ls.TOPIC_DIAGNOSTICS])[ls.TOPIC_DIAGNOSTICS]
+    assert {"/foreign_driver", "/plant"} <= {st.hardware_id for _, a in diag for st in a.status
+                                             if st.message == "foreign fault"}     # they were there
     msgs = bag.read_bag(out / "bag", [ls.TOPIC_JOINT_STATES, ls.TOPIC_LOAD_CELL])
     js = bag.joint_states_to_arrays(msgs[ls.TOPIC_JOINT_STATES])
     cell = bag.wrenches_to_arrays(msgs[ls.TOPIC_LOAD_CELL])
     resid = cell["force_N"][:, 2] - js["effort"][:, 5]
-    t = js["t_s"]
-    before = resid[t * 1e9 < changed_at_ns - 20e6]
-    after = resid[t > t[-1] - 1.0]
-    assert before.size > 20 and after.size > 500
-    # without noise the load cell only quantises (resolution 0.01 N); with 5 N the sample
-    # std of 1000 samples is 5 +- 0.6 (chi distribution, 5 sigma)
-    assert np.max(np.abs(before)) <= 0.01
-    assert 4.4 < np.std(after) < 5.6
+    t_ns = np.round(js["t_s"] * 1e9)
+    # without noise the load cell only quantises (resolution 0.01 N): every sample before
+    # the request; the change is where the first larger residual is (with 5 N noise a
+    # sample within 0.01 N has a probability of 0.2 %), and after it the noise is 5 N
+    before = resid[t_ns < asked_at_ns]
+    assert before.size > 20 and np.max(np.abs(before)) <= 0.01
+    noisy = np.flatnonzero(np.abs(resid) > 0.01)
+    assert noisy.size and t_ns[noisy[0]] >= asked_at_ns
+    after = resid[noisy[0]:]
+    # (how many steps are left after the change depends on how fast this machine ran the
+    # inspection above, not on the product: at least 100 of the 3000)
+    assert after.size >= 100
+    # sample std of n samples: 5 N +- 5 sigma, sigma = 5 / sqrt(2 n) (chi distribution)
+    tol = 5 * 5.0 / np.sqrt(2 * after.size)
+    assert 5.0 - tol < np.std(after) < 5.0 + tol
     # the summary reports the start value and the change with its sim time
     s = summary_of(out)
     assert s["load_cell_noise_std_N"] == 0.0
     (change,) = [c for c in s["parameter_changes"] if c["parameter"] == "load_cell_noise_std_N"]
-    assert change["node"] == "plant" and change["to"] == 5.0 and change["sim_time_s"] >= sent_after_ns * 1e-9
+    assert change["node"] == "plant" and change["to"] == 5.0 and change["sim_time_s"] >= asked_at_ns * 1e-9
 
 
 # --------------------------------------------------------------------------- faults
@@ -455,3 +474,225 @@ def test_internal_force_limit_stops_the_plant(tmp_path, ros_env):
     errors = [st.message for _, a in msgs[ls.TOPIC_DIAGNOSTICS] for st in a.status
               if st.hardware_id == "/plant" and st.level in (2, b"\x02")]
     assert errors and "internal-force limit" in errors[0]
+
+
+# --------------------------------------------------------------------------- the orchestrator's own end
+
+def _gone(pid: int) -> bool:
+    """Exited (a zombie not yet reaped by its new parent counts as exited)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+    except (OSError, IndexError):
+        return True
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGHUP])
+def test_children_end_with_the_orchestrator(tmp_path, graph, procs, sig):
+    """Whatever ends ``pusupu run`` (SIGKILL: no handler runs; SIGHUP: a closed terminal),
+    its five nodes end too, within a bounded time, and the recorder closes its bag."""
+    out = tmp_path / "run"
+    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=2.75), "--out", out)
+    graph.wait(lambda: graph.clock_ns > 100_000_000, 120, "the plant to run", p)
+    kids = children_of(p.pid)
+    assert set(kids) == {"recorder", "planner", "pmac", "dsp", "plant"}
+    os.kill(p.pid, sig)
+    _, err = p.communicate(timeout=120)
+    deadline = time.monotonic() + 60
+    try:
+        while not all(_gone(pid) for pid in kids.values()):
+            assert time.monotonic() < deadline, {n: pid for n, pid in kids.items() if not _gone(pid)}
+            time.sleep(0.1)
+    finally:                 # no orphans left behind by a failing test either (by pid)
+        for pid in kids.values():
+            if not _gone(pid):
+                os.kill(pid, signal.SIGKILL)
+    assert bag.has_summary(out / "bag" / "bag_0.mcap")          # closed on the way out, not cut
+    contents = bag.read_bag_contents(out / "bag")
+    assert not contents.truncated and contents.counts().get(ls.TOPIC_JOINT_STATES, 0) > 100
+    if sig == signal.SIGKILL:
+        assert p.returncode == -signal.SIGKILL
+        from pusupu_bringup.supervisor import claim_run_domain
+        claim_run_domain().release()          # the next run may have the domain (the lock died with it)
+    else:
+        assert p.returncode == 128 + signal.SIGHUP, err[-2000:]
+        s = summary_of(out)
+        assert s["fault"]["kind"] == "signal" and "SIGHUP" in s["fault"]["message"]
+        assert s["nodes"]["recorder"] == 0
+
+
+def test_environment_checked_before_the_run_folder(tmp_path, ros_env, monkeypatch):
+    """A bad ROS_DOMAIN_ID, and a domain another pusupu run holds: exit 2, no folder."""
+    from pusupu_bringup.supervisor import claim_run_domain
+    out = tmp_path / "never"
+    monkeypatch.setenv("ROS_DOMAIN_ID", "abc")
+    r = pusupu_run("--scenario", scenario(tmp_path), "--out", out, timeout=120)
+    assert r.returncode == 2 and "ROS_DOMAIN_ID" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(ros_env))
+    held = claim_run_domain()                 # as another pusupu run on this domain holds it
+    try:
+        r = pusupu_run("--scenario", scenario(tmp_path), "--out", out, timeout=120)
+    finally:
+        held.release()
+    assert r.returncode == 2 and "another pusupu run" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()
+
+
+def test_nodes_of_our_names_on_the_domain_refused(tmp_path, spawn):
+    """A node named like one of ours already on the domain (an orphan of an old run,
+    another graph): refused with the name, exit 2, nothing started or written."""
+    from pusupu_bringup.supervisor import LifecycleClient
+    imposter = spawn([sys.executable, str(Path(__file__).parent / "helpers" / "talker.py"),
+                      "--ros-args", "-r", "__node:=pmac"])
+    lc = LifecycleClient(int(os.environ["ROS_DOMAIN_ID"]), node_name="probe_test")
+    try:
+        end = time.monotonic() + 120
+        while "/pmac" not in lc.node_names():
+            assert imposter.poll() is None and time.monotonic() < end, "the imposter did not come up"
+            lc.executor.spin_once(timeout_sec=0.05)
+    finally:
+        lc.close()
+    out = tmp_path / "never"
+    r = pusupu_run("--scenario", scenario(tmp_path), "--out", out, timeout=120)
+    assert r.returncode == 2 and "nodes named pmac" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_stalled_planner_is_named(tmp_path, graph, procs):
+    """The planner stops (SIGSTOP) mid-run: the plant's watchdog sees no pmac and dsp
+    command; the fault names the planner that held the lockstep up."""
+    out = tmp_path / "run"
+    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=2.75), "--out", out, "--command-timeout", 2.0)
+    graph.wait(lambda: graph.clock_ns > 200_000_000, 120, "the plant to pass 0.2 s", p)
+    os.kill(children_of(p.pid)["planner"], signal.SIGSTOP)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 1, err[-3000:]
+    s = summary_of(out)
+    assert s["fault"]["node"] == "plant" and "command timeout" in s["fault"]["message"]
+    assert s["fault"]["stalled_node"] == "planner" and "node planner is stopped" in err
+    assert all(c is not None for c in s["nodes"].values())          # the stopped one too
+
+
+# --------------------------------------------------------------------------- the results stage
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    """One complete graph run (scenario file, run folder), for the results-stage tests."""
+    from pusupu_bringup.supervisor import reserve_domain_id
+    d = tmp_path_factory.mktemp("finished")
+    lease = reserve_domain_id(respect_env=False)
+    try:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        path = scenario(d)
+        r = subprocess.run(run_cmd("--scenario", path, "--out", d / "run"), capture_output=True, text=True,
+                           timeout=240, env=env)
+    finally:
+        lease.release()
+    assert r.returncode == 0, r.stderr[-3000:]
+    return path, d / "run"
+
+
+def results_stage(finished_run, tmp_path):
+    """A GraphRun whose nodes have stopped: its bag (a copy of a finished run's), before finish()."""
+    import shutil
+    from pusupu_bringup.orchestrator import NODES, GraphRun
+    path, src = finished_run
+    run = GraphRun(str(path), progress=False)
+    run.run_dir = tmp_path / "run"
+    shutil.copytree(src / "bag", run.run_dir / "bag")
+    (run.run_dir / "logs").mkdir()
+    run.exit_codes = {n: 0 for n in NODES}
+    run.wall_s = 1.0
+    return run
+
+
+def _disk_full(*args, **kwargs):
+    import errno
+    raise OSError(errno.ENOSPC, "No space left on device")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("where", ["figures", "summary", "everywhere"])
+def test_full_disk_while_results_are_written(finished_run, tmp_path, monkeypatch, where):
+    """ENOSPC at a write of the results stage (injected at the write itself: the stage
+    is the unit) ends with a summary naming it, or, when not even that can be written,
+    with the fault kept for stderr; never an OSError out of finish()."""
+    from pusupu_bringup import orchestrator
+    run = results_stage(finished_run, tmp_path)
+    real_write = orchestrator.write_summary
+    calls = []
+
+    def write_summary(run_dir, summary, *a, **kw):
+        calls.append(summary)
+        if where == "everywhere" or (where == "summary" and len(calls) == 1):
+            _disk_full()
+        return real_write(run_dir, summary, *a, **kw)
+
+    monkeypatch.setattr(orchestrator, "write_summary", write_summary)
+    if where in ("figures", "everywhere"):
+        monkeypatch.setattr(orchestrator, "write_robot_figures", _disk_full)
+    summary = run.finish()
+    assert "disk is full" in run.fault["message"] and "No space left" in run.fault["message"]
+    if where == "everywhere":
+        assert summary is None and not (run.run_dir / "summary.json").exists()
+        assert "summary.json not written either" in run.fault["message"]
+    else:
+        on_disk = json.loads((run.run_dir / "summary.json").read_text())
+        assert on_disk["fault"] == summary["fault"] and "disk is full" in on_disk["fault"]["message"]
+        assert on_disk["nodes"] == {n: 0 for n in on_disk["nodes"]} and "figures" not in on_disk
+
+
+@pytest.mark.slow
+def test_signal_while_results_are_written(finished_run, tmp_path, monkeypatch):
+    """SIGTERM while the figures are drawn (the nodes have stopped): a summary that says
+    so, the signal's exit code, and the handlers as they were."""
+    from pusupu_bringup import orchestrator
+    run = results_stage(finished_run, tmp_path)
+    before = signal.getsignal(signal.SIGTERM)
+
+    def figures(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(30)                       # the handler raises out of this sleep
+        raise AssertionError("SIGTERM did not stop the results stage")
+
+    monkeypatch.setattr(orchestrator, "write_robot_figures", figures)
+    summary = run.finish()
+    assert run.finish_code == 128 + signal.SIGTERM
+    on_disk = json.loads((run.run_dir / "summary.json").read_text())
+    assert on_disk["fault"]["kind"] == "signal" and "SIGTERM" in on_disk["fault"]["message"]
+    assert "after the nodes had stopped" in summary["fault"]["message"]
+    assert signal.getsignal(signal.SIGTERM) == before
+
+
+def test_who_stalled_follows_the_chain_of_topics(tmp_path):
+    """The plant waits at step k for commands: the first node along planner -> pmac/dsp
+    whose output for step k the recorder has not seen is named; with both commands
+    recorded the plant itself is (only the ROS side is stubbed: the recorder's status)."""
+    from types import SimpleNamespace
+    from pusupu_bringup.orchestrator import NODES, GraphRun
+    run = GraphRun(str(scenario(tmp_path)), progress=False)
+    me = SimpleNamespace(proc=SimpleNamespace(pid=os.getpid()))          # running, not stopped
+    run.sup = SimpleNamespace(children={n: me for n in NODES})
+    k = 150
+    cases = {
+        "planner": {ls.TOPIC_SLIDER_REFERENCE: 120, ls.TOPIC_FORCE_SETPOINT: 200,
+                    ls.TOPIC_PMAC_COMMAND: 120, ls.TOPIC_DSP_COMMAND: 120},
+        "pmac": {ls.TOPIC_SLIDER_REFERENCE: 201, ls.TOPIC_FORCE_SETPOINT: 201,
+                 ls.TOPIC_PMAC_COMMAND: k, ls.TOPIC_DSP_COMMAND: k + 1},
+        "dsp": {ls.TOPIC_SLIDER_REFERENCE: 201, ls.TOPIC_FORCE_SETPOINT: 201,
+                ls.TOPIC_PMAC_COMMAND: k + 1, ls.TOPIC_DSP_COMMAND: k},
+        "plant": {ls.TOPIC_SLIDER_REFERENCE: 201, ls.TOPIC_FORCE_SETPOINT: 201,
+                  ls.TOPIC_PMAC_COMMAND: k + 1, ls.TOPIC_DSP_COMMAND: k + 1},
+    }
+    for expected, counts in cases.items():
+        w = run.watch
+
+        def status(timeout_sec, counts=counts, w=w):     # the recorder's next counts status
+            w.recorded_live, w.recorder_statuses = dict(counts), w.recorder_statuses + 1
+
+        run.ros = SimpleNamespace(executor=SimpleNamespace(spin_once=status))
+        node, why = run._who_stalled(k * run.dt_ns)
+        assert node == expected, (expected, why)
+        assert expected in why and str(k) in why
