@@ -179,6 +179,8 @@ def test_graph_equals_in_process_and_counts_match(tmp_path, ros_env):
         assert c["published"] == c["recorded"], (topic, c)
         if topic in (ls.TOPIC_PMAC_STATE, ls.TOPIC_DSP_STATE):
             assert c["recorded"] == len(state_steps), (topic, c)
+        elif topic == ls.TOPIC_CLOCK:       # every clock_every_n_steps-th step (10) and the last one
+            assert c["recorded"] == len(set(range(0, TINY_STEPS, 10)) | {TINY_STEPS - 1}), (topic, c)
         elif topic != ls.TOPIC_DIAGNOSTICS:
             assert c["recorded"] == TINY_STEPS, (topic, c)
     states = bag.read_bag(out / "bag", [ls.TOPIC_PMAC_STATE, ls.TOPIC_DSP_STATE])
@@ -186,8 +188,13 @@ def test_graph_equals_in_process_and_counts_match(tmp_path, ros_env):
         assert [m.step for _, m in states[topic]] == state_steps, topic
     # recorded counted independently by mcap's summary (the recorder's statuses included there)
     ind = independent_counts(out / "bag")
-    for topic in ls.GRAPH:
+    for topic in ls.BLOCK_TOPICS:
         assert ind[topic] == s["topics"][topic]["recorded"]
+    # the record topic is not in the bag: it only carries the others
+    assert ls.TOPIC_RECORD not in ind
+    # lockstep: the same timing keys as real time, nothing late (the plant waits)
+    assert set(ls.TIMING_KEYS) <= set(s["timing"]) and s["timing"]["mode"] == "lockstep"
+    assert s["timing"]["ticks"] == TINY_STEPS and s["timing"]["late_ticks"] == 0
     assert ind[ls.TOPIC_DIAGNOSTICS] >= s["topics"][ls.TOPIC_DIAGNOSTICS]["recorded"] >= 8
     meta = bag.read_metadata(out / "bag")
     assert meta["relative_file_paths"] == ["bag_0.mcap"]
@@ -359,7 +366,7 @@ def test_cdr_templates_give_rclpy_bytes_and_read_them_back():
     """The nodes publish lockstep topics as bytes patched into a serialized template and
     read their inputs in place (lockstep.CdrTemplate): what rclpy deserializes from those
     bytes must be the numbers put in, bit for bit, and a message of another layout must
-    be refused by the fast reader (so the node deserializes it the ordinary way)."""
+    be refused by the fast reader (decode gives None; the nodes then raise LayoutError)."""
     import random
     from rclpy.serialization import deserialize_message, serialize_message
     rnd = random.Random(7)
@@ -401,6 +408,83 @@ def test_cdr_templates_give_rclpy_bytes_and_read_them_back():
         if hasattr(other, "header"):
             other.header.frame_id = "another_frame"
             assert tpl.decode(serialize_message(other)) is None, topic
+
+
+def test_every_subscriber_fast_path_accepts_its_publishers_bytes():
+    """The graph contract (lockstep.TOPICS): for every topic with a fast layout, the bytes
+    its publisher's template produces are what rclpy serializes, and every reader's
+    template (the same table row) reads them back by field name; a message of another
+    layout is refused loudly (LayoutError), never decoded by a silent slow path."""
+    import random
+    from rclpy.serialization import deserialize_message, serialize_message
+    rnd = random.Random(11)
+    checked = 0
+    for t in ls.TOPICS:
+        if not t.fields:
+            continue
+        template = ls.layout_of(t.name, controller="imc")
+        writer, reader = ls.template_of(t.name, controller="imc"), ls.template_of(t.name, controller="imc")
+        values = []
+        for f in writer.fields:
+            cur = template
+            for part in f.split("."):
+                cur = getattr(cur, part)
+            if isinstance(cur, bool):
+                values.append(True)
+            elif isinstance(cur, int):
+                values.append(rnd.randrange(0, 3) if f in ("mode", "method") else rnd.randrange(0, 10**6))
+            elif isinstance(cur, float):
+                values.append(rnd.uniform(-1e3, 1e3))
+            else:
+                values.append([rnd.uniform(-1e3, 1e3) for _ in range(len(cur))])
+        data = writer.encode(*values)
+        msg = deserialize_message(data, type(template))
+        got = ls.decode_strict(reader, t.name, data)
+        # rclpy's own serialization of what it read is accepted by the fast path too
+        assert ls.decode_strict(reader, t.name, bytes(serialize_message(msg))) == got, t.name
+        for f, v in zip(writer.fields, values):
+            named = getattr(got, f.replace(".", "_"))
+            assert (list(named) if isinstance(v, list) else named) == v, (t.name, f)
+        checked += 1
+        if hasattr(template, "header"):                    # a layout change fails loudly
+            template.header.frame_id = template.header.frame_id + "_changed"
+            with pytest.raises(ls.LayoutError, match=t.name):
+                ls.decode_strict(reader, t.name, bytes(serialize_message(template)))
+    assert checked == 10
+    # every in-loop subscriber is a node of the graph and every fast-path reader reads a
+    # topic of the table (the controllers' inputs, the plant's commands)
+    from pusupu_force_ctrl.dsp_node import DspNode
+    from pusupu_position_ctrl.pmac_node import PmacNode
+    for cls in (PmacNode, DspNode):
+        for topic in (cls.measurement_topic, cls.setpoint_topic):
+            assert cls.__module__.split(".")[-1].split("_")[0] in ls.TOPIC[topic].subscribers, topic
+
+
+def test_record_block_codec_is_rclpy_serialization():
+    """The record blocks (what the recorder gets instead of one delivery per message): the
+    hand encoder gives rclpy's bytes, the decoder gives every message back byte for byte."""
+    from pusupu_msgs.msg import RecordBlock
+    from rclpy.serialization import deserialize_message, serialize_message
+    msgs = [(ls.TOPIC_JOINT_STATES, 5_000_000, bytes(range(7))), (ls.TOPIC_CLOCK, 5_000_000, b"\x01" * 12),
+            (ls.TOPIC_JOINT_STATES, 6_000_000, b"xyz"), (ls.TOPIC_PLATFORM_POSE, 7_000_000, b"")]
+    topics = [ls.TOPIC_JOINT_STATES, ls.TOPIC_CLOCK, ls.TOPIC_PLATFORM_POSE]
+    index = [topics.index(t) for t, _, _ in msgs]
+    for node in ("plant", "pmac", "dsp", "planner", "p", "pm"):       # every alignment of what follows
+        for n in range(len(msgs) + 1):
+            data = ls.encode_record_block(node, topics, index[:n], [m[1] for m in msgs[:n]],
+                                          [len(m[2]) for m in msgs[:n]], b"".join(m[2] for m in msgs[:n]))
+            ref = RecordBlock(node=node, topics=topics, topic_index=index[:n], log_time_ns=[m[1] for m in msgs[:n]],
+                              size=[len(m[2]) for m in msgs[:n]], data=list(b"".join(m[2] for m in msgs[:n])))
+            theirs = bytes(serialize_message(ref))
+            assert len(data) == len(theirs), (node, n)       # same layout (padding bytes aside)
+            assert deserialize_message(data, RecordBlock) == ref
+            assert ls.decode_record_block(data) == (node, msgs[:n])
+            assert ls.decode_record_block(theirs) == (node, msgs[:n])
+
+
+def test_readme_topic_table_is_the_contract():
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    assert ls.topic_table_markdown() in readme
 
 
 def test_fast_mcap_writer_writes_the_bytes_of_mcap_writer():

@@ -9,6 +9,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ForceDistribution.msg"
   "msg/AxisCommand.msg"
   "msg/ControllerState.msg"
+  "msg/RecordBlock.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -70,7 +70,7 @@ MODULES = {"recorder": "pusupu_bringup.recorder_node", "planner": "pusupu_dynami
            "plant": "pusupu_plant_sim.plant_node"}
 MODEL_NODES = ("planner", "pmac", "dsp", "plant")
 GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_timeout_s", "command_timeout_s",
-              "stall_margin_s", "drain_timeout_s", "lookahead_steps", "state_every_n_steps"}
+              "stall_margin_s", "drain_timeout_s", "lookahead_steps", "state_every_n_steps", "realtime_priority"}
 
 
 def graph_defaults() -> dict:
@@ -213,7 +213,8 @@ class GraphRun:
         rate = float(sc.control_rate_hz)
         p = {
             "recorder": {"bag_path": str(self.run_dir / "bag"),
-                         "topics": [f"{t}:{ty}" for t, ty in ls.TOPIC_TYPES.items()]},
+                         "topics": [f"{t}:{ls.TOPIC_TYPES[t]}" for t in ls.DIRECT_TOPICS],
+                         "block_topics": [f"{t}:{ls.TOPIC_TYPES[t]}" for t in ls.BLOCK_TOPICS]},
             "planner": {"scenario_file": src, "control_rate_hz": rate, "duration_s": float(sc.duration_s),
                         "lookahead_steps": int(cfg["lookahead_steps"])},
             "pmac": {"controller": self.position_controller, "control_rate_hz": rate,
@@ -225,6 +226,9 @@ class GraphRun:
                       "load_cell_noise_std_N": -1.0 if self.noise is None else float(self.noise),
                       "realtime": self.realtime},
         }
+        if self.realtime and int(cfg["realtime_priority"]) > 0:      # the critical chain: SCHED_FIFO
+            for node in ("plant", "pmac", "dsp"):
+                p[node]["realtime_priority"] = int(cfg["realtime_priority"])
         for node, values in self.overrides.items():
             p[node].update(values)
         return p
@@ -268,7 +272,9 @@ class GraphRun:
             sup.transition_all("configure", list(MODEL_NODES), tt)
             self._check_errors()
             from pusupu_common import lockstep as ls
-            self._wait_connected(ls.GRAPH)
+            self._wait_connected(ls.GRAPH, settle=False)
+            for name in ls.RECORD_PUBLISHERS:        # the record topic: four publishers, one reader
+                self._wait_connected({ls.TOPIC_RECORD: (name, ("recorder",))}, settle=name == ls.RECORD_PUBLISHERS[-1])
             sup.transition_all("activate", ["pmac", "dsp", "planner"], tt)
             self.t_start = time.monotonic()
             cpu0 = self._cpu()
@@ -353,9 +359,9 @@ class GraphRun:
             values = {kv.key: kv.value for kv in st.values}
             w.seen.append((stamp, node, st.message))
             if node == "recorder":
-                if st.name.endswith(": counts"):
-                    w.recorded_live = {k[len("recorded "):]: int(v) for k, v in values.items()
-                                       if k.startswith("recorded ")}
+                if st.name.endswith(": " + ls.STATUS_COUNTS_NAME):
+                    w.recorded_live = {k[len(ls.RECORDED_PREFIX):]: int(v) for k, v in values.items()
+                                       if k.startswith(ls.RECORDED_PREFIX)}
                 continue
             counts = ls.counts_of(st)
             if counts:
@@ -363,11 +369,11 @@ class GraphRun:
                 w.final[node] = values
             if st.level == DiagnosticStatus.ERROR:
                 w.errors.append((node, st.message, stamp))
-            if node == "plant" and "step" in values:
-                ns = int(values["step"]) * self.dt_ns
+            if node == "plant" and ls.KEY_STEP in values:
+                ns = int(values[ls.KEY_STEP]) * self.dt_ns
                 if ns > w.clock_ns:
                     w.clock_ns, w.clock_wall = ns, time.monotonic()
-            if node == "plant" and st.message == "run complete" and not w.done:
+            if node == "plant" and st.message == ls.STATUS_RUN_COMPLETE and not w.done:
                 w.done, w.done_wall = True, time.monotonic()
 
     def _check_errors(self) -> None:
@@ -510,14 +516,12 @@ class GraphRun:
                                            "key-values); recorded: messages in the bag (for /diagnostics, the "
                                            "statuses of planner, pmac, dsp and plant)")
         mismatch = [t for t, c in summary["topics"].items() if c["published"] != c["recorded"]]
-        if self.realtime:
-            f = self.watch.final.get("plant", {})
-            summary["realtime"] = {"deadline_misses": _num(f.get("deadline_misses")),
-                                   "jitter_median_us": _num(f.get("jitter_median_us")),
-                                   "jitter_p99_us": _num(f.get("jitter_p99_us")),
-                                   "ticks": _num(f.get("step")),
-                                   "steps_with_pmac_command": recorded.get(ls.TOPIC_PMAC_COMMAND, 0),
-                                   "steps_with_dsp_command": recorded.get(ls.TOPIC_DSP_COMMAND, 0)}
+        # the plant's tick timing, the same keys in lockstep and real time (pusupu_common.realtime)
+        f = self.watch.final.get("plant", {})
+        summary["timing"] = {k: _num(f.get(k)) for k in ls.TIMING_KEYS}
+        summary["timing"].update({"mode": "realtime" if self.realtime else "lockstep",
+                                  "steps_with_pmac_command": recorded.get(ls.TOPIC_PMAC_COMMAND, 0),
+                                  "steps_with_dsp_command": recorded.get(ls.TOPIC_DSP_COMMAND, 0)})
         sc = self.scenario
         noise = self.noise if self.noise is not None else sc.plant_config.load_cell.noise_std_N
         rec = sig["record"]
@@ -627,8 +631,8 @@ def signals_from_bag(contents, dt_ns: int, realtime: bool = False) -> dict:
             node = st.hardware_id.lstrip("/")
             if node != "recorder":
                 diag_model += 1
-            if node == "plant" and st.message == "configured":
-                n_sub = _num({kv.key: kv.value for kv in st.values}.get("substeps"))
+            if node == "plant" and st.message == ls.STATUS_CONFIGURED:
+                n_sub = _num({kv.key: kv.value for kv in st.values}.get(ls.KEY_SUBSTEPS))
     nan = np.full((n, 6), np.nan)
     record = RunRecord(t_s=np.arange(n) * dt_ns * 1e-9, slider_reference_m=arrays["slider_reference_m"],
                        encoder_position_m=arrays["encoder_position_m"], slider_position_m=nan,

@@ -6,6 +6,10 @@ stops it, flushes and writes the counts file; ``cleanup``, ``shutdown``, SIGINT 
 SIGTERM close the bag (summary, footer, metadata.yaml) and write the counts file.
 
 * Subscriptions take the serialized CDR bytes (``raw=True``) and write them unchanged.
+  ``block_topics`` are not subscribed: the nodes append every message they publish on
+  them to a record block (pusupu_msgs/RecordBlock on ``/pusupu/record``, reliable
+  keep-all), and the recorder writes each message of a block under its own topic, the
+  bytes as published (one delivery per block instead of one per message).
   QoS: reliable, keep-last ``qos_depth`` (default 5000 = 5 s of a 1 kHz topic), volatile.
 * Log time = the message's header stamp when its type starts with a ``std_msgs/Header``
   (read from the bytes), else the latest ``/clock`` time received. Nothing stamped
@@ -30,6 +34,7 @@ from pathlib import Path
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from pusupu_common import lockstep as ls
 from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main as node_main
 from pusupu_common.validation import InputError
@@ -43,6 +48,9 @@ _DESCRIPTIONS = {
     "bag_path": ("bag directory to create (must not exist)", {"read_only": True}),
     "topics": ("topics to record, each 'NAME:TYPE' (TYPE like sensor_msgs/msg/JointState)",
                {"read_only": True, "type": "string_array"}),
+    "block_topics": ("topics recorded from the nodes' record blocks on /pusupu/record (pusupu_msgs/RecordBlock: "
+                     "each block carries the bytes its node published), each 'NAME:TYPE'; not subscribed directly",
+                     {"read_only": True, "type": "string_array"}),
     "compression": ("MCAP chunk compression", {"read_only": True, "choices": ["zstd", "lz4", "none"]}),
     "chunk_size_bytes": ("uncompressed MCAP chunk size [bytes]", {"read_only": True, "range": (1024, 1 << 30)}),
     "flush_period_s": ("wall time after which a non-empty chunk is written [s]", {"range": (0.0, 60.0)}),
@@ -116,7 +124,9 @@ class RecorderNode(ManagedNode):
             bag_path = self.param("bag_path")
             if not bag_path:
                 raise InputError("bag_path", bag_path, "a bag directory path")
-            self._topics = parse_topics(list(self.param("topics")))
+            direct = parse_topics(list(self.param("topics")))
+            blocks = parse_topics(list(self.param("block_topics")))
+            self._topics = parse_topics([f"{t}:{tn}" for t, tn in direct + blocks])    # each topic once
             classes = {t: _msg_class(tn) for t, tn in self._topics}
             self._writer = BagWriter(bag_path, compression=self.param("compression"),
                                      chunk_size_bytes=self.param("chunk_size_bytes"),
@@ -129,11 +139,21 @@ class RecorderNode(ManagedNode):
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
         wanted = dict(self._topics)
+        block_names = {t for t, _ in blocks}
+        wanted_sub = list(direct)            # block topics come in the blocks, /clock too if it is one
         if CLOCK_TOPIC not in wanted:
-            wanted_sub = list(self._topics) + [(CLOCK_TOPIC, CLOCK_TYPE)]
+            wanted_sub.append((CLOCK_TOPIC, CLOCK_TYPE))
             classes[CLOCK_TOPIC] = _msg_class(CLOCK_TYPE)
-        else:
-            wanted_sub = list(self._topics)
+        for topic, tname in blocks:
+            self._has_header[topic] = starts_with_header(tname)
+            for d in (self.received, self.dropped_before_clock, self.ignored_inactive):
+                d[topic] = 0
+        if blocks:
+            from pusupu_msgs.msg import RecordBlock
+            self._block_names = block_names
+            self._decode_block = ls.decode_record_block
+            self._subs.append(self.create_subscription(RecordBlock, ls.TOPIC_RECORD, self._on_block, ls.RECORD_QOS,
+                                                       raw=True))
         for topic, tname in self._topics:
             self._writer.add_topic(topic, tname, self._offered(topic, depth))
         self._record = set(wanted)
@@ -221,6 +241,14 @@ class RecorderNode(ManagedNode):
             else:
                 self._writer.write(topic, data, log_time_ns)
 
+    def _on_block(self, data: bytes) -> None:
+        """A node's record block: each message as if it had been received on its topic."""
+        _, msgs = self._decode_block(data)
+        names, on_message = self._block_names, self._on_message
+        for topic, _, payload in msgs:
+            if topic in names:
+                on_message(topic, payload)
+
     def _write(self, topic: str, data: bytes, log_time_ns: int) -> None:
         if topic not in self._record:
             return
@@ -233,7 +261,8 @@ class RecorderNode(ManagedNode):
         if self._writer is not None and not self._writer.closed:
             self._writer.maybe_flush()
             self.diagnose("OK", "recording" if self._active else "not recording",
-                          {f"recorded {t}": n for t, n in self._writer.counts.items()}, name="counts")
+                          {f"{ls.RECORDED_PREFIX}{t}": n for t, n in self._writer.counts.items()},
+                          name=ls.STATUS_COUNTS_NAME)
 
     # -- counts and close
     def counts(self) -> dict:

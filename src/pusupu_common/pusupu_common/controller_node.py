@@ -10,20 +10,19 @@ measurement with NaN/Inf is refused at this boundary (ERROR on
 A subclass provides the topics and three small functions; it holds no model
 logic of its own.
 
-CPU: the inputs are taken as serialized bytes and their numbers read in place when
-they have the layout their lockstep publisher gives them (``lockstep.layout_of``;
-anything else is deserialized as usual), and the outputs are published as bytes
+CPU: the inputs are taken as serialized bytes and their numbers read in place, by
+field name, in the layout their lockstep publisher gives them (``lockstep.TOPICS``;
+any other layout is refused as a fault, never decoded by a silent slow path), and the
+outputs are published as bytes
 patched into a serialized template (``lockstep.CdrTemplate``, the same bytes rclpy
 would send): ~15 us less per message than rclpy's Python message conversion.
 """
 
 from __future__ import annotations
 
-from operator import attrgetter
 from typing import Any, Sequence
 
-from pusupu_msgs.msg import AxisCommand, ControllerState
-from rclpy.serialization import deserialize_message
+from pusupu_msgs.msg import AxisCommand, ControllerState, RecordBlock
 
 from . import lockstep as ls
 from .node_base import LifecycleState, ManagedNode, TransitionCallbackReturn
@@ -38,6 +37,11 @@ STATE_PARAMETERS = {
                             "step (10: 100 Hz at 1 kHz; 1: every step; commands are always published "
                             "every step)",
                             "range": (1, 1_000_000), "read_only": True},
+    "record_block_steps": {"default": 50, "description": "steps per record block to the recorder",
+                           "range": (1, 100_000), "read_only": True},
+    "realtime_priority": {"default": 0, "description": "SCHED_FIFO priority of every thread of the process "
+                          "(0: none; the orchestrator sets it in real-time mode; refused by the OS: a "
+                          "warning)", "range": (0, 99), "read_only": True},
 }
 
 
@@ -71,17 +75,13 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
         """Create the numerical core from the parameters; return its name."""
         raise NotImplementedError
 
-    # the numeric fields (after the stamp) each input is read by, as dotted paths: taken
-    # in place from the bytes (lockstep layout) or from the deserialized message
-    measurement_fields: Sequence[str] = ()
-    setpoint_fields: Sequence[str] = ()
-
-    def measurement_from(self, values: list):
-        """The core's measurement from the values of ``measurement_fields`` (checked)."""
+    def measurement_from(self, values):
+        """The core's measurement from the measurement topic's fields (a named tuple of
+        ``lockstep.TOPICS``' fields of that topic: ``values.position``...), checked."""
         raise NotImplementedError
 
-    def setpoint_from(self, values: list):
-        """The core's setpoint from the values of ``setpoint_fields`` (checked)."""
+    def setpoint_from(self, values):
+        """The core's setpoint from the setpoint topic's fields (named, as above), checked."""
         raise NotImplementedError
 
     def compute(self, setpoint, measurement) -> tuple[list[float], list[float], list[float], bool]:
@@ -105,22 +105,27 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
         self._state_every = int(self.param("state_every_n_steps"))
         self.pub_cmd = self.create_publisher(AxisCommand, self.command_topic, ls.DATA_QOS)
         self.pub_state = self.create_publisher(ControllerState, self.state_topic, ls.DATA_QOS)
+        self._rec = ls.RecordBuffer(self.get_name(), self.create_publisher(RecordBlock, ls.TOPIC_RECORD,
+                                                                           ls.RECORD_QOS),
+                                    self.param("record_block_steps"))
+        if self.param("realtime_priority") > 0:
+            from .realtime import set_realtime_priority
+            warning = set_realtime_priority(int(self.param("realtime_priority")))
+            if warning:
+                self.get_logger().warning(warning)
+        # inputs in the publisher's fast layout (lockstep.TOPICS), read by field name; any
+        # other layout is a LayoutError (a fault), never a silent slow path
         self._inputs = {
-            "measurement": (self.measurement_type, ls.CdrTemplate(ls.layout_of(self.measurement_topic),
-                                                                  [*ls.STAMP_FIELDS, *self.measurement_fields]),
-                            [attrgetter(f) for f in self.measurement_fields], self.measurement_from),
-            "setpoint": (self.setpoint_type, ls.CdrTemplate(ls.layout_of(self.setpoint_topic),
-                                                            [*ls.STAMP_FIELDS, *self.setpoint_fields]),
-                         [attrgetter(f) for f in self.setpoint_fields], self.setpoint_from),
+            "measurement": (self.measurement_topic, ls.template_of(self.measurement_topic), self.measurement_from),
+            "setpoint": (self.setpoint_topic, ls.template_of(self.setpoint_topic), self.setpoint_from),
         }
         self.create_subscription(self.measurement_type, self.measurement_topic,
                                  lambda d: self._on_input("measurement", d), ls.DATA_QOS, raw=True)
         self.create_subscription(self.setpoint_type, self.setpoint_topic,
                                  lambda d: self._on_input("setpoint", d), ls.DATA_QOS, raw=True)
-        self._tpl_cmd = ls.CdrTemplate(ls.layout_of(self.command_topic), [*ls.STAMP_FIELDS, "step", "command"])
-        self._tpl_state = ls.CdrTemplate(ls.layout_of(self.state_topic, controller=self.controller_name), [
-            *ls.STAMP_FIELDS, "step", "reference", "measured", "error", "output", "saturated"])
-        self.diagnose("OK", "configured", {"controller": self.controller_name})
+        self._tpl_cmd = ls.template_of(self.command_topic)
+        self._tpl_state = ls.template_of(self.state_topic, controller=self.controller_name)
+        self.diagnose("OK", ls.STATUS_CONFIGURED, {"controller": self.controller_name})
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -129,23 +134,23 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = False
+        self._rec.flush_and_wait()
         self.diagnose("ERROR" if self._fault else "OK", self._fault or "deactivated", with_counts=True)
         return super().on_deactivate(state)
+
+    def on_exit(self) -> None:
+        rec = getattr(self, "_rec", None)
+        if rec is not None and len(rec):
+            rec.flush_and_wait()
 
     # -- lockstep
     def _on_input(self, source: str, data: bytes) -> None:
         if not self._active or self._fault:
             return
         try:
-            mtype, tpl, getters, read = self._inputs[source]
-            values = tpl.decode(data)
-            if values is None:           # not the lockstep layout: the ordinary way
-                msg = deserialize_message(data, mtype)
-                step = ls.step_of(msg.header.stamp, self.dt_ns)
-                values = [g(msg) for g in getters]
-            else:
-                step = ls.step_of_ns(values[0] * 1_000_000_000 + values[1], self.dt_ns)
-                values = values[2:]
+            topic, tpl, read = self._inputs[source]
+            values = ls.decode_strict(tpl, topic, data)
+            step = ls.step_of_ns(values.header_stamp_sec * 1_000_000_000 + values.header_stamp_nanosec, self.dt_ns)
             both = self._joiner.put(source, step, read(values))
             if both is None:
                 return
@@ -155,17 +160,23 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
             self._fault = str(exc) if isinstance(exc, RoleFault) else f"input refused: {exc}"
             self.exit_code = 3
             self.get_logger().error(self._fault)
+            self._rec.flush()            # what was published up to the fault, for the bag
             self.diagnose("ERROR", self._fault)
             return
         ns = step * self.dt_ns
         self.set_sim_time_ns(ns)
         sec, nsec = divmod(ns, 1_000_000_000)
         # compute gives one value per axis, the templates' layout
-        self.pub_cmd.publish(self._tpl_cmd.encode(sec, nsec, step, command))
+        rec = self._rec
+        data = self._tpl_cmd.encode(sec, nsec, step, self.mode, command)
+        self.pub_cmd.publish(data)
+        rec.add(self.command_topic, data, ns)
         self.count(self.command_topic)
-        if step % self._state_every:     # steps run 0, 1, 2, ...: internals every n-th
-            return
-        error = [r - m for r, m in zip(reference, measured)]
-        self.pub_state.publish(self._tpl_state.encode(sec, nsec, step, reference, measured, error, command,
-                                                      bool(saturated)))
-        self.count(self.state_topic)
+        if step % self._state_every == 0:     # steps run 0, 1, 2, ...: internals every n-th
+            error = [r - m for r, m in zip(reference, measured)]
+            data = self._tpl_state.encode(sec, nsec, step, reference, measured, error, command, bool(saturated))
+            self.pub_state.publish(data)
+            rec.add(self.state_topic, data, ns)
+            self.count(self.state_topic)
+        if (step + 1) % rec.block_steps == 0:
+            rec.flush()

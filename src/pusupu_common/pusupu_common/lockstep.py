@@ -12,6 +12,8 @@ over long runs).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -35,14 +37,21 @@ TOPIC_DSP_COMMAND = f"{NAMESPACE}/dsp/command"
 TOPIC_PMAC_STATE = f"{NAMESPACE}/pmac/state"
 TOPIC_DSP_STATE = f"{NAMESPACE}/dsp/state"
 
-# Every data topic: reliable and KEEP_ALL, so a slow subscriber (the recorder)
-# slows the publisher down instead of losing samples ("nothing lost"). The
-# depth bounds the resource limits of KEEP_ALL in Fast DDS.
-DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000,
+# Every lockstep topic: reliable. The in-loop readers (pmac, dsp, plant) never fall
+# behind by construction (the plant publishes step k+1 only after both commands of step k
+# arrived, the planner streams a bounded look-ahead), so a keep-last writer history deep
+# enough for the look-ahead loses nothing for them, and, unlike KEEP_ALL, an observer
+# that reads slowly (``ros2 topic echo``, a plotting tool) cannot stall the writer: it
+# just misses samples. The recorder does not read these topics: it gets every message
+# from the record blocks (RECORD_QOS below), so "nothing lost" no longer depends on them.
+DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-# /clock as ROS 2 publishes it elsewhere is best effort; ours must not drop a
-# tick (the recorder keeps every one), so it is reliable like the data.
+# /clock as ROS 2 publishes it elsewhere is best effort; ours is reliable like the data.
 CLOCK_QOS = DATA_QOS
+# The record blocks: reliable and KEEP_ALL (the recorder must get every block; a block
+# carries many messages, so this stream is a few messages per second per node).
+RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000,
+                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 # /diagnostics: statuses are few but each one matters (a fault, the final counts), and a
 # node reports as soon as it configures, possibly before DDS has matched its writer with
@@ -51,37 +60,87 @@ CLOCK_QOS = DATA_QOS
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                              reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-# type strings of every recorded topic (name -> "pkg/msg/Type")
-TOPIC_TYPES = {
-    TOPIC_CLOCK: "rosgraph_msgs/msg/Clock",
-    TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState",
-    TOPIC_LOAD_CELL: "geometry_msgs/msg/WrenchStamped",
-    TOPIC_PLATFORM_POSE: "geometry_msgs/msg/PoseStamped",
-    TOPIC_SLIDER_REFERENCE: "sensor_msgs/msg/JointState",
-    TOPIC_FORCE_SETPOINT: "pusupu_msgs/msg/ForceDistribution",
-    TOPIC_PMAC_COMMAND: "pusupu_msgs/msg/AxisCommand",
-    TOPIC_DSP_COMMAND: "pusupu_msgs/msg/AxisCommand",
-    TOPIC_PMAC_STATE: "pusupu_msgs/msg/ControllerState",
-    TOPIC_DSP_STATE: "pusupu_msgs/msg/ControllerState",
-    TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
-}
+TOPIC_RECORD = f"{NAMESPACE}/record"
 
+
+@dataclass(frozen=True)
+class Topic:
+    """One row of the graph contract (:data:`TOPICS`)."""
+    name: str
+    type: str                        # "pkg/msg/Type"
+    qos: str                         # "data", "record" or "diagnostics" (:data:`QOS`)
+    publisher: str                   # the node that publishes it ("every node" for /diagnostics)
+    subscribers: tuple               # the graph's nodes that read it (the orchestrator waits for them)
+    rate: str                        # for the README and docs/design.md
+    fields: tuple = ()               # the numeric fields its readers take in place (fast layout),
+                                     # after the stamp; () if no node reads it in place
+    recorded: str = "block"          # "block": in its publisher's record blocks; "direct": subscribed
+
+
+QOS = {"data": DATA_QOS, "record": RECORD_QOS, "diagnostics": DIAGNOSTICS_QOS}
+
+# The graph contract: every topic, once. The nodes take names, QoS and fast layouts from
+# here; the orchestrator waits for these pairs and tells the recorder what to record; the
+# README's and docs/design.md's topic tables are this table (test/test_docs.py, test_graph_run.py).
+TOPICS = (
+    Topic(TOPIC_CLOCK, "rosgraph_msgs/msg/Clock", "data", "plant", ("planner",),
+          "every `clock_every_n_steps`-th step: 10 (100 Hz) by default", ("clock.sec", "clock.nanosec")),
+    Topic(TOPIC_JOINT_STATES, "sensor_msgs/msg/JointState", "data", "plant", ("pmac",), "per step",
+          ("position", "velocity", "effort")),
+    Topic(TOPIC_LOAD_CELL, "geometry_msgs/msg/WrenchStamped", "data", "plant", ("dsp",), "per step",
+          ("wrench.force.z",)),
+    Topic(TOPIC_PLATFORM_POSE, "geometry_msgs/msg/PoseStamped", "data", "plant", (), "per step",
+          ("pose.position.x", "pose.position.y", "pose.position.z", "pose.orientation.x", "pose.orientation.y",
+           "pose.orientation.z", "pose.orientation.w")),
+    Topic(TOPIC_SLIDER_REFERENCE, "sensor_msgs/msg/JointState", "data", "planner", ("pmac",),
+          "per step, 50-100 steps ahead", ("position", "velocity")),
+    Topic(TOPIC_FORCE_SETPOINT, "pusupu_msgs/msg/ForceDistribution", "data", "planner", ("dsp",),
+          "per step, 50-100 steps ahead",
+          ("step", "method", "branch_force", "constraint_torque", "generalized_force", "condition_number",
+           "residual")),
+    Topic(TOPIC_PMAC_COMMAND, "pusupu_msgs/msg/AxisCommand", "data", "pmac", ("plant",), "per step",
+          ("step", "mode", "command")),
+    Topic(TOPIC_DSP_COMMAND, "pusupu_msgs/msg/AxisCommand", "data", "dsp", ("plant",), "per step",
+          ("step", "mode", "command")),
+    Topic(TOPIC_PMAC_STATE, "pusupu_msgs/msg/ControllerState", "data", "pmac", (),
+          "every `state_every_n_steps`-th step: 10 (100 Hz) by default",
+          ("step", "reference", "measured", "error", "output", "saturated")),
+    Topic(TOPIC_DSP_STATE, "pusupu_msgs/msg/ControllerState", "data", "dsp", (),
+          "every `state_every_n_steps`-th step: 10 (100 Hz) by default",
+          ("step", "reference", "measured", "error", "output", "saturated")),
+    Topic(TOPIC_DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "diagnostics", "every node", ("recorder",),
+          "on events; plant every 0.25 s wall, recorder every 1 s wall", recorded="direct"),
+    Topic(TOPIC_RECORD, "pusupu_msgs/msg/RecordBlock", "record", "plant, planner, pmac, dsp", ("recorder",),
+          "one block per `record_block_steps` steps (50) per node, and at the end", recorded="no"),
+)
+TOPIC = {t.name: t for t in TOPICS}
+
+# type strings of every recorded topic (name -> "pkg/msg/Type"), in the table's order
+TOPIC_TYPES = {t.name: t.type for t in TOPICS if t.recorded != "no"}
+# the topics the recorder gets from the record blocks / subscribes to directly
+BLOCK_TOPICS = [t.name for t in TOPICS if t.recorded == "block"]
+DIRECT_TOPICS = [t.name for t in TOPICS if t.recorded == "direct"]
 
 # The graph's expected wiring: topic -> (publishing node, subscribing nodes). The
 # orchestrator waits until every one of these pairs is in the graph before the plant
-# starts, and the README's topic table is this dict.
-GRAPH = {
-    TOPIC_CLOCK: ("plant", ("planner", "recorder")),
-    TOPIC_JOINT_STATES: ("plant", ("pmac", "recorder")),
-    TOPIC_LOAD_CELL: ("plant", ("dsp", "recorder")),
-    TOPIC_PLATFORM_POSE: ("plant", ("recorder",)),
-    TOPIC_SLIDER_REFERENCE: ("planner", ("pmac", "recorder")),
-    TOPIC_FORCE_SETPOINT: ("planner", ("dsp", "recorder")),
-    TOPIC_PMAC_COMMAND: ("pmac", ("plant", "recorder")),
-    TOPIC_DSP_COMMAND: ("dsp", ("plant", "recorder")),
-    TOPIC_PMAC_STATE: ("pmac", ("recorder",)),
-    TOPIC_DSP_STATE: ("dsp", ("recorder",)),
-}
+# starts. The record topic has four publishers; it is listed once per publisher there.
+GRAPH = {t.name: (t.publisher, t.subscribers) for t in TOPICS
+         if t.subscribers and t.name not in (TOPIC_DIAGNOSTICS, TOPIC_RECORD)}
+RECORD_PUBLISHERS = ("plant", "planner", "pmac", "dsp")
+
+# /diagnostics: the statuses and keys the orchestrator and the analysis read (one
+# definition for the nodes that write them and the code that reads them)
+STATUS_CONFIGURED = "configured"
+STATUS_RUN_COMPLETE = "run complete"
+STATUS_COUNTS_NAME = "counts"          # the recorder's counts status: name "recorder: counts"
+KEY_STEP = "step"
+KEY_T_S = "t_s"
+KEY_SUBSTEPS = "substeps"
+RECORDED_PREFIX = "recorded "
+# the plant's timing keys (lockstep and real time alike; docs/design.md §3.4)
+TIMING_KEYS = ("ticks", "late_ticks", "late_pmac", "late_dsp", "max_consecutive_late", "lateness_median_us",
+               "lateness_p99_us", "lateness_max_us", "lag_s", "lag_max_s")
+
 
 # Parameters every lockstep node declares the same way (merged into each node's spec).
 CONTROL_RATE_PARAMETER = {
@@ -184,6 +243,7 @@ class StepJoiner:
 # way.
 
 import random as _random
+from collections import namedtuple as _namedtuple
 import struct as _struct
 
 _PRIMITIVES = {"boolean": "?", "octet": "B", "uint8": "B", "int8": "b", "char": "B", "int16": "h",
@@ -286,6 +346,8 @@ class CdrTemplate:
         if missing:
             raise InputError("CDR template fields", missing, "numeric fields of " + self._type.__name__)
         self.fields = list(fields)
+        # decode gives a named tuple: values.position, values.wrench_force_z, ...
+        self._named = _namedtuple(f"{self._type.__name__}Values", [f.replace(".", "_") for f in fields])
         self._counts = [numbers[f][2] for f in fields]
         self._structs = [(_struct.Struct("<" + (c * n if n else c)), off) for off, c, n in (numbers[f] for f in fields)]
         self._fixed = [(a, b, self._template[a:b]) for a, b in fixed]
@@ -327,16 +389,17 @@ class CdrTemplate:
                 st.pack_into(buf, off, v)
         return bytes(buf)
 
-    def decode(self, data: bytes) -> list | None:
-        """The numbers of a serialized message (tuples for arrays), or None when its
+    def decode(self, data: bytes):
+        """The numbers of a serialized message (a named tuple of the fields, dots as
+        underscores; tuples for arrays), or None when its
         layout (length, strings, sequence lengths) is not the template's."""
         if len(data) != self._length:
             return None
         for a, b, ref in self._fixed:
             if data[a:b] != ref:
                 return None
-        return [st.unpack_from(data, off) if n else st.unpack_from(data, off)[0]
-                for (st, off), n in zip(self._structs, self._counts)]
+        return self._named._make([st.unpack_from(data, off) if n else st.unpack_from(data, off)[0]
+                                  for (st, off), n in zip(self._structs, self._counts)])
 
 
 # The layout each lockstep publisher gives its topic (strings and array lengths), used by
@@ -373,3 +436,166 @@ def layout_of(topic: str, **kw):
         return AxisCommand(mode=mode, axis_names=list(names), command=z)
     return ControllerState(controller=kw["controller"], axis_names=list(names), reference=z, measured=z,
                            error=z, output=z)
+
+
+def template_of(topic: str, **kw) -> CdrTemplate:
+    """The fast layout of ``topic`` (:data:`TOPICS`): its stamp fields, then its
+    ``fields``; the publisher encodes with it and every in-loop subscriber decodes."""
+    stamp = () if topic == TOPIC_CLOCK else STAMP_FIELDS
+    return CdrTemplate(layout_of(topic, **kw), [*stamp, *TOPIC[topic].fields])
+
+
+class LayoutError(InputError):
+    """A lockstep message whose bytes are not its topic's fast layout: the publisher and
+    the subscriber disagree on the contract. Refused loudly (a fault), never decoded by a
+    slower fallback that would hide the drift."""
+
+
+def decode_strict(tpl: CdrTemplate, topic: str, data: bytes):
+    """``tpl.decode(data)``, or :class:`LayoutError` naming the topic."""
+    v = tpl.decode(data)
+    if v is None:
+        raise LayoutError(f"message on {topic}", f"{len(data)} bytes",
+                          f"the fast layout of lockstep.TOPICS ({tpl._length} bytes, the template's strings "
+                          "and array lengths)")
+    return v
+
+
+# --------------------------------------------------------------------------- record blocks
+#
+# Every message a node publishes on a lockstep topic is also appended, as the same bytes,
+# to its record block; the block goes to the recorder on TOPIC_RECORD every
+# ``record_block_steps`` steps and whenever the node stops (deactivate, fault, exit).
+# pusupu_msgs/RecordBlock in XCDR1, encoded and decoded here by hand (one struct call per
+# array); test_graph_run checks both against rclpy's serialization.
+
+_U32 = _struct.Struct("<I")
+
+
+def _cdr_array(out: bytearray, code: str, values) -> None:
+    """A sequence of primitives; positions are relative to the end of the encapsulation."""
+    out += bytes((-(len(out) - 4)) % 4)
+    out += _U32.pack(len(values))
+    size = _struct.calcsize(code)
+    out += bytes((-(len(out) - 4)) % size)      # aligned even when empty, as Fast CDR does
+    out += _struct.pack(f"<{len(values)}{code}", *values)
+
+
+def encode_record_block(node: str, topics: list[str], index: list[int], log_time_ns: list[int],
+                        sizes: list[int], data: bytes) -> bytes:
+    out = bytearray(b"\x00\x01\x00\x00")
+    b = node.encode()
+    out += _U32.pack(len(b) + 1) + b + b"\x00"
+    out += bytes((-(len(out) - 4)) % 4)
+    out += _U32.pack(len(topics))
+    for t in topics:
+        out += bytes((-(len(out) - 4)) % 4)
+        b = t.encode()
+        out += _U32.pack(len(b) + 1) + b + b"\x00"
+    _cdr_array(out, "H", index)
+    _cdr_array(out, "q", log_time_ns)
+    _cdr_array(out, "I", sizes)
+    out += bytes((-(len(out) - 4)) % 4)
+    out += _U32.pack(len(data)) + data
+    return bytes(out)
+
+
+def decode_record_block(data) -> tuple[str, list[tuple[str, int, bytes]]]:
+    """(node, [(topic, log_time_ns, serialized bytes), ...]) of a RecordBlock's bytes."""
+    mv = memoryview(data)
+    if bytes(mv[:2]) != b"\x00\x01":
+        raise InputError("RecordBlock encapsulation", bytes(mv[:4]), "little-endian CDR")
+    pos = 4
+
+    def string():
+        nonlocal pos
+        pos += (-(pos - 4)) % 4
+        n = _U32.unpack_from(mv, pos)[0]
+        s = bytes(mv[pos + 4:pos + 3 + n]).decode()
+        pos += 4 + n
+        return s
+
+    def array(code):
+        nonlocal pos
+        pos += (-(pos - 4)) % 4
+        n = _U32.unpack_from(mv, pos)[0]
+        pos += 4
+        size = _struct.calcsize(code)
+        pos += (-(pos - 4)) % size
+        v = _struct.unpack_from(f"<{n}{code}", mv, pos)
+        pos += n * size
+        return v
+
+    node = string()
+    pos += (-(pos - 4)) % 4
+    n_topics = _U32.unpack_from(mv, pos)[0]
+    pos += 4
+    topics = [string() for _ in range(n_topics)]
+    index, times, sizes = array("H"), array("q"), array("I")
+    pos += (-(pos - 4)) % 4
+    n = _U32.unpack_from(mv, pos)[0]
+    pos += 4
+    if not (len(index) == len(times) == len(sizes)) or sum(sizes) != n or pos + n > len(mv):
+        raise InputError("RecordBlock", f"{len(index)} messages, {n} bytes", "consistent sizes")
+    out, off = [], pos
+    for i, t, s in zip(index, times, sizes):
+        out.append((topics[i], t, bytes(mv[off:off + s])))
+        off += s
+    return node, out
+
+
+class RecordBuffer:
+    """A node's record block being filled: :meth:`add` each published message (its bytes
+    and sim time), :meth:`flush` publishes the block (if not empty) and starts a new one."""
+
+    def __init__(self, node: str, publisher, block_steps: int):
+        self.node, self._pub, self.block_steps = node, publisher, int(block_steps)
+        self._topics: list[str] = []
+        self._topic_idx: dict[str, int] = {}
+        self._clear()
+        self.blocks = 0
+
+    def _clear(self):
+        self._index, self._times, self._sizes, self._data = [], [], [], bytearray()
+
+    def add(self, topic: str, data: bytes, log_time_ns: int) -> None:
+        i = self._topic_idx.get(topic)
+        if i is None:
+            i = self._topic_idx[topic] = len(self._topics)
+            self._topics.append(topic)
+        self._index.append(i)
+        self._times.append(log_time_ns)
+        self._sizes.append(len(data))
+        self._data += data
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    def flush(self) -> None:
+        if not self._index:
+            return
+        self._pub.publish(encode_record_block(self.node, self._topics, self._index, self._times, self._sizes,
+                                              bytes(self._data)))
+        self.blocks += 1
+        self._clear()
+
+    def flush_and_wait(self, timeout_s: float = 2.0) -> None:
+        """Flush, then wait (bounded) until the recorder acknowledged it (a node that
+        stops right after must not take its last block down with its writer)."""
+        self.flush()
+        try:
+            self._pub.wait_for_all_acked(timeout_sec=timeout_s)
+        except Exception:  # noqa: BLE001 - a context that is going down
+            pass
+
+
+def topic_table_markdown() -> str:
+    """The README's topic table, from :data:`TOPICS`."""
+    qos_text = {"data": "reliable, keep-last 1000, volatile", "record": "reliable, keep-all (depth 1000), volatile",
+                "diagnostics": "reliable, keep-last 100, transient-local"}
+    rows = ["| topic | type | publisher | subscribers | rate | QoS | recorded |", "|---|---|---|---|---|---|---|"]
+    for t in TOPICS:
+        rec = {"block": "from its publisher's record blocks", "direct": "subscribed", "no": "no (carries the others)"}
+        rows.append(f"| `{t.name}` | {t.type} | {t.publisher} | {', '.join(t.subscribers) or '(observers)'} | "
+                    f"{t.rate} | {qos_text[t.qos]} | {rec[t.recorded]} |")
+    return "\n".join(rows)

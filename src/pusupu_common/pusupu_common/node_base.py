@@ -24,7 +24,8 @@
 
 :func:`main` runs a node class with rclpy's EventsExecutor (``executor="single"``: the
 SingleThreadedExecutor; see :func:`make_executor`) and shuts down cleanly on
-SIGINT/SIGTERM.
+SIGINT/SIGTERM: the exit hook runs while the context is still up, so a node can still
+publish (its last record block) on the way out.
 
 Spec format (defaults come from the package's shipped YAML, not from code)::
 
@@ -255,6 +256,16 @@ class ManagedNode(LifecycleNode):
         """A counter of the node's message callbacks (for ``spin_batch_s``)."""
         return 0
 
+    # -- a node's own loop
+    def loop_pending(self) -> bool:
+        """True when the node wants :func:`main` to call :meth:`run_loop` (the plant's
+        real-time servo loop); checked between executor calls."""
+        return False
+
+    def run_loop(self, spin_once, running) -> None:
+        """Hook: a loop of the node's own that serves the executor with ``spin_once(timeout)``
+        while it waits and returns when ``running()`` turns False (a stop signal)."""
+
     # -- sim time
     clock_from_steps = False
 
@@ -373,7 +384,18 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
     """Run one node until SIGINT/SIGTERM (rclpy's handlers shut the context down, the
     executor returns), then call its exit hook, destroy it and shut rclpy down.
     Returns the node's ``exit_code`` (0 unless the node set it)."""
-    rclpy.init(args=list(sys.argv if args is None else args))
+    # SIGINT/SIGTERM set a flag that the loop checks (at least every 0.1 s), instead of
+    # rclpy's handlers, which shut the context down at once: the node must still publish
+    # on exit (its last record block for the bag) before the context goes.
+    import signal as _signal
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+
+    def on_signal(signum, frame):
+        stop.append(signum)
+    for sig in (_signal.SIGINT, _signal.SIGTERM):
+        _signal.signal(sig, on_signal)
     node = None
     try:
         node = node_factory(**node_kwargs)
@@ -384,7 +406,10 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
             # spin_once in a loop, not spin(): with rclpy 7.1.6's EventsExecutor, spin()
             # dispatched nothing and ignored SIGINT (measured here); spin_once works for
             # both executors and returns at least every 0.1 s to check the context.
-            ok, spin_once = rclpy.get_default_context().ok, ex.spin_once   # one event per call
+            ctx_ok, spin_once = rclpy.get_default_context().ok, ex.spin_once   # one event per call
+
+            def ok():
+                return not stop and ctx_ok()
             batch_s = float(node.spin_batch_s)
             if batch_s > 0:
                 import time
@@ -398,7 +423,10 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
                         if progress() == n:
                             break
             while ok():
-                spin_once(0.1)
+                if node.loop_pending():
+                    node.run_loop(spin_once, ok)
+                else:
+                    spin_once(0.1)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:

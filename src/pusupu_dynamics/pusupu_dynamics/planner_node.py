@@ -27,7 +27,7 @@ from pusupu_common.config import read_yaml
 from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
 from pusupu_common.timebase import control_period_ns
 from pusupu_common.validation import InputError
-from pusupu_msgs.msg import ForceDistribution
+from pusupu_msgs.msg import ForceDistribution, RecordBlock
 
 from .planner import plan_setpoints
 from .scenario_spec import geometry_from_spec, trajectory_from_spec
@@ -42,6 +42,8 @@ PARAMETERS = {
                    "range": (0.0, 1.0e6), "read_only": True},
     "lookahead_steps": {"default": 50, "description": "setpoints published ahead of /clock",
                         "range": (1, 100000)},
+    "record_block_steps": {"default": 50, "description": "steps per record block to the recorder",
+                           "range": (1, 100_000), "read_only": True},
 }
 
 
@@ -80,14 +82,13 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
         self.pub_ref = self.create_publisher(JointState, ls.TOPIC_SLIDER_REFERENCE, ls.DATA_QOS)
         self.pub_force = self.create_publisher(ForceDistribution, ls.TOPIC_FORCE_SETPOINT, ls.DATA_QOS)
         # /clock as bytes: only its stamp is used (lockstep.CdrTemplate reads it in place)
-        self._tpl_clock = ls.CdrTemplate(ClockMsg(), ["clock.sec", "clock.nanosec"])
+        self._tpl_clock = ls.template_of(ls.TOPIC_CLOCK)
         self.create_subscription(ClockMsg, ls.TOPIC_CLOCK, self._on_clock, ls.CLOCK_QOS, raw=True)
         # serialized once, numbers patched per step (lockstep.CdrTemplate: the same bytes)
-        self._tpl_ref = ls.CdrTemplate(ls.layout_of(ls.TOPIC_SLIDER_REFERENCE),
-                                       [*ls.STAMP_FIELDS, "position", "velocity"])
-        self._tpl_force = ls.CdrTemplate(ls.layout_of(ls.TOPIC_FORCE_SETPOINT), [
-            *ls.STAMP_FIELDS, "step", "method", "branch_force", "constraint_torque", "generalized_force",
-            "condition_number", "residual"])
+        self._tpl_ref = ls.template_of(ls.TOPIC_SLIDER_REFERENCE)
+        self._tpl_force = ls.template_of(ls.TOPIC_FORCE_SETPOINT)
+        self._rec = ls.RecordBuffer("planner", self.create_publisher(RecordBlock, ls.TOPIC_RECORD, ls.RECORD_QOS),
+                                    self.param("record_block_steps"))
         self.diagnose("OK", "planned", {"steps": self.table.n_steps, "method": self.table.method,
                                          "max_condition_number": f"{self.table.condition_number.max():.2f}"})
         return TransitionCallbackReturn.SUCCESS
@@ -99,13 +100,19 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = False
+        self._rec.flush_and_wait()
         self.diagnose("OK", "deactivated", with_counts=True)
         return super().on_deactivate(state)
 
+    def on_exit(self) -> None:
+        rec = getattr(self, "_rec", None)
+        if rec is not None and len(rec):
+            rec.flush_and_wait()
+
     def _on_clock(self, data: bytes) -> None:
         self._clocks += 1
-        sec, nsec = self._tpl_clock.decode(data)     # Clock is fixed-size: always the template's layout
-        ns = sec * 1_000_000_000 + nsec
+        c = ls.decode_strict(self._tpl_clock, ls.TOPIC_CLOCK, data)
+        ns = c.clock_sec * 1_000_000_000 + c.clock_nanosec
         self.set_sim_time_ns(ns)
         if self._active:
             k = ls.step_of_ns(ns, self.dt_ns)
@@ -116,17 +123,24 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
         t = self.table
         end = min(last_step, t.n_steps - 1)
         method = METHOD_CODES[t.method]
+        rec = self._rec
         while self._next <= end:
             k = self._next
-            sec, nsec = divmod(k * self.dt_ns, 1_000_000_000)
-            self.pub_ref.publish(self._tpl_ref.encode(sec, nsec, t.slider_position_m[k].tolist(),
-                                                      t.slider_velocity_m_s[k].tolist()))
-            self.pub_force.publish(self._tpl_force.encode(
-                sec, nsec, k, method, t.branch_force_N[k].tolist(), float(t.constraint_torque_Nm[k]),
-                t.generalized_force[k].tolist(), float(t.condition_number[k]), float(t.residual[k])))
+            ns = k * self.dt_ns
+            sec, nsec = divmod(ns, 1_000_000_000)
+            data = self._tpl_ref.encode(sec, nsec, t.slider_position_m[k].tolist(), t.slider_velocity_m_s[k].tolist())
+            self.pub_ref.publish(data)
+            rec.add(ls.TOPIC_SLIDER_REFERENCE, data, ns)
+            data = self._tpl_force.encode(sec, nsec, k, method, t.branch_force_N[k].tolist(),
+                                          float(t.constraint_torque_Nm[k]), t.generalized_force[k].tolist(),
+                                          float(t.condition_number[k]), float(t.residual[k]))
+            self.pub_force.publish(data)
+            rec.add(ls.TOPIC_FORCE_SETPOINT, data, ns)
             self.count(ls.TOPIC_SLIDER_REFERENCE)
             self.count(ls.TOPIC_FORCE_SETPOINT)
             self._next += 1
+            if self._next % rec.block_steps == 0 or self._next == t.n_steps:
+                rec.flush()
 
 
 def run(args=None) -> int:

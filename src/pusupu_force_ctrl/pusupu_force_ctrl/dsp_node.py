@@ -50,14 +50,12 @@ class DspNode(ControllerRoleNode):
         self.role = DspRole(make_force_controller(name, dt_s), self.param("redundant"))
         return name
 
-    measurement_fields = ("wrench.force.z",)
-    setpoint_fields = ("branch_force",)
-
     def measurement_from(self, values) -> float:
-        return finite("load cell force [N]", values[0], "dsp")
+        return finite("load cell force [N]", values.wrench_force_z, "dsp")
 
     def setpoint_from(self, values) -> float:
-        return finite("branch 6 force setpoint [N]", values[0][5], "dsp")
+        return finite("branch 6 force setpoint [N]", values.branch_force[ls.AXIS_NAMES.index(ls.FORCE_AXIS_NAME)],
+                      "dsp")
 
     def compute(self, setpoint, measurement):
         torque = self.role.step(setpoint, measurement)

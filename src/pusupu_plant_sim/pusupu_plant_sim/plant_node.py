@@ -9,10 +9,15 @@ measurement of step k+1. A command that does not arrive within
 drives stopped), never a silent hold. A command with NaN/Inf or of the wrong
 size is rejected at this boundary, reported and recorded, and stops the run.
 
-Real-time mode (``realtime: true``): a wall-clock timer steps the plant every
-period with the newest commands; a period whose commands have not arrived is
-a deadline miss (the last command is held, for at most ``command_timeout_s``);
-misses and the tick jitter are reported on ``/diagnostics``.
+Real-time mode (``realtime: true``): a servo loop on absolute wall-clock tick
+times (:meth:`PlantNode.run_loop`); a command not in by its tick's deadline is
+late: the last one is held and counted, and ``max_consecutive_late`` late ticks
+in a row stop the run with a named watchdog fault. Lateness per tick against its
+own deadline and the accumulated lag are reported separately on ``/diagnostics``
+(``pusupu_common.realtime.TickTiming``; the same keys in lockstep).
+
+Every message published is also appended to the plant's record block, which goes
+to the recorder on ``/pusupu/record`` (``lockstep.RecordBuffer``).
 
 Run: ``python -m pusupu_plant_sim.plant_node --ros-args --params-file FILE``.
 """
@@ -30,11 +35,12 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from pusupu_common import lockstep as ls
+from pusupu_common.realtime import TickTiming, set_realtime_priority
 from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
 from pusupu_common.timebase import control_period_ns
 from pusupu_common.validation import InputError
 from pusupu_dynamics.kinematics import orientation_quaternion
-from pusupu_msgs.msg import AxisCommand
+from pusupu_msgs.msg import AxisCommand, RecordBlock
 
 from .scenario_spec import plant_from_scenario_file
 
@@ -53,6 +59,21 @@ PARAMETERS = {
     "branch_force_limit_N": {"default": -1.0, "description": "internal-force limit [N]; negative: plant.yaml's "
                              "value (3000 N). Beyond it the drives stop and the run ends.",
                              "range": (-1.0, 1.0e6), "read_only": True},
+    "clock_every_n_steps": {"default": 10, "description": "publish /clock every n-th step (10: 100 Hz at "
+                            "1 kHz) and at the last one; no node needs it at every step (lockstep nodes "
+                            "take sim time from the stamps they handle)", "range": (1, 1_000_000),
+                            "read_only": True},
+    "record_block_steps": {"default": 50, "description": "steps per record block to the recorder",
+                           "range": (1, 100_000), "read_only": True},
+    "max_consecutive_late": {"default": 20, "description": "real time: consecutive steps with a late command "
+                             "(the last one held) after which the run stops with a watchdog fault",
+                             "range": (1, 1_000_000), "read_only": True},
+    "deadline_fraction": {"default": 0.8, "description": "real time: the commands of tick k are due this "
+                          "fraction of a period after measurement k is published (the rest is the plant's "
+                          "integration)", "range": (0.1, 1.0), "read_only": True},
+    "realtime_priority": {"default": 0, "description": "real time: SCHED_FIFO priority of every thread of "
+                          "the process (0: none; refused by the OS: a warning, the run goes on)",
+                          "range": (0, 99), "read_only": True},
     "status_period_s": {"default": 0.25, "description": "wall period of the running status (step, sim time, "
                         "published counts) on /diagnostics [s]", "range": (0.01, 60.0), "read_only": True},
 }
@@ -95,9 +116,12 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self.pub_joint = self.create_publisher(JointState, ls.TOPIC_JOINT_STATES, ls.DATA_QOS)
         self.pub_cell = self.create_publisher(WrenchStamped, ls.TOPIC_LOAD_CELL, ls.DATA_QOS)
         self.pub_pose = self.create_publisher(PoseStamped, ls.TOPIC_PLATFORM_POSE, ls.DATA_QOS)
+        self._rec = ls.RecordBuffer("plant", self.create_publisher(RecordBlock, ls.TOPIC_RECORD, ls.RECORD_QOS),
+                                    self.param("record_block_steps"))
+        self._clock_every = int(self.param("clock_every_n_steps"))
         # commands taken as bytes, their numbers read in place when they have the layout
         # the controllers give them (else deserialized): lockstep.CdrTemplate
-        self._tpl_cmd = {role: ls.CdrTemplate(ls.layout_of(topic), [*ls.STAMP_FIELDS, "step", "mode", "command"])
+        self._tpl_cmd = {role: ls.template_of(topic)
                          for role, topic in (("pmac", ls.TOPIC_PMAC_COMMAND), ("dsp", ls.TOPIC_DSP_COMMAND))}
         self.create_subscription(AxisCommand, ls.TOPIC_PMAC_COMMAND, lambda d: self._on_command("pmac", d),
                                  ls.DATA_QOS, raw=True)
@@ -107,34 +131,45 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self.create_timer(0.05, self._watchdog, clock=wall)
         self.create_timer(float(self.param("status_period_s")), self._status, clock=wall)
         # serialized once, numbers patched per step (lockstep.CdrTemplate: the same bytes)
-        self._tpl_clock = ls.CdrTemplate(ClockMsg(), ["clock.sec", "clock.nanosec"])
-        self._tpl_joint = ls.CdrTemplate(ls.layout_of(ls.TOPIC_JOINT_STATES),
-                                         [*ls.STAMP_FIELDS, "position", "velocity", "effort"])
-        self._tpl_cell = ls.CdrTemplate(ls.layout_of(ls.TOPIC_LOAD_CELL), [*ls.STAMP_FIELDS, "wrench.force.z"])
-        self._tpl_pose = ls.CdrTemplate(ls.layout_of(ls.TOPIC_PLATFORM_POSE), [
-                                                     *ls.STAMP_FIELDS, "pose.position.x", "pose.position.y",
-                                                     "pose.position.z", "pose.orientation.x", "pose.orientation.y",
-                                                     "pose.orientation.z", "pose.orientation.w"])
+        self._tpl_clock = ls.template_of(ls.TOPIC_CLOCK)
+        self._tpl_joint = ls.template_of(ls.TOPIC_JOINT_STATES)
+        self._tpl_cell = ls.template_of(ls.TOPIC_LOAD_CELL)
+        self._tpl_pose = ls.template_of(ls.TOPIC_PLATFORM_POSE)
         self._realtime = bool(self.param("realtime"))
-        self._misses = 0
-        self._jitter_s: list[float] = []
-        self.diagnose("OK", "configured", {"substeps": self.plant.n_substeps, "n_steps": self.n_steps})
+        self._tick_start = 0.0
+        self._timing = TickTiming(self.dt_ns * 1e-9, float(self.param("deadline_fraction")))
+        self._max_late = int(self.param("max_consecutive_late"))
+        if self._realtime and self.param("realtime_priority") > 0:
+            warning = set_realtime_priority(int(self.param("realtime_priority")))
+            if warning:
+                self.get_logger().warning(warning)
+        self.diagnose("OK", ls.STATUS_CONFIGURED, {ls.KEY_SUBSTEPS: self.plant.n_substeps, "n_steps": self.n_steps})
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = True
         self._waiting_since = time.monotonic()
-        self._publish_measurement()
-        if self._realtime:
+        if self._realtime:           # the first tick is published by run_loop (node_base.main)
             self._latest: dict[str, _Command] = {}
-            self._next_tick = time.monotonic()
-            self.create_timer(self.dt_ns * 1e-9, self._realtime_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._rt_pending = True
+        else:
+            self._timing.start(self._waiting_since)
+            self._publish_measurement()
         return super().on_activate(state)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._rec.flush_and_wait()
         self._status(final=True)
         self._active = False
         return super().on_deactivate(state)
+
+    def on_exit(self) -> None:
+        self._rec_flush_on_exit()
+
+    def _rec_flush_on_exit(self) -> None:
+        rec = getattr(self, "_rec", None)
+        if rec is not None and len(rec):
+            rec.flush_and_wait()
 
     def check_parameter(self, name, value):
         if name == "load_cell_noise_std_N" and value < 0 and self.plant is not None:
@@ -154,23 +189,38 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         # the controllers' inputs first (the critical path: plant -> pmac/dsp -> plant),
         # then /clock and the pose, which only the planner and the recorder take and
         # which go out while pmac and dsp compute
-        self.pub_joint.publish(self._tpl_joint.encode(sec, nsec, m.encoder_position_m.tolist(),
-                                                      m.encoder_velocity_m_s.tolist(), m.branch_force_N.tolist()))
+        rec = self._rec
+        data = self._tpl_joint.encode(sec, nsec, m.encoder_position_m.tolist(), m.encoder_velocity_m_s.tolist(),
+                                      m.branch_force_N.tolist())
+        self.pub_joint.publish(data)
+        self._timing.published(m.step, self._tick_start if self._realtime else time.monotonic())
+        rec.add(ls.TOPIC_JOINT_STATES, data, ns)
         self.count(ls.TOPIC_JOINT_STATES)
-        self.pub_cell.publish(self._tpl_cell.encode(sec, nsec, float(m.load_cell_N)))
+        data = self._tpl_cell.encode(sec, nsec, float(m.load_cell_N))
+        self.pub_cell.publish(data)
+        rec.add(ls.TOPIC_LOAD_CELL, data, ns)
         self.count(ls.TOPIC_LOAD_CELL)
-        self.pub_clock.publish(self._tpl_clock.encode(sec, nsec))
-        self.count(ls.TOPIC_CLOCK)
+        last = m.step >= self.n_steps - 1
+        if m.step % self._clock_every == 0 or last:
+            data = self._tpl_clock.encode(sec, nsec)
+            self.pub_clock.publish(data)
+            rec.add(ls.TOPIC_CLOCK, data, ns)
+            self.count(ls.TOPIC_CLOCK)
         q = m.pose
         o = orientation_quaternion(float(q[3]), float(q[4]), float(q[5]))
-        self.pub_pose.publish(self._tpl_pose.encode(sec, nsec, float(q[0]), float(q[1]), float(q[2]), *o))
+        data = self._tpl_pose.encode(sec, nsec, float(q[0]), float(q[1]), float(q[2]), *o)
+        self.pub_pose.publish(data)
+        rec.add(ls.TOPIC_PLATFORM_POSE, data, ns)
         self.count(ls.TOPIC_PLATFORM_POSE)
         overload = self.plant.overload(m)
         if overload is not None:      # published and recorded, then the drives stop
             return self._raise_fault(overload)
-        if m.step >= self.n_steps - 1:
+        if last:
             self._done = True
-            self.diagnose("OK", "run complete", {"steps": self.n_steps}, with_counts=True)
+            rec.flush()
+            self.diagnose("OK", ls.STATUS_RUN_COMPLETE, {"steps": self.n_steps}, with_counts=True)
+        elif (m.step + 1) % rec.block_steps == 0:
+            rec.flush()
 
     def _on_command(self, role: str, data: bytes) -> None:
         if not self._active or self._fault or self._done:
@@ -182,8 +232,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         else:
             msg = _Command(v[0] * 1_000_000_000 + v[1], v[2], v[3], v[4])
         if self._realtime:
-            self._latest[role] = msg
-            return
+            return self._on_realtime_command(role, msg)
         k = self.plant.step_index
         try:
             step = ls.step_of_ns(msg.stamp_ns, self.dt_ns)
@@ -193,6 +242,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
             return self._raise_fault(f"{role} command for step {msg.step} (stamp step {step}) arrived at step {k}")
         pair = self._joiner.put(role, k, msg)
         if pair is not None:
+            self._timing.answered(k, time.monotonic())
             self._apply(pair["pmac"], pair["dsp"])
 
     def _apply(self, pmac: "_Command", dsp: "_Command") -> None:
@@ -206,14 +256,16 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         except InputError as exc:
             return self._raise_fault(f"command rejected at the plant: {exc}")
         self._waiting_since = time.monotonic()
-        self._publish_measurement()
+        if not getattr(self, "_defer_publish", False):
+            self._publish_measurement()
 
     def _raise_fault(self, reason: str) -> None:
         self._fault = reason
         self.exit_code = 3
         self.get_logger().error(reason)
+        self._rec.flush()                # what was published up to the fault, for the bag
         # A fault stops the drives where they are: nothing more is integrated.
-        self.diagnose("ERROR", reason, {"step": self.plant.step_index, "t_s": self.plant.t_s})
+        self.diagnose("ERROR", reason, {ls.KEY_STEP: self.plant.step_index, ls.KEY_T_S: self.plant.t_s})
 
     def _watchdog(self) -> None:
         if not self._active or self._fault or self._done or self._realtime:
@@ -225,33 +277,95 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
                               f"{self.plant.step_index} within {self.param('command_timeout_s')} s")
 
     # -- real time ------------------------------------------------------------------
-    def _realtime_tick(self) -> None:
-        if not self._active or self._fault or self._done:
-            return
-        now = time.monotonic()
-        self._jitter_s.append(now - self._next_tick)
-        self._next_tick += self.dt_ns * 1e-9
+    # A PMAC-like servo loop (docs/design.md §3.6): tick k starts at the absolute wall time
+    # T_k = T_0 + k dt (not an accumulating timer) with measurement k; the commands of
+    # step k are due at D_k = T_k + deadline_fraction * dt. Both in by then: step k is
+    # integrated with them. One late: the last command of that role is held and the
+    # tick counted late; max_consecutive_late late ticks in a row of one role stop the
+    # run with a watchdog fault naming the node, the step, the sim time and how late.
+    def loop_pending(self) -> bool:
+        return getattr(self, "_rt_pending", False) and self._active
+
+    def run_loop(self, spin_once, running) -> None:
+        """The real-time loop, run by node_base.main between executor calls (it spins the
+        executor itself while it waits, so commands and services are served)."""
+        self._rt_pending = False
+        dt = self.dt_ns * 1e-9
+        frac = float(self.param("deadline_fraction"))
+        timing, now = self._timing, time.monotonic
+        t0 = now()
+        timing.start(t0)
+        self._consecutive = {"pmac": 0, "dsp": 0}
+        self._tick_start = t0
+        self._publish_measurement()
+        while self._active and not self._fault and not self._done and running():
+            k = self.plant.step_index
+            deadline = self._tick_start + frac * dt
+            while not self._fresh(k) and self._active and not self._fault:
+                left = deadline - now()
+                if left <= 0:
+                    break
+                spin_once(left)
+            if not self._active or self._fault:
+                break
+            fresh = {r: self._latest.get(r) is not None and self._latest[r].step == k for r in ("pmac", "dsp")}
+            if all(fresh.values()):
+                timing.answered(k, self._answered_at)
+            else:
+                timing.late_tick()
+            for role, ok in fresh.items():
+                if ok:
+                    self._consecutive[role] = 0
+                    continue
+                self._consecutive[role] += 1
+                timing.late(role, self._consecutive[role])
+                if self._consecutive[role] >= self._max_late:
+                    held = self._latest.get(role)
+                    return self._raise_fault(
+                        f"watchdog: {self._consecutive[role]} consecutive late commands from {role} at step {k} "
+                        f"(sim time {k * dt:.6f} s): " + (f"its newest is for step {held.step}, "
+                                                          f"{(k - held.step)} steps behind" if held else
+                                                          "none received yet") + timing.late_text(role))
+            if any(self._latest.get(r) is None for r in ("pmac", "dsp")):
+                return self._raise_fault(f"watchdog: no command at all by the deadline of step {k}")
+            self._defer_publish = True       # measurement k+1 goes out at its own tick start
+            self._apply(self._latest["pmac"], self._latest["dsp"])
+            self._defer_publish = False
+            if self._fault or self._done:
+                break
+            planned = t0 + (k + 1) * dt
+            while now() < planned and self._active and not self._fault:
+                spin_once(planned - now())
+            self._tick_start = max(planned, now())
+            timing.tick(k + 1, self._tick_start - planned)
+            self._publish_measurement()
+
+    def _fresh(self, k: int) -> bool:
+        lt = self._latest
+        return all(r in lt and lt[r].step == k for r in ("pmac", "dsp"))
+
+    def _on_realtime_command(self, role: str, msg: "_Command") -> None:
+        t = time.monotonic()
+        try:
+            step = ls.step_of_ns(msg.stamp_ns, self.dt_ns)
+        except InputError as exc:
+            return self._raise_fault(f"{role} command refused: {exc}")
+        if step != msg.step:
+            return self._raise_fault(f"{role} command for step {msg.step} stamped step {step}")
         k = self.plant.step_index
-        fresh = all(r in self._latest and self._latest[r].step == k for r in ("pmac", "dsp"))
-        if not fresh:
-            self._misses += 1
-            if now - self._waiting_since > self.param("command_timeout_s"):
-                return self._raise_fault(f"command timeout in real time at step {k}")
-            if not all(r in self._latest for r in ("pmac", "dsp")):
-                return
-        else:
-            self._waiting_since = now
-        self._apply(self._latest["pmac"], self._latest["dsp"])
+        if msg.step < k:                 # too late: that tick held the previous command
+            self._timing.arrived_late(role, msg.step, t)
+            return
+        self._latest[role] = msg
+        if self._fresh(k):
+            self._answered_at = t
 
     def _status(self, final: bool = False) -> None:
         """Periodic (while active) and final (on deactivate) status with the counts."""
         if self.plant is None or not self._active:
             return
-        values = {"step": self.plant.step_index, "t_s": f"{self.plant.t_s:.6f}"}
-        if self._realtime and self._jitter_s:
-            jit = np.abs(np.array(self._jitter_s))
-            values.update({"deadline_misses": self._misses, "jitter_median_us": f"{np.median(jit) * 1e6:.1f}",
-                           "jitter_p99_us": f"{np.percentile(jit, 99) * 1e6:.1f}"})
+        values = {ls.KEY_STEP: self.plant.step_index, ls.KEY_T_S: f"{self.plant.t_s:.6f}",
+                  **self._timing.summary(time.monotonic())}
         if self._fault:
             self.diagnose("ERROR", self._fault, values, with_counts=True)
         else:

@@ -54,14 +54,11 @@ class PmacNode(ControllerRoleNode):
         self._nan_step = int(self.param("inject_nan_at_step"))
         return name
 
-    measurement_fields = ("position",)
-    setpoint_fields = ("position",)
-
     def measurement_from(self, values) -> np.ndarray:
-        return finite_array("encoder positions [m]", np.asarray(values[0][:N_AXES]), (N_AXES,), "pmac")
+        return finite_array("encoder positions [m]", np.asarray(values.position[:N_AXES]), (N_AXES,), "pmac")
 
     def setpoint_from(self, values) -> np.ndarray:
-        return finite_array("slider references [m]", np.asarray(values[0][:N_AXES]), (N_AXES,), "pmac")
+        return finite_array("slider references [m]", np.asarray(values.position[:N_AXES]), (N_AXES,), "pmac")
 
     def tamper(self, step, command):
         if step == self._nan_step:

@@ -13,3 +13,6 @@ lookahead_steps: 50         # planner's setpoints ahead of /clock
 # step cut the graph's CPU by ~15 % (bench/bench_graph.py --state-every 1 vs 10).
 # Commands are always published every step. 1 records the internals at every step.
 state_every_n_steps: 10
+# --realtime: SCHED_FIFO priority of plant, pmac and dsp (every thread of each process;
+# 0: none; refused by the OS: a warning and normal priority)
+realtime_priority: 50

@@ -1,0 +1,99 @@
+"""Tick timing of the plant's servo loop, and real-time scheduling (no ROS imports).
+
+:class:`TickTiming` keeps, per step k, the deadline of its commands (D_k = the wall
+time measurement k went out + ``deadline_fraction`` periods) and when they were in, and
+reports two things that must not be mixed (docs/design.md §3.6):
+
+* lateness: per tick, the arrival of the later of its two commands minus that tick's
+  own deadline [us] (negative: early; median, p99, max), and the late ticks (a command
+  not in by its deadline: the plant held the previous one), per role;
+* lag: how far the tick starts are behind their absolute schedule T_k = T_0 + k dt in
+  real time (a loop that cannot keep up accumulates it), or, in lockstep, wall time
+  minus sim time at the last step (negative: faster than real time).
+
+The same keys in lockstep (where nothing is ever late: the plant waits) and real time.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+
+class TickTiming:
+    def __init__(self, dt_s: float, deadline_fraction: float):
+        self.dt_s, self.frac = float(dt_s), float(deadline_fraction)
+        self.t0 = None
+        self._deadline: list[float] = []         # per step
+        self._lateness: list[float] = []          # per answered or late-arrived tick [s]
+        self.late_ticks = 0
+        self.late_by_role = {"pmac": 0, "dsp": 0}
+        self.max_consecutive = 0
+        self._last_late_s = {"pmac": None, "dsp": None}
+        self._lag_s = 0.0
+        self._lag_max_s = 0.0
+        self._realtime = False
+
+    def start(self, t0: float) -> None:
+        self.t0 = t0
+
+    def published(self, step: int, start: float) -> None:
+        """Measurement ``step`` went out; its tick started at ``start`` (monotonic [s])."""
+        if step == len(self._deadline):
+            self._deadline.append(start + self.frac * self.dt_s)
+
+    def answered(self, step: int, t: float) -> None:
+        """Both commands of ``step`` were in at ``t``."""
+        self._lateness.append(t - self._deadline[step])
+
+    def late(self, role: str, consecutive: int) -> None:
+        self.late_by_role[role] += 1
+        self.max_consecutive = max(self.max_consecutive, consecutive)
+
+    def late_tick(self) -> None:
+        self.late_ticks += 1
+
+    def arrived_late(self, role: str, step: int, t: float) -> None:
+        """A command for an earlier tick came in at ``t`` (after that tick held the last one)."""
+        late = t - self._deadline[step]
+        self._last_late_s[role] = late
+        self._lateness.append(late)
+
+    def late_text(self, role: str) -> str:
+        v = self._last_late_s[role]
+        return "" if v is None else f"; its last late command arrived {v * 1e6:.0f} us after its deadline"
+
+    def tick(self, step: int, lag_s: float) -> None:
+        """Real time: tick ``step`` started ``lag_s`` after its planned start."""
+        self._realtime = True
+        self._lag_s = lag_s
+        self._lag_max_s = max(self._lag_max_s, lag_s)
+
+    def summary(self, now: float) -> dict:
+        lat = np.asarray(self._lateness) * 1e6
+        n = len(self._deadline)
+        if self._realtime:
+            lag, lag_max = self._lag_s, self._lag_max_s
+        else:   # lockstep: wall time behind sim time at the last published step
+            lag = (now - self.t0) - max(n - 1, 0) * self.dt_s if self.t0 is not None else 0.0
+            lag_max = max(lag, 0.0)
+        r = (lambda v: f"{v:.1f}")
+        return {"ticks": n, "late_ticks": self.late_ticks, "late_pmac": self.late_by_role["pmac"],
+                "late_dsp": self.late_by_role["dsp"], "max_consecutive_late": self.max_consecutive,
+                "lateness_median_us": r(np.median(lat)) if lat.size else "nan",
+                "lateness_p99_us": r(np.percentile(lat, 99)) if lat.size else "nan",
+                "lateness_max_us": r(lat.max()) if lat.size else "nan",
+                "lag_s": f"{lag:.6f}", "lag_max_s": f"{lag_max:.6f}"}
+
+
+def set_realtime_priority(priority: int) -> str | None:
+    """SCHED_FIFO at ``priority`` for every thread of this process (the DDS threads
+    too); returns a warning instead of raising when the OS refuses."""
+    try:
+        param = os.sched_param(int(priority))
+        for tid in os.listdir("/proc/self/task"):
+            os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
+    except (OSError, AttributeError) as exc:
+        return f"SCHED_FIFO priority {priority} refused ({exc}); running at normal priority"
+    return None
