@@ -152,8 +152,9 @@ class RecorderNode(ManagedNode):
             from pusupu_msgs.msg import RecordBlock
             self._block_names = block_names
             self._decode_block = ls.decode_record_block
-            self._subs.append(self.create_subscription(RecordBlock, ls.TOPIC_RECORD, self._on_block, ls.RECORD_QOS,
-                                                       raw=True))
+            for source in ls.BLOCK_SOURCES:        # the nodes' record blocks, the planner's setpoint blocks
+                self._subs.append(self.create_subscription(RecordBlock, source, self._on_block, ls.RECORD_QOS,
+                                                           raw=True))
         for topic, tname in self._topics:
             self._writer.add_topic(topic, tname, self._offered(topic, depth))
         self._record = set(wanted)

@@ -121,8 +121,9 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
         }
         self.create_subscription(self.measurement_type, self.measurement_topic,
                                  lambda d: self._on_input("measurement", d), ls.DATA_QOS, raw=True)
-        self.create_subscription(self.setpoint_type, self.setpoint_topic,
-                                 lambda d: self._on_input("setpoint", d), ls.DATA_QOS, raw=True)
+        # the setpoints come in the planner's blocks (lockstep.TOPIC_SETPOINTS), each step's
+        # message inside, in the same bytes a per-step topic would carry
+        self.create_subscription(RecordBlock, ls.TOPIC_SETPOINTS, self._on_setpoints, ls.RECORD_QOS, raw=True)
         self._tpl_cmd = ls.template_of(self.command_topic)
         self._tpl_state = ls.template_of(self.state_topic, controller=self.controller_name)
         self.diagnose("OK", ls.STATUS_CONFIGURED, {"controller": self.controller_name})
@@ -144,6 +145,25 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
             rec.flush_and_wait()
 
     # -- lockstep
+    def _on_setpoints(self, data: bytes) -> None:
+        if not self._active or self._fault:
+            return
+        try:
+            _, msgs = ls.decode_record_block(data)
+        except InputError as exc:
+            return self._refuse(f"input refused: {exc}")
+        mine = self.setpoint_topic
+        for topic, _, payload in msgs:
+            if topic == mine:
+                self._on_input("setpoint", payload)
+
+    def _refuse(self, reason: str) -> None:
+        self._fault = reason
+        self.exit_code = 3
+        self.get_logger().error(reason)
+        self._rec.flush()
+        self.diagnose("ERROR", reason)
+
     def _on_input(self, source: str, data: bytes) -> None:
         if not self._active or self._fault:
             return

@@ -61,6 +61,7 @@ DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                              reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 TOPIC_RECORD = f"{NAMESPACE}/record"
+TOPIC_SETPOINTS = f"{NAMESPACE}/setpoints"
 
 
 @dataclass(frozen=True)
@@ -75,6 +76,7 @@ class Topic:
     fields: tuple = ()               # the numeric fields its readers take in place (fast layout),
                                      # after the stamp; () if no node reads it in place
     recorded: str = "block"          # "block": in its publisher's record blocks; "direct": subscribed
+    carrier: str = "own"             # "own": its own DDS topic; "setpoints": inside the setpoint blocks
 
 
 QOS = {"data": DATA_QOS, "record": RECORD_QOS, "diagnostics": DIAGNOSTICS_QOS}
@@ -93,11 +95,11 @@ TOPICS = (
           ("pose.position.x", "pose.position.y", "pose.position.z", "pose.orientation.x", "pose.orientation.y",
            "pose.orientation.z", "pose.orientation.w")),
     Topic(TOPIC_SLIDER_REFERENCE, "sensor_msgs/msg/JointState", "data", "planner", ("pmac",),
-          "per step, 50-100 steps ahead", ("position", "velocity")),
+          "per step, 50-100 steps ahead, inside the setpoint blocks", ("position", "velocity"), carrier="setpoints"),
     Topic(TOPIC_FORCE_SETPOINT, "pusupu_msgs/msg/ForceDistribution", "data", "planner", ("dsp",),
-          "per step, 50-100 steps ahead",
+          "per step, 50-100 steps ahead, inside the setpoint blocks",
           ("step", "method", "branch_force", "constraint_torque", "generalized_force", "condition_number",
-           "residual")),
+           "residual"), carrier="setpoints"),
     Topic(TOPIC_PMAC_COMMAND, "pusupu_msgs/msg/AxisCommand", "data", "pmac", ("plant",), "per step",
           ("step", "mode", "command")),
     Topic(TOPIC_DSP_COMMAND, "pusupu_msgs/msg/AxisCommand", "data", "dsp", ("plant",), "per step",
@@ -110,7 +112,9 @@ TOPICS = (
           ("step", "reference", "measured", "error", "output", "saturated")),
     Topic(TOPIC_DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "diagnostics", "every node", ("recorder",),
           "on events; plant every 0.25 s wall, recorder every 1 s wall", recorded="direct"),
-    Topic(TOPIC_RECORD, "pusupu_msgs/msg/RecordBlock", "record", "plant, planner, pmac, dsp", ("recorder",),
+    Topic(TOPIC_SETPOINTS, "pusupu_msgs/msg/RecordBlock", "record", "planner", ("pmac", "dsp", "recorder"),
+          "one block per `record_block_steps` steps (50), 50-100 steps ahead", recorded="no"),
+    Topic(TOPIC_RECORD, "pusupu_msgs/msg/RecordBlock", "record", "plant, pmac, dsp", ("recorder",),
           "one block per `record_block_steps` steps (50) per node, and at the end", recorded="no"),
 )
 TOPIC = {t.name: t for t in TOPICS}
@@ -119,14 +123,18 @@ TOPIC = {t.name: t for t in TOPICS}
 TOPIC_TYPES = {t.name: t.type for t in TOPICS if t.recorded != "no"}
 # the topics the recorder gets from the record blocks / subscribes to directly
 BLOCK_TOPICS = [t.name for t in TOPICS if t.recorded == "block"]
+# the topics whose messages travel inside the planner's setpoint blocks (no DDS topic of their own)
+SETPOINT_TOPICS = [t.name for t in TOPICS if t.carrier == "setpoints"]
+# where the recorder takes record blocks from
+BLOCK_SOURCES = (TOPIC_RECORD, TOPIC_SETPOINTS)
 DIRECT_TOPICS = [t.name for t in TOPICS if t.recorded == "direct"]
 
 # The graph's expected wiring: topic -> (publishing node, subscribing nodes). The
 # orchestrator waits until every one of these pairs is in the graph before the plant
 # starts. The record topic has four publishers; it is listed once per publisher there.
 GRAPH = {t.name: (t.publisher, t.subscribers) for t in TOPICS
-         if t.subscribers and t.name not in (TOPIC_DIAGNOSTICS, TOPIC_RECORD)}
-RECORD_PUBLISHERS = ("plant", "planner", "pmac", "dsp")
+         if t.subscribers and t.carrier == "own" and t.name not in (TOPIC_DIAGNOSTICS, TOPIC_RECORD)}
+RECORD_PUBLISHERS = ("plant", "pmac", "dsp")
 
 # /diagnostics: the statuses and keys the orchestrator and the analysis read (one
 # definition for the nodes that write them and the code that reads them)
@@ -595,7 +603,8 @@ def topic_table_markdown() -> str:
                 "diagnostics": "reliable, keep-last 100, transient-local"}
     rows = ["| topic | type | publisher | subscribers | rate | QoS | recorded |", "|---|---|---|---|---|---|---|"]
     for t in TOPICS:
-        rec = {"block": "from its publisher's record blocks", "direct": "subscribed", "no": "no (carries the others)"}
-        rows.append(f"| `{t.name}` | {t.type} | {t.publisher} | {', '.join(t.subscribers) or '(observers)'} | "
+        rec = {"block": "from its publisher's blocks", "direct": "subscribed", "no": "no (carries the others)"}
+        name = f"`{t.name}`" if t.carrier == "own" else f"`{t.name}` (in `{TOPIC_SETPOINTS}`)"
+        rows.append(f"| {name} | {t.type} | {t.publisher} | {', '.join(t.subscribers) or '(observers)'} | "
                     f"{t.rate} | {qos_text[t.qos]} | {rec[t.recorded]} |")
     return "\n".join(rows)

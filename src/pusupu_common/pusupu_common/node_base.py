@@ -422,11 +422,18 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
                         spin_once(0.0)
                         if progress() == n:
                             break
-            while ok():
-                if node.loop_pending():
+            # one event per iteration; the context is checked every 64 events only (it
+            # goes down only through us or a shutdown transition): rclpy's ok() takes a
+            # lock and costs ~5 us, two or three times per step
+            pending, n = node.loop_pending, 0
+            while not stop:
+                if pending():
                     node.run_loop(spin_once, ok)
                 else:
                     spin_once(0.1)
+                n += 1
+                if not n & 63 and not ctx_ok():
+                    break
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:

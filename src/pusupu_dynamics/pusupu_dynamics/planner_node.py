@@ -5,7 +5,8 @@ it plans the whole scenario (Kane inverse dynamics and force distribution for
 every step, refusing bad trajectories before anything moves); once active it
 streams the setpoints of each step k, stamped t_k, ahead of the plant by
 ``lookahead_steps`` (as a PMAC motion program's look-ahead buffer), following
-``/clock``, in bursts: when fewer than ``lookahead_steps`` steps beyond the latest
+``/clock``, in setpoint blocks on ``/pusupu/setpoints`` (pusupu_msgs/RecordBlock: the
+serialized per-step messages of ``record_block_steps`` steps), in bursts: when fewer than ``lookahead_steps`` steps beyond the latest
 ``/clock`` are out, it publishes the next ``lookahead_steps`` at once (so it is always
 between one and two look-aheads ahead; a burst costs each process a fraction of what
 one wake-up per message costs): slider references on ``/pusupu/slider_reference``
@@ -20,7 +21,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import JointState
 
 from pusupu_common import lockstep as ls
 from pusupu_common.config import read_yaml
@@ -79,15 +79,18 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
             self.get_logger().error(f"planning refused: {exc}")
             self.diagnose("ERROR", f"planning refused: {exc}")
             return TransitionCallbackReturn.FAILURE
-        self.pub_ref = self.create_publisher(JointState, ls.TOPIC_SLIDER_REFERENCE, ls.DATA_QOS)
-        self.pub_force = self.create_publisher(ForceDistribution, ls.TOPIC_FORCE_SETPOINT, ls.DATA_QOS)
         # /clock as bytes: only its stamp is used (lockstep.CdrTemplate reads it in place)
         self._tpl_clock = ls.template_of(ls.TOPIC_CLOCK)
         self.create_subscription(ClockMsg, ls.TOPIC_CLOCK, self._on_clock, ls.CLOCK_QOS, raw=True)
         # serialized once, numbers patched per step (lockstep.CdrTemplate: the same bytes)
         self._tpl_ref = ls.template_of(ls.TOPIC_SLIDER_REFERENCE)
         self._tpl_force = ls.template_of(ls.TOPIC_FORCE_SETPOINT)
-        self._rec = ls.RecordBuffer("planner", self.create_publisher(RecordBlock, ls.TOPIC_RECORD, ls.RECORD_QOS),
+        # the setpoints travel in blocks (one message per record_block_steps steps, each
+        # step's JointState and ForceDistribution bytes inside): the controllers take one
+        # delivery per block instead of one per step, and the recorder writes the per-step
+        # messages from the same blocks
+        self._rec = ls.RecordBuffer("planner", self.create_publisher(RecordBlock, ls.TOPIC_SETPOINTS,
+                                                                     ls.RECORD_QOS),
                                     self.param("record_block_steps"))
         self.diagnose("OK", "planned", {"steps": self.table.n_steps, "method": self.table.method,
                                          "max_condition_number": f"{self.table.condition_number.max():.2f}"})
@@ -129,12 +132,10 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
             ns = k * self.dt_ns
             sec, nsec = divmod(ns, 1_000_000_000)
             data = self._tpl_ref.encode(sec, nsec, t.slider_position_m[k].tolist(), t.slider_velocity_m_s[k].tolist())
-            self.pub_ref.publish(data)
             rec.add(ls.TOPIC_SLIDER_REFERENCE, data, ns)
             data = self._tpl_force.encode(sec, nsec, k, method, t.branch_force_N[k].tolist(),
                                           float(t.constraint_torque_Nm[k]), t.generalized_force[k].tolist(),
                                           float(t.condition_number[k]), float(t.residual[k]))
-            self.pub_force.publish(data)
             rec.add(ls.TOPIC_FORCE_SETPOINT, data, ns)
             self.count(ls.TOPIC_SLIDER_REFERENCE)
             self.count(ls.TOPIC_FORCE_SETPOINT)

@@ -11,6 +11,8 @@ Run: ``python -m pusupu_position_ctrl.pmac_node --ros-args --params-file FILE``.
 
 from __future__ import annotations
 
+from math import isfinite
+
 import numpy as np
 from sensor_msgs.msg import JointState
 
@@ -54,11 +56,19 @@ class PmacNode(ControllerRoleNode):
         self._nan_step = int(self.param("inject_nan_at_step"))
         return name
 
+    # the common case checked with math.isfinite on the tuple (~3 us), the helper only to
+    # raise its InputError (~15 us per call through numpy)
     def measurement_from(self, values) -> np.ndarray:
-        return finite_array("encoder positions [m]", np.asarray(values.position[:N_AXES]), (N_AXES,), "pmac")
+        v = values.position[:N_AXES]
+        if not all(map(isfinite, v)):
+            finite_array("encoder positions [m]", np.asarray(v), (N_AXES,), "pmac")
+        return np.array(v)
 
     def setpoint_from(self, values) -> np.ndarray:
-        return finite_array("slider references [m]", np.asarray(values.position[:N_AXES]), (N_AXES,), "pmac")
+        v = values.position[:N_AXES]
+        if not all(map(isfinite, v)):
+            finite_array("slider references [m]", np.asarray(v), (N_AXES,), "pmac")
+        return np.array(v)
 
     def tamper(self, step, command):
         if step == self._nan_step:
