@@ -348,16 +348,43 @@ def test_sigterm_stops_every_child_and_closes_bag(tmp_path, graph, procs):
 # --------------------------------------------------------------------------- real time
 
 @pytest.mark.slow
-def test_realtime_mode_reports_misses_and_jitter(tmp_path, ros_env):
+def test_realtime_mode_reports_lateness_and_lag_apart(tmp_path, ros_env):
     out = tmp_path / "run"
-    r = pusupu_run("--scenario", scenario(tmp_path), "--realtime", "--out", out)
-    s = summary_of(out)
-    rt = s["realtime"]
-    assert isinstance(rt["deadline_misses"], int) and 0 <= rt["deadline_misses"] <= TINY_STEPS
-    assert rt["jitter_median_us"] >= 0 and rt["jitter_p99_us"] >= rt["jitter_median_us"]
+    # a generous watchdog: this test is about the reporting, on a machine of any load
+    r = pusupu_run("--scenario", scenario(tmp_path), "--realtime", "--set", "plant.max_consecutive_late=100000",
+                   "--out", out)
     assert r.returncode == 0, r.stderr[-3000:]
+    s = summary_of(out)
+    t = s["timing"]
+    assert t["mode"] == "realtime" and set(ls.TIMING_KEYS) <= set(t)
+    assert t["ticks"] == TINY_STEPS and 0 <= t["late_ticks"] <= TINY_STEPS
+    assert t["late_pmac"] + t["late_dsp"] >= t["late_ticks"]
+    assert t["lateness_median_us"] <= t["lateness_p99_us"] <= t["lateness_max_us"]
+    assert 0.0 <= t["lag_s"] <= t["lag_max_s"]
+    # every step still has both commands in the bag (late ones too) and the same counts
+    assert t["steps_with_pmac_command"] == t["steps_with_dsp_command"] == TINY_STEPS
+    assert all(c["published"] == c["recorded"] for c in s["topics"].values())
     # wall-clock stepping: the run takes about its simulated time, not as fast as possible
     assert s["wall_time_s"] >= 0.9 * s["duration_s"]
+
+
+@pytest.mark.slow
+def test_realtime_watchdog_stops_a_late_controller_with_a_named_fault(tmp_path, ros_env):
+    """pmac stalls 0.2 s before its command of step 100: the plant holds its last command
+    for each late tick and, after max_consecutive_late of them, stops with a fault that
+    names the node, the step, the sim time and how late."""
+    out = tmp_path / "run"
+    r = pusupu_run("--scenario", scenario(tmp_path), "--realtime", "--set", "pmac.inject_stall_at_step=100",
+                   "--set", "plant.max_consecutive_late=5", "--out", out)
+    assert r.returncode == 1
+    s = summary_of(out)
+    f = s["fault"]
+    assert f["node"] == "plant" and "watchdog: 5 consecutive late commands from" in f["message"], f
+    assert "at step" in f["message"] and "sim time" in f["message"] and "behind" in f["message"]
+    t = s["timing"]
+    assert t["max_consecutive_late"] == 5 and t["late_ticks"] >= 5
+    # the bag is complete up to the fault, and nothing was integrated after it
+    assert s["steps"]["in_bag"] <= t["ticks"] < TINY_STEPS
 
 
 # --------------------------------------------------------------------------- CPU fast paths (no graph)

@@ -229,6 +229,10 @@ class GraphRun:
         if self.realtime and int(cfg["realtime_priority"]) > 0:      # the critical chain: SCHED_FIFO
             for node in ("plant", "pmac", "dsp"):
                 p[node]["realtime_priority"] = int(cfg["realtime_priority"])
+        if self.realtime:
+            # the planner runs at normal priority beside SCHED_FIFO controllers: half a
+            # second of setpoints ahead, so a busy machine cannot starve pmac and dsp of them
+            p["planner"]["lookahead_steps"] = max(int(cfg["lookahead_steps"]), int(0.5 * rate))
         for node, values in self.overrides.items():
             p[node].update(values)
         return p

@@ -44,7 +44,7 @@ TOPIC_DSP_STATE = f"{NAMESPACE}/dsp/state"
 # that reads slowly (``ros2 topic echo``, a plotting tool) cannot stall the writer: it
 # just misses samples. The recorder does not read these topics: it gets every message
 # from the record blocks (RECORD_QOS below), so "nothing lost" no longer depends on them.
-DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 # /clock as ROS 2 publishes it elsewhere is best effort; ours is reliable like the data.
 CLOCK_QOS = DATA_QOS

@@ -38,6 +38,13 @@ class TickTiming:
     def start(self, t0: float) -> None:
         self.t0 = t0
 
+    def restart(self, step: int, start: float) -> None:
+        """Real time: the schedule starts with tick ``step`` at ``start`` (its deadline is
+        re-based; the start-up wait before it is not a tick's lateness)."""
+        self.t0 = start
+        del self._deadline[step:]
+        self._deadline.append(start + self.frac * self.dt_s)
+
     def published(self, step: int, start: float) -> None:
         """Measurement ``step`` went out; its tick started at ``start`` (monotonic [s])."""
         if step == len(self._deadline):

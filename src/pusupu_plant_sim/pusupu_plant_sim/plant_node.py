@@ -264,8 +264,10 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self.exit_code = 3
         self.get_logger().error(reason)
         self._rec.flush()                # what was published up to the fault, for the bag
-        # A fault stops the drives where they are: nothing more is integrated.
-        self.diagnose("ERROR", reason, {ls.KEY_STEP: self.plant.step_index, ls.KEY_T_S: self.plant.t_s})
+        # A fault stops the drives where they are: nothing more is integrated. The status
+        # has the timing and the counts so far (the orchestrator's summary reads them).
+        self.diagnose("ERROR", reason, {ls.KEY_STEP: self.plant.step_index, ls.KEY_T_S: self.plant.t_s,
+                                        **self._timing.summary(time.monotonic())}, with_counts=True)
 
     def _watchdog(self) -> None:
         if not self._active or self._fault or self._done or self._realtime:
@@ -293,11 +295,23 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         dt = self.dt_ns * 1e-9
         frac = float(self.param("deadline_fraction"))
         timing, now = self._timing, time.monotonic
-        t0 = now()
-        timing.start(t0)
         self._consecutive = {"pmac": 0, "dsp": 0}
-        self._tick_start = t0
+        # Start-up, as a servo loop is enabled: measurement 0 goes out and the loop waits
+        # (up to command_timeout_s) for both first commands; the wall-clock schedule
+        # starts when they are in (the first messages of new DDS writers take longer).
+        self._tick_start = now()
+        timing.start(self._tick_start)
         self._publish_measurement()
+        limit = self._tick_start + float(self.param("command_timeout_s"))
+        while not self._fresh(0) and self._active and not self._fault and running():
+            if now() > limit:
+                return self._raise_fault(f"command timeout in real time: no first command from "
+                                         f"{' and '.join(r for r in ('pmac', 'dsp') if r not in self._latest)} "
+                                         f"within {self.param('command_timeout_s')} s")
+            spin_once(0.05)
+        t0 = now() - frac * dt           # tick 0 answered "at its deadline": the schedule starts here
+        timing.restart(0, t0)
+        self._tick_start = t0
         while self._active and not self._fault and not self._done and running():
             k = self.plant.step_index
             deadline = self._tick_start + frac * dt

@@ -32,6 +32,9 @@ PARAMETERS = {
     "inject_nan_at_step": {"default": -1, "description": "TEST ONLY (fault injection): publish a NaN "
                            "speed command for axis 1 at this step; -1: never", "range": (-1, 100_000_000),
                            "read_only": True},
+    "inject_stall_at_step": {"default": -1, "description": "TEST ONLY (fault injection): stall 0.2 s of wall "
+                             "time before the command of this step (a late controller); -1: never",
+                             "range": (-1, 100_000_000), "read_only": True},
     **STATE_PARAMETERS,
 }
 
@@ -54,6 +57,7 @@ class PmacNode(ControllerRoleNode):
         self.role = PmacRole(make_position_controller(name, dt_s, n_axes=N_AXES))
         self._warned = False
         self._nan_step = int(self.param("inject_nan_at_step"))
+        self._stall_step = int(self.param("inject_stall_at_step"))
         return name
 
     # the common case checked with math.isfinite on the tuple (~3 us), the helper only to
@@ -73,6 +77,9 @@ class PmacNode(ControllerRoleNode):
     def tamper(self, step, command):
         if step == self._nan_step:
             command = [float("nan")] + list(command[1:])
+        if step == self._stall_step:
+            import time
+            time.sleep(0.2)
         return command
 
     def compute(self, setpoint, measurement):
