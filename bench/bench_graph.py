@@ -1,114 +1,238 @@
-"""The lockstep graph against its messaging bound, in one run on this machine.
+"""The ROS 2 graph's costs and its real-time behaviour, in one run on this machine.
 
-    ./with-venv python bench/bench_graph.py [--scenario dou_circle] [--n 2000]
-        [--state-every N [N ...]] [--repeat R] [--set NODE.PARAM=VALUE ...] [--out DIR]
+    ./with-venv python bench/bench_graph.py [--scenario dou_circle] [--n 1000] [--repeat 5]
+        [--no-observer] [--no-realtime] [--no-search] [--search-range 1000 8000] [--search-steps 4]
+        [--set NODE.PARAM=VALUE ...]
 
-1. The rclpy round trip between two processes (bench_rtt.py's ping/pong, imported, on
-   the EventsExecutor the nodes use): median and 99th percentile [ms].
-2. The lockstep graph (``pusupu run``'s GraphRun: five processes) on the scenario at its
-   control rate (dou_circle: 1 kHz): real-time factor = simulated time / wall time from
-   the plant's activation to its last step, and the CPU seconds of each process during
-   that window (/proc), i.e. where the time goes.
-3. The ratio: one lockstep period needs at least one plant -> controller -> plant round
-   trip, so the messaging bound is RTF_bound = period / RTT_median; the ratio
-   RTF / RTF_bound says how close the graph gets to it.
+Prints, in this order:
 
-These machines are shared and noisy (the same command gives RTF 0.6 to 1.0 minutes
-apart): ``--repeat R`` runs the graph R times and ``--state-every 1 10`` alternates the
-settings run by run, then prints the median, min and max of each, so settings are
-compared back to back rather than across minutes. Without ``--state-every`` the graph
-runs with the shipped default (pusupu_bringup/config/graph.yaml).
+1. the rclpy round trip between two processes (bench_rtt.py's ping/pong on the
+   EventsExecutor the nodes use): median and p99 [ms];
+2. the lockstep graph (``pusupu run``'s GraphRun: five processes) on the scenario,
+   ``--repeat`` runs: per run the real-time factor (sim time / wall time from the plant's
+   activation to its last step) and the CPU per step of each process (/proc, during that
+   window), then the median over the runs; published == recorded on every topic;
+3. the same with an observer: one more rclpy process (SingleThreadedExecutor, reliable
+   keep-last 10, deserializing every message, as ``ros2 topic echo`` does) subscribed at
+   full rate to ``/pusupu/joint_states`` and ``/pusupu/load_cell``, runs alternating
+   with the plain ones, back to back;
+4. real time (``--realtime``: the plant's servo loop on absolute wall-clock ticks, the
+   critical chain SCHED_FIFO) at 1 kHz and at the PMAC's 2.259 kHz: late ticks (a
+   command not in by its tick's deadline), lateness against each tick's own deadline
+   (median, p99, max) and the accumulated lag, fault or none, branch-force error E
+   against the lockstep run's;
+5. the highest control rate whose real-time run has <= 0.1 % late ticks and no fault
+   (bisection over ``--search-range`` in ``--search-steps`` runs).
+
+The machines are shared: the load average is printed at the start and the end; compare
+figures measured back to back, and CPU per step rather than wall-clock rates.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import signal
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_rtt  # noqa: E402  (the round-trip code, reused rather than copied)
 
+OBSERVED = ("/pusupu/joint_states", "/pusupu/load_cell")
+PMAC_RATE_HZ = 1e6 / 442.7          # the PMAC's servo period, 442.7 us
 
-def measure_graph(scenario: str, out: Path, state_every: int | None, sets: list[str]) -> dict:
+
+# --------------------------------------------------------------------------- the observer
+
+def run_observer() -> int:
+    """Child mode: subscribe like ``ros2 topic echo`` and count until SIGINT."""
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    rclpy.init()
+    node = rclpy.create_node("bench_observer")
+    counts = {t: 0 for t in OBSERVED}
+
+    def cb(topic):
+        def on(msg):
+            counts[topic] += 1
+        return on
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(JointState, OBSERVED[0], cb(OBSERVED[0]), qos)
+    node.create_subscription(WrenchStamped, OBSERVED[1], cb(OBSERVED[1]), qos)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, Exception):  # noqa: BLE001 - shut down by SIGINT
+        pass
+    print(" ".join(f"{t}={n}" for t, n in counts.items()), flush=True)
+    return 0
+
+
+def start_observer() -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, __file__, "--observer"], stdout=subprocess.PIPE, text=True,
+                            env=os.environ.copy(), start_new_session=True)
+
+
+def stop_observer(p: subprocess.Popen) -> str:
+    os.kill(p.pid, signal.SIGINT)
+    try:
+        out, _ = p.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        os.kill(p.pid, signal.SIGKILL)
+        out, _ = p.communicate(timeout=5)
+    return out.strip()
+
+
+# --------------------------------------------------------------------------- graph runs
+
+def scenario_at_rate(scenario: str, rate_hz: float, tmp: Path) -> str:
+    from pusupu_bringup.scenario import resolve
+    data = yaml.safe_load(Path(resolve(scenario)).read_text())
+    data["control_rate_hz"] = float(rate_hz)
+    path = tmp / f"scenario_{rate_hz:.0f}hz.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+def graph_run(scenario: str, out: Path, realtime: bool, sets: list[str]) -> dict:
     from pusupu_bringup.orchestrator import GraphRun, parse_sets
-    cfg = {} if state_every is None else {"state_every_n_steps": state_every}
-    run = GraphRun(scenario, "imc", "fofpid", cfg=cfg, overrides=parse_sets(sets), progress=False)
+    run = GraphRun(scenario, "imc", "fofpid", realtime=realtime, overrides=parse_sets(sets), progress=False)
     run.prepare(out)
     run.execute()
-    summary = run.finish()
-    if run.fault:
-        raise RuntimeError(f"graph run failed: {run.fault['message']} (see {out})")
-    return summary
+    s = run.finish() or {}
+    s["_fault"] = run.fault
+    return s
 
 
-def report_run(s: dict, label: str, total_s: float, rtt_median_ms: float) -> dict:
-    """Print one graph run; return its RTF and CPU per step [us] per process."""
-    period_ms = 1e3 / s["control_rate_hz"]
-    rtf = s["real_time_factor"]
-    n = s["steps"]["in_bag"]
-    bound = period_ms / rtt_median_ms
-    print(f"lockstep graph, {label} at {s['control_rate_hz']:g} Hz, {n} steps: RTF {rtf:.3f} "
-          f"({period_ms / rtf:.3f} ms wall per step; run {s['wall_time_s']:.1f} s, whole command {total_s:.1f} s); "
-          f"ratio RTF / messaging bound {rtf / bound:.3f}")
-    cpu = s.get("cpu_s_during_run", {})
-    per_step = {name: c / n * 1e6 for name, c in cpu.items()}
-    if cpu:
-        wall = s["wall_time_s"]
-        print("  CPU during the run [s] (share of the run's wall time): " + ", ".join(
-            f"{name} {c:.2f} ({c / wall:.0%})" for name, c in cpu.items()))
-        print("  per step [us]: " + ", ".join(f"{name} {us:.0f}" for name, us in per_step.items())
-              + f"; sum {sum(per_step.values()):.0f}")
-    print(f"  counts equal on every topic: {all(c['published'] == c['recorded'] for c in s['topics'].values())}")
-    return {"rtf": rtf, "cpu_us": sum(per_step.values())}
+def cpu_per_step_us(s: dict) -> dict[str, float]:
+    n = max(s["steps"]["in_bag"], 1)
+    return {name: c / n * 1e6 for name, c in s.get("cpu_s_during_run", {}).items()}
+
+
+def nodes_sum(cpu: dict[str, float]) -> float:
+    return sum(v for k, v in cpu.items() if k != "orchestrator")
+
+
+def e_mean(s: dict) -> float:
+    e = (s.get("branch_force_error_N") or {}).get("mean_abs")
+    return float(np.mean(e)) if e else float("nan")
+
+
+def print_lockstep(s: dict, label: str) -> dict:
+    cpu = cpu_per_step_us(s)
+    counts_ok = all(c["published"] == c["recorded"] for c in s["topics"].values())
+    print(f"  {label}: RTF {s['real_time_factor']:.3f}, {s['steps']['in_bag']} steps; CPU per step [us]: "
+          + ", ".join(f"{k} {v:.0f}" for k, v in cpu.items()) + f"; nodes' sum {nodes_sum(cpu):.0f}; "
+          f"published == recorded: {counts_ok}; E mean {e_mean(s):.2f} N")
+    return {"rtf": s["real_time_factor"], "cpu": nodes_sum(cpu), "per_node": cpu, "e": e_mean(s), "ok": counts_ok}
+
+
+def late_fraction(s: dict) -> float:
+    t = s.get("timing") or {}
+    ticks, late = t.get("ticks"), t.get("late_ticks")
+    return (late / ticks) if ticks else float("nan")
+
+
+def print_realtime(s: dict, label: str, e_lockstep: float) -> dict:
+    t = s.get("timing") or {}
+    fault = s["_fault"]
+    frac = late_fraction(s)
+    print(f"  {label}: {t.get('ticks')} ticks, late {t.get('late_ticks')} ({frac:.3%}; pmac {t.get('late_pmac')}, "
+          f"dsp {t.get('late_dsp')}, at most {t.get('max_consecutive_late')} in a row); lateness vs each tick's "
+          f"deadline median {t.get('lateness_median_us')} us, p99 {t.get('lateness_p99_us')} us, max "
+          f"{t.get('lateness_max_us')} us; lag at the end {t.get('lag_s')} s (max {t.get('lag_max_s')} s); "
+          f"E mean {e_mean(s):.2f} N ({e_mean(s) / e_lockstep - 1:+.1%} vs lockstep); "
+          f"fault: {fault['message'] if fault else 'none'}")
+    return {"late": frac, "fault": fault, "e": e_mean(s)}
+
+
+def median_line(name: str, rs: list[dict]) -> None:
+    rtf = np.array([r["rtf"] for r in rs])
+    cpu = np.array([r["cpu"] for r in rs])
+    nodes = sorted({k for r in rs for k in r["per_node"]})
+    per = ", ".join(f"{k} {np.median([r['per_node'].get(k, np.nan) for r in rs]):.0f}" for k in nodes)
+    print(f"  {name}: RTF median {np.median(rtf):.3f} [{rtf.min():.3f}, {rtf.max():.3f}] over {len(rs)} runs; "
+          f"CPU per step, nodes' sum, median {np.median(cpu):.0f} us [{cpu.min():.0f}, {cpu.max():.0f}]; "
+          f"per node (median): {per}")
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--observer", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--scenario", default="dou_circle")
-    ap.add_argument("--n", type=int, default=2000, help="measured round trips")
+    ap.add_argument("--n", type=int, default=1000, help="measured round trips")
     ap.add_argument("--warmup", type=int, default=200)
-    ap.add_argument("--state-every", type=int, nargs="+", default=[None],
-                    help="pmac/dsp ControllerState every n-th step; several values alternate run by run "
-                         "(default: graph.yaml's)")
-    ap.add_argument("--repeat", type=int, default=1, help="graph runs per --state-every value")
+    ap.add_argument("--repeat", type=int, default=5, help="lockstep runs (and as many with the observer)")
+    ap.add_argument("--no-observer", action="store_true")
+    ap.add_argument("--no-realtime", action="store_true")
+    ap.add_argument("--no-search", action="store_true")
+    ap.add_argument("--search-range", type=float, nargs=2, default=[1000.0, 8000.0], metavar=("LO", "HI"))
+    ap.add_argument("--search-steps", type=int, default=4)
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE")
-    ap.add_argument("--out", default=None, help="run folder of the (last) graph run (default: a temporary one)")
     args = ap.parse_args()
+    if args.observer:
+        return run_observer()
     if args.repeat < 1:
         ap.error(f"--repeat {args.repeat}: must be >= 1")
 
+    from pusupu_bringup.supervisor import reserve_domain_id
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at start")
     ms = bench_rtt.measure("events", args.n, args.warmup, respect_env=False, timeout_s=300.0)
     med, p99 = float(np.median(ms)), float(np.percentile(ms, 99))
-    print(f"rclpy round trip, 2 processes, EventsExecutor, n={args.n}: median {med:.3f} ms, p99 {p99:.3f} ms; "
-          f"messaging bound RTF {1.0 / med:.2f} at 1 kHz (period / RTT median)")
+    print(f"rclpy round trip, 2 processes, EventsExecutor, n={args.n}: median {med:.3f} ms, p99 {p99:.3f} ms")
 
-    results: dict = {v: [] for v in args.state_every}
-    for _ in range(args.repeat):
-        for every in args.state_every:
-            label = f"{args.scenario}, ControllerState every {every or 'default (graph.yaml)'}"
-            with tempfile.TemporaryDirectory() as tmp:
-                out = Path(args.out) if args.out else Path(tmp) / "graph"
-                if out.exists() and args.out:
-                    import shutil
-                    shutil.rmtree(out)
-                t = time.perf_counter()
-                s = measure_graph(args.scenario, out, every, args.set)
-                results[every].append(report_run(s, label, time.perf_counter() - t, med))
-    if args.repeat > 1 or len(args.state_every) > 1:
-        print("summary (median [min, max] over the runs):")
-        for every, rs in results.items():
-            rtf = np.array([r["rtf"] for r in rs])
-            cpu = np.array([r["cpu_us"] for r in rs])
-            print(f"  ControllerState every {every or 'default'}: RTF {np.median(rtf):.3f} [{rtf.min():.3f}, "
-                  f"{rtf.max():.3f}], CPU per step {np.median(cpu):.0f} us [{cpu.min():.0f}, {cpu.max():.0f}], "
-                  f"runs with RTF >= 1.0: {int((rtf >= 1.0).sum())} of {len(rtf)}")
+    lease = reserve_domain_id(respect_env=False)     # the observer must be on the graph's domain
+    os.environ["ROS_DOMAIN_ID"] = str(lease.domain_id)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    plain, observed = [], []
+    with tempfile.TemporaryDirectory() as tmp_:
+        tmp = Path(tmp_)
+        try:
+            print(f"lockstep graph on {args.scenario} (imc + fofpid), {args.repeat} runs"
+                  + ("" if args.no_observer else ", alternating with runs watched by an observer") + ":")
+            for i in range(args.repeat):
+                plain.append(print_lockstep(graph_run(args.scenario, tmp / f"ls{i}", False, args.set), f"run {i + 1}"))
+                if not args.no_observer:
+                    obs = start_observer()
+                    s = graph_run(args.scenario, tmp / f"obs{i}", False, args.set)
+                    got = stop_observer(obs)
+                    observed.append(print_lockstep(s, f"run {i + 1} + observer ({got})"))
+            print("summary:")
+            median_line("lockstep", plain)
+            if observed:
+                median_line("lockstep + observer", observed)
+            e_ls = float(np.median([r["e"] for r in plain]))
+            if not args.no_realtime:
+                print("real time (--realtime):")
+                for rate in (1000.0, PMAC_RATE_HZ):
+                    sc = scenario_at_rate(args.scenario, rate, tmp)
+                    print_realtime(graph_run(sc, tmp / f"rt{rate:.0f}", True, args.set), f"{rate:.1f} Hz", e_ls)
+            if not args.no_search:
+                lo, hi = args.search_range
+                print(f"highest rate with <= 0.1 % late ticks and no fault, bisection in [{lo:.0f}, {hi:.0f}] Hz:")
+                best, rate = None, lo
+                for _ in range(args.search_steps):
+                    s = graph_run(scenario_at_rate(args.scenario, rate, tmp), tmp / f"search{rate:.0f}", True, args.set)
+                    r = print_realtime(s, f"{rate:.0f} Hz", e_ls)
+                    if r["fault"] is None and r["late"] <= 0.001:
+                        best, lo = rate, rate
+                    else:
+                        hi = rate
+                    if best is None:
+                        break            # not even the lowest rate holds
+                    rate = (lo + hi) / 2
+                print(f"  highest sustainable rate found: {f'{best:.0f} Hz' if best else 'none in the range'} "
+                      f"(the PMAC's servo rate: {PMAC_RATE_HZ:.0f} Hz)")
+        finally:
+            lease.release()
     print(f"load average {os.getloadavg()[0]:.2f} at end")
     return 0
 

@@ -130,9 +130,9 @@ def test_design_topic_table_is_the_lockstep_graph():
     from pusupu_common import lockstep as ls
 
     rows = _design_topic_rows()
-    assert set(rows) == set(ls.TOPIC_TYPES), "topics of docs/design.md §11.2 differ from lockstep.TOPIC_TYPES"
-    for topic, type_name in ls.TOPIC_TYPES.items():
-        assert rows[topic][0] == type_name, topic
+    assert set(rows) == set(ls.TOPIC), "topics of docs/design.md §11.2 differ from lockstep.TOPICS"
+    for topic, t in ls.TOPIC.items():
+        assert rows[topic][0] == t.type, topic
     for topic, (publisher, subscribers) in ls.GRAPH.items():
         _, pub, subs = rows[topic]
         assert pub == publisher, topic

@@ -5,7 +5,9 @@
   run-time parameter change that takes effect (the load-cell noise) or is refused;
 * faults: each node killed mid-run; a NaN command rejected at the plant; SIGTERM of the
   orchestrator; a bad scenario refused before anything starts;
-* real-time mode reports deadline misses and jitter.
+* real-time mode: lateness and lag reported apart; the watchdog stops a late controller;
+* the graph contract: every fast-path reader accepts its publisher's bytes, the record
+  blocks are rclpy's serialization, the README's topic table is lockstep.TOPICS.
 
 Every graph run is marked slow (each takes 10-20 s of wall time on a loaded 2-core
 machine, most of it process start-up).
@@ -306,7 +308,10 @@ def test_killed_node_is_reported_and_bag_readable(tmp_path, graph, procs, victim
         assert contents.truncated or n >= 0     # cut at the last flushed chunk (1 s period)
     else:
         assert not contents.truncated and bag.has_summary(out / "bag" / "bag_0.mcap")
-        assert n * 1e6 >= killed_at_ns - 1e6    # every step up to the kill is in the bag
+        # every step up to the kill is in the bag, except, for a killed plant, its unsent
+        # record block (at most record_block_steps = 50 steps; lockstep.RecordBuffer)
+        lost = 50 if victim == "plant" else 0
+        assert n * 1e6 >= killed_at_ns - (lost + 1) * 1e6
         assert n < 3000                         # and the run did not go on
     assert s["steps"]["in_bag"] <= n
 
