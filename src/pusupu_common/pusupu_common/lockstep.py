@@ -590,10 +590,11 @@ class RecordBuffer:
     def flush_and_wait(self, timeout_s: float = 2.0) -> None:
         """Flush, then wait (bounded) until the recorder acknowledged it (a node that
         stops right after must not take its last block down with its writer)."""
+        from rclpy.duration import Duration
         self.flush()
         try:
-            self._pub.wait_for_all_acked(timeout_sec=timeout_s)
-        except Exception:  # noqa: BLE001 - a context that is going down
+            self._pub.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9)))
+        except Exception:  # noqa: BLE001 - a context that is going down: nothing more to do
             pass
 
 

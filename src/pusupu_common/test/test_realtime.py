@@ -1,0 +1,52 @@
+"""TickTiming: lateness against each tick's own deadline and the accumulated lag are
+reported apart (a late start of one tick is lag, not lateness of every later tick)."""
+
+import pytest
+
+from pusupu_common.realtime import TickTiming
+
+
+def test_lateness_is_per_tick_and_lag_is_separate():
+    dt = 1e-3
+    t = TickTiming(dt, 0.8)
+    t.start(0.0)
+    # tick 0 starts on time, answered 0.3 ms in: 0.5 ms early against its 0.8 ms deadline
+    t.published(0, 0.0)
+    t.answered(0, 0.3e-3)
+    # tick 1 starts 2 ms late (lag), answered 0.3 ms after its own start: early again
+    t.tick(1, 2e-3)
+    t.published(1, 3e-3)
+    t.answered(1, 3.3e-3)
+    # tick 2 on its schedule again; its pmac command is late and arrives 0.1 ms after the deadline
+    t.tick(2, 0.0)
+    t.published(2, 2e-3)
+    t.late_tick()
+    t.late("pmac", 1)
+    t.arrived_late("pmac", 2, 2.9e-3)
+    s = t.summary(now=3e-3)
+    assert s["ticks"] == 3 and s["late_ticks"] == 1 and s["late_pmac"] == 1 and s["late_dsp"] == 0
+    assert s["max_consecutive_late"] == 1
+    assert float(s["lateness_median_us"]) == pytest.approx(-500.0)   # ticks 0 and 1 alike: the lag is not in it
+    assert float(s["lateness_max_us"]) == pytest.approx(100.0)
+    assert float(s["lag_s"]) == 0.0 and float(s["lag_max_s"]) == pytest.approx(2e-3)
+    assert "arrived 100 us after its deadline" in t.late_text("pmac") and t.late_text("dsp") == ""
+
+
+def test_lockstep_lag_is_wall_minus_sim_time():
+    t = TickTiming(1e-3, 0.8)
+    t.start(10.0)
+    for k in range(5):
+        t.published(k, 10.0 + k * 0.5e-3)      # twice as fast as real time
+        t.answered(k, 10.0 + k * 0.5e-3 + 0.1e-3)
+    s = t.summary(now=10.0 + 4 * 0.5e-3)
+    assert float(s["lag_s"]) == pytest.approx(-2e-3) and s["late_ticks"] == 0
+    assert float(s["lateness_p99_us"]) == pytest.approx(-700.0)
+
+
+def test_restart_rebases_the_first_deadline():
+    t = TickTiming(1e-3, 0.8)
+    t.start(0.0)
+    t.published(0, 0.0)          # the start-up wait (first DDS messages) is not lateness
+    t.restart(0, 5.0)
+    t.answered(0, 5.0 + 0.8e-3)
+    assert float(t.summary(5.001)["lateness_max_us"]) == pytest.approx(0.0, abs=1e-6)
