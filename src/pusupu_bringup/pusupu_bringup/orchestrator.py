@@ -34,8 +34,8 @@ Order of a run (docs/design.md §11.5):
    ``engine: "graph"``, ``nodes`` (name -> exit code), ``topics`` (name ->
    ``{"published", "recorded"}``: published from the nodes' final statuses, recorded
    counted in the bag; ``/diagnostics`` counts the statuses of the four model nodes,
-   not the recorder's own), ``realtime`` (deadline misses, tick jitter) with
-   ``--realtime``, ``fault`` when there was one, and ``max_abs_diff_vs_inprocess`` with
+   not the recorder's own), ``timing`` (the plant's
+   tick timing, the same keys in lockstep and with ``--realtime``), ``fault`` when there was one, and ``max_abs_diff_vs_inprocess`` with
    ``--compare-inprocess`` (the same scenario stepped by ``run_in_process``, compared
    on every recorded signal).
 
@@ -86,7 +86,8 @@ def register(sub) -> None:
                        description=__doc__, formatter_class=__import__("argparse").RawDescriptionHelpFormatter)
     add_controller_arguments(p)
     p.add_argument("--realtime", action="store_true",
-                   help="wall-clock stepping instead of lockstep; deadline misses and jitter are reported")
+                   help="a servo loop on absolute wall-clock ticks instead of lockstep; late ticks, lateness "
+                        "against each tick's deadline and the accumulated lag are reported")
     p.add_argument("--compare-inprocess", action="store_true",
                    help="also run the in-process engine and report the largest difference on every signal")
     p.add_argument("--command-timeout", type=float, default=None, metavar="S",

@@ -39,8 +39,8 @@ TOPIC_DSP_STATE = f"{NAMESPACE}/dsp/state"
 
 # Every lockstep topic: reliable. The in-loop readers (pmac, dsp, plant) never fall
 # behind by construction (the plant publishes step k+1 only after both commands of step k
-# arrived, the planner streams a bounded look-ahead), so a keep-last writer history deep
-# enough for the look-ahead loses nothing for them, and, unlike KEEP_ALL, an observer
+# arrived; the setpoints travel in blocks on RECORD_QOS), so a short keep-last writer
+# history loses nothing for them, and, unlike KEEP_ALL, an observer
 # that reads slowly (``ros2 topic echo``, a plotting tool) cannot stall the writer: it
 # just misses samples. The recorder does not read these topics: it gets every message
 # from the record blocks (RECORD_QOS below), so "nothing lost" no longer depends on them.
@@ -76,7 +76,8 @@ class Topic:
     fields: tuple = ()               # the numeric fields its readers take in place (fast layout),
                                      # after the stamp; () if no node reads it in place
     recorded: str = "block"          # "block": in its publisher's record blocks; "direct": subscribed
-    carrier: str = "own"             # "own": its own DDS topic; "setpoints": inside the setpoint blocks
+    carrier: str = "own"             # how its in-graph readers get it: "own" topic, or "setpoints": inside
+                                     # the planner's setpoint blocks (its own topic is for observers)
 
 
 QOS = {"data": DATA_QOS, "record": RECORD_QOS, "diagnostics": DIAGNOSTICS_QOS}
@@ -95,9 +96,10 @@ TOPICS = (
           ("pose.position.x", "pose.position.y", "pose.position.z", "pose.orientation.x", "pose.orientation.y",
            "pose.orientation.z", "pose.orientation.w")),
     Topic(TOPIC_SLIDER_REFERENCE, "sensor_msgs/msg/JointState", "data", "planner", ("pmac",),
-          "per step, 50-100 steps ahead, inside the setpoint blocks", ("position", "velocity"), carrier="setpoints"),
+          "per step, 50-100 steps ahead; pmac takes it from the setpoint blocks", ("position", "velocity"),
+          carrier="setpoints"),
     Topic(TOPIC_FORCE_SETPOINT, "pusupu_msgs/msg/ForceDistribution", "data", "planner", ("dsp",),
-          "per step, 50-100 steps ahead, inside the setpoint blocks",
+          "per step, 50-100 steps ahead; dsp takes it from the setpoint blocks",
           ("step", "method", "branch_force", "constraint_torque", "generalized_force", "condition_number",
            "residual"), carrier="setpoints"),
     Topic(TOPIC_PMAC_COMMAND, "pusupu_msgs/msg/AxisCommand", "data", "pmac", ("plant",), "per step",
@@ -600,12 +602,14 @@ class RecordBuffer:
 
 def topic_table_markdown() -> str:
     """The README's topic table, from :data:`TOPICS`."""
-    qos_text = {"data": "reliable, keep-last 1000, volatile", "record": "reliable, keep-all (depth 1000), volatile",
-                "diagnostics": "reliable, keep-last 100, transient-local"}
+    def text(q):
+        hist = f"keep-last {q.depth}" if q.history == HistoryPolicy.KEEP_LAST else f"keep-all (depth {q.depth})"
+        return f"{q.reliability.name.lower().replace('_', ' ')}, {hist}, {q.durability.name.lower().replace('_', '-')}"
+    qos_text = {k: text(q) for k, q in QOS.items()}
     rows = ["| topic | type | publisher | subscribers | rate | QoS | recorded |", "|---|---|---|---|---|---|---|"]
     for t in TOPICS:
         rec = {"block": "from its publisher's blocks", "direct": "subscribed", "no": "no (carries the others)"}
-        name = f"`{t.name}`" if t.carrier == "own" else f"`{t.name}` (in `{TOPIC_SETPOINTS}`)"
+        name = f"`{t.name}`" if t.carrier == "own" else f"`{t.name}` (also in `{TOPIC_SETPOINTS}`)"
         rows.append(f"| {name} | {t.type} | {t.publisher} | {', '.join(t.subscribers) or '(observers)'} | "
                     f"{t.rate} | {qos_text[t.qos]} | {rec[t.recorded]} |")
     return "\n".join(rows)

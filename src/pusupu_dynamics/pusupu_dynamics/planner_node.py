@@ -21,6 +21,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
 
 from pusupu_common import lockstep as ls
 from pusupu_common.config import read_yaml
@@ -80,6 +81,10 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
             self.diagnose("ERROR", f"planning refused: {exc}")
             return TransitionCallbackReturn.FAILURE
         # /clock as bytes: only its stamp is used (lockstep.CdrTemplate reads it in place)
+        # the per-step topics too, for observers (ros2 topic echo): no reader in the graph
+        # takes them (a publish without a matched reader costs ~1 us)
+        self.pub_ref = self.create_publisher(JointState, ls.TOPIC_SLIDER_REFERENCE, ls.DATA_QOS)
+        self.pub_force = self.create_publisher(ForceDistribution, ls.TOPIC_FORCE_SETPOINT, ls.DATA_QOS)
         self._tpl_clock = ls.template_of(ls.TOPIC_CLOCK)
         self.create_subscription(ClockMsg, ls.TOPIC_CLOCK, self._on_clock, ls.CLOCK_QOS, raw=True)
         # serialized once, numbers patched per step (lockstep.CdrTemplate: the same bytes)
@@ -132,10 +137,12 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
             ns = k * self.dt_ns
             sec, nsec = divmod(ns, 1_000_000_000)
             data = self._tpl_ref.encode(sec, nsec, t.slider_position_m[k].tolist(), t.slider_velocity_m_s[k].tolist())
+            self.pub_ref.publish(data)
             rec.add(ls.TOPIC_SLIDER_REFERENCE, data, ns)
             data = self._tpl_force.encode(sec, nsec, k, method, t.branch_force_N[k].tolist(),
                                           float(t.constraint_torque_Nm[k]), t.generalized_force[k].tolist(),
                                           float(t.condition_number[k]), float(t.residual[k]))
+            self.pub_force.publish(data)
             rec.add(ls.TOPIC_FORCE_SETPOINT, data, ns)
             self.count(ls.TOPIC_SLIDER_REFERENCE)
             self.count(ls.TOPIC_FORCE_SETPOINT)
