@@ -300,7 +300,11 @@ def test_killed_node_is_reported_and_bag_readable(tmp_path, graph, procs, victim
     assert s["fault"]["kind"] == "died" and s["fault"]["node"] == victim
     assert s["nodes"][victim] == -9
     assert all(c is not None for c in s["nodes"].values())          # every child stopped
-    assert s["fault"]["sim_time_s"] * 1e9 >= killed_at_ns - 1e6
+    # a killed plant's unsent record block (at most record_block_steps = 50 steps;
+    # lockstep.RecordBuffer) is lost, so the bag and the fault's sim time may end up to
+    # 50 steps before the kill
+    lost = 50 if victim == "plant" else 0
+    assert s["fault"]["sim_time_s"] * 1e9 >= killed_at_ns - (lost + 1) * 1e6
     # the bag: readable up to the fault (closed properly unless the recorder was the victim)
     contents = bag.read_bag_contents(out / "bag")
     n = len(contents.messages.get(ls.TOPIC_JOINT_STATES, []))
@@ -308,9 +312,6 @@ def test_killed_node_is_reported_and_bag_readable(tmp_path, graph, procs, victim
         assert contents.truncated or n >= 0     # cut at the last flushed chunk (1 s period)
     else:
         assert not contents.truncated and bag.has_summary(out / "bag" / "bag_0.mcap")
-        # every step up to the kill is in the bag, except, for a killed plant, its unsent
-        # record block (at most record_block_steps = 50 steps; lockstep.RecordBuffer)
-        lost = 50 if victim == "plant" else 0
         assert n * 1e6 >= killed_at_ns - (lost + 1) * 1e6
         assert n < 3000                         # and the run did not go on
     assert s["steps"]["in_bag"] <= n
