@@ -239,6 +239,10 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     for topic, (pub, subs) in ls.GRAPH.items():
         assert [i.node_name for i in graph.node.get_publishers_info_by_topic(topic)] == [pub]
         assert set(subs) <= {i.node_name for i in graph.node.get_subscriptions_info_by_topic(topic)}
+    # the record blocks: one reader (the recorder), a writer per node that publishes per-step topics
+    assert ({i.node_name for i in graph.node.get_publishers_info_by_topic(ls.TOPIC_RECORD)}
+            == set(ls.RECORD_PUBLISHERS))
+    assert [i.node_name for i in graph.node.get_subscriptions_info_by_topic(ls.TOPIC_RECORD)] == ["recorder"]
 
     plant = AsyncParameterClient(graph.node, "plant")
     assert plant.wait_for_services(timeout_sec=10)
