@@ -49,8 +49,11 @@ _DESCRIPTIONS = {
     "topics": ("topics to record, each 'NAME:TYPE' (TYPE like sensor_msgs/msg/JointState)",
                {"read_only": True, "type": "string_array"}),
     "block_topics": ("topics recorded from the nodes' record blocks on /pusupu/record (pusupu_msgs/RecordBlock: "
-                     "each block carries the bytes its node published), each 'NAME:TYPE'; not subscribed directly",
-                     {"read_only": True, "type": "string_array"}),
+                     "each block carries the bytes its node published), each 'NAME:TYPE'; not subscribed directly; "
+                     "read at configure",
+                     # not read_only: node_base sets an empty array default after declaring it, which
+                     # rclpy refuses for a read-only parameter (it would stay uninitialized)
+                     {"type": "string_array"}),
     "compression": ("MCAP chunk compression", {"read_only": True, "choices": ["zstd", "lz4", "none"]}),
     "chunk_size_bytes": ("uncompressed MCAP chunk size [bytes]", {"read_only": True, "range": (1024, 1 << 30)}),
     "flush_period_s": ("wall time after which a non-empty chunk is written [s]", {"range": (0.0, 60.0)}),
