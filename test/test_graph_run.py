@@ -5,7 +5,9 @@
   run-time parameter change that takes effect (the load-cell noise) or is refused;
 * faults: each node killed mid-run; a NaN command rejected at the plant; SIGTERM of the
   orchestrator; a bad scenario refused before anything starts;
-* real-time mode reports deadline misses and jitter.
+* real-time mode: lateness and lag reported apart; the watchdog stops a late controller;
+* the graph contract: every fast-path reader accepts its publisher's bytes, the record
+  blocks are rclpy's serialization, the README's topic table is lockstep.TOPICS.
 
 Every graph run is marked slow (each takes 10-20 s of wall time on a loaded 2-core
 machine, most of it process start-up).
@@ -179,6 +181,8 @@ def test_graph_equals_in_process_and_counts_match(tmp_path, ros_env):
         assert c["published"] == c["recorded"], (topic, c)
         if topic in (ls.TOPIC_PMAC_STATE, ls.TOPIC_DSP_STATE):
             assert c["recorded"] == len(state_steps), (topic, c)
+        elif topic == ls.TOPIC_CLOCK:       # every clock_every_n_steps-th step (10) and the last one
+            assert c["recorded"] == len(set(range(0, TINY_STEPS, 10)) | {TINY_STEPS - 1}), (topic, c)
         elif topic != ls.TOPIC_DIAGNOSTICS:
             assert c["recorded"] == TINY_STEPS, (topic, c)
     states = bag.read_bag(out / "bag", [ls.TOPIC_PMAC_STATE, ls.TOPIC_DSP_STATE])
@@ -186,8 +190,13 @@ def test_graph_equals_in_process_and_counts_match(tmp_path, ros_env):
         assert [m.step for _, m in states[topic]] == state_steps, topic
     # recorded counted independently by mcap's summary (the recorder's statuses included there)
     ind = independent_counts(out / "bag")
-    for topic in ls.GRAPH:
+    for topic in ls.BLOCK_TOPICS:
         assert ind[topic] == s["topics"][topic]["recorded"]
+    # the record topic is not in the bag: it only carries the others
+    assert ls.TOPIC_RECORD not in ind
+    # lockstep: the same timing keys as real time, nothing late (the plant waits)
+    assert set(ls.TIMING_KEYS) <= set(s["timing"]) and s["timing"]["mode"] == "lockstep"
+    assert s["timing"]["ticks"] == TINY_STEPS and s["timing"]["late_ticks"] == 0
     assert ind[ls.TOPIC_DIAGNOSTICS] >= s["topics"][ls.TOPIC_DIAGNOSTICS]["recorded"] >= 8
     meta = bag.read_metadata(out / "bag")
     assert meta["relative_file_paths"] == ["bag_0.mcap"]
@@ -230,6 +239,10 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     for topic, (pub, subs) in ls.GRAPH.items():
         assert [i.node_name for i in graph.node.get_publishers_info_by_topic(topic)] == [pub]
         assert set(subs) <= {i.node_name for i in graph.node.get_subscriptions_info_by_topic(topic)}
+    # the record blocks: one reader (the recorder), a writer per node that publishes per-step topics
+    assert ({i.node_name for i in graph.node.get_publishers_info_by_topic(ls.TOPIC_RECORD)}
+            == set(ls.RECORD_PUBLISHERS))
+    assert [i.node_name for i in graph.node.get_subscriptions_info_by_topic(ls.TOPIC_RECORD)] == ["recorder"]
 
     plant = AsyncParameterClient(graph.node, "plant")
     assert plant.wait_for_services(timeout_sec=10)
@@ -316,7 +329,11 @@ def test_killed_node_is_reported_and_bag_readable(tmp_path, graph, procs, victim
     assert s["fault"]["kind"] == "died" and s["fault"]["node"] == victim
     assert s["nodes"][victim] == -9
     assert all(c is not None for c in s["nodes"].values())          # every child stopped
-    assert s["fault"]["sim_time_s"] * 1e9 >= killed_at_ns - 1e6
+    # a killed plant's unsent record block (at most record_block_steps = 50 steps;
+    # lockstep.RecordBuffer) is lost, so the bag and the fault's sim time may end up to
+    # 50 steps before the kill
+    lost = 50 if victim == "plant" else 0
+    assert s["fault"]["sim_time_s"] * 1e9 >= killed_at_ns - (lost + 1) * 1e6
     # the bag: readable up to the fault (closed properly unless the recorder was the victim)
     contents = bag.read_bag_contents(out / "bag", recover=True)    # a killed recorder: what is intact
     n = len(contents.messages.get(ls.TOPIC_JOINT_STATES, []))
@@ -324,7 +341,7 @@ def test_killed_node_is_reported_and_bag_readable(tmp_path, graph, procs, victim
         assert contents.truncated or n >= 0     # cut at the last flushed chunk (1 s period)
     else:
         assert not contents.truncated and bag.has_summary(out / "bag" / "bag_0.mcap")
-        assert n * 1e6 >= killed_at_ns - 1e6    # every step up to the kill is in the bag
+        assert n * 1e6 >= killed_at_ns - (lost + 1) * 1e6
         assert n < 3000                         # and the run did not go on
     assert s["steps"]["in_bag"] <= n
 
@@ -366,16 +383,43 @@ def test_sigterm_stops_every_child_and_closes_bag(tmp_path, graph, procs):
 # --------------------------------------------------------------------------- real time
 
 @pytest.mark.slow
-def test_realtime_mode_reports_misses_and_jitter(tmp_path, ros_env):
+def test_realtime_mode_reports_lateness_and_lag_apart(tmp_path, ros_env):
     out = tmp_path / "run"
-    r = pusupu_run("--scenario", scenario(tmp_path), "--realtime", "--out", out)
-    s = summary_of(out)
-    rt = s["realtime"]
-    assert isinstance(rt["deadline_misses"], int) and 0 <= rt["deadline_misses"] <= TINY_STEPS
-    assert rt["jitter_median_us"] >= 0 and rt["jitter_p99_us"] >= rt["jitter_median_us"]
+    # a generous watchdog: this test is about the reporting, on a machine of any load
+    r = pusupu_run("--scenario", scenario(tmp_path), "--realtime", "--set", "plant.max_consecutive_late=100000",
+                   "--out", out)
     assert r.returncode == 0, r.stderr[-3000:]
+    s = summary_of(out)
+    t = s["timing"]
+    assert t["mode"] == "realtime" and set(ls.TIMING_KEYS) <= set(t)
+    assert t["ticks"] == TINY_STEPS and 0 <= t["late_ticks"] <= TINY_STEPS
+    assert t["late_pmac"] + t["late_dsp"] >= t["late_ticks"]
+    assert t["lateness_median_us"] <= t["lateness_p99_us"] <= t["lateness_max_us"]
+    assert 0.0 <= t["lag_s"] <= t["lag_max_s"]
+    # every step still has both commands in the bag (late ones too) and the same counts
+    assert t["steps_with_pmac_command"] == t["steps_with_dsp_command"] == TINY_STEPS
+    assert all(c["published"] == c["recorded"] for c in s["topics"].values())
     # wall-clock stepping: the run takes about its simulated time, not as fast as possible
     assert s["wall_time_s"] >= 0.9 * s["duration_s"]
+
+
+@pytest.mark.slow
+def test_realtime_watchdog_stops_a_late_controller_with_a_named_fault(tmp_path, ros_env):
+    """pmac stalls 0.2 s before its command of step 100: the plant holds its last command
+    for each late tick and, after max_consecutive_late of them, stops with a fault that
+    names the node, the step, the sim time and how late."""
+    out = tmp_path / "run"
+    r = pusupu_run("--scenario", scenario(tmp_path), "--realtime", "--set", "pmac.inject_stall_at_step=100",
+                   "--set", "plant.max_consecutive_late=5", "--out", out)
+    assert r.returncode == 1
+    s = summary_of(out)
+    f = s["fault"]
+    assert f["node"] == "plant" and "watchdog: 5 consecutive late commands from" in f["message"], f
+    assert "at step" in f["message"] and "sim time" in f["message"] and "behind" in f["message"]
+    t = s["timing"]
+    assert t["max_consecutive_late"] == 5 and t["late_ticks"] >= 5
+    # the bag is complete up to the fault, and nothing was integrated after it
+    assert s["steps"]["in_bag"] <= t["ticks"] < TINY_STEPS
 
 
 # --------------------------------------------------------------------------- CPU fast paths (no graph)
@@ -384,7 +428,7 @@ def test_cdr_templates_give_rclpy_bytes_and_read_them_back():
     """The nodes publish lockstep topics as bytes patched into a serialized template and
     read their inputs in place (lockstep.CdrTemplate): what rclpy deserializes from those
     bytes must be the numbers put in, bit for bit, and a message of another layout must
-    be refused by the fast reader (so the node deserializes it the ordinary way)."""
+    be refused by the fast reader (decode gives None; the nodes then raise LayoutError)."""
     import random
     from rclpy.serialization import deserialize_message, serialize_message
     rnd = random.Random(7)
@@ -426,6 +470,83 @@ def test_cdr_templates_give_rclpy_bytes_and_read_them_back():
         if hasattr(other, "header"):
             other.header.frame_id = "another_frame"
             assert tpl.decode(serialize_message(other)) is None, topic
+
+
+def test_every_subscriber_fast_path_accepts_its_publishers_bytes():
+    """The graph contract (lockstep.TOPICS): for every topic with a fast layout, the bytes
+    its publisher's template produces are what rclpy serializes, and every reader's
+    template (the same table row) reads them back by field name; a message of another
+    layout is refused loudly (LayoutError), never decoded by a silent slow path."""
+    import random
+    from rclpy.serialization import deserialize_message, serialize_message
+    rnd = random.Random(11)
+    checked = 0
+    for t in ls.TOPICS:
+        if not t.fields:
+            continue
+        template = ls.layout_of(t.name, controller="imc")
+        writer, reader = ls.template_of(t.name, controller="imc"), ls.template_of(t.name, controller="imc")
+        values = []
+        for f in writer.fields:
+            cur = template
+            for part in f.split("."):
+                cur = getattr(cur, part)
+            if isinstance(cur, bool):
+                values.append(True)
+            elif isinstance(cur, int):
+                values.append(rnd.randrange(0, 3) if f in ("mode", "method") else rnd.randrange(0, 10**6))
+            elif isinstance(cur, float):
+                values.append(rnd.uniform(-1e3, 1e3))
+            else:
+                values.append([rnd.uniform(-1e3, 1e3) for _ in range(len(cur))])
+        data = writer.encode(*values)
+        msg = deserialize_message(data, type(template))
+        got = ls.decode_strict(reader, t.name, data)
+        # rclpy's own serialization of what it read is accepted by the fast path too
+        assert ls.decode_strict(reader, t.name, bytes(serialize_message(msg))) == got, t.name
+        for f, v in zip(writer.fields, values):
+            named = getattr(got, f.replace(".", "_"))
+            assert (list(named) if isinstance(v, list) else named) == v, (t.name, f)
+        checked += 1
+        if hasattr(template, "header"):                    # a layout change fails loudly
+            template.header.frame_id = template.header.frame_id + "_changed"
+            with pytest.raises(ls.LayoutError, match=t.name):
+                ls.decode_strict(reader, t.name, bytes(serialize_message(template)))
+    assert checked == 10
+    # every in-loop subscriber is a node of the graph and every fast-path reader reads a
+    # topic of the table (the controllers' inputs, the plant's commands)
+    from pusupu_force_ctrl.dsp_node import DspNode
+    from pusupu_position_ctrl.pmac_node import PmacNode
+    for cls in (PmacNode, DspNode):
+        for topic in (cls.measurement_topic, cls.setpoint_topic):
+            assert cls.__module__.split(".")[-1].split("_")[0] in ls.TOPIC[topic].subscribers, topic
+
+
+def test_record_block_codec_is_rclpy_serialization():
+    """The record blocks (what the recorder gets instead of one delivery per message): the
+    hand encoder gives rclpy's bytes, the decoder gives every message back byte for byte."""
+    from pusupu_msgs.msg import RecordBlock
+    from rclpy.serialization import deserialize_message, serialize_message
+    msgs = [(ls.TOPIC_JOINT_STATES, 5_000_000, bytes(range(7))), (ls.TOPIC_CLOCK, 5_000_000, b"\x01" * 12),
+            (ls.TOPIC_JOINT_STATES, 6_000_000, b"xyz"), (ls.TOPIC_PLATFORM_POSE, 7_000_000, b"")]
+    topics = [ls.TOPIC_JOINT_STATES, ls.TOPIC_CLOCK, ls.TOPIC_PLATFORM_POSE]
+    index = [topics.index(t) for t, _, _ in msgs]
+    for node in ("plant", "pmac", "dsp", "planner", "p", "pm"):       # every alignment of what follows
+        for n in range(len(msgs) + 1):
+            data = ls.encode_record_block(node, topics, index[:n], [m[1] for m in msgs[:n]],
+                                          [len(m[2]) for m in msgs[:n]], b"".join(m[2] for m in msgs[:n]))
+            ref = RecordBlock(node=node, topics=topics, topic_index=index[:n], log_time_ns=[m[1] for m in msgs[:n]],
+                              size=[len(m[2]) for m in msgs[:n]], data=list(b"".join(m[2] for m in msgs[:n])))
+            theirs = bytes(serialize_message(ref))
+            assert len(data) == len(theirs), (node, n)       # same layout (padding bytes aside)
+            assert deserialize_message(data, RecordBlock) == ref
+            assert ls.decode_record_block(data) == (node, msgs[:n])
+            assert ls.decode_record_block(theirs) == (node, msgs[:n])
+
+
+def test_readme_topic_table_is_the_contract():
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    assert ls.topic_table_markdown() in readme
 
 
 @pytest.mark.slow

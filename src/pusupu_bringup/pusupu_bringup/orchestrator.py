@@ -45,8 +45,8 @@ Order of a run (docs/design.md §11.5):
    ``engine: "graph"``, ``nodes`` (name -> exit code), ``topics`` (name ->
    ``{"published", "recorded"}``: published from the nodes' final statuses, recorded
    counted in the bag; ``/diagnostics`` counts the statuses of the four model nodes,
-   not the recorder's own), ``realtime`` (deadline misses, tick jitter) with
-   ``--realtime``, ``fault`` when there was one, and ``max_abs_diff_vs_inprocess`` with
+   not the recorder's own), ``timing`` (the plant's
+   tick timing, the same keys in lockstep and with ``--realtime``), ``fault`` when there was one, and ``max_abs_diff_vs_inprocess`` with
    ``--compare-inprocess`` (the same scenario stepped by ``run_in_process``, compared
    on every recorded signal). A signal or a failed write (a full disk) while these are
    made still ends with a summary naming it (``finish_error`` when the run had its own
@@ -84,7 +84,7 @@ MODULES = {"recorder": "pusupu_bringup.recorder_node", "planner": "pusupu_dynami
            "plant": "pusupu_plant_sim.plant_node"}
 MODEL_NODES = ("planner", "pmac", "dsp", "plant")
 GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_timeout_s", "stall_margin_s",
-              "drain_timeout_s"}
+              "drain_timeout_s", "realtime_priority"}
 # node parameters the orchestrator also uses or passes, with their defaults from the nodes' schemas
 NODE_DEFAULTS = {"command_timeout_s": ("plant", "command_timeout_s"),
                  "lookahead_steps": ("planner", "lookahead_steps"),
@@ -104,7 +104,8 @@ def register(sub) -> None:
                        description=__doc__, formatter_class=__import__("argparse").RawDescriptionHelpFormatter)
     add_controller_arguments(p)
     p.add_argument("--realtime", action="store_true",
-                   help="wall-clock stepping instead of lockstep; deadline misses and jitter are reported")
+                   help="a servo loop on absolute wall-clock ticks instead of lockstep; late ticks, lateness "
+                        "against each tick's deadline and the accumulated lag are reported")
     p.add_argument("--compare-inprocess", action="store_true",
                    help="also run the in-process engine and report the largest difference on every signal")
     p.add_argument("--command-timeout", type=float, default=None, metavar="S",
@@ -286,7 +287,9 @@ class GraphRun:
         rate = float(sc.control_rate_hz)
         p = {
             "recorder": {"bag_path": "" if run is None else str(run / "bag"),
-                         "topics": [f"{t}:{ty}" for t, ty in {**ls.TOPIC_TYPES, **gp.EXTRA_TOPICS}.items()]},
+                         "topics": [f"{t}:{ty}" for t, ty in {**{d: ls.TOPIC_TYPES[d] for d in ls.DIRECT_TOPICS},
+                                                             **gp.EXTRA_TOPICS}.items()],
+                         "block_topics": [f"{t}:{ls.TOPIC_TYPES[t]}" for t in ls.BLOCK_TOPICS]},
             "planner": {"scenario_file": src, "config_dir": conf, "control_rate_hz": rate,
                         "duration_s": float(sc.duration_s), "lookahead_steps": cfg["lookahead_steps"]},
             "pmac": {"controller": self.position_controller, "control_rate_hz": rate, "config_dir": conf,
@@ -299,6 +302,13 @@ class GraphRun:
                       "load_cell_noise_std_N": -1.0 if self.noise is None else self.noise,
                       "realtime": self.realtime},
         }
+        if self.realtime and int(cfg["realtime_priority"]) > 0:      # the critical chain: SCHED_FIFO
+            for node in ("plant", "pmac", "dsp"):
+                p[node]["realtime_priority"] = int(cfg["realtime_priority"])
+        if self.realtime:
+            # the planner runs at normal priority beside SCHED_FIFO controllers: half a
+            # second of setpoints ahead, so a busy machine cannot starve pmac and dsp of them
+            p["planner"]["lookahead_steps"] = max(int(cfg["lookahead_steps"]), int(0.5 * rate))
         where = {k: v for k, v in gp.RUN_SET.items() if v.startswith("--")}
         for node, values in self.overrides.items():
             p.setdefault(node, {}).update(values)
@@ -355,7 +365,9 @@ class GraphRun:
             sup.transition_all("configure", list(MODEL_NODES), tt)
             self._check_errors()
             from pusupu_common import lockstep as ls
-            self._wait_connected(ls.GRAPH)
+            self._wait_connected(ls.GRAPH, settle=False)
+            for name in ls.RECORD_PUBLISHERS:        # the record topic: four publishers, one reader
+                self._wait_connected({ls.TOPIC_RECORD: (name, ("recorder",))}, settle=name == ls.RECORD_PUBLISHERS[-1])
             sup.transition_all("activate", ["pmac", "dsp", "planner"], tt)
             self.t_start = time.monotonic()
             cpu0 = self._cpu()
@@ -447,9 +459,9 @@ class GraphRun:
                 continue
             w.seen.append((stamp, node, st.message))
             if node == "recorder":
-                if st.name.endswith(": counts"):
-                    w.recorded_live = {k[len("recorded "):]: int(v) for k, v in values.items()
-                                       if k.startswith("recorded ")}
+                if st.name.endswith(": " + ls.STATUS_COUNTS_NAME):
+                    w.recorded_live = {k[len(ls.RECORDED_PREFIX):]: int(v) for k, v in values.items()
+                                       if k.startswith(ls.RECORDED_PREFIX)}
                     w.recorder_statuses += 1
                 continue
             counts = ls.counts_of(st)
@@ -458,12 +470,12 @@ class GraphRun:
                 w.final[node] = values
             if st.level == DiagnosticStatus.ERROR:
                 w.errors.append((node, st.message, stamp))
-            if node == "plant" and "step" in values:
-                w.plant_steps.append(int(values["step"]))
-                ns = int(values["step"]) * self.dt_ns
+            if node == "plant" and ls.KEY_STEP in values:
+                w.plant_steps.append(int(values[ls.KEY_STEP]))
+                ns = int(values[ls.KEY_STEP]) * self.dt_ns
                 if ns > w.clock_ns:
                     w.clock_ns, w.clock_wall = ns, time.monotonic()
-            if node == "plant" and st.message == "run complete" and not w.done:
+            if node == "plant" and st.message == ls.STATUS_RUN_COMPLETE and not w.done:
                 w.done, w.done_wall = True, time.monotonic()
                 w.clock_ns = max(w.clock_ns, (self.n_steps - 1) * self.dt_ns)
 
@@ -734,14 +746,12 @@ class GraphRun:
                                            "key-values); recorded: messages in the bag (for /diagnostics, the "
                                            "statuses of planner, pmac, dsp and plant)")
         mismatch = [t for t, c in summary["topics"].items() if c["published"] != c["recorded"]]
-        if self.realtime:
-            f = self.watch.final.get("plant", {})
-            summary["realtime"] = {"deadline_misses": _num(f.get("deadline_misses")),
-                                   "jitter_median_us": _num(f.get("jitter_median_us")),
-                                   "jitter_p99_us": _num(f.get("jitter_p99_us")),
-                                   "ticks": _num(f.get("step")),
-                                   "steps_with_pmac_command": recorded.get(ls.TOPIC_PMAC_COMMAND, 0),
-                                   "steps_with_dsp_command": recorded.get(ls.TOPIC_DSP_COMMAND, 0)}
+        # the plant's tick timing, the same keys in lockstep and real time (pusupu_common.realtime)
+        f = self.watch.final.get("plant", {})
+        summary["timing"] = {k: _num(f.get(k)) for k in ls.TIMING_KEYS}
+        summary["timing"].update({"mode": "realtime" if self.realtime else "lockstep",
+                                  "steps_with_pmac_command": recorded.get(ls.TOPIC_PMAC_COMMAND, 0),
+                                  "steps_with_dsp_command": recorded.get(ls.TOPIC_DSP_COMMAND, 0)})
         sc = self.scenario
         noise = self.noise if self.noise is not None else sc.plant_config.load_cell.noise_std_N
         rec = sig["record"]
@@ -864,8 +874,8 @@ def signals_from_bag(contents, dt_ns: int, realtime: bool = False, run_token: st
                 continue          # another graph's node on this domain
             if node in MODEL_NODES:
                 diag_model += 1
-            if node == "plant" and st.message == "configured":
-                n_sub = _num({kv.key: kv.value for kv in st.values}.get("substeps"))
+            if node == "plant" and st.message == ls.STATUS_CONFIGURED:
+                n_sub = _num({kv.key: kv.value for kv in st.values}.get(ls.KEY_SUBSTEPS))
     nan = np.full((n, 6), np.nan)
     record = RunRecord(t_s=np.arange(n) * dt_ns * 1e-9, slider_reference_m=arrays["slider_reference_m"],
                        encoder_position_m=arrays["encoder_position_m"], slider_position_m=nan,

@@ -10,6 +10,11 @@ _TABLE = {
     "bag_path": ("string", "bag directory to create (must not exist)", {"read_only": True}),
     "topics": ("string_array", "topics to record, each 'NAME:TYPE' (TYPE like sensor_msgs/msg/JointState)",
                {"read_only": True}),
+    # not read-only: node_base sets an empty array default after declaring it, which rclpy
+    # refuses for a read-only parameter (it would stay uninitialized)
+    "block_topics": ("string_array", "topics recorded from the nodes' record blocks on /pusupu/record "
+                     "(pusupu_msgs/RecordBlock: each block carries the bytes its node published), each "
+                     "'NAME:TYPE'; not subscribed directly; read at configure", {}),
     "compression": ("string", "MCAP chunk compression", {"read_only": True, "choices": ("zstd", "lz4", "none")}),
     "chunk_size_bytes": ("integer", "uncompressed MCAP chunk size [bytes]",
                          {"read_only": True, "range": (1024, 1 << 30)}),

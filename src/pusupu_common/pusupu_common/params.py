@@ -28,9 +28,12 @@ from .validation import InputError
 
 TYPES = ("double", "integer", "bool", "string", "string_array")
 
-#: depth of every lockstep data topic's KEEP_ALL history (lockstep.DATA_QOS): a
-#: publisher may have at most this many samples not yet acknowledged by every reader
-DATA_QUEUE_DEPTH = 1000
+#: depth of the KEEP_ALL history of the block topics (lockstep.RECORD_QOS: the record
+#: blocks and the setpoint blocks): a publisher may have at most this many blocks not
+#: yet acknowledged by every reader
+RECORD_QUEUE_DEPTH = 1000
+#: the fewest steps a record or setpoint block may carry (record_block_param)
+MIN_BLOCK_STEPS = 10
 
 
 @dataclass(frozen=True)
@@ -192,3 +195,15 @@ def state_every_param() -> Param:
     return Param("state_every_n_steps", "integer", 10,
                  "publish the ControllerState topic every n-th step (10: 100 Hz at 1 kHz; 1: every step; "
                  "commands are always published every step)", range=(1, 1_000_000), read_only=True)
+
+
+def record_block_param() -> Param:
+    return Param("record_block_steps", "integer", 50, "steps per block: the node hands the recorder the "
+                 "messages it published in blocks of this many steps (the planner also sends its setpoints "
+                 "in such blocks)", range=(MIN_BLOCK_STEPS, 100_000), read_only=True)
+
+
+def realtime_priority_param() -> Param:
+    return Param("realtime_priority", "integer", 0, "SCHED_FIFO priority of every thread of the process "
+                 "(0: none; the orchestrator sets it in real-time mode; refused by the OS: a warning, the "
+                 "run goes on)", range=(0, 99), read_only=True)
