@@ -28,10 +28,10 @@ def scenario(tmp_path, **changes):
 
 
 @pytest.mark.parametrize("entry, words", [
-    ("pmac.nonexistent=1", ["'nonexistent'", "node pmac", "inject_nan_at_step, state_every_n_steps"]),
+    ("pmac.nonexistent=1", ["'nonexistent'", "node pmac", "inject_nan_at_step, inject_stall_at_step, state_every_n_steps"]),
     ("pmac.controller=pid", ["'controller'", "node pmac", "'pid'", "--position-controller"]),
     ("pmac.state_every_n_steps=0", ["'state_every_n_steps'", "node pmac", "= 0", "1 .. 1000000"]),
-    ("planner.lookahead_steps=100000", ["'lookahead_steps'", "node planner", "100000", "1 .. 499"]),
+    ("planner.lookahead_steps=100000", ["'lookahead_steps'", "node planner", "100000", "1 .. 4990"]),
     ("pmac.state_every_n_steps=[1,", ["'state_every_n_steps'", "node pmac", "'[1,'", "YAML"]),
     ("plant.scenario_file=x.yaml", ["'scenario_file'", "node plant", "pusupu run"]),
     ("plant.load_cell_noise_std_N=3", ["--load-cell-noise-std"]),
@@ -87,7 +87,7 @@ def test_graph_run_params_are_the_schemas(tmp_path):
     assert p["pmac"]["controller"] == "three_loop" and p["plant"]["load_cell_noise_std_N"] == 2.0
     assert p["planner"]["lookahead_steps"] == 7
     with pytest.raises(InputError, match="lookahead_steps"):
-        GraphRun(str(scenario(tmp_path)), overrides={"planner": {"lookahead_steps": 500}})
+        GraphRun(str(scenario(tmp_path)), overrides={"planner": {"lookahead_steps": 5000}})
 
 
 def test_snapshot_copies_what_was_validated(tmp_path):
