@@ -1,23 +1,76 @@
 """The DSP role's work for one control tick (no ROS): branch 6's force loop, or zero
 torque when the robot runs non-redundant (branch 6 disconnected). The dsp node and
-the in-process engine both call :meth:`DspRole.step`.
+the in-process engine both call :meth:`DspRole.step`, so the PMAC -> DSP link
+(:class:`SetpointLink`) modelled here is the same in both engines by construction.
+
+The rig's link (Dou et al. 2014, section 4): the DSP fixes its time base with the PMAC
+over a serial port, so that branch 6's force follows the platform's pose; the load cell
+is the DSP's own input. What reaches the DSP late is therefore the setpoint (the time
+it belongs to), not the measurement: a transport delay of ``delay_periods`` control
+periods and an update every ``hold_periods`` periods (a link slower than the loop),
+held in between.
 """
 
 from __future__ import annotations
 
+from collections import deque
+from dataclasses import dataclass
+
+from pusupu_common.validation import integer
+
 from .base import ForceController
 
 
-class DspRole:
-    """Force controller of branch 6; ``redundant=False`` commands zero torque."""
+@dataclass(frozen=True)
+class LinkParams:
+    """The setpoint path PMAC -> DSP: ``delay_periods`` >= 0 whole control periods of
+    transport delay; a new setpoint every ``hold_periods`` >= 1 periods."""
 
-    def __init__(self, controller: ForceController, redundant: bool = True):
+    delay_periods: int = 0
+    hold_periods: int = 1
+
+    def __post_init__(self):
+        object.__setattr__(self, "delay_periods", integer("link.delay_periods", self.delay_periods, 0, 1_000_000))
+        object.__setattr__(self, "hold_periods", integer("link.hold_periods", self.hold_periods, 1, 1_000_000))
+
+
+class SetpointLink:
+    """Tick k gives the setpoint sent at the last tick s <= k - delay with s a multiple
+    of hold; before the first one arrives, the first setpoint (the plant starts in
+    equilibrium with it)."""
+
+    def __init__(self, params: LinkParams | None = None):
+        self.params = params or LinkParams()
+        self._sent = deque(maxlen=self.params.delay_periods + 1)
+        self._k = 0
+        self._held = None
+
+    def pass_setpoint(self, force_ref_N: float) -> float:
+        p = self.params
+        self._sent.append(force_ref_N)
+        if self._held is None:
+            self._held = force_ref_N
+        s = self._k - p.delay_periods   # the tick whose message arrives now
+        if s >= 0 and s % p.hold_periods == 0:
+            self._held = self._sent[0]
+        self._k += 1
+        return self._held
+
+
+class DspRole:
+    """Force controller of branch 6; ``redundant=False`` commands zero torque. ``link``:
+    the setpoint path (default: none, the setpoint of the tick itself)."""
+
+    def __init__(self, controller: ForceController, redundant: bool = True, link: LinkParams | None = None):
         self.controller = controller
         self.redundant = bool(redundant)
+        self.link = SetpointLink(link)
+        self._direct = self.link.params == LinkParams()
 
     def step(self, force_ref_N: float, force_meas_N: float) -> float:
-        """Torque command [N m] from the branch-6 setpoint and the load cell [N]."""
-        return self.controller.step(force_ref_N, force_meas_N) if self.redundant else 0.0
+        """Torque command [N m] from the branch-6 setpoint sent for this tick and the load cell [N]."""
+        ref = force_ref_N if self._direct else self.link.pass_setpoint(force_ref_N)
+        return self.controller.step(ref, force_meas_N) if self.redundant else 0.0
 
     @property
     def saturated(self) -> bool:

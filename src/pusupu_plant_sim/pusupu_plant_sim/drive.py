@@ -209,6 +209,7 @@ class DriveBank:
         self._x = self._x2.reshape(-1)
         self._w = np.zeros(2 * n)           # held inputs [i_ref..., T_load...]
         self._z_speed = np.zeros(n)   # speed-PI integral [N m]
+        self._fric = np.zeros((n, 4))  # friction on the shaft per axis (kernels.drive_substep); none
         for k in range(n):
             self._discretize(k)
         self._refresh_vectors()
@@ -244,6 +245,30 @@ class DriveBank:
         self._params[axis] = params
         self._discretize(axis)
         self._refresh_vectors()
+
+    def set_friction(self, coulomb_Nm, breakaway_Nm, viscous_Nm_s_rad, stribeck_rad_s) -> None:
+        """Friction on each motor shaft (rails and screw reflected there: ``plant.py``), one
+        value per axis or one for all: Coulomb and breakaway torque [N m], viscous [N m s/rad],
+        Stribeck speed [rad/s] (0: no Stribeck hump). All zero: no friction."""
+        n = self.n_axes
+        rows = []
+        for name, value in (("coulomb_Nm", coulomb_Nm), ("breakaway_Nm", breakaway_Nm),
+                            ("viscous_Nm_s_rad", viscous_Nm_s_rad), ("stribeck_rad_s", stribeck_rad_s)):
+            v = np.broadcast_to(np.asarray(value, dtype=float), (n,))
+            v = finite_array(f"friction {name}", v, (n,), "DriveBank.set_friction")
+            if np.any(v < 0):
+                raise InputError(f"friction {name}", v.tolist(), ">= 0", "DriveBank.set_friction")
+            rows.append(v)
+        c, s_, b, w = rows
+        if np.any(s_ < c):
+            raise InputError("friction breakaway_Nm", s_.tolist(), f">= the Coulomb torque {c.tolist()}",
+                             "DriveBank.set_friction")
+        self._fric[:] = np.stack(rows, axis=1)
+
+    @property
+    def friction(self) -> np.ndarray:
+        """(n, 4): Coulomb, breakaway [N m], viscous [N m s/rad], Stribeck speed [rad/s] per axis."""
+        return self._fric.copy()
 
     # -- state ----------------------------------------------------------------------
     def reset(self) -> None:
@@ -328,12 +353,13 @@ class DriveBank:
             cmd = finite_array("drive command", cmd, (n,), "DriveBank.step")
             load = finite_array("load torque [N m]", load, (n,), "DriveBank.step")
         drive_substep(self._x2, self._w, self._Ad, self._Bd, self._z_speed, cmd, load,
-                      self._speed_mode, self._kv, self._kv_int, self._inv_ke, self._i_max, self._w_max)
+                      self._speed_mode, self._kv, self._kv_int, self._inv_ke, self._i_max, self._w_max,
+                      self._fric)
 
     def kernel_arguments(self) -> tuple:
         """The arrays the compiled plant loop needs (views: it steps this bank in place)."""
         return (self._x2, self._w, self._Ad, self._Bd, self._z_speed, self._speed_mode, self._kv,
-                self._kv_int, self._inv_ke, self._i_max, self._w_max)
+                self._kv_int, self._inv_ke, self._i_max, self._w_max, self._fric)
 
 
 def identify_speed_loop(params: DriveParams | None = None, dt_sub_s: float = 1.0e-4,

@@ -35,18 +35,45 @@ MECH_DTYPE = np.dtype([
     ("A_f", _F8, (N_FREE, 6)), ("b_f", _F8, (N_FREE,)),  # q_f'' = A_f F - b_f
     ("lead_over_2pi", _F8, (6,)), ("stiffness", _F8, (6,)), ("damping", _F8, (6,)),  # per branch
     ("forces", _F8, (6,)),                              # branch forces of the last sub-step [N]
+    # branch-6 load cell's low-pass (sensors.py): state (y, y') [N, N/s], its exact ZOH over
+    # one sub-step, the force held over the sub-step as input
+    ("cell", _F8, (2,)), ("cell_Ad", _F8, (2, 2)), ("cell_Bd", _F8, (2,)),
 ])
+CELL_BRANCH = 5   # the load cell is in branch 6
+
+
+FR_C, FR_S, FR_V, FR_W = 0, 1, 2, 3   # friction row: Coulomb, breakaway [N m], viscous [N m s/rad], Stribeck [rad/s]
 
 
 @njit(cache=True)
-def drive_substep(x, w, Ad, Bd, z_speed, cmd, load, speed_mode, kv, kv_int, inv_ke, i_max, w_max):
+def friction_torque_Nm(fric, a, speed_rad_s):
+    """Sliding friction magnitude at ``speed_rad_s`` (Stribeck curve, >= 0):
+    T_C + (T_S - T_C) exp(-(omega / omega_S)^2) + b |omega|."""
+    w = abs(speed_rad_s)
+    t = fric[a, FR_C] + fric[a, FR_V] * w
+    if fric[a, FR_W] > 0.0:
+        r = w / fric[a, FR_W]
+        t += (fric[a, FR_S] - fric[a, FR_C]) * np.exp(-r * r)
+    return t
+
+
+@njit(cache=True)
+def drive_substep(x, w, Ad, Bd, z_speed, cmd, load, speed_mode, kv, kv_int, inv_ke, i_max, w_max, fric):
     """One ZOH sub-step of every drive with ``cmd`` and ``load`` held.
 
     Speed PI (speed-mode axes): T_ref = kv (clip(cmd) - omega) + z_speed,
     i_ref = clip(T_ref / K_e, +-i_max); torque mode: i_ref = clip(cmd / K_e).
     Conditional integration: the speed integral is frozen while i_ref is
     clamped and the error pushes further into the clamp. Then
-    x <- Ad x + Bd (i_ref, T_load) per axis (block diagonal).
+    x <- Ad x + Bd (i_ref, T_load + T_f) per axis (block diagonal).
+
+    Friction T_f (rails + screw, on the motor shaft; ``fric`` row per axis, all zero:
+    none) is stick-slip safe because the end-of-step speed is linear in the held load
+    torque, omega+ = omega_free + Bd[3, 1] T: T_stop = -omega_free / Bd[3, 1] is the
+    torque that ends the sub-step at rest. |T_stop| <= T_S: the shaft sticks (omega+ = 0,
+    and a shaft that was at rest keeps its angle, so a push below breakaway never
+    creeps); otherwise it slips with the Stribeck torque at the step's start speed,
+    never more than |T_stop|, so friction never reverses the motion: it only dissipates.
     """
     n = x.shape[0]
     for a in range(n):
@@ -61,16 +88,34 @@ def drive_substep(x, w, Ad, Bd, z_speed, cmd, load, speed_mode, kv, kv_int, inv_
         i_ref = min(max(i_unsat, -i_max[a]), i_max[a])
         if speed_mode[a] and (i_ref == i_unsat or err * i_unsat <= 0.0):
             z_speed[a] += kv_int[a] * err
-        w[a] = i_ref
-        w[n + a] = load[a]
         x0 = x[a, 0]
         x1 = x[a, 1]
         x2 = x[a, 2]
         x3 = x[a, 3]
         x4 = x[a, 4]
+        t_load = load[a]
+        stuck = False
+        if fric[a, FR_S] > 0.0 or fric[a, FR_C] > 0.0 or fric[a, FR_V] > 0.0:
+            w_free = (Ad[a, IX_W, 0] * x0 + Ad[a, IX_W, 1] * x1 + Ad[a, IX_W, 2] * x2 + Ad[a, IX_W, 3] * x3
+                      + Ad[a, IX_W, 4] * x4 + Bd[a, IX_W, 0] * i_ref + Bd[a, IX_W, 1] * t_load)
+            t_stop = -w_free / Bd[a, IX_W, 1]
+            if abs(t_stop) <= fric[a, FR_S]:
+                t_f = t_stop
+                stuck = True
+            else:
+                t_f = min(friction_torque_Nm(fric, a, x3), abs(t_stop))
+                if t_stop < 0.0:
+                    t_f = -t_f
+            t_load += t_f
+        w[a] = i_ref
+        w[n + a] = t_load
         for r in range(5):
             x[a, r] = (Ad[a, r, 0] * x0 + Ad[a, r, 1] * x1 + Ad[a, r, 2] * x2 + Ad[a, r, 3] * x3
-                       + Ad[a, r, 4] * x4 + Bd[a, r, 0] * i_ref + Bd[a, r, 1] * load[a])
+                       + Ad[a, r, 4] * x4 + Bd[a, r, 0] * i_ref + Bd[a, r, 1] * t_load)
+        if stuck:
+            x[a, IX_W] = 0.0
+            if x3 == 0.0:
+                x[a, IX_TH] = x4
 
 
 @njit(cache=True)
@@ -144,9 +189,10 @@ def freeze(geo, mech):
 
 @njit(cache=True)
 def plant_period(n_sub, dt_sub, x, w, Ad, Bd, z_speed, cmd, disturbance, speed_mode, kv, kv_int, inv_ke,
-                 i_max, w_max, mech, geo):
+                 i_max, w_max, fric, mech, geo):
     """One control period: ``n_sub`` coupled sub-steps (forces, drives (ZOH), mechanism
-    (semi-implicit Euler)), then :func:`freeze` at the new state for the next period.
+    (semi-implicit Euler), the load cell's filter on branch 6's force), then :func:`freeze`
+    at the new state for the next period. ``fric``: see :func:`drive_substep`.
 
     The free coordinates are q[0:5]; gamma (q[5]) is held by the UPU. q_f'' = A_f F - b_f
     with the matrices frozen for the period. ``mech.forces`` holds the branch forces used
@@ -162,7 +208,12 @@ def plant_period(n_sub, dt_sub, x, w, Ad, Bd, z_speed, cmd, disturbance, speed_m
         branch_forces(forces, x, m)
         for a in range(n):
             load[a] = forces[a] * m.lead_over_2pi[a] + disturbance[a]
-        drive_substep(x, w, Ad, Bd, z_speed, cmd, load, speed_mode, kv, kv_int, inv_ke, i_max, w_max)
+        drive_substep(x, w, Ad, Bd, z_speed, cmd, load, speed_mode, kv, kv_int, inv_ke, i_max, w_max, fric)
+        c0 = m.cell[0]
+        c1 = m.cell[1]
+        u = forces[CELL_BRANCH]
+        m.cell[0] = m.cell_Ad[0, 0] * c0 + m.cell_Ad[0, 1] * c1 + m.cell_Bd[0] * u
+        m.cell[1] = m.cell_Ad[1, 0] * c0 + m.cell_Ad[1, 1] * c1 + m.cell_Bd[1] * u
         for r in range(N_FREE):
             acc = -m.b_f[r]
             for i in range(n):

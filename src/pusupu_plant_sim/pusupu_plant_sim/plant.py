@@ -7,8 +7,10 @@ the plant integrates to t_k+1 in ``n_substeps`` sub-steps. A sub-step:
 
 1. branch forces F from the compliance at the current state;
 2. drives: exact ZOH step with the command and the load torque
-   F * lead / (2 pi) + disturbance torque held;
-3. mechanism: semi-implicit Euler step under F (see ``mechanism.py``).
+   F * lead / (2 pi) + disturbance torque held, plus the rail and screw friction
+   (``friction.py``), stick-slip safe (``kernels.drive_substep``);
+3. mechanism: semi-implicit Euler step under F (see ``mechanism.py``);
+4. the load cell's low-pass on F_6 (``sensors.py``).
 
 Commands are checked before anything moves: a NaN or Inf command, or one
 outside the drive's command range (speed limit; drive 6's current limit x K_e),
@@ -30,6 +32,7 @@ from pusupu_dynamics.geometry import Geometry
 
 from . import kernels
 from .drive import DriveBank, DriveParams, load_drive_config
+from .friction import FrictionParams
 from .mechanism import ComplianceParams, MechanismSim
 from .sensors import EncoderParams, LoadCell, LoadCellParams, encoder_reading_m
 
@@ -73,6 +76,7 @@ class PlantConfig:
     compliance: ComplianceParams = field(default_factory=ComplianceParams)
     encoder: EncoderParams = field(default_factory=EncoderParams)
     load_cell: LoadCellParams = field(default_factory=LoadCellParams)
+    friction: FrictionParams = field(default_factory=FrictionParams)
     omega_dt_max: float = 0.3
     max_substeps: int = 50
     branch_force_limit_N: float = 3000.0
@@ -86,7 +90,10 @@ class PlantConfig:
         object.__setattr__(self, "branch_force_limit_N", positive("branch_force_limit_N", self.branch_force_limit_N))
 
 
-PLANT_KEYS = {"compliance", "encoder", "load_cell", "omega_dt_max", "max_substeps", "branch_force_limit_N"}
+PLANT_KEYS = {"compliance", "encoder", "load_cell", "friction", "omega_dt_max", "max_substeps",
+              "branch_force_limit_N"}
+LOAD_CELL_KEYS = {"noise_std_N", "bias_N", "resolution_N", "seed", "bandwidth_hz", "filter_order",
+                  "damping_ratio", "bias_drift_N_s"}
 
 
 def plant_config_from_dict(data: dict, where: str = "plant.yaml", **extra) -> PlantConfig:
@@ -94,12 +101,12 @@ def plant_config_from_dict(data: dict, where: str = "plant.yaml", **extra) -> Pl
     check_keys(data, PLANT_KEYS, where=where)
     check_keys(data["compliance"], {"stiffness_N_m", "damping_N_s_m"}, where=f"{where}: compliance")
     check_keys(data["encoder"], {"counts_per_rev"}, where=f"{where}: encoder")
-    check_keys(data["load_cell"], {"noise_std_N", "bias_N", "resolution_N", "seed"},
-               where=f"{where}: load_cell")
+    check_keys(data["load_cell"], LOAD_CELL_KEYS, where=f"{where}: load_cell")
     return PlantConfig(
         compliance=ComplianceParams(**data["compliance"]),
         encoder=EncoderParams(**data["encoder"]),
         load_cell=LoadCellParams(**data["load_cell"]),
+        friction=FrictionParams.from_dict(data["friction"], where),
         omega_dt_max=data["omega_dt_max"],
         max_substeps=data["max_substeps"],
         branch_force_limit_N=data["branch_force_limit_N"],
@@ -167,6 +174,7 @@ class Plant:
         self.n_substeps = n_sub
         self.dt_sub_s = self.dt_s / n_sub
         self.drives = DriveBank(drive_params, expected_modes, self.dt_sub_s)
+        self.drives.set_friction(*self.config.friction.shaft_terms(self.mechanism.lead_over_2pi))
         # the encoders count motor turns: their slider resolution follows each drive's screw
         self._screw_lead_m = np.array([p.screw_lead_m for p in drive_params])
         # accepted command ranges (a rounding margin above the limits the controllers clamp to)
@@ -176,6 +184,9 @@ class Plant:
         self._geo = geometry.record
         self._commands = np.empty(N_AXES)   # the held commands, rewritten every step
         self.load_cell = LoadCell(self.config.load_cell)
+        self._cell_filtered = self.config.load_cell.filtered
+        mech_rec = self.mechanism.record[0]
+        mech_rec["cell_Ad"], mech_rec["cell_Bd"] = self.config.load_cell.discrete_filter(self.dt_sub_s)
         self._load_steps = sorted(self.config.load_torque_steps, key=lambda s: s.time_s)
         self._inertia_changes = sorted(self.config.inertia_changes, key=lambda c: c.time_s)
         self._next_inertia = 0
@@ -193,6 +204,7 @@ class Plant:
         nut = s + deflection
         torques = forces * mech.lead_over_2pi
         self.drives.set_equilibrium(nut / mech.lead_over_2pi, torques)
+        mech.record[0]["cell"] = (forces[FORCE_AXIS], 0.0)   # the cell's filter at rest on F_6
         self._apply_inertia_changes(0.0)
 
     @property
@@ -230,7 +242,8 @@ class Plant:
                                                  self._screw_lead_m),
             encoder_velocity_m_s=self.drives.nut_velocity_m_s,
             branch_force_N=forces,
-            load_cell_N=self.load_cell.read(float(forces[FORCE_AXIS])),
+            load_cell_N=self.load_cell.read(
+                float(mech.record[0]["cell"][0] if self._cell_filtered else forces[FORCE_AXIS]), self.t_s),
             slider_position_m=slider,
             pose=mech.q.copy(),
             motor_torque_Nm=self.drives.torque_Nm.copy(),
@@ -281,11 +294,11 @@ class Plant:
         commands[FORCE_AXIS] = torque
         mech = self.mechanism
         disturbance = self._disturbance_torque_Nm(self.t_s)
-        (x, w, Ad, Bd, z_speed, speed_mode, kv, kv_int, inv_ke, i_max, w_max) = self.drives.kernel_arguments()
+        (x, w, Ad, Bd, z_speed, speed_mode, kv, kv_int, inv_ke, i_max, w_max, fric) = self.drives.kernel_arguments()
         # one compiled call: the sub-steps, then exact kinematics and fresh matrices at t_k+1
         # for its measurement and period
         reach = kernels.plant_period(self.n_substeps, self.dt_sub_s, x, w, Ad, Bd, z_speed, commands, disturbance,
-                                     speed_mode, kv, kv_int, inv_ke, i_max, w_max, mech.record, self._geo)
+                                     speed_mode, kv, kv_int, inv_ke, i_max, w_max, fric, mech.record, self._geo)
         if not math.isfinite(reach):
             raise InputError("plant state", mech.q.tolist(),
                              "finite values (the simulation diverged: sub-step too large?)", "Plant.step")

@@ -1,10 +1,16 @@
-"""The plant's sections of a scenario file: ``redundant``, ``load_cell`` and
-``disturbances`` (see ``pusupu_bringup.scenario`` for the whole file).
+"""The plant's sections of a scenario file: ``redundant``, ``load_cell``, ``friction``
+and ``disturbances`` (see ``pusupu_bringup.scenario`` for the whole file).
 
 Strict: unknown or missing keys are errors naming the file and the key::
 
     redundant: true                  # false: branch 6 disconnected
-    load_cell: {noise_std_N: 0.0, bias_N: 0.0, resolution_N: 0.01, seed: 1}   # any subset
+    load_cell: {noise_std_N: 0.0, bias_N: 0.0, resolution_N: 0.01, seed: 1,    # any subset
+                bandwidth_hz: 200.0, filter_order: 2, damping_ratio: 0.707, bias_drift_N_s: 0.0}
+    friction:                        # any subset; each number may be a list of six (branches 1-6)
+      enabled: true
+      rail: {coulomb_N: 10.0, breakaway_N: 13.0, viscous_N_s_m: 50.0}
+      screw: {coulomb_Nm: 0.15, breakaway_Nm: 0.2, viscous_Nm_s_rad: 1.0e-4}
+      stribeck_velocity_m_s: 0.005
     disturbances:
       load_torque_steps: [{axis: 1, time_s: 2.0, torque_Nm: 5.0}]
       inertia_changes: [{axis: 1, time_s: 0.0, inertia_kg_m2: 5.5e-3}]
@@ -17,7 +23,8 @@ import dataclasses
 from pusupu_common.config import check_keys
 from pusupu_common.validation import InputError, located
 
-from .plant import InertiaChange, LoadTorqueStep, PlantConfig, default_plant_config
+from .friction import KEYS as FRICTION_KEYS, RAIL_KEYS, SCREW_KEYS, FrictionParams
+from .plant import LOAD_CELL_KEYS, InertiaChange, LoadTorqueStep, PlantConfig, default_plant_config
 
 
 def _entries(items, cls, keys, where):
@@ -30,6 +37,28 @@ def _entries(items, cls, keys, where):
     return tuple(out)
 
 
+def friction_from_scenario(section, base: FrictionParams, where: str) -> FrictionParams:
+    """The scenario's ``friction`` section (any subset of plant.yaml's keys) over ``base``."""
+    where = f"{where}: friction"
+    if not isinstance(section, dict):
+        raise InputError("friction", section, "a mapping with keys " + ", ".join(sorted(FRICTION_KEYS)), where)
+    check_keys(section, set(), FRICTION_KEYS, where=where)
+    changes = {}
+    if "enabled" in section:
+        changes["enabled"] = section["enabled"]
+    if "stribeck_velocity_m_s" in section:
+        changes["stribeck_velocity_m_s"] = section["stribeck_velocity_m_s"]
+    for part, keys in (("rail", RAIL_KEYS), ("screw", SCREW_KEYS)):
+        if part in section:
+            sub = section[part]
+            if not isinstance(sub, dict):
+                raise InputError(part, sub, "a mapping with keys " + ", ".join(sorted(keys)), where)
+            check_keys(sub, set(), keys, where=f"{where}.{part}")
+            for key, value in sub.items():
+                changes[f"{part}_{key}"] = value
+    return located(where, lambda: dataclasses.replace(base, **changes))
+
+
 def plant_config_from_scenario(data: dict, where: str) -> PlantConfig:
     """The PlantConfig a scenario asks for: shipped plant.yaml defaults plus its sections."""
     redundant = data.get("redundant", True)
@@ -38,9 +67,11 @@ def plant_config_from_scenario(data: dict, where: str) -> PlantConfig:
     plant = default_plant_config()
     if "load_cell" in data:
         cell = data["load_cell"]
-        check_keys(cell, set(), {"noise_std_N", "bias_N", "resolution_N", "seed"}, where=f"{where}: load_cell")
+        check_keys(cell, set(), LOAD_CELL_KEYS, where=f"{where}: load_cell")
         plant = dataclasses.replace(plant, load_cell=located(
             f"{where}: load_cell", lambda: dataclasses.replace(plant.load_cell, **cell)))
+    if "friction" in data:
+        plant = dataclasses.replace(plant, friction=friction_from_scenario(data["friction"], plant.friction, where))
     steps, changes = (), ()
     if "disturbances" in data:
         dist = data["disturbances"]

@@ -5,18 +5,21 @@ screw nut, not the slider behind the branch compliance. Its reading is reported
 in slider units, angle * lead / (2 pi), quantised to one count.
 
 The load cell sits in branch 6 and measures the branch force (tension and
-compression) with Gaussian noise (seeded, so a run is reproducible), a bias and
-a resolution.
+compression) through its amplifier's low-pass (first or second order; the plant
+runs it in the compiled sub-step on the sub-step force, exact ZOH), with a bias that
+drifts linearly in time, Gaussian noise (seeded, so a run is reproducible) and the
+resolution of the DSP's conversion. Defaults and their reasons: ``config/plant.yaml``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from pusupu_common.validation import finite, integer, non_negative, positive
+from pusupu_common.validation import finite, in_range, integer, non_negative, positive
 
 
 @dataclass(frozen=True)
@@ -45,18 +48,55 @@ def encoder_reading_m(nut_position_m: np.ndarray, params: EncoderParams, lead_m=
 
 @dataclass(frozen=True)
 class LoadCellParams:
-    """Branch-6 load cell: ``noise_std_N`` Gaussian noise, ``bias_N``, ``resolution_N``."""
+    """Branch-6 load cell: ``noise_std_N`` Gaussian noise, ``bias_N`` plus ``bias_drift_N_s``
+    times t, ``resolution_N``; a low-pass of ``filter_order`` 1 or 2 with corner
+    ``bandwidth_hz`` (0: an ideal cell) and, for order 2, ``damping_ratio``."""
 
     noise_std_N: float = 0.0
     bias_N: float = 0.0
     resolution_N: float = 0.01
     seed: int = 1
+    bandwidth_hz: float = 0.0
+    filter_order: int = 2
+    damping_ratio: float = 0.7071067811865476
+    bias_drift_N_s: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "noise_std_N", non_negative("load_cell.noise_std_N", self.noise_std_N))
         object.__setattr__(self, "bias_N", finite("load_cell.bias_N", self.bias_N))
         object.__setattr__(self, "resolution_N", non_negative("load_cell.resolution_N", self.resolution_N))
         object.__setattr__(self, "seed", integer("load_cell.seed", self.seed, low=0))
+        object.__setattr__(self, "bandwidth_hz", in_range("load_cell.bandwidth_hz", self.bandwidth_hz, 0.0, 1.0e6))
+        object.__setattr__(self, "filter_order", integer("load_cell.filter_order", self.filter_order, 1, 2))
+        object.__setattr__(self, "damping_ratio",
+                           in_range("load_cell.damping_ratio", self.damping_ratio, 0.0, 10.0, low_open=True))
+        object.__setattr__(self, "bias_drift_N_s", finite("load_cell.bias_drift_N_s", self.bias_drift_N_s))
+
+    @property
+    def filtered(self) -> bool:
+        return self.bandwidth_hz > 0.0
+
+    def continuous_filter(self) -> tuple[np.ndarray, np.ndarray]:
+        """(A, B) of the low-pass, state (y, y'), input the true force: order 1
+        y' = w_c (u - y); order 2 y'' = w_n^2 (u - y) - 2 zeta w_n y' (w = 2 pi bandwidth_hz)."""
+        A = np.zeros((2, 2))
+        B = np.zeros((2, 1))
+        wc = 2.0 * math.pi * self.bandwidth_hz
+        if self.filter_order == 1:
+            A[0, 0], B[0, 0] = -wc, wc
+        else:
+            A[0, 1] = 1.0
+            A[1, 0], A[1, 1], B[1, 0] = -wc * wc, -2.0 * self.damping_ratio * wc, wc * wc
+        return A, B
+
+    def discrete_filter(self, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Exact ZOH (Ad (2, 2), Bd (2,)) over ``dt_s``; an ideal cell passes the input through."""
+        if not self.filtered:
+            return np.zeros((2, 2)), np.array([1.0, 0.0])
+        from .drive import zoh   # the one ZOH discretization
+
+        Ad, Bd = zoh(*self.continuous_filter(), dt_s)
+        return Ad, Bd[:, 0].copy()
 
 
 class LoadCell:
@@ -72,15 +112,15 @@ class LoadCell:
     def set_noise_std(self, noise_std_N: float) -> None:
         """Change the noise level during a run (e.g. a ROS parameter set)."""
         non_negative("load_cell.noise_std_N", noise_std_N)
-        self.params = LoadCellParams(noise_std_N, self.params.bias_N, self.params.resolution_N,
-                                     self.params.seed)
+        self.params = dataclasses.replace(self.params, noise_std_N=noise_std_N)
 
-    def read(self, force_N: float) -> float:
+    def read(self, force_N: float, t_s: float = 0.0) -> float:
+        """The reading at time ``t_s`` of a cell whose (filtered) force is ``force_N``."""
         p = self.params
         # One draw per sample even without noise keeps the stream aligned when
         # the noise level is changed during a run.
         z = self._rng.standard_normal()
-        value = force_N + p.bias_N + p.noise_std_N * z
+        value = force_N + p.bias_N + p.bias_drift_N_s * t_s + p.noise_std_N * z
         if p.resolution_N > 0.0:
             value = math.floor(value / p.resolution_N + 0.5) * p.resolution_N
         return value
