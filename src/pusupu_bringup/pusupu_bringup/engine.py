@@ -84,7 +84,7 @@ def build_components(scenario: RobotScenario, position_controller: str, force_co
                         dt, load_cell_noise_std_N)
     pmac = PmacRole(make_position_controller(position_controller, dt, n_axes=POSITION_AXES))
     dsp = DspRole(make_force_controller(force_controller, dt, overrides=force_controller_overrides),
-                  scenario.redundant)
+                  scenario.redundant, scenario.link)
     return table, pmac, dsp, plant
 
 

@@ -26,7 +26,11 @@ Robot scenario keys::
       type: dou_circle               # type waypoints:  times_s [s], poses [[x, y, z, alpha, beta, gamma]]
     distribution: wls                # force setpoints: wls | minimax | non_redundant
     redundant: true                  # false: branch 6 disconnected (non-redundant robot)
-    load_cell: {noise_std_N: 0.0, bias_N: 0.0, resolution_N: 0.01, seed: 1}   # optional keys
+    load_cell: {noise_std_N: 0.0, bias_N: 0.0, resolution_N: 0.01, seed: 1,   # optional keys
+                bandwidth_hz: 200.0, filter_order: 2, damping_ratio: 0.707, bias_drift_N_s: 0.0}
+    friction: {enabled: true, rail: {...}, screw: {...}, stribeck_velocity_m_s: 0.005}   # optional
+                                     # keys: pusupu_plant_sim.scenario_spec
+    link: {delay_periods: 1, setpoint_rate_hz: null}   # optional: the PMAC -> DSP setpoint path
     disturbances:                    # optional
       load_torque_steps: [{axis: 1, time_s: 2.0, torque_Nm: 5.0}]
       inertia_changes: [{axis: 1, time_s: 0.0, inertia_kg_m2: 5.5e-3}]
@@ -35,6 +39,7 @@ Robot scenario keys::
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -46,13 +51,15 @@ from pusupu_dynamics.geometry import Geometry
 from pusupu_dynamics.planner import PLANNER_METHODS, check_twist
 from pusupu_dynamics.scenario_spec import geometry_from_spec, trajectory_from_spec
 from pusupu_dynamics.trajectory import PoseTrajectory
+from pusupu_force_ctrl.role import LinkParams
+from pusupu_force_ctrl.scenario_spec import link_params
 from pusupu_plant_sim.plant import PlantConfig
 from pusupu_plant_sim.scenario_spec import plant_config_from_scenario
 
 KINDS = ("robot", "single_axis")
 ROBOT_REQUIRED = {"kind", "description", "control_rate_hz", "settle_s", "geometry", "trajectory",
                   "distribution", "redundant"}
-ROBOT_OPTIONAL = {"load_cell", "disturbances"}
+ROBOT_OPTIONAL = {"load_cell", "friction", "disturbances", "link"}
 
 
 @dataclass(frozen=True)
@@ -67,6 +74,7 @@ class RobotScenario:
     distribution: str
     redundant: bool
     plant_config: PlantConfig
+    link: LinkParams = LinkParams()
 
     @property
     def control_period_s(self) -> float:
@@ -135,6 +143,8 @@ def robot_scenario_from_dict(data: dict, path: Path) -> RobotScenario:
     t = trajectory.times(control_period_s(rate))
     check_twist(t, trajectory.sample(t)[0], f"{where}: trajectory")
     plant = plant_config_from_scenario(data, where)
+    n_steps = int(math.floor((trajectory.duration_s + settle) * rate + 1e-9)) + 1
+    link = link_params(data.get("link"), where, rate, n_steps)
     return RobotScenario(name=path.stem, source=where, description=str(data["description"]).strip(),
                          geometry=geometry, trajectory=trajectory, control_rate_hz=rate, settle_s=settle,
-                         distribution=distribution, redundant=data["redundant"], plant_config=plant)
+                         distribution=distribution, redundant=data["redundant"], plant_config=plant, link=link)

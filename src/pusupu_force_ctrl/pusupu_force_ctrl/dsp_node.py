@@ -22,7 +22,7 @@ from pusupu_msgs.msg import AxisCommand, ForceDistribution
 
 from .dsp_params import SCHEMA
 from .factory import make_force_controller
-from .role import DspRole
+from .role import DspRole, LinkParams
 
 class DspNode(ControllerRoleNode):
     measurement_type = WrenchStamped
@@ -39,7 +39,8 @@ class DspNode(ControllerRoleNode):
 
     def build(self, dt_s: float) -> str:
         name = self.param("controller")
-        self.role = DspRole(make_force_controller(name, dt_s), self.param("redundant"))
+        link = LinkParams(self.param("link_delay_periods"), self.param("setpoint_hold_periods"))
+        self.role = DspRole(make_force_controller(name, dt_s), self.param("redundant"), link)
         return name
 
     measurement_fields = ("wrench.force.z",)

@@ -19,7 +19,10 @@ def geometry():
 
 
 def make_plant(geometry, f6=150.0, **config_changes):
-    config = dataclasses.replace(default_plant_config(), **config_changes)
+    """The shipped plant, without friction unless asked (these tests pin the rest of the physics)."""
+    base = default_plant_config()
+    config = dataclasses.replace(base, **{"friction": dataclasses.replace(base.friction, enabled=False),
+                                          **config_changes})
     return Plant(geometry, kinematics.home_pose(geometry), DT, config, initial_branch_force_6_N=f6)
 
 

@@ -1,0 +1,14 @@
+# The PMAC -> DSP link of the rig (pusupu_force_ctrl.role.SetpointLink). Scenarios override
+# with a `link:` section (any subset of these keys).
+#
+# Dou et al. 2014, section 4: the PMAC controls axes 1-5, the DSP branch 6's force with its
+# own load cell, and "to keep the redundant force synchronous with the platform's pose the
+# DSP fixes its time base with the PMAC through a serial port". Neither paper gives the
+# link's speed. A serial frame carrying a time stamp or a setpoint (about 8 bytes of
+# 10 bits, start/stop included) at 115.2 kbit/s, the usual top rate of a PMAC's and a
+# DSP's UART, takes 0.7 ms on the wire; with the sender's and the receiver's interrupt
+# latency that is one 1 ms control period: the DSP acts on the setpoint of the period
+# before. Wen et al. 2017 simulate without a link (their setting has no delay): set
+# delay_periods: 0 to compare with their model alone.
+delay_periods: 1          # whole control periods, >= 0, shorter than the run
+setpoint_rate_hz: null    # a new setpoint this often, held in between; null: every period
