@@ -82,7 +82,7 @@ class FrictionParams:
         check_keys(data["rail"], RAIL_KEYS, where=f"{where}: friction.rail")
         check_keys(data["screw"], SCREW_KEYS, where=f"{where}: friction.screw")
         r, s = data["rail"], data["screw"]
-        return located(f"{where}: friction", lambda: cls(
+        return located(where, lambda: cls(
             enabled=data["enabled"], rail_coulomb_N=r["coulomb_N"], rail_breakaway_N=r["breakaway_N"],
             rail_viscous_N_s_m=r["viscous_N_s_m"], screw_coulomb_Nm=s["coulomb_Nm"],
             screw_breakaway_Nm=s["breakaway_Nm"], screw_viscous_Nm_s_rad=s["viscous_Nm_s_rad"],

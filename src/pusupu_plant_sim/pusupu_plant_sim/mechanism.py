@@ -25,8 +25,8 @@ nut about 5e8 N/m, the support bearings about 4e8 N/m and a compact load cell
 1e8 to 5e8 N/m; the slender PUS link and its two joints are the weakest part,
 a few 1e7 N/m. In series that is about 2e7 N/m. Damping is set for a damping
 ratio of about 0.2 against a 30 kg effective mass (structural damping of
-machine frames is 0.02-0.1; the extra damping stands in for friction in the
-joints and guides that the model leaves out).
+machine frames is 0.02-0.1; the extra damping stands in for the joints' losses;
+the rails' and screws' friction acts on the motor shafts, ``friction.py``).
 
 Time integration: within one control period the mass matrix, bias force, G
 and the Jacobian rows are frozen at the period's start q_k (they change by far

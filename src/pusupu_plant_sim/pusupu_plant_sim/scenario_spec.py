@@ -39,10 +39,9 @@ def _entries(items, cls, keys, where):
 
 def friction_from_scenario(section, base: FrictionParams, where: str) -> FrictionParams:
     """The scenario's ``friction`` section (any subset of plant.yaml's keys) over ``base``."""
-    where = f"{where}: friction"
     if not isinstance(section, dict):
         raise InputError("friction", section, "a mapping with keys " + ", ".join(sorted(FRICTION_KEYS)), where)
-    check_keys(section, set(), FRICTION_KEYS, where=where)
+    check_keys(section, set(), FRICTION_KEYS, where=f"{where}: friction")
     changes = {}
     if "enabled" in section:
         changes["enabled"] = section["enabled"]
@@ -52,8 +51,8 @@ def friction_from_scenario(section, base: FrictionParams, where: str) -> Frictio
         if part in section:
             sub = section[part]
             if not isinstance(sub, dict):
-                raise InputError(part, sub, "a mapping with keys " + ", ".join(sorted(keys)), where)
-            check_keys(sub, set(), keys, where=f"{where}.{part}")
+                raise InputError(f"friction.{part}", sub, "a mapping with keys " + ", ".join(sorted(keys)), where)
+            check_keys(sub, set(), keys, where=f"{where}: friction.{part}")
             for key, value in sub.items():
                 changes[f"{part}_{key}"] = value
     return located(where, lambda: dataclasses.replace(base, **changes))
