@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """Benchmark of the in-process engine (issue 3 item 8); prints figures, asserts nothing.
 
-* the plant's cost per 1 kHz control period (measure + step with its sub-steps);
+* the plant's cost per 1 kHz control period (measure + step with its sub-steps), as
+  shipped (friction, load-cell filter and link on) and with those phenomena off, in
+  the same process, so their cost is a ratio on the same machine load;
 * each controller's cost per tick (three_loop, imc for 5 axes; pi, fuzzy_pid, fofpid);
 * the real-time factor of the full robot (planner table + pmac + dsp + plant) on the
   Dou circle, in one process on one core (this script is single-threaded).
@@ -13,6 +15,7 @@ Medians over repeats; the machine is shared, so compare ratios, not absolutes.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import time
 
@@ -24,6 +27,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from pusupu_bringup.engine import build_components, run_in_process  # noqa: E402
 from pusupu_bringup.scenario import load_robot_scenario  # noqa: E402
 from pusupu_force_ctrl import make_force_controller  # noqa: E402
+from pusupu_force_ctrl.role import LinkParams  # noqa: E402
 from pusupu_position_ctrl import make_position_controller  # noqa: E402
 
 
@@ -32,7 +36,16 @@ def percentiles_us(samples) -> str:
     return f"median {np.median(a):7.1f} us   p99 {np.percentile(a, 99):7.1f} us"
 
 
-def bench_plant(scenario, ticks: int) -> None:
+def without_phenomena(scenario):
+    """The scenario with friction off, an ideal load cell and no PMAC -> DSP link."""
+    plant = scenario.plant_config
+    return scenario.with_changes(
+        plant_config=dataclasses.replace(plant, friction=dataclasses.replace(plant.friction, enabled=False),
+                                         load_cell=dataclasses.replace(plant.load_cell, bandwidth_hz=0.0)),
+        link=LinkParams())
+
+
+def bench_plant(scenario, ticks: int, label: str = "") -> None:
     table, pmac, dsp, plant = build_components(scenario, "imc", "fofpid")
     pc = time.perf_counter
     measure, step = [], []
@@ -48,7 +61,7 @@ def bench_plant(scenario, ticks: int) -> None:
         measure.append(t1 - t0)
         step.append(t3 - t2)
     total = np.asarray(measure) + np.asarray(step)
-    print(f"plant, {plant.n_substeps} sub-steps per period:")
+    print(f"plant, {plant.n_substeps} sub-steps per period{label}:")
     print(f"  measure            {percentiles_us(measure)}")
     print(f"  step               {percentiles_us(step)}")
     print(f"  measure + step     {percentiles_us(total)}")
@@ -95,7 +108,8 @@ def main() -> None:
     args = ap.parse_args()
     scenario = load_robot_scenario("dou_circle")
     run_in_process(scenario.with_changes(settle_s=0.0), "imc", "fofpid")  # warm caches (numba, fuzzy grid)
-    bench_plant(scenario, args.ticks)
+    bench_plant(scenario, args.ticks, " (shipped: friction, load-cell filter, link)")
+    bench_plant(without_phenomena(scenario), args.ticks, " (those off)")
     bench_controllers(args.ticks)
     bench_rtf(scenario, args.repeats)
 
