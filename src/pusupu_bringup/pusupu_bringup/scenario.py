@@ -128,7 +128,7 @@ def load_robot_scenario(name_or_path: str) -> RobotScenario:
     return robot_scenario_from_dict(data, path)
 
 
-def robot_scenario_from_dict(data: dict, path: Path) -> RobotScenario:
+def _robot_scenario(data: dict, path: Path) -> RobotScenario:
     """Validate a whole robot scenario; each package parses its own sections."""
     where = str(path)
     check_keys(data, ROBOT_REQUIRED, ROBOT_OPTIONAL, where=where)
@@ -143,8 +143,14 @@ def robot_scenario_from_dict(data: dict, path: Path) -> RobotScenario:
     t = trajectory.times(control_period_s(rate))
     check_twist(t, trajectory.sample(t)[0], f"{where}: trajectory")
     plant = plant_config_from_scenario(data, where)
-    n_steps = int(math.floor((trajectory.duration_s + settle) * rate + 1e-9)) + 1
-    link = link_params(data.get("link"), where, rate, n_steps)
     return RobotScenario(name=path.stem, source=where, description=str(data["description"]).strip(),
                          geometry=geometry, trajectory=trajectory, control_rate_hz=rate, settle_s=settle,
-                         distribution=distribution, redundant=data["redundant"], plant_config=plant, link=link)
+                         distribution=distribution, redundant=data["redundant"], plant_config=plant)
+
+
+def robot_scenario_from_dict(data: dict, path: Path) -> RobotScenario:
+    """Validate a whole robot scenario; each package parses its own sections (the DSP's
+    ``link`` last: its delay is checked against the run's length)."""
+    scenario = _robot_scenario(data, path)
+    n_steps = int(math.floor(scenario.duration_s * scenario.control_rate_hz + 1e-9)) + 1
+    return scenario.with_changes(link=link_params(data.get("link"), str(path), scenario.control_rate_hz, n_steps))

@@ -23,8 +23,9 @@ import dataclasses
 from pusupu_common.config import check_keys
 from pusupu_common.validation import InputError, located
 
+from .plant import InertiaChange, LoadTorqueStep, PlantConfig, default_plant_config
+from .plant import LOAD_CELL_KEYS
 from .friction import KEYS as FRICTION_KEYS, RAIL_KEYS, SCREW_KEYS, FrictionParams
-from .plant import LOAD_CELL_KEYS, InertiaChange, LoadTorqueStep, PlantConfig, default_plant_config
 
 
 def _entries(items, cls, keys, where):
@@ -58,19 +59,37 @@ def friction_from_scenario(section, base: FrictionParams, where: str) -> Frictio
     return located(where, lambda: dataclasses.replace(base, **changes))
 
 
+LOAD_CELL_DYNAMICS_KEYS = {"bandwidth_hz", "filter_order", "damping_ratio", "bias_drift_N_s"}
+
+
+def _phenomena(plant: PlantConfig, data: dict, where: str) -> tuple[PlantConfig, dict]:
+    """The ``friction`` section and the load cell's dynamics keys applied to ``plant``;
+    returns it with ``data`` whose ``load_cell`` keeps only the static keys."""
+    if "friction" in data:
+        plant = dataclasses.replace(plant, friction=friction_from_scenario(data["friction"], plant.friction, where))
+    cell = data.get("load_cell")
+    if isinstance(cell, dict):
+        check_keys(cell, set(), LOAD_CELL_KEYS, where=f"{where}: load_cell")
+        dyn = {k: v for k, v in cell.items() if k in LOAD_CELL_DYNAMICS_KEYS}
+        if dyn:
+            plant = dataclasses.replace(plant, load_cell=located(
+                f"{where}: load_cell", lambda: dataclasses.replace(plant.load_cell, **dyn)))
+            data = dict(data, load_cell={k: v for k, v in cell.items() if k not in LOAD_CELL_DYNAMICS_KEYS})
+    return plant, data
+
+
 def plant_config_from_scenario(data: dict, where: str) -> PlantConfig:
     """The PlantConfig a scenario asks for: shipped plant.yaml defaults plus its sections."""
     redundant = data.get("redundant", True)
     if not isinstance(redundant, bool):
         raise InputError("redundant", redundant, "true or false", where)
     plant = default_plant_config()
+    plant, data = _phenomena(plant, data, where)
     if "load_cell" in data:
         cell = data["load_cell"]
-        check_keys(cell, set(), LOAD_CELL_KEYS, where=f"{where}: load_cell")
+        check_keys(cell, set(), {"noise_std_N", "bias_N", "resolution_N", "seed"}, where=f"{where}: load_cell")
         plant = dataclasses.replace(plant, load_cell=located(
             f"{where}: load_cell", lambda: dataclasses.replace(plant.load_cell, **cell)))
-    if "friction" in data:
-        plant = dataclasses.replace(plant, friction=friction_from_scenario(data["friction"], plant.friction, where))
     steps, changes = (), ()
     if "disturbances" in data:
         dist = data["disturbances"]
