@@ -38,46 +38,6 @@ def _entries(items, cls, keys, where):
     return tuple(out)
 
 
-def friction_from_scenario(section, base: FrictionParams, where: str) -> FrictionParams:
-    """The scenario's ``friction`` section (any subset of plant.yaml's keys) over ``base``."""
-    if not isinstance(section, dict):
-        raise InputError("friction", section, "a mapping with keys " + ", ".join(sorted(FRICTION_KEYS)), where)
-    check_keys(section, set(), FRICTION_KEYS, where=f"{where}: friction")
-    changes = {}
-    if "enabled" in section:
-        changes["enabled"] = section["enabled"]
-    if "stribeck_velocity_m_s" in section:
-        changes["stribeck_velocity_m_s"] = section["stribeck_velocity_m_s"]
-    for part, keys in (("rail", RAIL_KEYS), ("screw", SCREW_KEYS)):
-        if part in section:
-            sub = section[part]
-            if not isinstance(sub, dict):
-                raise InputError(f"friction.{part}", sub, "a mapping with keys " + ", ".join(sorted(keys)), where)
-            check_keys(sub, set(), keys, where=f"{where}: friction.{part}")
-            for key, value in sub.items():
-                changes[f"{part}_{key}"] = value
-    return located(where, lambda: dataclasses.replace(base, **changes))
-
-
-LOAD_CELL_DYNAMICS_KEYS = {"bandwidth_hz", "filter_order", "damping_ratio", "bias_drift_N_s"}
-
-
-def _phenomena(plant: PlantConfig, data: dict, where: str) -> tuple[PlantConfig, dict]:
-    """The ``friction`` section and the load cell's dynamics keys applied to ``plant``;
-    returns it with ``data`` whose ``load_cell`` keeps only the static keys."""
-    if "friction" in data:
-        plant = dataclasses.replace(plant, friction=friction_from_scenario(data["friction"], plant.friction, where))
-    cell = data.get("load_cell")
-    if isinstance(cell, dict):
-        check_keys(cell, set(), LOAD_CELL_KEYS, where=f"{where}: load_cell")
-        dyn = {k: v for k, v in cell.items() if k in LOAD_CELL_DYNAMICS_KEYS}
-        if dyn:
-            plant = dataclasses.replace(plant, load_cell=located(
-                f"{where}: load_cell", lambda: dataclasses.replace(plant.load_cell, **dyn)))
-            data = dict(data, load_cell={k: v for k, v in cell.items() if k not in LOAD_CELL_DYNAMICS_KEYS})
-    return plant, data
-
-
 def plant_config_from_scenario(data: dict, where: str) -> PlantConfig:
     """The PlantConfig a scenario asks for: shipped plant.yaml defaults plus its sections."""
     redundant = data.get("redundant", True)
@@ -138,3 +98,44 @@ def start_plant(geometry, trajectory, distribution: str, config, control_period_
     if load_cell_noise_std_N is not None:
         plant.set_load_cell_noise(load_cell_noise_std_N)
     return plant
+
+
+# -- plant phenomena (friction, the load cell's dynamics): docs/design.md §7.4, §7.6 --
+def friction_from_scenario(section, base: FrictionParams, where: str) -> FrictionParams:
+    """The scenario's ``friction`` section (any subset of plant.yaml's keys) over ``base``."""
+    if not isinstance(section, dict):
+        raise InputError("friction", section, "a mapping with keys " + ", ".join(sorted(FRICTION_KEYS)), where)
+    check_keys(section, set(), FRICTION_KEYS, where=f"{where}: friction")
+    changes = {}
+    if "enabled" in section:
+        changes["enabled"] = section["enabled"]
+    if "stribeck_velocity_m_s" in section:
+        changes["stribeck_velocity_m_s"] = section["stribeck_velocity_m_s"]
+    for part, keys in (("rail", RAIL_KEYS), ("screw", SCREW_KEYS)):
+        if part in section:
+            sub = section[part]
+            if not isinstance(sub, dict):
+                raise InputError(f"friction.{part}", sub, "a mapping with keys " + ", ".join(sorted(keys)), where)
+            check_keys(sub, set(), keys, where=f"{where}: friction.{part}")
+            for key, value in sub.items():
+                changes[f"{part}_{key}"] = value
+    return located(where, lambda: dataclasses.replace(base, **changes))
+
+
+LOAD_CELL_DYNAMICS_KEYS = {"bandwidth_hz", "filter_order", "damping_ratio", "bias_drift_N_s"}
+
+
+def _phenomena(plant: PlantConfig, data: dict, where: str) -> tuple[PlantConfig, dict]:
+    """The ``friction`` section and the load cell's dynamics keys applied to ``plant``;
+    returns it with ``data`` whose ``load_cell`` keeps only the static keys."""
+    if "friction" in data:
+        plant = dataclasses.replace(plant, friction=friction_from_scenario(data["friction"], plant.friction, where))
+    cell = data.get("load_cell")
+    if isinstance(cell, dict):
+        check_keys(cell, set(), LOAD_CELL_KEYS, where=f"{where}: load_cell")
+        dyn = {k: v for k, v in cell.items() if k in LOAD_CELL_DYNAMICS_KEYS}
+        if dyn:
+            plant = dataclasses.replace(plant, load_cell=located(
+                f"{where}: load_cell", lambda: dataclasses.replace(plant.load_cell, **dyn)))
+            data = dict(data, load_cell={k: v for k, v in cell.items() if k not in LOAD_CELL_DYNAMICS_KEYS})
+    return plant, data
