@@ -219,3 +219,13 @@ def test_bad_friction_in_a_scenario_is_refused_with_file_key_value(section, key,
         plant_config_from_scenario({"friction": section}, "my_scenario.yaml")
     text = str(err.value)
     assert "my_scenario.yaml" in text and key in text and allowed in text
+
+
+@pytest.mark.parametrize("args, name", [((-0.1, 0.2, 0.0, 1.0), "coulomb_Nm"), ((0.1, 0.2, float("nan"), 1.0),
+                                        "viscous_Nm_s_rad"), ((0.3, 0.2, 0.0, 1.0), "breakaway_Nm"),
+                                       ((0.1, 0.2, 0.0, -1.0), "stribeck_rad_s")])
+def test_drive_bank_refuses_bad_friction(args, name):
+    bank = DriveBank([P], ["torque"], DT_SUB)
+    with pytest.raises(InputError, match=name):
+        bank.set_friction(*args)
+    assert np.all(bank.friction == 0.0)
