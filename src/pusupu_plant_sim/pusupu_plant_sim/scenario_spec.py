@@ -1,10 +1,16 @@
-"""The plant's sections of a scenario file: ``redundant``, ``load_cell`` and
-``disturbances`` (see ``pusupu_bringup.scenario`` for the whole file).
+"""The plant's sections of a scenario file: ``redundant``, ``load_cell``, ``friction``
+and ``disturbances`` (see ``pusupu_bringup.scenario`` for the whole file).
 
 Strict: unknown or missing keys are errors naming the file and the key::
 
     redundant: true                  # false: branch 6 disconnected
-    load_cell: {noise_std_N: 0.0, bias_N: 0.0, resolution_N: 0.01, seed: 1}   # any subset
+    load_cell: {noise_std_N: 0.0, bias_N: 0.0, resolution_N: 0.01, seed: 1,    # any subset
+                bandwidth_hz: 200.0, filter_order: 2, damping_ratio: 0.707, bias_drift_N_s: 0.0}
+    friction:                        # any subset; each number may be a list of six (branches 1-6)
+      enabled: true
+      rail: {coulomb_N: 10.0, breakaway_N: 13.0, viscous_N_s_m: 50.0}
+      screw: {coulomb_Nm: 0.15, breakaway_Nm: 0.2, viscous_Nm_s_rad: 1.0e-4}
+      stribeck_velocity_m_s: 0.005
     disturbances:
       load_torque_steps: [{axis: 1, time_s: 2.0, torque_Nm: 5.0}]
       inertia_changes: [{axis: 1, time_s: 0.0, inertia_kg_m2: 5.5e-3}]
@@ -25,6 +31,8 @@ from pusupu_common.config import check_keys
 from pusupu_common.validation import InputError, in_range, located
 
 from .plant import InertiaChange, LoadTorqueStep, PlantConfig, default_plant_config
+from .plant import LOAD_CELL_KEYS
+from .friction import KEYS as FRICTION_KEYS, RAIL_KEYS, SCREW_KEYS, FrictionParams
 
 #: largest load-torque disturbance on a motor shaft [N m] (single-axis scenarios too)
 MAX_LOAD_TORQUE_NM = 100.0
@@ -70,6 +78,7 @@ def plant_config_from_scenario(data: dict, where: str, duration_s: float | None 
     if not isinstance(redundant, bool):
         raise InputError("redundant", redundant, "true or false", where)
     plant = default_plant_config()
+    plant, data = _phenomena(plant, data, where)
     if "load_cell" in data:
         cell = data["load_cell"]
         check_keys(cell, set(), {"noise_std_N", "bias_N", "resolution_N", "seed"}, where=f"{where}: load_cell")
@@ -131,3 +140,44 @@ def start_plant(geometry, trajectory, distribution: str, config, control_period_
     if load_cell_noise_std_N is not None:
         plant.set_load_cell_noise(load_cell_noise_std_N)
     return plant
+
+
+# -- plant phenomena (friction, the load cell's dynamics): docs/design.md §7.4, §7.6 --
+def friction_from_scenario(section, base: FrictionParams, where: str) -> FrictionParams:
+    """The scenario's ``friction`` section (any subset of plant.yaml's keys) over ``base``."""
+    if not isinstance(section, dict):
+        raise InputError("friction", section, "a mapping with keys " + ", ".join(sorted(FRICTION_KEYS)), where)
+    check_keys(section, set(), FRICTION_KEYS, where=f"{where}: friction")
+    changes = {}
+    if "enabled" in section:
+        changes["enabled"] = section["enabled"]
+    if "stribeck_velocity_m_s" in section:
+        changes["stribeck_velocity_m_s"] = section["stribeck_velocity_m_s"]
+    for part, keys in (("rail", RAIL_KEYS), ("screw", SCREW_KEYS)):
+        if part in section:
+            sub = section[part]
+            if not isinstance(sub, dict):
+                raise InputError(f"friction.{part}", sub, "a mapping with keys " + ", ".join(sorted(keys)), where)
+            check_keys(sub, set(), keys, where=f"{where}: friction.{part}")
+            for key, value in sub.items():
+                changes[f"{part}_{key}"] = value
+    return located(where, lambda: dataclasses.replace(base, **changes))
+
+
+LOAD_CELL_DYNAMICS_KEYS = {"bandwidth_hz", "filter_order", "damping_ratio", "bias_drift_N_s"}
+
+
+def _phenomena(plant: PlantConfig, data: dict, where: str) -> tuple[PlantConfig, dict]:
+    """The ``friction`` section and the load cell's dynamics keys applied to ``plant``;
+    returns it with ``data`` whose ``load_cell`` keeps only the static keys."""
+    if "friction" in data:
+        plant = dataclasses.replace(plant, friction=friction_from_scenario(data["friction"], plant.friction, where))
+    cell = data.get("load_cell")
+    if isinstance(cell, dict):
+        check_keys(cell, set(), LOAD_CELL_KEYS, where=f"{where}: load_cell")
+        dyn = {k: v for k, v in cell.items() if k in LOAD_CELL_DYNAMICS_KEYS}
+        if dyn:
+            plant = dataclasses.replace(plant, load_cell=located(
+                f"{where}: load_cell", lambda: dataclasses.replace(plant.load_cell, **dyn)))
+            data = dict(data, load_cell={k: v for k, v in cell.items() if k not in LOAD_CELL_DYNAMICS_KEYS})
+    return plant, data
