@@ -75,3 +75,88 @@ def test_verdict_states_the_direction_from_the_numbers():
     assert "larger force error than pi on all six branches" in worse and "50.0 % worse" in worse
     mixed = compare.verdict("pi", "fuzzy_pid", base, [5.0, 20.0, 5.0, 20.0, 5.0, 25.0])
     assert "on 3 of 6 branches (1, 3, 5)" in mixed and "25.0 % worse" in mixed
+
+
+# --------------------------------------------------------------------------- faults and stops (either engine)
+
+def _fake_record(offset_N: float):
+    """A tiny record whose force error is ``offset_N`` on every branch."""
+    from types import SimpleNamespace
+    import numpy as np
+    t = np.arange(5) * 1e-3
+    ref = np.full((5, 6), 100.0)
+    return SimpleNamespace(t_s=t, branch_force_N=ref + offset_N, branch_force_reference_N=ref,
+                           position_error_m=np.full((5, 5), 1e-4), torque_command_Nm=np.full(5, 0.5))
+
+
+def _fake_runner(fault_key=None, stop_key=None):
+    """Stands in for one run of the matrix: numbers from a fake record through the real
+    cell_numbers, a named fault for ``fault_key``, a SIGINT at ``stop_key``."""
+    import signal
+
+    from pusupu_bringup.supervisor import StopRequested
+    done = []
+
+    def run(job):
+        pos, force, cond = job[:3]
+        key = compare.run_key(pos, force, cond)
+        if key == stop_key:
+            raise StopRequested(signal.SIGINT)
+        done.append(key)
+        cell = compare._cell_head(pos, force, cond, job[3], "in_process")
+        cell.update(compare.cell_numbers(_fake_record(1.0 + len(done))))
+        cell.update({"fault": None, "wall_time_s": 0.0, "figures": []})
+        if key == fault_key:
+            cell["fault"] = {"kind": "died", "node": "dsp", "message": "node dsp died (exit code -9) at sim time 0.2 s"}
+        return key, cell
+    run.done = done
+    return run
+
+
+def test_a_faulted_run_is_named_in_its_tables_the_others_still_run_and_the_exit_code_is_1(
+        tmp_path, monkeypatch, capsys):
+    from pusupu_bringup import cli
+    runner = _fake_runner(fault_key="imc-fofpid-noise")
+    monkeypatch.setattr(compare, "_run_one", runner)
+    out = tmp_path / "cmp"
+    assert cli.main(["compare", "--quick", "--out", str(out)]) == 1
+    assert set(runner.done) == EXPECTED_RUNS                    # every other run was done
+    data = json.loads((out / "compare.json").read_text())
+    assert data["faults"] == {"imc-fofpid-noise": "node dsp died (exit code -9) at sim time 0.2 s"}
+    assert data["complete"] and data["stopped"] is None
+    noisy_iv = data["tables"]["table_iv"]["noise"]
+    assert "imc-fofpid-noise" in noisy_iv["not_compared"] and "node dsp died" in noisy_iv["verdict"]
+    assert "E_new_N" in data["tables"]["table_iv"]["clean"]     # the other tables have their numbers
+    report = (out / "report.md").read_text()
+    assert "**Faults:** imc-fofpid-noise: node dsp died" in report
+    section = report.split("## Table IV: imc positions, fuzzy_pid (base) vs fofpid (new), load-cell noise")[1]
+    assert "| 6 | 8.00 | FAULT | - | - |" in section.split("##")[0]
+    assert "node dsp died" in capsys.readouterr().err
+
+
+def test_a_signal_stops_the_matrix_and_the_partial_report_names_what_is_missing(tmp_path, monkeypatch):
+    import signal
+
+    from pusupu_bringup import cli
+    order = [compare.run_key(*r) for r in compare.matrix()]
+    runner = _fake_runner(stop_key=order[2])
+    monkeypatch.setattr(compare, "_run_one", runner)
+    out = tmp_path / "cmp"
+    old = signal.getsignal(signal.SIGINT)
+    assert cli.main(["compare", "--quick", "--out", str(out)]) == 128 + signal.SIGINT
+    assert signal.getsignal(signal.SIGINT) is old               # the handlers are given back
+    assert runner.done == order[:2]
+    data = json.loads((out / "compare.json").read_text())
+    assert not data["complete"] and data["missing"] == order[2:]
+    assert data["stopped"]["signal"] == "SIGINT" and data["stopped"]["during"] == order[2]
+    report = (out / "report.md").read_text()
+    assert f"**Partial report: stopped by SIGINT during {order[2]}**" in report
+    assert "missing runs: " + ", ".join(order[2:]) in report
+    assert f"| {order[5]} | missing (not run) |" in report
+
+
+def test_graph_engine_runs_one_at_a_time(tmp_path):
+    with pytest.raises(InputError, match="--jobs"):
+        compare.run_compare(quick=True, out=tmp_path / "x", engine="graph", jobs=2)
+    with pytest.raises(InputError, match="--engine"):
+        compare.run_compare(quick=True, out=tmp_path / "y", engine="ros")
