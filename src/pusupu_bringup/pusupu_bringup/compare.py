@@ -29,7 +29,7 @@ Both engines feed the same numbers (:func:`cell_numbers`) to the same tables, an
 
 A run that faults (in process: ``run_in_process``'s fault; graph: the run's
 ``fault``) is shown in the tables as that fault, named; the other runs still run and
-the command exits 1. SIGINT or SIGTERM stops the current run (a graph run stops
+the command exits 1. SIGINT, SIGTERM or SIGHUP stops the current run (a graph run stops
 every node and closes its bag) and writes a partial report that names the runs that
 are missing; the exit code is then 128 + the signal number.
 """
@@ -195,11 +195,18 @@ def _run_graph(job, progress: bool = False):
         # params.yaml by prepare()), and the planner still plans the whole scenario, as
         # run_in_process does when it cuts at duration_s.
         run.n_steps = steps_until(run.table.t_s, duration)
+    try:
+        run.claim_domain()          # as pusupu run: the domain held, no nodes of ours left on it
+    except InputError as exc:       # e.g. nodes of another graph on ROS_DOMAIN_ID: this run's fault
+        cell.update({"fault": {"kind": "domain", "node": None, "message": str(exc)}, "figures": []})
+        return key, cell
     run.prepare(str(Path(run_dir) / key))
     t0 = time.perf_counter()
     code = run.execute()
     try:
-        summary = run.finish()
+        # finish() turns a signal while it reads the bag into finish_code, and may return
+        # None when not even its summary could be written (run.fault then says why)
+        summary = run.finish() or {}
     except StopRequested:
         raise
     except Exception as exc:  # noqa: BLE001 - reported as this run's fault, the others still run
@@ -207,6 +214,7 @@ def _run_graph(job, progress: bool = False):
                              f"{type(exc).__name__}: {exc}"}}
     cell["wall_time_s"] = time.perf_counter() - t0
     cell["fault"] = summary.get("fault") or run.fault
+    code = code or getattr(run, "finish_code", 0)
     if code >= 128:
         raise Stopped(code - 128, cell)
     if cell["fault"] is None:
@@ -218,14 +226,14 @@ def _run_graph(job, progress: bool = False):
 
 def _run_matrix(jobs_list: list, engine: str, jobs: int, progress: bool) -> tuple[dict, dict | None]:
     """Every run, in matrix order; returns (runs by key, ``stopped`` or None). Sequential
-    runs stop at SIGINT/SIGTERM (the graph run in progress stops its nodes itself)."""
+    runs stop at SIGINT/SIGTERM/SIGHUP (the graph run in progress stops its nodes itself)."""
     if engine == "in_process" and jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             return dict(pool.map(_run_one, jobs_list)), None
-    from .supervisor import StopRequested, raise_on_signals
+    from .supervisor import STOP_SIGNALS, StopRequested, raise_on_signals
     runs: dict = {}
     stopped = None
-    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    old = {s: signal.getsignal(s) for s in STOP_SIGNALS}
     raise_on_signals()
     try:
         for i, job in enumerate(jobs_list):
