@@ -172,10 +172,10 @@ def _run_one(job):
 
 
 class Stopped(Exception):
-    """A signal stopped the matrix; ``cell`` is what the interrupted run left (or None)."""
+    """A signal stopped the graph run in progress (its nodes are stopped, its folder kept)."""
 
-    def __init__(self, signum: int, cell: dict | None = None):
-        self.signum, self.cell = signum, cell
+    def __init__(self, signum: int):
+        self.signum = signum
         super().__init__(f"stopped by {signal.Signals(signum).name}")
 
 
@@ -200,7 +200,11 @@ def _run_graph(job, progress: bool = False):
     except InputError as exc:       # e.g. nodes of another graph on ROS_DOMAIN_ID: this run's fault
         cell.update({"fault": {"kind": "domain", "node": None, "message": str(exc)}, "figures": []})
         return key, cell
-    run.prepare(str(Path(run_dir) / key))
+    try:
+        run.prepare(str(Path(run_dir) / key))
+    except BaseException:
+        run.lease.release()         # execute() would have handed it to its supervisor
+        raise
     t0 = time.perf_counter()
     code = run.execute()
     try:
@@ -216,7 +220,7 @@ def _run_graph(job, progress: bool = False):
     cell["fault"] = summary.get("fault") or run.fault
     code = code or getattr(run, "finish_code", 0)
     if code >= 128:
-        raise Stopped(code - 128, cell)
+        raise Stopped(code - 128)
     if cell["fault"] is None:
         contents = bagmod.read_bag_contents(run.run_dir / "bag")
         cell.update(cell_numbers(signals_from_bag(contents, run.dt_ns)["record"]))
@@ -246,7 +250,7 @@ def _run_matrix(jobs_list: list, engine: str, jobs: int, progress: bool) -> tupl
                     key, cell = _run_one(job)
             except (Stopped, StopRequested) as exc:
                 stopped = {"signal": signal.Signals(exc.signum).name, "signum": exc.signum, "during": key,
-                           "folder": key if engine == "graph" else None}
+                           "folder": key if (Path(job[5]) / key).is_dir() else None}
                 break
             runs[key] = cell
             if cell.get("fault"):
