@@ -160,3 +160,56 @@ def test_graph_engine_runs_one_at_a_time(tmp_path):
         compare.run_compare(quick=True, out=tmp_path / "x", engine="graph", jobs=2)
     with pytest.raises(InputError, match="--engine"):
         compare.run_compare(quick=True, out=tmp_path / "y", engine="ros")
+
+
+class _FakeGraphRun:
+    """Stands in for orchestrator.GraphRun (no processes): the dsp of ``fault_key``'s run
+    dies; ``stop_key``'s run is stopped by SIGINT (execute returns 128 + 2, as GraphRun's)."""
+    fault_key = stop_key = None
+    made: list = []
+
+    def __init__(self, scenario, pos, force, noise, progress=False):
+        import numpy as np
+        self.key = compare.run_key(pos, force, "noise" if noise else "clean")
+        self.table = type("T", (), {"t_s": np.arange(1000) * 1e-3})()
+        self.n_steps, self.dt_ns, self.fault, self.finish_code = 1000, 1_000_000, None, 0
+        self.lease = type("L", (), {"release": lambda self: None})()
+        _FakeGraphRun.made.append(self)
+
+    def claim_domain(self):
+        return 0
+
+    def prepare(self, out):
+        from pathlib import Path
+        self.run_dir = Path(out)
+        self.run_dir.mkdir()
+
+    def execute(self):
+        if self.key == self.stop_key:
+            self.fault = {"kind": "signal", "node": None, "message": "stopped by SIGINT at sim time 0.1 s"}
+            return 128 + 2
+        if self.key == self.fault_key:
+            self.fault = {"kind": "died", "node": "dsp", "message": "node dsp died (exit code -11) at sim time 0.2 s"}
+        return 0
+
+    def finish(self):
+        return {"fault": self.fault, "figures": ["branch_forces.png"]}
+
+
+def test_graph_engine_glue_fault_and_stop(tmp_path, monkeypatch):
+    """The graph path of compare without processes: the quick cut reaches the run
+    (n_steps), a faulted run is the run's fault (no numbers read), a stopped one ends
+    the matrix with the rest missing."""
+    from pusupu_bringup import orchestrator
+    monkeypatch.setattr(orchestrator, "GraphRun", _FakeGraphRun)
+    order = [compare.run_key(*r) for r in compare.matrix()]
+    monkeypatch.setattr(_FakeGraphRun, "fault_key", order[0])
+    monkeypatch.setattr(_FakeGraphRun, "stop_key", order[1])
+    monkeypatch.setattr(_FakeGraphRun, "made", [])
+    _, result = compare.run_compare(quick=True, out=tmp_path / "g", engine="graph")
+    assert [r.n_steps for r in _FakeGraphRun.made] == [401, 401]      # 0 .. 0.400 s
+    assert result["faults"] == {order[0]: "node dsp died (exit code -11) at sim time 0.2 s"}
+    assert "E_N" not in result["runs"][order[0]]
+    assert result["runs"][order[0]]["figures"] == [f"{order[0]}/branch_forces.png"]
+    assert result["stopped"]["during"] == order[1] and result["stopped"]["folder"] == order[1]
+    assert result["missing"] == order[1:]
