@@ -5,7 +5,9 @@ from __future__ import annotations
 import importlib
 
 # One module per subcommand, each with ``register(subparsers)``.
-SUBCOMMAND_MODULES: list[str] = ["orchestrator", "simulate", "dou_example", "compare"]
+SUBCOMMAND_MODULES: list[str] = ["orchestrator", "simulate", "dou_example", "compare",
+                                   "replay",
+                                   "report"]
 
 
 def register(sub) -> None:

@@ -1,0 +1,363 @@
+"""``pusupu replay``: a bag played back onto ROS 2, as rosbag2's player does on a full
+install (``ros2 bag play`` is not on PyPI).
+
+This module is the core, without ROS: opening and checking a bag (every check happens
+before anything is published), choosing what to play (``--topics``, ``--start-offset``,
+``--duration``), the messages in log-time order, and the pacing clock that maps the
+bag's sim time onto wall time at a rate that can change while playing. The player node
+(publishers, ``/clock``, services) is :mod:`pusupu_bringup.replay_node`.
+
+What is played, and how:
+
+* every recorded topic (or the ``--topics`` chosen), with the type from the bag's
+  ``metadata.yaml`` and a QoS made from the ``offered_qos_profiles`` recorded there
+  (:func:`qos_from_offers`: one profile, or several that agree, is used as it is; when
+  the recorded publishers differed, the least demanding one that still matches all of
+  them, as rosbag2's player adapts: best effort if any was, transient local only if
+  all were);
+* the serialized bytes of each message exactly as recorded, in log-time order (ties in
+  file order), so a subscriber receives byte for byte what the recorder received;
+* ``/clock``: the bag's sim time. ``--clock bag`` (the default when the bag recorded
+  ``/clock``, as every ``pusupu run`` bag does) plays the recorded ``/clock`` messages
+  within the window, whatever ``--topics`` says, since they are the run's time base;
+  ``--clock player`` publishes instead, before each message whose log time is later than
+  the last clock sent, a ``rosgraph_msgs/Clock`` with that log time (default when the
+  bag has no ``/clock``). Either way nodes with ``use_sim_time`` follow the bag's time;
+* paced by sim time: a message with log time t is published at wall time
+  ``w0 + (t - t0) / rate`` (re-anchored at each resume and rate change); ``rate 0``
+  publishes as fast as possible.
+
+Window: ``--start-offset S`` and ``--duration D`` select the messages with log time in
+``[start + S, start + S + D)``, ``start`` being the bag's first log time.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterator
+
+import yaml
+
+from pusupu_common.validation import InputError, non_negative, positive
+
+CLOCK_TOPIC = "/clock"
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+CLOCK_CHOICES = ("auto", "bag", "player")
+
+
+# --------------------------------------------------------------------------- the bag
+
+@dataclass
+class TopicInfo:
+    name: str
+    type: str
+    offered_qos_profiles: list[dict] = field(default_factory=list)
+    message_count: int = 0
+
+
+@dataclass
+class BagInfo:
+    """What a bag holds, checked: its folder, MCAP files, topics and time span."""
+    path: Path
+    files: list[Path]
+    topics: dict[str, TopicInfo]
+    start_ns: int
+    end_ns: int              # last log time (inclusive)
+    message_count: int
+
+
+def resolve_bag_dir(path: str | Path) -> Path:
+    """A bag folder (``metadata.yaml`` + ``*.mcap``), or a run folder holding ``bag/``."""
+    p = Path(path)
+    allowed = "a bag folder (metadata.yaml and .mcap files) or a run folder holding bag/"
+    if not p.exists():
+        raise InputError("bag", str(p), f"an existing path: {allowed}")
+    if not p.is_dir():
+        raise InputError("bag", str(p), f"a folder, not a file: {allowed}")
+    if not (p / "metadata.yaml").is_file() and (p / "bag" / "metadata.yaml").is_file():
+        p = p / "bag"
+    if not (p / "metadata.yaml").is_file():
+        raise InputError("metadata.yaml in bag folder", str(p),
+                         f"{allowed}; this folder has no metadata.yaml (rosbag2 writes one beside the .mcap files)")
+    return p
+
+
+def _offers(raw, topic: str, where: str) -> list[dict]:
+    """``offered_qos_profiles`` as a list of dicts: metadata version 9 writes a list,
+    versions up to 8 a YAML string of one."""
+    if raw in (None, ""):
+        return []
+    if isinstance(raw, str):
+        try:
+            raw = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise InputError(f"offered_qos_profiles of topic {topic}", raw, "a YAML list of QoS profiles",
+                             where) from None
+    if not isinstance(raw, list) or not all(isinstance(q, dict) for q in raw):
+        raise InputError(f"offered_qos_profiles of topic {topic}", raw, "a list of QoS profiles (mappings)", where)
+    return raw
+
+
+def open_bag(path: str | Path) -> BagInfo:
+    """Check a bag completely enough that playing it cannot fail half-way on its files:
+    ``metadata.yaml`` readable with its topics and types, every MCAP file present and
+    closed properly (summary and footer: a truncated file, e.g. of a killed recorder, is
+    refused), and every topic of the metadata present in the files with the same type."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    bag_dir = resolve_bag_dir(path)
+    meta_path = bag_dir / "metadata.yaml"
+    try:
+        meta = yaml.safe_load(meta_path.read_text())["rosbag2_bagfile_information"]
+        entries = meta["topics_with_message_count"]
+        names = meta["relative_file_paths"]
+    except (yaml.YAMLError, KeyError, TypeError) as exc:
+        raise InputError("metadata.yaml", str(meta_path),
+                         f"rosbag2 metadata (rosbag2_bagfile_information with topics_with_message_count and "
+                         f"relative_file_paths); reading it failed at {exc!r}") from None
+    topics: dict[str, TopicInfo] = {}
+    for e in entries or []:
+        try:
+            tm = e["topic_metadata"]
+            name, tname = str(tm["name"]), str(tm["type"])
+        except (KeyError, TypeError):
+            raise InputError("topics_with_message_count entry", e, "topic_metadata with name and type",
+                             str(meta_path)) from None
+        if tm.get("serialization_format", "cdr") != "cdr":
+            raise InputError(f"serialization_format of topic {name}", tm.get("serialization_format"), "cdr",
+                             str(meta_path))
+        topics[name] = TopicInfo(name, tname, _offers(tm.get("offered_qos_profiles"), name, str(meta_path)),
+                                 int(e.get("message_count", 0) or 0))
+    files = [bag_dir / n for n in names or []]
+    if not files:
+        raise InputError("relative_file_paths", names, "at least one .mcap file", str(meta_path))
+    start, end, count = None, None, 0
+    seen: dict[str, str] = {}
+    for f in files:
+        if not f.is_file():
+            raise InputError("bag file", str(f), "a file named in metadata.yaml's relative_file_paths that exists")
+        with open(f, "rb") as stream:
+            try:
+                summary = make_reader(stream).get_summary()
+            except McapError as exc:
+                summary = None
+                why = f"{type(exc).__name__}: {exc}"
+            else:
+                why = "no summary section"
+        if summary is None or summary.statistics is None:
+            raise InputError("bag file", str(f), "a complete MCAP file with summary and footer; this one is "
+                             f"truncated or damaged ({why}): the recorder did not close it")
+        for ch in summary.channels.values():
+            schema = summary.schemas.get(ch.schema_id)
+            seen[ch.topic] = schema.name if schema else ""
+        st = summary.statistics
+        if st.message_count:
+            start = st.message_start_time if start is None else min(start, st.message_start_time)
+            end = st.message_end_time if end is None else max(end, st.message_end_time)
+        count += st.message_count
+    for name, info in topics.items():
+        if name not in seen:
+            raise InputError(f"topic {name} of metadata.yaml", name, "a topic that has a channel in the .mcap files",
+                             str(meta_path))
+        if seen[name] and seen[name] != info.type:
+            raise InputError(f"type of topic {name}", info.type, f"the schema of its channel, {seen[name]}",
+                             str(meta_path))
+    if count == 0:
+        raise InputError("bag", str(bag_dir), "a bag with at least one message")
+    return BagInfo(bag_dir, files, topics, int(start), int(end), count)
+
+
+# --------------------------------------------------------------------------- what to play
+
+@dataclass
+class Selection:
+    """What one pass plays: data topics, where ``/clock`` comes from, the log-time window."""
+    topics: list[str]          # topics read from the bag and published as recorded
+    clock: str                 # "bag" or "player"
+    begin_ns: int              # first log time played (inclusive)
+    end_ns: int | None         # exclusive; None: to the end
+
+
+def select(info: BagInfo, topics: list[str] | None = None, start_offset_s: float = 0.0,
+           duration_s: float | None = None, clock: str = "auto") -> Selection:
+    if clock not in CLOCK_CHOICES:
+        raise InputError("--clock", clock, "one of " + ", ".join(CLOCK_CHOICES))
+    has_clock = CLOCK_TOPIC in info.topics
+    if clock == "auto":
+        clock = "bag" if has_clock else "player"
+    if clock == "bag" and not has_clock:
+        raise InputError("--clock", "bag", "'player' or 'auto': this bag has no /clock topic")
+    if topics:
+        unknown = [t for t in topics if t not in info.topics]
+        if unknown:
+            raise InputError("--topics", unknown[0] if len(unknown) == 1 else unknown,
+                             "topics of the bag: " + ", ".join(sorted(info.topics)))
+        chosen = list(dict.fromkeys(topics))
+    else:
+        chosen = list(info.topics)
+    if clock == "bag" and CLOCK_TOPIC not in chosen:
+        chosen.append(CLOCK_TOPIC)
+    if clock == "player":
+        chosen = [t for t in chosen if t != CLOCK_TOPIC]      # the player's clock replaces it
+        if not chosen:
+            raise InputError("--topics", topics, "at least one topic besides /clock with --clock player")
+    offset_s = non_negative("--start-offset [s]", start_offset_s)
+    span_s = (info.end_ns - info.start_ns) * 1e-9
+    if offset_s > span_s:
+        raise InputError("--start-offset [s]", start_offset_s, f"at most the bag's duration, {span_s:.9g} s")
+    begin = info.start_ns + round(offset_s * 1e9)
+    end = None
+    if duration_s is not None:
+        end = begin + round(positive("--duration [s]", duration_s) * 1e9)
+    return Selection(chosen, clock, begin, end)
+
+
+def check_rate(rate: float) -> float:
+    """``--rate``: a finite number >= 0 (0: as fast as possible)."""
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not math.isfinite(rate) or rate < 0:
+        raise InputError("--rate", rate, "a finite number >= 0 (1 real time, 2 twice as fast, 0 as fast as possible)")
+    return float(rate)
+
+
+def iter_messages(info: BagInfo, sel: Selection) -> Iterator[tuple[int, str, bytes]]:
+    """``(log_time_ns, topic, serialized bytes)`` of the selection in log-time order
+    (ties in file order: the mcap reader orders by log time, then position), merged
+    over the bag's files."""
+    from mcap.reader import make_reader
+
+    def one(f: Path):
+        with open(f, "rb") as stream:
+            reader = make_reader(stream)
+            for _, channel, message in reader.iter_messages(topics=sel.topics, starting_at=sel.begin_ns,
+                                                           ending_before=sel.end_ns, log_time_order=True):
+                yield message.log_time, channel.topic, message.data
+
+    streams = [one(f) for f in info.files]
+    if len(streams) == 1:
+        yield from streams[0]
+    else:
+        yield from heapq.merge(*streams, key=lambda m: m[0])
+
+
+# --------------------------------------------------------------------------- QoS
+
+_INFINITE_S = 9223372036
+
+
+def qos_from_offers(offers: list[dict]) -> dict:
+    """One QoS (``history``, ``depth``, ``reliability``, ``durability``, and
+    ``deadline_ns``/``lifespan_ns`` when finite) for a topic's publisher, from the offered
+    profiles recorded for it. Several offers: reliable only if every publisher offered
+    it, transient local only if every one did (a subscriber that matched all recorded
+    publishers then matches the player), the deepest history."""
+    if not offers:
+        return {"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile"}
+
+    def pol(q, key, default):
+        v = str(q.get(key, default)).lower()
+        return default if v in ("system_default", "unknown", "best_available") else v
+
+    rel = {pol(q, "reliability", "reliable") for q in offers}
+    dur = {pol(q, "durability", "volatile") for q in offers}
+    hist = {pol(q, "history", "keep_last") for q in offers}
+    out = {
+        "reliability": "reliable" if rel == {"reliable"} else "best_effort",
+        "durability": "transient_local" if dur == {"transient_local"} else "volatile",
+        "history": "keep_all" if hist == {"keep_all"} else "keep_last",
+        "depth": max(int(q.get("depth", 10) or 10) for q in offers),
+    }
+    for key in ("deadline", "lifespan"):
+        ns = []
+        for q in offers:
+            d = q.get(key) or {}
+            sec, nsec = int(d.get("sec", _INFINITE_S)), int(d.get("nsec", 0))
+            ns.append(None if sec >= _INFINITE_S or (sec == 0 and nsec == 0) else sec * 1_000_000_000 + nsec)
+        if len(offers) == 1 and ns[0] is not None:
+            out[f"{key}_ns"] = ns[0]
+    return out
+
+
+# --------------------------------------------------------------------------- pacing
+
+class PlaybackClock:
+    """Sim time (log time, ns) -> wall time (s): ``wall = anchor_wall + (t - anchor_sim) / rate``.
+
+    The anchor moves to "now" at :meth:`start`, :meth:`resume` and :meth:`set_rate`, so a
+    pause or a rate change never makes the player rush to catch up. Rate 0: no waiting.
+    """
+
+    def __init__(self, rate: float, now: Callable[[], float] = time.monotonic):
+        self.rate = check_rate(rate)
+        self._now = now
+        self.anchor_wall = now()
+        self.anchor_sim_ns = 0
+
+    def start(self, sim_ns: int) -> None:
+        self.anchor_wall, self.anchor_sim_ns = self._now(), int(sim_ns)
+
+    def sim_now_ns(self) -> int:
+        """Where the playback would be now, in sim time (for re-anchoring)."""
+        if self.rate == 0:
+            return self.anchor_sim_ns
+        return self.anchor_sim_ns + round((self._now() - self.anchor_wall) * self.rate * 1e9)
+
+    def set_rate(self, rate: float, position_ns: int) -> None:
+        """New rate from ``position_ns`` (where the playback is: see the player) on."""
+        self.rate = check_rate(rate)
+        self.start(position_ns)
+
+    def resume(self, sim_ns: int) -> None:
+        self.start(sim_ns)
+
+    def wall_at(self, sim_ns: int) -> float | None:
+        """Wall time (monotonic) at which ``sim_ns`` is due; None: due now (rate 0)."""
+        if self.rate == 0:
+            return None
+        return self.anchor_wall + (sim_ns - self.anchor_sim_ns) * 1e-9 / self.rate
+
+
+# --------------------------------------------------------------------------- CLI
+
+def register(sub) -> None:
+    import argparse
+    p = sub.add_parser("replay", help="play a bag back onto ROS 2 (topics, types, QoS, /clock, pacing, services)",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("bag", metavar="BAG_DIR|RUN_DIR", help="a bag folder, or a run folder holding bag/")
+    p.add_argument("--rate", type=float, default=1.0,
+                   help="sim seconds per wall second (default 1; 0: as fast as possible); "
+                        "also the player's 'rate' parameter, settable while it plays")
+    p.add_argument("--loop", action="store_true", help="play the selection again and again until stopped")
+    p.add_argument("--topics", nargs="+", metavar="T", default=None, help="play only these topics")
+    p.add_argument("--start-offset", type=float, default=0.0, metavar="S",
+                   help="start S seconds (sim) after the bag's first message")
+    p.add_argument("--duration", type=float, default=None, metavar="D", help="play D seconds (sim) only")
+    p.add_argument("--start-paused", action="store_true", help="start paused (resume or play_next by service)")
+    p.add_argument("--clock", choices=CLOCK_CHOICES, default="auto",
+                   help="/clock from the bag's recorded /clock (bag) or made by the player from the log times "
+                        "(player); auto: bag when it has /clock (default)")
+    p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+                   help="before playing, wait until every played topic has N matched subscribers")
+    p.add_argument("--ack-timeout", type=float, default=10.0, metavar="S",
+                   help="at the end, wait up to S wall seconds for reliable subscribers to acknowledge")
+    p.add_argument("--node-name", default="pusupu_replay", help="the player node's name (default pusupu_replay)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=main)
+
+
+def main(args) -> int:
+    rate = check_rate(args.rate)
+    if args.wait_for_subscribers < 0:
+        raise InputError("--wait-for-subscribers", args.wait_for_subscribers, "an integer >= 0")
+    non_negative("--ack-timeout [s]", args.ack_timeout)
+    info = open_bag(args.bag)
+    sel = select(info, args.topics, args.start_offset, args.duration, args.clock)
+    # import rclpy only now: every check above runs (and refuses) without ROS
+    from .replay_node import play
+    return play(info, sel, rate=rate, loop=args.loop, start_paused=args.start_paused,
+                wait_for_subscribers=args.wait_for_subscribers, ack_timeout_s=args.ack_timeout,
+                node_name=args.node_name, progress=not args.no_progress)

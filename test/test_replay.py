@@ -1,0 +1,221 @@
+"""``pusupu replay`` with real processes on real DDS: a subscriber in another process
+gets exactly the bag's messages, the services steer the player, and the project's
+recorder records a replay into a bag with the same messages."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pusupu_bringup import bag as bagmod
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
+from replay_bag import T0_NS, TYPES, listener_args, make_bag, play_order  # noqa: E402
+
+HELPERS = Path(__file__).resolve().parent / "helpers"
+pytestmark = pytest.mark.slow
+
+
+def replay_cmd(*args) -> list[str]:
+    return [sys.executable, "-m", "pusupu_bringup.cli", "replay", "--no-progress", *map(str, args)]
+
+
+def start_listener(spawn, tmp_path, topics=None):
+    out = tmp_path / "received.json"
+    p = spawn([sys.executable, str(HELPERS / "replay_listener.py"), str(out), *listener_args(topics)],
+              stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "listening"
+    return p, out
+
+
+def stop_listener(p, out) -> dict[str, list[bytes]]:
+    os.kill(p.pid, signal.SIGINT)
+    assert p.wait(timeout=60) == 0
+    return {t: [bytes.fromhex(h) for h in v] for t, v in json.loads(out.read_text())["messages"].items()}
+
+
+def run_replay(spawn, *args, timeout=180):
+    p = spawn(replay_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out, err = p.communicate(timeout=timeout)
+    return p.returncode, out, err
+
+
+def clock_ns(data: bytes) -> int:
+    from pusupu_bringup.recorder import cdr_stamp_ns
+    return cdr_stamp_ns(data)
+
+
+def test_subscriber_gets_every_message_byte_for_byte(tmp_path, spawn):
+    expected = make_bag(tmp_path / "bag")
+    listener, out = start_listener(spawn, tmp_path)
+    code, stdout, err = run_replay(spawn, tmp_path / "bag", "--rate", 0, "--wait-for-subscribers", 1)
+    assert code == 0, err
+    total = sum(map(len, expected.values()))
+    assert f"{total} messages played" in stdout
+    got = stop_listener(listener, out)
+    for topic, msgs in expected.items():
+        assert got[topic] == [d for _, d in msgs], topic
+    # /clock: the bag's time, monotonic, equal to the log times of the messages
+    clocks = [clock_ns(d) for d in got["/clock"]]
+    assert clocks == sorted(clocks) and clocks == [t for t, _ in expected["/clock"]]
+
+
+def test_paced_replay_of_a_window_of_chosen_topics(tmp_path, spawn):
+    expected = make_bag(tmp_path / "bag")
+    listener, out = start_listener(spawn, tmp_path)
+    t = time.monotonic()
+    code, _, err = run_replay(spawn, tmp_path / "bag", "--topics", "/pusupu/load_cell", "/note",
+                              "--start-offset", 0.1, "--duration", 0.2, "--rate", 1, "--wait-for-subscribers", 1)
+    wall_s = time.monotonic() - t
+    assert code == 0, err
+    got = stop_listener(listener, out)
+    lo, hi = T0_NS + 100_000_000, T0_NS + 300_000_000
+    for topic in TYPES:
+        want = [d for ts, d in expected[topic] if lo <= ts < hi] if topic in ("/pusupu/load_cell", "/note", "/clock") \
+            else []
+        assert got[topic] == want, topic
+    assert len(got["/pusupu/load_cell"]) == 100 and len(got["/note"]) == 4
+    # paced at rate 1: at least the window's sim span in wall time (a lower bound only)
+    assert wall_s >= 0.199 - 1e-3
+
+
+def test_player_clock_made_from_log_times(tmp_path, spawn):
+    expected = make_bag(tmp_path / "bag", n_steps=50)
+    listener, out = start_listener(spawn, tmp_path)
+    code, _, err = run_replay(spawn, tmp_path / "bag", "--clock", "player", "--topics", "/pusupu/load_cell",
+                              "--rate", 0, "--wait-for-subscribers", 1)
+    assert code == 0, err
+    got = stop_listener(listener, out)
+    assert got["/pusupu/load_cell"] == [d for _, d in expected["/pusupu/load_cell"]]
+    assert [clock_ns(d) for d in got["/clock"]] == [t for t, _ in expected["/pusupu/load_cell"]]
+
+
+class Client:
+    """The test's own node: Trigger services and the rate parameter of the player."""
+
+    def __init__(self, node_name="pusupu_replay"):
+        import rclpy
+        from rcl_interfaces.srv import SetParameters
+        from std_srvs.srv import Trigger
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("replay_test_client", context=self.ctx)
+        from rclpy.executors import SingleThreadedExecutor
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.trig = {n: self.node.create_client(Trigger, f"/{node_name}/{n}")
+                     for n in ("pause", "resume", "toggle_paused", "is_paused", "play_next")}
+        self.params = self.node.create_client(SetParameters, f"/{node_name}/set_parameters")
+        for c in [*self.trig.values(), self.params]:
+            assert c.wait_for_service(timeout_sec=60)
+
+    def _call(self, client, req):
+        fut = client.call_async(req)
+        self.ex.spin_until_future_complete(fut, timeout_sec=60)
+        assert fut.done()
+        return fut.result()
+
+    def __call__(self, name):
+        from std_srvs.srv import Trigger
+        r = self._call(self.trig[name], Trigger.Request())
+        return r.success, r.message
+
+    def set_rate(self, rate):
+        from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+        from rcl_interfaces.srv import SetParameters
+        req = SetParameters.Request(parameters=[Parameter(name="rate", value=ParameterValue(
+            type=ParameterType.PARAMETER_DOUBLE, double_value=float(rate)))])
+        r = self._call(self.params, req).results[0]
+        return r.successful, r.reason
+
+    def close(self):
+        self.ex.shutdown()
+        self.node.destroy_node()
+        self.ctx.try_shutdown()
+
+
+def test_services_pause_play_next_resume_set_rate(tmp_path, spawn):
+    # a long bag (sparse: 10 ms steps over 40 s) so that pausing lands mid-way
+    expected = make_bag(tmp_path / "bag", n_steps=4000, dt_ns=10_000_000)
+    flat = [f"{topic} {t}" for t, topic, _ in play_order(expected)]   # what play_next names
+    listener, out = start_listener(spawn, tmp_path)
+    player = spawn(replay_cmd(tmp_path / "bag", "--start-paused", "--wait-for-subscribers", 1),
+                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    c = Client()
+    try:
+        assert c("is_paused") == (True, "paused")
+        firsts = [c("play_next") for _ in range(3)]
+        assert firsts == [(True, m) for m in flat[:3]]
+        ok, reason = c.set_rate(-1.0)
+        assert not ok and reason
+        assert c.set_rate(1.0)[0]
+        assert c("resume") == (True, "playing")
+        assert c("play_next")[0] is False              # only while paused
+        assert c("pause") == (True, "paused")
+        a, b = c("play_next"), c("play_next")
+        assert a[0] and b[0] and flat.index(b[1]) == flat.index(a[1]) + 1   # paused: nothing in between
+        assert c("toggle_paused") == (True, "playing")
+        assert c("toggle_paused") == (True, "paused")
+        assert c.set_rate(0.0)[0]                      # the rest as fast as possible
+        assert c("resume") == (True, "playing")
+    finally:
+        c.close()
+    stdout, err = player.communicate(timeout=180)
+    assert player.returncode == 0, err
+    got = stop_listener(listener, out)
+    for topic, msgs in expected.items():
+        assert got[topic] == [d for _, d in msgs], topic
+
+
+def test_ctrl_c_stops_cleanly(tmp_path, spawn):
+    make_bag(tmp_path / "bag", n_steps=4000, dt_ns=10_000_000)      # 40 s at rate 1
+    p = spawn(replay_cmd(tmp_path / "bag"), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    c = Client()            # the player is up once its services are
+    c.close()
+    os.kill(p.pid, signal.SIGINT)
+    stdout, err = p.communicate(timeout=60)
+    assert p.returncode == 128 + signal.SIGINT, err
+    assert "stopped by signal" in err and "Traceback" not in err and "terminate" not in err
+
+
+def test_replay_recorded_by_the_project_recorder(tmp_path, spawn, supervisors, ros_env):
+    from pusupu_bringup.supervisor import ChildSpec, Supervisor
+    from pusupu_common.node_base import params_file_args, write_params_file
+
+    expected = make_bag(tmp_path / "bag")
+    new_bag = tmp_path / "rerecorded"
+    params = write_params_file(tmp_path / "params.yaml", {"recorder": {
+        "bag_path": str(new_bag), "topics": [f"{t}:{ty}" for t, ty in TYPES.items()], "flush_period_s": 0.2}})
+    sup = Supervisor([ChildSpec.module("recorder", "pusupu_bringup.recorder_node", *params_file_args(params))],
+                     domain_id=ros_env, log_dir=tmp_path / "logs")
+    supervisors.append(sup)
+    sup.start()
+    sup.wait_for_nodes(timeout_s=60)
+    sup.transition_all("configure", ["recorder"], 30)
+    sup.transition_all("activate", ["recorder"], 30)
+    code, _, err = run_replay(spawn, tmp_path / "bag", "--rate", 0, "--wait-for-subscribers", 1)
+    assert code == 0, err             # every message acknowledged by the recorder's readers
+    sup.transition_all("deactivate", ["recorder"], 30)
+    assert sup.stop() == {"recorder": 0}
+    assert bagmod.has_summary(next(new_bag.glob("*.mcap")))
+    got = {}
+    from mcap.reader import make_reader
+    with open(next(new_bag.glob("*.mcap")), "rb") as f:
+        for _, ch, m in make_reader(f).iter_messages(log_time_order=False):
+            got.setdefault(ch.topic, []).append((m.log_time, m.data))
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+    own = [d for _, d in got["/diagnostics"]
+           if {s.hardware_id.lstrip("/") for s in deserialize_message(d, DiagnosticArray).status} == {"recorder"}]
+    # (own: the recorder's own statuses, every second of wall time: not replayed ones)
+    got["/diagnostics"] = [(t, d) for t, d in got["/diagnostics"] if d not in own]
+    for topic, msgs in expected.items():
+        assert [d for _, d in got.get(topic, [])] == [d for _, d in msgs], topic
+        if topic != "/note":           # stamped messages keep their log time (= stamp)
+            assert [t for t, _ in got[topic]] == [t for t, _ in msgs], topic
