@@ -1,0 +1,86 @@
+"""Signals (time series) and summary of a run folder, whichever engine wrote it.
+
+``pusupu simulate`` saves ``signals.npz``; ``pusupu run`` keeps only the bag, whose
+signals :func:`pusupu_bringup.orchestrator.signals_from_bag` rebuilds. :func:`load_signals`
+hides that difference: a caller (the report, an analysis script) depends on the signal
+names below only, never on topics or files.
+
+Names (SI units, one row per control step; a signal the run does not carry is absent,
+never NaN-filled):
+
+=============================  =======  ==================================================
+``t_s``                        (n,)     sim time of each step [s]
+``slider_reference_m``         (n, 6)   the planner's slider references [m]
+``encoder_position_m``         (n, 6)   the encoders [m]
+``position_error_m``           (n, 5)   following error of axes 1-5, reference - encoder [m]
+``branch_force_N``             (n, 6)   simulated branch forces [N]
+``branch_force_reference_N``   (n, 6)   the distributed force setpoints [N]
+``load_cell_N``                (n,)     the load cell of branch 6 [N]
+``speed_command_rad_s``        (n, 5)   PMAC speed commands [rad/s]
+``torque_command_Nm``          (n,)     DSP torque command [N m]
+=============================  =======  ==================================================
+
+``simulate`` runs also have the true ``slider_position_m``, ``pose``, ``motor_torque_Nm``
+and ``constraint_torque_Nm``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+from pusupu_common.validation import InputError
+
+
+def load_summary(run_dir: str | Path) -> dict:
+    """``summary.json`` of a run folder."""
+    path = Path(run_dir) / "summary.json"
+    if not path.is_file():
+        raise InputError("run folder", str(run_dir), "a folder written by a pusupu job, holding summary.json")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise InputError("summary.json", str(path), f"valid JSON (it fails at line {exc.lineno})") from None
+
+
+def _with_error(arrays: dict) -> dict:
+    from .engine import RunRecord
+    if "slider_reference_m" in arrays and "encoder_position_m" in arrays:
+        # RunRecord's definition of the following error, not a second one
+        arrays["position_error_m"] = RunRecord.position_error_m.fget(SimpleNamespace(**arrays))
+    return arrays
+
+
+def _from_bag(run_dir: Path, summary: dict) -> dict:
+    from pusupu_common.timebase import control_period_ns
+
+    from . import bag as bagmod
+    from .orchestrator import signals_from_bag
+    rate = summary.get("control_rate_hz")
+    if not isinstance(rate, (int, float)) or rate <= 0:
+        raise InputError("control_rate_hz of summary.json", rate, "the run's control rate [Hz] (> 0)",
+                         str(run_dir / "summary.json"))
+    contents = bagmod.read_bag_contents(run_dir / "bag")
+    record = signals_from_bag(contents, control_period_ns(rate), bool(summary.get("realtime_mode", False)))["record"]
+    return {k: v for k, v in vars(record).items() if isinstance(v, np.ndarray)}
+
+
+def load_signals(run_dir: str | Path) -> dict[str, np.ndarray]:
+    """The run's signals by name (see the module docstring): from ``signals.npz``
+    (``simulate``) or the bag (``run``); signals that are all NaN (what a bag does not
+    carry) are left out."""
+    run_dir = Path(run_dir)
+    if (run_dir / "signals.npz").is_file():
+        with np.load(run_dir / "signals.npz") as npz:
+            arrays = {k: npz[k] for k in npz.files}
+    elif (run_dir / "bag").is_dir():
+        arrays = _from_bag(run_dir, load_summary(run_dir))
+    else:
+        raise InputError("signals of run folder", str(run_dir),
+                         "a run folder of pusupu simulate (signals.npz) or pusupu run (bag/)")
+    arrays = {k: np.asarray(v, dtype=float) for k, v in arrays.items()}
+    arrays = {k: v for k, v in arrays.items() if v.size and not np.all(np.isnan(v))}
+    return _with_error(arrays)
