@@ -219,3 +219,19 @@ def test_replay_recorded_by_the_project_recorder(tmp_path, spawn, supervisors, r
         assert [d for _, d in got.get(topic, [])] == [d for _, d in msgs], topic
         if topic != "/note":           # stamped messages keep their log time (= stamp)
             assert [t for t, _ in got[topic]] == [t for t, _ in msgs], topic
+
+
+def test_loop_wraps_around_the_window(tmp_path, spawn):
+    expected = make_bag(tmp_path / "bag", n_steps=10)
+    window = [f"{topic} {t}" for t, topic, _ in play_order(expected) if t < T0_NS + 2_000_000]   # steps 0, 1
+    player = spawn(replay_cmd(tmp_path / "bag", "--loop", "--start-paused", "--duration", 0.002),
+                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    c = Client()
+    try:
+        got = [c("play_next") for _ in range(2 * len(window) + 2)]
+    finally:
+        c.close()
+    assert got == [(True, m) for m in (window * 3)[:len(got)]]
+    os.kill(player.pid, signal.SIGINT)
+    player.communicate(timeout=60)
+    assert player.returncode == 128 + signal.SIGINT
