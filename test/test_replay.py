@@ -184,14 +184,55 @@ def test_ctrl_c_stops_cleanly(tmp_path, spawn):
     assert "stopped by signal" in err and "Traceback" not in err and "terminate" not in err
 
 
-def test_replay_recorded_by_the_project_recorder(tmp_path, spawn, supervisors, ros_env):
+def _recorder_statuses(data: bytes) -> bool:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+    return {s.hardware_id.lstrip("/") for s in deserialize_message(data, DiagnosticArray).status} == {"recorder"}
+
+
+def _messages(bag_dir: Path) -> dict[str, list[tuple[int, bytes]]]:
+    from mcap.reader import make_reader
+    got: dict[str, list[tuple[int, bytes]]] = {}
+    with open(next(bag_dir.glob("*.mcap")), "rb") as f:
+        for _, ch, m in make_reader(f).iter_messages(log_time_order=False):
+            got.setdefault(ch.topic, []).append((m.log_time, m.data))
+    # the recorders' own statuses are not replayed data (the new one adds its own)
+    if "/diagnostics" in got:
+        got["/diagnostics"] = [(t, d) for t, d in got["/diagnostics"] if not _recorder_statuses(d)]
+    return got
+
+
+def _graph_bag(tmp_path: Path) -> Path:
+    import yaml
+    tiny = {"kind": "robot", "description": "replay test: 0.2 s", "control_rate_hz": 1000, "settle_s": 0.05,
+            "geometry": "default", "distribution": "wls", "redundant": True,
+            "trajectory": {"type": "waypoints", "times_s": [0.0, 0.15],
+                           "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.01, 0.005, 0.30, 0.0, 0.005, 0.0]]},
+            "load_cell": {"noise_std_N": 0.5, "seed": 3}}
+    sc = tmp_path / "tiny.yaml"
+    sc.write_text(yaml.safe_dump(tiny))
+    p = subprocess.run([sys.executable, "-m", "pusupu_bringup.cli", "run", "--no-progress", "--scenario", str(sc),
+                        "--out", str(tmp_path / "run")], capture_output=True, text=True, timeout=300,
+                       env=os.environ.copy())
+    assert p.returncode == 0, p.stderr[-3000:]
+    return tmp_path / "run" / "bag"
+
+
+@pytest.mark.parametrize("source", ["written", "graph_run"])
+def test_replay_recorded_by_the_project_recorder(tmp_path, spawn, supervisors, ros_env, source):
+    from pusupu_bringup.replay import open_bag
     from pusupu_bringup.supervisor import ChildSpec, Supervisor
     from pusupu_common.node_base import params_file_args, write_params_file
 
-    expected = make_bag(tmp_path / "bag")
+    if source == "written":
+        make_bag(tmp_path / "bag")
+        old_bag = tmp_path / "bag"
+    else:                                   # a bag of `pusupu run`, every topic of the graph
+        old_bag = _graph_bag(tmp_path)
+    topics = {t: i.type for t, i in open_bag(old_bag).topics.items()}
     new_bag = tmp_path / "rerecorded"
     params = write_params_file(tmp_path / "params.yaml", {"recorder": {
-        "bag_path": str(new_bag), "topics": [f"{t}:{ty}" for t, ty in TYPES.items()], "flush_period_s": 0.2}})
+        "bag_path": str(new_bag), "topics": [f"{t}:{ty}" for t, ty in topics.items()], "flush_period_s": 0.2}})
     sup = Supervisor([ChildSpec.module("recorder", "pusupu_bringup.recorder_node", *params_file_args(params))],
                      domain_id=ros_env, log_dir=tmp_path / "logs")
     supervisors.append(sup)
@@ -199,26 +240,22 @@ def test_replay_recorded_by_the_project_recorder(tmp_path, spawn, supervisors, r
     sup.wait_for_nodes(timeout_s=60)
     sup.transition_all("configure", ["recorder"], 30)
     sup.transition_all("activate", ["recorder"], 30)
-    code, _, err = run_replay(spawn, tmp_path / "bag", "--rate", 0, "--wait-for-subscribers", 1)
+    code, _, err = run_replay(spawn, old_bag, "--rate", 0, "--wait-for-subscribers", 1)
     assert code == 0, err             # every message acknowledged by the recorder's readers
     sup.transition_all("deactivate", ["recorder"], 30)
     assert sup.stop() == {"recorder": 0}
     assert bagmod.has_summary(next(new_bag.glob("*.mcap")))
-    got = {}
-    from mcap.reader import make_reader
-    with open(next(new_bag.glob("*.mcap")), "rb") as f:
-        for _, ch, m in make_reader(f).iter_messages(log_time_order=False):
-            got.setdefault(ch.topic, []).append((m.log_time, m.data))
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.serialization import deserialize_message
-    own = [d for _, d in got["/diagnostics"]
-           if {s.hardware_id.lstrip("/") for s in deserialize_message(d, DiagnosticArray).status} == {"recorder"}]
-    # (own: the recorder's own statuses, every second of wall time: not replayed ones)
-    got["/diagnostics"] = [(t, d) for t, d in got["/diagnostics"] if d not in own]
-    for topic, msgs in expected.items():
+    want, got = _messages(old_bag), _messages(new_bag)
+    assert sum(map(len, want.values())) > 1000
+    for topic, msgs in want.items():
         assert [d for _, d in got.get(topic, [])] == [d for _, d in msgs], topic
-        if topic != "/note":           # stamped messages keep their log time (= stamp)
+        if _stamped(topics[topic]):     # stamped messages keep their log time (= stamp)
             assert [t for t, _ in got[topic]] == [t for t, _ in msgs], topic
+
+
+def _stamped(type_name: str) -> bool:
+    from pusupu_bringup.recorder import starts_with_header
+    return starts_with_header(type_name)
 
 
 def test_loop_wraps_around_the_window(tmp_path, spawn):
