@@ -109,20 +109,27 @@ def paper_rows(summary: dict) -> list[tuple[str, str, str, str]]:
         key, rig = ("redundant_wls", "rig_redundant") if red else ("non_redundant", "rig_non_redundant")
         rows.append((f"peak branch force, {'redundant (WLS)' if red else 'non-redundant'} [N]", f"{peak:.1f}",
                      f"{pk.get(key)} (numerical), {pk.get(rig)} (rig)", pk.get("source", "")))
-    dou = summary.get("dou_example") or {}
-    for method, v in (dou.get("peak_branch_force_N") or {}).items():
-        ours = f"{v:.1f}"
-        theirs = {"non_redundant": "660 (numerical), 700 (rig)", "wls": "350 (numerical), 380 (rig)"}.get(method, "")
-        rows.append((f"Dou's example, peak |F_qi|, {method} [N]", ours, theirs, "Dou et al. 2014"))
+    # Dou's example: its own run folder (pusupu dou) or the section a pusupu run adds
+    dou = summary if summary.get("kind") == "dou_example" else (summary.get("dou_example") or {})
+    theirs = dou.get("paper_peak_branch_force_N") or {}
+    peaks = dou.get("peak_branch_force_N")
+    for method, v in (peaks.items() if isinstance(peaks, dict) else []):
+        ref = ", ".join(f"{vals[method]:g} ({kind})" for kind, vals in theirs.items()
+                        if isinstance(vals, dict) and method in vals)
+        rows.append((f"Dou's example, peak |F_qi|, {method} [N]", f"{v:.1f}", ref or "(none published)",
+                     "Dou et al. 2014"))
     return rows
 
 
 def branch_rows(summary: dict) -> list[list[str]]:
     """Per branch: following error min/max/RMS [mm] (axes 1-5), E [N], peak, setpoint peak."""
-    pe = summary.get("position_error_mm") or {}
-    fe = (summary.get("branch_force_error_N") or {}).get("mean_abs") or []
-    pk = summary.get("peak_branch_force_N") or []
-    pr = summary.get("peak_branch_force_reference_N") or []
+    def lst(v):
+        return v if isinstance(v, list) else []      # e.g. pusupu dou: peaks by method, a dict
+    pe = summary.get("position_error_mm") if isinstance(summary.get("position_error_mm"), dict) else {}
+    pe = {k: lst(pe.get(k)) for k in ("min", "max", "rms")}
+    fe = lst((summary.get("branch_force_error_N") or {}).get("mean_abs"))
+    pk = lst(summary.get("peak_branch_force_N"))
+    pr = lst(summary.get("peak_branch_force_reference_N"))
     n = max(len(fe), len(pk), len(pe.get("min", [])))
     rows = []
     for i in range(n):
@@ -278,7 +285,8 @@ def _fig_html(fig, div_id: str) -> str:
 
 
 def _label(run_dir: Path, s: dict) -> str:
-    parts = [s.get("scenario"), s.get("position_controller"), s.get("force_controller"), s.get("engine")]
+    parts = [s.get("scenario") or s.get("kind"), s.get("position_controller"), s.get("force_controller"),
+             s.get("engine")]
     return f"{run_dir.name} ({', '.join(str(p) for p in parts if p)})"
 
 
@@ -334,6 +342,12 @@ def render(runs: list[dict], max_points: int = DEFAULT_MAX_POINTS) -> str:
             parts.append("<h3>Per branch</h3>")
             parts.append(_table(["branch", "following error min [mm]", "max [mm]", "RMS [mm]", "E [N]",
                                  "peak |F| [N]", "peak |F_ref| [N]"], br))
+        per = s.get("per_branch_peak_N")
+        if isinstance(per, dict) and per and all(isinstance(v, list) for v in per.values()):
+            parts.append("<h3>Peak |F_qi| per branch [N]</h3>")       # pusupu dou
+            n = max(len(v) for v in per.values())
+            parts.append(_table(["branch"] + list(per), [[str(i + 1)] + [
+                f"{v[i]:.1f}" if i < len(v) else "" for v in per.values()] for i in range(n)]))
         pr = paper_rows(s)
         if pr:
             parts.append("<h3>Against the papers</h3>")

@@ -98,3 +98,18 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, monkeypatch, arg
     assert cli.main(["report", *args]) == 2
     assert words in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.rglob("*")) == before
+
+
+def test_report_of_a_dou_folder_without_signals(tmp_path):
+    """``pusupu dou`` writes a summary only, with peaks by method (dicts, not lists)."""
+    from pusupu_bringup.dou_example import PAPER_PEAKS_N
+    d = tmp_path / "dou"
+    d.mkdir()
+    (d / "summary.json").write_text(json.dumps({
+        "kind": "dou_example", "peak_branch_force_N": {"non_redundant": 660.0, "wls": 329.7},
+        "per_branch_peak_N": {"non_redundant": [510.0, 260.0, 660.0, 253.0, 511.0, 0.0], "wls": [329.7] * 6},
+        "paper_peak_branch_force_N": PAPER_PEAKS_N}))
+    rows = report.paper_rows(json.loads((d / "summary.json").read_text()))
+    assert rows[0][1:3] == ("660.0", "660 (numerical), 700 (measured)")
+    text = report.render(report.load_runs([d]))
+    assert "Peak |F_qi| per branch" in text and "no signals" in text and "dou_example" in text
