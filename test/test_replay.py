@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -69,11 +69,11 @@ def test_subscriber_gets_every_message_byte_for_byte(tmp_path, spawn):
 def test_paced_replay_of_a_window_of_chosen_topics(tmp_path, spawn):
     expected = make_bag(tmp_path / "bag")
     listener, out = start_listener(spawn, tmp_path)
-    t = time.monotonic()
-    code, _, err = run_replay(spawn, tmp_path / "bag", "--topics", "/pusupu/load_cell", "/note",
-                              "--start-offset", 0.1, "--duration", 0.2, "--rate", 1, "--wait-for-subscribers", 1)
-    wall_s = time.monotonic() - t
+    code, out_text, err = run_replay(spawn, tmp_path / "bag", "--topics", "/pusupu/load_cell", "/note",
+                                     "--start-offset", 0.1, "--duration", 0.2, "--rate", 1,
+                                     "--wait-for-subscribers", 1)
     assert code == 0, err
+    play_s = float(re.search(r"messages played from .* in ([0-9.]+) s", out_text).group(1))
     got = stop_listener(listener, out)
     lo, hi = T0_NS + 100_000_000, T0_NS + 300_000_000
     for topic in TYPES:
@@ -81,8 +81,9 @@ def test_paced_replay_of_a_window_of_chosen_topics(tmp_path, spawn):
             else []
         assert got[topic] == want, topic
     assert len(got["/pusupu/load_cell"]) == 100 and len(got["/note"]) == 4
-    # paced at rate 1: at least the window's sim span in wall time (a lower bound only)
-    assert wall_s >= 0.199 - 1e-3
+    # paced at rate 1: the first message (2.100 s) to the last (/clock at 2.299 s) took at
+    # least their sim span in wall time (a lower bound only: a busy machine is slower)
+    assert play_s >= 0.199
 
 
 def test_player_clock_made_from_log_times(tmp_path, spawn):

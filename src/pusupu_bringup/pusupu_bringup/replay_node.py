@@ -274,12 +274,14 @@ def play(info: BagInfo, sel: Selection, rate: float = 1.0, loop: bool = False, s
         spinner.start()
         if start_paused:
             print(f"pusupu replay: paused; call /{node_name.lstrip('/')}/resume or play_next", file=sys.stderr)
+        t_play = time.monotonic()
         player.run(progress)
+        play_s = time.monotonic() - t_play
         late = player.wait_acked(ack_timeout_s)
         if late:
             print("pusupu replay: not every message acknowledged within --ack-timeout on " + ", ".join(late),
                   file=sys.stderr)
-        print(f"pusupu replay: {player.published} messages played from {info.path}")
+        print(f"pusupu replay: {player.published} messages played from {info.path} in {play_s:.3f} s")
     except StopRequested as stop:
         code = 128 + int(stop.signum)
         done = player.published if player is not None else 0
