@@ -249,12 +249,26 @@ def iter_messages(info: BagInfo, sel: Selection) -> Iterator[tuple[int, str, byt
 _INFINITE_S = 9223372036
 
 
-def qos_from_offers(offers: list[dict]) -> dict:
+def qos_from_offers(offers: list[dict], lossless: bool = False) -> dict:
     """One QoS (``history``, ``depth``, ``reliability``, ``durability``, and
     ``deadline_ns``/``lifespan_ns`` when finite) for a topic's publisher, from the offered
     profiles recorded for it. Several offers: reliable only if every publisher offered
     it, transient local only if every one did (a subscriber that matched all recorded
-    publishers then matches the player), the deepest history."""
+    publishers then matches the player), the deepest history.
+
+    ``lossless`` (what the player uses): a reliable, volatile topic gets keep-all history,
+    so a player that runs ahead of a subscriber (``--rate 0``) holds every message until
+    it is acknowledged instead of overwriting it: with keep-last N, the N+1-th message
+    not yet acknowledged silently replaces the oldest. History takes no part in QoS
+    matching, so every subscriber that matched the recorded publisher matches this one;
+    a transient-local topic keeps its recorded depth (what a late subscriber gets)."""
+    out = _qos_from_offers(offers)
+    if lossless and out["reliability"] == "reliable" and out["durability"] == "volatile":
+        out["history"] = "keep_all"
+    return out
+
+
+def _qos_from_offers(offers: list[dict]) -> dict:
     if not offers:
         return {"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile"}
 
@@ -341,7 +355,8 @@ def register(sub) -> None:
                    help="/clock from the bag's recorded /clock (bag) or made by the player from the log times "
                         "(player); auto: bag when it has /clock (default)")
     p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
-                   help="before playing, wait until every played topic has N matched subscribers")
+                   help="before playing, wait until every played topic has N matched subscribers, then "
+                        "(unless --start-paused) publish the first message and wait until they acknowledged it")
     p.add_argument("--ack-timeout", type=float, default=10.0, metavar="S",
                    help="at the end, wait up to S wall seconds for reliable subscribers to acknowledge")
     p.add_argument("--node-name", default="pusupu_replay", help="the player node's name (default pusupu_replay)")

@@ -75,13 +75,14 @@ class Player:
         for t in sel.topics:
             ti = info.topics[t]
             self.pubs[t] = self.node.create_publisher(_msg_class(ti.type), t,
-                                                      _qos_profile(qos_from_offers(ti.offered_qos_profiles)))
+                                                      _qos_profile(qos_from_offers(ti.offered_qos_profiles,
+                                                                                   lossless=True)))
         self.clock_pub = None
         if sel.clock == "player":
             from rosgraph_msgs.msg import Clock
             self._clock_msg = Clock
             offers = info.topics[CLOCK_TOPIC].offered_qos_profiles if CLOCK_TOPIC in info.topics else []
-            q = qos_from_offers(offers) if offers else {"history": "keep_last", "depth": 100,
+            q = qos_from_offers(offers, lossless=True) if offers else {"history": "keep_last", "depth": 100,
                                                          "reliability": "reliable", "durability": "volatile"}
             self.clock_pub = self.node.create_publisher(_msg_class(CLOCK_TYPE), CLOCK_TOPIC, _qos_profile(q))
         for name, cb in (("pause", self._srv_pause), ("resume", self._srv_resume),
@@ -196,6 +197,22 @@ class Player:
                     told = True
                 self.cond.wait(0.05)      # discovery has no event here to wait on: poll
 
+    def prime(self, timeout_s: float) -> None:
+        """Publish the first message and wait until every reliable subscriber acknowledged
+        it. A subscriber counted by ``get_subscription_count`` is matched on the
+        publisher's side; its own side may match later, and what it then gets first of
+        the other topics could overtake this message. Once it acknowledged, it has it:
+        a recorder, say, has its first /clock before any other message."""
+        from rclpy.duration import Duration
+        with self.cond:
+            if not self._advance():
+                return
+            topic = self.head[1]
+            self._publish_head()
+        for p in (self.pubs[topic], self.clock_pub):
+            if p is not None:
+                p.wait_for_all_acked(Duration(seconds=timeout_s))
+
     def run(self, progress: bool) -> None:
         bar = None
         span_ns = ((self.sel.end_ns if self.sel.end_ns is not None else self.info.end_ns + 1)
@@ -206,7 +223,8 @@ class Player:
                        bar_format="{desc}: {n:.3f}/{total:.3f} s |{bar}| {postfix}")
         last_ui = 0.0
         with self.cond:
-            self.clock.start(self.sel.begin_ns)
+            # from the window's start, or from the message prime() published
+            self.clock.start(self.sel.begin_ns if self.last_ns is None else self.last_ns)
             while True:
                 if not self._advance():
                     break
@@ -268,6 +286,8 @@ def play(info: BagInfo, sel: Selection, rate: float = 1.0, loop: bool = False, s
         executor.add_node(player.node)
         if wait_for_subscribers:
             player.wait_for_subscribers(wait_for_subscribers)
+            if not start_paused:
+                player.prime(ack_timeout_s)
         # services answer only from here on: a play_next or resume sent while the player
         # still waited for its subscribers is held until they matched
         spinner = threading.Thread(target=executor.spin, name="replay-executor", daemon=True)

@@ -301,13 +301,11 @@ def load_runs(run_dirs: list[str | Path]) -> list[dict]:
             raise InputError("run folder", str(p), "an existing folder written by a pusupu job")
         s = load_summary(p)
         try:
-            sig = load_signals(p)
-        except InputError as exc:
-            if (p / "signals.npz").exists() or (p / "bag").exists():
-                raise
-            sig, why = {}, str(exc)          # e.g. pusupu dou: a summary only
-        else:
-            why = ""
+            sig, why = load_signals(p), ""
+        except (InputError, ValueError, KeyError, IndexError) as exc:
+            # pusupu dou (a summary only), or a run that stopped before its bag held a step:
+            # the report still shows the summary, and says why there are no plots
+            sig, why = {}, str(exc)
         runs.append({"dir": p, "summary": s, "signals": sig, "label": _label(p, s), "no_signals": why})
     return runs
 

@@ -131,6 +131,11 @@ def test_qos_from_recorded_offers():
     q["deadline"] = {"sec": 0, "nsec": 5_000_000}
     assert replay.qos_from_offers([q])["deadline_ns"] == 5_000_000
     assert replay.qos_from_offers([])["reliability"] == "reliable"
+    # the player's: reliable volatile topics keep every message until acknowledged
+    assert replay.qos_from_offers([offered_qos(depth=5)], lossless=True)["history"] == "keep_all"
+    assert replay.qos_from_offers([offered_qos(durability="transient_local", depth=5)],
+                                  lossless=True)["history"] == "keep_last"
+    assert replay.qos_from_offers([offered_qos(reliability="best_effort")], lossless=True)["history"] == "keep_last"
 
 
 def test_playback_clock_paces_and_reanchors():

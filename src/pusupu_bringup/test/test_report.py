@@ -113,3 +113,15 @@ def test_report_of_a_dou_folder_without_signals(tmp_path):
     assert rows[0][1:3] == ("660.0", "660 (numerical), 700 (measured)")
     text = report.render(report.load_runs([d]))
     assert "Peak |F_qi| per branch" in text and "no signals" in text and "dou_example" in text
+
+
+def test_a_run_whose_bag_has_no_signals_still_gets_its_tables(tmp_path):
+    d = tmp_path / "faulted"
+    (d / "bag").mkdir(parents=True)                       # stopped before anything was recorded
+    (d / "summary.json").write_text(json.dumps({"engine": "graph", "scenario": "x", "control_rate_hz": 1000,
+                                                "fault": {"kind": "no_bag", "message": "no bag was written"}}))
+    with pytest.raises(InputError):
+        load_signals(d)
+    text = report.render(report.load_runs([d]))
+    assert "no signals in this run folder" in text and "no bag was written" in text
+    assert 'class="plotly-graph-div' not in text
