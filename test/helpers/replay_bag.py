@@ -31,7 +31,7 @@ def make_bag(bag_dir: Path, n_steps: int = 400, dt_ns: int = 1_000_000) -> dict[
     keep_all = offered_qos(history="keep_all", depth=1000)
     qos = {t: [keep_all] for t in TYPES}
     qos["/diagnostics"] = [offered_qos(durability="transient_local", depth=100)]
-    qos["/note"] = [offered_qos(depth=50)]
+    qos["/note"] = [offered_qos(depth=1)]      # a publisher that kept only its last message
     out: dict[str, list[tuple[int, bytes]]] = {t: [] for t in TYPES}
     with BagWriter(bag_dir, chunk_size_bytes=16 * 1024) as w:   # several chunks
         for t, ty in TYPES.items():
