@@ -371,7 +371,10 @@ def main(args) -> int:
     non_negative("--ack-timeout [s]", args.ack_timeout)
     info = open_bag(args.bag)
     sel = select(info, args.topics, args.start_offset, args.duration, args.clock)
-    # import rclpy only now: every check above runs (and refuses) without ROS
+    # ROS only now: every check above runs (and refuses) without it
+    from .recorder_node import _msg_class
+    for t in sel.topics:
+        _msg_class(info.topics[t].type)      # every type importable, before anything starts
     from .replay_node import play
     return play(info, sel, rate=rate, loop=args.loop, start_paused=args.start_paused,
                 wait_for_subscribers=args.wait_for_subscribers, ack_timeout_s=args.ack_timeout,

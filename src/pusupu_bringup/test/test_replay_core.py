@@ -121,6 +121,21 @@ def test_truncated_or_incomplete_bag_is_refused(tmp_path, capsys, no_play):
     assert "relative_file_paths" in capsys.readouterr().err
 
 
+def test_a_type_not_installed_is_refused_before_playing(tmp_path, capsys, no_play):
+    share = tmp_path / "share"
+    (share / "nowhere_msgs" / "msg").mkdir(parents=True)
+    (share / "nowhere_msgs" / "msg" / "Missing.msg").write_text("float64 x\n")
+    with BagWriter(tmp_path / "bag") as w:
+        w.add_topic("/m", "nowhere_msgs/msg/Missing", definition_dirs=[share])
+        w.write("/m", bytes([0, 1, 0, 0]) + bytes(8), T0)
+    assert cli.main(["replay", str(tmp_path / "bag")]) == 2
+    assert "nowhere_msgs/msg/Missing" in capsys.readouterr().err
+    meta_path = tmp_path / "bag" / "metadata.yaml"             # metadata and file disagree
+    meta_path.write_text(meta_path.read_text().replace("nowhere_msgs/msg/Missing", "std_msgs/msg/String"))
+    with pytest.raises(InputError, match="schema"):
+        replay.open_bag(tmp_path / "bag")
+
+
 def test_qos_from_recorded_offers():
     one = replay.qos_from_offers([offered_qos(durability="transient_local", depth=100)])
     assert one == {"reliability": "reliable", "durability": "transient_local", "history": "keep_last", "depth": 100}
