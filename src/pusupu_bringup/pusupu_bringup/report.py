@@ -350,6 +350,9 @@ def render(runs: list[dict], max_points: int = DEFAULT_MAX_POINTS) -> str:
         if pr:
             parts.append("<h3>Against the papers</h3>")
             parts.append(_table(["quantity", "this run", "paper", "source"], [list(x) for x in pr], num_from=1))
+            if not str(s.get("scenario", "dou_circle")).startswith("dou_circle") and s.get("kind") != "dou_example":
+                parts.append("<p class=\"note\">The papers' numbers are for Dou's circle; this run's scenario is "
+                             f"{html.escape(str(s.get('scenario')))}, so they are shown for reference only.</p>")
         parts.append("<h3>Plots</h3>")
         figs = run_figures(r["signals"], r["dir"].name, max_points)
         if not figs:
