@@ -9,6 +9,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -273,3 +274,39 @@ def test_loop_wraps_around_the_window(tmp_path, spawn):
     os.kill(player.pid, signal.SIGINT)
     player.communicate(timeout=60)
     assert player.returncode == 128 + signal.SIGINT
+
+
+def test_a_node_with_use_sim_time_follows_the_bag(tmp_path, spawn):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    expected = make_bag(tmp_path / "bag")
+    last_ns = expected["/clock"][-1][0]
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("sim_time_user", context=ctx,
+                             parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    try:
+        assert node.get_clock().now().nanoseconds == 0               # no /clock yet
+        # its TimeSource's /clock subscription is the subscriber the player waits for
+        player = spawn(replay_cmd(tmp_path / "bag", "--topics", "/clock", "--wait-for-subscribers", 1),
+                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        seen = []
+        deadline = time.monotonic() + 120         # a guard against a hang, not a wait
+        while player.poll() is None:
+            assert time.monotonic() < deadline
+            ex.spin_once(timeout_sec=0.1)
+            now = node.get_clock().now().nanoseconds
+            if now and (not seen or now != seen[-1]):
+                seen.append(now)
+        assert player.returncode == 0
+        assert len(seen) >= 2
+        # best-effort subscription (rclpy's TimeSource): not every value, but the node's
+        # time moved forward inside the bag's span and only forward
+        assert seen == sorted(seen) and T0_NS <= seen[0] < seen[-1] <= last_ns
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        ctx.try_shutdown()
