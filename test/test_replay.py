@@ -291,7 +291,8 @@ def test_a_node_with_use_sim_time_follows_the_bag(tmp_path, spawn):
     try:
         assert node.get_clock().now().nanoseconds == 0               # no /clock yet
         # its TimeSource's /clock subscription is the subscriber the player waits for
-        player = spawn(replay_cmd(tmp_path / "bag", "--topics", "/clock", "--wait-for-subscribers", 1),
+        player = spawn(replay_cmd(tmp_path / "bag", "--topics", "/clock", "--rate", 0.25,
+                                  "--wait-for-subscribers", 1),
                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         seen = []
         deadline = time.monotonic() + 120         # a guard against a hang, not a wait
