@@ -5,9 +5,8 @@ from __future__ import annotations
 import importlib
 
 # One module per subcommand, each with ``register(subparsers)``.
-SUBCOMMAND_MODULES: list[str] = ["orchestrator", "simulate", "dou_example", "compare",
-                                   "replay",
-                                   "report"]
+SUBCOMMAND_MODULES: list[str] = ["orchestrator", "simulate", "dou_example", "compare"]
+SUBCOMMAND_MODULES += ["replay", "report"]
 
 
 def register(sub) -> None:
