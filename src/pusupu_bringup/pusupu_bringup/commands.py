@@ -6,9 +6,12 @@ import importlib
 
 # One module per subcommand, each with ``register(subparsers)``.
 SUBCOMMAND_MODULES: list[str] = ["orchestrator", "simulate", "dou_example", "compare"]
-SUBCOMMAND_MODULES += ["replay", "report"]
 
 
 def register(sub) -> None:
     for name in SUBCOMMAND_MODULES:
         importlib.import_module(f"{__package__}.{name}").register(sub)
+
+
+# bag replay and the HTML report (a line of their own: other branches edit the list above)
+SUBCOMMAND_MODULES += ["replay", "report"]
