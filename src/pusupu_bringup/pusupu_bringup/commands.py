@@ -11,3 +11,7 @@ SUBCOMMAND_MODULES: list[str] = ["orchestrator", "simulate", "dou_example", "com
 def register(sub) -> None:
     for name in SUBCOMMAND_MODULES:
         importlib.import_module(f"{__package__}.{name}").register(sub)
+
+
+# bag replay and the HTML report (a line of their own: other branches edit the list above)
+SUBCOMMAND_MODULES += ["replay", "report"]
