@@ -9,6 +9,9 @@
 
   <exec_depend>pusupu_common</exec_depend>
   <exec_depend>pusupu_msgs</exec_depend>
+  <exec_depend>pusupu_dynamics</exec_depend>
+  <!-- the drives' data (config/drives.yaml: the speed limit), read as YAML -->
+  <exec_depend>pusupu_plant_sim</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from pusupu_common.validation import InputError
+from pusupu_dynamics import papers
 
 from . import analysis, figures
 from .runs import new_run_dir, write_summary
@@ -46,16 +47,9 @@ TABLES = (
 CONDITIONS = ("clean", "noise")
 
 # Published numbers (Wen et al. 2017, section IV), printed next to ours, never used in a computation.
-PAPER = {
-    "table_iii": {"base_label": "E_T (PI)", "new_label": "E_F (fuzzy-PID)",
-                  "E_base_N": [45.60, 46.54, 43.97, 46.49, 41.75, 43.41],
-                  "E_new_N": [37.12, 23.00, 36.78, 19.79, 37.13, 14.53],
-                  "I_imp_pct": [18.60, 50.53, 16.35, 57.80, 11.07, 66.28]},
-    "table_iv": {"base_label": "E_F (fuzzy-PID)", "new_label": "E_FF (FOFPID)",
-                 "E_base_N": [37.12, 23.00, 36.78, 19.79, 37.13, 14.53],
-                 "E_new_N": [35.12, 14.01, 35.17, 6.96, 35.53, 1.92],
-                 "I_imp_pct": [2.57, 38.79, 2.59, 64.6, 4.54, 86.83]},
-    "position_error_mm": {"three_loop": [-1.5, -1.0], "imc": [-0.15, 0.1]},
+PAPER = {            # (pusupu_dynamics.papers: the one place of the papers' numbers)
+    "table_iii": papers.WEN_TABLE_III, "table_iv": papers.WEN_TABLE_IV,
+    "position_error_mm": papers.WEN_POSITION_ERROR_MM,
     "source": "Wen et al. 2017, Tables III and IV, section IV (Figs. 16, 23); noise-free runs only",
 }
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from pusupu_dynamics.geometry import Geometry
 from pusupu_dynamics.inverse_dynamics import run_trajectory
+from pusupu_dynamics.papers import DOU_PEAK_BRANCH_FORCE_N
 from pusupu_dynamics.trajectory import DouCircle
 
 from .runs import new_run_dir, write_summary
@@ -29,8 +30,7 @@ METHODS = ("non_redundant", "wls", "minimax")
 TITLES = {"non_redundant": "non-redundant (branch 6 removed)", "wls": "redundant, weighted least squares (W = I)",
           "minimax": "redundant, exact minimax"}
 # The papers' numbers for reference (Dou 3.2 and 4): numerical and measured peaks [N].
-PAPER_PEAKS_N = {"numerical": {"non_redundant": 660.0, "wls": 350.0},
-                 "measured": {"non_redundant": 700.0, "wls": 380.0}}
+PAPER_PEAKS_N = DOU_PEAK_BRANCH_FORCE_N
 SUMMARY_KEYS = ("kind", "geometry_file", "dt_s", "duration_s", "samples", "cruise_speed_m_s",
                 "peak_branch_force_N", "per_branch_peak_N", "peak_constraint_torque_Nm",
                 "max_condition_number", "max_residual", "paper_peak_branch_force_N")

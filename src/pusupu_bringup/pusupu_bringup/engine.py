@@ -30,9 +30,13 @@ from pusupu_plant_sim.scenario_spec import start_plant
 from pusupu_position_ctrl import make_position_controller
 from pusupu_position_ctrl.role import PmacRole
 
+from pusupu_dynamics.checks import REDUNDANT_BRANCH
+from pusupu_force_ctrl import dsp_params
+from pusupu_position_ctrl import pmac_params
+
 from .scenario import RobotScenario
 
-POSITION_AXES = 5
+POSITION_AXES = REDUNDANT_BRANCH    # axes 1-5: the branches before the redundant one (one numbering)
 
 
 @dataclass
@@ -69,11 +73,15 @@ def plan_scenario(scenario: RobotScenario) -> SetpointTable:
 
 def build_components(scenario: RobotScenario, position_controller: str, force_controller: str,
                      load_cell_noise_std_N: float | None = None,
-                     force_controller_overrides: dict | None = None, table: SetpointTable | None = None):
+                     force_controller_overrides: dict | None = None, table: SetpointTable | None = None,
+                     controller_params: dict | None = None):
     """Planner table, PMAC role, DSP role and plant for a scenario.
 
-    ``force_controller_overrides`` are passed to
-    :func:`pusupu_force_ctrl.make_force_controller` (e.g. candidate gains of a tuner).
+    ``controller_params``: ``{"pmac": {param: value}, "dsp": {param: value}}``, gain
+    parameters of the two controller nodes (``pusupu simulate/run --set pmac.imc.lambda1_s=..``;
+    missing ones: their defaults): the controllers are built from them as the nodes build
+    theirs. ``force_controller_overrides`` are passed to
+    :func:`pusupu_force_ctrl.make_force_controller` on top (e.g. candidate gains of a tuner).
     ``table``: the scenario's :func:`plan_scenario`, when the caller has it already (the
     planner is deterministic, so a run that plans again gets the same table).
     """
@@ -82,25 +90,30 @@ def build_components(scenario: RobotScenario, position_controller: str, force_co
         table = plan_scenario(scenario)
     plant = start_plant(scenario.geometry, scenario.trajectory, scenario.distribution, scenario.plant_config,
                         dt, load_cell_noise_std_N)
-    pmac = PmacRole(make_position_controller(position_controller, dt, n_axes=POSITION_AXES))
-    dsp = DspRole(make_force_controller(force_controller, dt, overrides=force_controller_overrides),
-                  scenario.redundant)
+    cp = controller_params or {}
+    pos_gains = pmac_params.controller_overrides(position_controller, cp.get("pmac", {}))
+    force_gains = dict(dsp_params.controller_overrides(force_controller, cp.get("dsp", {})),
+                       **(force_controller_overrides or {}))
+    pmac = PmacRole(make_position_controller(position_controller, dt, n_axes=POSITION_AXES, overrides=pos_gains))
+    dsp = DspRole(make_force_controller(force_controller, dt, overrides=force_gains), scenario.redundant)
     return table, pmac, dsp, plant
 
 
 def run_in_process(scenario: RobotScenario, position_controller: str, force_controller: str,
                    load_cell_noise_std_N: float | None = None,
                    force_controller_overrides: dict | None = None,
-                   duration_s: float | None = None, table: SetpointTable | None = None) -> RunRecord:
+                   duration_s: float | None = None, table: SetpointTable | None = None,
+                   controller_params: dict | None = None) -> RunRecord:
     """Run a robot scenario in this process and return every signal.
 
-    ``force_controller_overrides``, ``table``: see :func:`build_components`. ``duration_s``
+    ``force_controller_overrides``, ``table``, ``controller_params``: see :func:`build_components`. ``duration_s``
     (if given, in (0, the scenario's duration]) runs only the first part of the
     scenario, a short slice for smoke tests: the setpoints are planned for the
     whole scenario and the record ends at the last tick <= ``duration_s``.
     """
     table, pmac, dsp, plant = build_components(scenario, position_controller, force_controller,
-                                               load_cell_noise_std_N, force_controller_overrides, table)
+                                               load_cell_noise_std_N, force_controller_overrides, table,
+                                               controller_params)
     n = table.n_steps
     if duration_s is not None:
         if not 0.0 < duration_s <= scenario.duration_s + 1e-9:

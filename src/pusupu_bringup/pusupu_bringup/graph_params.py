@@ -15,6 +15,13 @@ schemas, and the configuration files they read, copied into the run folder.
   ``params.yaml``), so the run is the one that was validated.
 * :func:`parameter_changes`: the run-time parameter changes recorded on
   ``/parameter_events``, with their sim time, for the summary.
+* the controllers' gains: the ``pmac`` and ``dsp`` schemas declare every gain and filter
+  setting (defaults from the packages' controller YAMLs); :func:`controller_params`
+  takes them from a run's node parameters, :func:`check_gains` builds the selected
+  controllers with them before anything starts (so a combination a core refuses, e.g.
+  an Oustaloup band with w_b > w_h, is refused here), :func:`gains_summary` is the
+  summary's ``gains`` section, and ``pusupu simulate --set`` takes the same entries
+  (:func:`parse_gain_sets`) so the in-process engine runs the same gains.
 """
 
 from __future__ import annotations
@@ -96,12 +103,78 @@ def parse_sets(entries: list[str]) -> dict[str, dict]:
 
 def check_node_params(params: Mapping[str, Mapping[str, Any]], where: Mapping[tuple[str, str], str]) -> dict:
     """Every node's values checked and typed by its schema; ``where[(node, name)]`` names
-    the option or ``--set`` a value came from."""
+    the option or ``--set`` a value came from. The controllers the values select are built
+    once with their gains (:func:`check_gains`)."""
     unknown = sorted(set(params) - set(SCHEMAS))
     if unknown:
         raise InputError("node", unknown[0], "one of " + ", ".join(SCHEMAS))
-    return {node: {n: SCHEMAS[node].check(n, v, where.get((node, n))) for n, v in values.items()}
-            for node, values in params.items()}
+    out = {node: {n: SCHEMAS[node].check(n, v, where.get((node, n))) for n, v in values.items()}
+           for node, values in params.items()}
+    check_gains(out, where)
+    return out
+
+
+# --------------------------------------------------------------------------- controller gains
+
+def _gain_modules():
+    from pusupu_force_ctrl import dsp_params
+    from pusupu_position_ctrl import pmac_params
+    return {"pmac": pmac_params, "dsp": dsp_params}
+
+
+GAIN_MODULES = _gain_modules()
+
+
+def controller_params(params: Mapping[str, Mapping[str, Any]]) -> dict:
+    """``{"pmac": {gain: value}, "dsp": {gain: value}}``: every gain parameter of the two
+    controller nodes as ``params`` (a run's node parameters) set it, else its default."""
+    return {node: {n: params.get(node, {}).get(n, SCHEMAS[node].default(n)) for n in m.GAIN_NAMES}
+            for node, m in GAIN_MODULES.items()}
+
+
+def check_gains(params: Mapping[str, Mapping[str, Any]], where: Mapping[tuple[str, str], str] | None = None) -> None:
+    """Build the controllers ``params`` select (pmac and dsp entries, defaults for the rest)
+    with their gains; the InputError of a core that refuses them names the ``--set``."""
+    from pusupu_common.timebase import control_period_ns
+    from pusupu_force_ctrl import make_force_controller
+    from pusupu_position_ctrl import make_position_controller
+    gains = controller_params(params)
+    build = {"pmac": lambda c, dt, o: make_position_controller(c, dt, overrides=o),
+             "dsp": lambda c, dt, o: make_force_controller(c, dt, overrides=o)}
+    for node, m in GAIN_MODULES.items():
+        values = params.get(node, {})
+        controller = values.get("controller", SCHEMAS[node].default("controller"))
+        dt = control_period_ns(values.get("control_rate_hz", SCHEMAS[node].default("control_rate_hz"))) * 1e-9
+        try:
+            build[node](controller, dt, m.controller_overrides(controller, gains[node]))
+        except InputError as exc:
+            set_here = sorted(w for (n, p), w in (where or {}).items() if n == node and p in m.GAIN_NAMES)
+            raise InputError(exc.quantity, exc.value, exc.allowed,
+                             "; ".join(filter(None, [exc.where, *set_here])) or None) from None
+
+
+def gains_summary(position_controller: str, force_controller: str, gains: Mapping[str, Mapping[str, Any]]) -> dict:
+    """The summary's ``gains``: every setting the position and the force controller started
+    with (a run-time change is listed under ``parameter_changes``)."""
+    return {"position": GAIN_MODULES["pmac"].gains_used(position_controller, gains.get("pmac", {})),
+            "force": GAIN_MODULES["dsp"].gains_used(force_controller, gains.get("dsp", {}))}
+
+
+def parse_gain_sets(entries: list[str]) -> dict[str, dict]:
+    """``pusupu simulate --set``: as :func:`parse_sets`, for the controllers' gain parameters only
+    (the in-process engine has no nodes; the rest are the graph's)."""
+    out = parse_sets(entries)
+    for node, values in out.items():
+        m = GAIN_MODULES.get(node)
+        for name, value in values.items():
+            if m is None or name not in m.GAIN_NAMES:
+                raise InputError(f"parameter {name!r} of node {node}", value,
+                                 "a gain of pmac or dsp (pusupu simulate runs no nodes): "
+                                 + ", ".join(f"pmac.{g}" for g in GAIN_MODULES["pmac"].GAIN_NAMES) + ", "
+                                 + ", ".join(f"dsp.{g}" for g in GAIN_MODULES["dsp"].GAIN_NAMES),
+                                 f"--set {node}.{name}")
+    check_gains(out, {(n, p): f"--set {n}.{p}" for n, v in out.items() for p in v})
+    return out
 
 
 # --------------------------------------------------------------------------- config copies

@@ -152,7 +152,7 @@ def add_dou_example(run_dir: Path, scenario, summary: dict) -> None:
     write_summary(run_dir, summary)
     peaks = dou["peak_branch_force_N"]
     print("Dou's numerical example: peak |F_qi| " + ", ".join(f"{m} {v:.1f} N" for m, v in peaks.items())
-          + " (paper: 660 N non-redundant, 350 N WLS)")
+          + " (paper: {non_redundant:.0f} N non-redundant, {wls:.0f} N WLS)".format(**dou["paper_peak_branch_force_N"]["numerical"]))
 
 
 # --------------------------------------------------------------------------- the run
@@ -559,10 +559,12 @@ class GraphRun:
             "".join(f"{t} {n} {m}\n" for t, n, m in self.watch.seen))
         summary["steps"] = {"planned": self.n_steps, "in_bag": int(len(rec.t_s))}
         summary.update(self._parameter_report(contents))
+        gains = gp.controller_params(self.params())      # what the controllers started with
+        summary["gains"] = gp.gains_summary(self.position_controller, self.force_controller, gains)
         if compare and self.fault is None:
             from .engine import run_in_process
             ref = run_in_process(sc, self.position_controller, self.force_controller, load_cell_noise_std_N=self.noise,
-                                 table=self.table)
+                                 table=self.table, controller_params=gains)
             summary["max_abs_diff_vs_inprocess"] = compare_with_inprocess(sig, ref)
         if self.fault is None and mismatch:
             self._set_fault("counts", None, "published != recorded on " + ", ".join(

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from pusupu_common.validation import InputError, in_range
+from pusupu_dynamics import papers
 
 from . import analysis, figures
 from .engine import RunRecord, run_in_process
@@ -22,13 +23,14 @@ POSITION_CONTROLLERS = ("three_loop", "imc")
 FORCE_CONTROLLERS = ("pi", "fuzzy_pid", "fofpid")
 DEFAULT_SCENARIO = "dou_circle"
 
-# Published numbers, printed next to ours (never used in a computation).
+# Published numbers, printed next to ours (never used in a computation; pusupu_dynamics.papers).
+_DOU = papers.DOU_PEAK_BRANCH_FORCE_N
 PAPER = {
-    "position_error_mm": {"three_loop": [-1.5, -1.0], "imc": [-0.15, 0.1],
-                          "source": "Wen et al. 2017, section IV (Figs. 16, 23)"},
-    "peak_branch_force_N": {"non_redundant": 660.0, "redundant_wls": 350.0,
-                            "rig_non_redundant": 700.0, "rig_redundant": 380.0,
-                            "source": "Dou et al. 2014, sections 3.2 and 4"},
+    "position_error_mm": {**papers.WEN_POSITION_ERROR_MM, "source": papers.WEN_POSITION_SOURCE},
+    "peak_branch_force_N": {"non_redundant": _DOU["numerical"]["non_redundant"],
+                            "redundant_wls": _DOU["numerical"]["wls"],
+                            "rig_non_redundant": _DOU["measured"]["non_redundant"],
+                            "rig_redundant": _DOU["measured"]["wls"], "source": papers.DOU_SOURCE},
 }
 
 
@@ -48,6 +50,9 @@ def register(sub) -> None:
     p = sub.add_parser("simulate", help="run a scenario in one process (no ROS) and summarise it",
                        description=__doc__)
     add_controller_arguments(p)
+    p.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                   help="a controller gain for this run, as pusupu run takes it (VALUE read as YAML), e.g. "
+                        "dsp.fofpid.k_p=0.002 or pmac.imc.lambda1_s=0.01; repeatable")
     p.set_defaults(func=main)
 
 
@@ -175,16 +180,23 @@ def main(args) -> int:
     kind, _ = scenario_kind(path)
     check_controller_arguments(args)
     if kind == "single_axis":
+        if args.set:
+            raise InputError("--set", args.set, "nothing for a single-axis scenario (its controller is the "
+                             "shipped one)")
         return simulate_single_axis(path, args)
+    from .graph_params import controller_params, gains_summary, parse_gain_sets
+    sets = parse_gain_sets(args.set)      # checked (and the controllers built) before the folder is made
+    gains = controller_params(sets)
     scenario = load_robot_scenario(str(path))
     run_dir = new_run_dir(f"simulate-{scenario.name}-{args.position_controller}-{args.force_controller}",
                           args.out)
     noise = (args.load_cell_noise_std if args.load_cell_noise_std is not None
              else scenario.plant_config.load_cell.noise_std_N)
     record = run_in_process(scenario, args.position_controller, args.force_controller,
-                            load_cell_noise_std_N=args.load_cell_noise_std)
+                            load_cell_noise_std_N=args.load_cell_noise_std, controller_params=gains)
     summary = robot_summary(record, scenario, args.position_controller, args.force_controller, noise)
     summary["engine"] = "in_process"
+    summary["gains"] = gains_summary(args.position_controller, args.force_controller, gains)
     summary["figures"] = write_robot_figures(run_dir, record, f"{args.position_controller} + {args.force_controller}")
     save_signals(run_dir, record)
     write_summary(run_dir, summary)

@@ -146,3 +146,14 @@ def check_keys(data: Mapping[str, Any], required: set[str] | frozenset[str],
     missing = sorted(set(required) - set(data))
     if missing:
         raise InputError(f"key {missing[0]!r}", "missing", "it is required", where or None)
+
+
+def drive_value(key: str) -> float:
+    """One entry of the drives' data (``pusupu_plant_sim`` ``config/drives.yaml``, section
+    ``drive``): the single source of what the controllers must know of the drives they
+    command (the screw lead, the speed limit). Read as YAML, without importing the plant."""
+    data = shipped_yaml("pusupu_plant_sim", "drives.yaml")
+    drive = data.get("drive") if isinstance(data, Mapping) else None
+    if not isinstance(drive, Mapping) or key not in drive:
+        raise InputError("drives.yaml: drive", key, "an entry of the drive section")
+    return float(drive[key])

@@ -13,8 +13,10 @@ from the package's own core, and the orchestrator imports the five. The paramete
 several nodes share (the control rate, the scenario file, the configuration
 directory, the ControllerState rate) are defined here once.
 
-Types: ``double``, ``integer``, ``bool``, ``string``, ``string_array``. Ranges are
-closed ``(lo, hi)``, as ROS' Floating/IntegerRange.
+Types: ``double``, ``integer``, ``bool``, ``string``, ``string_array``, ``double_array``.
+Ranges are closed ``(lo, hi)``, as ROS' Floating/IntegerRange (for a ``double_array``,
+``range`` bounds each element and ``length`` fixes the number of elements; the node
+declares no range for an array, :meth:`Param.check` enforces both).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from typing import Any, Iterable, Mapping
 from .timebase import CONTROL_RATE_RANGE_HZ
 from .validation import InputError
 
-TYPES = ("double", "integer", "bool", "string", "string_array")
+TYPES = ("double", "integer", "bool", "string", "string_array", "double_array")
 
 #: depth of every lockstep data topic's KEEP_ALL history (lockstep.DATA_QOS): a
 #: publisher may have at most this many samples not yet acknowledged by every reader
@@ -43,14 +45,15 @@ class Param:
     range: tuple | None = None
     choices: tuple | None = None
     read_only: bool = False
+    length: int | None = None
 
     def __post_init__(self):
         if self.type not in TYPES:
             raise InputError(f"type of parameter {self.name}", self.type, "one of " + ", ".join(TYPES))
-        if self.range is not None and (self.type not in ("double", "integer") or len(self.range) != 2
+        if self.range is not None and (self.type not in ("double", "integer", "double_array") or len(self.range) != 2
                                        or not self.range[0] <= self.range[1]):
             raise InputError(f"range of parameter {self.name}", self.range,
-                             "(lo, hi) with lo <= hi, for a double or integer parameter")
+                             "(lo, hi) with lo <= hi, for a double, integer or double_array parameter")
         if self.choices is not None and self.type != "string":
             raise InputError(f"choices of parameter {self.name}", self.choices, "only for a string parameter")
         # the default must pass its own checks (and gets its declared Python type)
@@ -106,6 +109,16 @@ class Param:
             if not isinstance(value, str) or (self.choices is not None and value not in self.choices):
                 refuse()
             return value
+        if t == "double_array":
+            if isinstance(value, str):
+                refuse()
+            try:
+                xs = [Param(self.name, "double", 0.0, self.description, range=self.range).check(v) for v in value]
+            except (InputError, TypeError):
+                refuse()
+            if self.length is not None and len(xs) != self.length:
+                refuse()
+            return xs
         if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
             refuse()
         return list(value)
@@ -113,12 +126,12 @@ class Param:
     def spec(self) -> dict:
         """The entry of ``node_base.ManagedNode``'s parameter spec."""
         out: dict = {"default": self.default, "description": self.description, "read_only": self.read_only}
-        if self.range is not None:
+        if self.range is not None and self.type != "double_array":
             out["range"] = self.range
         if self.choices is not None:
             out["choices"] = list(self.choices)
-        if self.type == "string_array":
-            out["type"] = "string_array"
+        if self.type in ("string_array", "double_array"):
+            out["type"] = self.type
         return out
 
 
@@ -168,6 +181,27 @@ class Schema:
     def resolved(self, values: Mapping[str, Any]) -> dict:
         """The value of every parameter a node started with these values has."""
         return {n: values.get(n, p.default) for n, p in self.params.items()}
+
+
+def config_param(config: Mapping, name: str, type: str, description: str, range: tuple | None = None,
+                 choices: tuple | None = None, fixed: str | None = None, length: int | None = None) -> Param:
+    """A parameter whose default is ``config[section][key]`` for ``name = "section.key"``
+    (a package's shipped YAML stays the one source of the value). ``fixed``: the reason it
+    cannot change while the node runs (it is then read-only, the reason in its description)."""
+    section, dot, key = name.partition(".")
+    if not dot or section not in config or not isinstance(config[section], Mapping) or key not in config[section]:
+        raise InputError("configuration parameter", name, "section.key of an entry of the configuration")
+    if fixed:
+        description = f"{description} (fixed for a run: {fixed})"
+    return Param(name, type, config[section][key], description, range=range, choices=choices,
+                 read_only=bool(fixed), length=length)
+
+
+def section_values(schema: "Schema", section: str, values: Mapping[str, Any]) -> dict:
+    """``{key: value}`` of the parameters ``section.key`` of ``schema``, from ``values``
+    (a node's parameters, by full name; missing ones take their defaults)."""
+    prefix = section + "."
+    return {n[len(prefix):]: values.get(n, p.default) for n, p in schema.params.items() if n.startswith(prefix)}
 
 
 # --------------------------------------------------------------------------- shared entries

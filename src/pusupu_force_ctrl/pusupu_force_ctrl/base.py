@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 
-from pusupu_common.validation import finite, non_negative, positive
+from pusupu_common.validation import InputError, finite, non_negative, positive
 
 from .fuzzy import FuzzySurface
 
@@ -48,9 +48,13 @@ class ForceController:
     """
 
     name = "base"
+    #: the gains that may change while the controller runs (:meth:`retune`): the
+    #: proportional-type and the integral-type weight; every other setting shapes a
+    #: filter or a surface built at construction
+    proportional_gain: str | None = None
+    integral_gain: str | None = None
 
-    def __init__(self, dt_s: float, torque_limit_Nm: float, feedforward_gain: float = 1.0,
-                 lead_m: float = 0.01):
+    def __init__(self, dt_s: float, torque_limit_Nm: float, feedforward_gain: float, lead_m: float):
         where = f"{self.name} force controller"
         self.dt_s = positive("dt_s", dt_s, where)
         self.torque_limit_Nm = positive("torque_limit_Nm", torque_limit_Nm, where)
@@ -96,6 +100,40 @@ class ForceController:
         self._saturated = u_sat != u
         self._output_Nm = u_sat
         return u_sat
+
+    # -- run-time gain changes ------------------------------------------------
+    @classmethod
+    def retunable(cls) -> tuple[str, ...]:
+        """The gains :meth:`retune` takes."""
+        return tuple(g for g in (cls.proportional_gain, cls.integral_gain) if g)
+
+    def retune(self, gains) -> None:
+        """Change gains of :meth:`retunable` between two ticks, bumplessly: the integrating
+        state is rescaled so that the integral part keeps its value and takes up the step
+        of the proportional part at the last tick's proportional input, so the command the
+        last tick computed is what the new gains give for it (no jump from the change
+        itself; the new gains act on what comes next). The integral gain must stay > 0
+        (it carries the integral part)."""
+        where = f"{self.name} force controller (run-time change)"
+        for k in gains:
+            if k not in self.retunable():
+                raise InputError(f"gain {k!r}", gains[k], "one of " + ", ".join(self.retunable()), where)
+        new = {k: non_negative(k, v, where) for k, v in gains.items()}
+        ki_old = getattr(self, self.integral_gain)
+        ki_new = positive(self.integral_gain, new.get(self.integral_gain, ki_old), where)
+        kp_old = getattr(self, self.proportional_gain) if self.proportional_gain else 0.0
+        kp_new = new.get(self.proportional_gain, kp_old) if self.proportional_gain else 0.0
+        self._retune_integral(ki_old, ki_new, (kp_old - kp_new) * self._p_input())
+        for k, v in new.items():
+            setattr(self, k, v)
+
+    def _p_input(self) -> float:
+        """The last committed tick's input of the proportional-type part."""
+        raise NotImplementedError
+
+    def _retune_integral(self, ki_old: float, ki_new: float, step_Nm: float) -> None:
+        """Rescale the integrating state: integral part (new gain) = old one + ``step_Nm``."""
+        raise NotImplementedError
 
     # -- for subclasses -----------------------------------------------------
     def _propose(self, e_N: float) -> tuple[float, float, float, float]:

@@ -20,7 +20,7 @@ from pusupu_common.node_base import main
 from pusupu_common.validation import finite
 from pusupu_msgs.msg import AxisCommand, ForceDistribution
 
-from .dsp_params import SCHEMA
+from .dsp_params import GAIN_NAMES, SCHEMA, controller_overrides, refuse_change
 from .factory import make_force_controller
 from .role import DspRole
 
@@ -39,8 +39,19 @@ class DspNode(ControllerRoleNode):
 
     def build(self, dt_s: float) -> str:
         name = self.param("controller")
-        self.role = DspRole(make_force_controller(name, dt_s), self.param("redundant"))
+        gains = controller_overrides(name, {n: self.param(n) for n in GAIN_NAMES})   # the declared gains
+        self.role = DspRole(make_force_controller(name, dt_s, overrides=gains), self.param("redundant"))
         return name
+
+    # run-time gain changes: only the running controller's retunable gains, applied
+    # bumplessly between two ticks (the others are read-only, see dsp_params)
+    def check_parameter(self, name, value):
+        return refuse_change(self.param("controller"), name, value) if name in GAIN_NAMES else None
+
+    def on_parameters_changed(self, changed):
+        gains = {n.partition(".")[2]: v for n, v in changed.items() if n in GAIN_NAMES}
+        if gains and hasattr(self, "role"):
+            self.role.controller.retune(gains)
 
     measurement_fields = ("wrench.force.z",)
     setpoint_fields = ("branch_force",)

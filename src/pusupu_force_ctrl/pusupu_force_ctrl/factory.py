@@ -4,14 +4,16 @@
 ``fuzzy_pid``, ``fofpid``) and a ``common`` section shared by all. The keys of
 a section are exactly the keyword arguments of that controller's constructor,
 so a tuner can pass candidate parameters as ``overrides`` (a flat mapping of
-keys from the controller's section or from ``common``).
+keys from the controller's section or from ``common``). The screw lead of the
+feedforward (``lead_m``) is drive 6's, from the drives' data (one source,
+:func:`pusupu_common.config.drive_value`), not a key of this file.
 """
 
 from __future__ import annotations
 
 from typing import Any, Mapping
 
-from pusupu_common.config import check_keys, read_yaml, shipped_yaml
+from pusupu_common.config import check_keys, drive_value, read_yaml, shipped_yaml
 from pusupu_common.validation import InputError, one_of
 
 from .base import ForceController
@@ -27,7 +29,7 @@ CONTROLLERS: dict[str, type[ForceController]] = {
     "fofpid": FOFPIDForceController,
 }
 
-COMMON_KEYS = frozenset({"lead_m", "feedforward_gain", "torque_limit_Nm", "fuzzy_grid_points"})
+COMMON_KEYS = frozenset({"feedforward_gain", "torque_limit_Nm", "fuzzy_grid_points"})
 SECTION_KEYS = {
     "pi": frozenset({"kp_Nm_per_N", "ki_Nm_per_Ns"}),
     "fuzzy_pid": frozenset({"k_e_per_N", "k_ec", "k_u_Nm", "k_p", "k_i", "ec_filter_tau_s"}),
@@ -55,8 +57,9 @@ def controller_parameters(name: str, overrides: Mapping[str, Any] | None = None,
     data = load_config(config_path)
     params = {k: v for k, v in data["common"].items() if k not in _UNUSED_COMMON.get(name, ())}
     params.update(data[name])
+    params["lead_m"] = drive_value("screw_lead_m")
     if overrides:
-        allowed = set(params)
+        allowed = set(params) - {"lead_m"}     # the drive's, not a controller setting
         for key in overrides:
             if key not in allowed:
                 raise InputError(f"override key {key!r}", overrides[key],

@@ -45,19 +45,22 @@ class FOFPIDForceController(FuzzyScaledController):
         band_rad_s: [w_b, w_h] of the Oustaloup filters [rad/s].
         n: Oustaloup order N (2N + 1 zero/pole pairs).
         b, d: improved-filter constants (paper: 10, 9).
-        prewarp_rad_s: bilinear prewarp frequency [rad/s], or None (plain Tustin).
+        prewarp_rad_s: bilinear prewarp frequency [rad/s]; 0 or None: plain Tustin.
         gl_memory_samples: memory length of the GL operators [samples].
         fuzzy_grid_points: nodes per axis of the precomputed fuzzy surface.
         (common) dt_s, torque_limit_Nm, feedforward_gain, lead_m.
     """
 
     name = "fofpid"
+    # K_I only: a step of the P part could not be taken up by the fractional integral,
+    # whose state (Oustaloup sections or GL history) can be rescaled but not offset
+    proportional_gain = None
+    integral_gain = "k_i"
 
     def __init__(self, dt_s: float, k_e_per_N: float, k_ec: float, k_u_Nm: float, k_p: float, k_i: float,
-                 torque_limit_Nm: float, lambda_order: float = 0.1, mu_order: float = 0.75,
-                 method: str = "improved_oustaloup", band_rad_s=(1e-2, 1e2), n: int = 4, b: float = 10.0,
-                 d: float = 9.0, prewarp_rad_s: float | None = None, gl_memory_samples: int = 1000,
-                 fuzzy_grid_points: int = 121, feedforward_gain: float = 1.0, lead_m: float = 0.01):
+                 torque_limit_Nm: float, lambda_order: float, mu_order: float, method: str, band_rad_s,
+                 n: int, b: float, d: float, prewarp_rad_s: float | None, gl_memory_samples: int,
+                 fuzzy_grid_points: int, feedforward_gain: float, lead_m: float):
         super().__init__(dt_s, torque_limit_Nm, feedforward_gain, lead_m)
         where = f"{self.name} force controller"
         self._init_fuzzy(k_e_per_N, k_ec, k_u_Nm, k_p, k_i, fuzzy_grid_points)
@@ -68,6 +71,8 @@ class FOFPIDForceController(FuzzyScaledController):
         self.n = n
         self.b = b
         self.d = d
+        # 0 (a ROS parameter cannot be null) and None both mean no prewarp
+        prewarp_rad_s = None if prewarp_rad_s is None or prewarp_rad_s == 0 else prewarp_rad_s
         self.prewarp_rad_s = prewarp_rad_s
         self.gl_memory_samples = integer("gl_memory_samples", gl_memory_samples, low=1, high=10_000_000,
                                          where=where)
@@ -94,6 +99,13 @@ class FOFPIDForceController(FuzzyScaledController):
         i_new = self.k_i * self.integral.peek(du)
         self._ec_next, self._du_next = ec, du
         return self.k_p * du, i_new, du
+
+    def _p_input(self) -> float:
+        return self._du_Nm
+
+    def _retune_integral(self, ki_old: float, ki_new: float, step_Nm: float) -> None:
+        # the response to the past du keeps its weight k_i_old (linear filter: scale its state)
+        self.integral.scale_state(ki_old / ki_new)
 
     def _commit(self, integrate: bool) -> None:
         self.derivative.commit()

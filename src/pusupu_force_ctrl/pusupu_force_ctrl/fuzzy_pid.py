@@ -28,10 +28,12 @@ class FuzzyPIDForceController(FuzzyScaledController):
     """
 
     name = "fuzzy_pid"
+    proportional_gain = "k_p"
+    integral_gain = "k_i"
 
     def __init__(self, dt_s: float, k_e_per_N: float, k_ec: float, k_u_Nm: float, k_p: float, k_i: float,
-                 torque_limit_Nm: float, ec_filter_tau_s: float = 0.0, fuzzy_grid_points: int = 121,
-                 feedforward_gain: float = 1.0, lead_m: float = 0.01):
+                 torque_limit_Nm: float, ec_filter_tau_s: float, fuzzy_grid_points: int,
+                 feedforward_gain: float, lead_m: float):
         super().__init__(dt_s, torque_limit_Nm, feedforward_gain, lead_m)
         self._init_fuzzy(k_e_per_N, k_ec, k_u_Nm, k_p, k_i, fuzzy_grid_points)
         self.ec_filter_tau_s = non_negative("ec_filter_tau_s", ec_filter_tau_s, f"{self.name} force controller")
@@ -58,6 +60,12 @@ class FuzzyPIDForceController(FuzzyScaledController):
         self._e_next, self._ec_next, self._du_next = e_N, ec, du
         self._sum_next = self._sum + self.dt_s * du
         return self.k_p * du, self.k_i * self._sum_next, du
+
+    def _p_input(self) -> float:
+        return self._du_Nm
+
+    def _retune_integral(self, ki_old: float, ki_new: float, step_Nm: float) -> None:
+        self._sum = (ki_old * self._sum + step_Nm) / ki_new
 
     def _commit(self, integrate: bool) -> None:
         self._e_prev = self._e_next

@@ -256,6 +256,12 @@ class SosFilter:
         self._state, self._pending = self._pending, self._state
         self._y = self._y_pending
 
+    def scale_state(self, factor: float) -> None:
+        """Multiply the committed state (so the response to the past input) by ``factor``."""
+        self._state = [factor * v for v in self._state]
+        self._pending = list(self._state)
+        self._y *= factor
+
     def step(self, x: float) -> float:
         y = self.peek(x)
         self.commit()
@@ -325,6 +331,11 @@ class GrunwaldLetnikov:
         self._buf[pos] = self._x_pending
         self._buf[pos + L] = self._x_pending
         self._y = self._y_pending
+
+    def scale_state(self, factor: float) -> None:
+        """Multiply the remembered input history (so the response to it) by ``factor``."""
+        self._buf *= factor
+        self._y *= factor
 
     def step(self, x: float) -> float:
         y = self.peek(x)

@@ -18,9 +18,11 @@ class PIForceController(ForceController):
     """
 
     name = "pi"
+    proportional_gain = "kp_Nm_per_N"
+    integral_gain = "ki_Nm_per_Ns"
 
     def __init__(self, dt_s: float, kp_Nm_per_N: float, ki_Nm_per_Ns: float, torque_limit_Nm: float,
-                 feedforward_gain: float = 1.0, lead_m: float = 0.01):
+                 feedforward_gain: float, lead_m: float):
         super().__init__(dt_s, torque_limit_Nm, feedforward_gain, lead_m)
         where = "pi force controller"
         self.kp_Nm_per_N = non_negative("kp_Nm_per_N", kp_Nm_per_N, where)
@@ -34,6 +36,12 @@ class PIForceController(ForceController):
     def _propose(self, e_N: float):
         self._integral_next = self._integral_Ns + self.dt_s * e_N
         return self.kp_Nm_per_N * e_N, self.ki_Nm_per_Ns * self._integral_next, e_N
+
+    def _p_input(self) -> float:
+        return self._error_N
+
+    def _retune_integral(self, ki_old: float, ki_new: float, step_Nm: float) -> None:
+        self._integral_Ns = (ki_old * self._integral_Ns + step_Nm) / ki_new
 
     def _commit(self, integrate: bool) -> None:
         if integrate:

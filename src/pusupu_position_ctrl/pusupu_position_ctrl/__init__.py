@@ -11,7 +11,7 @@ from typing import Mapping
 from pusupu_common.config import check_keys
 from pusupu_common.validation import InputError, one_of
 
-from .base import CONFIG_FILE, PositionController, shipped_config
+from .base import CONFIG_FILE, PositionController, shipped_config, speed_limit_rad_s
 from .imc import Imc2Dof, ImcPid
 from .three_loop import ThreeLoop
 
@@ -26,11 +26,11 @@ def make_position_controller(name: str, dt_s: float, n_axes: int = 5,
     """Build the named controller ("three_loop", "imc" or "imc_pid") from the shipped YAML.
 
     ``overrides`` replaces keys of the controller's section (unknown keys are errors).
+    The output clamp is the drive's speed limit (drives.yaml, :func:`speed_limit_rad_s`).
     """
     one_of("position controller", name, list(CONTROLLERS))
     cfg = shipped_config()
-    check_keys(cfg, {"common", *CONTROLLERS}, where=CONFIG_FILE)
-    check_keys(cfg["common"], {"speed_limit_rad_s"}, where=f"{CONFIG_FILE}: common")
+    check_keys(cfg, set(CONTROLLERS), where=CONFIG_FILE)
     section = dict(cfg[name])
     if overrides:
         if not isinstance(overrides, Mapping):
@@ -40,5 +40,5 @@ def make_position_controller(name: str, dt_s: float, n_axes: int = 5,
             raise InputError(f"override {unknown[0]!r}", overrides[unknown[0]],
                              "one of " + ", ".join(sorted(section)), name)
         section.update(overrides)
-    return CONTROLLERS[name].from_config(section, cfg["common"], dt_s, n_axes,
+    return CONTROLLERS[name].from_config(section, speed_limit_rad_s(), dt_s, n_axes,
                                          where=f"{CONFIG_FILE}: {name}")

@@ -11,7 +11,7 @@ import math
 import numpy as np
 from scipy.signal import cont2discrete
 
-from pusupu_common.config import shipped_yaml
+from pusupu_common.config import drive_value, shipped_yaml
 from pusupu_common.validation import InputError, finite, finite_array, integer, positive
 
 PKG = "pusupu_position_ctrl"
@@ -21,6 +21,11 @@ CONFIG_FILE = "position_controllers.yaml"
 def shipped_config() -> dict:
     """The shipped position_controllers.yaml (read in this one place)."""
     return shipped_yaml(PKG, CONFIG_FILE)
+
+
+def speed_limit_rad_s() -> float:
+    """Every controller's output clamp: the drive's speed limit (drives.yaml, one source)."""
+    return drive_value("speed_limit_rad_s")
 
 
 class PositionController:

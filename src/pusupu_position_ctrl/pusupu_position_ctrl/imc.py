@@ -112,11 +112,11 @@ class Imc2Dof(PositionController):
         self._Q1 = DiscreteFilter(q1n, q1d, self.dt_s, self.n_axes, w)
 
     @classmethod
-    def from_config(cls, section: Mapping, common: Mapping, dt_s: float, n_axes: int,
-                    where: str = "imc") -> "Imc2Dof":
+    def from_config(cls, section: Mapping, speed_limit_rad_s: float, dt_s: float, n_axes: int,
+                    where: str) -> "Imc2Dof":
         check_keys(section, IMC_KEYS, where=where)
         return cls(dt_s, n_axes, section["lambda1_s"], section["lambda2_s"],
-                   section["model_K_m_per_rad"], section["model_T_s"], common["speed_limit_rad_s"])
+                   section["model_K_m_per_rad"], section["model_T_s"], speed_limit_rad_s)
 
     def feedback_tf(self) -> tuple[np.ndarray, np.ndarray]:
         """Continuous C(s) = (T s + 1)(3 l2 s + 1) / (K l2^2 s (l2 s + 3)) as (num, den)."""
@@ -156,11 +156,11 @@ class ImcPid(PositionController):
                               1.0 / self.tau_d, self.dt_s, self.n_axes, self.speed_limit_rad_s, w)
 
     @classmethod
-    def from_config(cls, section: Mapping, common: Mapping, dt_s: float, n_axes: int,
-                    where: str = "imc_pid") -> "ImcPid":
+    def from_config(cls, section: Mapping, speed_limit_rad_s: float, dt_s: float, n_axes: int,
+                    where: str) -> "ImcPid":
         check_keys(section, IMC_PID_KEYS, where=where)
         return cls(dt_s, n_axes, section["lambda_s"], section["model_K_m_per_rad"], section["model_T_s"],
-                   section["derivative_filter_s"], common["speed_limit_rad_s"])
+                   section["derivative_filter_s"], speed_limit_rad_s)
 
     def reset(self) -> None:
         self._C.reset()

@@ -20,11 +20,13 @@ from pusupu_common.node_base import main
 from pusupu_common.validation import finite_array
 from pusupu_msgs.msg import AxisCommand
 
+from pusupu_dynamics.checks import REDUNDANT_BRANCH
+
 from . import make_position_controller
-from .pmac_params import SCHEMA
+from .pmac_params import GAIN_NAMES, SCHEMA, controller_overrides
 from .role import PmacRole
 
-N_AXES = 5
+N_AXES = REDUNDANT_BRANCH       # axes 1-5: the branches before the redundant one (one numbering)
 
 
 class PmacNode(ControllerRoleNode):
@@ -42,7 +44,8 @@ class PmacNode(ControllerRoleNode):
 
     def build(self, dt_s: float) -> str:
         name = self.param("controller")
-        self.role = PmacRole(make_position_controller(name, dt_s, n_axes=N_AXES))
+        gains = controller_overrides(name, {n: self.param(n) for n in GAIN_NAMES})   # the declared gains
+        self.role = PmacRole(make_position_controller(name, dt_s, n_axes=N_AXES, overrides=gains))
         self._warned = False
         self._nan_step = int(self.param("inject_nan_at_step"))
         return name

@@ -39,10 +39,10 @@ class ThreeLoop(PositionController):
         self._kp_rad_s_per_m = 1000.0 * self.kp_rad_s_per_mm
 
     @classmethod
-    def from_config(cls, section: Mapping, common: Mapping, dt_s: float, n_axes: int,
-                    where: str = "three_loop") -> "ThreeLoop":
+    def from_config(cls, section: Mapping, speed_limit_rad_s: float, dt_s: float, n_axes: int,
+                    where: str) -> "ThreeLoop":
         check_keys(section, KEYS, where=where)
-        return cls(dt_s, n_axes, section["kp_rad_s_per_mm"], common["speed_limit_rad_s"])
+        return cls(dt_s, n_axes, section["kp_rad_s_per_mm"], speed_limit_rad_s)
 
     def reset(self) -> None:
         """No state to reset (a P controller)."""

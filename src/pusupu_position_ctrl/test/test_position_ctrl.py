@@ -8,7 +8,7 @@ from scipy.signal import cont2discrete, freqresp, step, tf2ss
 
 from pusupu_common.validation import InputError
 from pusupu_position_ctrl import make_position_controller
-from pusupu_position_ctrl.base import shipped_config
+from pusupu_position_ctrl.base import shipped_config, speed_limit_rad_s
 from pusupu_position_ctrl.imc import (imc_feedback_tf, imc_filter_eq18, imc_filter_f2,
                                       imc_pid_gains, matching_imc_pid_lambda)
 
@@ -194,7 +194,7 @@ def test_imc_pid_and_2dof_agree_on_load_disturbance_integral():
 @pytest.mark.parametrize("name", ["imc", "imc_pid"])
 def test_output_saturation_and_anti_windup(name):
     c = make_position_controller(name, 0.001, n_axes=2)
-    lim = CFG["common"]["speed_limit_rad_s"]
+    lim = speed_limit_rad_s()        # the drive's (drives.yaml)
     ints = []
     for _ in range(200):
         u = c.step(np.array([0.5, -0.5]), np.zeros(2))

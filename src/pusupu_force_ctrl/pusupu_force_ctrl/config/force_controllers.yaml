@@ -20,9 +20,16 @@
 # their lower bound 1e-3 and fofpid's k_ec on its lower bound 1e-7 (its D^0.75 path all
 # but off): the integral paths (k_i * k_e) carry these controllers.
 # The structural parameters (orders, band, N, b, d) are the paper's.
+#
+# This file is the one source of the default values: the dsp node declares every entry
+# of every controller as a ROS parameter "<section>.<key>" (e.g. fofpid.k_p,
+# common.torque_limit_Nm) with this value as its default (dsp_params.py); a run changes
+# them with --set dsp.fofpid.k_p=... and records the values used in params.yaml and
+# summary.json (gains).
 
 common:
-  lead_m: 0.01              # ball screw lead [m/rev] (docs/design.md §7.1: 10 mm)
+  # (the ball screw lead of the static feedforward is drive 6's: pusupu_plant_sim
+  # drives.yaml drive.screw_lead_m, one number for drive and controller)
   feedforward_gain: 1.0     # static feedforward weight: tau_ff = gain * F_ref * lead / (2 pi); same for all
   torque_limit_Nm: 2.0      # DSP torque command clamp [N m] = 1257 N static at the slider: twice Dou's 660 N non-redundant peak, below drive 6's 5 N m (30 A); it bounds the internal force branch 6 can impose (docs/design.md §10.3)
   fuzzy_grid_points: 121    # nodes per axis of the precomputed fuzzy surface over [-1, 1]^2 (1 + a multiple of 12)
@@ -52,5 +59,5 @@ fofpid:
   n: 4                      # 2N+1 = 9 zero/pole pairs
   b: 10.0                   # improved-filter constants (Wen / Xue)
   d: 9.0
-  prewarp_rad_s: null       # bilinear prewarp frequency [rad/s]; null = plain Tustin
+  prewarp_rad_s: 0.0        # bilinear prewarp frequency [rad/s]; 0 = plain Tustin
   gl_memory_samples: 1000   # only for method grunwald_letnikov: memory length [samples]

@@ -1,11 +1,14 @@
 # Position controllers of axes 1-5 (the PMAC role; Wen Table II, eqs. 17-23, docs/design.md §8).
 # Read by pusupu_position_ctrl.make_position_controller(); unknown or missing keys are errors.
 # Every controller maps the slider position reference and measurement [m] to a speed
-# command [rad/s at the motor] for the speed-mode drive (pusupu_plant_sim drives.yaml).
-
-common:
-  # Output clamp [rad/s]: the drive's own speed limit (3000 rpm); anti-windup acts here.
-  speed_limit_rad_s: 314.159
+# command [rad/s at the motor] for the speed-mode drive. Its output clamp (anti-windup
+# acts there) is the drive's own speed limit, read from pusupu_plant_sim drives.yaml
+# (drive.speed_limit_rad_s, 3000 rpm): one number for drive and controller.
+#
+# This file is the one source of the gains' default values: the pmac node declares
+# every entry of the controllers it can run as a ROS parameter "<controller>.<key>"
+# (e.g. imc.lambda1_s) with this value as its default (pmac_params.py), and a run
+# changes them with --set pmac.imc.lambda1_s=... .
 
 three_loop:
   # G_APR = K_P. Interpretation of Table II's K_P = 15 (Wen Fig. 3 puts K_s at the

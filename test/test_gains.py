@@ -1,0 +1,119 @@
+"""The controllers' gains as ROS parameters of pmac and dsp:
+
+* a run's ``--set dsp.<controller>.<gain>=...`` reaches the node, ``params.yaml`` and the
+  summary's ``gains``, and ``--compare-inprocess`` runs the engine with the same gains
+  (0 difference); ``pusupu simulate --set`` takes the same entries;
+* while running, the dsp node applies a change of a retunable gain of its controller
+  (bumplessly, ForceController.retune) and refuses the others with a reason.
+"""
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+
+from pusupu_common.config import read_yaml
+
+_spec = importlib.util.spec_from_file_location("graph_run_helpers", Path(__file__).with_name("test_graph_run.py"))
+_h = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_h)
+scenario, pusupu_run, summary_of = _h.scenario, _h.pusupu_run, _h.summary_of
+
+SETS = ["--set", "dsp.pi.kp_Nm_per_N=0.02", "--set", "dsp.pi.ki_Nm_per_Ns=0.9",
+        "--set", "pmac.three_loop.kp_rad_s_per_mm=12.5"]
+
+
+@pytest.mark.slow
+def test_set_gains_reach_run_folder_and_inprocess_engine(tmp_path, ros_env):
+    out = tmp_path / "run"
+    r = pusupu_run("--scenario", scenario(tmp_path), "--position-controller", "three_loop", "--force-controller", "pi",
+                   *SETS, "--compare-inprocess", "--out", out)
+    assert r.returncode == 0, r.stderr[-3000:]
+    params = read_yaml(out / "params.yaml")
+    assert params["dsp"]["ros__parameters"]["pi.kp_Nm_per_N"] == 0.02
+    assert params["pmac"]["ros__parameters"]["three_loop.kp_rad_s_per_mm"] == 12.5
+    assert params["dsp"]["ros__parameters"]["fofpid.k_p"] > 0          # every gain written, set or not
+    s = summary_of(out)
+    g = s["gains"]
+    assert g["force"]["controller"] == "pi" and g["force"]["values"]["pi.kp_Nm_per_N"] == 0.02
+    assert g["force"]["values"]["pi.ki_Nm_per_Ns"] == 0.9
+    assert g["position"] == {"controller": "three_loop", "values": {"three_loop.kp_rad_s_per_mm": 12.5},
+                             "speed_limit_rad_s": g["position"]["speed_limit_rad_s"]}
+    diff = s["max_abs_diff_vs_inprocess"]
+    assert diff["max"] is not None and diff["max"] <= 1e-12, diff       # the engine ran the same gains
+
+
+def _simulate(*args):
+    return subprocess.run([sys.executable, "-m", "pusupu_bringup.cli", "simulate", *map(str, args)],
+                          capture_output=True, text=True, timeout=600, env=os.environ.copy())
+
+
+def test_simulate_takes_the_same_sets(tmp_path):
+    sc = scenario(tmp_path)
+    r = _simulate("--scenario", sc, "--position-controller", "three_loop", "--force-controller", "pi",
+                  *SETS, "--out", tmp_path / "a")
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert s["gains"]["force"]["values"]["pi.kp_Nm_per_N"] == 0.02
+    assert s["gains"]["position"]["values"] == {"three_loop.kp_rad_s_per_mm": 12.5}
+    r = _simulate("--scenario", sc, "--position-controller", "three_loop", "--force-controller", "pi",
+                  "--out", tmp_path / "b")
+    assert r.returncode == 0, r.stderr[-3000:]
+    d = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert d["gains"]["force"]["values"]["pi.kp_Nm_per_N"] != 0.02
+    assert d["position_error_mm"]["rms"] != s["position_error_mm"]["rms"]
+    # refused before anything runs, naming what was wrong
+    r = _simulate("--scenario", sc, "--set", "dsp.fofpid.band_rad_s=[100.0, 1.0]", "--out", tmp_path / "c")
+    assert r.returncode == 2 and "band" in r.stderr and not (tmp_path / "c").exists()
+    r = _simulate("--scenario", sc, "--set", "dsp.fofpid.k_p=-1", "--out", tmp_path / "d")
+    assert r.returncode == 2 and "fofpid.k_p" in r.stderr
+
+
+@pytest.fixture
+def context(ros_env):
+    ctx = rclpy.Context()
+    rclpy.init(args=[], context=ctx)
+    yield ctx
+    rclpy.shutdown(context=ctx)
+
+
+@pytest.mark.parametrize("controller", ["pi", "fofpid"])
+def test_dsp_applies_retunable_gains_and_refuses_the_others(context, controller):
+    from pusupu_force_ctrl.dsp_node import DspNode
+    from pusupu_force_ctrl.dsp_params import SCHEMA, retunable
+    n = DspNode(context=context, parameter_overrides=[Parameter("controller", value=controller)])
+    try:
+        n.build(1e-3)
+        ctrl = n.role.controller
+        for _ in range(100):
+            ctrl.step(300.0, 290.0)
+        name = retunable(controller)[-1]                       # the integral gain
+        new = 2.0 * SCHEMA.default(name)
+        (res,) = n.set_parameters([Parameter(name, value=new)])
+        assert res.successful, res.reason
+        assert getattr(ctrl, name.partition(".")[2]) == new and n.role.controller is ctrl   # applied, same state
+        # a filter order / the band: read-only, the reason in the description
+        fixed = "fofpid.lambda_order" if controller == "fofpid" else "pi.kp_Nm_per_N"
+        if controller == "fofpid":
+            (res,) = n.set_parameters([Parameter(fixed, value=0.2)])
+            assert not res.successful and res.reason
+            assert "fixed for a run: a filter order" in n.describe_parameter(fixed).description
+            (res,) = n.set_parameters([Parameter("fofpid.k_p", value=0.5)])
+            assert not res.successful and "not a gain of the running controller" in res.reason
+        # a gain of a controller that is not running
+        other = "fuzzy_pid.k_i"
+        (res,) = n.set_parameters([Parameter(other, value=1.0)])
+        assert not res.successful and f"running controller {controller}" in res.reason
+        # an integral gain of 0 would drop the integral part
+        (res,) = n.set_parameters([Parameter(name, value=0.0)])
+        assert not res.successful and "> 0" in res.reason
+        assert getattr(ctrl, name.partition(".")[2]) == new
+    finally:
+        n.destroy_node()
