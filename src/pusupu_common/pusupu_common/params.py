@@ -73,6 +73,10 @@ class Param:
             return "true or false"
         if self.type == "string":
             return "a string"
+        if self.type == "double_array":
+            n = f"{self.length} " if self.length is not None else ""
+            return (f"a list of {n}finite numbers"
+                    + (f" in [{self.range[0]}, {self.range[1]}]" if self.range else ""))
         return "a list of strings"
 
     def check(self, value: Any, where: str | None = None) -> Any:
@@ -110,13 +114,12 @@ class Param:
                 refuse()
             return value
         if t == "double_array":
-            if isinstance(value, str):
+            if not isinstance(value, (list, tuple)) or (self.length is not None and len(value) != self.length):
                 refuse()
-            try:
-                xs = [Param(self.name, "double", 0.0, self.description, range=self.range).check(v) for v in value]
-            except (InputError, TypeError):
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
                 refuse()
-            if self.length is not None and len(xs) != self.length:
+            xs = [float(v) for v in value]
+            if not all(math.isfinite(x) and (not self.range or self.range[0] <= x <= self.range[1]) for x in xs):
                 refuse()
             return xs
         if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):

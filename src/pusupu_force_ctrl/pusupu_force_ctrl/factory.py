@@ -59,7 +59,7 @@ def controller_parameters(name: str, overrides: Mapping[str, Any] | None = None,
     params.update(data[name])
     params["lead_m"] = drive_value("screw_lead_m")
     if overrides:
-        allowed = set(params) - {"lead_m"}     # the drive's, not a controller setting
+        allowed = set(params)
         for key in overrides:
             if key not in allowed:
                 raise InputError(f"override key {key!r}", overrides[key],

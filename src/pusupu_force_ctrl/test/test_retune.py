@@ -8,12 +8,12 @@ from pusupu_force_ctrl import dsp_params
 from pusupu_force_ctrl.factory import make_force_controller
 
 DT = 1e-3
-REF, MEAS = 400.0, 380.0          # a constant 20 N error: the integral grows every tick
+REF, MEAS = 100.0, 98.0           # a constant 2 N error: the integral grows every tick (no saturation)
 
 
 def _pair(name):
     a, b = make_force_controller(name, DT), make_force_controller(name, DT)
-    for _ in range(300):
+    for _ in range(100):
         a.step(REF, MEAS)
         b.step(REF, MEAS)
     return a, b
@@ -25,27 +25,39 @@ CHANGES = [("pi", {"kp_Nm_per_N": 0.03, "ki_Nm_per_Ns": 1.5}),
            ("fofpid", {"k_i": 20.0})]
 
 
+def _current_input_weight(name):
+    """How the integral part weighs this tick's own input: dt for a sum, the direct
+    feedthrough of the fractional integral's filter for the FOFPID."""
+    if name == "fofpid":
+        return make_force_controller(name, DT).integral.peek(1.0)
+    return DT
+
+
 @pytest.mark.parametrize("name,gains", CHANGES)
 def test_retune_is_bumpless(name, gains):
     a, b = _pair(name)
     assert not a.saturated
+    ki = a.integral_gain
+    ki_old = getattr(a, ki)
     a.retune(gains)
+    for k, v in gains.items():
+        assert getattr(a, k) == v
     naive = make_force_controller(name, DT)      # the same history, the gains just overwritten
-    for _ in range(300):
+    for _ in range(100):
         naive.step(REF, MEAS)
     for k, v in gains.items():
         setattr(naive, k, v)
     u_a, u_b, u_naive = a.step(REF, MEAS), b.step(REF, MEAS), naive.step(REF, MEAS)
-    jump_naive = abs(u_naive - u_b)
-    assert jump_naive > 1e-3                                  # overwriting the gains jumps the command
-    at_switch = abs(u_a - u_b)
-    assert at_switch < 0.05 * jump_naive, (u_a, u_b, u_naive)
-    for k, v in gains.items():
-        assert getattr(a, k) == v
+    p_input = a.error_N if name == "pi" else a.du_Nm
+    # bumpless: the past keeps its weight (and the P step is taken up by the integral
+    # part); only this tick's own input meets the new integral gain
+    expected = (getattr(a, ki) - ki_old) * _current_input_weight(name) * p_input
+    assert u_a - u_b == pytest.approx(expected, rel=1e-6, abs=1e-12)
+    assert abs(u_naive - u_b) > 3.0 * abs(expected) + 1e-3      # overwriting the gains jumps
     # and the new gains act from now on: the command moves away from the unchanged one
     for _ in range(200):
         u_a, u_b = a.step(REF, MEAS), b.step(REF, MEAS)
-    assert abs(u_a - u_b) > 2.0 * at_switch
+    assert abs(u_a - u_b) > 2.0 * abs(expected)
 
 
 @pytest.mark.parametrize("name,gain", [("fofpid", "k_p"), ("fofpid", "lambda_order"), ("pi", "torque_limit_Nm"),
