@@ -191,6 +191,7 @@ def test_papers_numbers_only_in_papers(module):
     numbers = {v for d in (papers.DOU_PEAK_BRANCH_FORCE_N["numerical"], papers.DOU_PEAK_BRANCH_FORCE_N["measured"])
                for v in d.values()}
     numbers |= {v for t in (papers.WEN_TABLE_III, papers.WEN_TABLE_IV) for v in t["E_new_N"]}
+    numbers = {x for x in numbers if x >= 100 or x != int(x)}      # distinctive ones (not 23)
     src = inspect.getsource(importlib.import_module(module))
     for x in numbers:
         for text in {f"{x:g}", f"{x}"}:

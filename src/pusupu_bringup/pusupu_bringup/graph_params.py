@@ -163,16 +163,13 @@ def gains_summary(position_controller: str, force_controller: str, gains: Mappin
 def parse_gain_sets(entries: list[str]) -> dict[str, dict]:
     """``pusupu simulate --set``: as :func:`parse_sets`, for the controllers' gain parameters only
     (the in-process engine has no nodes; the rest are the graph's)."""
+    gains = [f"{n}.{g}" for n, m in GAIN_MODULES.items() for g in m.GAIN_NAMES]
+    for e in entries:
+        key, _, text = e.partition("=")
+        if key not in gains:
+            raise InputError("--set", e, "NODE.PARAM=VALUE with a gain of pmac or dsp (pusupu simulate runs no "
+                             "nodes): " + ", ".join(gains))
     out = parse_sets(entries)
-    for node, values in out.items():
-        m = GAIN_MODULES.get(node)
-        for name, value in values.items():
-            if m is None or name not in m.GAIN_NAMES:
-                raise InputError(f"parameter {name!r} of node {node}", value,
-                                 "a gain of pmac or dsp (pusupu simulate runs no nodes): "
-                                 + ", ".join(f"pmac.{g}" for g in GAIN_MODULES["pmac"].GAIN_NAMES) + ", "
-                                 + ", ".join(f"dsp.{g}" for g in GAIN_MODULES["dsp"].GAIN_NAMES),
-                                 f"--set {node}.{name}")
     check_gains(out, {(n, p): f"--set {n}.{p}" for n, v in out.items() for p in v})
     return out
 

@@ -161,9 +161,12 @@ class ManagedNode(LifecycleNode):
                 if spec["type"] not in _ARRAY_TYPES:
                     raise InputError(f"type of parameter {name}", spec["type"], "one of " + ", ".join(_ARRAY_TYPES))
                 ptype = _ARRAY_TYPES[spec["type"]]
-                self.declare_parameter(name, ptype, descriptor)
-                if name not in self._parameter_overrides:
-                    self.set_parameters([Parameter(name, ptype, list(default))])
+                if default:          # a non-empty list types itself (and may be read-only)
+                    self.declare_parameter(name, list(default), descriptor)
+                else:
+                    self.declare_parameter(name, ptype, descriptor)
+                    if name not in self._parameter_overrides:
+                        self.set_parameters([Parameter(name, ptype, list(default))])
             else:
                 self.declare_parameter(name, default, descriptor)
             self._check_choice(name, self.get_parameter(name).value, raise_=True)
