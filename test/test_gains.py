@@ -39,7 +39,9 @@ def test_set_gains_reach_run_folder_and_inprocess_engine(tmp_path, ros_env):
     params = read_yaml(out / "params.yaml")
     assert params["dsp"]["ros__parameters"]["pi.kp_Nm_per_N"] == 0.02
     assert params["pmac"]["ros__parameters"]["three_loop.kp_rad_s_per_mm"] == 12.5
-    assert params["dsp"]["ros__parameters"]["fofpid.k_p"] > 0          # every gain written, set or not
+    # every gain of the selected controllers written, set or not
+    assert params["dsp"]["ros__parameters"]["common.torque_limit_Nm"] > 0
+    assert "fofpid.k_p" not in params["dsp"]["ros__parameters"]
     s = summary_of(out)
     g = s["gains"]
     assert g["force"]["controller"] == "pi" and g["force"]["values"]["pi.kp_Nm_per_N"] == 0.02
@@ -106,7 +108,8 @@ def test_dsp_applies_retunable_gains_and_refuses_the_others(context, controller)
             assert not res.successful and res.reason
             assert "fixed for a run: a filter order" in n.describe_parameter(fixed).description
             (res,) = n.set_parameters([Parameter("fofpid.k_p", value=0.5)])
-            assert not res.successful and "not a gain of the running controller" in res.reason
+            assert not res.successful and "read-only" in res.reason
+            assert "could not be taken up" in n.describe_parameter("fofpid.k_p").description
         # a gain of a controller that is not running
         other = "fuzzy_pid.k_i"
         (res,) = n.set_parameters([Parameter(other, value=1.0)])

@@ -104,13 +104,21 @@ def parse_sets(entries: list[str]) -> dict[str, dict]:
 def check_node_params(params: Mapping[str, Mapping[str, Any]], where: Mapping[tuple[str, str], str]) -> dict:
     """Every node's values checked and typed by its schema; ``where[(node, name)]`` names
     the option or ``--set`` a value came from. The controllers the values select are built
-    once with their gains (:func:`check_gains`)."""
+    once with their gains (:func:`check_gains`), and the pmac and dsp entries get every
+    gain parameter of their selected controller (set or default), so that ``params.yaml``
+    says which gains ran."""
     unknown = sorted(set(params) - set(SCHEMAS))
     if unknown:
         raise InputError("node", unknown[0], "one of " + ", ".join(SCHEMAS))
     out = {node: {n: SCHEMAS[node].check(n, v, where.get((node, n))) for n, v in values.items()}
            for node, values in params.items()}
     check_gains(out, where)
+    gains = controller_params(out)
+    for node, m in GAIN_MODULES.items():
+        if node in out:
+            controller = out[node].get("controller", SCHEMAS[node].default("controller"))
+            used = m.gains_used(controller, gains[node])["values"]
+            out[node] = {**out[node], **{n: v for n, v in used.items() if n not in out[node]}}
     return out
 
 
