@@ -81,3 +81,14 @@ def test_config_dir_replaces_the_installed_files(tmp_path):
     finally:
         config.set_config_dir(None)
     assert config.shipped_yaml("pusupu_plant_sim", "plant.yaml") == installed
+
+
+def test_double_array_parameter_checks_length_and_range():
+    from pusupu_common.params import Param
+    p = Param("band_rad_s", "double_array", [0.01, 100], "a band", range=(1e-9, 1e6), length=2)
+    assert p.default == [0.01, 100.0] and all(isinstance(x, float) for x in p.default)
+    assert p.spec()["type"] == "double_array" and "range" not in p.spec()      # ROS ranges are for scalars
+    assert p.check([1, 2.5]) == [1.0, 2.5]
+    for bad in ([1.0], [1.0, 2.0, 3.0], [0.0, 1.0], [1.0, float("nan")], "1, 2", [True, 1.0]):
+        with pytest.raises(InputError, match="a list of 2 finite numbers"):
+            p.check(bad)
