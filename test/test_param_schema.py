@@ -146,6 +146,10 @@ def test_gain_combination_a_core_refuses_is_refused_before_a_run():
     with pytest.raises(InputError, match="pusupu simulate runs no nodes"):
         gp.parse_gain_sets(["plant.realtime=true"])
     assert gp.parse_gain_sets(["dsp.fofpid.k_p=0.002"]) == {"dsp": {"fofpid.k_p": 0.002}}
+    # a gain of a controller that does not run would be a run folder that misleads
+    with pytest.raises(InputError, match="a gain of the controller that runs \\(pi\\)"):
+        gp.check_node_params({"dsp": {"controller": "pi", "fofpid.k_p": 0.002}},
+                             {("dsp", "fofpid.k_p"): "--set dsp.fofpid.k_p=0.002"})
 
 
 def _constructors():

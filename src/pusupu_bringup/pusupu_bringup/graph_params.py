@@ -153,6 +153,13 @@ def check_gains(params: Mapping[str, Mapping[str, Any]], where: Mapping[tuple[st
         values = params.get(node, {})
         controller = values.get("controller", SCHEMAS[node].default("controller"))
         dt = control_period_ns(values.get("control_rate_hz", SCHEMAS[node].default("control_rate_hz"))) * 1e-9
+        for (n, p), w in (where or {}).items():
+            if n == node and p in m.GAIN_NAMES and w.startswith("--set") and \
+                    p.partition(".")[0] not in (controller, "common"):
+                raise InputError(f"parameter {p!r} of node {node}", values.get(p),
+                                 f"a gain of the controller that runs ({controller}): "
+                                 + ", ".join(g for g in m.GAIN_NAMES if g.startswith((controller + ".", "common."))),
+                                 w)
         try:
             build[node](controller, dt, m.controller_overrides(controller, gains[node]))
         except InputError as exc:
@@ -168,9 +175,11 @@ def gains_summary(position_controller: str, force_controller: str, gains: Mappin
             "force": GAIN_MODULES["dsp"].gains_used(force_controller, gains.get("dsp", {}))}
 
 
-def parse_gain_sets(entries: list[str]) -> dict[str, dict]:
+def parse_gain_sets(entries: list[str], position_controller: str | None = None,
+                    force_controller: str | None = None) -> dict[str, dict]:
     """``pusupu simulate --set``: as :func:`parse_sets`, for the controllers' gain parameters only
-    (the in-process engine has no nodes; the rest are the graph's)."""
+    (the in-process engine has no nodes; the rest are the graph's), checked by building the
+    controllers that run (None: the nodes' default ones) with them."""
     gains = [f"{n}.{g}" for n, m in GAIN_MODULES.items() for g in m.GAIN_NAMES]
     for e in entries:
         key, _, text = e.partition("=")
@@ -178,7 +187,9 @@ def parse_gain_sets(entries: list[str]) -> dict[str, dict]:
             raise InputError("--set", e, "NODE.PARAM=VALUE with a gain of pmac or dsp (pusupu simulate runs no "
                              "nodes): " + ", ".join(gains))
     out = parse_sets(entries)
-    check_gains(out, {(n, p): f"--set {n}.{p}" for n, v in out.items() for p in v})
+    selected = {"pmac": position_controller, "dsp": force_controller}
+    check_gains({n: dict(out.get(n, {}), **({"controller": c} if c else {})) for n, c in selected.items()},
+                {(n, p): f"--set {n}.{p}" for n, v in out.items() for p in v})
     return out
 
 

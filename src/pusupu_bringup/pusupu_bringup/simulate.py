@@ -185,7 +185,8 @@ def main(args) -> int:
                              "shipped one)")
         return simulate_single_axis(path, args)
     from .graph_params import controller_params, gains_summary, parse_gain_sets
-    sets = parse_gain_sets(args.set)      # checked (and the controllers built) before the folder is made
+    # checked (the controllers built with them) before the folder is made
+    sets = parse_gain_sets(args.set, args.position_controller, args.force_controller)
     gains = controller_params(sets)
     scenario = load_robot_scenario(str(path))
     run_dir = new_run_dir(f"simulate-{scenario.name}-{args.position_controller}-{args.force_controller}",
