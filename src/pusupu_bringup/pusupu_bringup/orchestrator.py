@@ -152,7 +152,8 @@ def add_dou_example(run_dir: Path, scenario, summary: dict) -> None:
     write_summary(run_dir, summary)
     peaks = dou["peak_branch_force_N"]
     print("Dou's numerical example: peak |F_qi| " + ", ".join(f"{m} {v:.1f} N" for m, v in peaks.items())
-          + " (paper: {non_redundant:.0f} N non-redundant, {wls:.0f} N WLS)".format(**dou["paper_peak_branch_force_N"]["numerical"]))
+          + " (paper: {non_redundant:.0f} N non-redundant, {wls:.0f} N WLS)".format(
+              **dou["paper_peak_branch_force_N"]["numerical"]))
 
 
 # --------------------------------------------------------------------------- the run

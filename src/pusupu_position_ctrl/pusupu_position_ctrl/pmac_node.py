@@ -18,9 +18,8 @@ from pusupu_common import lockstep as ls
 from pusupu_common.controller_node import ControllerRoleNode, RoleFault
 from pusupu_common.node_base import main
 from pusupu_common.validation import finite_array
-from pusupu_msgs.msg import AxisCommand
-
 from pusupu_dynamics.checks import REDUNDANT_BRANCH
+from pusupu_msgs.msg import AxisCommand
 
 from . import make_position_controller
 from .pmac_params import GAIN_NAMES, SCHEMA, controller_overrides
