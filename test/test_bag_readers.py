@@ -83,9 +83,10 @@ def test_lockstep_templates_decode_in_rosbags():
 
 
 TINY = {
-    "kind": "robot", "description": "bag readers test: 0.12 s", "control_rate_hz": 1000, "settle_s": 0.02,
+    "kind": "robot", "description": "bag readers test: 0.27 s", "control_rate_hz": 1000, "settle_s": 0.02,
     "geometry": "default", "distribution": "wls", "redundant": True,
-    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.1],
+    # 5 mm in 0.25 s: within the drives' slider acceleration (a quintic peaks at 5.77 d / T^2)
+    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.25],
                    "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.005, 0.0, 0.30, 0.0, 0.0, 0.0]]},
     "load_cell": {"noise_std_N": 0.5, "seed": 3},
 }

@@ -39,6 +39,8 @@ TINY = {
     "load_cell": {"noise_std_N": 0.5, "seed": 3},
 }
 TINY_STEPS = 301           # 0 .. 0.300 s at 1 kHz
+# no noise, no filter, no drift, 0.01 N steps: what the load cell reads is the branch force
+IDEAL_LOAD_CELL = {"noise_std_N": 0.0, "bandwidth_hz": 0.0, "bias_drift_N_s": 0.0, "resolution_N": 0.01}
 
 
 def scenario(tmp_path, name="tiny", settle_s=0.05, **changes) -> Path:
@@ -225,7 +227,7 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
 
     # noise-free scenario, long enough (3 s sim) to inspect while it runs
     out = tmp_path / "run"
-    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=2.75, load_cell={"noise_std_N": 0.0}),
+    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=2.75, load_cell=IDEAL_LOAD_CELL),
                   "--out", out)
     graph.wait(lambda: graph.clock_ns > 50_000_000, 120, "the plant to run", p)
 
@@ -538,7 +540,9 @@ def test_record_block_codec_is_rclpy_serialization():
             ref = RecordBlock(node=node, topics=topics, topic_index=index[:n], log_time_ns=[m[1] for m in msgs[:n]],
                               size=[len(m[2]) for m in msgs[:n]], data=list(b"".join(m[2] for m in msgs[:n])))
             theirs = bytes(serialize_message(ref))
-            assert len(data) == len(theirs), (node, n)       # same layout (padding bytes aside)
+            # the same message; rclpy's bytes may end in its size estimate's padding (an
+            # empty array padded as if aligned), which the decoder ignores
+            assert len(theirs) - 8 <= len(data) <= len(theirs), (node, n)
             assert deserialize_message(data, RecordBlock) == ref
             assert ls.decode_record_block(data) == (node, msgs[:n])
             assert ls.decode_record_block(theirs) == (node, msgs[:n])

@@ -482,9 +482,10 @@ def _cdr_array(out: bytearray, code: str, values) -> None:
     """A sequence of primitives; positions are relative to the end of the encapsulation."""
     out += bytes((-(len(out) - 4)) % 4)
     out += _U32.pack(len(values))
-    size = _struct.calcsize(code)
-    out += bytes((-(len(out) - 4)) % size)      # aligned even when empty, as Fast CDR does
-    out += _struct.pack(f"<{len(values)}{code}", *values)
+    if values:          # an empty sequence has no element to align (the CDR stream Fast CDR
+        # reads; rclpy's serialize_message pads as if aligned: its size estimate, docs/design.md §12)
+        out += bytes((-(len(out) - 4)) % _struct.calcsize(code))
+        out += _struct.pack(f"<{len(values)}{code}", *values)
 
 
 def encode_record_block(node: str, topics: list[str], index: list[int], log_time_ns: list[int],
@@ -527,7 +528,8 @@ def decode_record_block(data) -> tuple[str, list[tuple[str, int, bytes]]]:
         n = _U32.unpack_from(mv, pos)[0]
         pos += 4
         size = _struct.calcsize(code)
-        pos += (-(pos - 4)) % size
+        if n:
+            pos += (-(pos - 4)) % size
         v = _struct.unpack_from(f"<{n}{code}", mv, pos)
         pos += n * size
         return v
