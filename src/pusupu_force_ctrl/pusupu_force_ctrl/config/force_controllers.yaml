@@ -9,16 +9,17 @@
 # load-cell-noise run of the tuning_waypoints scenario (not the Dou circle), IMC
 # positions; log-space box per gain; centre start, 32 Sobol points (seed 1), then
 # bounded Nelder-Mead; at most 200 candidates each; same torque limit. Reproduce with
-#   ./with-venv python -m pusupu_bringup.tuning --jobs 3
-# (values printed rounded to 4 significant digits; 26 min on a busy 2-core machine). Cost
-# reached [N] (E6, R: means of the clean and the noisy run), re-tuned with the IMC model
-# identified in the drive's linear range and the 121-node fuzzy surface:
-#   pi        J 31.43 (E6  9.96, R 21.47),  94 candidates (was 32.91)
-#   fuzzy_pid J 30.38 (E6 10.68, R 19.70), 200 candidates (was 33.40)
-#   fofpid    J 29.79 (E6 15.00, R 14.79), 200 candidates (was 30.09)
-# (pi stopped early: Nelder-Mead converged). fuzzy_pid's and fofpid's k_p ended near
-# their lower bound 1e-3 and fofpid's k_ec on its lower bound 1e-7 (its D^0.75 path all
-# but off): the integral paths (k_i * k_e) carry these controllers.
+#   ./with-venv python -m pusupu_bringup.tuning --jobs 2
+# (values printed rounded to 4 significant digits; 11 min on a busy 2-core machine). Cost
+# reached [N] (E6, R: means of the clean and the noisy run), re-tuned on the plant with
+# rail and screw friction, the 200 Hz load-cell filter and the one-period PMAC -> DSP link
+# (the shipped defaults of plant.yaml and link.yaml), the IMC model identified in the
+# drive's linear range and the 121-node fuzzy surface:
+#   pi        J 37.45 (E6 13.55, R 23.90), 172 candidates (frictionless plant: 31.43)
+#   fuzzy_pid J 35.87 (E6 12.82, R 23.04), 200 candidates (frictionless plant: 30.38)
+#   fofpid    J 33.21 (E6 18.32, R 14.89), 200 candidates (frictionless plant: 29.79)
+# (pi stopped early: Nelder-Mead converged). fofpid's k_ec ended on its lower bound 1e-7
+# (its D^0.75 path all but off): the integral path (k_i * k_e) carries it.
 # The structural parameters (orders, band, N, b, d) are the paper's.
 #
 # This file is the one source of the default values: the dsp node declares every entry
@@ -35,23 +36,23 @@ common:
   fuzzy_grid_points: 121    # nodes per axis of the precomputed fuzzy surface over [-1, 1]^2 (1 + a multiple of 12)
 
 pi:
-  kp_Nm_per_N: 0.01033      # tuned [N m / N]
-  ki_Nm_per_Ns: 0.5065      # tuned [N m / (N s)]
+  kp_Nm_per_N: 0.01112      # tuned [N m / N]
+  ki_Nm_per_Ns: 0.4362      # tuned [N m / (N s)]
 
 fuzzy_pid:
-  k_e_per_N: 0.002206       # tuned K_e [1/N]: 453 N error reaches the universe edge
-  k_ec: 6.008e-5            # tuned K_ec [s/N]
+  k_e_per_N: 0.000682       # tuned K_e [1/N]: 1466 N error reaches the universe edge
+  k_ec: 2.785e-5            # tuned K_ec [s/N]
   k_u_Nm: 1.0               # K_u [N m], fixed by the tuning (it only scales K_P and K_I)
-  k_p: 0.00107              # tuned K_P [-] (near its lower bound)
-  k_i: 168.6                # tuned K_I [1/s]
+  k_p: 0.001894             # tuned K_P [-]
+  k_i: 379.2                # tuned K_I [1/s]
   ec_filter_tau_s: 0.0      # low-pass on ec = de/dt [s]; 0 = none (the paper's ec)
 
 fofpid:
-  k_e_per_N: 0.00408        # tuned K_e [1/N]: 245 N error reaches the universe edge
+  k_e_per_N: 0.002612       # tuned K_e [1/N]: 383 N error reaches the universe edge
   k_ec: 1.0e-7              # tuned K_ec [s^mu / N] (on its lower bound)
   k_u_Nm: 1.0               # K_u [N m], fixed by the tuning (it only scales K_P and K_I)
-  k_p: 0.001361             # tuned K_P [-] (near its lower bound)
-  k_i: 8.63                 # tuned K_I [1/s^lambda]
+  k_p: 0.006097             # tuned K_P [-]
+  k_i: 11.07                # tuned K_I [1/s^lambda]
   lambda_order: 0.1         # s^-lambda (Wen: I^-0.1)
   mu_order: 0.75            # s^mu (Wen: D^0.75)
   method: improved_oustaloup  # improved_oustaloup | oustaloup | grunwald_letnikov
