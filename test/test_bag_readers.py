@@ -114,4 +114,4 @@ def test_graph_run_bag_reads_alike_in_mcap_and_rosbags(tmp_path, ros_env):
         seeking = list(make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages())
     assert n == len(seeking) == bag.read_metadata(out / "bag")["message_count"]
     steps = len(ours[ls.TOPIC_JOINT_STATES])
-    assert steps == 121 and len(ours[ls.TOPIC_SLIDER_REFERENCE]) == steps
+    assert steps == 271 and len(ours[ls.TOPIC_SLIDER_REFERENCE]) == steps    # 0 .. 0.27 s at 1 kHz
