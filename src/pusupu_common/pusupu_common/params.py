@@ -244,3 +244,9 @@ def realtime_priority_param() -> Param:
     return Param("realtime_priority", "integer", 0, "SCHED_FIFO priority of every thread of the process "
                  "(0: none; the orchestrator sets it in real-time mode; refused by the OS: a warning, the "
                  "run goes on)", range=(0, 99), read_only=True)
+
+
+def controller_role_params() -> list[Param]:
+    """The settings both controller roles (pmac, dsp) have, beside their own."""
+    return [control_rate_param(), state_every_param(), config_dir_param(), record_block_param(),
+            realtime_priority_param()]

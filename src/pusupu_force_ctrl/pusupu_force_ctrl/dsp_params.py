@@ -16,9 +16,7 @@ description.
 
 from typing import Any, Mapping
 
-from pusupu_common.params import (Param, Schema, config_dir_param, config_param, control_rate_param,
-                                  realtime_priority_param, record_block_param, section_values,
-                                  state_every_param)
+from pusupu_common.params import Param, Schema, config_param, controller_role_params, section_values
 
 from .factory import CONTROLLERS, load_config
 from .fofpid import METHODS
@@ -85,11 +83,7 @@ SCHEMA = Schema("dsp", [
           "(the scenario's link.delay_periods)", range=(0, 1_000_000), read_only=True),
     Param("setpoint_hold_periods", "integer", 1, "PMAC -> DSP setpoint link: a new setpoint every n control "
           "periods (control rate / the scenario's link.setpoint_rate_hz)", range=(1, 1_000_000), read_only=True),
-    control_rate_param(),
-    state_every_param(),
-    config_dir_param(),
-    record_block_param(),
-    realtime_priority_param(),
+    *controller_role_params(),
     *GAINS,
 ])
 

@@ -12,9 +12,7 @@ built at configuration.
 
 from typing import Any, Mapping
 
-from pusupu_common.params import (Param, Schema, config_dir_param, config_param, control_rate_param,
-                                  realtime_priority_param, record_block_param, section_values,
-                                  state_every_param)
+from pusupu_common.params import Param, Schema, config_param, controller_role_params, section_values
 
 from .base import shipped_config
 
@@ -45,11 +43,7 @@ SCHEMA = Schema("pmac", [
           "axis 1 at this step; -1: never", range=(-1, 100_000_000), read_only=True),
     Param("inject_stall_at_step", "integer", -1, "TEST ONLY (fault injection): stall 0.2 s of wall time before "
           "the command of this step (a late controller); -1: never", range=(-1, 100_000_000), read_only=True),
-    control_rate_param(),
-    state_every_param(),
-    config_dir_param(),
-    record_block_param(),
-    realtime_priority_param(),
+    *controller_role_params(),
     *GAINS,
 ])
 
