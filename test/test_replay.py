@@ -206,9 +206,9 @@ def _messages(bag_dir: Path) -> dict[str, list[tuple[int, bytes]]]:
 
 def _graph_bag(tmp_path: Path) -> Path:
     import yaml
-    tiny = {"kind": "robot", "description": "replay test: 0.2 s", "control_rate_hz": 1000, "settle_s": 0.05,
+    tiny = {"kind": "robot", "description": "replay test: 0.35 s", "control_rate_hz": 1000, "settle_s": 0.05,
             "geometry": "default", "distribution": "wls", "redundant": True,
-            "trajectory": {"type": "waypoints", "times_s": [0.0, 0.15],
+            "trajectory": {"type": "waypoints", "times_s": [0.0, 0.3],   # within the drives' acceleration
                            "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.01, 0.005, 0.30, 0.0, 0.005, 0.0]]},
             "load_cell": {"noise_std_N": 0.5, "seed": 3}}
     sc = tmp_path / "tiny.yaml"

@@ -168,6 +168,27 @@ class RecorderNode(ManagedNode):
             self._timer = None
         return TransitionCallbackReturn.SUCCESS
 
+    #: wall time [s] the recorder keeps taking record blocks after a stop signal
+    DRAIN_S = 3.0
+
+    def drain(self, spin_once) -> None:
+        """Told to stop while recording (the orchestrator gone, Ctrl-C to the group): the
+        other nodes got the same signal and send their last record block before they leave
+        (lockstep.RecordBuffer.flush_and_wait). Take blocks until no writer of a block topic
+        is left, or DRAIN_S, so those last blocks reach the bag."""
+        if not self._active or self._writer is None:
+            return
+        import time
+        end = time.monotonic() + self.DRAIN_S
+        while time.monotonic() < end and (self.count_publishers(ls.TOPIC_RECORD)
+                                          + self.count_publishers(ls.TOPIC_SETPOINTS)) > 0:
+            spin_once(0.05)
+        for _ in range(100_000):              # what is still queued
+            n = self.progress()
+            spin_once(0.0)
+            if self.progress() == n:
+                break
+
     def on_exit(self) -> None:
         self._active = False
         self._close()

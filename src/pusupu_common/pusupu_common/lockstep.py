@@ -571,10 +571,16 @@ class RecordBuffer:
         if i is None:
             i = self._topic_idx[topic] = len(self._topics)
             self._topics.append(topic)
+        # padded to a multiple of 4 bytes, as DDS delivers a payload to a subscriber: the
+        # bag holds what a reader of the topic receives (and a replay of it re-records to
+        # the same bytes)
+        pad = -len(data) % 4
         self._index.append(i)
         self._times.append(log_time_ns)
-        self._sizes.append(len(data))
+        self._sizes.append(len(data) + pad)
         self._data += data
+        if pad:
+            self._data += bytes(pad)
 
     def __len__(self) -> int:
         return len(self._index)

@@ -325,6 +325,10 @@ class ManagedNode(LifecycleNode):
         """Hook: release resources (close files). Called once, by :func:`main` after the
         executor stops (signal, shutdown) and by the shutdown transition."""
 
+    def drain(self, spin_once: Callable[[float], None]) -> None:
+        """Hook: the node is told to stop (a signal, its parent gone) and may still take
+        what is on its way with ``spin_once(timeout_s)`` before :meth:`on_exit`."""
+
     def exit(self) -> None:
         """Run :meth:`on_exit` once."""
         if not self._exited:
@@ -489,6 +493,8 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
                     break
             if _orphaned(parent):
                 node.get_logger().error(f"parent process {parent} is gone: ending")
+            if ctx_ok():
+                node.drain(spin_once)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:
