@@ -6,7 +6,9 @@ os.environ so rclpy in the test process and every child inherit them.
 
 ``spawn``: start a child process (own session) and have it killed, by pid, after the
 test: SIGINT, then SIGKILL after 5 s. ``supervisors``: register a Supervisor so its
-children are stopped after the test even when the test fails.
+children are stopped after the test even when the test fails. ``rclpy_context``: an
+initialised rclpy Context on the test's domain for nodes built in the test process,
+shut down after the test.
 """
 from __future__ import annotations
 
@@ -81,6 +83,17 @@ def supervisors(ros_env):
                         os.kill(child.proc.pid, signal.SIGKILL)
                         child.proc.wait(timeout=5)
                 s.close()
+
+
+@pytest.fixture
+def rclpy_context(ros_env):
+    import rclpy
+    ctx = rclpy.Context()
+    rclpy.init(args=[], context=ctx)
+    try:
+        yield ctx
+    finally:
+        rclpy.shutdown(context=ctx)
 
 
 @pytest.fixture

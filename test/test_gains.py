@@ -16,7 +16,6 @@ import sys
 from pathlib import Path
 
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
 
 from pusupu_common.config import read_yaml
@@ -78,19 +77,11 @@ def test_simulate_takes_the_same_sets(tmp_path):
     assert r.returncode == 2 and "fofpid.k_p" in r.stderr
 
 
-@pytest.fixture
-def context(ros_env):
-    ctx = rclpy.Context()
-    rclpy.init(args=[], context=ctx)
-    yield ctx
-    rclpy.shutdown(context=ctx)
-
-
 @pytest.mark.parametrize("controller", ["pi", "fofpid"])
-def test_dsp_applies_retunable_gains_and_refuses_the_others(context, controller):
+def test_dsp_applies_retunable_gains_and_refuses_the_others(rclpy_context, controller):
     from pusupu_force_ctrl.dsp_node import DspNode
     from pusupu_force_ctrl.dsp_params import SCHEMA, retunable
-    n = DspNode(context=context, parameter_overrides=[Parameter("controller", value=controller)])
+    n = DspNode(context=rclpy_context, parameter_overrides=[Parameter("controller", value=controller)])
     try:
         n.build(1e-3)
         ctrl = n.role.controller

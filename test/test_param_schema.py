@@ -15,7 +15,6 @@ import inspect
 import re
 
 import pytest
-import rclpy
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 
@@ -31,22 +30,14 @@ TYPES = {"double": ParameterType.PARAMETER_DOUBLE, "integer": ParameterType.PARA
          "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY}
 
 
-@pytest.fixture
-def context(ros_env):
-    ctx = rclpy.Context()
-    rclpy.init(args=[], context=ctx)
-    yield ctx
-    rclpy.shutdown(context=ctx)
-
-
 @pytest.mark.parametrize("node", list(CLASSES))
-def test_declared_parameters_are_the_schema(context, node):
+def test_declared_parameters_are_the_schema(rclpy_context, node):
     cls = getattr(importlib.import_module(MODULES[node]), CLASSES[node])
     # rclpy types an empty list as a byte array: the recorder's topics (a read-only string
     # array, [] by default) are always given, as pusupu run does
     overrides = [Parameter("topics", Parameter.Type.STRING_ARRAY, ["/clock:rosgraph_msgs/msg/Clock"])] \
         if node == "recorder" else []
-    n = cls(context=context, parameter_overrides=overrides)
+    n = cls(context=rclpy_context, parameter_overrides=overrides)
     try:
         schema = gp.SCHEMAS[node]
         declared = set(n._parameters) - STANDARD
