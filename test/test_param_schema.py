@@ -16,6 +16,7 @@ import re
 
 import pytest
 from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import ListParameters
 from rclpy.parameter import Parameter
 
 from pusupu_bringup import graph_params as gp
@@ -40,7 +41,7 @@ def test_declared_parameters_are_the_schema(rclpy_context, node):
     n = cls(context=rclpy_context, parameter_overrides=overrides)
     try:
         schema = gp.SCHEMAS[node]
-        declared = set(n._parameters) - STANDARD
+        declared = set(n.list_parameters([], ListParameters.Request.DEPTH_RECURSIVE).names) - STANDARD
         assert declared == set(schema.names())
         for name in schema.names():
             p, d = schema[name], n.describe_parameter(name)
