@@ -48,6 +48,65 @@ def test_params_file_roundtrip_and_shape(tmp_path):
         read_params_file(tmp_path / "bad.yaml", "talker")
 
 
+def _clock_subscriptions(node):
+    return [s for s in node.subscriptions if s.topic_name == "/clock"]
+
+
+def test_a_node_clocked_by_its_steps_has_no_time_source_subscription(rclpy_context):
+    """A ``clock_from_steps`` node keeps its own /clock subscription only (the TimeSource's
+    is dropped, also after use_sim_time turns off and on) and its clock reads the sim
+    time it sets; a node without it keeps the TimeSource's."""
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+
+    from pusupu_common.node_base import ManagedNode
+
+    class Stepped(ManagedNode):
+        clock_from_steps = True
+
+    plain = ManagedNode("plain", context=rclpy_context)
+    stepped = Stepped("stepped", context=rclpy_context)
+    try:
+        assert len(_clock_subscriptions(plain)) == 1          # rclpy's TimeSource
+        assert _clock_subscriptions(stepped) == []
+        own = stepped.create_subscription(Clock, "/clock", lambda msg: None, 1)
+        for value in (False, True):
+            (res,) = stepped.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, value)])
+            assert res.successful
+        assert _clock_subscriptions(stepped) == [own]
+        stepped.set_sim_time_ns(1_234_567_891)
+        clock = stepped.get_clock()
+        assert clock.ros_time_is_active and clock.now().nanoseconds == 1_234_567_891
+    finally:
+        plain.destroy_node()
+        stepped.destroy_node()
+
+
+def test_refused_transition_and_raising_callback_are_logged(rclpy_context, capfd):
+    """An invalid change_state request answers success=False (naming the state) instead of
+    killing the node; an exception in a transition callback is logged with its traceback."""
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+
+    from pusupu_common.node_base import ManagedNode, TransitionCallbackReturn
+
+    class Failing(ManagedNode):
+        def on_configure(self, state):
+            raise RuntimeError("configure broke")
+
+    node = Failing("failing", context=rclpy_context)
+    try:
+        (srv,) = [s for s in node.services if s.srv_type is ChangeState]
+        req = ChangeState.Request(transition=Transition(id=Transition.TRANSITION_ACTIVATE))
+        assert srv.callback(req, ChangeState.Response()).success is False
+        assert node.trigger_configure() == TransitionCallbackReturn.ERROR
+        err = capfd.readouterr().err
+        assert "refused lifecycle transition id=3" in err and "in state unconfigured" in err
+        assert "on_configure raised" in err and "RuntimeError: configure broke" in err
+    finally:
+        node.destroy_node()
+
+
 @pytest.mark.slow
 def test_unknown_or_out_of_range_parameter_in_file_refuses_to_start(tmp_path, ros_env):
     for params, expect in (({"no_such_param": 1.0}, "no_such_param"), ({"rate_hz": 1e6}, "rate_hz")):

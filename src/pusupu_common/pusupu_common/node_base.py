@@ -46,6 +46,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -53,6 +54,7 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.clock import ClockType
 from rclpy.parameter import Parameter
 from rclpy.time import Time
+from rclpy.time_source import TimeSource
 
 from .config import check_keys, read_yaml
 from .lockstep import DIAGNOSTICS_QOS
@@ -154,12 +156,15 @@ class ManagedNode(LifecycleNode):
         self._exited = False
         self._spec = dict(parameter_spec or {})
         self._choices = {n: list(s["choices"]) for n, s in self._spec.items() if "choices" in s}
-        if "use_sim_time" not in self._parameter_overrides:
+        # rclpy 7.1.6 has no public API for the overrides (params files + parameter_overrides)
+        # of names the node has not declared: only Node._parameter_overrides holds them
+        overrides = self._parameter_overrides
+        if "use_sim_time" not in overrides:
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, bool(use_sim_time))])
-        unknown = sorted(set(self._parameter_overrides) - set(self._spec) - _STANDARD_PARAMS)
+        unknown = sorted(set(overrides) - set(self._spec) - _STANDARD_PARAMS)
         if unknown:
             raise InputError(f"parameter {unknown[0]!r} of node {self.get_name()}",
-                             self._parameter_overrides[unknown[0]].value,
+                             overrides[unknown[0]].value,
                              "one of the declared parameters: " + ", ".join(sorted(self._spec)))
         for name, spec in self._spec.items():
             default, descriptor = _descriptor(name, spec)
@@ -171,7 +176,7 @@ class ManagedNode(LifecycleNode):
                     self.declare_parameter(name, list(default), descriptor)
                 else:
                     self.declare_parameter(name, ptype, descriptor)
-                    if name not in self._parameter_overrides:
+                    if name not in overrides:
                         self.set_parameters([Parameter(name, ptype, list(default))])
             else:
                 self.declare_parameter(name, default, descriptor)
@@ -193,7 +198,7 @@ class ManagedNode(LifecycleNode):
         and kills the executor (the node dies); here it answers ``success=False``. And
         an exception in a transition callback is turned into ERROR silently; here it is
         logged first."""
-        srv = getattr(self, "_service_change_state", None)
+        srv, get_state = self._lifecycle_service(ChangeState), self._lifecycle_service(GetState)
         if srv is not None:
             original = srv.callback
 
@@ -201,9 +206,11 @@ class ManagedNode(LifecycleNode):
                 try:
                     return original(req, resp)
                 except Exception as exc:  # noqa: BLE001 - RCLError: transition not registered
+                    # the state as the node's get_state service answers it
+                    state = get_state.callback(GetState.Request(), GetState.Response()).current_state.label
                     self.get_logger().warning(
                         f"refused lifecycle transition id={req.transition.id} "
-                        f"label={req.transition.label!r} in state {self._state_machine.current_state[1]}: {exc}")
+                        f"label={req.transition.label!r} in state {state}: {exc}")
                     resp.success = False
                     return resp
             srv.callback = change_state
@@ -216,8 +223,15 @@ class ManagedNode(LifecycleNode):
                     self.get_logger().error(f"{cb.__name__} raised:\n{traceback.format_exc()}")
                     raise
             return run
+        # rclpy 7.1.6 registers the transition callbacks through a name-mangled method and
+        # has no public API to read or replace them: only LifecycleNode._callbacks holds them
         for state_id, cb in list(self._callbacks.items()):
             self._callbacks[state_id] = logged(cb)
+
+    def _lifecycle_service(self, srv_type):
+        """The node's lifecycle service of type ``srv_type`` (None when rclpy made none:
+        ``enable_communication_interface=False``)."""
+        return next((s for s in self.services if s.srv_type is srv_type), None)
 
     # -- parameters
     def param(self, name: str) -> Any:
@@ -281,21 +295,22 @@ class ManagedNode(LifecycleNode):
     clock_from_steps = False
 
     def _drop_clock_subscription(self) -> None:
-        ts = getattr(self, "_time_source", None)
-        if self.clock_from_steps and ts is not None and getattr(ts, "_clock_sub", None) is not None:
-            self.destroy_subscription(ts._clock_sub)
-            ts._clock_sub = None
+        """Destroy the ``/clock`` subscription of the node's TimeSource (the one whose
+        callback is a TimeSource's; a node's own ``/clock`` subscriptions stay). The
+        TimeSource subscribes again when ``use_sim_time`` turns off and on, and
+        :meth:`_post_set_parameters` drops that one too."""
+        if not self.clock_from_steps:
+            return
+        for sub in list(self.subscriptions):
+            if isinstance(getattr(sub.callback, "__self__", None), TimeSource):
+                self.destroy_subscription(sub)
 
     def set_sim_time_ns(self, ns: int) -> None:
         """Set the node's sim-time clock to ``ns`` (what TimeSource does for a /clock
         message); a node with ``clock_from_steps`` calls it for each step it handles."""
         if ns != self._sim_ns:
             self._sim_ns = ns
-            t = Time(nanoseconds=ns, clock_type=ClockType.ROS_TIME)
-            ts = getattr(self, "_time_source", None)
-            if ts is not None:
-                ts._last_time_set = t
-            self._clock.set_ros_time_override(t)
+            self.get_clock().set_ros_time_override(Time(nanoseconds=ns, clock_type=ClockType.ROS_TIME))
 
     def _post_set_parameters(self, parameters: list[Parameter]) -> None:
         if any(p.name == "use_sim_time" for p in parameters):
