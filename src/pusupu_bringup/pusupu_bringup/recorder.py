@@ -2,7 +2,9 @@
 
 No ROS imports: it takes the CDR bytes a ``raw=True`` subscription hands over (or
 ``rclpy.serialization.serialize_message``) and writes them unchanged, so it can be
-unit-tested without DDS and reused by replay tools.
+unit-tested without DDS and reused by replay tools (:func:`message_class`, the one
+function that imports a generated message module, does so only when called: the
+recorder and the player make their publishers and subscriptions with it).
 
 A bag is a directory ``NAME/`` holding
 
@@ -41,6 +43,7 @@ Decisions (documented here, see also the recorder node):
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import re
@@ -132,6 +135,16 @@ def _dependencies(text: str, pkg: str) -> set[str]:
             dpkg, dname = pkg, base
         deps.add(f"{dpkg}/{dname}")
     return deps
+
+
+def message_class(type_name: str):
+    """The generated Python class of ``pkg/msg/Type`` (imports ``pkg.msg``); InputError
+    when it is not installed in this environment."""
+    pkg, _, name = type_name.split("/")
+    try:
+        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    except (ImportError, AttributeError):
+        raise InputError("message type", type_name, "a message type installed in this environment") from None
 
 
 def message_definition(type_name: str, dirs: Iterable[Path] | None = None) -> str:

@@ -25,7 +25,6 @@ Run: ``python -m pusupu_bringup.recorder_node --ros-args --params-file FILE``
 
 from __future__ import annotations
 
-import importlib
 import json
 import os
 import sys
@@ -39,7 +38,7 @@ from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallb
 from pusupu_common.validation import InputError
 
 from .recorder_params import SCHEMA
-from .recorder import BagWriter, cdr_stamp_ns, offered_qos, starts_with_header
+from .recorder import BagWriter, cdr_stamp_ns, message_class, offered_qos, starts_with_header
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
@@ -56,14 +55,6 @@ def parse_topics(entries: list[str]) -> list[tuple[str, str]]:
         seen.add(name)
         out.append((name, tname))
     return out
-
-
-def _msg_class(type_name: str):
-    pkg, _, name = type_name.split("/")
-    try:
-        return getattr(importlib.import_module(f"{pkg}.msg"), name)
-    except (ImportError, AttributeError):
-        raise InputError("message type", type_name, "a message type installed in this environment") from None
 
 
 class RecorderNode(ManagedNode):
@@ -100,7 +91,7 @@ class RecorderNode(ManagedNode):
             direct = parse_topics(list(self.param("topics")))
             blocks = parse_topics(list(self.param("block_topics")))
             self._topics = parse_topics([f"{t}:{tn}" for t, tn in direct + blocks])    # each topic once
-            classes = {t: _msg_class(tn) for t, tn in self._topics}
+            classes = {t: message_class(tn) for t, tn in self._topics}
             self._writer = BagWriter(bag_path, compression=self.param("compression"),
                                      chunk_size_bytes=self.param("chunk_size_bytes"),
                                      flush_period_s=self.param("flush_period_s"))
@@ -116,7 +107,7 @@ class RecorderNode(ManagedNode):
         wanted_sub = list(direct)            # block topics come in the blocks, /clock too if it is one
         if CLOCK_TOPIC not in wanted:
             wanted_sub.append((CLOCK_TOPIC, CLOCK_TYPE))
-            classes[CLOCK_TOPIC] = _msg_class(CLOCK_TYPE)
+            classes[CLOCK_TOPIC] = message_class(CLOCK_TYPE)
         for topic, tname in blocks:
             self._has_header[topic] = starts_with_header(tname)
             for d in (self.received, self.dropped_before_clock, self.ignored_inactive):
