@@ -19,6 +19,8 @@ from pusupu_common import lockstep as ls
 # the two-reader comparison lives beside the bag reader it pins (pusupu_bringup/test/helpers)
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pusupu_bringup" / "test" / "helpers"))
 from two_readers import assert_bags_read_alike, assert_same, rosbags_messages  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
+from message_fields import random_field_values  # noqa: E402
 
 
 def _typestore_with(type_names):
@@ -28,23 +30,6 @@ def _typestore_with(type_names):
         if name.startswith("pusupu_msgs/"):
             store.register(get_types_from_msg(message_definition(name).split("\n" + "=" * 80)[0], name))
     return store
-
-
-def _values(template, fields, rnd):
-    out = []
-    for f in fields:
-        cur = template
-        for p in f.split("."):
-            cur = getattr(cur, p)
-        if isinstance(cur, bool):
-            out.append(rnd.random() < 0.5)
-        elif isinstance(cur, int):
-            out.append(rnd.randrange(0, 3) if f in ("mode", "method") else rnd.randrange(0, 10**6))
-        elif isinstance(cur, float):
-            out.append(rnd.uniform(-1e6, 1e6))
-        else:
-            out.append([rnd.uniform(-1e6, 1e6) for _ in range(len(cur))])
-    return out
 
 
 def test_lockstep_templates_decode_in_rosbags():
@@ -75,7 +60,7 @@ def test_lockstep_templates_decode_in_rosbags():
         schema = Schema(id=sid, name=type_name, encoding="ros2msg", data=message_definition(type_name).encode())
         decode = factory.decoder_for("cdr", schema)
         for _ in range(5):
-            data = tpl.encode(*_values(template, fields, rnd))
+            data = tpl.encode(*random_field_values(template, fields, rnd))
             assert len(data) % 4 == 0 or topic in (ls.TOPIC_PMAC_STATE, ls.TOPIC_DSP_STATE), (topic, len(data))
             theirs = store.deserialize_cdr(data, type_name)          # raises on a size mismatch
             assert_same(decode(data), theirs, topic)

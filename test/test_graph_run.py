@@ -31,6 +31,9 @@ from pusupu_bringup import bag
 from pusupu_bringup.orchestrator import graph_defaults
 from pusupu_common import lockstep as ls
 
+sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
+from message_fields import field_value, random_field_values  # noqa: E402
+
 TINY = {
     "kind": "robot", "description": "graph test: 0.3 s", "control_rate_hz": 1000, "settle_s": 0.05,
     "geometry": "default", "distribution": "wls", "redundant": True,
@@ -447,25 +450,11 @@ def test_cdr_templates_give_rclpy_bytes_and_read_them_back():
         template = ls.layout_of(topic, controller="imc")
         tpl = ls.CdrTemplate(template, fields)
         for _ in range(20):
-            values = []
-            for f in fields:
-                cur = template
-                for p in f.split("."):
-                    cur = getattr(cur, p)
-                if isinstance(cur, bool):
-                    values.append(rnd.random() < 0.5)
-                elif isinstance(cur, int):
-                    values.append(rnd.randrange(0, 3) if f in ("mode", "method") else rnd.randrange(0, 10**6))
-                elif isinstance(cur, float):
-                    values.append(rnd.uniform(-1e6, 1e6))
-                else:
-                    values.append([rnd.uniform(-1e6, 1e6) for _ in range(len(cur))])
+            values = random_field_values(template, fields, rnd)
             data = tpl.encode(*values)
             msg = deserialize_message(data, type(template))
             for f, v in zip(fields, values):
-                cur = msg
-                for p in f.split("."):
-                    cur = getattr(cur, p)
+                cur = field_value(msg, f)
                 assert (list(cur) if isinstance(v, list) else cur) == v, (topic, f)
             assert [list(x) if isinstance(x, tuple) else x for x in tpl.decode(serialize_message(msg))] == values
         other = ls.layout_of(topic, controller="imc")
@@ -488,19 +477,7 @@ def test_every_subscriber_fast_path_accepts_its_publishers_bytes():
             continue
         template = ls.layout_of(t.name, controller="imc")
         writer, reader = ls.template_of(t.name, controller="imc"), ls.template_of(t.name, controller="imc")
-        values = []
-        for f in writer.fields:
-            cur = template
-            for part in f.split("."):
-                cur = getattr(cur, part)
-            if isinstance(cur, bool):
-                values.append(True)
-            elif isinstance(cur, int):
-                values.append(rnd.randrange(0, 3) if f in ("mode", "method") else rnd.randrange(0, 10**6))
-            elif isinstance(cur, float):
-                values.append(rnd.uniform(-1e3, 1e3))
-            else:
-                values.append([rnd.uniform(-1e3, 1e3) for _ in range(len(cur))])
+        values = random_field_values(template, writer.fields, rnd, bound=1e3, random_bools=False)
         data = writer.encode(*values)
         msg = deserialize_message(data, type(template))
         got = ls.decode_strict(reader, t.name, data)
