@@ -2,7 +2,9 @@
 
 No ROS imports: it takes the CDR bytes a ``raw=True`` subscription hands over (or
 ``rclpy.serialization.serialize_message``) and writes them unchanged, so it can be
-unit-tested without DDS and reused by replay tools.
+unit-tested without DDS and reused by replay tools (:func:`message_class`, the one
+function that imports a generated message module, does so only when called: the
+recorder and the player make their publishers and subscriptions with it).
 
 A bag is a directory ``NAME/`` holding
 
@@ -30,7 +32,7 @@ Decisions (documented here, see also the recorder node):
   of every closed chunk; killed during a write, the file ends in a cut chunk, which
   :func:`pusupu_bringup.bag.read_bag` reports (``recover=True`` reads the rest) and
   ``pusupu bag repair`` mends.
-* The MCAP writer (:class:`_McapWriter`) is the project's own, built on the mcap
+* The MCAP writer (:class:`McapWriter`) is the project's own, built on the mcap
   library's public record classes and the MCAP spec (no ``mcap.writer.Writer``
   internals); it writes the same bytes as mcap's ``Writer`` with its defaults for the
   same calls (the tests compare them after every chunk), one ``struct.pack`` per message.
@@ -41,6 +43,7 @@ Decisions (documented here, see also the recorder node):
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import re
@@ -134,6 +137,16 @@ def _dependencies(text: str, pkg: str) -> set[str]:
     return deps
 
 
+def message_class(type_name: str):
+    """The generated Python class of ``pkg/msg/Type`` (imports ``pkg.msg``); InputError
+    when it is not installed in this environment."""
+    pkg, _, name = type_name.split("/")
+    try:
+        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    except (ImportError, AttributeError):
+        raise InputError("message type", type_name, "a message type installed in this environment") from None
+
+
 def message_definition(type_name: str, dirs: Iterable[Path] | None = None) -> str:
     """Full ``ros2msg`` definition text of ``type_name`` with all its dependencies.
 
@@ -199,7 +212,9 @@ def offered_qos(reliability: str = "reliable", durability: str = "volatile",
 _YAML_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 
-def _yaml_dump(data) -> str:
+def yaml_dump(data) -> str:
+    """YAML text of ``data``, keys in their order, with ``_YAML_DUMPER`` (the text of
+    PyYAML's SafeDumper): the bag's metadata.yaml and the channels' QoS metadata."""
     return yaml.dump(data, Dumper=_YAML_DUMPER, sort_keys=False)
 
 
@@ -279,7 +294,7 @@ class _RollingFile:
         os.close(self._fd)
 
 
-class _McapWriter:
+class McapWriter:
     """A chunked MCAP file written from serialized messages, complete after every chunk.
 
     The same file as ``mcap.writer.Writer(path, chunk_size, compression)`` with its
@@ -517,7 +532,7 @@ class BagWriter:
         self.mcap_path = self.path / self.mcap_name
         self._custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self._flush_period_s = float(flush_period_s)
-        self._writer = _McapWriter(self.mcap_path, chunk_size=chunk_size_bytes, compression=compression,
+        self._writer = McapWriter(self.mcap_path, chunk_size=chunk_size_bytes, compression=compression,
                                    profile="ros2", library=LIBRARY)
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, TopicInfo] = {}
@@ -552,7 +567,7 @@ class BagWriter:
         thash = type_hash(full, definition_dirs) if type_description_hash is None else type_description_hash
         channel_id = self._writer.add_channel(
             topic, SERIALIZATION_FORMAT, self._schemas[full],
-            metadata={"offered_qos_profiles": _yaml_dump(qos),
+            metadata={"offered_qos_profiles": yaml_dump(qos),
                       "topic_type_hash": thash})
         info = TopicInfo(topic, full, channel_id, qos, thash)
         self._topics[topic] = info
@@ -622,7 +637,7 @@ class BagWriter:
         if not self._closed:
             meta = self._metadata()
             self._writer.add_metadata("rosbag2", {
-                "serialized_metadata": _yaml_dump(meta),
+                "serialized_metadata": yaml_dump(meta),
                 "ROS_DISTRO": ROS_DISTRO,
                 "serialization_format": SERIALIZATION_FORMAT,
                 "library": LIBRARY,
@@ -677,7 +692,7 @@ class BagWriter:
 
     def _write_metadata(self) -> None:
         tmp = self.path / ".metadata.yaml.tmp"
-        tmp.write_text(_yaml_dump(self._metadata()))
+        tmp.write_text(yaml_dump(self._metadata()))
         os.replace(tmp, self.path / "metadata.yaml")
 
 
