@@ -77,16 +77,18 @@ def test_compare_force_controllers(tmp_path):
 def mcap_residuals(bag_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     """(stamp [s], load cell - branch force 6 [N]) per step, read with the mcap library's
     own ROS 2 reader, joined by header stamp."""
-    from mcap_ros2.reader import read_ros2_messages
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
     cell, force = {}, {}
-    for m in read_ros2_messages(str(next(bag_dir.glob("*.mcap"))),
-                                topics=["/pusupu/load_cell", "/pusupu/joint_states"]):
-        h = m.ros_msg.header.stamp
-        stamp = h.sec * 1_000_000_000 + h.nanosec
-        if m.channel.topic == "/pusupu/load_cell":
-            cell[stamp] = m.ros_msg.wrench.force.z
-        else:
-            force[stamp] = m.ros_msg.effort[5]
+    with open(next(bag_dir.glob("*.mcap")), "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages(topics=["/pusupu/load_cell",
+                                                                       "/pusupu/joint_states"]):
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            if channel.topic == "/pusupu/load_cell":
+                cell[stamp] = msg.wrench.force.z
+            else:
+                force[stamp] = msg.effort[5]
     stamps = sorted(cell)
     assert stamps == sorted(force)
     return np.array(stamps) * 1e-9, np.array([cell[s] - force[s] for s in stamps])

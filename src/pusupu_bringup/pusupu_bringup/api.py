@@ -682,11 +682,11 @@ class LiveGraph:
         from rcl_interfaces.msg import ParameterType
         from rclpy.parameter import parameter_value_to_python
         client = self._param_client(node, timeout_s)
-        (value,) = self._await_future(client.get_parameters([name]), timeout_s, f"get {node}.{name}").values
-        if value.type == ParameterType.PARAMETER_NOT_SET:
+        values = self._await_future(client.get_parameters([name]), timeout_s, f"get {node}.{name}").values
+        if len(values) != 1 or values[0].type == ParameterType.PARAMETER_NOT_SET:     # not declared
             names = self._await_future(client.list_parameters(), timeout_s, f"list {node}").result.names
             raise InputError(f"parameter of node {node}", name, "one it declares: " + ", ".join(sorted(names)))
-        return parameter_value_to_python(value)
+        return parameter_value_to_python(values[0])
 
     def set_parameter(self, node: str, name: str, value: Any, timeout_s: float = 60.0) -> SetResult:
         """Set parameter ``name`` of ``node`` through its ``set_parameters`` service (as
