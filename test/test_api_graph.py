@@ -4,6 +4,7 @@ answers with the nodes' own words, ends what it started, and stops a run as Ctrl
 Graph runs: marked slow; each test on its own ROS domain (``ros_env``)."""
 from __future__ import annotations
 
+import importlib.util
 import os
 from pathlib import Path
 
@@ -13,13 +14,10 @@ import pytest
 import pusupu_bringup.api as pusupu
 from pusupu_common.validation import InputError
 
-SCENARIO = {
-    "kind": "robot", "description": "API graph test", "control_rate_hz": 1000, "settle_s": 0.05,
-    "geometry": "default", "distribution": "wls", "redundant": True,
-    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.25],
-                   "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.01, 0.005, 0.30, 0.0, 0.005, 0.0]]},
-    "load_cell": {"noise_std_N": 0.5, "seed": 3},
-}
+_spec = importlib.util.spec_from_file_location("graph_run_helpers", Path(__file__).with_name("test_graph_run.py"))
+_h = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_h)
+SCENARIO = _h.TINY                  # 0.3 s of sim time
 
 
 @pytest.mark.slow
@@ -74,7 +72,7 @@ def test_live_graph_handle(tmp_path, ros_env):
             graph.latest("/no/such/topic", timeout_s=1.0)
         with pytest.raises(InputError, match="sim_time_s"):
             graph.wait_until(10.0)
-        nodes = pusupu._children(graph.proc.pid)
+        nodes = pusupu.child_processes(graph.proc.pid)
         assert len(nodes) == 5
         orchestrator = graph.proc.pid
         graph.wait_until(0.5)

@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from pusupu_common.validation import InputError, one_of
+from pusupu_common.validation import InputError, finite, one_of
 
 from .simulate import DEFAULT_SCENARIO, FORCE_CONTROLLERS, POSITION_CONTROLLERS
 
@@ -175,11 +175,13 @@ def _run_folder_of(stdout: str) -> Path | None:
     return Path(lines[-1][len(RUN_FOLDER_LINE):].strip()) if lines else None
 
 
-def _result(exit_code: int, stdout: str, stderr: str) -> RunResult:
+def _result(exit_code: int, stdout: str, stderr: str, out=None) -> RunResult:
+    """The RunResult of a command that ended; ``out``: its ``--out``, the folder when the
+    command was killed before it printed it."""
     from .run_signals import load_summary
     if exit_code == 2:
         raise CommandInputError(stderr.strip().splitlines()[-1] if stderr.strip() else "bad input (exit code 2)")
-    run_dir = _run_folder_of(stdout)
+    run_dir = _run_folder_of(stdout) or (Path(out).absolute() if out is not None else None)
     if run_dir is None:
         raise RuntimeError(f"the command ended (exit code {exit_code}) without a run folder: {stderr[-2000:]}")
     try:
@@ -206,7 +208,7 @@ def _options(scenario: Path, position_controller: str, force_controller: str, en
     for e in entries:
         argv += ["--set", e]
     if load_cell_noise_std_N is not None:
-        argv += ["--load-cell-noise-std", repr(float(load_cell_noise_std_N))]
+        argv += ["--load-cell-noise-std", repr(finite("load_cell_noise_std_N", load_cell_noise_std_N))]
     if out is not None:
         argv += ["--out", os.fspath(out)]
     return argv
@@ -229,7 +231,7 @@ def simulate(scenario: str | os.PathLike | Mapping = DEFAULT_SCENARIO, position_
         stdout, stderr = io.StringIO(), io.StringIO()
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
             code = int(command.main(args) or 0)
-    return _result(code, stdout.getvalue(), stderr.getvalue())
+    return _result(code, stdout.getvalue(), stderr.getvalue(), out)
 
 
 def run_graph(scenario: str | os.PathLike | Mapping = DEFAULT_SCENARIO, position_controller: str = "imc",
@@ -426,7 +428,7 @@ def _stat(pid: int) -> list[str] | None:
         return None
 
 
-def _children(pid: int) -> dict[int, str]:
+def child_processes(pid: int) -> dict[int, str]:
     """The processes whose parent is ``pid`` (the run's nodes, under the orchestrator):
     pid -> start time (so that a pid the kernel gave to another process later is told apart)."""
     out = {}
@@ -475,6 +477,7 @@ class LiveGraph:
             self._stack.close()
             raise
         self.scenario_name = run.scenario.name
+        self.out = out
         self.end_time_s = (run.n_steps - 1) * run.dt_ns * 1e-9      # the last step's sim time
         self.argv = [*_pusupu_command(), "run", "--no-progress",
                      *_options(path, position_controller, force_controller, entries, load_cell_noise_std_N, out)]
@@ -527,7 +530,7 @@ class LiveGraph:
         nodes, by process id. Returns :meth:`result`."""
         if self.proc is None:
             raise RuntimeError("this LiveGraph was not started")
-        nodes = _children(self.proc.pid)
+        nodes = child_processes(self.proc.pid)
         for sig, wait_s in ((signal.SIGINT, timeout_s), (signal.SIGTERM, 30.0)):
             if self.proc.poll() is not None:
                 break
@@ -567,7 +570,7 @@ class LiveGraph:
             raise RuntimeError("the run has not ended: wait() or stop() first")
         if self._result is None:
             out, err = (self._read_log(f) for f in self._logs)
-            self._result = _result(self.proc.returncode, out, err)
+            self._result = _result(self.proc.returncode, out, err, self.out)
         return self._result
 
     @staticmethod

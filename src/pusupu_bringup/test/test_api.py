@@ -85,6 +85,7 @@ def test_a_shipped_name_and_a_path_resolve_as_the_command_line_does():
     ({"scenario": SHORT, "set": {"plant.command_timeout_s": 3.0}}, ["gain of pmac or dsp"]),
     ({"scenario": SHORT, "set": "dsp.pi.kp_Nm_per_N=1"}, ["set", "NODE.PARAM=VALUE"]),
     ({"scenario": SHORT, "load_cell_noise_std_N": -2.0}, ["--load-cell-noise-std"]),
+    ({"scenario": SHORT, "load_cell_noise_std_N": "loud"}, ["load_cell_noise_std_N", "loud"]),
 ])
 def test_bad_input_raises_input_error_and_writes_nothing(tmp_path, kwargs, words):
     out = tmp_path / "never"
