@@ -55,8 +55,8 @@ from pusupu_common.validation import InputError, finite, one_of
 from .simulate import DEFAULT_SCENARIO, FORCE_CONTROLLERS, POSITION_CONTROLLERS
 
 __all__ = ["InputError", "RunResult", "RunData", "SetResult", "RunEnded", "LiveGraph", "simulate", "run_graph",
-           "load_run", "to_dataframe", "markdown_table", "UNITS", "DEFAULT_SCENARIO", "POSITION_CONTROLLERS",
-           "FORCE_CONTROLLERS"]
+           "load_run", "to_dataframe", "markdown_table", "set_entries", "scenario_path", "child_processes", "UNITS",
+           "POSE_COMPONENTS", "DEFAULT_SCENARIO", "POSITION_CONTROLLERS", "FORCE_CONTROLLERS"]
 
 RUN_FOLDER_LINE = "run folder: "       # the last line every pusupu job prints (README: "printed at the end")
 
