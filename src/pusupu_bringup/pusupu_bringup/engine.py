@@ -56,6 +56,7 @@ class RunRecord:
     motor_torque_Nm: np.ndarray         # (n, 6)
     constraint_torque_Nm: np.ndarray    # (n,)
     wall_time_s: float = 0.0
+    cpu_time_s: float = 0.0             # this thread's CPU time of the loop (in-process runs; 0: not measured)
     meta: dict = field(default_factory=dict)
 
     @property
@@ -126,29 +127,35 @@ def run_in_process(scenario: RobotScenario, position_controller: str, force_cont
         ("encoder_position_m", (n, 6)), ("slider_position_m", (n, 6)), ("branch_force_N", (n, 6)),
         ("load_cell_N", (n,)), ("speed_command_rad_s", (n, POSITION_AXES)), ("torque_command_Nm", (n,)),
         ("pose", (n, 6)), ("motor_torque_Nm", (n, 6)), ("constraint_torque_Nm", (n,)))}
+    # the hot loop reads locals: the record's arrays, the setpoints and the roles' methods
+    (rec_encoder, rec_slider, rec_force, rec_cell, rec_speed, rec_torque, rec_pose, rec_motor_torque,
+     rec_constraint) = rec.values()
+    slider_refs = table.slider_position_m[:, :POSITION_AXES]
+    force_refs_6 = table.branch_force_N[:, 5].tolist()     # Python floats, the values float() gives
+    measure, pmac_step, dsp_step, overload, plant_step = plant.measure, pmac.step, dsp.step, plant.overload, plant.step
     fault = None
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.thread_time()
     for k in range(n):
-        meas = plant.measure()
-        tick = pmac.step(table.slider_position_m[k, :POSITION_AXES], meas.encoder_position_m[:POSITION_AXES])
+        meas = measure()
+        tick = pmac_step(slider_refs[k], meas.encoder_position_m[:POSITION_AXES])
         if tick.speed_rad_s is None:
             # As a PMAC does: zero the outputs, disable the amplifiers, abort the motion.
             fault = {"step": k, "t_s": float(table.t_s[k]), "node": "pmac", "reason": tick.status.message}
             speed, torque = np.zeros(POSITION_AXES), 0.0
         else:
             speed = tick.speed_rad_s
-            torque = dsp.step(float(table.branch_force_N[k, 5]), meas.load_cell_N)
-        rec["encoder_position_m"][k] = meas.encoder_position_m
-        rec["slider_position_m"][k] = meas.slider_position_m
-        rec["branch_force_N"][k] = meas.branch_force_N
-        rec["load_cell_N"][k] = meas.load_cell_N
-        rec["speed_command_rad_s"][k] = speed
-        rec["torque_command_Nm"][k] = torque
-        rec["pose"][k] = meas.pose
-        rec["motor_torque_Nm"][k] = meas.motor_torque_Nm
-        rec["constraint_torque_Nm"][k] = meas.constraint_torque_Nm
+            torque = dsp_step(force_refs_6[k], meas.load_cell_N)
+        rec_encoder[k] = meas.encoder_position_m
+        rec_slider[k] = meas.slider_position_m
+        rec_force[k] = meas.branch_force_N
+        rec_cell[k] = meas.load_cell_N
+        rec_speed[k] = speed
+        rec_torque[k] = torque
+        rec_pose[k] = meas.pose
+        rec_motor_torque[k] = meas.motor_torque_Nm
+        rec_constraint[k] = meas.constraint_torque_Nm
         if fault is None:
-            reason = plant.overload(meas)
+            reason = overload(meas)
             if reason is not None:
                 fault = {"step": k, "t_s": float(table.t_s[k]), "node": "plant", "reason": reason}
         if fault is not None:
@@ -156,9 +163,9 @@ def run_in_process(scenario: RobotScenario, position_controller: str, force_cont
             rec = {name: value[:n] for name, value in rec.items()}
             break
         if k < n - 1:
-            plant.step(speed, torque)
-    wall = time.perf_counter() - start
+            plant_step(speed, torque)
+    wall, cpu = time.perf_counter() - start, time.thread_time() - cpu_start
     return RunRecord(t_s=table.t_s[:n], slider_reference_m=table.slider_position_m[:n],
-                     branch_force_reference_N=table.branch_force_N[:n], wall_time_s=wall,
+                     branch_force_reference_N=table.branch_force_N[:n], wall_time_s=wall, cpu_time_s=cpu,
                      meta={"n_substeps": plant.n_substeps, "dt_sub_s": plant.dt_sub_s,
                            "following_error": pmac.monitor.worst.level, "fault": fault}, **rec)

@@ -361,6 +361,12 @@ class DriveBank:
         return (self._x2, self._w, self._Ad, self._Bd, self._z_speed, self._speed_mode, self._kv,
                 self._kv_int, self._inv_ke, self._i_max, self._w_max, self._fric)
 
+    def sensor_arguments(self) -> tuple:
+        """The arrays the compiled plant measurement reads: the state (n, 5) and per axis the
+        screw's lead / (2 pi) [m/rad] and K_e [N m/A] (of :attr:`nut_position_m`,
+        :attr:`nut_velocity_m_s` and :attr:`torque_Nm`)."""
+        return self._x2, self._ks, self._ke
+
 
 def identify_speed_loop(params: DriveParams | None = None, dt_sub_s: float = 1.0e-4,
                         duration_s: float = 0.3, step_rad_s: float = 2.0) -> dict:

@@ -22,6 +22,7 @@ from numba import njit
 
 from pusupu_dynamics.fast import _force_matrix, _plant_terms
 
+IX_I = 2
 IX_W = 3
 IX_TH = 4
 N_FREE = 5   # free coordinates x, y, z, alpha, beta (q[0:5]); gamma (q[5]) is held by the UPU
@@ -140,13 +141,43 @@ def branch_forces(out, x, m):
 
 
 @njit(cache=True)
-def measurement(x, mech, forces, slider):
-    """Branch forces and slider heights into ``forces``, ``slider``; returns M_c [N m],
-    from the gamma row of Dou eq. 43 at the current acceleration q_f'' = A_f F - b_f."""
+def encoder_reading(nut_m, resolution_m):
+    """The nut position [m] quantised to whole encoder counts of ``resolution_m`` [m]
+    (np.round: half to even)."""
+    return np.round(nut_m / resolution_m) * resolution_m
+
+
+@njit(cache=True)
+def encoder_readings(nut_m, resolution_m, out):
+    """:func:`encoder_reading` element by element into ``out`` (arrays of one shape)."""
+    for i in range(nut_m.shape[0]):
+        out[i] = encoder_reading(nut_m[i], resolution_m[i])
+
+
+# rows of the block :func:`measurement` fills (one row per quantity, one column per axis)
+(ROW_ENCODER, ROW_ENCODER_VELOCITY, ROW_BRANCH_FORCE, ROW_SLIDER, ROW_POSE,
+ ROW_MOTOR_TORQUE) = range(6)
+MEASUREMENT_ROWS = 6
+
+
+@njit(cache=True)
+def measurement(x, screw_m_per_rad, torque_constant_Nm_A, encoder_resolution_m, cell_filtered, mech, out):
+    """Every sensor quantity of the current state into ``out`` (MEASUREMENT_ROWS, 6), rows
+    ROW_*: encoder readings [m], nut velocity [m/s] (``DriveBank.nut_position_m`` and
+    ``nut_velocity_m_s``: the screw's lead / (2 pi) times the motor angle and speed),
+    branch forces [N], slider heights [m], the pose q, the motor torques K_e i [N m].
+    Returns (M_c [N m], from the gamma row of Dou eq. 43 at the current acceleration
+    q_f'' = A_f F - b_f; the force the load cell's amplifier passes on [N]: its low-pass
+    state if ``cell_filtered``, else F_6)."""
     m = mech[0]
+    forces = out[ROW_BRANCH_FORCE]
     branch_forces(forces, x, m)
     for i in range(6):
-        slider[i] = _slider(m, i)
+        out[ROW_ENCODER, i] = encoder_reading(screw_m_per_rad[i] * x[i, IX_TH], encoder_resolution_m[i])
+        out[ROW_ENCODER_VELOCITY, i] = screw_m_per_rad[i] * x[i, IX_W]
+        out[ROW_SLIDER, i] = _slider(m, i)
+        out[ROW_POSE, i] = m.q[i]
+        out[ROW_MOTOR_TORQUE, i] = torque_constant_Nm_A[i] * x[i, IX_I]
     row = m.h[GAMMA]
     for r in range(N_FREE):
         qdd = -m.b_f[r]
@@ -155,7 +186,7 @@ def measurement(x, mech, forces, slider):
         row += m.M[GAMMA, r] * qdd
     for i in range(6):
         row -= m.G[GAMMA, i] * forces[i]
-    return row / m.G[GAMMA, 6]
+    return row / m.G[GAMMA, 6], m.cell[0] if cell_filtered else forces[CELL_BRANCH]
 
 
 @njit(cache=True)
@@ -188,19 +219,30 @@ def freeze(geo, mech):
 
 
 @njit(cache=True)
-def plant_period(n_sub, dt_sub, x, w, Ad, Bd, z_speed, cmd, disturbance, speed_mode, kv, kv_int, inv_ke,
-                 i_max, w_max, fric, mech, geo):
-    """One control period: ``n_sub`` coupled sub-steps (forces, drives (ZOH), mechanism
-    (semi-implicit Euler), the load cell's filter on branch 6's force), then :func:`freeze`
-    at the new state for the next period. ``fric``: see :func:`drive_substep`.
+def plant_period(n_sub, dt_sub, speed, torque, speed_range, torque_range, disturbance, x, w, Ad, Bd, z_speed,
+                 speed_mode, kv, kv_int, inv_ke, i_max, w_max, fric, mech, geo):
+    """One control period with the commands held: ``speed`` [rad/s] on the drives before the
+    last, ``torque`` [N m] on the last. Commands beyond their range (|speed| <= speed_range
+    per axis, |torque| <= torque_range; NaN is beyond) are refused before anything moves:
+    returns (False, NaN). Otherwise ``n_sub`` coupled sub-steps (forces, drives (ZOH),
+    mechanism (semi-implicit Euler), the load cell's filter on branch 6's force), then
+    :func:`freeze` at the new state for the next period. ``fric``: see :func:`drive_substep`.
 
     The free coordinates are q[0:5]; gamma (q[5]) is held by the UPU. q_f'' = A_f F - b_f
     with the matrices frozen for the period. ``mech.forces`` holds the branch forces used
-    in the last sub-step on return. Returns freeze's reach margin, or NaN (nothing frozen)
-    when the state is no longer finite (the simulation diverged).
+    in the last sub-step on return. Returns (True, freeze's reach margin), or (True, NaN)
+    (nothing frozen) when the state is no longer finite (the simulation diverged).
     """
     m = mech[0]
     n = x.shape[0]
+    cmd = np.empty(n)
+    for a in range(n - 1):
+        if not abs(speed[a]) <= speed_range[a]:
+            return False, np.nan
+        cmd[a] = speed[a]
+    if not abs(torque) <= torque_range:
+        return False, np.nan
+    cmd[n - 1] = torque
     load = np.empty(n)
     forces = m.forces
     q, qd = m.q, m.qd
@@ -221,5 +263,5 @@ def plant_period(n_sub, dt_sub, x, w, Ad, Bd, z_speed, cmd, disturbance, speed_m
             qd[r] += dt_sub * acc
             q[r] += dt_sub * qd[r]
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(x))):
-        return np.nan
-    return freeze(geo, mech)
+        return True, np.nan
+    return True, freeze(geo, mech)

@@ -34,7 +34,7 @@ from . import kernels
 from .drive import DriveBank, DriveParams, load_drive_config
 from .friction import FrictionParams
 from .mechanism import ComplianceParams, MechanismSim
-from .sensors import EncoderParams, LoadCell, LoadCellParams, encoder_reading_m
+from .sensors import EncoderParams, LoadCell, LoadCellParams, encoder_resolution_m
 
 N_AXES = BRANCHES
 FORCE_AXIS = REDUNDANT_BRANCH      # axis 6 (index 5): torque mode (dsp)
@@ -176,18 +176,19 @@ class Plant:
         self.drives = DriveBank(drive_params, expected_modes, self.dt_sub_s)
         self.drives.set_friction(*self.config.friction.shaft_terms(self.mechanism.lead_over_2pi))
         # the encoders count motor turns: their slider resolution follows each drive's screw
-        self._screw_lead_m = np.array([p.screw_lead_m for p in drive_params])
+        self._encoder_resolution_m = encoder_resolution_m(self.config.encoder,
+                                                          [p.screw_lead_m for p in drive_params])
         # accepted command ranges (a rounding margin above the limits the controllers clamp to)
         self._speed_range = np.array([p.speed_limit_rad_s for p in drive_params[:POSITION_AXES]]) * (1 + 1e-9)
         force_drive = drive_params[FORCE_AXIS]
         self._torque_range = force_drive.current_limit_A * force_drive.torque_constant_Nm_A * (1 + 1e-9)
         self._geo = geometry.record
-        self._commands = np.empty(N_AXES)   # the held commands, rewritten every step
         self.load_cell = LoadCell(self.config.load_cell)
         self._cell_filtered = self.config.load_cell.filtered
         mech_rec = self.mechanism.record[0]
         mech_rec["cell_Ad"], mech_rec["cell_Bd"] = self.config.load_cell.discrete_filter(self.dt_sub_s)
         self._load_steps = sorted(self.config.load_torque_steps, key=lambda s: s.time_s)
+        self._no_disturbance = np.zeros(N_AXES)   # read-only: the load torque without load steps
         self._inertia_changes = sorted(self.config.inertia_changes, key=lambda c: c.time_s)
         self._next_inertia = 0
         self.step_index = 0
@@ -212,6 +213,8 @@ class Plant:
         return self.step_index * self.dt_s
 
     def _disturbance_torque_Nm(self, t_s: float) -> np.ndarray:
+        if not self._load_steps:
+            return self._no_disturbance
         torque = np.zeros(N_AXES)
         for s in self._load_steps:
             if t_s >= s.time_s:
@@ -231,22 +234,23 @@ class Plant:
     # ------------------------------------------------------------------
     def measure(self) -> PlantMeasurement:
         """Sensor readings of the current state (t_k). Call once per period."""
-        mech = self.mechanism
-        forces = np.empty(N_AXES)
-        slider = np.empty(N_AXES)
-        constraint_torque = kernels.measurement(self.drives.kernel_arguments()[0], mech.record, forces, slider)
+        block = np.empty((kernels.MEASUREMENT_ROWS, N_AXES))   # fresh: a measurement is never rewritten
+        x, screw_m_per_rad, torque_constant_Nm_A = self.drives.sensor_arguments()
+        constraint_torque, cell_force = kernels.measurement(x, screw_m_per_rad, torque_constant_Nm_A,
+                                                            self._encoder_resolution_m, self._cell_filtered,
+                                                            self.mechanism.record, block)
+        encoder, encoder_velocity, forces, slider, pose, motor_torque = block
+        t_s = self.step_index * self.dt_s
         return PlantMeasurement(
             step=self.step_index,
-            t_s=self.t_s,
-            encoder_position_m=encoder_reading_m(self.drives.nut_position_m, self.config.encoder,
-                                                 self._screw_lead_m),
-            encoder_velocity_m_s=self.drives.nut_velocity_m_s,
+            t_s=t_s,
+            encoder_position_m=encoder,
+            encoder_velocity_m_s=encoder_velocity,
             branch_force_N=forces,
-            load_cell_N=self.load_cell.read(
-                float(mech.record[0]["cell"][0] if self._cell_filtered else forces[FORCE_AXIS]), self.t_s),
+            load_cell_N=self.load_cell.read(cell_force, t_s),
             slider_position_m=slider,
-            pose=mech.q.copy(),
-            motor_torque_Nm=self.drives.torque_Nm.copy(),
+            pose=pose,
+            motor_torque_Nm=motor_torque,
             constraint_torque_Nm=constraint_torque,
         )
 
@@ -258,6 +262,8 @@ class Plant:
         stopped, as an overload protection would.
         """
         forces = measurement.branch_force_N
+        if max(map(abs, forces.tolist())) <= self.config.branch_force_limit_N:
+            return None   # every tick: within the limit (NaN goes on, and passes below as before)
         i = int(np.argmax(np.abs(forces)))
         if abs(forces[i]) > self.config.branch_force_limit_N:
             return (f"branch {i + 1} force {forces[i]:.1f} N beyond the internal-force limit "
@@ -280,28 +286,29 @@ class Plant:
 
     def step(self, speed_commands_rad_s, torque_command_Nm) -> None:
         """Hold the commands for one control period and integrate to t_k+1."""
-        speed = speed_commands_rad_s
-        # fast path (every tick): a float64 (5,) array within the range; NaN fails the comparison
+        speed, torque = speed_commands_rad_s, torque_command_Nm
+        # fast path (every tick): a float64 (5,) array and a float; the compiled period checks
+        # their range and refuses them (before anything moves) if the checks below must speak
         if not (type(speed) is np.ndarray and speed.dtype == np.float64 and speed.shape == (POSITION_AXES,)
-                and (np.abs(speed) <= self._speed_range).all()):
+                and type(torque) in (float, np.float64)):
             speed = self._checked_speed(speed)
-        torque = finite("dsp torque command [N m]", torque_command_Nm, "Plant.step")
-        if abs(torque) > self._torque_range:
-            raise InputError("dsp torque command [N m]", torque,
-                             f"|command| <= {self._torque_range:.6g} N m (drive 6's current limit x K_e)", "Plant.step")
-        commands = self._commands
-        commands[:POSITION_AXES] = speed
-        commands[FORCE_AXIS] = torque
-        mech = self.mechanism
-        disturbance = self._disturbance_torque_Nm(self.t_s)
-        (x, w, Ad, Bd, z_speed, speed_mode, kv, kv_int, inv_ke, i_max, w_max, fric) = self.drives.kernel_arguments()
+            torque = finite("dsp torque command [N m]", torque, "Plant.step")
+        drive = self.drives.kernel_arguments()
         # one compiled call: the sub-steps, then exact kinematics and fresh matrices at t_k+1
         # for its measurement and period
-        reach = kernels.plant_period(self.n_substeps, self.dt_sub_s, x, w, Ad, Bd, z_speed, commands, disturbance,
-                                     speed_mode, kv, kv_int, inv_ke, i_max, w_max, fric, mech.record, self._geo)
+        accepted, reach = kernels.plant_period(self.n_substeps, self.dt_sub_s, speed, torque, self._speed_range,
+                                               self._torque_range, self._disturbance_torque_Nm(self.t_s), *drive,
+                                               self.mechanism.record, self._geo)
+        if not accepted:
+            self._checked_speed(speed)
+            torque = finite("dsp torque command [N m]", torque, "Plant.step")
+            raise InputError("dsp torque command [N m]", torque,
+                             f"|command| <= {self._torque_range:.6g} N m (drive 6's current limit x K_e)", "Plant.step")
         if not math.isfinite(reach):
-            raise InputError("plant state", mech.q.tolist(),
+            raise InputError("plant state", self.mechanism.q.tolist(),
                              "finite values (the simulation diverged: sub-step too large?)", "Plant.step")
         self.step_index += 1
-        mech.check_reach(reach)
-        self._apply_inertia_changes(self.t_s)
+        if not reach > 0.0:
+            self.mechanism.check_reach(reach)
+        if self._next_inertia < len(self._inertia_changes):
+            self._apply_inertia_changes(self.t_s)

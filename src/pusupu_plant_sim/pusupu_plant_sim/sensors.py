@@ -21,6 +21,8 @@ import numpy as np
 
 from pusupu_common.validation import finite, in_range, integer, non_negative, positive
 
+from . import kernels
+
 
 @dataclass(frozen=True)
 class EncoderParams:
@@ -39,11 +41,21 @@ class EncoderParams:
         return self.lead_m / self.counts_per_rev
 
 
+def encoder_resolution_m(params: EncoderParams, lead_m=None) -> np.ndarray | float:
+    """Slider travel of one count [m] of encoders on motors that turn screws of ``lead_m``
+    (one per axis, or one for all; default ``params.lead_m``)."""
+    return params.resolution_m if lead_m is None else np.asarray(lead_m) / params.counts_per_rev
+
+
 def encoder_reading_m(nut_position_m: np.ndarray, params: EncoderParams, lead_m=None) -> np.ndarray:
     """Quantise the nut position to whole encoder counts, in metres. ``lead_m`` (one per
-    axis, or one for all) is the screw the encoder's motor turns; default ``params.lead_m``."""
-    res = params.resolution_m if lead_m is None else np.asarray(lead_m) / params.counts_per_rev
-    return np.round(np.asarray(nut_position_m) / res) * res
+    axis, or one for all) is the screw the encoder's motor turns; default ``params.lead_m``.
+    The rounding is ``kernels.encoder_reading``, the one the plant's measurement runs."""
+    nut, res = np.broadcast_arrays(np.asarray(nut_position_m, dtype=float),
+                                   np.asarray(encoder_resolution_m(params, lead_m), dtype=float))
+    out = np.empty(nut.shape)
+    kernels.encoder_readings(np.ascontiguousarray(nut).ravel(), np.ascontiguousarray(res).ravel(), out.reshape(-1))
+    return out
 
 
 @dataclass(frozen=True)

@@ -6,13 +6,13 @@ Interface: ``step(ref_m, meas_m) -> speed_cmd_rad_s`` (arrays of shape (n_axes,)
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from scipy.signal import cont2discrete
 
 from pusupu_common.config import drive_value, shipped_yaml
 from pusupu_common.validation import InputError, finite, finite_array, integer, positive
+
+from . import kernels
 
 PKG = "pusupu_position_ctrl"
 CONFIG_FILE = "position_controllers.yaml"
@@ -37,14 +37,15 @@ class PositionController:
         where = type(self).__name__
         self.dt_s = positive("dt_s", dt_s, where)
         self.n_axes = integer("n_axes", n_axes, 1, None, where)
+        self._shape = (self.n_axes,)
         self.speed_limit_rad_s = positive("speed_limit_rad_s", speed_limit_rad_s, where)
 
     def _inputs(self, ref_m, meas_m) -> tuple[np.ndarray, np.ndarray]:
         ref = np.asarray(ref_m, dtype=float)
         meas = np.asarray(meas_m, dtype=float)
-        n = self.n_axes
-        if ref.shape == (n,) and meas.shape == (n,) and math.isfinite(ref.dot(ref) + meas.dot(meas)):
+        if ref.shape == self._shape and meas.shape == self._shape and kernels.all_finite(ref, meas):
             return ref, meas  # fast path: shapes right, all finite
+        n = self.n_axes
         where = f"{type(self).__name__}.step"
         ref = finite_array("position reference [m]", ref_m, (n,), where)
         meas = finite_array("position measurement [m]", meas_m, (n,), where)
@@ -77,7 +78,7 @@ class FilteredPid:
         C = np.array([[r0, r1]])
         Dm = np.array([[D]])
         Ad, Bd, Cd, Dd, _ = cont2discrete((A, B, C, Dm), dt_s, method="zoh")
-        self.Ad, self.Bd, self.Cd, self.Dd = Ad, Bd[:, 0], Cd[0], float(Dd[0, 0])
+        self.Ad, self.Bd, self.Cd, self.Dd = Ad, np.ascontiguousarray(Bd[:, 0]), np.ascontiguousarray(Cd[0]), float(Dd[0, 0])
         assert Ad[0, 1] == 0.0 and Ad[1, 0] == 0.0  # diagonal A -> diagonal Ad
         self._ad = np.diag(Ad).copy()
         self.continuous = (A, B, C, Dm)
@@ -88,16 +89,15 @@ class FilteredPid:
         self.x[:] = 0.0
 
     def step(self, e: np.ndarray) -> np.ndarray:
-        x = self.x
-        u_unsat = x @ self.Cd + self.Dd * e
-        u = np.minimum(np.maximum(u_unsat, -self.u_max), self.u_max)
-        x_next = x * self._ad + e[:, None] * self.Bd
-        # frozen integral: clamped and the error pushes further into the clamp
-        frozen = (u != u_unsat) & (e * u_unsat > 0.0)
-        if frozen.any():
-            x_next[frozen, 0] = x[frozen, 0]
-        self.x = x_next
+        """Output for the error ``e`` (n_axes,) held over the period; the state advances
+        in place (``kernels.filtered_pid_step``)."""
+        u = np.empty(self.x.shape[0])
+        kernels.filtered_pid_step(*self.kernel_arguments(), e, u)
         return u
+
+    def kernel_arguments(self) -> tuple:
+        """State (updated in place) and coefficients, as ``kernels.filtered_pid_step`` takes them."""
+        return self.x, self.Cd, self.Dd, self._ad, self.Bd, self.u_max
 
 
 class DiscreteFilter:
@@ -116,7 +116,7 @@ class DiscreteFilter:
                              "a proper transfer function", where)
         A, B, C, D = tf2ss(num, den)
         Ad, Bd, Cd, Dd, _ = cont2discrete((A, B, C, D), dt_s, method="zoh")
-        self.Ad, self.Bd, self.Cd, self.Dd = Ad, Bd[:, 0], Cd[0], float(Dd[0, 0])
+        self.Ad, self.Bd, self.Cd, self.Dd = Ad, np.ascontiguousarray(Bd[:, 0]), np.ascontiguousarray(Cd[0]), float(Dd[0, 0])
         nx = Ad.shape[0]
         # steady state for a unit constant input: x = (I - Ad)^-1 Bd
         self._x_unit = np.linalg.solve(np.eye(nx) - Ad, self.Bd)
@@ -129,9 +129,19 @@ class DiscreteFilter:
         self._fresh = True
 
     def step(self, r: np.ndarray) -> np.ndarray:
-        if self._fresh:
-            self.x = np.outer(r, self._x_unit)
-            self._fresh = False
-        y = self.x @ self.Cd + self.Dd * r
-        self.x = self.x @ self._AdT + r[:, None] * self.Bd
+        """Output for the input ``r`` (n_axes,); the state advances in place
+        (``kernels.discrete_filter_step``)."""
+        self.start_steady(r)
+        y = np.empty(self.x.shape[0])
+        kernels.discrete_filter_step(*self.kernel_arguments(), r, y)
         return y
+
+    def kernel_arguments(self) -> tuple:
+        """State (updated in place) and coefficients, as ``kernels.discrete_filter_step`` takes them."""
+        return self.x, self._AdT, self.Cd, self.Dd, self.Bd
+
+    def start_steady(self, r: np.ndarray) -> None:
+        """After a reset, put each axis at the steady state for its input ``r`` (once)."""
+        if self._fresh:
+            self.x[:] = np.outer(r, self._x_unit)
+            self._fresh = False

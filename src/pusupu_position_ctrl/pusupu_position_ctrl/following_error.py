@@ -12,12 +12,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import math
-
 import numpy as np
 
 from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.validation import InputError, finite_array, positive
+
+from . import kernels
 
 LEVELS = ("OK", "WARN", "FATAL")
 
@@ -54,27 +54,29 @@ class FollowingErrorStatus:
         return f"axis {self.axis} following error {self.error_m * 1e3:.3f} mm beyond the {kind} limit"
 
 
+STATUS_OK = FollowingErrorStatus("OK", 0, 0.0)   # immutable: every tick within the limits returns it
+
+
 class FollowingErrorMonitor:
     """Checks every tick; remembers the worst level seen."""
 
     def __init__(self, limits: FollowingErrorLimits | None = None):
         self.limits = limits or FollowingErrorLimits.default()
-        self.worst = FollowingErrorStatus("OK", 0, 0.0)
+        self.worst = STATUS_OK
 
     def check(self, ref_m, meas_m) -> FollowingErrorStatus:
         ref, meas = np.asarray(ref_m, dtype=float), np.asarray(meas_m, dtype=float)
-        err = ref - meas
-        # fast path (every tick): same shapes and a finite error, so both inputs are finite
-        if not (ref.shape == meas.shape and ref.ndim == 1 and math.isfinite(err.dot(err))):
+        k = -1
+        # fast path (every tick): same shapes and finite errors, so both inputs are finite
+        if ref.shape == meas.shape and ref.ndim == 1 and ref.size:
+            k, e = kernels.largest_abs_difference(ref, meas)
+        if k < 0:
             err = finite_array("reference [m]", ref_m) - finite_array("encoder [m]", meas_m)
-        k = int(np.argmax(np.abs(err)))
-        e = float(err[k])
-        if abs(e) > self.limits.fatal_m:
-            status = FollowingErrorStatus("FATAL", k + 1, e)
-        elif abs(e) > self.limits.warning_m:
-            status = FollowingErrorStatus("WARN", k + 1, e)
-        else:
-            status = FollowingErrorStatus("OK", 0, 0.0)
+            k = int(np.argmax(np.abs(err)))
+            e = float(err[k])
+        if abs(e) <= self.limits.warning_m:
+            return STATUS_OK
+        status = FollowingErrorStatus("FATAL" if abs(e) > self.limits.fatal_m else "WARN", k + 1, e)
         if LEVELS.index(status.level) > LEVELS.index(self.worst.level):
             self.worst = status
         return status

@@ -38,6 +38,7 @@ import numpy as np
 from pusupu_common.config import check_keys
 from pusupu_common.validation import finite, positive
 
+from . import kernels
 from .base import DiscreteFilter, FilteredPid, PositionController
 
 IMC_KEYS = frozenset({"lambda1_s", "lambda2_s", "model_K_m_per_rad", "model_T_s"})
@@ -110,6 +111,7 @@ class Imc2Dof(PositionController):
         q1n = np.polymul(f1n, np.asarray(f2d))
         q1d = np.polymul(np.asarray(f1d), f2n)
         self._Q1 = DiscreteFilter(q1n, q1d, self.dt_s, self.n_axes, w)
+        self._kernel_arguments = self._Q1.kernel_arguments() + self._C.kernel_arguments()
 
     @classmethod
     def from_config(cls, section: Mapping, speed_limit_rad_s: float, dt_s: float, n_axes: int,
@@ -130,8 +132,11 @@ class Imc2Dof(PositionController):
 
     def step(self, ref_m, meas_m) -> np.ndarray:
         ref, meas = self._inputs(ref_m, meas_m)
-        r_f = self._Q1.step(ref)
-        return self._C.step(r_f - meas)
+        self._Q1.start_steady(ref)
+        u = np.empty(self.n_axes)
+        # one compiled call: C on Q1 r - y (the filters' states advance in place)
+        kernels.imc2dof_step(*self._kernel_arguments, ref, meas, u)
+        return u
 
 
 class ImcPid(PositionController):

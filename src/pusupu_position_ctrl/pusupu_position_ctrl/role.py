@@ -5,16 +5,16 @@ then the position controller. The pmac node and the in-process engine both call
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
+from . import kernels
 from .base import PositionController
 from .following_error import FollowingErrorMonitor, FollowingErrorStatus
 
 
-@dataclass(frozen=True)
-class PmacTick:
+class PmacTick(NamedTuple):   # a named tuple: built every tick, several times cheaper than a dataclass
     """One tick's result. ``speed_rad_s`` is None when the following error is beyond the
     fatal limit: as a PMAC does, no further output, the motion is aborted."""
 
@@ -36,4 +36,4 @@ class PmacRole:
         if status.level == "FATAL":
             return PmacTick(status, None, False)
         speed = self.controller.step(ref_m, meas_m)
-        return PmacTick(status, speed, bool(np.any(np.abs(speed) >= self.controller.speed_limit_rad_s)))
+        return PmacTick(status, speed, kernels.any_at_limit(speed, self.controller.speed_limit_rad_s))
