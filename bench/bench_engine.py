@@ -6,9 +6,10 @@
   the same process, so their cost is a ratio on the same machine load;
 * each controller's cost per tick (three_loop, imc for 5 axes; pi, fuzzy_pid, fofpid);
 * the real-time factor of the full robot (planner table + pmac + dsp + plant) on the
-  Dou circle, in one process on one core (this script is single-threaded).
+  Dou circle, in one process on one core (this script is single-threaded), by the wall
+  clock and by this thread's CPU time.
 
-Run: ./with-venv python bench/bench_engine.py [--repeats 3]
+Run: ./with-venv python bench/bench_engine.py [--repeats 5]
 Medians over repeats; the machine is shared, so compare ratios, not absolutes.
 """
 
@@ -24,7 +25,7 @@ import numpy as np
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from pusupu_bringup.engine import build_components, run_in_process  # noqa: E402
+from pusupu_bringup.engine import build_components, plan_scenario, run_in_process  # noqa: E402
 from pusupu_bringup.scenario import load_robot_scenario  # noqa: E402
 from pusupu_force_ctrl import make_force_controller  # noqa: E402
 from pusupu_force_ctrl.role import LinkParams  # noqa: E402
@@ -93,17 +94,27 @@ def bench_controllers(ticks: int) -> None:
 
 
 def bench_rtf(scenario, repeats: int) -> None:
-    rtfs = []
+    """Real-time factor = simulated time / the loop's wall time (RunRecord.wall_time_s), and
+    / this thread's CPU time of the run (time.thread_time, the setpoint table planned
+    beforehand): on a loaded machine the wall clock counts the time other processes hold
+    the core, the CPU time does not."""
+    table = plan_scenario(scenario)
+    rtfs, cpu_rtfs = [], []
     for _ in range(repeats):
-        rec = run_in_process(scenario, "imc", "fofpid")
+        cpu0 = time.thread_time()
+        rec = run_in_process(scenario, "imc", "fofpid", table=table)
+        cpu_s = time.thread_time() - cpu0
         rtfs.append(float(rec.t_s[-1]) / rec.wall_time_s)
-    print(f"full robot, Dou circle, imc + fofpid, 1 kHz: real-time factor median {np.median(rtfs):.1f} "
-          f"(runs: {', '.join(f'{r:.1f}' for r in rtfs)}; goal >= 10)")
+        cpu_rtfs.append(float(rec.t_s[-1]) / cpu_s)
+    print(f"full robot, Dou circle, imc + fofpid, 1 kHz, goal >= 30:\n"
+          f"  real-time factor (wall clock) median {np.median(rtfs):5.1f} (runs: {', '.join(f'{r:.1f}' for r in rtfs)})\n"
+          f"  real-time factor (CPU time)   median {np.median(cpu_rtfs):5.1f} "
+          f"(runs: {', '.join(f'{r:.1f}' for r in cpu_rtfs)})")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--ticks", type=int, default=3000)
     args = ap.parse_args()
     scenario = load_robot_scenario("dou_circle")

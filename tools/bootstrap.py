@@ -264,6 +264,8 @@ def install_ament_layout() -> None:
 
 KERNEL_SOURCES = [ROOT / "src" / "pusupu_dynamics" / "pusupu_dynamics" / "fast.py",
                   ROOT / "src" / "pusupu_plant_sim" / "pusupu_plant_sim" / "kernels.py",
+                  ROOT / "src" / "pusupu_position_ctrl" / "pusupu_position_ctrl" / "kernels.py",
+                  ROOT / "src" / "pusupu_force_ctrl" / "pusupu_force_ctrl" / "kernels.py",
                   ROOT / "tools" / "warm_kernels.py"]
 
 

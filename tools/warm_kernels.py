@@ -7,7 +7,10 @@ import numpy as np
 
 from pusupu_dynamics import fast
 from pusupu_dynamics.geometry import Geometry, home_pose
+from pusupu_force_ctrl import make_force_controller
 from pusupu_plant_sim.plant import Plant
+from pusupu_position_ctrl import make_position_controller
+from pusupu_position_ctrl.role import PmacRole
 
 
 def main() -> None:
@@ -15,8 +18,13 @@ def main() -> None:
     q = home_pose(g)
     fast.warm(g, q)
     plant = Plant(g, q, 0.001, initial_branch_force_6_N=100.0)
-    plant.measure()
+    m = plant.measure()
     plant.step(np.zeros(5), 0.1)
+    # the controllers' kernels, with the argument types the nodes and the engine pass
+    pmac = PmacRole(make_position_controller("imc", 0.001, n_axes=5))
+    pmac.step(np.zeros(5), m.encoder_position_m[:5])
+    make_position_controller("imc", 0.001, n_axes=1).step(np.zeros(1), np.zeros(1))
+    make_force_controller("fofpid", 0.001).step(100.0, m.load_cell_N)
 
 
 if __name__ == "__main__":

@@ -56,7 +56,6 @@ class RunRecord:
     motor_torque_Nm: np.ndarray         # (n, 6)
     constraint_torque_Nm: np.ndarray    # (n,)
     wall_time_s: float = 0.0
-    cpu_time_s: float = 0.0             # this thread's CPU time of the loop (in-process runs; 0: not measured)
     meta: dict = field(default_factory=dict)
 
     @property
@@ -134,7 +133,7 @@ def run_in_process(scenario: RobotScenario, position_controller: str, force_cont
     force_refs_6 = table.branch_force_N[:, 5].tolist()     # Python floats, the values float() gives
     measure, pmac_step, dsp_step, overload, plant_step = plant.measure, pmac.step, dsp.step, plant.overload, plant.step
     fault = None
-    start, cpu_start = time.perf_counter(), time.thread_time()
+    start = time.perf_counter()
     for k in range(n):
         meas = measure()
         tick = pmac_step(slider_refs[k], meas.encoder_position_m[:POSITION_AXES])
@@ -164,8 +163,8 @@ def run_in_process(scenario: RobotScenario, position_controller: str, force_cont
             break
         if k < n - 1:
             plant_step(speed, torque)
-    wall, cpu = time.perf_counter() - start, time.thread_time() - cpu_start
+    wall = time.perf_counter() - start
     return RunRecord(t_s=table.t_s[:n], slider_reference_m=table.slider_position_m[:n],
-                     branch_force_reference_N=table.branch_force_N[:n], wall_time_s=wall, cpu_time_s=cpu,
+                     branch_force_reference_N=table.branch_force_N[:n], wall_time_s=wall,
                      meta={"n_substeps": plant.n_substeps, "dt_sub_s": plant.dt_sub_s,
                            "following_error": pmac.monitor.worst.level, "fault": fault}, **rec)

@@ -81,9 +81,12 @@ class ForceController:
     # -- the tick -----------------------------------------------------------
     def step(self, force_ref_N: float, force_meas_N: float) -> float:
         """One control period: torque command [N m] for drive 6."""
-        where = f"{self.name} force controller"
-        ref = finite("force_ref_N", force_ref_N, where)
-        meas = finite("force_meas_N (load cell)", force_meas_N, where)
+        ref, meas = force_ref_N, force_meas_N
+        # fast path (every tick): two floats with a finite difference, so both finite
+        if not (type(ref) is float and type(meas) is float and math.isfinite(ref - meas)):
+            where = f"{self.name} force controller"
+            ref = finite("force_ref_N", force_ref_N, where)
+            meas = finite("force_meas_N (load cell)", force_meas_N, where)
         e = ref - meas
         ff = self._ff_Nm_per_N * ref
         p, i, drive = self._propose(e)

@@ -25,8 +25,8 @@ the zeros/poles/gain (``scipy.signal.bilinear_zpk``; optional prewarp at a given
 frequency), then second-order sections (``scipy.signal.zpk2sos``), never via
 expanded polynomials (an 11th-order filter at 1 kHz has poles within 1e-5 of
 z = 1, which expanded coefficients cannot resolve). The per-sample update is a
-hand-written transposed direct form II over Python floats: no library call per
-sample.
+hand-written transposed direct form II, compiled (``kernels.sos_peek``): no library
+call per sample.
 
 :class:`GrunwaldLetnikov` is the short-memory Grunwald-Letnikov operator (Wen eq. 27)
 kept as a reference.
@@ -40,6 +40,8 @@ import numpy as np
 from scipy import signal
 
 from pusupu_common.validation import InputError, finite, in_range, integer, one_of, positive
+
+from . import kernels
 
 #: Allowed fractional orders: the open interval (-1, 1). |alpha| >= 1 is not a
 #: fractional operator of the kind these filters approximate (an integer part
@@ -195,8 +197,8 @@ class SosFilter:
     """A discrete filter as cascaded second-order sections, stepped one sample at a time.
 
     Built from a continuous zpk by :func:`discretize_zpk` and ``scipy.signal.zpk2sos``
-    once; each sample runs a transposed direct form II per section over Python
-    floats (about 10 float operations per section). ``peek(x)`` computes the
+    once; each sample runs a transposed direct form II per section, compiled
+    (``kernels.sos_peek``, about 10 float operations per section). ``peek(x)`` computes the
     output and the next state without keeping it; ``commit()`` keeps it
     (conditional integration in the controllers uses this); ``step(x)`` does both.
     """
@@ -210,10 +212,10 @@ class SosFilter:
         self.dt_s = float(dt_s)
         self.sos = sos
         self.zpk_discrete = (zd, pd, kd)
-        # (b0, b1, b2, a1, a2) per section as floats (a0 == 1 from zpk2sos)
-        self._coef = tuple((float(r[0]), float(r[1]), float(r[2]), float(r[4]), float(r[5])) for r in sos)
-        self._state = [0.0] * (2 * len(self._coef))
-        self._pending = list(self._state)
+        # (b0, b1, b2, a1, a2) per section (a0 == 1 from zpk2sos)
+        self._coef = np.ascontiguousarray(sos[:, [0, 1, 2, 4, 5]], dtype=float)
+        self._state = np.zeros(2 * len(sos))
+        self._pending = self._state.copy()
         self._y = 0.0
         self._y_pending = 0.0
 
@@ -226,9 +228,8 @@ class SosFilter:
 
     def reset(self) -> None:
         """Zero history (the signal was 0 before t = 0, as in eq. 27 with a = 0)."""
-        for i in range(len(self._state)):
-            self._state[i] = 0.0
-        self._pending = list(self._state)
+        self._state[:] = 0.0
+        self._pending[:] = 0.0
         self._y = 0.0
         self._y_pending = 0.0
 
@@ -238,18 +239,11 @@ class SosFilter:
         return self._y
 
     def peek(self, x: float) -> float:
-        """Output for input ``x``; the new state is pending until :meth:`commit`."""
-        s = self._state
-        new = self._pending
-        i = 0
-        for b0, b1, b2, a1, a2 in self._coef:
-            y = b0 * x + s[i]
-            new[i] = b1 * x - a1 * y + s[i + 1]
-            new[i + 1] = b2 * x - a2 * y
-            x = y
-            i += 2
-        self._y_pending = x
-        return x
+        """Output for input ``x``; the new state is pending until :meth:`commit`
+        (``kernels.sos_peek``)."""
+        y = kernels.sos_peek(self._coef, self._state, self._pending, float(x))
+        self._y_pending = y
+        return y
 
     def commit(self) -> None:
         """Keep the state computed by the last :meth:`peek`."""
@@ -258,8 +252,8 @@ class SosFilter:
 
     def scale_state(self, factor: float) -> None:
         """Multiply the committed state (so the response to the past input) by ``factor``."""
-        self._state = [factor * v for v in self._state]
-        self._pending = list(self._state)
+        self._state = factor * self._state
+        self._pending = self._state.copy()
         self._y *= factor
 
     def step(self, x: float) -> float:

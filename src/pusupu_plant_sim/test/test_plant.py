@@ -9,6 +9,7 @@ from pusupu_common.validation import InputError
 from pusupu_dynamics import kane, kinematics
 from pusupu_dynamics.geometry import Geometry
 from pusupu_plant_sim.plant import InertiaChange, LoadTorqueStep, Plant, default_plant_config
+from pusupu_plant_sim.sensors import LoadCell
 
 DT = 0.001
 
@@ -151,3 +152,28 @@ def test_pose_out_of_reach_is_refused_naming_the_branch(geometry):
     q = kinematics.home_pose(geometry) + [0.5, 0, 0, 0, 0, 0]
     with pytest.raises(InputError, match=r"rail \d to platform joint \d.*cannot reach its rail"):
         Plant(geometry, q, DT, default_plant_config())
+
+
+def test_measurement_equals_the_drive_bank_and_mechanism_bit_for_bit(geometry):
+    """The compiled measurement against the numpy forms it replaced (the bank's properties,
+    np.round of the encoder counts, the mechanism's pose), in motion and with the shipped
+    load-cell filter; and a measurement is never rewritten by a later one."""
+    plant = Plant(geometry, kinematics.home_pose(geometry), DT, default_plant_config(), initial_branch_force_6_N=150.0)
+    res = np.array([p.screw_lead_m for p in plant.drives.params]) / plant.config.encoder.counts_per_rev
+    speed = np.array([3.0, -2.0, 1.0, 0.5, -1.5])
+    assert plant.config.load_cell.filtered
+    cell = LoadCell(plant.config.load_cell)   # the same seeded stream, read beside the plant's
+    first = plant.measure()
+    cell.read(float(plant.mechanism.record[0]["cell"][0]), first.t_s)
+    kept = {name: getattr(first, name).copy() for name in ("encoder_position_m", "branch_force_N", "pose")}
+    for _ in range(30):
+        m = plant.measure()
+        drives = plant.drives
+        assert np.array_equal(m.encoder_position_m, np.round(drives.nut_position_m / res) * res)
+        assert np.array_equal(m.encoder_velocity_m_s, drives.nut_velocity_m_s)
+        assert np.array_equal(m.motor_torque_Nm, drives.torque_Nm)
+        assert np.array_equal(m.pose, plant.mechanism.q)
+        assert m.load_cell_N == cell.read(float(plant.mechanism.record[0]["cell"][0]), m.t_s)   # the filter's output
+        plant.step(speed, m.branch_force_N[5] * drives.params[5].screw_m_per_rad)
+    assert not np.array_equal(m.pose, first.pose)
+    assert all(np.array_equal(getattr(first, name), value) for name, value in kept.items())

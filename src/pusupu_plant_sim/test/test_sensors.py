@@ -12,6 +12,20 @@ def test_encoder_quantises_to_counts():
     assert out == pytest.approx([0.0, 1e-5, 2e-5, -3e-5])
 
 
+def test_encoder_reading_rounds_as_numpy_rounds_bit_for_bit():
+    """The compiled rounding (the plant's measurement runs it) against np.round, the form
+    it replaced: halves to even, and the scalar lead as well as one lead per axis."""
+    p = EncoderParams()
+    res = p.resolution_m
+    rng = np.random.default_rng(2)
+    nut = np.concatenate([rng.normal(0.0, 0.5, 20000), (np.arange(-500, 500) + 0.5) * res])
+    assert np.array_equal(encoder_reading_m(nut, p), np.round(nut / res) * res)
+    leads = np.array([0.01, 0.02, 0.005])
+    nut3 = rng.normal(0.0, 0.5, (4, 3))
+    per_axis = leads / p.counts_per_rev
+    assert np.array_equal(encoder_reading_m(nut3, p, leads), np.round(nut3 / per_axis) * per_axis)
+
+
 def test_load_cell_noise_statistics_and_seed():
     cell = LoadCell(LoadCellParams(noise_std_N=5.0, bias_N=2.0, resolution_N=0.0, seed=7))
     x = np.array([cell.read(100.0) for _ in range(20000)])

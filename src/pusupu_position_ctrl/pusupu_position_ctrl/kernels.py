@@ -6,8 +6,9 @@ peak (``following_error.FollowingErrorMonitor``); the classes keep the state arr
 call these in place, once per tick, so the pmac node and the in-process engine run the
 same code. The numpy forms they replaced are the reference in the tests.
 
-The matrix products are ``np.dot``, the BLAS products numpy's ``@`` calls: the results
-are those of the numpy form bit for bit, not only to rounding. The element-wise parts
+The matrix products are the BLAS products numpy's ``@`` calls (:func:`matrix_vector`:
+a vector dot for one axis, a matrix-vector product for more; ``np.dot`` of two matrices):
+the results are those of the numpy form bit for bit, not only to rounding. The element-wise parts
 are written out in the numpy form's order of operations (no fast-math, so no fused
 multiply-adds): exact as well.
 """
@@ -21,10 +22,21 @@ _jit = njit(cache=True)
 
 
 @_jit
+def matrix_vector(x, c):
+    """``x @ c`` for x (n, m), c (m,) with numpy's choice of BLAS routine (a dot for n = 1,
+    a matrix-vector product otherwise), so the sums are rounded as numpy rounds them."""
+    if x.shape[0] == 1:
+        out = np.empty(1)
+        out[0] = np.dot(x[0], c)
+        return out
+    return np.dot(x, c)
+
+
+@_jit
 def discrete_filter_step(x, AdT, Cd, Dd, Bd, r, y):
     """One ZOH step of a SISO state space per axis: ``y = x Cd + Dd r`` into ``y``, then
     ``x <- x Ad^T + r Bd`` in place (x (n_axes, n_states), one row per axis)."""
-    xc = np.dot(x, Cd)
+    xc = matrix_vector(x, Cd)
     xa = np.dot(x, AdT)
     for a in range(x.shape[0]):
         y[a] = xc[a] + Dd * r[a]
@@ -38,7 +50,7 @@ def filtered_pid_step(x, Cd, Dd, ad, Bd, u_max, e, u):
     (``base.FilteredPid``): ``u = clip(x Cd + Dd e, +-u_max)`` into ``u``; the states
     advance ``x <- x ad + e Bd`` in place, the integral (column 0) frozen on an axis whose
     output is clamped while the error pushes further into the clamp."""
-    xc = np.dot(x, Cd)
+    xc = matrix_vector(x, Cd)
     for a in range(x.shape[0]):
         ea = e[a]
         u_unsat = xc[a] + Dd * ea
