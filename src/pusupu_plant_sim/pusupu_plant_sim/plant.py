@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -118,8 +119,7 @@ def default_plant_config(**extra) -> PlantConfig:
     return plant_config_from_dict(shipped_yaml("pusupu_plant_sim", "plant.yaml"), **extra)
 
 
-@dataclass
-class PlantMeasurement:
+class PlantMeasurement(NamedTuple):   # a named tuple: built every tick, cheaper than a dataclass
     """What the sensors report at t_k (SI units)."""
 
     step: int
@@ -241,18 +241,9 @@ class Plant:
                                                             self.mechanism.record, block)
         encoder, encoder_velocity, forces, slider, pose, motor_torque = block
         t_s = self.step_index * self.dt_s
-        return PlantMeasurement(
-            step=self.step_index,
-            t_s=t_s,
-            encoder_position_m=encoder,
-            encoder_velocity_m_s=encoder_velocity,
-            branch_force_N=forces,
-            load_cell_N=self.load_cell.read(cell_force, t_s),
-            slider_position_m=slider,
-            pose=pose,
-            motor_torque_Nm=motor_torque,
-            constraint_torque_Nm=constraint_torque,
-        )
+        # positional, in the field order (the fields' names: PlantMeasurement)
+        return PlantMeasurement(self.step_index, t_s, encoder, encoder_velocity, forces,
+                                self.load_cell.read(cell_force, t_s), slider, pose, motor_torque, constraint_torque)
 
     def overload(self, measurement: PlantMeasurement) -> str | None:
         """The reason to stop, if a branch force exceeds ``branch_force_limit_N``.

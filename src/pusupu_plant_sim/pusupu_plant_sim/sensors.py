@@ -111,15 +111,24 @@ class LoadCellParams:
         return Ad, Bd[:, 0].copy()
 
 
+NORMALS_PER_DRAW = 1024   # the cell's noise is drawn this many samples at a time
+
+
 class LoadCell:
-    """Noisy, biased, quantised reading of one branch force."""
+    """Noisy, biased, quantised reading of one branch force.
+
+    The standard normals come from the seeded generator NORMALS_PER_DRAW at a time (one
+    call instead of one per tick); a block continues the stream exactly where single
+    draws would, so the readings are those of one draw per sample."""
 
     def __init__(self, params: LoadCellParams):
         self.params = params
-        self._rng = np.random.default_rng(params.seed)
+        self.reset()
 
     def reset(self) -> None:
         self._rng = np.random.default_rng(self.params.seed)
+        self._normals: list[float] = []
+        self._next_normal = 0
 
     def set_noise_std(self, noise_std_N: float) -> None:
         """Change the noise level during a run (e.g. a ROS parameter set)."""
@@ -131,7 +140,11 @@ class LoadCell:
         p = self.params
         # One draw per sample even without noise keeps the stream aligned when
         # the noise level is changed during a run.
-        z = self._rng.standard_normal()
+        if self._next_normal == len(self._normals):
+            self._normals = self._rng.standard_normal(NORMALS_PER_DRAW).tolist()
+            self._next_normal = 0
+        z = self._normals[self._next_normal]
+        self._next_normal += 1
         value = force_N + p.bias_N + p.bias_drift_N_s * t_s + p.noise_std_N * z
         if p.resolution_N > 0.0:
             value = math.floor(value / p.resolution_N + 0.5) * p.resolution_N

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from pusupu_common.validation import InputError
-from pusupu_plant_sim.sensors import EncoderParams, LoadCell, LoadCellParams, encoder_reading_m
+from pusupu_plant_sim.sensors import NORMALS_PER_DRAW, EncoderParams, LoadCell, LoadCellParams, encoder_reading_m
 
 
 def test_encoder_quantises_to_counts():
@@ -34,6 +34,18 @@ def test_load_cell_noise_statistics_and_seed():
     assert x.std() == pytest.approx(5.0, rel=0.03)
     cell.reset()
     assert cell.read(100.0) == x[0]
+
+
+def test_load_cell_noise_drawn_in_blocks_is_the_stream_of_single_draws():
+    """Across block boundaries and after a reset: reading k uses the k-th standard normal
+    of the seeded generator, as one draw per sample gives it."""
+    cell = LoadCell(LoadCellParams(noise_std_N=1.0, resolution_N=0.0, seed=11))
+    n = 2 * NORMALS_PER_DRAW + 5
+    single = np.random.default_rng(11)
+    expected = [100.0 + single.standard_normal() for _ in range(n)]
+    assert [cell.read(100.0) for _ in range(n)] == expected
+    cell.reset()
+    assert cell.read(100.0) == expected[0]
 
 
 def test_load_cell_resolution_and_bad_input():
