@@ -21,6 +21,8 @@ import numpy as np
 
 from pusupu_common.validation import finite, in_range, integer, non_negative, positive
 
+from . import kernels
+
 
 @dataclass(frozen=True)
 class EncoderParams:
@@ -39,11 +41,21 @@ class EncoderParams:
         return self.lead_m / self.counts_per_rev
 
 
+def encoder_resolution_m(params: EncoderParams, lead_m=None) -> np.ndarray | float:
+    """Slider travel of one count [m] of encoders on motors that turn screws of ``lead_m``
+    (one per axis, or one for all; default ``params.lead_m``)."""
+    return params.resolution_m if lead_m is None else np.asarray(lead_m) / params.counts_per_rev
+
+
 def encoder_reading_m(nut_position_m: np.ndarray, params: EncoderParams, lead_m=None) -> np.ndarray:
     """Quantise the nut position to whole encoder counts, in metres. ``lead_m`` (one per
-    axis, or one for all) is the screw the encoder's motor turns; default ``params.lead_m``."""
-    res = params.resolution_m if lead_m is None else np.asarray(lead_m) / params.counts_per_rev
-    return np.round(np.asarray(nut_position_m) / res) * res
+    axis, or one for all) is the screw the encoder's motor turns; default ``params.lead_m``.
+    The rounding is ``kernels.encoder_reading``, the one the plant's measurement runs."""
+    nut, res = np.broadcast_arrays(np.asarray(nut_position_m, dtype=float),
+                                   np.asarray(encoder_resolution_m(params, lead_m), dtype=float))
+    out = np.empty(nut.shape)
+    kernels.encoder_readings(np.ascontiguousarray(nut).ravel(), np.ascontiguousarray(res).ravel(), out.reshape(-1))
+    return out
 
 
 @dataclass(frozen=True)
@@ -99,15 +111,24 @@ class LoadCellParams:
         return Ad, Bd[:, 0].copy()
 
 
+NORMALS_PER_DRAW = 1024   # the cell's noise is drawn this many samples at a time
+
+
 class LoadCell:
-    """Noisy, biased, quantised reading of one branch force."""
+    """Noisy, biased, quantised reading of one branch force.
+
+    The standard normals come from the seeded generator NORMALS_PER_DRAW at a time (one
+    call instead of one per tick); a block continues the stream exactly where single
+    draws would, so the readings are those of one draw per sample."""
 
     def __init__(self, params: LoadCellParams):
         self.params = params
-        self._rng = np.random.default_rng(params.seed)
+        self.reset()
 
     def reset(self) -> None:
         self._rng = np.random.default_rng(self.params.seed)
+        self._normals: list[float] = []
+        self._next_normal = 0
 
     def set_noise_std(self, noise_std_N: float) -> None:
         """Change the noise level during a run (e.g. a ROS parameter set)."""
@@ -119,7 +140,11 @@ class LoadCell:
         p = self.params
         # One draw per sample even without noise keeps the stream aligned when
         # the noise level is changed during a run.
-        z = self._rng.standard_normal()
+        if self._next_normal == len(self._normals):
+            self._normals = self._rng.standard_normal(NORMALS_PER_DRAW).tolist()
+            self._next_normal = 0
+        z = self._normals[self._next_normal]
+        self._next_normal += 1
         value = force_N + p.bias_N + p.bias_drift_N_s * t_s + p.noise_std_N * z
         if p.resolution_N > 0.0:
             value = math.floor(value / p.resolution_N + 0.5) * p.resolution_N
