@@ -104,8 +104,11 @@ def test_stop_escalates_and_reports_exit_codes(tmp_path, ros_env, supervisors):
     assert [(d.name, d.returncode) for d in died] == [("fails", 3)] and 0 < died[0].after_s < 60
     # stubborn ignores SIGINT/SIGTERM only once its handlers are set: it says so
     _wait_until(lambda: "ok" in (tmp_path / "logs" / "stubborn.log").read_text(), 60, "stubborn's handlers")
+    # a child that obeys SIGINT ends by it, however long a loaded machine takes to run it
+    # (a short SIGINT wait here would measure the scheduler, not the escalation)
+    assert sup.stop(["quick"], sigint_timeout_s=60.0, sigterm_timeout_s=5.0)["quick"] == -signal.SIGINT
     t = time.monotonic()
-    codes = sup.stop(sigint_timeout_s=0.5, sigterm_timeout_s=0.5)
+    codes = sup.stop(["stubborn"], sigint_timeout_s=0.5, sigterm_timeout_s=0.5)
     assert codes == {"quick": -signal.SIGINT, "stubborn": -signal.SIGKILL, "fails": 3}
     assert time.monotonic() - t < 30      # escalates: 0.5 + 0.5 s, then SIGKILL (not 10 + 5 s)
 
