@@ -113,6 +113,26 @@ def test_stop_escalates_and_reports_exit_codes(tmp_path, ros_env, supervisors):
     assert time.monotonic() - t < 30      # escalates: 0.5 + 0.5 s, then SIGKILL (not 10 + 5 s)
 
 
+def test_children_start_with_default_stop_signals_when_the_parent_ignores_them(tmp_path, ros_env, supervisors):
+    # a parent started with SIGINT ignored (`(cmd &)` without job control) must not pass
+    # that on: the child would sit out stop()'s SIGINT wait
+    show = "import signal; print([signal.getsignal(s) == signal.SIG_IGN for s in (2, 15, 1)], flush=True)"
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    try:
+        for s in before:
+            signal.signal(s, signal.SIG_IGN)
+        sup = Supervisor([ChildSpec("show", [sys.executable, "-c", show])], domain_id=ros_env,
+                         log_dir=tmp_path / "logs")
+        supervisors.append(sup)
+        sup.start()
+        assert all(signal.getsignal(s) == signal.SIG_IGN for s in before)   # the parent still ignores them
+    finally:
+        for s, h in before.items():
+            signal.signal(s, h)
+    _wait_until(lambda: sup.exit_codes()["show"] is not None, 60, "the child to exit")
+    assert (tmp_path / "logs" / "show.log").read_text().split() == ["[False,", "False,", "False]"]
+
+
 @pytest.mark.slow
 def test_graph_records_every_message_in_sim_time(tmp_path, ros_env, supervisors):
     bag_dir, out, params, specs = _graph(tmp_path, count=1000)

@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import fcntl
 import os
@@ -25,6 +26,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -233,8 +235,9 @@ class Supervisor:
                 child.log_path = self.log_dir / f"{child.name}.log"
                 out = open(child.log_path, "wb")
             try:
-                child.proc = subprocess.Popen(child.spec.argv, env=env, start_new_session=True,
-                                              stdout=out, stderr=subprocess.STDOUT if out else None)
+                with stop_signals_not_ignored():
+                    child.proc = subprocess.Popen(child.spec.argv, env=env, start_new_session=True,
+                                                  stdout=out, stderr=subprocess.STDOUT if out else None)
             finally:
                 if out is not None:
                     out.close()
@@ -342,6 +345,33 @@ class StopRequested(Exception):
 
 #: the signals that stop a run in order: Ctrl-C, kill, and a closed terminal
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+@contextlib.contextmanager
+def stop_signals_not_ignored():
+    """While spawning: the stop signals this process ignores are caught by a handler that
+    does nothing instead, so the children start with their default dispositions.
+
+    exec keeps an ignored disposition and resets a caught one; a parent started with
+    SIGINT ignored (``(cmd &)`` in a script without job control, some CI runners) would
+    otherwise give every child an ignored SIGINT, and :meth:`Supervisor.stop`'s SIGINT
+    would wait its whole timeout for nothing. The parent keeps ignoring them in effect.
+    Outside the main thread (where Python cannot set handlers) nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    ignored = [s for s in STOP_SIGNALS if signal.getsignal(s) == signal.SIG_IGN]
+    for s in ignored:
+        signal.signal(s, _ignore_in_python)
+    try:
+        yield
+    finally:
+        for s in ignored:
+            signal.signal(s, signal.SIG_IGN)
+
+
+def _ignore_in_python(signum, frame) -> None:
+    """A stop signal the process had ignored, arriving while children are spawned."""
 
 
 def raise_on_signals(signals: Iterable[int] = STOP_SIGNALS) -> None:
