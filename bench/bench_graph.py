@@ -103,7 +103,8 @@ def scenario_at_rate(scenario: str, rate_hz: float, tmp: Path) -> str:
 
 
 def graph_run(scenario: str, out: Path, realtime: bool, sets: list[str]) -> dict:
-    from pusupu_bringup.orchestrator import GraphRun, parse_sets
+    from pusupu_bringup.graph_params import parse_sets
+    from pusupu_bringup.orchestrator import GraphRun
     run = GraphRun(scenario, "imc", "fofpid", realtime=realtime, overrides=parse_sets(sets), progress=False)
     run.prepare(out)
     run.execute()

@@ -28,7 +28,7 @@ import yaml
 from mcap.reader import make_reader
 
 from pusupu_bringup import bag
-from pusupu_bringup.orchestrator import graph_defaults
+from pusupu_bringup.graph_startup import graph_defaults
 from pusupu_common import lockstep as ls
 
 TINY = {
@@ -789,35 +789,3 @@ def test_signal_while_results_are_written(finished_run, tmp_path, monkeypatch):
     assert on_disk["fault"]["kind"] == "signal" and "SIGTERM" in on_disk["fault"]["message"]
     assert "after the nodes had stopped" in summary["fault"]["message"]
     assert signal.getsignal(signal.SIGTERM) == before
-
-
-def test_who_stalled_follows_the_chain_of_topics(tmp_path):
-    """The plant waits at step k for commands: the first node along planner -> pmac/dsp
-    whose output for step k the recorder has not seen is named; with both commands
-    recorded the plant itself is (only the ROS side is stubbed: the recorder's status)."""
-    from types import SimpleNamespace
-    from pusupu_bringup.orchestrator import NODES, GraphRun
-    run = GraphRun(str(scenario(tmp_path)), progress=False)
-    me = SimpleNamespace(proc=SimpleNamespace(pid=os.getpid()))          # running, not stopped
-    run.sup = SimpleNamespace(children={n: me for n in NODES})
-    k = 150
-    cases = {
-        "planner": {ls.TOPIC_SLIDER_REFERENCE: 120, ls.TOPIC_FORCE_SETPOINT: 200,
-                    ls.TOPIC_PMAC_COMMAND: 120, ls.TOPIC_DSP_COMMAND: 120},
-        "pmac": {ls.TOPIC_SLIDER_REFERENCE: 201, ls.TOPIC_FORCE_SETPOINT: 201,
-                 ls.TOPIC_PMAC_COMMAND: k, ls.TOPIC_DSP_COMMAND: k + 1},
-        "dsp": {ls.TOPIC_SLIDER_REFERENCE: 201, ls.TOPIC_FORCE_SETPOINT: 201,
-                ls.TOPIC_PMAC_COMMAND: k + 1, ls.TOPIC_DSP_COMMAND: k},
-        "plant": {ls.TOPIC_SLIDER_REFERENCE: 201, ls.TOPIC_FORCE_SETPOINT: 201,
-                  ls.TOPIC_PMAC_COMMAND: k + 1, ls.TOPIC_DSP_COMMAND: k + 1},
-    }
-    for expected, counts in cases.items():
-        w = run.watch
-
-        def status(timeout_sec, counts=counts, w=w):     # the recorder's next counts status
-            w.recorded_live, w.recorder_statuses = dict(counts), w.recorder_statuses + 1
-
-        run.ros = SimpleNamespace(executor=SimpleNamespace(spin_once=status))
-        node, why = run._who_stalled(k * run.dt_ns)
-        assert node == expected, (expected, why)
-        assert expected in why and str(k) in why

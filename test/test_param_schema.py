@@ -20,7 +20,7 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 
 from pusupu_bringup import graph_params as gp
-from pusupu_bringup.orchestrator import MODULES
+from pusupu_bringup.graph_startup import MODULES
 
 CLASSES = {"recorder": "RecorderNode", "planner": "PlannerNode", "pmac": "PmacNode", "dsp": "DspNode",
            "plant": "PlantNode"}

@@ -39,7 +39,7 @@ def _graph(tmp_path, count=1000, **recorder):
 def _wait_file(path: Path, sup: Supervisor, timeout_s: float) -> None:
     deadline = time.monotonic() + timeout_s
     while not path.exists():
-        sup._raise_if_died()
+        sup.raise_if_died()
         assert time.monotonic() < deadline, f"{path} not written within {timeout_s} s"
         time.sleep(0.05)
 
@@ -122,7 +122,7 @@ def test_graph_records_every_message_in_sim_time(tmp_path, ros_env, supervisors)
     assert sup.transition_all("activate") == {"recorder": "active", "talker": "active"}
     _wait_file(out, sup, timeout_s=120)
     published = json.loads(out.read_text())["published"]      # written atomically by the talker
-    RecorderCounts(sup.ros()).wait(published, timeout_s=60, check=sup._raise_if_died)   # all in
+    RecorderCounts(sup.ros()).wait(published, timeout_s=60, check=sup.raise_if_died)   # all in
     assert sup.transition_all("deactivate", names=["talker", "recorder"]) == {"talker": "inactive", "recorder": "inactive"}
     counts = json.loads(Path(f"{bag_dir}.counts.json").read_text())
     codes = sup.stop()
@@ -160,7 +160,7 @@ def test_sigkilled_recorder_is_reported_and_bag_readable(tmp_path, ros_env, supe
     sup.transition_all("activate")
     # the status comes right after a flush check (chunks every 0.2 s of wall time at most
     # 1 kHz): of 1000 recorded, 800 or more are in closed chunks
-    RecorderCounts(sup.ros()).wait({"/joint_states": 1000}, timeout_s=60, check=sup._raise_if_died)
+    RecorderCounts(sup.ros()).wait({"/joint_states": 1000}, timeout_s=60, check=sup.raise_if_died)
     os.kill(sup.children["recorder"].proc.pid, signal.SIGKILL)
     deadline = time.monotonic() + 30
     died = []
@@ -170,7 +170,7 @@ def test_sigkilled_recorder_is_reported_and_bag_readable(tmp_path, ros_env, supe
     assert [(d.name, d.returncode) for d in died] == [("recorder", -signal.SIGKILL)]
     with pytest.raises(ChildDied, match="recorder"):
         sup.children["recorder"].returncode = None   # make it reportable again
-        sup._raise_if_died()
+        sup.raise_if_died()
     assert sup.stop()["talker"] == 0
 
     assert bag.has_summary(bag_dir / "bag_0.mcap")      # finished after every chunk (recorder.py)

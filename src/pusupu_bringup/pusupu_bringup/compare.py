@@ -104,12 +104,6 @@ def register(sub) -> None:
     p.set_defaults(func=main)
 
 
-def steps_until(t_s, duration_s: float) -> int:
-    """The steps of a run cut at ``duration_s``: the ticks t_k <= duration_s, as
-    :func:`pusupu_bringup.engine.run_in_process` cuts with its ``duration_s``."""
-    return int(np.searchsorted(t_s, duration_s + 1e-9))
-
-
 def cell_numbers(rec) -> dict:
     """The numbers of one run of the matrix, from its record: the in-process engine's
     :class:`~pusupu_bringup.engine.RunRecord` or the one read back from a graph run's bag
@@ -183,12 +177,8 @@ def _run_graph(job, progress: bool = False):
     key = run_key(pos, force, cond)
     cell = _cell_head(pos, force, cond, noise_std, "graph")
     cell["folder"] = key
-    run = GraphRun(SCENARIO, pos, force, cell["load_cell_noise_std_N"], progress=progress)
-    if duration is not None:
-        # GraphRun runs the scenario's whole plan; its plant runs n_steps steps (written to
-        # params.yaml by prepare()), and the planner still plans the whole scenario, as
-        # run_in_process does when it cuts at duration_s.
-        run.n_steps = steps_until(run.table.t_s, duration)
+    # cut at duration as run_in_process cuts (the planner still plans the whole scenario)
+    run = GraphRun(SCENARIO, pos, force, cell["load_cell_noise_std_N"], progress=progress, duration_s=duration)
     try:
         run.claim_domain()          # as pusupu run: the domain held, no nodes of ours left on it
     except InputError as exc:       # e.g. nodes of another graph on ROS_DOMAIN_ID: this run's fault

@@ -100,6 +100,19 @@ def build_components(scenario: RobotScenario, position_controller: str, force_co
     return table, pmac, dsp, plant
 
 
+def steps_until(scenario: RobotScenario, table: SetpointTable, duration_s: float | None, where: str) -> int:
+    """The steps of a run of ``table`` cut at ``duration_s`` [s]: the ticks t_k <=
+    ``duration_s`` (None: every step). ``duration_s`` must be in (0, the scenario's
+    duration] (InputError naming ``where`` otherwise)."""
+    if duration_s is None:
+        return table.n_steps
+    if not 0.0 < duration_s <= scenario.duration_s + 1e-9:
+        from pusupu_common.validation import InputError
+        raise InputError("duration_s", duration_s, f"in (0, {scenario.duration_s:g}] s (the scenario's duration)",
+                         where)
+    return min(table.n_steps, int(np.searchsorted(table.t_s, duration_s + 1e-9)))
+
+
 def run_in_process(scenario: RobotScenario, position_controller: str, force_controller: str,
                    load_cell_noise_std_N: float | None = None,
                    force_controller_overrides: dict | None = None,
@@ -115,13 +128,7 @@ def run_in_process(scenario: RobotScenario, position_controller: str, force_cont
     table, pmac, dsp, plant = build_components(scenario, position_controller, force_controller,
                                                load_cell_noise_std_N, force_controller_overrides, table,
                                                controller_params)
-    n = table.n_steps
-    if duration_s is not None:
-        if not 0.0 < duration_s <= scenario.duration_s + 1e-9:
-            from pusupu_common.validation import InputError
-            raise InputError("duration_s", duration_s,
-                             f"in (0, {scenario.duration_s:g}] s (the scenario's duration)", "run_in_process")
-        n = min(n, int(np.searchsorted(table.t_s, duration_s + 1e-9)))
+    n = steps_until(scenario, table, duration_s, "run_in_process")
     rec = {name: np.empty(shape) for name, shape in (
         ("encoder_position_m", (n, 6)), ("slider_position_m", (n, 6)), ("branch_force_N", (n, 6)),
         ("load_cell_N", (n,)), ("speed_command_rad_s", (n, POSITION_AXES)), ("torque_command_Nm", (n,)),

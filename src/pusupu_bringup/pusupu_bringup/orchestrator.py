@@ -63,38 +63,22 @@ import math
 import signal
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.validation import InputError
 from pusupu_dynamics.trajectory import DouCircle
 
 from . import graph_params as gp
-from .runs import new_run_dir, write_summary
-from .scenario import resolve, robot_scenario_from_dict, scenario_kind
-from .simulate import (add_controller_arguments, check_controller_arguments, print_robot_table, robot_summary,
-                       write_robot_figures)
-
-NODES = ("recorder", "planner", "pmac", "dsp", "plant")      # start order; stopped in reverse
-MODULES = {"recorder": "pusupu_bringup.recorder_node", "planner": "pusupu_dynamics.planner_node",
-           "pmac": "pusupu_position_ctrl.pmac_node", "dsp": "pusupu_force_ctrl.dsp_node",
-           "plant": "pusupu_plant_sim.plant_node"}
-MODEL_NODES = ("planner", "pmac", "dsp", "plant")
-GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_timeout_s", "stall_margin_s",
-              "drain_timeout_s", "realtime_priority"}
-# node parameters the orchestrator also uses or passes, with their defaults from the nodes' schemas
-NODE_DEFAULTS = {"command_timeout_s": ("plant", "command_timeout_s"),
-                 "lookahead_steps": ("planner", "lookahead_steps"),
-                 "state_every_n_steps": ("pmac", "state_every_n_steps")}
-
-
-def graph_defaults() -> dict:
-    data = shipped_yaml("pusupu_bringup", "graph.yaml")
-    check_keys(data, GRAPH_KEYS, where="pusupu_bringup/config/graph.yaml")
-    return {**data, **{k: gp.SCHEMAS[n].default(p) for k, (n, p) in NODE_DEFAULTS.items()}}
+from .cli_options import (add_controller_arguments, add_set_argument, check_controller_arguments, print_robot_table,
+                          scenario_argument)
+from .graph_monitor import Fault, FaultStop, GraphMonitor, Watch
+from .graph_startup import (MODEL_NODES, NODES, LifecycleSequence, child_specs, claim_domain, graph_defaults,
+                            node_params, prepare_run_folder)
+from .runs import write_summary
+from .scenario import resolve, robot_scenario_from_dict
+from .simulate import robot_summary, write_robot_figures
 
 
 # --------------------------------------------------------------------------- CLI
@@ -111,21 +95,14 @@ def register(sub) -> None:
     p.add_argument("--command-timeout", type=float, default=None, metavar="S",
                    help="wall time the plant waits for a command before it is a fault [s] "
                         f"(default {graph_defaults()['command_timeout_s']})")
-    p.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
-                   help="set a node parameter in the params file (VALUE read as YAML), e.g. "
+    add_set_argument(p, "set a node parameter in the params file (VALUE read as YAML), e.g. "
                         "pmac.state_every_n_steps=10; repeatable")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=main)
 
 
-def parse_sets(entries: list[str]) -> dict[str, dict]:
-    """``--set`` entries checked against the nodes' parameter schemas (graph_params)."""
-    return gp.parse_sets(entries)
-
-
 def main(args) -> int:
-    path = resolve(args.scenario)
-    kind, _ = scenario_kind(path)
+    path, kind = scenario_argument(args)
     if kind != "robot":
         raise InputError("--scenario", args.scenario, "a robot scenario (pusupu run starts the whole graph)")
     check_controller_arguments(args)
@@ -133,7 +110,7 @@ def main(args) -> int:
     if args.command_timeout is not None:
         cfg["command_timeout_s"] = args.command_timeout      # checked with the plant's schema
     run = GraphRun(str(path), args.position_controller, args.force_controller, args.load_cell_noise_std,
-                   realtime=args.realtime, cfg=cfg, overrides=parse_sets(args.set),
+                   realtime=args.realtime, cfg=cfg, overrides=gp.parse_sets(args.set),
                    progress=not args.no_progress)
     # the environment (ROS_DOMAIN_ID, nobody else on it) before the run folder exists
     run.claim_domain()
@@ -151,10 +128,10 @@ def main(args) -> int:
     if summary is not None and "max_abs_diff_vs_inprocess" in summary:
         print(f"max |graph - in-process| over every recorded signal: "
               f"{summary['max_abs_diff_vs_inprocess']['max']:.3g}")
-    if run.fault:
-        print(f"pusupu run: {run.fault['message']}", file=sys.stderr)
+    if run.fault_record is not None:
+        print(f"pusupu run: {run.fault_record.message}", file=sys.stderr)
     print(f"run folder: {run.run_dir}")
-    return code if code else (1 if run.fault else 0)
+    return code if code else (1 if run.fault_record is not None else 0)
 
 
 def add_dou_example(run_dir: Path, scenario, summary: dict) -> None:
@@ -175,35 +152,23 @@ def add_dou_example(run_dir: Path, scenario, summary: dict) -> None:
 
 # --------------------------------------------------------------------------- the run
 
-class Fault(RuntimeError):
-    pass
-
-
-@dataclass
-class Watch:
-    """What the orchestrator learns from /clock and /diagnostics while it runs."""
-    clock_ns: int = -1
-    clock_wall: float = 0.0
-    done: bool = False
-    done_wall: float = 0.0
-    errors: list = field(default_factory=list)          # (node, message, sim stamp ns)
-    published: dict = field(default_factory=dict)       # node -> {topic: n}
-    recorded_live: dict = field(default_factory=dict)   # topic -> n, from the recorder's status
-    final: dict = field(default_factory=dict)           # node -> {key: value} of its last status
-    seen: list = field(default_factory=list)            # (stamp ns, node, message) of every status
-    plant_steps: list = field(default_factory=list)     # the step of every plant status, in order
-    recorder_statuses: int = 0                          # counts statuses of the recorder received
-
-
 class GraphRun:
-    """One graph run: :meth:`prepare`, :meth:`execute`, :meth:`finish` (what ``main`` does)."""
+    """One graph run: :meth:`prepare`, :meth:`execute`, :meth:`finish` (what ``main`` does).
+
+    Start-up and lifecycle order come from :mod:`pusupu_bringup.graph_startup`, the
+    watch while it runs (progress, stalls, the :class:`~pusupu_bringup.graph_monitor.Fault`)
+    from :mod:`pusupu_bringup.graph_monitor`. ``duration_s``: run the plant only up to
+    this sim time (the steps of the plan up to it; the planner still plans the whole
+    scenario, as ``run_in_process`` does when it cuts at ``duration_s``); None: all of it."""
 
     def __init__(self, scenario: str, position_controller: str = "imc", force_controller: str = "fofpid",
                  load_cell_noise_std_N: float | None = None, realtime: bool = False, cfg: dict | None = None,
-                 overrides: dict | None = None, progress: bool = True):
+                 overrides: dict | None = None, progress: bool = True, duration_s: float | None = None):
+        import secrets
+
         from pusupu_common.timebase import control_period_ns
 
-        from .engine import plan_scenario
+        from .engine import plan_scenario, steps_until
         # the files the nodes will read, taken once; this is what is validated and copied
         self.snapshot = gp.ConfigSnapshot(resolve(scenario))
         kind = self.snapshot.data.get("kind")
@@ -214,7 +179,7 @@ class GraphRun:
         # the whole plan, before anything starts: an unreachable trajectory is refused here
         # (kept for --compare-inprocess, which runs the engine on the same table)
         self.table = plan_scenario(sc)
-        self.n_steps = self.table.n_steps
+        self.n_steps = steps_until(sc, self.table, duration_s, "GraphRun")
         self.dt_ns = control_period_ns(sc.control_rate_hz)
         self.position_controller, self.force_controller = position_controller, force_controller
         self.noise = load_cell_noise_std_N
@@ -222,108 +187,68 @@ class GraphRun:
         self.cfg = dict(graph_defaults(), **(cfg or {}))
         self.overrides = overrides or {}
         self.progress = progress
-        self.fault: dict | None = None
-        self.watch = Watch()
         self.exit_codes: dict = {}
         self.run_dir: Path | None = None
         self.wall_s = 0.0
         self.domain_id = None
         self.cpu_s: dict = {}
-        self.t0 = time.monotonic()        # execute() sets it again when the children start
         self.lease = None                 # claim_domain()
+        self.sup = None                   # execute(): the Supervisor
+        self.ros = None                   # execute(): the supervisor's graph/lifecycle client
         self.finish_code = 0              # 128 + N when a signal stopped finish()
         self.summary: dict | None = None  # as far as finish() got
-        self._clock_sub = None
-        import secrets
         # every status of this run's nodes carries it (node_base.RUN_TOKEN_ENV): a node of
         # another graph on the same domain cannot end this run
         self.run_token = secrets.token_hex(8)
+        self.monitor = GraphMonitor(NODES, self.run_token, self.dt_ns, self.n_steps, MODEL_NODES)
         self.params()                 # every node parameter checked before anything starts
         self.snapshot.verify()        # and the files unchanged since they were read
 
+    # -- what the run found (graph_monitor)
+    @property
+    def watch(self) -> Watch:
+        return self.monitor.watch
+
+    @property
+    def fault_record(self) -> Fault | None:
+        """The run's fault (the first one found), None while there is none."""
+        return self.monitor.fault
+
+    @property
+    def fault(self) -> dict | None:
+        """The run's fault as the summary has it (:meth:`Fault.as_dict`), or None."""
+        return None if self.monitor.fault is None else self.monitor.fault.as_dict()
+
+    def _set_fault(self, kind: str, node: str | None, message: str) -> None:
+        """A fault found by a check of the results (no sim time in its message)."""
+        self.monitor.set_fault(self.monitor.fault_now(kind, node, message))
+
+    def _published_totals(self) -> dict[str, int]:
+        return self.monitor.published_totals()
+
     # -- the environment
     def claim_domain(self) -> int:
-        """Hold this run's ROS domain (ROS_DOMAIN_ID when set, else a free one) and check
-        that no node with one of our names is already on it (an orphan of an old run,
-        another graph). ``InputError`` (exit 2, nothing started or written) if so."""
-        from .supervisor import LifecycleClient, claim_run_domain, participants_on_domain
-        self.lease = claim_run_domain()
+        """Hold this run's ROS domain (:func:`pusupu_bringup.graph_startup.claim_domain`):
+        ``InputError`` (exit 2, nothing started or written) when nodes of our names are
+        already on it."""
+        self.lease = claim_domain(self.cfg["connect_timeout_s"])
         self.domain_id = self.lease.domain_id
-        others = participants_on_domain(self.domain_id)      # exact: bound ports
-        taken: set = set()
-        if others:
-            try:
-                probe = LifecycleClient(self.domain_id, node_name="pusupu_probe")
-            except Exception:
-                self.lease.release()
-                raise
-            try:
-                # until the nodes of every participant there are discovered (one node at
-                # least each), a name of ours is seen, or connect_timeout_s
-                end = time.monotonic() + float(self.cfg["connect_timeout_s"])
-                while time.monotonic() < end and not taken:
-                    probe.executor.spin_once(timeout_sec=0.05)
-                    names = {n.rsplit("/", 1)[-1] for n in probe.node_names()} - {"pusupu_probe"}
-                    taken = names & set(NODES)
-                    if len(names) >= others:
-                        break
-            finally:
-                probe.close()
-        if taken:
-            self.lease.release()
-            raise InputError("ROS_DOMAIN_ID", self.domain_id,
-                             f"a domain without nodes named {', '.join(sorted(taken))} (they are already "
-                             "running there: another graph, or processes left by an earlier run)")
         return self.domain_id
 
     # -- files
     def params(self) -> dict:
         """The nodes' parameters, checked against their schemas (graph_params.SCHEMAS);
         before :meth:`prepare` the run-folder paths are empty."""
-        from pusupu_common import lockstep as ls
-        sc, cfg = self.scenario, self.cfg
-        run = self.run_dir
-        conf = "" if run is None else str(run / "config")
-        src = "" if run is None else str(run / "config" / gp.SCENARIO_COPY)
-        rate = float(sc.control_rate_hz)
-        p = {
-            "recorder": {"bag_path": "" if run is None else str(run / "bag"),
-                         "topics": [f"{t}:{ty}" for t, ty in {**{d: ls.TOPIC_TYPES[d] for d in ls.DIRECT_TOPICS},
-                                                             **gp.EXTRA_TOPICS}.items()],
-                         "block_topics": [f"{t}:{ls.TOPIC_TYPES[t]}" for t in ls.BLOCK_TOPICS]},
-            "planner": {"scenario_file": src, "config_dir": conf, "control_rate_hz": rate,
-                        "duration_s": float(sc.duration_s), "lookahead_steps": cfg["lookahead_steps"]},
-            "pmac": {"controller": self.position_controller, "control_rate_hz": rate, "config_dir": conf,
-                     "state_every_n_steps": cfg["state_every_n_steps"]},
-            "dsp": {"controller": self.force_controller, "control_rate_hz": rate, "redundant": bool(sc.redundant),
-                    "config_dir": conf, "state_every_n_steps": cfg["state_every_n_steps"],
-                    "link_delay_periods": sc.link.delay_periods, "setpoint_hold_periods": sc.link.hold_periods},
-            "plant": {"scenario_file": src, "config_dir": conf, "control_rate_hz": rate,
-                      "n_steps": int(self.n_steps),
-                      "command_timeout_s": cfg["command_timeout_s"],
-                      "load_cell_noise_std_N": -1.0 if self.noise is None else self.noise,
-                      "realtime": self.realtime},
-        }
-        if self.realtime and int(cfg["realtime_priority"]) > 0:      # the critical chain: SCHED_FIFO
-            for node in ("plant", "pmac", "dsp"):
-                p[node]["realtime_priority"] = int(cfg["realtime_priority"])
-        if self.realtime:
-            # the planner runs at normal priority beside SCHED_FIFO controllers: half a
-            # second of setpoints ahead, so a busy machine cannot starve pmac and dsp of them
-            p["planner"]["lookahead_steps"] = max(int(cfg["lookahead_steps"]), int(0.5 * rate))
-        where = {k: v for k, v in gp.RUN_SET.items() if v.startswith("--")}
-        for node, values in self.overrides.items():
-            p.setdefault(node, {}).update(values)
-            where.update({(node, n): f"--set {node}.{n}" for n in values})
-        return gp.check_node_params(p, where)
+        return self._params_in(self.run_dir)
+
+    def _params_in(self, run_dir: Path | None) -> dict:
+        return node_params(self.scenario, self.cfg, run_dir, self.position_controller, self.force_controller,
+                           self.n_steps, self.noise, self.realtime, self.overrides)
 
     def prepare(self, out: str | None = None) -> Path:
         """The run folder: ``config/`` (the copies the nodes read) and ``params.yaml``."""
-        from pusupu_common.node_base import write_params_file
         name = f"run-{self.scenario.name}-{self.position_controller}-{self.force_controller}"
-        self.run_dir = new_run_dir(name, out)
-        self.snapshot.write(self.run_dir)
-        self.params_file = write_params_file(self.run_dir / "params.yaml", self.params())
+        self.run_dir, self.params_file = prepare_run_folder(self.snapshot, name, out, self._params_in)
         return self.run_dir
 
     def _parameter_report(self, contents) -> dict:
@@ -337,15 +262,14 @@ class GraphRun:
     # -- the live part
     def execute(self) -> int:
         """Start, connect, configure, activate, run, stop. Returns 0, or 128 + signal."""
-        from pusupu_common.node_base import RUN_TOKEN_ENV, params_file_args
+        from .supervisor import STOP_SIGNALS, ChildDied, StopRequested, Supervisor, raise_on_signals
 
-        from .supervisor import STOP_SIGNALS, ChildDied, ChildSpec, StopRequested, Supervisor, raise_on_signals
-
-        specs = [ChildSpec.module(n, MODULES[n], *params_file_args(self.params_file),
-                                  env={RUN_TOKEN_ENV: self.run_token}) for n in NODES]
+        mon = self.monitor
+        specs = child_specs(self.params_file, self.run_token)
         old = {s: signal.getsignal(s) for s in STOP_SIGNALS}
         raise_on_signals()
-        self.t0 = time.monotonic()
+        mon.t0 = time.monotonic()
+        t_start = None
         code = 0
         sup = None
         try:
@@ -353,51 +277,33 @@ class GraphRun:
             self.sup = sup
             self.domain_id = sup.domain_id
             sup.start()
-            sup.wait_for_nodes(self.cfg["startup_timeout_s"])
-            self._subscribe(sup.ros())
-            tt = self.cfg["transition_timeout_s"]
-            sup.transition_all("configure", ["recorder"], tt)
-            sup.transition_all("activate", ["recorder"], tt)
-            # The model nodes report on /diagnostics when they configure: their writers
-            # must have matched the recorder's new reader first, or (volatile) a status
-            # is lost. _wait_connected ends with settle_s for exactly that matching.
-            for name in MODEL_NODES:
-                self._wait_connected({"/diagnostics": (name, ("recorder",))}, settle=False)
-            self._spin(self.cfg["settle_s"])
-            sup.transition_all("configure", list(MODEL_NODES), tt)
-            self._check_errors()
-            from pusupu_common import lockstep as ls
-            self._wait_connected(ls.GRAPH, settle=False)
-            for name in ls.RECORD_PUBLISHERS:        # the record topic: four publishers, one reader
-                self._wait_connected({ls.TOPIC_RECORD: (name, ("recorder",))}, settle=name == ls.RECORD_PUBLISHERS[-1])
-            sup.transition_all("activate", ["pmac", "dsp", "planner"], tt)
-            self.t_start = time.monotonic()
+            self.ros = sup.ros()
+            mon.attach(self.ros, sup.children, sup.raise_if_died)
+            seq = LifecycleSequence(sup, self.ros.node, self._spin, self.cfg)
+            seq.wait_for_nodes()
+            mon.subscribe()
+            seq.bring_up(mon.check_errors)
+            t_start = time.monotonic()
             cpu0 = self._cpu()
-            sup.transition_all("activate", ["plant"], tt)
-            self._loop()
+            seq.activate_plant()
+            self.wall_s = mon.run_until_done(t_start, self.cfg["command_timeout_s"] + self.cfg["stall_margin_s"],
+                                             self.progress)
             cpu1 = self._cpu()
             self.cpu_s = {n: round(cpu1[n] - cpu0[n], 3) for n in cpu0 if n in cpu1}
-            self._deactivate_all()
+            seq.deactivate_all(mon.drained)
         except ChildDied as exc:
-            e = exc.exits[0]
-            if e.name != "plant":
-                self._await_fresh_sim_time()
-            why = self._last_error_line(e.name)
-            self._set_fault("died", e.name, f"node {e.name} died (exit code {e.returncode}) "
-                            f"{e.after_s:.2f} s after it started, at sim time {self._sim_s():.3f} s"
-                            + (f" ({why})" if why else "")
-                            + (f"; also: {exc}" if len(exc.exits) > 1 else ""))
-        except Fault:
-            pass
+            mon.child_died(exc.exits, also=str(exc))
+        except FaultStop:
+            pass                          # the monitor has the fault
         except StopRequested as exc:
-            self._set_fault("signal", None, f"stopped by {signal.Signals(exc.signum).name} at sim time "
-                            f"{self._sim_s():.3f} s")
+            mon.set_fault(mon.fault_now("signal", None, f"stopped by {signal.Signals(exc.signum).name} ",
+                                        names_sim_time=True))
             code = 128 + exc.signum
         except (TimeoutError, RuntimeError) as exc:
-            self._set_fault("timeout" if isinstance(exc, TimeoutError) else "lifecycle", None, str(exc))
+            mon.set_fault(mon.fault_now("timeout" if isinstance(exc, TimeoutError) else "lifecycle", None, str(exc)))
         finally:
-            if not self.wall_s and getattr(self, "t_start", None):
-                self.wall_s = time.monotonic() - self.t_start
+            if not self.wall_s and t_start is not None:
+                self.wall_s = time.monotonic() - t_start
             try:
                 if sup is not None:
                     # a signal during the stop must not leave children behind
@@ -408,8 +314,6 @@ class GraphRun:
             finally:
                 for s, h in old.items():
                     signal.signal(s, h)
-                if getattr(self, "_bar", None) is not None:
-                    self._bar.close()
         return code
 
     def _cpu(self) -> dict[str, float]:
@@ -427,248 +331,13 @@ class GraphRun:
         out["orchestrator"] = t.user + t.system
         return out
 
-    def _sim_s(self) -> float:
-        return max(self.watch.clock_ns, 0) * 1e-9
-
-    def _set_fault(self, kind: str, node: str | None, message: str) -> None:
-        if self.fault is None:
-            self.fault = {"kind": kind, "node": node, "message": message,
-                          "wall_s": round(time.monotonic() - self.t0, 3), "sim_time_s": self._sim_s()}
-
-    def _subscribe(self, ros) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray
-
-        from pusupu_common import lockstep as ls
-        self.ros = ros
-        # Progress from the plant's periodic status (its step = the /clock it published),
-        # not from a /clock subscription: at 1 kHz that subscription cost this process
-        # about 0.45 ms of CPU per step, a sixth of the whole graph's (bench_graph.py).
-        ros.node.create_subscription(DiagnosticArray, ls.TOPIC_DIAGNOSTICS, self._on_diag, ls.DATA_QOS)
-
-    def _on_diag(self, arr) -> None:
-        from diagnostic_msgs.msg import DiagnosticStatus
-
-        from pusupu_common import lockstep as ls
-        from pusupu_common.node_base import RUN_TOKEN_KEY
-        w = self.watch
-        stamp = ls.stamp_ns(arr.header.stamp)
-        for st in arr.status:
-            node = st.hardware_id.lstrip("/")
-            values = {kv.key: kv.value for kv in st.values}
-            # only this run's nodes: by name and by the run's token (a node of another
-            # graph on this domain, even one with our names, must not end this run)
-            if node not in NODES or values.pop(RUN_TOKEN_KEY, None) != self.run_token:
-                continue
-            w.seen.append((stamp, node, st.message))
-            if node == "recorder":
-                if st.name.endswith(": " + ls.STATUS_COUNTS_NAME):
-                    w.recorded_live = {k[len(ls.RECORDED_PREFIX):]: int(v) for k, v in values.items()
-                                       if k.startswith(ls.RECORDED_PREFIX)}
-                    w.recorder_statuses += 1
-                continue
-            counts = ls.counts_of(st)
-            if counts:
-                w.published[node] = counts
-                w.final[node] = values
-            if st.level == DiagnosticStatus.ERROR:
-                w.errors.append((node, st.message, stamp))
-            if node == "plant" and ls.KEY_STEP in values:
-                w.plant_steps.append(int(values[ls.KEY_STEP]))
-                ns = int(values[ls.KEY_STEP]) * self.dt_ns
-                if ns > w.clock_ns:
-                    w.clock_ns, w.clock_wall = ns, time.monotonic()
-            if node == "plant" and st.message == ls.STATUS_RUN_COMPLETE and not w.done:
-                w.done, w.done_wall = True, time.monotonic()
-                w.clock_ns = max(w.clock_ns, (self.n_steps - 1) * self.dt_ns)
-
-    def _check_errors(self) -> None:
-        if self.watch.errors:
-            node, message, stamp = self.watch.errors[0]
-            culprit, why = (None, "")
-            if node == "plant" and message.startswith("command timeout"):
-                culprit, why = self._who_stalled(stamp)
-            self._set_fault("error", node, f"node {node} reported an ERROR at sim time {stamp * 1e-9:.3f} s: "
-                            f"{message}" + (f"; {why}" if why else ""))
-            if culprit is not None:
-                self.fault["stalled_node"] = culprit
-            raise Fault(self.fault["message"])
-
-    def _who_stalled(self, stamp_ns: int, timeout_s: float = 5.0) -> tuple[str | None, str]:
-        """Which node held the lockstep up when the plant waited in vain for a command at
-        step k = ``stamp_ns`` / dt: a stopped process (``T`` in /proc), else the first one
-        along the chain whose output for step k never reached the recorder: the planner
-        (setpoints), else pmac/dsp (commands); with both commands recorded, the plant
-        itself did not take them in time. The recorder's counts come from its periodic
-        status: one received after the fault is waited for (bounded by ``timeout_s``)."""
-        from pusupu_common import lockstep as ls
-        w = self.watch
-        k = stamp_ns // self.dt_ns
-        for name in ("planner", "pmac", "dsp", "plant"):
-            if _process_state(self.sup.children[name].proc.pid) == "T":
-                return name, f"node {name} is stopped (process state T): it stalled the graph at step {k}"
-        n0, end = w.recorder_statuses, time.monotonic() + timeout_s
-        try:
-            while w.recorder_statuses == n0 and time.monotonic() < end:
-                self.ros.executor.spin_once(timeout_sec=0.05)
-        except Exception:  # noqa: BLE001 - best effort on the fault path
-            pass
-        if w.recorder_statuses == n0:
-            return None, ""
-        rec = w.recorded_live
-        chain = (("planner", (ls.TOPIC_SLIDER_REFERENCE, ls.TOPIC_FORCE_SETPOINT)),
-                 ("pmac", (ls.TOPIC_PMAC_COMMAND,)), ("dsp", (ls.TOPIC_DSP_COMMAND,)))
-        for name, topics in chain:
-            have = min(rec.get(t, 0) for t in topics)       # steps 0 .. have - 1 recorded
-            if have <= k:
-                return name, (f"node {name} stalled: its {' and '.join(topics)} reached step {have - 1} "
-                              f"only (recorder's counts), the plant waited at step {k}")
-        return "plant", (f"the pmac and dsp commands for step {k} were sent (recorded), the plant did not "
-                         f"take them in time: the plant stalled")
-
-    def _await_fresh_sim_time(self, timeout_s: float = 10.0) -> None:
-        """After another node died: the plant's sim time now, not the plant's last
-        periodic status (0.25 s of wall time old, more on a loaded machine; the bag
-        cannot tell when the recorder died). A /clock subscription made now takes only
-        ticks published after it matched, so after the death: wait for one. A plant that
-        does not step any more (a controller or the planner died: it waits for a command)
-        publishes no tick; its statuses then tell its step: two received after the
-        subscription with the same step mean it stands still. Bounded by ``timeout_s``
-        and by the plant's own end."""
-        if getattr(self, "ros", None) is None:
-            return
-        from rosgraph_msgs.msg import Clock
-
-        from pusupu_common import lockstep as ls
-        w = self.watch
-        fresh: list[int] = []
-        try:
-            if self._clock_sub is None:
-                self._clock_sub = self.ros.node.create_subscription(
-                    Clock, ls.TOPIC_CLOCK, lambda m: fresh.append(ls.stamp_ns(m.clock)), ls.CLOCK_QOS)
-            n0 = len(w.plant_steps)
-            end = time.monotonic() + timeout_s
-            while not fresh and time.monotonic() < end and not w.done:
-                if self.sup.children["plant"].proc.poll() is not None:
-                    break
-                steps = w.plant_steps[n0:]
-                if len(steps) >= 2 and steps[-1] == steps[-2]:
-                    break
-                self.ros.executor.spin_once(timeout_sec=0.05)
-            if fresh and max(fresh) > w.clock_ns:
-                w.clock_ns, w.clock_wall = max(fresh), time.monotonic()
-        except Exception:  # noqa: BLE001 - best effort on the fault path
-            pass
-
-    def _last_error_line(self, name: str) -> str:
-        """The last line of a dead node's log when it is an exception (``OSError: [Errno
-        28] No space left on device``), so the fault says why it died."""
-        try:
-            path = self.sup.children[name].log_path
-            with open(path, "rb") as f:
-                f.seek(0, 2)
-                f.seek(max(0, f.tell() - 4096))
-                lines = [ln.strip() for ln in f.read().decode(errors="replace").splitlines() if ln.strip()]
-        except (OSError, AttributeError, KeyError):
-            return ""
-        last = lines[-1] if lines else ""
-        head = last.split(":", 1)[0]
-        return last[:300] if head.endswith(("Error", "Exception", "Interrupt")) else ""
-
     def _spin(self, seconds: float) -> None:
+        """Serve the orchestrator's callbacks (the /diagnostics subscription) for ``seconds``."""
         end = time.monotonic() + seconds
         while True:
             self.ros.executor.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
             if time.monotonic() >= end:
                 return
-
-    def _wait_connected(self, graph: dict, settle: bool = True) -> None:
-        """Until every (publisher node, subscriber nodes) pair of ``graph`` is visible,
-        then ``settle_s`` more (unless ``settle`` is False) for the pairs to match."""
-        node = self.ros.node
-        deadline = time.monotonic() + self.cfg["connect_timeout_s"]
-        while True:
-            self.sup._raise_if_died()
-            missing = []
-            for topic, (pub, subs) in graph.items():
-                pubs = {i.node_name for i in node.get_publishers_info_by_topic(topic)}
-                have = {i.node_name for i in node.get_subscriptions_info_by_topic(topic)}
-                if node.count_publishers(topic) < 1 or (pub is not None and pub not in pubs):
-                    missing.append(f"{topic} publisher {pub}")
-                missing += [f"{topic} subscriber {s}" for s in subs if s not in have]
-                if node.count_subscribers(topic) < len(subs):
-                    missing.append(f"{topic}: {node.count_subscribers(topic)} subscribers")
-            if not missing:
-                break
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"graph not connected after {self.cfg['connect_timeout_s']} s: "
-                                   + "; ".join(missing))
-            self._spin(0.05)
-        if settle:
-            self._spin(self.cfg["settle_s"])
-
-    def _loop(self) -> None:
-        w = self.watch
-        total_s = (self.n_steps - 1) * self.dt_ns * 1e-9
-        bar = None
-        if self.progress:
-            from tqdm import tqdm
-            bar = self._bar = tqdm(total=round(total_s, 3), unit="s", desc="sim time", file=sys.stderr,
-                                   bar_format="{desc}: {n:.3f}/{total:.3f} s |{bar}| {postfix}")
-        w.clock_wall = time.monotonic()
-        stall = self.cfg["command_timeout_s"] + self.cfg["stall_margin_s"]
-        last_ui = 0.0
-        last_poll = 0.0
-        while not w.done:
-            self.ros.executor.spin_once(timeout_sec=0.05)
-            now = time.monotonic()
-            if now - last_poll > 0.1:
-                last_poll = now
-                self.sup._raise_if_died()
-                self._check_errors()
-                if now - w.clock_wall > stall:
-                    culprit, why = self._who_stalled(w.clock_ns) if w.clock_ns >= 0 else (None, "")
-                    self._set_fault("timeout", culprit, f"no /clock progress for {stall:.1f} s wall "
-                                    f"(stuck at sim time {self._sim_s():.3f} s)" + (f"; {why}" if why else ""))
-                    raise Fault(self.fault["message"])
-            if bar is not None and now - last_ui > 0.2:
-                last_ui = now
-                self._update_bar(bar, now)
-        self.wall_s = w.done_wall - self.t_start
-        if bar is not None:
-            self._update_bar(bar, w.done_wall)
-            bar.close()
-            self._bar = None
-
-    def _update_bar(self, bar, now: float) -> None:
-        sim = self._sim_s()
-        wall = now - self.t_start
-        bar.n = round(sim, 3)
-        bar.set_postfix_str(f"wall {wall:.1f} s, RTF {sim / wall if wall > 0 else 0.0:.2f}", refresh=False)
-        bar.refresh()
-
-    def _deactivate_all(self) -> None:
-        tt = self.cfg["transition_timeout_s"]
-        for name in ("plant", "pmac", "dsp", "planner"):
-            self.sup.transition_all("deactivate", [name], tt)
-        # every final status (with the counts) must be in before the recorder stops
-        deadline = time.monotonic() + self.cfg["drain_timeout_s"]
-        while time.monotonic() < deadline:
-            if set(MODEL_NODES) <= set(self.watch.published) and self._drained():
-                break
-            self._spin(0.1)
-        self.sup.transition_all("deactivate", ["recorder"], tt)
-
-    def _drained(self) -> bool:
-        want = self._published_totals()
-        got = self.watch.recorded_live
-        return all(got.get(t, 0) >= n for t, n in want.items())
-
-    def _published_totals(self) -> dict[str, int]:
-        out: dict[str, int] = {}
-        for node in MODEL_NODES:
-            for t, n in self.watch.published.get(node, {}).items():
-                out[t] = out.get(t, 0) + n
-        return out
 
     # -- after the run: everything from the bag
     def finish(self, compare: bool = False, extra=None) -> dict | None:
@@ -709,7 +378,7 @@ class GraphRun:
             self._set_fault(kind, None, message)
         else:
             summary["finish_error"] = {"kind": kind, "message": message}
-            self.fault["message"] += f"; then {message}"
+            self.monitor.fault = self.monitor.fault.followed_by(f"; then {message}")
         summary["fault"] = self.fault
         try:
             try:
@@ -718,7 +387,7 @@ class GraphRun:
                 summary = dict(self._summary_head(), fault=self.fault)
                 write_summary(self.run_dir, summary)
         except OSError as exc:
-            self.fault["message"] += f" (summary.json not written either: {exc})"
+            self.monitor.fault = self.monitor.fault.followed_by(f" (summary.json not written either: {exc})")
             return None
         return summary
 
@@ -791,22 +460,10 @@ class GraphRun:
             # knows the last step that was measured before the fault
             js = contents.messages.get(ls.TOPIC_JOINT_STATES, [])
             if js:
-                last = bagmod.stamp_ns(js[-1][1]) * 1e-9
-                if last > self.fault["sim_time_s"]:
-                    old = f"at sim time {self.fault['sim_time_s']:.3f} s"
-                    self.fault["message"] = self.fault["message"].replace(old, f"at sim time {last:.3f} s")
-                    self.fault["sim_time_s"] = last
+                self.monitor.fault = self.monitor.fault.measured_until(bagmod.stamp_ns(js[-1][1]) * 1e-9)
             summary["fault"] = self.fault
         write_summary(self.run_dir, summary)
         return summary
-
-
-def _process_state(pid: int) -> str:
-    """The state letter of a process (``R``, ``S``, ``T`` stopped, ...), '' if gone."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except (OSError, IndexError):
-        return ""
 
 
 def _num(v):

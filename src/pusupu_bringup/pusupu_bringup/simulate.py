@@ -11,17 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-from pusupu_common.validation import InputError, in_range
+from pusupu_common.validation import InputError
 from pusupu_dynamics import papers
 
 from . import analysis, figures
+from .cli_options import (add_controller_arguments, add_set_argument, check_controller_arguments, print_robot_table,
+                          scenario_argument)
 from .engine import RunRecord, run_in_process
 from .runs import new_run_dir, write_summary
-from .scenario import load_robot_scenario, resolve, scenario_kind
-
-POSITION_CONTROLLERS = ("three_loop", "imc")
-FORCE_CONTROLLERS = ("pi", "fuzzy_pid", "fofpid")
-DEFAULT_SCENARIO = "dou_circle"
+from .scenario import load_robot_scenario
 
 # Published numbers, printed next to ours (never used in a computation; pusupu_dynamics.papers).
 _DOU = papers.DOU_PEAK_BRANCH_FORCE_N
@@ -34,24 +32,11 @@ PAPER = {
 }
 
 
-def add_controller_arguments(parser) -> None:
-    parser.add_argument("--scenario", default=DEFAULT_SCENARIO,
-                        help=f"a shipped scenario name or a path to a scenario YAML (default {DEFAULT_SCENARIO})")
-    parser.add_argument("--position-controller", choices=POSITION_CONTROLLERS, default="imc",
-                        help="controller of axes 1-5 in the PMAC role (default imc)")
-    parser.add_argument("--force-controller", choices=FORCE_CONTROLLERS, default="fofpid",
-                        help="controller of axis 6 in the DSP role (default fofpid)")
-    parser.add_argument("--load-cell-noise-std", type=float, default=None, metavar="N",
-                        help="Gaussian load-cell noise, 1 sigma [N] (overrides the scenario)")
-    parser.add_argument("--out", default=None, help="write into this new or empty folder instead of runs/")
-
-
 def register(sub) -> None:
     p = sub.add_parser("simulate", help="run a scenario in one process (no ROS) and summarise it",
                        description=__doc__)
     add_controller_arguments(p)
-    p.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
-                   help="a controller gain for this run, as pusupu run takes it (VALUE read as YAML), e.g. "
+    add_set_argument(p, "a controller gain for this run, as pusupu run takes it (VALUE read as YAML), e.g. "
                         "dsp.fofpid.k_p=0.002 or pmac.imc.lambda1_s=0.01; repeatable")
     p.set_defaults(func=main)
 
@@ -103,33 +88,6 @@ def save_signals(run_dir: Path, record: RunRecord) -> None:
     np.savez_compressed(run_dir / "signals.npz", **arrays)
 
 
-def print_robot_table(summary: dict, file=None) -> None:
-    file = sys.stdout if file is None else file     # at call time: the stream may have been replaced
-    pe = summary["position_error_mm"]
-    fe = summary["branch_force_error_N"]["mean_abs"]
-    pk = summary["peak_branch_force_N"]
-    print(f"scenario {summary['scenario']}: {summary['position_controller']} + {summary['force_controller']}, "
-          f"{summary['duration_s']:.2f} s simulated, real-time factor {summary['real_time_factor']:.1f}", file=file)
-    print(f"{'branch':>6} {'err min mm':>10} {'err max mm':>10} {'err rms mm':>10} {'E [N]':>8} {'peak [N]':>9}",
-          file=file)
-    for i in range(6):
-        if i < len(pe["min"]):
-            cols = f"{pe['min'][i]:10.3f} {pe['max'][i]:10.3f} {pe['rms'][i]:10.3f}"
-        else:
-            cols = f"{'(force)':>10} {'':>10} {'':>10}"
-        print(f"{i + 1:>6} {cols} {fe[i]:8.2f} {pk[i]:9.1f}", file=file)
-
-
-def check_controller_arguments(args) -> None:
-    """Refuse what :func:`add_controller_arguments` lets through but no run takes."""
-    if args.load_cell_noise_std is not None:
-        # the plant node's declared range (one bound for simulate, run and a run-time
-        # change); its negative values mean "the scenario's" and are no option value
-        from pusupu_plant_sim.plant_params import SCHEMA
-        limit = SCHEMA["load_cell_noise_std_N"].range[1]
-        in_range("--load-cell-noise-std", args.load_cell_noise_std, 0.0, limit)
-
-
 def simulate_single_axis(path: Path, args) -> int:
     """``pusupu simulate`` on a single-axis scenario (Wen Figs. 7-9): one drive and its
     position controller; ``summary.json`` (the keys of a robot run where they apply, plus
@@ -176,8 +134,7 @@ def simulate_single_axis(path: Path, args) -> int:
 
 
 def main(args) -> int:
-    path = resolve(args.scenario)
-    kind, _ = scenario_kind(path)
+    path, kind = scenario_argument(args)
     check_controller_arguments(args)
     if kind == "single_axis":
         if args.set:

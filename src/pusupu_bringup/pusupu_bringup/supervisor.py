@@ -313,7 +313,7 @@ class Supervisor:
         reachable); raise :class:`ChildDied` at once if a child dies meanwhile, or
         ``TimeoutError`` naming the missing nodes."""
         names = list(self.children) if names is None else list(names)
-        self.ros().wait_for_nodes(names, timeout_s, lifecycle=lifecycle, check=self._raise_if_died)
+        self.ros().wait_for_nodes(names, timeout_s, lifecycle=lifecycle, check=self.raise_if_died)
 
     def transition_all(self, transition: str, names: Iterable[str] | None = None,
                        timeout_s: float = 10.0) -> dict[str, str]:
@@ -322,11 +322,12 @@ class Supervisor:
         their new states."""
         out = {}
         for name in (list(self.children) if names is None else list(names)):
-            self._raise_if_died()
+            self.raise_if_died()
             out[name] = self.ros().change_state(name, transition, timeout_s)
         return out
 
-    def _raise_if_died(self) -> None:
+    def raise_if_died(self) -> None:
+        """:class:`ChildDied` naming every child that has exited, if one has."""
         died = self.poll()
         if died:
             raise ChildDied(died)

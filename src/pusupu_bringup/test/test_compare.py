@@ -168,11 +168,10 @@ class _FakeGraphRun:
     fault_key = stop_key = None
     made: list = []
 
-    def __init__(self, scenario, pos, force, noise, progress=False):
-        import numpy as np
+    def __init__(self, scenario, pos, force, noise, progress=False, duration_s=None):
         self.key = compare.run_key(pos, force, "noise" if noise else "clean")
-        self.table = type("T", (), {"t_s": np.arange(1000) * 1e-3})()
-        self.n_steps, self.dt_ns, self.fault, self.finish_code = 1000, 1_000_000, None, 0
+        self.duration_s = duration_s
+        self.dt_ns, self.fault, self.finish_code = 1_000_000, None, 0
         self.lease = type("L", (), {"release": lambda self: None})()
         _FakeGraphRun.made.append(self)
 
@@ -198,7 +197,7 @@ class _FakeGraphRun:
 
 def test_graph_engine_glue_fault_and_stop(tmp_path, monkeypatch):
     """The graph path of compare without processes: the quick cut reaches the run
-    (n_steps), a faulted run is the run's fault (no numbers read), a stopped one ends
+    (duration_s), a faulted run is the run's fault (no numbers read), a stopped one ends
     the matrix with the rest missing."""
     from pusupu_bringup import orchestrator
     monkeypatch.setattr(orchestrator, "GraphRun", _FakeGraphRun)
@@ -207,7 +206,7 @@ def test_graph_engine_glue_fault_and_stop(tmp_path, monkeypatch):
     monkeypatch.setattr(_FakeGraphRun, "stop_key", order[1])
     monkeypatch.setattr(_FakeGraphRun, "made", [])
     _, result = compare.run_compare(quick=True, out=tmp_path / "g", engine="graph")
-    assert [r.n_steps for r in _FakeGraphRun.made] == [401, 401]      # 0 .. 0.400 s
+    assert [r.duration_s for r in _FakeGraphRun.made] == [compare.QUICK_DURATION_S] * 2
     assert result["faults"] == {order[0]: "node dsp died (exit code -11) at sim time 0.2 s"}
     assert "E_N" not in result["runs"][order[0]]
     assert result["runs"][order[0]]["figures"] == [f"{order[0]}/branch_forces.png"]

@@ -147,6 +147,10 @@ KEY_STEP = "step"
 KEY_T_S = "t_s"
 KEY_SUBSTEPS = "substeps"
 RECORDED_PREFIX = "recorded "
+# an ERROR status's cause, as a key-value (never read from the message text): the plant's
+# command timeout makes the orchestrator look for the node that stalled the lockstep
+KEY_FAULT = "fault"
+FAULT_COMMAND_TIMEOUT = "command_timeout"
 # the plant's timing keys (lockstep and real time alike; docs/design.md §3.4)
 TIMING_KEYS = ("ticks", "late_ticks", "late_pmac", "late_dsp", "max_consecutive_late", "lateness_median_us",
                "lateness_p99_us", "lateness_max_us", "lag_s", "lag_max_s")

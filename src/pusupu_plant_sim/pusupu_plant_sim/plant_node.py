@@ -228,7 +228,9 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         if not getattr(self, "_defer_publish", False):
             self._publish_measurement()
 
-    def _raise_fault(self, reason: str) -> None:
+    def _raise_fault(self, reason: str, cause: str | None = None) -> None:
+        """Stop with an ERROR status naming ``reason``; ``cause`` (a lockstep FAULT_*
+        constant) goes with it under ``lockstep.KEY_FAULT`` for the orchestrator."""
         self._fault = reason
         self.exit_code = 3
         self.get_logger().error(reason)
@@ -236,6 +238,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         # A fault stops the drives where they are: nothing more is integrated. The status
         # has the timing and the counts so far (the orchestrator's summary reads them).
         self.diagnose("ERROR", reason, {ls.KEY_STEP: self.plant.step_index, ls.KEY_T_S: self.plant.t_s,
+                                        **({ls.KEY_FAULT: cause} if cause else {}),
                                         **self._timing.summary(time.monotonic())}, with_counts=True)
 
     def _watchdog(self) -> None:
@@ -245,7 +248,8 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         if waited > self.param("command_timeout_s"):
             missing = self._joiner.missing(self.plant.step_index)
             self._raise_fault(f"command timeout: no {' and '.join(missing)} command for step "
-                              f"{self.plant.step_index} within {self.param('command_timeout_s')} s")
+                              f"{self.plant.step_index} within {self.param('command_timeout_s')} s",
+                              ls.FAULT_COMMAND_TIMEOUT)
 
     # -- real time ------------------------------------------------------------------
     # A PMAC-like servo loop (docs/design.md §3.6): tick k starts at the absolute wall time
@@ -276,7 +280,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
             if now() > limit:
                 return self._raise_fault(f"command timeout in real time: no first command from "
                                          f"{' and '.join(r for r in ('pmac', 'dsp') if r not in self._latest)} "
-                                         f"within {self.param('command_timeout_s')} s")
+                                         f"within {self.param('command_timeout_s')} s", ls.FAULT_COMMAND_TIMEOUT)
             spin_once(0.05)
         t0 = now() - frac * dt           # tick 0 answered "at its deadline": the schedule starts here
         timing.restart(0, t0)

@@ -1,0 +1,250 @@
+"""Starting a graph run (``pusupu run``) and taking it down again, in order.
+
+The domain claim (a ROS domain held for this run, with no node of ours already on it),
+the nodes' parameters (checked against their schemas) and the run folder, the child
+processes' specs, and the lifecycle sequence of docs/design.md §11.5:
+:class:`LifecycleSequence` drives a supervisor (``transition_all``, ``wait_for_nodes``,
+``raise_if_died``) and reads the ROS graph of a node (``count_publishers``, ...) given
+to it, so its order can be checked against a fake of both.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable
+
+from pusupu_common import lockstep as ls
+from pusupu_common.config import check_keys, shipped_yaml
+from pusupu_common.validation import InputError
+
+from . import graph_params as gp
+from .runs import new_run_dir
+
+NODES = ("recorder", "planner", "pmac", "dsp", "plant")      # start order; stopped in reverse
+MODULES = {"recorder": "pusupu_bringup.recorder_node", "planner": "pusupu_dynamics.planner_node",
+           "pmac": "pusupu_position_ctrl.pmac_node", "dsp": "pusupu_force_ctrl.dsp_node",
+           "plant": "pusupu_plant_sim.plant_node"}
+MODEL_NODES = ("planner", "pmac", "dsp", "plant")
+GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_timeout_s", "stall_margin_s",
+              "drain_timeout_s", "realtime_priority"}
+# node parameters the orchestrator also uses or passes, with their defaults from the nodes' schemas
+NODE_DEFAULTS = {"command_timeout_s": ("plant", "command_timeout_s"),
+                 "lookahead_steps": ("planner", "lookahead_steps"),
+                 "state_every_n_steps": ("pmac", "state_every_n_steps")}
+PROBE_NODE = "pusupu_probe"
+
+
+def graph_defaults() -> dict:
+    """The orchestrator's settings (``config/graph.yaml``) and the node defaults it uses."""
+    data = shipped_yaml("pusupu_bringup", "graph.yaml")
+    check_keys(data, GRAPH_KEYS, where="pusupu_bringup/config/graph.yaml")
+    return {**data, **{k: gp.SCHEMAS[n].default(p) for k, (n, p) in NODE_DEFAULTS.items()}}
+
+
+# --------------------------------------------------------------------------- the environment
+
+def claim_domain(connect_timeout_s: float):
+    """Hold this run's ROS domain (ROS_DOMAIN_ID when set, else a free one) and check
+    that no node with one of our names is already on it (an orphan of an old run,
+    another graph): returns the lease, or ``InputError`` (exit 2, nothing started or
+    written, the lease released)."""
+    from .supervisor import LifecycleClient, claim_run_domain, participants_on_domain
+    lease = claim_run_domain()
+    domain_id = lease.domain_id
+    others = participants_on_domain(domain_id)      # exact: bound ports
+    taken: set = set()
+    if others:
+        try:
+            probe = LifecycleClient(domain_id, node_name=PROBE_NODE)
+        except Exception:
+            lease.release()
+            raise
+        try:
+            # until the nodes of every participant there are discovered (one node at
+            # least each), a name of ours is seen, or connect_timeout_s
+            end = time.monotonic() + float(connect_timeout_s)
+            while time.monotonic() < end and not taken:
+                probe.executor.spin_once(timeout_sec=0.05)
+                names = {n.rsplit("/", 1)[-1] for n in probe.node_names()} - {PROBE_NODE}
+                taken = names & set(NODES)
+                if len(names) >= others:
+                    break
+        finally:
+            probe.close()
+    if taken:
+        lease.release()
+        raise InputError("ROS_DOMAIN_ID", domain_id,
+                         f"a domain without nodes named {', '.join(sorted(taken))} (they are already "
+                         "running there: another graph, or processes left by an earlier run)")
+    return lease
+
+
+# --------------------------------------------------------------------------- files
+
+def node_params(scenario, cfg: dict, run_dir: Path | None, position_controller: str, force_controller: str,
+                n_steps: int, noise_std_N: float | None, realtime: bool, overrides: dict) -> dict:
+    """The five nodes' parameters, checked against their schemas (graph_params.SCHEMAS);
+    with ``run_dir`` None (before the folder exists) its paths are empty. ``cfg``: the
+    orchestrator's settings (:func:`graph_defaults`); ``noise_std_N`` None: the
+    scenario's; ``overrides``: the ``--set`` values by node."""
+    sc = scenario
+    conf = "" if run_dir is None else str(run_dir / "config")
+    src = "" if run_dir is None else str(run_dir / "config" / gp.SCENARIO_COPY)
+    rate = float(sc.control_rate_hz)
+    p = {
+        "recorder": {"bag_path": "" if run_dir is None else str(run_dir / "bag"),
+                     "topics": [f"{t}:{ty}" for t, ty in {**{d: ls.TOPIC_TYPES[d] for d in ls.DIRECT_TOPICS},
+                                                         **gp.EXTRA_TOPICS}.items()],
+                     "block_topics": [f"{t}:{ls.TOPIC_TYPES[t]}" for t in ls.BLOCK_TOPICS]},
+        "planner": {"scenario_file": src, "config_dir": conf, "control_rate_hz": rate,
+                    "duration_s": float(sc.duration_s), "lookahead_steps": cfg["lookahead_steps"]},
+        "pmac": {"controller": position_controller, "control_rate_hz": rate, "config_dir": conf,
+                 "state_every_n_steps": cfg["state_every_n_steps"]},
+        "dsp": {"controller": force_controller, "control_rate_hz": rate, "redundant": bool(sc.redundant),
+                "config_dir": conf, "state_every_n_steps": cfg["state_every_n_steps"],
+                "link_delay_periods": sc.link.delay_periods, "setpoint_hold_periods": sc.link.hold_periods},
+        "plant": {"scenario_file": src, "config_dir": conf, "control_rate_hz": rate,
+                  "n_steps": int(n_steps),
+                  "command_timeout_s": cfg["command_timeout_s"],
+                  "load_cell_noise_std_N": -1.0 if noise_std_N is None else noise_std_N,
+                  "realtime": bool(realtime)},
+    }
+    if realtime and int(cfg["realtime_priority"]) > 0:      # the critical chain: SCHED_FIFO
+        for node in ("plant", "pmac", "dsp"):
+            p[node]["realtime_priority"] = int(cfg["realtime_priority"])
+    if realtime:
+        # the planner runs at normal priority beside SCHED_FIFO controllers: half a
+        # second of setpoints ahead, so a busy machine cannot starve pmac and dsp of them
+        p["planner"]["lookahead_steps"] = max(int(cfg["lookahead_steps"]), int(0.5 * rate))
+    where = {k: v for k, v in gp.RUN_SET.items() if v.startswith("--")}
+    for node, values in overrides.items():
+        p.setdefault(node, {}).update(values)
+        where.update({(node, n): f"--set {node}.{n}" for n in values})
+    return gp.check_node_params(p, where)
+
+
+def prepare_run_folder(snapshot: gp.ConfigSnapshot, name: str, out: str | None,
+                       params_for: Callable[[Path], dict]) -> tuple[Path, Path]:
+    """A new run folder ``name`` (under runs/, or ``out``): ``config/`` (the copies the
+    nodes read, from ``snapshot``) and ``params.yaml`` (``params_for(run_dir)``).
+    Returns (run folder, params file)."""
+    from pusupu_common.node_base import write_params_file
+    run_dir = new_run_dir(name, out)
+    snapshot.write(run_dir)
+    return run_dir, write_params_file(run_dir / "params.yaml", params_for(run_dir))
+
+
+def child_specs(params_file: Path, run_token: str) -> list:
+    """The five children (supervisor ChildSpec, in start order), each reading
+    ``params_file`` and carrying ``run_token`` in its statuses."""
+    from pusupu_common.node_base import RUN_TOKEN_ENV, params_file_args
+
+    from .supervisor import ChildSpec
+    return [ChildSpec.module(n, MODULES[n], *params_file_args(params_file), env={RUN_TOKEN_ENV: run_token})
+            for n in NODES]
+
+
+# --------------------------------------------------------------------------- lifecycle
+
+def missing_connections(node, graph: dict) -> list[str]:
+    """What of ``graph`` (topic -> (publisher node or None, subscriber nodes)) the ROS
+    graph seen by ``node`` does not have yet, in words; empty when all is there."""
+    missing = []
+    for topic, (pub, subs) in graph.items():
+        pubs = {i.node_name for i in node.get_publishers_info_by_topic(topic)}
+        have = {i.node_name for i in node.get_subscriptions_info_by_topic(topic)}
+        if node.count_publishers(topic) < 1 or (pub is not None and pub not in pubs):
+            missing.append(f"{topic} publisher {pub}")
+        missing += [f"{topic} subscriber {s}" for s in subs if s not in have]
+        if node.count_subscribers(topic) < len(subs):
+            missing.append(f"{topic}: {node.count_subscribers(topic)} subscribers")
+    return missing
+
+
+class LifecycleSequence:
+    """The lifecycle order of a graph run (docs/design.md §11.5).
+
+    ``sup``: the supervisor (``wait_for_nodes``, ``transition_all``, ``raise_if_died``);
+    ``node``: an rclpy node to read the ROS graph with; ``spin(seconds)``: serve the
+    orchestrator's callbacks for that long; ``cfg``: the settings (:func:`graph_defaults`)."""
+
+    def __init__(self, sup, node, spin: Callable[[float], None], cfg: dict):
+        self.sup, self.node, self.spin, self.cfg = sup, node, spin, cfg
+
+    def wait_for_nodes(self) -> None:
+        self.sup.wait_for_nodes(self.cfg["startup_timeout_s"])
+
+    def _transition(self, transition: str, names) -> None:
+        self.sup.transition_all(transition, list(names), self.cfg["transition_timeout_s"])
+
+    def wait_connected(self, graph: dict, settle: bool = True) -> None:
+        """Until every (publisher node, subscriber nodes) pair of ``graph`` is visible,
+        then ``settle_s`` more (unless ``settle`` is False) for the pairs to match;
+        ``TimeoutError`` naming what is missing after ``connect_timeout_s``."""
+        deadline = time.monotonic() + self.cfg["connect_timeout_s"]
+        while True:
+            self.sup.raise_if_died()
+            missing = missing_connections(self.node, graph)
+            if not missing:
+                break
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"graph not connected after {self.cfg['connect_timeout_s']} s: "
+                                   + "; ".join(missing))
+            self.spin(0.05)
+        if settle:
+            self.spin(self.cfg["settle_s"])
+
+    def start_recorder(self) -> None:
+        """``recorder`` configured and activated first: it records every status the
+        others publish from their configure on."""
+        self._transition("configure", ["recorder"])
+        self._transition("activate", ["recorder"])
+
+    def configure_model_nodes(self, check_errors: Callable[[], None]) -> None:
+        """planner, pmac, dsp, plant configured once their /diagnostics writers reach the
+        recorder; then ``check_errors()`` (an ERROR status ends the run there)."""
+        # The model nodes report on /diagnostics when they configure: their writers
+        # must have matched the recorder's new reader first, or (volatile) a status
+        # is lost. Hence settle_s after the connections are seen.
+        for name in MODEL_NODES:
+            self.wait_connected({ls.TOPIC_DIAGNOSTICS: (name, ("recorder",))}, settle=False)
+        self.spin(self.cfg["settle_s"])
+        self._transition("configure", MODEL_NODES)
+        check_errors()
+
+    def connect_graph(self) -> None:
+        """Every publisher/subscriber pair of lockstep.GRAPH and the record topic's
+        publishers to the recorder, then ``settle_s``."""
+        self.wait_connected(ls.GRAPH, settle=False)
+        for name in ls.RECORD_PUBLISHERS:        # the record topic: several publishers, one reader
+            self.wait_connected({ls.TOPIC_RECORD: (name, ("recorder",))}, settle=name == ls.RECORD_PUBLISHERS[-1])
+
+    def activate_controllers(self) -> None:
+        """pmac, dsp and planner active (they answer the plant's first step)."""
+        self._transition("activate", ["pmac", "dsp", "planner"])
+
+    def bring_up(self, check_errors: Callable[[], None]) -> None:
+        """Everything before the plant starts, in order: :meth:`start_recorder`,
+        :meth:`configure_model_nodes`, :meth:`connect_graph`, :meth:`activate_controllers`
+        (the nodes found with :meth:`wait_for_nodes` first, the caller listening)."""
+        self.start_recorder()
+        self.configure_model_nodes(check_errors)
+        self.connect_graph()
+        self.activate_controllers()
+
+    def activate_plant(self) -> None:
+        """The plant active, last: its first step starts the run."""
+        self._transition("activate", ["plant"])
+
+    def deactivate_all(self, drained: Callable[[], bool]) -> None:
+        """plant, pmac, dsp, planner deactivated (each sends its final counts status); the
+        recorder once ``drained()`` (every final status recorded) or ``drain_timeout_s``."""
+        for name in ("plant", "pmac", "dsp", "planner"):
+            self._transition("deactivate", [name])
+        deadline = time.monotonic() + self.cfg["drain_timeout_s"]
+        while time.monotonic() < deadline:
+            if drained():
+                break
+            self.spin(0.1)
+        self._transition("deactivate", ["recorder"])
