@@ -60,7 +60,7 @@ def test_run_uses_its_copies_and_records_parameter_changes(tmp_path, graph, proc
     for node in ("planner", "pmac", "dsp", "plant"):
         assert params[node]["config_dir"] == str(out / "config")
     assert read_yaml(out / "config" / gp.SCENARIO_COPY) == validated
-    for (pkg, name), installed in gp._package_configs().items():
+    for (pkg, name), installed in gp.package_configs().items():
         assert (out / "config" / pkg / name).read_bytes() == installed.read_bytes()
 
     # the run-time change: in the bag and in the summary, with the value before

@@ -121,7 +121,8 @@ def _label(pos: str, force: str, noise: float) -> str:
     return f"{pos} + {force}, {'load-cell noise %g N' % noise if noise else 'no noise'}"
 
 
-def _cell_head(pos: str, force: str, cond: str, noise_std: float, engine: str) -> dict:
+def cell_head(pos: str, force: str, cond: str, noise_std: float, engine: str) -> dict:
+    """The keys of one run of the matrix that say which run it is."""
     return {"position_controller": pos, "force_controller": force, "condition": cond, "engine": engine,
             "load_cell_noise_std_N": noise_std if cond == "noise" else 0.0}
 
@@ -140,7 +141,7 @@ def _run_one(job):
     from .engine import run_in_process
     from .scenario import load_robot_scenario
     scenario = load_robot_scenario(SCENARIO)
-    cell = _cell_head(pos, force, cond, noise_std, "in_process")
+    cell = cell_head(pos, force, cond, noise_std, "in_process")
     noise = cell["load_cell_noise_std_N"]
     rec = run_in_process(scenario, pos, force, load_cell_noise_std_N=noise, duration_s=duration)
     key = run_key(pos, force, cond)
@@ -175,7 +176,7 @@ def _run_graph(job, progress: bool = False):
     from .orchestrator import GraphRun, signals_from_bag
     from .supervisor import StopRequested
     key = run_key(pos, force, cond)
-    cell = _cell_head(pos, force, cond, noise_std, "graph")
+    cell = cell_head(pos, force, cond, noise_std, "graph")
     cell["folder"] = key
     # cut at duration as run_in_process cuts (the planner still plans the whole scenario)
     run = GraphRun(SCENARIO, pos, force, cell["load_cell_noise_std_N"], progress=progress, duration_s=duration)

@@ -202,7 +202,8 @@ SCENARIO_COPY = "scenario.yaml"
 GEOMETRY_COPY = "geometry.yaml"
 
 
-def _package_configs() -> dict[tuple[str, str], Path]:
+def package_configs() -> dict[tuple[str, str], Path]:
+    """Every configuration YAML the model packages ship: (package, file name) -> path."""
     out = {}
     for pkg in CONFIG_PACKAGES:
         with resources.as_file(resources.files(pkg) / "config") as d:
@@ -229,7 +230,7 @@ class ConfigSnapshot:
             p = Path(geometry)
             self.geometry_path = p if p.is_absolute() else self.source.parent / p
             self._read(self.geometry_path)
-        self.packages = {k: self._read(p) for k, p in _package_configs().items()}
+        self.packages = {k: self._read(p) for k, p in package_configs().items()}
 
     def _read(self, path: Path) -> bytes:
         try:

@@ -1,5 +1,11 @@
 """``pusupu run``: the whole ROS 2 graph, one OS process per node, in lockstep sim time.
 
+:class:`GraphRun` composes :mod:`pusupu_bringup.graph_startup` (domain, parameters, run
+folder, children, lifecycle order) and :mod:`pusupu_bringup.graph_monitor` (what the
+nodes report while it runs, progress, the run's
+:class:`~pusupu_bringup.graph_monitor.Fault`); the options it shares with ``pusupu
+simulate`` are in :mod:`pusupu_bringup.cli_options`.
+
 Order of a run (docs/design.md §11.5):
 
 1. The scenario is validated fully (strict loading and the whole plan) before anything

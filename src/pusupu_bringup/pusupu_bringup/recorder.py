@@ -30,7 +30,7 @@ Decisions (documented here, see also the recorder node):
   of every closed chunk; killed during a write, the file ends in a cut chunk, which
   :func:`pusupu_bringup.bag.read_bag` reports (``recover=True`` reads the rest) and
   ``pusupu bag repair`` mends.
-* The MCAP writer (:class:`_McapWriter`) is the project's own, built on the mcap
+* The MCAP writer (:class:`McapWriter`) is the project's own, built on the mcap
   library's public record classes and the MCAP spec (no ``mcap.writer.Writer``
   internals); it writes the same bytes as mcap's ``Writer`` with its defaults for the
   same calls (the tests compare them after every chunk), one ``struct.pack`` per message.
@@ -199,7 +199,8 @@ def offered_qos(reliability: str = "reliable", durability: str = "volatile",
 _YAML_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 
-def _yaml_dump(data) -> str:
+def yaml_dump(data) -> str:
+    """``data`` as YAML, keys in their order (libyaml's emitter when there is one)."""
     return yaml.dump(data, Dumper=_YAML_DUMPER, sort_keys=False)
 
 
@@ -279,7 +280,7 @@ class _RollingFile:
         os.close(self._fd)
 
 
-class _McapWriter:
+class McapWriter:
     """A chunked MCAP file written from serialized messages, complete after every chunk.
 
     The same file as ``mcap.writer.Writer(path, chunk_size, compression)`` with its
@@ -517,7 +518,7 @@ class BagWriter:
         self.mcap_path = self.path / self.mcap_name
         self._custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self._flush_period_s = float(flush_period_s)
-        self._writer = _McapWriter(self.mcap_path, chunk_size=chunk_size_bytes, compression=compression,
+        self._writer = McapWriter(self.mcap_path, chunk_size=chunk_size_bytes, compression=compression,
                                    profile="ros2", library=LIBRARY)
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, TopicInfo] = {}
@@ -552,7 +553,7 @@ class BagWriter:
         thash = type_hash(full, definition_dirs) if type_description_hash is None else type_description_hash
         channel_id = self._writer.add_channel(
             topic, SERIALIZATION_FORMAT, self._schemas[full],
-            metadata={"offered_qos_profiles": _yaml_dump(qos),
+            metadata={"offered_qos_profiles": yaml_dump(qos),
                       "topic_type_hash": thash})
         info = TopicInfo(topic, full, channel_id, qos, thash)
         self._topics[topic] = info
@@ -622,7 +623,7 @@ class BagWriter:
         if not self._closed:
             meta = self._metadata()
             self._writer.add_metadata("rosbag2", {
-                "serialized_metadata": _yaml_dump(meta),
+                "serialized_metadata": yaml_dump(meta),
                 "ROS_DISTRO": ROS_DISTRO,
                 "serialization_format": SERIALIZATION_FORMAT,
                 "library": LIBRARY,
@@ -677,7 +678,7 @@ class BagWriter:
 
     def _write_metadata(self) -> None:
         tmp = self.path / ".metadata.yaml.tmp"
-        tmp.write_text(_yaml_dump(self._metadata()))
+        tmp.write_text(yaml_dump(self._metadata()))
         os.replace(tmp, self.path / "metadata.yaml")
 
 

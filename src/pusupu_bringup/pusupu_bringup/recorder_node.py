@@ -58,7 +58,8 @@ def parse_topics(entries: list[str]) -> list[tuple[str, str]]:
     return out
 
 
-def _msg_class(type_name: str):
+def msg_class(type_name: str):
+    """The message class of ``pkg/msg/Name``; InputError when it is not installed."""
     pkg, _, name = type_name.split("/")
     try:
         return getattr(importlib.import_module(f"{pkg}.msg"), name)
@@ -100,7 +101,7 @@ class RecorderNode(ManagedNode):
             direct = parse_topics(list(self.param("topics")))
             blocks = parse_topics(list(self.param("block_topics")))
             self._topics = parse_topics([f"{t}:{tn}" for t, tn in direct + blocks])    # each topic once
-            classes = {t: _msg_class(tn) for t, tn in self._topics}
+            classes = {t: msg_class(tn) for t, tn in self._topics}
             self._writer = BagWriter(bag_path, compression=self.param("compression"),
                                      chunk_size_bytes=self.param("chunk_size_bytes"),
                                      flush_period_s=self.param("flush_period_s"))
@@ -116,7 +117,7 @@ class RecorderNode(ManagedNode):
         wanted_sub = list(direct)            # block topics come in the blocks, /clock too if it is one
         if CLOCK_TOPIC not in wanted:
             wanted_sub.append((CLOCK_TOPIC, CLOCK_TYPE))
-            classes[CLOCK_TOPIC] = _msg_class(CLOCK_TYPE)
+            classes[CLOCK_TOPIC] = msg_class(CLOCK_TYPE)
         for topic, tname in blocks:
             self._has_header[topic] = starts_with_header(tname)
             for d in (self.received, self.dropped_before_clock, self.ignored_inactive):

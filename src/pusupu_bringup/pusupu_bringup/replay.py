@@ -372,9 +372,9 @@ def main(args) -> int:
     info = open_bag(args.bag)
     sel = select(info, args.topics, args.start_offset, args.duration, args.clock)
     # ROS only now: every check above runs (and refuses) without it
-    from .recorder_node import _msg_class
+    from .recorder_node import msg_class
     for t in sel.topics:
-        _msg_class(info.topics[t].type)      # every type importable, before anything starts
+        msg_class(info.topics[t].type)      # every type importable, before anything starts
     from .replay_node import play
     return play(info, sel, rate=rate, loop=args.loop, start_paused=args.start_paused,
                 wait_for_subscribers=args.wait_for_subscribers, ack_timeout_s=args.ack_timeout,

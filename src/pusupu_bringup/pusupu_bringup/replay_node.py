@@ -53,7 +53,7 @@ class Player:
         from rclpy.node import Node
         from std_srvs.srv import Trigger
 
-        from .recorder_node import _msg_class
+        from .recorder_node import msg_class
 
         self.info, self.sel, self.loop = info, sel, loop
         self.cond = threading.Condition()
@@ -74,7 +74,7 @@ class Player:
         self.pubs = {}
         for t in sel.topics:
             ti = info.topics[t]
-            self.pubs[t] = self.node.create_publisher(_msg_class(ti.type), t,
+            self.pubs[t] = self.node.create_publisher(msg_class(ti.type), t,
                                                       _qos_profile(qos_from_offers(ti.offered_qos_profiles,
                                                                                    lossless=True)))
         self.clock_pub = None
@@ -84,7 +84,7 @@ class Player:
             offers = info.topics[CLOCK_TOPIC].offered_qos_profiles if CLOCK_TOPIC in info.topics else []
             q = qos_from_offers(offers, lossless=True) if offers else {"history": "keep_last", "depth": 100,
                                                          "reliability": "reliable", "durability": "volatile"}
-            self.clock_pub = self.node.create_publisher(_msg_class(CLOCK_TYPE), CLOCK_TOPIC, _qos_profile(q))
+            self.clock_pub = self.node.create_publisher(msg_class(CLOCK_TYPE), CLOCK_TOPIC, _qos_profile(q))
         for name, cb in (("pause", self._srv_pause), ("resume", self._srv_resume),
                          ("toggle_paused", self._srv_toggle), ("is_paused", self._srv_is_paused),
                          ("play_next", self._srv_play_next)):

@@ -103,7 +103,7 @@ def _fake_runner(fault_key=None, stop_key=None):
         if key == stop_key:
             raise StopRequested(signal.SIGINT)
         done.append(key)
-        cell = compare._cell_head(pos, force, cond, job[3], "in_process")
+        cell = compare.cell_head(pos, force, cond, job[3], "in_process")
         cell.update(compare.cell_numbers(_fake_record(1.0 + len(done))))
         cell.update({"fault": None, "wall_time_s": 0.0, "figures": []})
         if key == fault_key:

@@ -91,7 +91,7 @@ def test_graph_run_params_are_the_schemas(tmp_path):
 
 
 def test_snapshot_copies_what_was_validated(tmp_path):
-    geom = gp.read_yaml(gp._package_configs()[("pusupu_dynamics", "geometry_default.yaml")])
+    geom = gp.read_yaml(gp.package_configs()[("pusupu_dynamics", "geometry_default.yaml")])
     (tmp_path / "geoms").mkdir()
     (tmp_path / "geoms" / "g.yaml").write_text(yaml.safe_dump(geom))
     path = scenario(tmp_path, geometry="geoms/g.yaml")
@@ -103,7 +103,7 @@ def test_snapshot_copies_what_was_validated(tmp_path):
     copied = gp.read_yaml(out / gp.SCENARIO_COPY)
     assert copied == dict(TINY, geometry=gp.GEOMETRY_COPY)
     assert gp.read_yaml(out / gp.GEOMETRY_COPY) == geom
-    for (pkg, name), src in gp._package_configs().items():
+    for (pkg, name), src in gp.package_configs().items():
         assert (out / pkg / name).read_bytes() == src.read_bytes()
     # changed after the snapshot (while validating): refused, naming the file
     path.write_text(yaml.safe_dump(dict(TINY, geometry="geoms/g.yaml", settle_s=0.5)))

@@ -99,7 +99,7 @@ def test_refuses_bad_input(tmp_path):
 def test_metadata_yaml_is_what_the_pure_python_dumper_writes(tmp_path):
     # the writer dumps metadata.yaml with libyaml's emitter when PyYAML has it (faster);
     # for a real bag's metadata it must be the text of PyYAML's own SafeDumper
-    from pusupu_bringup.recorder import _yaml_dump
+    from pusupu_bringup.recorder import yaml_dump
     d = tmp_path / "meta"
     with BagWriter(d) as w:
         w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
@@ -107,7 +107,7 @@ def test_metadata_yaml_is_what_the_pure_python_dumper_writes(tmp_path):
             w.write("/joint_states", serialize_message(_js(k)), k * 1_000_000 + 7)
     text = (d / "metadata.yaml").read_text()
     data = yaml.safe_load(text)
-    assert _yaml_dump(data) == yaml.dump(data, Dumper=yaml.SafeDumper, sort_keys=False) == text
+    assert yaml_dump(data) == yaml.dump(data, Dumper=yaml.SafeDumper, sort_keys=False) == text
 
 
 def test_finished_bag_is_what_mcap_writer_writes_and_complete_after_every_flush(tmp_path):
@@ -200,10 +200,10 @@ def test_writer_is_mcap_writer_byte_for_byte_after_every_write(tmp_path, compres
     the rolling summary, statistics, chunk and message indexes and summary offsets are
     mcap's), and the closed file is what it writes for all of them."""
     import random
-    from pusupu_bringup.recorder import _McapWriter
+    from pusupu_bringup.recorder import McapWriter
     path = tmp_path / "w.mcap"
     chunk_size = 3000
-    w = _McapWriter(path, chunk_size=chunk_size, compression=compression, profile="ros2", library="test")
+    w = McapWriter(path, chunk_size=chunk_size, compression=compression, profile="ros2", library="test")
     calls: list[tuple] = [("start", "ros2", "test")]
     rnd = random.Random(5)
     schemas: list[int] = []
@@ -269,9 +269,9 @@ def test_failed_file_write_is_redone_by_the_next_flush(tmp_path, monkeypatch):
     """A write that fails (disk full) leaves the chunk pending: the next flush writes it
     with a fresh trailer, and the file is still exactly mcap Writer's."""
     import os
-    from pusupu_bringup.recorder import _McapWriter
+    from pusupu_bringup.recorder import McapWriter
     path = tmp_path / "f.mcap"
-    w = _McapWriter(path, chunk_size=10**6, compression="zstd", profile="ros2", library="test")
+    w = McapWriter(path, chunk_size=10**6, compression="zstd", profile="ros2", library="test")
     calls: list[tuple] = [("start", "ros2", "test"), ("schema", "p/msg/T", "ros2msg", b"int32 x"),
                           ("channel", "/t", "cdr", 1, {})]
     w.add_schema(*calls[1][1:])

@@ -5,7 +5,7 @@ Each quantity is computed here once, for one sample at a time with scalar loops 
 numpy per-call overhead), and called by:
 
 * the plant every control period: :func:`plant_terms` (s, J_A, M, h, G at (q, q'));
-  ``pusupu_plant_sim.kernels.freeze`` calls the same ``_plant_terms`` in place;
+  ``pusupu_plant_sim.kernels.freeze`` calls the same ``mechanism_terms`` in place;
 * the planner, ``pusupu dou``, the calibration and the trajectory and geometry checks,
   through :func:`solve` (a checked batch: F', G and the requested distributions).
 
@@ -395,7 +395,7 @@ def _force(geo, t, pv, q, qd, qdd, wrench):
 
 
 @_jit
-def _force_matrix(JA):
+def force_matrix_from_jacobian(JA):
     """G = [J_A1^T ... J_A6^T, e_gamma] (6, 7) (Dou eq. 43)."""
     G = np.zeros((6, 7))
     for i in range(6):
@@ -409,8 +409,10 @@ def _force_matrix(JA):
 
 # ------------------------------------------------------- mechanism kernels
 @_jit
-def _plant_terms(geo, q, qd):
-    """(Pose, Partials, M, h) at (q, qd) sharing one evaluation of the pose terms."""
+def mechanism_terms(geo, q, qd):
+    """(Pose, Partials, M, h) at (q, qd) sharing one evaluation of the pose terms
+    (``geo``: one row of the compiled geometry; for compiled callers such as
+    ``pusupu_plant_sim.kernels``)."""
     t = _pose(geo, q)
     pv = _partials(geo, t)
     zero = np.zeros(6)
@@ -419,8 +421,8 @@ def _plant_terms(geo, q, qd):
 
 @_jit
 def plant_terms_kernel(geo, q, qd):
-    t, pv, M, h = _plant_terms(geo[0], q, qd)
-    return PlantTerms(t.slider_m, pv.J_A, M, h, _force_matrix(pv.J_A))
+    t, pv, M, h = mechanism_terms(geo[0], q, qd)
+    return PlantTerms(t.slider_m, pv.J_A, M, h, force_matrix_from_jacobian(pv.J_A))
 
 
 def plant_terms(geometry, q, qd) -> PlantTerms:
@@ -757,7 +759,7 @@ def solve_kernel(geo, q, qd, qdd, wrench, methods, limits):
             continue
         pv = _partials(g, t)
         Fk = _force(g, t, pv, q[k], qd[k], qdd[k], wrench[k])
-        Gk = _force_matrix(pv.J_A)
+        Gk = force_matrix_from_jacobian(pv.J_A)
         F[k] = Fk
         G[k] = Gk
         for i in range(6):
@@ -857,6 +859,7 @@ def warm(geometry, q) -> None:
     solve(geometry, q, z, z, methods=("minimax",), force_limits_N=np.full(6, 1e4))
 
 
-__all__ = ["Pose", "Partials", "PlantTerms", "plant_terms", "plant_terms_kernel", "solve", "solve_kernel",
+__all__ = ["Pose", "Partials", "PlantTerms", "plant_terms", "plant_terms_kernel", "mechanism_terms",
+           "force_matrix_from_jacobian", "solve", "solve_kernel",
            "Solution", "RawSolution", "METHOD_CODES", "wls_tau_kernel", "non_redundant_tau_kernel",
            "minimax_tau_kernel", "minimax_parameter_kernel", "condition_number_kernel", "warm"]

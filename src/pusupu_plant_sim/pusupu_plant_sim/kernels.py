@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from pusupu_dynamics.fast import _force_matrix, _plant_terms
+from pusupu_dynamics.fast import force_matrix_from_jacobian, mechanism_terms
 
 IX_W = 3
 IX_TH = 4
@@ -165,8 +165,8 @@ def freeze(geo, mech):
     A_f = M_ff^-1 G_f(:, :6), b_f = M_ff^-1 h_f over the free coordinates (one LU solve).
     Returns min_i (L^2 - h_i^2): not > 0 when a link cannot reach its rail."""
     m = mech[0]
-    t, pv, M, h = _plant_terms(geo[0], m.q, m.qd)
-    G = _force_matrix(pv.J_A)
+    t, pv, M, h = mechanism_terms(geo[0], m.q, m.qd)
+    G = force_matrix_from_jacobian(pv.J_A)
     m.q_k[:] = m.q
     m.s_k[:] = t.slider_m
     m.J[:] = pv.J_A
