@@ -151,9 +151,10 @@ class GraphMonitor:
 
     ``nodes``: the run's node names; ``run_token``: the token every status of this run's
     nodes carries (``node_base.RUN_TOKEN_KEY``); ``dt_ns``: the control period;
-    ``n_steps``: the steps of the run. :meth:`attach` gives it the orchestrator's ROS
-    node/executor (``ros.node``, ``ros.executor``), the children (name -> object with
-    ``proc`` and ``log_path``) and the check that raises when one has exited."""
+    ``n_steps``: the steps of the run. :meth:`attach` gives it the children (name ->
+    object with ``proc`` and ``log_path``) and the check that raises when one has
+    exited; :meth:`subscribe` the orchestrator's ROS node and executor (``ros.node``,
+    ``ros.executor``) to listen with."""
 
     def __init__(self, nodes, run_token: str, dt_ns: int, n_steps: int, model_nodes=("planner", "pmac", "dsp",
                                                                                         "plant")):
@@ -170,8 +171,8 @@ class GraphMonitor:
         self.raise_if_died: Callable[[], None] = lambda: None
         self._clock_sub = None
 
-    def attach(self, ros, children: dict, raise_if_died: Callable[[], None]) -> None:
-        self.ros, self.children, self.raise_if_died = ros, children, raise_if_died
+    def attach(self, children: dict, raise_if_died: Callable[[], None]) -> None:
+        self.children, self.raise_if_died = children, raise_if_died
 
     # -- faults
     def sim_s(self) -> float:
@@ -195,12 +196,14 @@ class GraphMonitor:
         raise FaultStop(self.set_fault(fault))
 
     # -- /diagnostics
-    def subscribe(self) -> None:
-        """Listen to /diagnostics on the attached node. Progress comes from the plant's
+    def subscribe(self, ros) -> None:
+        """Listen to /diagnostics on ``ros.node`` (spun by ``ros.executor``) from now on.
+        Progress comes from the plant's
         periodic status (its step = the /clock it published), not from a /clock
         subscription: at 1 kHz that subscription cost this process about 0.45 ms of CPU
         per step, a sixth of the whole graph's (bench_graph.py)."""
         from diagnostic_msgs.msg import DiagnosticArray
+        self.ros = ros
         self.ros.node.create_subscription(DiagnosticArray, ls.TOPIC_DIAGNOSTICS, self.on_diagnostics, ls.DATA_QOS)
 
     def on_diagnostics(self, arr) -> None:

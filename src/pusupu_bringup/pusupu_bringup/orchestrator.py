@@ -283,11 +283,11 @@ class GraphRun:
             self.sup = sup
             self.domain_id = sup.domain_id
             sup.start()
+            mon.attach(sup.children, sup.raise_if_died)
             self.ros = sup.ros()
-            mon.attach(self.ros, sup.children, sup.raise_if_died)
             seq = LifecycleSequence(sup, self.ros.node, self._spin, self.cfg)
             seq.wait_for_nodes()
-            mon.subscribe()
+            mon.subscribe(self.ros)   # a death before this has no sim time to wait for
             seq.bring_up(mon.check_errors)
             t_start = time.monotonic()
             cpu0 = self._cpu()

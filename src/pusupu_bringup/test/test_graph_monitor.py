@@ -44,8 +44,11 @@ def monitor(n_steps=1000, recorder_answer=None):
         if recorder_answer is not None:
             mon.on_diagnostics(recorder_counts(recorder_answer))
 
-    mon.attach(SimpleNamespace(executor=SimpleNamespace(spin_once=spin_once)), {n: me for n in NODES},
-               lambda: None)
+    mon.attach({n: me for n in NODES}, lambda: None)
+    subscribed = []
+    node = SimpleNamespace(create_subscription=lambda *args: subscribed.append(args[1:3]))
+    mon.subscribe(SimpleNamespace(node=node, executor=SimpleNamespace(spin_once=spin_once)))
+    assert subscribed == [(ls.TOPIC_DIAGNOSTICS, mon.on_diagnostics)]
     return mon
 
 
@@ -161,8 +164,8 @@ def test_silent_clock_is_a_timeout_fault_naming_the_stalled_node():
 
 
 def test_child_exit_is_a_died_fault_with_the_reason_from_its_log(tmp_path):
-    mon = monitor()
-    mon.ros = None                      # nothing to wait for a fresh sim time on
+    mon = GraphMonitor(NODES, TOKEN, DT_NS, 1000)       # not listening yet: no sim time to wait for
+    mon.attach({}, lambda: None)
     log = tmp_path / "dsp.log"
     log.write_text("starting\nTraceback (most recent call last):\nOSError: [Errno 28] No space left on device\n")
     mon.children["dsp"] = SimpleNamespace(log_path=log)
@@ -173,6 +176,54 @@ def test_child_exit_is_a_died_fault_with_the_reason_from_its_log(tmp_path):
                          "(OSError: [Errno 28] No space left on device); also: both named")
     # the first fault stays the run's fault
     assert mon.child_died([ChildExit("plant", -9, 3.0)]) is f
+
+
+def listening_monitor(deliveries):
+    """A monitor whose executor, at each spin, hands it the next of ``deliveries``: a
+    DiagnosticArray, or an int = a /clock tick [ns] for the subscriptions made since."""
+    from rosgraph_msgs.msg import Clock
+    mon = GraphMonitor(NODES, TOKEN, DT_NS, 1000)
+    me = SimpleNamespace(proc=SimpleNamespace(pid=os.getpid(), poll=lambda: None), log_path=None)
+    mon.attach({n: me for n in NODES}, lambda: None)
+    clock_callbacks = []
+    todo = list(deliveries)
+
+    def create_subscription(msg_type, topic, callback, qos):
+        if topic == ls.TOPIC_CLOCK:
+            clock_callbacks.append(callback)
+
+    def spin_once(timeout_sec):
+        if not todo:
+            return
+        item = todo.pop(0)
+        if isinstance(item, int):
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(item, 1_000_000_000)
+            for cb in clock_callbacks:
+                cb(msg)
+        else:
+            mon.on_diagnostics(item)
+
+    mon.subscribe(SimpleNamespace(node=SimpleNamespace(create_subscription=create_subscription),
+                                  executor=SimpleNamespace(spin_once=spin_once)))
+    return mon, todo
+
+
+def test_after_a_death_the_sim_time_is_the_plants_next_tick():
+    mon, todo = listening_monitor([array("plant", "running", values={ls.KEY_STEP: 300}), 345 * DT_NS])
+    mon.on_diagnostics(array("plant", "running", values={ls.KEY_STEP: 250}))
+    f = mon.child_died([ChildExit("pmac", -9, 1.0)])
+    assert not todo and mon.watch.clock_ns == 345 * DT_NS
+    assert f.sim_time_s == pytest.approx(0.345) and "at sim time 0.345 s" in f.message
+
+
+def test_after_a_death_a_plant_standing_still_ends_the_wait_at_its_step():
+    still = [array("plant", "running", values={ls.KEY_STEP: 300})] * 2
+    mon, todo = listening_monitor(still + [999 * DT_NS])
+    t0 = time.monotonic()
+    mon.await_fresh_sim_time(timeout_s=30.0)
+    assert time.monotonic() - t0 < 30.0 and todo == [999 * DT_NS]      # the tick after it never taken
+    assert mon.watch.clock_ns == 300 * DT_NS
 
 
 def test_last_error_line_only_for_an_exception(tmp_path):

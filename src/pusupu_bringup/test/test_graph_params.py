@@ -1,15 +1,20 @@
 """What pusupu run hands its nodes (graph_params): every --set and option checked
 against the nodes' schemas before anything starts, the configuration copies the nodes
-read, the run-time parameter changes for the summary. No ROS, no processes."""
+read, the run-time parameter changes for the summary, the parameters graph_startup builds
+and a run cut at duration_s. No ROS, no processes."""
 import math
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 import yaml
 
 from pusupu_bringup import graph_params as gp
+from pusupu_bringup import graph_startup as gs
 from pusupu_bringup.cli import main
+from pusupu_bringup.engine import steps_until
 from pusupu_bringup.orchestrator import GraphRun
+from pusupu_bringup.scenario import load_robot_scenario
 from pusupu_common.validation import InputError
 
 TINY = {
@@ -137,3 +142,34 @@ def test_parameter_changes_chain_from_the_start_values():
         {"node": "plant", "parameter": "load_cell_noise_std_N", "from": 3.0, "to": 0.0, "sim_time_s": 1.5},
         {"node": "planner", "parameter": "lookahead_steps", "from": 50, "to": 20, "sim_time_s": 2.0}]
     assert math.isclose(changes[0]["sim_time_s"], 0.12)
+
+
+def test_node_params_paths_realtime_and_overrides(tmp_path):
+    sc = load_robot_scenario(str(scenario(tmp_path)))
+    cfg = gs.graph_defaults()
+    args = dict(position_controller="imc", force_controller="pi", n_steps=51, noise_std_N=None, realtime=False,
+                overrides={})
+    before = gs.node_params(sc, cfg, None, **args)
+    assert before["plant"]["scenario_file"] == "" and before["recorder"]["bag_path"] == ""
+    assert before["plant"]["n_steps"] == 51 and before["plant"]["load_cell_noise_std_N"] == -1.0
+    assert "realtime_priority" not in before["pmac"]
+    run_dir = tmp_path / "run"
+    after = gs.node_params(sc, cfg, run_dir, **args)
+    assert after["recorder"]["bag_path"] == str(run_dir / "bag") and after["pmac"]["config_dir"] == str(run_dir / "config")
+    rt = gs.node_params(sc, dict(cfg, lookahead_steps=10, realtime_priority=40), None, **dict(args, realtime=True))
+    assert rt["planner"]["lookahead_steps"] == 500                  # half a second at 1 kHz
+    assert all(rt[n]["realtime_priority"] == 40 for n in ("plant", "pmac", "dsp"))
+    with pytest.raises(InputError, match="--set planner.lookahead_steps"):
+        gs.node_params(sc, cfg, None, **dict(args, overrides={"planner": {"lookahead_steps": 10 ** 6}}))
+
+
+def test_graph_run_cut_at_duration_s(tmp_path):
+    path = str(scenario(tmp_path))
+    whole = GraphRun(path, progress=False)
+    cut = GraphRun(path, progress=False, duration_s=0.02)
+    assert whole.n_steps == whole.table.n_steps
+    assert cut.n_steps == steps_until(cut.scenario, cut.table, 0.02, "x") == 21       # t = 0 .. 0.020 s
+    assert np.isclose(cut.table.t_s[cut.n_steps - 1], 0.02)
+    assert cut.params()["plant"]["n_steps"] == 21
+    with pytest.raises(InputError, match=r"GraphRun: duration_s = 5.0 .* in \(0, 0.1\] s"):
+        GraphRun(path, progress=False, duration_s=5.0)

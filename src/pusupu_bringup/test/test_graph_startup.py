@@ -1,36 +1,17 @@
 """graph_startup without processes: the lifecycle order against a fake supervisor and a
-fake ROS graph, the connection waits, the nodes' parameters, the children's specs and a
-run cut at duration_s."""
+fake ROS graph, the connection waits and the children's specs (the nodes' parameters
+and a run cut at duration_s: test_graph_params.py)."""
 import sys
 import time
 from types import SimpleNamespace
 
-import numpy as np
 import pytest
-import yaml
 
 from pusupu_bringup import graph_startup as gs
-from pusupu_bringup.engine import steps_until
-from pusupu_bringup.orchestrator import GraphRun
-from pusupu_bringup.scenario import load_robot_scenario
 from pusupu_common import lockstep as ls
 from pusupu_common.node_base import RUN_TOKEN_ENV
-from pusupu_common.validation import InputError
 
-TINY = {
-    "kind": "robot", "description": "0.1 s", "control_rate_hz": 1000, "settle_s": 0.05,
-    "geometry": "default", "distribution": "wls", "redundant": True,
-    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.05],
-                   "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.001, 0.0, 0.30, 0.0, 0.0, 0.0]]},
-    "load_cell": {"noise_std_N": 0.5, "seed": 3},
-}
 CFG = dict(startup_timeout_s=7.0, connect_timeout_s=3.0, settle_s=0.4, transition_timeout_s=9.0, drain_timeout_s=2.0)
-
-
-def scenario(tmp_path):
-    path = tmp_path / "tiny.yaml"
-    path.write_text(yaml.safe_dump(TINY))
-    return path
 
 
 class FakeGraph:
@@ -157,40 +138,9 @@ def test_wait_connected_times_out_naming_the_missing_pair_and_checks_the_childre
         seq.connect_graph()
 
 
-def test_node_params_paths_realtime_and_overrides(tmp_path):
-    sc = load_robot_scenario(str(scenario(tmp_path)))
-    cfg = gs.graph_defaults()
-    args = dict(position_controller="imc", force_controller="pi", n_steps=51, noise_std_N=None, realtime=False,
-                overrides={})
-    before = gs.node_params(sc, cfg, None, **args)
-    assert before["plant"]["scenario_file"] == "" and before["recorder"]["bag_path"] == ""
-    assert before["plant"]["n_steps"] == 51 and before["plant"]["load_cell_noise_std_N"] == -1.0
-    assert "realtime_priority" not in before["pmac"]
-    run_dir = tmp_path / "run"
-    after = gs.node_params(sc, cfg, run_dir, **args)
-    assert after["recorder"]["bag_path"] == str(run_dir / "bag") and after["pmac"]["config_dir"] == str(run_dir / "config")
-    rt = gs.node_params(sc, dict(cfg, lookahead_steps=10, realtime_priority=40), None, **dict(args, realtime=True))
-    assert rt["planner"]["lookahead_steps"] == 500                  # half a second at 1 kHz
-    assert all(rt[n]["realtime_priority"] == 40 for n in ("plant", "pmac", "dsp"))
-    with pytest.raises(InputError, match="--set planner.lookahead_steps"):
-        gs.node_params(sc, cfg, None, **dict(args, overrides={"planner": {"lookahead_steps": 10 ** 6}}))
-
-
 def test_child_specs_in_start_order(tmp_path):
     specs = gs.child_specs(tmp_path / "params.yaml", "abc123")
     assert [s.name for s in specs] == list(gs.NODES)
     for s in specs:
         assert s.argv[:3] == [sys.executable, "-m", gs.MODULES[s.name]]
         assert str(tmp_path / "params.yaml") in s.argv and s.env == {RUN_TOKEN_ENV: "abc123"}
-
-
-def test_graph_run_cut_at_duration_s(tmp_path):
-    path = str(scenario(tmp_path))
-    whole = GraphRun(path, progress=False)
-    cut = GraphRun(path, progress=False, duration_s=0.02)
-    assert whole.n_steps == whole.table.n_steps
-    assert cut.n_steps == steps_until(cut.scenario, cut.table, 0.02, "x") == 21       # t = 0 .. 0.020 s
-    assert np.isclose(cut.table.t_s[cut.n_steps - 1], 0.02)
-    assert cut.params()["plant"]["n_steps"] == 21
-    with pytest.raises(InputError, match=r"GraphRun: duration_s = 5.0 .* in \(0, 0.1\] s"):
-        GraphRun(path, progress=False, duration_s=5.0)
