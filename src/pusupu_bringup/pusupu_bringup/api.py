@@ -52,7 +52,7 @@ import yaml
 
 from pusupu_common.validation import InputError, finite, one_of
 
-from .simulate import DEFAULT_SCENARIO, FORCE_CONTROLLERS, POSITION_CONTROLLERS
+from .cli_options import DEFAULT_SCENARIO, FORCE_CONTROLLERS, POSITION_CONTROLLERS
 
 __all__ = ["InputError", "RunResult", "RunData", "SetResult", "RunEnded", "LiveGraph", "simulate", "run_graph",
            "load_run", "to_dataframe", "markdown_table", "set_entries", "scenario_path", "child_processes", "UNITS",
@@ -462,7 +462,7 @@ class LiveGraph:
                  realtime: bool = False, name: str | None = None):
         from . import graph_params as gp
         from .orchestrator import GraphRun
-        from .simulate import check_controller_arguments
+        from .cli_options import check_controller_arguments
 
         _check_controllers(position_controller, force_controller)
         entries = set_entries(set)
