@@ -88,3 +88,60 @@ def settling_time_s(t_s: np.ndarray, error: np.ndarray, t_event_s: float, band: 
     if last == len(t) - 1:
         return float("inf")
     return float(t[last + 1] - t_event_s)
+
+
+# -- statistics over noise seeds (pusupu compare --seeds) --
+CONFIDENCE = 0.95      # confidence level of the intervals
+SIGNIFICANCE = 0.05    # level of the paired test: p < SIGNIFICANCE is "significant at 5 %"
+
+
+def mean_confidence_interval(samples, confidence: float = CONFIDENCE) -> dict:
+    """Mean and Student-t confidence interval of the mean of ``samples`` (one value per seed).
+
+    mean +- t_{(1 + confidence) / 2, n - 1} * s / sqrt(n), s the sample standard deviation
+    (ddof 1): the interval for independent draws of a normal quantity whose spread is
+    estimated from the n draws themselves. With n = 1 there is no spread to estimate:
+    ``low``/``high`` are None.
+    """
+    from scipy.stats import t as student_t
+
+    x = finite_array("samples", samples, (None,))
+    n = int(x.size)
+    if n == 0:
+        raise InputError("samples", 0, "at least one value")
+    mean = float(np.mean(x))
+    if n == 1:
+        return {"n": 1, "mean": mean, "std": None, "half_width": None, "low": None, "high": None,
+                "confidence": confidence}
+    std = float(np.std(x, ddof=1))
+    half = float(student_t.ppf(0.5 + confidence / 2.0, n - 1)) * std / np.sqrt(n)
+    return {"n": n, "mean": mean, "std": std, "half_width": half, "low": mean - half, "high": mean + half,
+            "confidence": confidence}
+
+
+def paired_test(base, new, alpha: float = SIGNIFICANCE) -> dict:
+    """Two-sided paired t-test of ``new`` against ``base`` (one pair per seed, both runs of a
+    pair on the same noise sequence): H0 "mean of new - base is 0" (``scipy.stats.ttest_rel``).
+
+    Returns ``mean_difference`` (new - base), ``t``, ``p_value``, ``significant``
+    (p < ``alpha``) and ``n``. With n < 2 there is no test (``p_value`` None). When the
+    differences do not vary between seeds, t is infinite (``t`` None, p = 0) for a non-zero
+    difference and there is nothing to test (p = 1) for a zero one; ``scipy`` would return nan.
+    """
+    from scipy.stats import ttest_rel
+
+    b = finite_array("base samples", base, (None,))
+    m = finite_array("new samples", new, (b.size,))
+    d = m - b
+    n = int(d.size)
+    out = {"test": "paired t-test, two-sided", "n": n, "mean_difference": float(np.mean(d)) if n else None,
+           "alpha": alpha}
+    if n < 2:
+        return dict(out, t=None, p_value=None, significant=False)
+    if np.all(d == d[0]):       # t = mean / 0: no finite t (None), the limit's p
+        if d[0] == 0:
+            return dict(out, t=None, p_value=1.0, significant=False)
+        return dict(out, t=None, p_value=0.0, significant=True)
+    res = ttest_rel(m, b)
+    p = float(res.pvalue)
+    return dict(out, t=float(res.statistic), p_value=p, significant=bool(p < alpha))

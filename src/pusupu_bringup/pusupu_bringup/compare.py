@@ -19,11 +19,33 @@ errors. Per branch i: E_i = mean |F_i - F_ref,i| [N], Wen eq. 31's
 I_imp = |E_new - E_base| / |E_base| (positive whichever way it went) and the
 signed improvement (E_base - E_new) / E_base (> 0: the new controller is better).
 
+Noise seeds (``--seeds N``, default 1): every noisy cell is run N times, seed k
+(k = 0 .. N-1) of the load cell's noise generator being ``FIRST_SEED + k`` in every
+cell (``FIRST_SEED`` = 1, the scenario's ``load_cell.seed``), so the base and the new
+controller of a table meet the same N noise sequences: a paired comparison. The
+noise-free cells do not depend on the seed (the load cell draws its samples but scales
+them by 0) and are run once. With N >= 2 the tables give per branch the mean E over
+the seeds with its 95 % Student-t confidence interval
+(:func:`pusupu_bringup.analysis.mean_confidence_interval`) and, per ranking, the p-value
+of a two-sided paired t-test over the seeds of E_new - E_base
+(:func:`pusupu_bringup.analysis.paired_test`) and whether the difference is significant
+at 5 %. Why a paired t-test: the pairs share their noise sequence, so the differences
+remove the part of E that the sequence moves alike for both controllers; with the few
+seeds a run can afford (5), a rank test such as Wilcoxon's signed-rank test cannot reach
+p < 0.05 at all (its smallest two-sided p with 5 pairs is 0.0625). ``--seeds 1`` gives
+the single-seed report of before, number for number. compare.json keeps every per-seed
+number (``runs.<key>.per_seed``).
+
+Runs go through :func:`pusupu_bringup.cluster.run_jobs`: ``--jobs N`` (default 1) local
+Dask worker processes, ``--jobs 0`` serially in this process, ``--scheduler ADDRESS`` the
+workers of an existing Dask cluster; the numbers are the same whichever way.
+
 Engines (``--engine``): ``in_process`` (default) steps each run with
 :func:`pusupu_bringup.engine.run_in_process`; ``graph`` makes each run a ``pusupu
 run`` of the ROS 2 graph (:class:`pusupu_bringup.orchestrator.GraphRun`), one after
 another (a graph run uses both cores), each in its own subfolder ``<run key>/``
-(bag, summary.json, figures, logs), and takes its numbers from the bag read back.
+(bag, summary.json, figures, logs), and takes its numbers from the bag read back
+(one seed only, in this process).
 Both engines feed the same numbers (:func:`cell_numbers`) to the same tables, and
 ``--quick`` cuts both at the same step, so the two reports agree number for number.
 
@@ -40,15 +62,14 @@ import math
 import signal
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from pusupu_common.validation import InputError
+from pusupu_common.validation import InputError, integer
 from pusupu_dynamics import papers
 
-from . import analysis, figures
+from . import analysis, cluster, figures
 from .runs import new_run_dir, write_summary
 
 SCENARIO = "dou_circle"
@@ -62,6 +83,7 @@ TABLES = (
 )
 CONDITIONS = ("clean", "noise")
 ENGINES = ("in_process", "graph")
+FIRST_SEED = 1              # the load cell's seed of seed index 0: the scenario's load_cell.seed
 
 # Published numbers (Wen et al. 2017, section IV), printed next to ours, never used in a computation.
 PAPER = {            # (pusupu_dynamics.papers: the one place of the papers' numbers)
@@ -73,6 +95,13 @@ PAPER = {            # (pusupu_dynamics.papers: the one place of the papers' num
 
 def run_key(position_controller: str, force_controller: str, condition: str) -> str:
     return f"{position_controller}-{force_controller}-{condition}"
+
+
+def noise_seeds(n_seeds: int) -> list[int]:
+    """The load-cell seeds of the N runs of a noisy cell, the same list for every cell
+    (seed k = ``FIRST_SEED`` + k, a function of k only), so that base and new pair up."""
+    integer("--seeds", n_seeds, 1, None)
+    return [FIRST_SEED + k for k in range(n_seeds)]
 
 
 def matrix() -> list[tuple[str, str, str]]:
@@ -98,9 +127,15 @@ def register(sub) -> None:
     p.add_argument("--engine", choices=ENGINES, default="in_process",
                    help="in_process (default): the in-process engine; graph: each run a pusupu run of the "
                         "ROS 2 graph, one after another, in its own subfolder with its bag")
+    p.add_argument("--seeds", type=int, default=1, metavar="N",
+                   help="run every noisy cell with N load-cell noise seeds (1, 2, .., N) and report the mean "
+                        "E with its 95 %% confidence interval and a paired t-test per ranking (default 1)")
     p.add_argument("--jobs", type=int, default=1,
-                   help="in_process runs in parallel processes (numbers unchanged; default 1); "
-                        "the graph engine runs one at a time")
+                   help="local Dask worker processes for the in_process runs (numbers unchanged; default 1; "
+                        "0: serially in this process); the graph engine runs one at a time")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the in_process runs on the workers of this running Dask scheduler "
+                        "(e.g. tcp://127.0.0.1:8786) instead of a local cluster")
     p.set_defaults(func=main)
 
 
@@ -141,18 +176,20 @@ def fault_text(fault: dict) -> str:
 
 
 def _run_one(job):
-    """One run of the matrix in process (a top-level function, so a process pool can call it)."""
-    pos, force, cond, noise_std, duration, run_dir = job
+    """One run of the matrix in process (a top-level function, so a Dask worker can call it):
+    ``(pos, force, cond, noise_std, duration, run_dir, seed, with_figures)``."""
+    pos, force, cond, noise_std, duration, run_dir, seed, with_figures = job
     from .engine import run_in_process
     from .scenario import load_robot_scenario
-    scenario = load_robot_scenario(SCENARIO)
+    scenario = load_robot_scenario(SCENARIO).with_load_cell_seed(seed)
     cell = _cell_head(pos, force, cond, noise_std, "in_process")
+    cell["seed"] = seed
     noise = cell["load_cell_noise_std_N"]
     rec = run_in_process(scenario, pos, force, load_cell_noise_std_N=noise, duration_s=duration)
     key = run_key(pos, force, cond)
     label = _label(pos, force, noise)
     t = rec.t_s
-    figs = [
+    figs = [] if not with_figures else [
         figures.branch_forces(Path(run_dir) / f"{key}_branch_forces.png", t, rec.branch_force_N,
                               rec.branch_force_reference_N, f"Branch forces ({label})").name,
         figures.force_errors(Path(run_dir) / f"{key}_force_errors.png", t, rec.branch_force_N,
@@ -222,37 +259,68 @@ def _run_graph(job, progress: bool = False):
     return key, cell
 
 
-def _run_matrix(jobs_list: list, engine: str, jobs: int, progress: bool) -> tuple[dict, dict | None]:
-    """Every run, in matrix order; returns (runs by key, ``stopped`` or None). Sequential
-    runs stop at SIGINT/SIGTERM/SIGHUP (the graph run in progress stops its nodes itself)."""
-    if engine == "in_process" and jobs > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            return dict(pool.map(_run_one, jobs_list)), None
+def _run_matrix(jobs_list: list, engine: str, jobs: int, progress: bool,
+                scheduler: str | None = None) -> tuple[list, dict | None]:
+    """Every run, in job order (None: not done); returns (cells, ``stopped`` or None).
+    SIGINT/SIGTERM/SIGHUP stop the runs (the graph run in progress stops its nodes itself;
+    in process: the Dask futures are cancelled and the local cluster closed) and keep the
+    runs done so far."""
     from .supervisor import STOP_SIGNALS, StopRequested, raise_on_signals
-    runs: dict = {}
+    cells: list = [None] * len(jobs_list)
     stopped = None
+
+    def arrived(i, result):
+        cells[i] = result[1]
+        if result[1].get("fault"):
+            print(f"{result[0]} (seed {jobs_list[i][6]}): fault: {fault_text(result[1]['fault'])}",
+                  file=sys.stderr, flush=True)
     old = {s: signal.getsignal(s) for s in STOP_SIGNALS}
     raise_on_signals()
     try:
-        for i, job in enumerate(jobs_list):
-            key = run_key(*job[:3])
-            try:
-                if engine == "graph":
-                    print(f"[{i + 1}/{len(jobs_list)}] {key}: graph run in {Path(job[5]) / key}", flush=True)
-                    key, cell = _run_graph(job, progress)
-                else:
-                    key, cell = _run_one(job)
-            except (Stopped, StopRequested) as exc:
-                stopped = {"signal": signal.Signals(exc.signum).name, "signum": exc.signum, "during": key,
-                           "folder": key if (Path(job[5]) / key).is_dir() else None}
-                break
-            runs[key] = cell
-            if cell.get("fault"):
-                print(f"{key}: fault: {fault_text(cell['fault'])}", file=sys.stderr, flush=True)
+        if engine == "graph":
+            for i, job in enumerate(jobs_list):
+                key = run_key(*job[:3])
+                print(f"[{i + 1}/{len(jobs_list)}] {key}: graph run in {Path(job[5]) / key}", flush=True)
+                arrived(i, _run_graph(job[:6], progress))
+        else:
+            cluster.run_jobs(_run_one, jobs_list, workers=jobs, scheduler=scheduler, progress=progress,
+                             desc="compare runs", label=lambda job: f"{run_key(*job[:3])}, seed {job[6]}",
+                             on_result=arrived)
+    except (Stopped, StopRequested) as exc:
+        # the first run not done (or the last one, if the signal came after it)
+        first_missing = next((i for i, c in enumerate(cells) if c is None), len(jobs_list) - 1)
+        key = run_key(*jobs_list[first_missing][:3])
+        stopped = {"signal": signal.Signals(exc.signum).name, "signum": exc.signum, "during": key,
+                   "folder": key if engine == "graph" and (Path(jobs_list[first_missing][5]) / key).is_dir()
+                   else None}
     finally:
         for s, h in old.items():
             signal.signal(s, h)
-    return runs, stopped
+    return cells, stopped
+
+
+def merge_seeds(cells: list[dict]) -> dict:
+    """One cell of the tables from its runs over the seeds (in seed order, all done): the
+    first seed's cell (figures, position errors) with, for 2 or more seeds, ``E_N`` the mean
+    over the seeds, ``E_N_ci95`` per branch (:func:`analysis.mean_confidence_interval`),
+    ``seeds`` and ``per_seed`` (every seed's numbers). A fault of any seed is the cell's."""
+    out = dict(cells[0])
+    if len(cells) == 1:
+        return out
+    keep = ("seed", "E_N", "position_error_mm", "peak_branch_force_N", "torque_command_peak_Nm", "fault",
+            "wall_time_s")
+    out["seeds"] = [c["seed"] for c in cells]
+    out["per_seed"] = [{k: c.get(k) for k in keep} for c in cells]
+    out["wall_time_s"] = sum(c.get("wall_time_s", 0.0) for c in cells)
+    faulted = [c for c in cells if c.get("fault")]
+    if faulted:
+        first = faulted[0]
+        out["fault"] = dict(first["fault"], message=f"seed {first['seed']}: {fault_text(first['fault'])}")
+        return out
+    e = np.array([c["E_N"] for c in cells])          # (seeds, branches)
+    out["E_N_ci95"] = [analysis.mean_confidence_interval(e[:, i]) for i in range(e.shape[1])]
+    out["E_N"] = [ci["mean"] for ci in out["E_N_ci95"]]
+    return out
 
 
 def _absent(runs: dict, key: str) -> str | None:
@@ -271,18 +339,30 @@ def comparison(runs: dict, table: str, pos: str, base: str, new: str, cond: str)
     if absent:
         return {"position_controller": pos, "base": base, "new": new, "condition": cond, "not_compared": absent,
                 "verdict": "not compared: " + "; ".join(f"{k} {why}" for k, why in absent.items())}
-    e_base = runs[run_key(pos, base, cond)]["E_N"]
-    e_new = runs[run_key(pos, new, cond)]["E_N"]
+    run_base, run_new = runs[run_key(pos, base, cond)], runs[run_key(pos, new, cond)]
+    e_base, e_new = run_base["E_N"], run_new["E_N"]
     signed = analysis.signed_improvement(e_new, e_base)
-    return {"position_controller": pos, "base": base, "new": new, "condition": cond,
-            "E_base_N": e_base, "E_new_N": e_new,
-            "I_imp": analysis.improvement(e_new, e_base), "signed_improvement": signed,
-            "new_better_branches": [i + 1 for i, s in enumerate(signed) if s > 0],
-            "verdict": verdict(base, new, e_base, e_new)}
+    out = {"position_controller": pos, "base": base, "new": new, "condition": cond,
+           "E_base_N": e_base, "E_new_N": e_new,
+           "I_imp": analysis.improvement(e_new, e_base), "signed_improvement": signed,
+           "new_better_branches": [i + 1 for i, s in enumerate(signed) if s > 0]}
+    tests = None
+    if "per_seed" in run_base:
+        if run_base["seeds"] != run_new.get("seeds"):     # cannot happen: noise_seeds is one list
+            raise ValueError(f"unpaired seeds {run_base['seeds']} vs {run_new.get('seeds')}")
+        eb = np.array([r["E_N"] for r in run_base["per_seed"]])
+        en = np.array([r["E_N"] for r in run_new["per_seed"]])
+        tests = [analysis.paired_test(eb[:, i], en[:, i]) for i in range(eb.shape[1])]
+        out["statistics"] = {"seeds": run_base["seeds"], "E_base_ci95": run_base["E_N_ci95"],
+                             "E_new_ci95": run_new["E_N_ci95"], "paired_test": tests}
+    out["verdict"] = verdict(base, new, e_base, e_new, tests)
+    return out
 
 
-def verdict(base: str, new: str, e_base, e_new) -> str:
-    """The ranking in words, from the numbers only."""
+def verdict(base: str, new: str, e_base, e_new, tests: list[dict] | None = None) -> str:
+    """The ranking in words, from the numbers only; with ``tests`` (per branch
+    :func:`analysis.paired_test` over the seeds; ``e_base``/``e_new`` their means), whether
+    each ranking is significant."""
     e_base = np.asarray(e_base)
     e_new = np.asarray(e_new)
     better = [i + 1 for i in range(6) if e_new[i] < e_base[i]]
@@ -296,8 +376,19 @@ def verdict(base: str, new: str, e_base, e_new) -> str:
         head = (f"{new} has a smaller force error than {base} on {len(better)} of 6 branches "
                 f"({', '.join(map(str, better))})")
     way = "better" if s6 > 0 else "worse"
-    return (f"{head}; on the force-controlled branch 6, E = {e_new[5]:.2f} N vs {e_base[5]:.2f} N "
+    mean_text = "mean over seeds " if tests else ""
+    text = (f"{head}; on the force-controlled branch 6, {mean_text}E = {e_new[5]:.2f} N vs {e_base[5]:.2f} N "
             f"({abs(s6) * 100:.1f} % {way}); mean over branches {mean_n:.2f} N vs {mean_b:.2f} N.")
+    if not tests:
+        return text
+    t6 = tests[5]
+    sig = [i + 1 for i, t in enumerate(tests) if t["significant"]]
+    level = f"{analysis.SIGNIFICANCE * 100:g} %"
+    if t6["p_value"] is None:
+        return text + f" Branch 6: not tested ({t6['n']} seed)."
+    return (text + f" Branch 6: the difference is {'' if t6['significant'] else 'not '}significant at {level} "
+            f"(paired t-test over {t6['n']} seeds, p = {t6['p_value']:.2g}); significant on "
+            + (f"branches {', '.join(map(str, sig))}" if sig else "no branch") + " of 6.")
 
 
 def _fmt_range(pe: dict, axis: int) -> str:
@@ -346,8 +437,29 @@ def write_report(run_dir: Path, result: dict) -> Path:
             c = result["tables"][table][cond]
             cond_text = "no noise" if cond == "clean" else f"load-cell noise {result['noise_std_N']:g} N"
             lines += [f"## {title}: {pos} positions, {base} (base) vs {new} (new), {cond_text}", "",
-                      f"**Result:** {c['verdict']}", "",
-                      f"| branch | E {base} [N] | E {new} [N] | I_imp [%] | signed [%] | paper {paper['base_label']} "
+                      f"**Result:** {c['verdict']}", ""]
+            stats = c.get("statistics")
+            if stats:
+                lines += [f"Mean over {len(stats['seeds'])} noise seeds ({', '.join(map(str, stats['seeds']))}; "
+                          "the same for both controllers) with its 95 % confidence interval (Student t); p: "
+                          "two-sided paired t-test of E_new - E_base over the seeds; significant: p < 0.05.", "",
+                          f"| branch | E {base} [N] (95 % CI) | E {new} [N] (95 % CI) | I_imp [%] | signed [%] "
+                          f"| p | significant at 5 % | paper {paper['base_label']} | paper {paper['new_label']} "
+                          "| paper I_imp [%] |",
+                          "|---:|---:|---:|---:|---:|---:|:---:|---:|---:|---:|"]
+                for i in range(6):
+                    b, n, t = stats["E_base_ci95"][i], stats["E_new_ci95"][i], stats["paired_test"][i]
+                    lines.append(f"| {i + 1} | {b['mean']:.2f} ({b['low']:.2f}, {b['high']:.2f}) | "
+                                 f"{n['mean']:.2f} ({n['low']:.2f}, {n['high']:.2f}) | {c['I_imp'][i] * 100:.1f} | "
+                                 f"{c['signed_improvement'][i] * 100:+.1f} | {t['p_value']:.2g} | "
+                                 f"{'yes' if t['significant'] else 'no'} | {paper['E_base_N'][i]:.2f} | "
+                                 f"{paper['E_new_N'][i]:.2f} | {paper['I_imp_pct'][i]:.2f} |")
+                lines.append("")
+                continue
+            if result.get("n_seeds", 1) > 1 and cond == "clean":
+                lines += ["No noise: one run per controller (the noise-free load cell does not depend on the "
+                          "seed), so no interval and no test.", ""]
+            lines += [f"| branch | E {base} [N] | E {new} [N] | I_imp [%] | signed [%] | paper {paper['base_label']} "
                       f"| paper {paper['new_label']} | paper I_imp [%] |",
                       "|---:|---:|---:|---:|---:|---:|---:|---:|"]
             absent = c.get("not_compared", {})
@@ -385,35 +497,54 @@ def write_report(run_dir: Path, result: dict) -> Path:
 
 def run_compare(noise_std_N: float = DEFAULT_NOISE_STD_N, quick: bool = False, out=None, jobs: int = 1,
                 command: str = "pusupu compare", engine: str = "in_process",
-                progress: bool = False) -> tuple[Path, dict]:
+                progress: bool = False, seeds: int = 1, scheduler: str | None = None) -> tuple[Path, dict]:
     """Run the matrix, write report.md, compare.json and the PNGs; return (folder, result).
 
+    ``seeds``: noise seeds per noisy cell (module docstring); ``jobs``, ``scheduler``: where
+    the in-process runs go (:func:`pusupu_bringup.cluster.run_jobs`); ``progress``: a bar
+    over the in-process runs, or each graph run's own progress.
     ``result["faults"]`` (run key -> the fault in words) and ``result["stopped"]`` (None, or
     the signal and the run it stopped; ``result["missing"]`` names the runs not done) say
     whether the tables are complete."""
     if not (np.isfinite(noise_std_N) and noise_std_N > 0):
         raise InputError("--noise-std", noise_std_N, "a finite number > 0 [N] (the noisy runs need noise)")
-    if not (isinstance(jobs, int) and jobs >= 1):
-        raise InputError("--jobs", jobs, "an integer >= 1")
+    cluster.check_workers("--jobs", jobs)
+    seed_list = noise_seeds(seeds)
     if engine not in ENGINES:
         raise InputError("--engine", engine, "one of " + ", ".join(ENGINES))
-    if engine == "graph" and jobs != 1:
-        raise InputError("--jobs", jobs, "1 with --engine graph (a graph run uses both cores: one at a time)")
+    if engine == "graph":
+        if jobs > 1:
+            raise InputError("--jobs", jobs, "0 or 1 with --engine graph (a graph run uses both cores: one at a time)")
+        if seeds != 1:
+            raise InputError("--seeds", seeds, "1 with --engine graph (one graph run per cell)")
+        if scheduler is not None:
+            raise InputError("--scheduler", scheduler, "none with --engine graph (graph runs run here)")
+    if scheduler is not None:
+        cluster.check_scheduler(scheduler)        # refused before the run folder is made
     from pusupu_force_ctrl.factory import controller_parameters
     run_dir = new_run_dir("compare" + ("-graph" if engine == "graph" else "") + ("-quick" if quick else ""), out)
     duration = QUICK_DURATION_S if quick else None
-    jobs_list = [(pos, force, cond, noise_std_N, duration, str(run_dir)) for pos, force, cond in matrix()]
+    jobs_list = [(pos, force, cond, noise_std_N, duration, str(run_dir), seed, k == 0)
+                 for pos, force, cond in matrix()
+                 for k, seed in enumerate(seed_list if cond == "noise" else seed_list[:1])]
     t0 = time.perf_counter()
-    runs, stopped = _run_matrix(jobs_list, engine, jobs, progress)
+    cells, stopped = _run_matrix(jobs_list, engine, jobs, progress, scheduler)
     wall = time.perf_counter() - t0
+    runs = {}
+    for pos, force, cond in matrix():
+        key = run_key(pos, force, cond)
+        mine = [c for job, c in zip(jobs_list, cells) if run_key(*job[:3]) == key]
+        if all(c is not None for c in mine):
+            runs[key] = merge_seeds(mine)
     tables = {table: {cond: comparison(runs, table, pos, base, new, cond) for cond in CONDITIONS}
               for table, pos, base, new in TABLES}
     durations = [r["duration_s"] for r in runs.values() if "duration_s" in r]
     result = {
         "command": command, "scenario": SCENARIO, "engine": engine, "quick": quick,
+        "n_seeds": seeds, "seeds": seed_list,
         "duration_s": durations[0] if durations else None, "noise_std_N": noise_std_N,
-        "wall_time_s": wall, "complete": stopped is None and len(runs) == len(jobs_list),
-        "stopped": stopped, "missing": [run_key(*j[:3]) for j in jobs_list if run_key(*j[:3]) not in runs],
+        "wall_time_s": wall, "complete": stopped is None and len(runs) == len(matrix()),
+        "stopped": stopped, "missing": [run_key(*r) for r in matrix() if run_key(*r) not in runs],
         "faults": {k: fault_text(r["fault"]) for k, r in runs.items() if r.get("fault")},
         "runs": runs, "tables": tables, "paper": PAPER,
         "force_controller_parameters": {name: controller_parameters(name) for name in ("pi", "fuzzy_pid", "fofpid")},
@@ -426,9 +557,17 @@ def run_compare(noise_std_N: float = DEFAULT_NOISE_STD_N, quick: bool = False, o
 def main(args) -> int:
     command = ("pusupu compare" + (" --quick" if args.quick else "")
                + (f" --engine {args.engine}" if args.engine != "in_process" else "")
-               + (f" --noise-std {args.noise_std:g}" if args.noise_std != DEFAULT_NOISE_STD_N else ""))
-    run_dir, result = run_compare(args.noise_std, args.quick, args.out, args.jobs, command, args.engine,
-                                  progress=sys.stderr.isatty())
+               + (f" --noise-std {args.noise_std:g}" if args.noise_std != DEFAULT_NOISE_STD_N else "")
+               + (f" --seeds {args.seeds}" if args.seeds != 1 else ""))
+    # the in-process runs' bar always (it is one line per finished run when stderr is a file);
+    # a graph run's progress only on a terminal, as pusupu run
+    try:
+        run_dir, result = run_compare(args.noise_std, args.quick, args.out, args.jobs, command, args.engine,
+                                      progress=args.engine == "in_process" or sys.stderr.isatty(),
+                                      seeds=args.seeds, scheduler=args.scheduler)
+    except cluster.JobFailed as exc:
+        print(f"pusupu compare: error: {exc}", file=sys.stderr)
+        return 1
     for table, pos, base, new in TABLES:
         for cond in CONDITIONS:
             c = result["tables"][table][cond]

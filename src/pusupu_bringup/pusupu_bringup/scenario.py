@@ -95,6 +95,16 @@ class RobotScenario:
     def with_changes(self, **changes) -> "RobotScenario":
         return dataclasses.replace(self, **changes)
 
+    @property
+    def load_cell_seed(self) -> int:
+        """The seed of the load cell's noise generator (``load_cell.seed``, default 1)."""
+        return self.plant_config.load_cell.seed
+
+    def with_load_cell_seed(self, seed: int) -> "RobotScenario":
+        """This scenario with another seed of the load cell's noise (``load_cell.seed``)."""
+        cell = dataclasses.replace(self.plant_config.load_cell, seed=seed)   # validated there (integer >= 0)
+        return self.with_changes(plant_config=dataclasses.replace(self.plant_config, load_cell=cell))
+
 
 def scenario_dir() -> Path:
     return Path(str(resources.files("pusupu_bringup") / "config" / "scenarios"))

@@ -66,12 +66,11 @@ import json
 import math
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from pusupu_common.validation import InputError, integer, one_of, positive
+from pusupu_common.validation import InputError, integer, one_of
 
 TUNING_SCENARIO = "tuning_waypoints"
 TUNING_NOISE_STD_N = 5.0   # load-cell noise of the second tuning run, 1 sigma [N]
@@ -262,6 +261,7 @@ def tune(controller: str, budget: int = DEFAULT_BUDGET, n_explore: int = DEFAULT
 
 
 def _tune_job(args):
+    """One controller's tuning (a top-level function, so a Dask worker can call it)."""
     controller, kwargs = args
     return tune(controller, **kwargs)
 
@@ -289,26 +289,35 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=DEFAULT_SEED)
     p.add_argument("--scenario", default=TUNING_SCENARIO)
     p.add_argument("--duration", type=float, default=None, help="run only the first DURATION s of the scenario")
-    p.add_argument("--jobs", type=int, default=1, help="controllers tuned in parallel processes (result unchanged)")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="local Dask worker processes, one controller each at a time (result unchanged; "
+                        "default 1; 0: serially in this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="tune on the workers of this running Dask scheduler (e.g. tcp://127.0.0.1:8786)")
     p.add_argument("--out", default=None, help="new or empty folder for tuning.json (default runs/...-tuning)")
     args = p.parse_args(argv)
     try:
-        positive("--jobs", args.jobs, "tuning")
+        from . import cluster
+        cluster.check_workers("--jobs", args.jobs, "tuning")
         kwargs = dict(budget=args.budget, n_explore=args.explore, seed=args.seed, scenario=args.scenario,
                       duration_s=args.duration, progress=_print_progress)
         from .runs import new_run_dir, write_summary
         from .scenario import load_robot_scenario
         load_robot_scenario(args.scenario)      # a bad scenario is refused before the folder is made
+        if args.scheduler is not None:
+            cluster.check_scheduler(args.scheduler)
         run_dir = new_run_dir("tuning", args.out)
         t0 = time.perf_counter()
-        if args.jobs > 1 and len(args.controllers) > 1:
-            with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-                results = list(pool.map(_tune_job, [(c, kwargs) for c in args.controllers]))
-        else:
-            results = [tune(c, **kwargs) for c in args.controllers]
+        # the candidates of one controller depend on each other (Nelder-Mead): the controllers
+        # are the independent jobs
+        results = cluster.run_jobs(_tune_job, [(c, kwargs) for c in args.controllers], workers=args.jobs,
+                                   scheduler=args.scheduler, desc="controllers tuned", label=lambda job: job[0])
     except InputError as exc:
         print(f"tuning: error: {exc}", file=sys.stderr)
         return 2
+    except cluster.JobFailed as exc:
+        print(f"tuning: error: {exc}", file=sys.stderr)
+        return 1
     wall = time.perf_counter() - t0
     write_summary(run_dir, {"command": "python -m pusupu_bringup.tuning " + " ".join(argv or sys.argv[1:]),
                             "wall_time_s": wall, "results": results}, "tuning.json")

@@ -119,7 +119,7 @@ def test_a_faulted_run_is_named_in_its_tables_the_others_still_run_and_the_exit_
     runner = _fake_runner(fault_key="imc-fofpid-noise")
     monkeypatch.setattr(compare, "_run_one", runner)
     out = tmp_path / "cmp"
-    assert cli.main(["compare", "--quick", "--out", str(out)]) == 1
+    assert cli.main(["compare", "--quick", "--jobs", "0", "--out", str(out)]) == 1
     assert set(runner.done) == EXPECTED_RUNS                    # every other run was done
     data = json.loads((out / "compare.json").read_text())
     assert data["faults"] == {"imc-fofpid-noise": "node dsp died (exit code -9) at sim time 0.2 s"}
@@ -143,7 +143,7 @@ def test_a_signal_stops_the_matrix_and_the_partial_report_names_what_is_missing(
     monkeypatch.setattr(compare, "_run_one", runner)
     out = tmp_path / "cmp"
     old = signal.getsignal(signal.SIGINT)
-    assert cli.main(["compare", "--quick", "--out", str(out)]) == 128 + signal.SIGINT
+    assert cli.main(["compare", "--quick", "--jobs", "0", "--out", str(out)]) == 128 + signal.SIGINT
     assert signal.getsignal(signal.SIGINT) is old               # the handlers are given back
     assert runner.done == order[:2]
     data = json.loads((out / "compare.json").read_text())

@@ -1,0 +1,137 @@
+"""pusupu_bringup.cluster (Dask) and ``pusupu compare --seeds``: serial, 1 and 2 local
+workers give bitwise equal numbers; failures named; bad input refused; the bar appears."""
+
+import json
+import math
+import operator
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pusupu_bringup import cluster, compare
+from pusupu_common.validation import InputError
+
+PUSUPU = str(Path(sys.executable).parent / "pusupu")
+UNREACHABLE = "tcp://127.0.0.1:9"       # the discard port: nothing listens there
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("workers", [0, 2])
+def test_run_jobs_keeps_job_order_and_names_a_failed_job(workers):
+    jobs = list(range(40))
+    assert cluster.run_jobs(operator.neg, jobs, workers=workers) == [-j for j in jobs]
+    arrived = []
+    with pytest.raises((cluster.JobFailed, ValueError)) as info:
+        cluster.run_jobs(math.sqrt, [4.0, 9.0, -1.0, 16.0], workers=workers, label=lambda j: f"sqrt({j})",
+                         on_result=lambda i, r: arrived.append((i, r)))
+    if workers:
+        exc = info.value
+        assert isinstance(exc, cluster.JobFailed) and exc.index == 2
+        assert "job 3 (sqrt(-1.0)) failed on the local Dask cluster (2 worker processes): ValueError" in str(exc)
+    else:                              # serially: the job's own exception, as a plain loop raises it
+        assert "math domain error" in str(info.value)
+        assert arrived == [(0, 2.0), (1, 3.0)]
+
+
+def test_bad_worker_counts_and_an_unreachable_scheduler_are_refused():
+    for bad in (-1, 1.5, "2"):
+        with pytest.raises(InputError, match="--jobs"):
+            cluster.check_workers("--jobs", bad)
+    t0 = time.monotonic()
+    with pytest.raises(InputError, match=r"--scheduler.*tcp://127\.0\.0\.1:9"):
+        cluster.check_scheduler(UNREACHABLE)
+    assert time.monotonic() - t0 < cluster.SCHEDULER_TIMEOUT_S + 20
+
+
+@pytest.mark.slow
+def test_serial_one_and_two_local_workers_give_bitwise_equal_numbers(tmp_path):
+    results = {}
+    for jobs in (0, 1, 2):
+        _, results[jobs] = compare.run_compare(quick=True, out=tmp_path / f"jobs{jobs}", jobs=jobs, seeds=2)
+    ref = results[0]
+    assert ref["complete"] and not ref["faults"]
+    noisy = [k for k in ref["runs"] if k.endswith("noise")]
+    assert len(noisy) == 4 and all(ref["runs"][k]["seeds"] == [1, 2] for k in noisy)
+    for jobs in (1, 2):
+        for key, run in ref["runs"].items():
+            other = results[jobs]["runs"][key]
+            assert other["E_N"] == run["E_N"], (jobs, key)                 # == on floats: bitwise
+            assert other["position_error_mm"] == run["position_error_mm"], (jobs, key)
+            assert [(s["seed"], s["E_N"]) for s in other.get("per_seed", [])] == \
+                [(s["seed"], s["E_N"]) for s in run.get("per_seed", [])], (jobs, key)
+        assert results[jobs]["tables"] == ref["tables"]     # means, intervals, p-values, verdicts
+    # the two seeds' noise differs; base and new of a noisy cell saw the same seeds
+    for key in noisy:
+        e1, e2 = (s["E_N"] for s in ref["runs"][key]["per_seed"])
+        assert e1 != e2
+    stats = ref["tables"]["table_iii"]["noise"]["statistics"]
+    assert stats["seeds"] == [1, 2] and len(stats["paired_test"]) == 6
+
+
+@pytest.mark.slow
+def test_one_seed_keeps_the_numbers_of_a_single_run_and_the_bar_appears(tmp_path):
+    """``pusupu compare --quick`` (default: one seed, one local Dask worker) as a user runs it:
+    each cell's E is the E of run_in_process on the scenario as shipped (load_cell.seed 1)."""
+    from pusupu_bringup.engine import run_in_process
+    from pusupu_bringup.scenario import load_robot_scenario
+
+    out = tmp_path / "cmp"
+    proc = subprocess.run([PUSUPU, "compare", "--quick", "--out", str(out)], capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "compare runs" in proc.stderr and "8/8" in proc.stderr          # the tqdm bar over the tasks
+    data = json.loads((out / "compare.json").read_text())
+    assert data["n_seeds"] == 1 and data["seeds"] == [1]
+    scenario = load_robot_scenario(compare.SCENARIO)
+    assert scenario.load_cell_seed == compare.FIRST_SEED
+    for pos, force, cond in (("three_loop", "pi", "noise"), ("imc", "fofpid", "clean")):
+        rec = run_in_process(scenario, pos, force, load_cell_noise_std_N=5.0 if cond == "noise" else 0.0,
+                             duration_s=compare.QUICK_DURATION_S)
+        run = data["runs"][compare.run_key(pos, force, cond)]
+        assert run["E_N"] == compare.cell_numbers(rec)["E_N"]
+        assert "per_seed" not in run
+    report = (out / "report.md").read_text()
+    assert "95 % CI" not in report and "| branch | E pi [N] | E fuzzy_pid [N] |" in report
+
+
+def test_the_noise_free_run_does_not_depend_on_the_seed_and_the_noisy_one_does():
+    from pusupu_bringup.engine import run_in_process
+    from pusupu_bringup.scenario import load_robot_scenario
+
+    scenario = load_robot_scenario(compare.SCENARIO)
+    e = {(noise, seed): compare.cell_numbers(run_in_process(
+        scenario.with_load_cell_seed(seed), "imc", "fuzzy_pid", load_cell_noise_std_N=noise,
+        duration_s=0.05))["E_N"] for noise in (0.0, 5.0) for seed in (1, 2)}
+    assert e[(0.0, 1)] == e[(0.0, 2)]
+    assert e[(5.0, 1)] != e[(5.0, 2)]
+
+
+@pytest.mark.parametrize("argv, quantity", [
+    (["--seeds", "0"], "--seeds"), (["--seeds", "-1"], "--seeds"), (["--jobs", "-1"], "--jobs"),
+    (["--engine", "graph", "--seeds", "3"], "--seeds"),
+])
+def test_bad_counts_exit_2_naming_the_option_and_write_nothing(tmp_path, argv, quantity):
+    out = tmp_path / "cmp"
+    proc = subprocess.run([PUSUPU, "compare", "--quick", "--out", str(out)] + argv, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert quantity in proc.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("command", [
+    [PUSUPU, "compare", "--quick"],
+    [sys.executable, "-m", "pusupu_bringup.tuning", "--budget", "2", "--explore", "0", "--duration", "0.05"],
+])
+def test_an_unreachable_scheduler_exits_2_naming_it_and_writes_nothing(tmp_path, command):
+    out = tmp_path / "out"
+    t0 = time.monotonic()
+    proc = subprocess.run(command + ["--out", str(out), "--scheduler", UNREACHABLE], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert "--scheduler" in proc.stderr and UNREACHABLE in proc.stderr
+    assert time.monotonic() - t0 < 100
+    assert not out.exists()
