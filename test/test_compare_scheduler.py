@@ -74,3 +74,36 @@ def test_compare_and_tuning_on_an_existing_scheduler_equal_the_serial_runs(tmp_p
         results[name] = [(r["controller"], r["best_gains"], [t["J_N"] for t in r["log"]]) for r in data["results"]]
     assert results["remote"] == results["serial"]
     assert [r[0] for r in results["remote"]] == ["pi", "fofpid"]
+
+
+@pytest.mark.slow
+def test_ctrl_c_cancels_the_dask_runs_closes_the_local_cluster_and_writes_a_partial_report(tmp_path, spawn):
+    import os
+    import signal
+
+    import psutil
+
+    out = tmp_path / "cmp"
+    proc = spawn([str(BIN / "pusupu"), "compare", "--quick", "--seeds", "6", "--jobs", "2", "--out", str(out)],
+                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    chunks: queue.Queue = queue.Queue()
+
+    def read():
+        while data := os.read(proc.stderr.fileno(), 4096):
+            chunks.put(data.decode(errors="replace"))
+        chunks.put(None)
+    threading.Thread(target=read, daemon=True).start()
+    seen = ""
+    while not re.search(r"\b[1-9]\d*/28\b", seen):       # the bar: at least one of the 28 runs done
+        chunk = chunks.get(timeout=600)
+        assert chunk is not None, "pusupu compare ended before its first run:\n" + seen
+        seen += chunk
+    children = psutil.Process(proc.pid).children(recursive=True)
+    assert len(children) >= 2                            # the workers (and their nannies)
+    os.kill(proc.pid, signal.SIGINT)
+    assert proc.wait(timeout=120) == 128 + signal.SIGINT
+    gone, alive = psutil.wait_procs(children, timeout=60)
+    assert not alive, [p.pid for p in alive]
+    data = json.loads((out / "compare.json").read_text())
+    assert data["stopped"]["signal"] == "SIGINT" and not data["complete"] and data["missing"]
+    assert "**Partial report: stopped by SIGINT" in (out / "report.md").read_text()

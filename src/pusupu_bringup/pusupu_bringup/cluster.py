@@ -127,8 +127,9 @@ class _client:
         if self.scheduler is not None:
             self.client = connect(self.scheduler)
             return self.client, f"on the cluster at {self.scheduler}"
+        # dashboard ":0": its HTTP server on a free port, so two clusters on one machine do not collide
         self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                    dashboard_address=None, silence_logs=logging.ERROR)
+                                    dashboard_address=":0", silence_logs=logging.ERROR)
         try:
             self.client = Client(self.cluster)
         except BaseException:
