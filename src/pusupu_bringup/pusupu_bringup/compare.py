@@ -474,7 +474,8 @@ def write_report(run_dir: Path, result: dict) -> Path:
                 lines.append(f"| {i + 1} | {e_text(base, i)} | {e_text(new, i)} | {imp[0]} | {imp[1]} | "
                              f"{paper['E_base_N'][i]:.2f} | {paper['E_new_N'][i]:.2f} | {paper['I_imp_pct'][i]:.2f} |")
             lines.append("")
-    lines += ["## Position errors of axes 1-5 (following error, reference - encoder), range per axis [mm]", "",
+    lines += ["## Position errors of axes 1-5 (following error, reference - encoder), range per axis [mm]"
+              + (f" (noisy runs: seed {FIRST_SEED})" if result.get("n_seeds", 1) > 1 else ""), "",
               "| run | axis 1 | axis 2 | axis 3 | axis 4 | axis 5 | paper |", "|---|---|---|---|---|---|---|"]
     for pos, force, cond in matrix():
         key = run_key(pos, force, cond)

@@ -57,6 +57,11 @@ bound, 1 the upper, linear in log10). Evaluation 1 is the centre u = 0.5 (the
 (``scipy.optimize.minimize``) from the best point so far, initial simplex edge
 0.1, until the number of evaluated candidates reaches ``budget`` (each costs
 two plant runs; cached repeats cost nothing).
+
+**Where it runs**: each controller's tuning is one task of
+:func:`pusupu_bringup.cluster.run_jobs` (its candidates depend on each other, the
+controllers do not): ``--jobs N`` local Dask worker processes (default 1; 0: serially
+here) or ``--scheduler ADDRESS``, an existing Dask cluster; the result is the same.
 """
 
 from __future__ import annotations

@@ -213,3 +213,43 @@ def test_graph_engine_glue_fault_and_stop(tmp_path, monkeypatch):
     assert result["runs"][order[0]]["figures"] == [f"{order[0]}/branch_forces.png"]
     assert result["stopped"]["during"] == order[1] and result["stopped"]["folder"] == order[1]
     assert result["missing"] == order[1:]
+
+
+def test_seeds_through_the_command_per_seed_numbers_intervals_tests_and_a_seed_named_in_a_fault(
+        tmp_path, monkeypatch):
+    from pusupu_bringup import analysis, cli
+
+    runner = _fake_runner()
+    seen = []
+
+    def run(job):
+        seen.append((compare.run_key(*job[:3]), job[6], job[7]))
+        key, cell = runner(job)
+        cell["seed"] = job[6]
+        if key == "imc-fofpid-noise" and job[6] == 2:
+            cell["fault"] = {"kind": "died", "node": "dsp", "message": "node dsp died"}
+        return key, cell
+    monkeypatch.setattr(compare, "_run_one", run)
+    out = tmp_path / "cmp"
+    assert cli.main(["compare", "--quick", "--jobs", "0", "--seeds", "3", "--out", str(out)]) == 1
+    # noisy cells: seeds 1, 2, 3 (figures for the first only); noise-free cells: once
+    for key in EXPECTED_RUNS:
+        expected = [(key, s, s == 1) for s in ((1, 2, 3) if key.endswith("noise") else (1,))]
+        assert [x for x in seen if x[0] == key] == expected
+    data = json.loads((out / "compare.json").read_text())
+    assert data["n_seeds"] == 3 and data["seeds"] == [1, 2, 3]
+    run = data["runs"]["three_loop-pi-noise"]
+    per_seed = [s["E_N"][5] for s in run["per_seed"]]
+    assert len(per_seed) == 3 and len(set(per_seed)) == 3
+    ci = analysis.mean_confidence_interval(per_seed)
+    assert run["E_N"][5] == ci["mean"] and run["E_N_ci95"][5] == ci
+    stats = data["tables"]["table_iii"]["noise"]["statistics"]
+    base = [s["E_N"][5] for s in data["runs"]["three_loop-pi-noise"]["per_seed"]]
+    new = [s["E_N"][5] for s in data["runs"]["three_loop-fuzzy_pid-noise"]["per_seed"]]
+    assert stats["paired_test"][5] == analysis.paired_test(base, new)
+    assert "per_seed" not in data["runs"]["three_loop-pi-clean"]
+    assert data["faults"] == {"imc-fofpid-noise": "seed 2: node dsp died"}
+    report = (out / "report.md").read_text()
+    assert "| branch | E pi [N] (95 % CI) | E fuzzy_pid [N] (95 % CI) |" in report
+    assert "No noise: one run per controller" in report
+    assert "**Faults:** imc-fofpid-noise: seed 2: node dsp died" in report

@@ -102,3 +102,11 @@ def test_noise_seeds_are_one_list_for_every_cell_and_bad_counts_are_refused():
     for bad in (0, -1, 2.5, True):
         with pytest.raises(InputError, match="--seeds"):
             compare.noise_seeds(bad)
+
+
+def test_why_not_wilcoxon_its_smallest_p_with_five_pairs_is_one_sixteenth():
+    """The reason the docs give for the t-test: with 5 seeds the exact signed-rank test
+    cannot reach p < 0.05, even when the new controller wins on every seed."""
+    base = np.array([12.0, 12.5, 11.8, 12.2, 12.9])
+    res = stats.wilcoxon(base - np.array([1.0, 1.1, 0.9, 1.3, 1.2]), base, method="exact")
+    assert res.pvalue == pytest.approx(1 / 16, abs=1e-12)
