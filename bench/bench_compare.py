@@ -11,6 +11,12 @@ whether they did.
 Run: ./with-venv python bench/bench_compare.py [--seeds 3] [--repeats 3] [--full]
 (``--full``: the whole Dou circle instead of the --quick slice). The machine is shared,
 so read ratios and medians.
+
+What the times are made of: each new process (this one for the serial way, each worker
+for the Dask ways) first pays its imports and the loading of the numba kernels and of
+each controller (several seconds; the first runs of a process are the slow ones), and a
+LocalCluster costs its start and close on top. The workers can pay off only when the
+runs outweigh those fixed costs (many seeds, long runs, the tuning).
 """
 
 from __future__ import annotations

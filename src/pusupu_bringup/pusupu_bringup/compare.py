@@ -281,7 +281,9 @@ def _run_matrix(jobs_list: list, engine: str, jobs: int, progress: bool,
             for i, job in enumerate(jobs_list):
                 key = run_key(*job[:3])
                 print(f"[{i + 1}/{len(jobs_list)}] {key}: graph run in {Path(job[5]) / key}", flush=True)
-                arrived(i, _run_graph(job[:6], progress))
+                key, cell = _run_graph(job[:6], progress)
+                cell["seed"] = job[6]       # FIRST_SEED: the scenario's load_cell.seed, which the graph uses
+                arrived(i, (key, cell))
         else:
             cluster.run_jobs(_run_one, jobs_list, workers=jobs, scheduler=scheduler, progress=progress,
                              desc="compare runs", label=lambda job: f"{run_key(*job[:3])}, seed {job[6]}",
