@@ -36,6 +36,7 @@ def test_run_jobs_keeps_job_order_and_names_a_failed_job(workers):
         assert arrived == [(0, 2.0), (1, 3.0)]
 
 
+@pytest.mark.slow                           # waits out the scheduler timeout (10 s)
 def test_bad_worker_counts_and_an_unreachable_scheduler_are_refused():
     for bad in (-1, 1.5, "2"):
         with pytest.raises(InputError, match="--jobs"):
@@ -97,6 +98,7 @@ def test_one_seed_keeps_the_numbers_of_a_single_run_and_the_bar_appears(tmp_path
     assert "95 % CI" not in report and "| branch | E pi [N] | E fuzzy_pid [N] |" in report
 
 
+@pytest.mark.slow
 def test_the_noise_free_run_does_not_depend_on_the_seed_and_the_noisy_one_does():
     from pusupu_bringup.engine import run_in_process
     from pusupu_bringup.scenario import load_robot_scenario
@@ -122,6 +124,7 @@ def test_bad_counts_exit_2_naming_the_option_and_write_nothing(tmp_path, argv, q
     assert not out.exists()
 
 
+@pytest.mark.slow                           # waits out the scheduler timeout (10 s)
 @pytest.mark.parametrize("command", [
     [PUSUPU, "compare", "--quick"],
     [sys.executable, "-m", "pusupu_bringup.tuning", "--budget", "2", "--explore", "0", "--duration", "0.05"],
