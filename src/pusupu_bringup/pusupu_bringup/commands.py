@@ -15,3 +15,6 @@ def register(sub) -> None:
 
 # bag replay and the HTML report (a line of their own: other branches edit the list above)
 SUBCOMMAND_MODULES += ["replay", "report"]
+
+# the plant-sensitivity study of the force-controller ranking
+SUBCOMMAND_MODULES += ["sensitivity"]
