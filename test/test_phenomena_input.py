@@ -27,6 +27,14 @@ def write(tmp_path, **changes):
     ({"link": {"delay_periods": 6000}}, "delay_periods", "6000", "fewer than the run's"),
     ({"link": {"delay_periods": -2}}, "delay_periods", "-2", ">= 0"),
     ({"load_cell": {"bandwidth_hz": -1.0}}, "load_cell.bandwidth_hz", "-1.0", "[0.0, 1000000.0]"),
+    # non-finite values and a delay exactly as long as the run (5327 periods of the circle)
+    ({"link": {"delay_periods": float("nan")}}, "delay_periods", "nan", "a whole number >= 0"),
+    ({"link": {"delay_periods": float("inf")}}, "delay_periods", "inf", "a whole number >= 0"),
+    ({"link": {"delay_periods": 5327}}, "delay_periods", "5327", "fewer than the run's 5327"),
+    ({"friction": {"stribeck_velocity_m_s": -0.001}}, "friction.stribeck_velocity_m_s", "-0.001", ">= 0"),
+    ({"friction": {"rail": {"coulomb_N": [10.0] * 5 + [float("inf")]}}}, "friction.rail.coulomb_N[5]", "inf",
+     "finite"),
+    ({"load_cell": {"bandwidth_hz": float("nan")}}, "load_cell.bandwidth_hz", "nan", "finite"),
 ])
 def test_bad_phenomena_refused(tmp_path, changes, key, value, allowed):
     path = write(tmp_path, **changes)
