@@ -81,6 +81,18 @@ def test_grid_scenario_sets_the_three_phenomena_and_the_seed():
     assert shipped.plant_config == ref.plant_config and shipped.link == ref.link
 
 
+def test_shipped_point_seed_1_is_the_compare_run():
+    """Friction x1, delay 1, 200 Hz on seed 1 is pusupu compare's noisy run, number for number."""
+    from pusupu_bringup.engine import run_in_process
+    from pusupu_bringup.scenario import load_robot_scenario
+    ref = run_in_process(load_robot_scenario(compare.SCENARIO), "imc", "fofpid",
+                         load_cell_noise_std_N=compare.DEFAULT_NOISE_STD_N, duration_s=compare.QUICK_DURATION_S)
+    got = sensitivity.run_job(sensitivity.RunSpec((1.0, 1, 200.0), 1, "imc", "fofpid", compare.QUICK_DURATION_S))
+    assert got["fault"] is None and got["E_N"] == compare.cell_numbers(ref)["E_N"]
+    other = sensitivity.run_job(sensitivity.RunSpec((1.0, 1, 200.0), 2, "imc", "fofpid", compare.QUICK_DURATION_S))
+    assert other["E_N"] != got["E_N"]        # another seed, another noise sequence
+
+
 def test_corner_points():
     corners = sensitivity.corner_points([0.0, 1.0, 2.0], [0, 1, 3], [0.0, 200.0, 50.0])
     assert len(corners) == 8 and set(corners) == {(f, d, b) for f in (0.0, 2.0) for d in (0, 3) for b in (0.0, 200.0)}
