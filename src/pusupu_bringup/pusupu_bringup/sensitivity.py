@@ -165,6 +165,29 @@ class TuneSpec:
 _TABLES_CACHE: dict = {}
 
 
+def unit_from_gains(controller: str, gains: dict) -> np.ndarray:
+    """The inverse of :func:`pusupu_bringup.tuning.gains_from_unit`: a controller's gains
+    (YAML keys) as unit-cube coordinates of the tuning's search box (log10, 0 = lower bound)."""
+    from . import tuning
+    return np.array([(math.log10(gains[key]) - math.log10(lo)) / (math.log10(hi) - math.log10(lo))
+                     for key, lo, hi in tuning.PARAMETERS[controller]])
+
+
+def shipped_gains_cost(controller: str, scenario: str, duration_s: float | None = None) -> dict:
+    """The tuning objective J (E6, R; :class:`pusupu_bringup.tuning.Objective`) of the shipped
+    gains on ``scenario``, the yardstick of a re-tuning there (a re-tuning that ends above it
+    did not find better gains than the shipped ones)."""
+    from pusupu_force_ctrl.factory import controller_parameters
+
+    from . import tuning
+    u = unit_from_gains(controller, controller_parameters(controller))
+    objective = tuning.Objective(controller, scenario, duration_s)
+    objective(u)
+    last = objective.log[-1]
+    return {"E6_N": last["E6_N"], "R_N": last["R_N"], "J_N": last["J_N"],
+            "inside_search_box": bool(np.all((u >= -1e-9) & (u <= 1.0 + 1e-9)))}
+
+
 def run_job(spec):
     """One job of the study, in whatever process runs it: a :class:`RunSpec` (returns the
     run's :func:`~pusupu_bringup.compare.cell_numbers` and fault) or a :class:`TuneSpec`
@@ -174,7 +197,8 @@ def run_job(spec):
         res = tuning.tune(spec.force_controller, budget=spec.budget, n_explore=spec.n_explore,
                           scenario=spec.scenario_path, duration_s=spec.duration_s)
         return {"best_gains": res["best_gains"], "best": {k: res["best"][k] for k in ("E6_N", "R_N", "J_N")},
-                "start": res["start"], "n_runs": res["n_runs"], "wall_s": res["wall_s"]}
+                "start": res["start"], "n_runs": res["n_runs"], "wall_s": res["wall_s"],
+                "shipped": shipped_gains_cost(spec.force_controller, spec.scenario_path, spec.duration_s)}
     from .engine import plan_scenario, run_in_process
     scenario = grid_scenario(spec.point, spec.seed)
     if SCENARIO not in _TABLES_CACHE:       # the plan does not depend on the plant: one per process
@@ -397,11 +421,14 @@ def write_report(run_dir: Path, result: dict) -> Path:
                       "| winner (p) | branch 6: E base -> new |", "|---|---:|---:|---:|---:|---|---|"]
             lines += [comparison_row(k, c) for k, c in rt["tables"][table].items()]
             lines.append("")
-        lines += ["| point | controller | J start -> best [N] | gains |", "|---|---|---|---|"]
+        lines += ["Tuning objective J [N] on each plant's tuning tour: the search's start point, its best, "
+                  "and the shipped gains (budget 200 on the shipped plant) for comparison.", "",
+                  "| point | controller | J start -> best [N] | J shipped gains [N] | gains |", "|---|---|---|---|---|"]
         for key, per in rt["tunings"].items():
             for force, t in per.items():
                 g = ", ".join(f"{k} {v:.4g}" for k, v in t["best_gains"].items())
-                lines.append(f"| {key} | {force} | {t['start']['J_N']:.2f} -> {t['best']['J_N']:.2f} | {g} |")
+                lines.append(f"| {key} | {force} | {t['start']['J_N']:.2f} -> {t['best']['J_N']:.2f} | "
+                             f"{t['shipped']['J_N']:.2f} | {g} |")
         lines.append("")
     path = Path(run_dir) / "report.md"
     path.write_text("\n".join(lines) + "\n")
@@ -410,7 +437,13 @@ def write_report(run_dir: Path, result: dict) -> Path:
 
 def retune_paragraph(rt: dict) -> str:
     """Whether the ranking changes with re-tuned gains, from the numbers."""
-    parts = [f"**Re-tuned gains** (budget {rt['budget']} per controller at {len(rt['points'])} plants)."]
+    tunings = [t for per in rt["tunings"].values() for t in per.values()]
+    better = sum(1 for t in tunings if t["best"]["J_N"] < t["shipped"]["J_N"])
+    parts = [f"**Re-tuned gains** (budget {rt['budget']} per controller at {len(rt['points'])} plants). "
+             f"The re-tuning found a lower tuning cost J than the shipped gains have on the same plant in "
+             f"{better} of {len(tunings)} tunings" + (" (where it did not, the comparison with re-tuned gains "
+                                                       "compares worse gains, not better-tuned ones)"
+                                                       if better < len(tunings) else "") + "."]
     for table, pos, base, new in compare.TABLES:
         changed, same = [], []
         for key, c in rt["tables"][table].items():

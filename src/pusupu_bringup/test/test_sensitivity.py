@@ -93,6 +93,18 @@ def test_shipped_point_seed_1_is_the_compare_run():
     assert other["E_N"] != got["E_N"]        # another seed, another noise sequence
 
 
+@pytest.mark.parametrize("controller", sensitivity.FORCE_CONTROLLERS)
+def test_unit_from_gains_inverts_the_tunings_map(controller):
+    from pusupu_bringup import tuning
+    from pusupu_force_ctrl.factory import controller_parameters
+    for u in np.random.default_rng(5).uniform(0, 1, (20, len(tuning.PARAMETERS[controller]))):
+        assert np.allclose(sensitivity.unit_from_gains(controller, tuning.gains_from_unit(controller, u)), u,
+                           atol=1e-12)
+    shipped = controller_parameters(controller)
+    back = tuning.gains_from_unit(controller, sensitivity.unit_from_gains(controller, shipped))
+    assert all(back[k] == pytest.approx(shipped[k], rel=1e-12) for k in back)
+
+
 def test_corner_points():
     corners = sensitivity.corner_points([0.0, 1.0, 2.0], [0, 1, 3], [0.0, 200.0, 50.0])
     assert len(corners) == 8 and set(corners) == {(f, d, b) for f in (0.0, 2.0) for d in (0, 3) for b in (0.0, 200.0)}
@@ -212,6 +224,7 @@ def test_retune_with_a_tiny_budget(tmp_path):
     assert set(rt["tunings"][key]) == {"pi", "fuzzy_pid", "fofpid"}
     for force, t in rt["tunings"][key].items():
         assert t["n_runs"] == 2 and t["best"]["J_N"] <= t["start"]["J_N"]
+        assert t["shipped"]["inside_search_box"] and 0 < t["shipped"]["J_N"] < 1e6
     retuned = [r for r in rt["runs"] if r["gains"] == "retuned"]
     assert len(retuned) == 4 * 2
     # the plant the controllers were re-tuned on is the grid point's
@@ -222,6 +235,8 @@ def test_retune_with_a_tiny_budget(tmp_path):
     assert sc.plant_config.friction.rail_coulomb_N == tuple(2.0 * v for v in ref.rail_coulomb_N)
     report = (run_dir / "report.md").read_text()
     assert "**Re-tuned gains** (budget 2 per controller at 1 plants)" in report
+    lower = sum(1 for t in rt["tunings"][key].values() if t["best"]["J_N"] < t["shipped"]["J_N"])
+    assert f"than the shipped gains have on the same plant in {lower} of 3 tunings" in report
     changed = re.search(r"table_iii \(fuzzy_pid vs pi\): the winner and its significance change at (\d) of 1",
                         report)
     s, c = rt["shipped_tables"]["table_iii"][key]["mean_branches"], rt["tables"]["table_iii"][key]["mean_branches"]
