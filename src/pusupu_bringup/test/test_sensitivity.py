@@ -241,3 +241,23 @@ def test_retune_with_a_tiny_budget(tmp_path):
                         report)
     s, c = rt["shipped_tables"]["table_iii"][key]["mean_branches"], rt["tables"]["table_iii"][key]["mean_branches"]
     assert changed and int(changed.group(1)) == int((s["winner"], s["significant"]) != (c["winner"], c["significant"]))
+
+
+def test_a_faulted_run_marks_its_point_not_compared(tmp_path):
+    """aggregate and the heat map on made-up run results: one run of one point faulted."""
+    points = [(0.0, 0, 0.0), (1.0, 0, 0.0)]
+    specs = sensitivity.run_specs(points, 2, None)
+    rng = np.random.default_rng(1)
+    results = [{"fault": None, "E_N": list(rng.uniform(5, 10, 6))} for _ in specs]
+    bad = next(i for i, s in enumerate(specs) if s.point == points[1] and s.force_controller == "pi")
+    results[bad] = {"fault": {"node": "plant", "reason": "branch force 3100 N", "step": 7, "t_s": 0.007}}
+    tables = sensitivity.aggregate(specs, results, points)
+    c = tables["table_iii"]["friction1-delay0-bw0"]
+    assert "mean_branches" not in c and "plant: branch force 3100 N at step 7" in c["not_compared"][0]
+    assert "mean_branches" in tables["table_iv"]["friction1-delay0-bw0"]    # PI is not in Table IV
+    text = sensitivity.table_paragraph("table_iii", tables["table_iii"], "shipped")
+    assert "Not compared (a run faulted) at 1: friction x1 (delay 0/ideal)" in text
+    grid = {"friction_scales": [0.0, 1.0], "delays": [0], "bandwidths_hz": [0.0]}
+    png = sensitivity.heat_map(tmp_path / "h.png", "table_iii", tables["table_iii"], grid)
+    import matplotlib.image
+    assert matplotlib.image.imread(png).shape[0] > 100
