@@ -445,10 +445,11 @@ def retune_paragraph(rt: dict) -> str:
                                                        "compares worse gains, not better-tuned ones)"
                                                        if better < len(tunings) else "") + "."]
     for table, pos, base, new in compare.TABLES:
-        changed, same = [], []
+        changed, same, faulted = [], [], []
         for key, c in rt["tables"][table].items():
             s = rt["shipped_tables"][table][key]
             if "not_compared" in c or "not_compared" in s:
+                faulted.append(key)
                 continue
             before = (s["mean_branches"]["winner"], s["mean_branches"]["significant"])
             after = (c["mean_branches"]["winner"], c["mean_branches"]["significant"])
@@ -458,7 +459,8 @@ def retune_paragraph(rt: dict) -> str:
                 f"{'*' if after[1] else ''}")
         parts.append(f"{table} ({new} vs {base}): the winner and its significance change at {len(changed)} of "
                      f"{len(changed) + len(same)} plants" + (f" ({'; '.join(changed)})" if changed else "")
-                     + (f"; unchanged at {'; '.join(same)}" if same else "") + ".")
+                     + (f"; unchanged at {'; '.join(same)}" if same else "")
+                     + (f"; not compared (a run faulted) at {', '.join(faulted)}" if faulted else "") + ".")
     return " ".join(parts)
 
 
@@ -687,7 +689,7 @@ def main(args) -> int:
               f"{len(c['base_significant'])}, not significant at {len(c['not_significant'])}, "
               f"not compared at {len(c['not_compared'])} of {len(result['tables'][table])} points")
     print(f"wall time {result['wall_time_s']:.0f} s; report: {run_dir / 'report.md'}")
-    faults = [r for r in result["runs"] if r.get("fault")]
+    faults = [r for r in result["runs"] + result.get("retune", {}).get("runs", []) if r.get("fault")]
     if faults:
         print(f"pusupu sensitivity: {len(faults)} run(s) faulted (named in report.md)", file=sys.stderr)
         return 1

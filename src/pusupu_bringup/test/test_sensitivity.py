@@ -261,3 +261,30 @@ def test_a_faulted_run_marks_its_point_not_compared(tmp_path):
     png = sensitivity.heat_map(tmp_path / "h.png", "table_iii", tables["table_iii"], grid)
     import matplotlib.image
     assert matplotlib.image.imread(png).shape[0] > 100
+
+
+def test_retune_paragraph_and_exit_code_count_faults_of_the_retuned_runs(tmp_path, monkeypatch):
+    points = [(1.0, 1, 200.0)]
+    specs = sensitivity.run_specs(points, 2, None)
+    rng = np.random.default_rng(2)
+    ok = [{"fault": None, "E_N": list(rng.uniform(5, 10, 6))} for _ in specs]
+    faulty = [dict(r) for r in ok]
+    i = next(i for i, s in enumerate(specs) if s.force_controller == "fuzzy_pid" and s.position_controller == "imc")
+    faulty[i] = {"fault": {"node": "plant", "reason": "overload", "step": 3, "t_s": 0.003}}
+    shipped, retuned = sensitivity.aggregate(specs, ok, points), sensitivity.aggregate(specs, faulty, points)
+    key = "friction1-delay1-bw200"
+    rt = {"budget": 4, "points": [list(points[0])], "tables": retuned, "shipped_tables": shipped,
+          "tunings": {key: {c: {"best": {"J_N": j}, "shipped": {"J_N": 2.0}} for c, j in
+                            (("pi", 1.0), ("fuzzy_pid", 3.0), ("fofpid", 1.5))}},
+          "runs": [dict(r, point=list(points[0])) for r in faulty]}
+    text = sensitivity.retune_paragraph(rt)
+    assert "lower tuning cost J than the shipped gains have on the same plant in 2 of 3 tunings" in text
+    assert f"table_iv (fofpid vs fuzzy_pid): the winner and its significance change at 0 of 0 plants; " \
+           f"not compared (a run faulted) at {key}." in text
+    assert "table_iii (fuzzy_pid vs pi): the winner and its significance change at 0 of 1 plants" in text
+
+    def fake(*args, **kwargs):
+        return tmp_path, {"tables": shipped, "runs": [], "retune": rt, "wall_time_s": 1.0}
+    monkeypatch.setattr(sensitivity, "run_sensitivity", fake)
+    from pusupu_bringup.cli import main
+    assert main(["sensitivity", "--retune"]) == 1
