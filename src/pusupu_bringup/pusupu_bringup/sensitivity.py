@@ -248,9 +248,8 @@ def paired_difference(new, base) -> dict:
     """new - base over seed-paired samples: :func:`analysis.mean_confidence_interval` of the
     differences (``mean``, ``ci_low``, ``ci_high``, ...) with :func:`analysis.paired_test`'s
     ``t``, ``p`` and ``significant`` (p < 0.05, two-sided)."""
-    b = np.asarray(base, dtype=float)
-    ci = analysis.mean_confidence_interval(np.asarray(new, dtype=float) - b)
-    test = analysis.paired_test(b, new)
+    test = analysis.paired_test(base, new)        # checks both: finite, as many new as base
+    ci = analysis.mean_confidence_interval(np.asarray(new, dtype=float) - np.asarray(base, dtype=float))
     return {"n": ci["n"], "mean": ci["mean"], "std": ci["std"], "half_width": ci["half_width"],
             "ci_low": ci["low"], "ci_high": ci["high"], "confidence": ci["confidence"],
             "t": test["t"], "p": test["p_value"], "significant": test["significant"]}
