@@ -22,7 +22,7 @@ import zlib
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any, Iterable, Iterator, Mapping
 
 import numpy as np
 import yaml
@@ -103,8 +103,8 @@ _HEAD = struct.Struct("<BQ")
 _MSG = struct.Struct("<HIQQ")
 
 
-def _chunk_records(chunk: Chunk) -> list:
-    """Schemas, channels and messages of a chunk; raises ValueError when it is damaged."""
+def _chunk_data(chunk: Chunk) -> bytes:
+    """A chunk's records, decompressed and checked; raises ValueError when it is damaged."""
     try:
         if chunk.compression == "zstd":
             import zstandard
@@ -113,7 +113,7 @@ def _chunk_records(chunk: Chunk) -> list:
             import lz4.frame
             data = lz4.frame.decompress(chunk.data)
         elif chunk.compression == "":
-            data = chunk.data
+            data = bytes(chunk.data)
         else:
             raise ValueError(f"unknown chunk compression {chunk.compression!r}")
     except ValueError:
@@ -124,25 +124,72 @@ def _chunk_records(chunk: Chunk) -> list:
         raise ValueError(f"uncompressed size {len(data)} != the recorded {chunk.uncompressed_size}")
     if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
         raise ValueError("CRC of the uncompressed data does not match")
-    out, pos, n = [], 0, len(data)
+    return data
+
+
+@dataclass
+class MessageBatch:
+    """The message records of one chunk (or one message record outside chunks), not
+    decoded: ``data`` holds them, and per message (numpy arrays, file order) its
+    ``channel_id``, ``sequence``, ``log_time``, ``publish_time`` [ns], and where its
+    serialized bytes are in ``data`` (``offset``, ``length``)."""
+    data: bytes
+    channel_id: np.ndarray
+    sequence: np.ndarray
+    log_time: np.ndarray
+    publish_time: np.ndarray
+    offset: np.ndarray
+    length: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.channel_id)
+
+    def messages(self) -> Iterator[Message]:
+        """The batch as mcap ``Message`` records."""
+        data = self.data
+        for ch, seq, lt, pt, off, n in zip(self.channel_id.tolist(), self.sequence.tolist(), self.log_time.tolist(),
+                                           self.publish_time.tolist(), self.offset.tolist(), self.length.tolist()):
+            yield Message(channel_id=ch, sequence=seq, log_time=lt, publish_time=pt, data=data[off:off + n])
+
+
+_MSG_RECORD = struct.Struct("<BQHIQQ")      # a message record's head: opcode, length, then _MSG
+
+
+def _walk_records(data: bytes) -> tuple[list, MessageBatch]:
+    """Schemas and channels of a run of records (a chunk's), and its messages as one
+    batch; raises ValueError when a record is cut or malformed."""
+    others: list = []
+    heads: list = []
+    starts: list = []
+    pos, n = 0, len(data)
+    unpack_msg, unpack_head = _MSG_RECORD.unpack_from, _HEAD.unpack_from
+    op_message = int(Opcode.MESSAGE)
     while pos < n:
         if pos + 9 > n:
             raise ValueError(f"inner record header cut at chunk byte {pos}")
-        opcode, length = _HEAD.unpack_from(data, pos)
+        if n - pos >= _MSG_RECORD.size:
+            h = unpack_msg(data, pos)
+            opcode, length = h[0], h[1]
+        else:
+            opcode, length = unpack_head(data, pos)
         body = pos + 9
         if body + length > n:
             raise ValueError(f"inner {_name(opcode)} at chunk byte {pos} runs past the chunk's end")
-        if opcode == Opcode.MESSAGE:
+        if opcode == op_message:
             if length < _MSG.size:
                 raise ValueError(f"inner message record at chunk byte {pos} is {length} bytes long")
-            ch, seq, log_t, pub_t = _MSG.unpack_from(data, body)
-            out.append(Message(channel_id=ch, sequence=seq, log_time=log_t, publish_time=pub_t,
-                               data=data[body + _MSG.size:body + length]))
+            heads.append(h)
+            starts.append(pos)
         elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
             stream = ReadDataStream(BytesIO(data[body:body + length]))
-            out.append((Schema if opcode == Opcode.SCHEMA else Channel).read(stream))
+            others.append((Schema if opcode == Opcode.SCHEMA else Channel).read(stream))
         pos = body + length
-    return out
+    a = np.array(heads, dtype=np.uint64).reshape(-1, 6)
+    batch = MessageBatch(data=data, channel_id=a[:, 2].astype(np.int64), sequence=a[:, 3].astype(np.int64),
+                         log_time=a[:, 4].astype(np.int64), publish_time=a[:, 5].astype(np.int64),
+                         offset=np.asarray(starts, dtype=np.int64) + _MSG_RECORD.size,
+                         length=a[:, 1].astype(np.int64) - _MSG.size)
+    return others, batch
 
 
 def _check_framing(path: Path, data: bytes) -> None:
@@ -168,9 +215,12 @@ def _check_framing(path: Path, data: bytes) -> None:
 _PARSE_ERRORS = (McapError, struct.error, ValueError, UnicodeDecodeError, MemoryError)
 
 
-def scan_mcap(path: str | Path, report: ScanReport | None = None, recover: bool = False) -> Iterator[Any]:
+def scan_mcap(path: str | Path, report: ScanReport | None = None, recover: bool = False,
+              batches: bool = False) -> Iterator[Any]:
     """Yield the Schema, Channel, Message and Metadata records of an MCAP file in file
-    order (a chunk's records only once the whole chunk is known to be intact).
+    order (a chunk's records only once the whole chunk is known to be intact; its
+    schemas and channels before its messages). With ``batches=True`` the messages come
+    as one :class:`MessageBatch` per chunk instead (no record object per message).
 
     Damage (a record cut by the end of the file, a record that does not parse, a chunk
     whose CRC or size does not match, no footer or closing magic) raises
@@ -186,7 +236,11 @@ def scan_mcap(path: str | Path, report: ScanReport | None = None, recover: bool 
     try:
         view = memoryview(data)
         try:
-            yield from _scan(path, data, view, report, recover)
+            for rec in _scan(path, data, view, report, recover):
+                if isinstance(rec, MessageBatch) and not batches:
+                    yield from rec.messages()
+                else:
+                    yield rec
         finally:
             view.release()
     finally:
@@ -235,9 +289,10 @@ def _scan(path: Path, data, view: memoryview, report: ScanReport, recover: bool)
         try:
             records = []
             if opcode == Opcode.CHUNK:
-                records = _chunk_records(Chunk.read(ReadDataStream(BytesIO(view[body:body + length]))))
+                others, batch = _walk_records(_chunk_data(Chunk.read(ReadDataStream(BytesIO(view[body:body + length])))))
+                records = [*others, batch]
             elif opcode == Opcode.MESSAGE:
-                records = [Message.read(ReadDataStream(BytesIO(view[body:body + length])), length)]
+                records = [_walk_records(bytes(view[pos:body + length]))[1]]
             elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA, Opcode.FOOTER):
                 cls = {Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.METADATA: Metadata,
                        Opcode.FOOTER: Footer}[opcode]
@@ -246,8 +301,10 @@ def _scan(path: Path, data, view: memoryview, report: ScanReport, recover: bool)
             damaged(pos, name, f"it does not parse ({type(exc).__name__}: {exc})")
             return
         for r in records:
-            if isinstance(r, Message):
-                report.messages += 1
+            if isinstance(r, MessageBatch):
+                if not len(r):
+                    continue
+                report.messages += len(r)
             elif isinstance(r, Schema):          # repeated in the summary: once
                 if r.id in seen_schemas:
                     continue
@@ -365,6 +422,253 @@ def has_summary(mcap_path: str | Path) -> bool:
             return make_reader(stream).get_summary() is not None
         except McapError:
             return False
+
+
+# --------------------------------------------------------------------------- columnar reading
+#
+# A long run's bag holds millions of messages: decoding each into a Python object and
+# keeping them all costs about 1 kB and 17 us per message. read_columns goes through the
+# file once and puts only the chosen numeric fields into numpy arrays. Messages of a fixed
+# layout (a CdrLayout: the lockstep publishers' CDR templates, same strings and array
+# lengths every step) are taken from the chunk's bytes by numpy gathers, many at a time;
+# any other message (another writer's layout) goes through the mcap ROS 2 decoder.
+
+
+@dataclass(frozen=True)
+class FieldColumn:
+    """One column of :func:`read_columns`: the numeric fields (dotted paths,
+    ``"position"``, ``"wrench.force.z"``) taken from each message, side by side,
+    ``width`` values in all (one row per message)."""
+    paths: tuple
+    width: int
+
+
+@dataclass(frozen=True)
+class CdrLayout:
+    """The fixed CDR layout of a topic's messages (from a
+    :class:`pusupu_common.lockstep.CdrTemplate`): ``length`` of the bytes (up to 8
+    trailing padding bytes are allowed), ``fixed`` (start, end, bytes) ranges every such
+    message has unchanged, ``fields``: path -> (byte offset, struct code, count; 0 for a
+    scalar)."""
+    length: int
+    fixed: tuple
+    fields: Mapping
+
+
+@dataclass(frozen=True)
+class TopicColumns:
+    """What :func:`read_columns` takes from one topic: ``columns`` by name, plus
+    ``stamp_ns`` (the header stamp) and ``log_time_ns`` of each message. ``type`` is the
+    type the topic must have ("pkg/msg/Type"); ``layout`` enables the fast path."""
+    topic: str
+    type: str
+    columns: Mapping[str, FieldColumn]
+    layout: CdrLayout | None = None
+
+
+@dataclass
+class ColumnarBag:
+    """What :func:`read_columns` read: ``columns[topic][name]`` (file order, one row per
+    message; ``stamp_ns`` and ``log_time_ns`` int64), ``counts`` (messages per topic, every
+    topic of the bag), ``types`` (topic -> schema name), ``messages`` (the topics asked
+    for decoded, as :class:`BagContents` has them), ``fast`` (messages per topic taken by
+    the fast path) and the damage as in :class:`BagContents`."""
+    columns: dict = field(default_factory=dict)
+    counts: dict = field(default_factory=dict)
+    types: dict = field(default_factory=dict)
+    messages: dict = field(default_factory=dict)
+    fast: dict = field(default_factory=dict)
+    truncated: bool = False
+    error: str = ""
+    damage: list = field(default_factory=list)
+
+
+class _Growing:
+    """A 2-D array that grows by half its size when full (one copy per growth)."""
+
+    def __init__(self, width: int, dtype, capacity: int):
+        self.a = np.empty((max(int(capacity), 16), width), dtype)
+        self.n = 0
+
+    def extend(self, rows: np.ndarray) -> None:
+        m = len(rows)
+        if self.n + m > len(self.a):
+            grown = np.empty((max(self.n + m, len(self.a) * 3 // 2), self.a.shape[1]), self.a.dtype)
+            grown[:self.n] = self.a[:self.n]
+            self.a = grown
+        self.a[self.n:self.n + m] = rows
+        self.n += m
+
+    def result(self) -> np.ndarray:
+        if self.n == len(self.a):
+            return self.a
+        return self.a[:self.n].copy()
+
+
+def _same_type(a: str, b: str) -> bool:
+    def norm(t):
+        parts = t.split("/")
+        return (parts[0], parts[-1]) if len(parts) in (2, 3) else (t,)
+    return norm(a) == norm(b)
+
+
+def _field(msg, path: str):
+    for p in path.split("."):
+        msg = getattr(msg, p)
+    return msg
+
+
+class _TopicReader:
+    """Columns of one topic, filled batch by batch."""
+
+    def __init__(self, spec: TopicColumns, capacity: int, fast: bool):
+        self.spec = spec
+        self.layout = spec.layout if fast else None
+        self.cols = {name: _Growing(c.width, np.float64, capacity) for name, c in spec.columns.items()}
+        self.stamp = _Growing(1, np.int64, capacity)
+        self.log_time = _Growing(1, np.int64, capacity)
+        self.fast = 0
+        if self.layout is not None:
+            missing = [p for c in spec.columns.values() for p in c.paths if p not in self.layout.fields]
+            if missing:
+                raise InputError("fields of the fast layout of " + spec.topic, missing, "fields of the layout")
+
+    def _fast_rows(self, u8: np.ndarray, off: np.ndarray, length: np.ndarray) -> np.ndarray:
+        lay = self.layout
+        ok = (length >= lay.length) & (length <= lay.length + 8)
+        for a, b, ref in lay.fixed:
+            rows = np.flatnonzero(ok)
+            same = (u8[off[rows, None] + np.arange(a, b)] == np.frombuffer(ref, np.uint8)).all(axis=1)
+            ok[rows[~same]] = False
+        return ok
+
+    def _gather(self, u8: np.ndarray, off: np.ndarray, path: str) -> np.ndarray:
+        o, code, count = self.layout.fields[path]
+        dt = np.dtype("<" + code)
+        k = max(int(count), 1)
+        raw = u8[off[:, None] + o + np.arange(dt.itemsize * k)]
+        return np.ascontiguousarray(raw).view(dt).reshape(len(off), k)
+
+    def add(self, batch: MessageBatch, idx: np.ndarray, decode) -> None:
+        off, length = batch.offset[idx], batch.length[idx]
+        m = len(idx)
+        ok = np.zeros(m, dtype=bool)
+        u8 = np.frombuffer(batch.data, np.uint8)
+        if self.layout is not None and m:
+            ok = self._fast_rows(u8, off, length)
+        values = {name: np.empty((m, c.width)) for name, c in self.spec.columns.items()}
+        stamp = np.empty(m, dtype=np.int64)
+        fo = off[ok]
+        if len(fo):
+            sec = self._gather(u8, fo, "header.stamp.sec")[:, 0].astype(np.int64)
+            nsec = self._gather(u8, fo, "header.stamp.nanosec")[:, 0].astype(np.int64)
+            stamp[ok] = sec * 1_000_000_000 + nsec
+            for name, c in self.spec.columns.items():
+                values[name][ok] = np.hstack([self._gather(u8, fo, p) for p in c.paths])
+            self.fast += len(fo)
+        data = batch.data
+        for i in np.flatnonzero(~ok).tolist():
+            a = int(off[i])
+            msg = decode(data[a:a + int(length[i])])
+            st = msg.header.stamp
+            stamp[i] = int(st.sec) * 1_000_000_000 + int(st.nanosec)
+            for name, c in self.spec.columns.items():
+                row = np.concatenate([np.asarray(_field(msg, p), dtype=float).reshape(-1) for p in c.paths])
+                if row.size != c.width:
+                    raise InputError(f"values of {', '.join(c.paths)} on {self.spec.topic}", row.size,
+                                     f"{c.width} per message")
+                values[name][i] = row
+        for name, g in self.cols.items():
+            g.extend(values[name])
+        self.stamp.extend(stamp[:, None])
+        self.log_time.extend(batch.log_time[idx][:, None])
+
+    def result(self) -> dict:
+        out = {name: g.result() for name, g in self.cols.items()}
+        out["stamp_ns"] = self.stamp.result()[:, 0]
+        out["log_time_ns"] = self.log_time.result()[:, 0]
+        return out
+
+
+def read_columns(path: str | Path, topics: Iterable[TopicColumns], decoded: Iterable[str] = (),
+                 recover: bool = False, fast: bool = True) -> ColumnarBag:
+    """Read a bag once into numpy columns (see :class:`TopicColumns`): memory grows with
+    the chosen fields only (8 bytes a value), never with a decoded message per sample.
+    ``decoded``: topics (few messages, e.g. /diagnostics) also decoded whole into
+    ``messages``. ``fast=False`` takes every message through the mcap ROS 2 decoder (the
+    reference the fast path is tested against). A topic whose type is not the one asked
+    for raises InputError; a damaged file as :func:`iter_bag`."""
+    specs = {t.topic: t for t in topics}
+    wanted_decoded = set(decoded)
+    out = ColumnarBag()
+    capacity: dict[str, int] = {}
+    p = Path(path)
+    if p.is_dir() and (p / "metadata.yaml").is_file():
+        try:
+            for t in read_metadata(p).get("topics_with_message_count", []):
+                capacity[t["topic_metadata"]["name"]] = int(t["message_count"])
+        except (KeyError, TypeError, ValueError, AttributeError, yaml.YAMLError):
+            capacity = {}
+    readers: dict[str, _TopicReader] = {}
+    for f in mcap_files(path):
+        report = ScanReport(f)
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
+        decoders: dict[int, Any] = {}
+
+        def decoder(channel: Channel):
+            dec = decoders.get(channel.id)
+            if dec is None:
+                dec = _decoder(channel.message_encoding, schemas.get(channel.schema_id))
+                if dec is None:
+                    raise InputError(f"encoding of topic {channel.topic}", channel.message_encoding,
+                                     "cdr with a ros2msg schema")
+                decoders[channel.id] = dec
+            return dec
+
+        for rec in scan_mcap(f, report, recover=recover, batches=True):
+            if isinstance(rec, Schema):
+                schemas[rec.id] = rec
+            elif isinstance(rec, Channel):
+                channels[rec.id] = rec
+                schema = schemas.get(rec.schema_id)
+                out.types[rec.topic] = schema.name if schema else ""
+                out.counts.setdefault(rec.topic, 0)
+                spec = specs.get(rec.topic)
+                if spec is not None and not _same_type(out.types[rec.topic], spec.type):
+                    raise InputError(f"type of topic {rec.topic} in {f}", out.types[rec.topic] or "(no schema)",
+                                     spec.type)
+            elif isinstance(rec, MessageBatch):
+                ids = rec.channel_id
+                for cid in np.unique(ids).tolist():
+                    channel = channels.get(cid)
+                    if channel is None:
+                        raise BagDamagedError(f, -1, "message record", f"channel {cid} is never defined")
+                    idx = np.flatnonzero(ids == cid)
+                    topic = channel.topic
+                    out.counts[topic] = out.counts.get(topic, 0) + len(idx)
+                    spec = specs.get(topic)
+                    if spec is not None:
+                        r = readers.get(topic)
+                        if r is None:
+                            r = readers[topic] = _TopicReader(spec, capacity.get(topic, len(idx)), fast)
+                        r.add(rec, idx, decoder(channel))
+                    if topic in wanted_decoded:
+                        dec = decoder(channel)
+                        msgs = out.messages.setdefault(topic, [])
+                        for i in idx.tolist():
+                            a = int(rec.offset[i])
+                            msgs.append((int(rec.log_time[i]), dec(rec.data[a:a + int(rec.length[i])])))
+        if report.damage is not None:
+            out.truncated = True
+            out.damage.append(report.damage)
+            out.error = "; ".join(str(d) for d in out.damage)
+    for topic, r in readers.items():
+        out.columns[topic] = r.result()
+        out.fast[topic] = r.fast
+    for msgs in out.messages.values():
+        msgs.sort(key=lambda tm: tm[0])
+    return out
 
 
 # --------------------------------------------------------------------------- arrays

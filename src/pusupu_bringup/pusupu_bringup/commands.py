@@ -15,3 +15,6 @@ def register(sub) -> None:
 
 # bag replay and the HTML report (a line of their own: other branches edit the list above)
 SUBCOMMAND_MODULES += ["replay", "report"]
+
+# recomputing a graph run's results from its bag
+SUBCOMMAND_MODULES += ["analyze"]

@@ -113,7 +113,7 @@ def steps_until(t_s, duration_s: float) -> int:
 def cell_numbers(rec) -> dict:
     """The numbers of one run of the matrix, from its record: the in-process engine's
     :class:`~pusupu_bringup.engine.RunRecord` or the one read back from a graph run's bag
-    (:func:`pusupu_bringup.orchestrator.signals_from_bag`); one implementation for both."""
+    (:func:`pusupu_bringup.results.read_run_bag`); one implementation for both."""
     return {
         "duration_s": float(rec.t_s[-1]), "steps": int(len(rec.t_s)),
         "E_N": analysis.mean_abs_force_error_N(rec.branch_force_N, rec.branch_force_reference_N),
@@ -177,8 +177,8 @@ def _run_graph(job, progress: bool = False):
     """One run of the matrix as a ``pusupu run`` of the graph, in ``<run_dir>/<key>/``;
     its numbers from its bag. Raises :class:`Stopped` when a signal stopped it."""
     pos, force, cond, noise_std, duration, run_dir = job
-    from . import bag as bagmod
-    from .orchestrator import GraphRun, signals_from_bag
+    from .orchestrator import GraphRun
+    from .results import RunContext, read_run_bag
     from .supervisor import StopRequested
     key = run_key(pos, force, cond)
     cell = _cell_head(pos, force, cond, noise_std, "graph")
@@ -216,8 +216,7 @@ def _run_graph(job, progress: bool = False):
     if code >= 128:
         raise Stopped(code - 128)
     if cell["fault"] is None:
-        contents = bagmod.read_bag_contents(run.run_dir / "bag")
-        cell.update(cell_numbers(signals_from_bag(contents, run.dt_ns)["record"]))
+        cell.update(cell_numbers(read_run_bag(run.run_dir / "bag", RunContext(dt_ns=run.dt_ns)).record))
     cell["figures"] = [f"{key}/{name}" for name in summary.get("figures", [])]
     return key, cell
 

@@ -200,6 +200,17 @@ def parse_gain_sets(entries: list[str], position_controller: str | None = None,
 CONFIG_PACKAGES = ("pusupu_dynamics", "pusupu_position_ctrl", "pusupu_force_ctrl", "pusupu_plant_sim")
 SCENARIO_COPY = "scenario.yaml"
 GEOMETRY_COPY = "geometry.yaml"
+# the first line of the scenario copy, followed by the path of the scenario the run was given
+SCENARIO_COPY_HEAD = "# the scenario of this run, as validated: "
+
+
+def scenario_source_of_copy(path: str | Path) -> Path | None:
+    """The scenario file a run's ``config/scenario.yaml`` is the copy of (from its first
+    line, :meth:`ConfigSnapshot.write`), or None when the file has no such line. A
+    scenario's name is its file's stem, so this is where a run folder keeps it."""
+    with open(path, encoding="utf-8") as f:
+        first = f.readline().rstrip("\n")
+    return Path(first[len(SCENARIO_COPY_HEAD):]) if first.startswith(SCENARIO_COPY_HEAD) else None
 
 
 def _package_configs() -> dict[tuple[str, str], Path]:
@@ -263,7 +274,7 @@ class ConfigSnapshot:
         if self.geometry_path is not None:
             (out / GEOMETRY_COPY).write_bytes(self._files[self.geometry_path])
             data["geometry"] = GEOMETRY_COPY
-        text = (f"# the scenario of this run, as validated: {self.source.absolute()}"
+        text = (f"{SCENARIO_COPY_HEAD}{self.source.absolute()}"
                 + (f"\n# (geometry: a copy of {self.geometry_path.absolute()})" if self.geometry_path else "")
                 + "\n" + yaml.safe_dump(data, sort_keys=False))
         (out / SCENARIO_COPY).write_text(text)

@@ -59,14 +59,11 @@ Exit codes: 0 complete; 1 fault (node died, ERROR status, timeout, counts mismat
 from __future__ import annotations
 
 import errno
-import math
 import signal
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import numpy as np
 
 from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.validation import InputError
@@ -325,14 +322,6 @@ class GraphRun:
         self.snapshot.write(self.run_dir)
         self.params_file = write_params_file(self.run_dir / "params.yaml", self.params())
         return self.run_dir
-
-    def _parameter_report(self, contents) -> dict:
-        """``parameters_at_start`` (every parameter of every node as it started) and
-        ``parameter_changes`` (each change made while it ran, from /parameter_events in the
-        bag, with its sim time and the value before)."""
-        start = {n: gp.SCHEMAS[n].resolved(v) for n, v in self.params().items()}
-        events = contents.messages.get(gp.TOPIC_PARAMETER_EVENTS, [])
-        return {"parameters_at_start": start, "parameter_changes": gp.parameter_changes(events, start)}
 
     # -- the live part
     def execute(self) -> int:
@@ -727,8 +716,7 @@ class GraphRun:
                 "ros_domain_id": self.domain_id, "nodes": {n: self.exit_codes.get(n) for n in NODES}}
 
     def _finish(self, compare: bool = False) -> dict:
-        from . import bag as bagmod
-        from pusupu_common import lockstep as ls
+        from . import results
         bag_dir = self.run_dir / "bag"
         summary: dict = self._summary_head()
         self.summary = summary
@@ -736,62 +724,47 @@ class GraphRun:
             summary["fault"] = self.fault or {"kind": "no_bag", "message": "no bag was written"}
             write_summary(self.run_dir, summary)
             return summary
-        contents = bagmod.read_bag_contents(bag_dir, recover=True)   # a killed recorder: what is intact
-        summary["bag"] = {"path": "bag", "truncated": contents.truncated, "error": contents.error}
-        sig = signals_from_bag(contents, self.dt_ns, self.realtime, run_token=self.run_token)
-        published = self._published_totals()
-        recorded = dict(contents.counts())
-        recorded[ls.TOPIC_DIAGNOSTICS] = sig["diagnostics_from_model_nodes"]
-        summary["topics"] = {t: {"published": published.get(t), "recorded": recorded.get(t, 0)}
-                             for t in ls.TOPIC_TYPES}
-        summary["topics_counts_source"] = ("published: the nodes' final /diagnostics status ('published TOPIC' "
-                                           "key-values); recorded: messages in the bag (for /diagnostics, the "
-                                           "statuses of planner, pmac, dsp and plant)")
+        # the results from the bag, as pusupu analyze computes them (one implementation);
+        # a killed recorder: what is intact
+        gains = gp.controller_params(self.params())      # what the controllers started with
+        noise = self.noise if self.noise is not None else self.scenario.plant_config.load_cell.noise_std_N
+        ctx = results.RunContext(dt_ns=self.dt_ns, realtime=self.realtime, run_token=self.run_token,
+                                 scenario=self.scenario, position_controller=self.position_controller,
+                                 force_controller=self.force_controller, noise_std_N=noise,
+                                 node_params=self.params(), planned_steps=self.n_steps)
+        rb = results.read_run_bag(bag_dir, ctx, recover=True, with_pose=compare)
+        s = results.summary_from_run_bag(rb, ctx, published=self._published_totals(),
+                                         plant_status=self.watch.final.get("plant", {}), wall_time_s=self.wall_s)
+        s.update(summary)
+        summary = self.summary = s
         mismatch = [t for t, c in summary["topics"].items() if c["published"] != c["recorded"]]
-        # the plant's tick timing, the same keys in lockstep and real time (pusupu_common.realtime)
-        f = self.watch.final.get("plant", {})
-        summary["timing"] = {k: _num(f.get(k)) for k in ls.TIMING_KEYS}
-        summary["timing"].update({"mode": "realtime" if self.realtime else "lockstep",
-                                  "steps_with_pmac_command": recorded.get(ls.TOPIC_PMAC_COMMAND, 0),
-                                  "steps_with_dsp_command": recorded.get(ls.TOPIC_DSP_COMMAND, 0)})
-        sc = self.scenario
-        noise = self.noise if self.noise is not None else sc.plant_config.load_cell.noise_std_N
-        rec = sig["record"]
-        rec.wall_time_s = self.wall_s
-        label = f"{self.position_controller} + {self.force_controller}, graph"
-        try:
-            s = robot_summary(rec, sc, self.position_controller, self.force_controller, noise)
-            s.update(summary)
-            summary = self.summary = s
-            summary["figures"] = write_robot_figures(self.run_dir, rec, label)
-        except (InputError, ValueError, IndexError) as exc:
-            summary["analysis_error"] = str(exc)
+        if "analysis_error" not in summary:
+            try:
+                summary["figures"] = results.write_figures(self.run_dir, rb, ctx)
+            except (InputError, ValueError, IndexError) as exc:
+                summary["analysis_error"] = str(exc)
         summary["cpu_s_during_run"] = self.cpu_s
         (self.run_dir / "logs" / "diagnostics_seen.txt").write_text(
             "".join(f"{t} {n} {m}\n" for t, n, m in self.watch.seen))
-        summary["steps"] = {"planned": self.n_steps, "in_bag": int(len(rec.t_s))}
-        summary.update(self._parameter_report(contents))
-        gains = gp.controller_params(self.params())      # what the controllers started with
-        summary["gains"] = gp.gains_summary(self.position_controller, self.force_controller, gains)
+        sc = self.scenario
         if compare and self.fault is None:
             from .engine import run_in_process
             ref = run_in_process(sc, self.position_controller, self.force_controller, load_cell_noise_std_N=self.noise,
                                  table=self.table, controller_params=gains)
-            summary["max_abs_diff_vs_inprocess"] = compare_with_inprocess(sig, ref)
+            summary["max_abs_diff_vs_inprocess"] = results.compare_with_inprocess(rb, ref)
         if self.fault is None and mismatch:
             self._set_fault("counts", None, "published != recorded on " + ", ".join(
                 f"{t} ({summary['topics'][t]['published']} vs {summary['topics'][t]['recorded']})" for t in mismatch))
-        if self.fault is None and len(rec.t_s) != self.n_steps:
-            self._set_fault("incomplete", None, f"the bag has {len(rec.t_s)} of {self.n_steps} steps")
+        if self.fault is None and rb.n_steps != self.n_steps:
+            self._set_fault("incomplete", None, f"the bag has {rb.n_steps} of {self.n_steps} steps")
         bad = {n: c for n, c in summary["nodes"].items() if c not in (0,)}
         if self.fault is None and bad:
             self._set_fault("exit_code", None, f"nodes exited with non-zero codes: {bad}")
         if self.fault is not None:
             # the live sim time comes from the plant's periodic status (coarse); the bag
             # knows the last step that was measured before the fault
-            js = contents.messages.get(ls.TOPIC_JOINT_STATES, [])
-            if js:
-                last = bagmod.stamp_ns(js[-1][1]) * 1e-9
+            if rb.last_joint_state_ns is not None:
+                last = rb.last_joint_state_ns * 1e-9
                 if last > self.fault["sim_time_s"]:
                     old = f"at sim time {self.fault['sim_time_s']:.3f} s"
                     self.fault["message"] = self.fault["message"].replace(old, f"at sim time {last:.3f} s")
@@ -807,111 +780,3 @@ def _process_state(pid: int) -> str:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
     except (OSError, IndexError):
         return ""
-
-
-def _num(v):
-    if v is None:
-        return None
-    try:
-        f = float(v)
-    except ValueError:
-        return v
-    return int(f) if f.is_integer() else f
-
-
-# --------------------------------------------------------------------------- bag -> signals
-
-def signals_from_bag(contents, dt_ns: int, realtime: bool = False, run_token: str | None = None) -> dict:
-    """Every signal of a graph run, per step k = stamp / dt, from a bag's decoded messages.
-
-    Returns ``record`` (a :class:`~pusupu_bringup.engine.RunRecord` of the steps present on
-    every lockstep topic, from step 0 on; fields the bag does not carry, such as the true
-    slider positions, are NaN), the raw arrays by name and ``n_substeps`` (from the
-    plant's ``configured`` status in the bag). ``diagnostics_from_model_nodes`` counts
-    the statuses of planner, pmac, dsp and plant (with ``run_token``: of this run's)."""
-    from pusupu_common.node_base import RUN_TOKEN_KEY
-    from pusupu_common import lockstep as ls
-
-    from .engine import RunRecord
-
-    msgs = contents.messages
-
-    def steps(topic, getter, width):
-        rows = {}
-        for _, m in msgs.get(topic, []):
-            rows[ls.stamp_ns(m.header.stamp) // dt_ns] = np.asarray(getter(m), dtype=float).reshape(width)
-        return rows
-
-    tables = {
-        "encoder_position_m": steps(ls.TOPIC_JOINT_STATES, lambda m: m.position, 6),
-        "branch_force_N": steps(ls.TOPIC_JOINT_STATES, lambda m: m.effort, 6),
-        "encoder_velocity_m_s": steps(ls.TOPIC_JOINT_STATES, lambda m: m.velocity, 6),
-        "load_cell_N": steps(ls.TOPIC_LOAD_CELL, lambda m: [m.wrench.force.z], 1),
-        "pose_position_m": steps(ls.TOPIC_PLATFORM_POSE,
-                                 lambda m: [m.pose.position.x, m.pose.position.y, m.pose.position.z], 3),
-        "pose_quaternion": steps(ls.TOPIC_PLATFORM_POSE, lambda m: [m.pose.orientation.x, m.pose.orientation.y,
-                                                                     m.pose.orientation.z, m.pose.orientation.w], 4),
-        "slider_reference_m": steps(ls.TOPIC_SLIDER_REFERENCE, lambda m: m.position, 6),
-        "branch_force_reference_N": steps(ls.TOPIC_FORCE_SETPOINT, lambda m: m.branch_force, 6),
-        "speed_command_rad_s": steps(ls.TOPIC_PMAC_COMMAND, lambda m: m.command, 5),
-        "torque_command_Nm": steps(ls.TOPIC_DSP_COMMAND, lambda m: m.command, 1),
-    }
-    # real time: a command that missed its deadline is never sent for that step (the
-    # plant held the previous one), so commands are optional there: NaN where missing
-    optional = {"speed_command_rad_s": 5, "torque_command_Nm": 1} if realtime else {}
-    n = 0
-    while all(n in t for k, t in tables.items() if k not in optional):
-        n += 1
-    for k, width in optional.items():
-        t = tables[k]
-        for i in range(n):
-            t.setdefault(i, np.full(width, np.nan))
-    arrays = {k: (np.vstack([t[i] for i in range(n)]) if n else np.zeros((0, next(iter(t.values())).size if t else 0)))
-              for k, t in tables.items()}
-    for k in ("load_cell_N", "torque_command_Nm"):
-        arrays[k] = arrays[k].reshape(-1)
-    n_sub, diag_model = None, 0
-    for _, arr in msgs.get(ls.TOPIC_DIAGNOSTICS, []):
-        for st in arr.status:
-            node = st.hardware_id.lstrip("/")
-            if run_token is not None and {kv.key: kv.value for kv in st.values}.get(RUN_TOKEN_KEY) != run_token:
-                continue          # another graph's node on this domain
-            if node in MODEL_NODES:
-                diag_model += 1
-            if node == "plant" and st.message == ls.STATUS_CONFIGURED:
-                n_sub = _num({kv.key: kv.value for kv in st.values}.get(ls.KEY_SUBSTEPS))
-    nan = np.full((n, 6), np.nan)
-    record = RunRecord(t_s=np.arange(n) * dt_ns * 1e-9, slider_reference_m=arrays["slider_reference_m"],
-                       encoder_position_m=arrays["encoder_position_m"], slider_position_m=nan,
-                       branch_force_N=arrays["branch_force_N"],
-                       branch_force_reference_N=arrays["branch_force_reference_N"],
-                       load_cell_N=arrays["load_cell_N"], speed_command_rad_s=arrays["speed_command_rad_s"],
-                       torque_command_Nm=arrays["torque_command_Nm"], pose=nan.copy(), motor_torque_Nm=nan.copy(),
-                       constraint_torque_Nm=np.full(n, np.nan), meta={"n_substeps": n_sub})
-    return {"record": record, "arrays": arrays, "n_steps": n, "diagnostics_from_model_nodes": diag_model}
-
-
-def compare_with_inprocess(sig: dict, ref) -> dict:
-    """max |graph - in-process| per recorded signal and overall (``max``); ``steps`` of each."""
-    from pusupu_dynamics.kinematics import orientation_quaternion
-    a = sig["arrays"]
-    n = sig["n_steps"]
-    quat = np.array([orientation_quaternion(float(p[3]), float(p[4]), float(p[5])) for p in ref.pose])
-    pairs = {
-        "encoder_position_m": ref.encoder_position_m, "branch_force_N": ref.branch_force_N,
-        "load_cell_N": ref.load_cell_N, "speed_command_rad_s": ref.speed_command_rad_s,
-        "torque_command_Nm": ref.torque_command_Nm, "pose_position_m": ref.pose[:, :3], "pose_quaternion": quat,
-        "slider_reference_m": ref.slider_reference_m, "branch_force_reference_N": ref.branch_force_reference_N,
-    }
-    out: dict = {"steps_graph": n, "steps_inprocess": int(len(ref.t_s))}
-    worst = 0.0
-    for k, r in pairs.items():
-        if len(r) != n:
-            out[k] = None
-            worst = math.inf
-            continue
-        d = float(np.max(np.abs(a[k] - r))) if n else 0.0
-        out[k] = d
-        worst = max(worst, d)
-    out["max"] = worst if math.isfinite(worst) else None
-    return out

@@ -1,7 +1,7 @@
 """Signals (time series) and summary of a run folder, whichever engine wrote it.
 
 ``pusupu simulate`` saves ``signals.npz``; ``pusupu run`` keeps only the bag, whose
-signals :func:`pusupu_bringup.orchestrator.signals_from_bag` rebuilds. :func:`load_signals`
+signals :func:`pusupu_bringup.results.read_run_bag` rebuilds (one pass, numpy columns). :func:`load_signals`
 hides that difference: a caller (the report, an analysis script) depends on the signal
 names below only, never on topics or files.
 
@@ -57,14 +57,13 @@ def _with_error(arrays: dict) -> dict:
 def _from_bag(run_dir: Path, summary: dict) -> dict:
     from pusupu_common.timebase import control_period_ns
 
-    from . import bag as bagmod
-    from .orchestrator import signals_from_bag
+    from .results import RunContext, read_run_bag
     rate = summary.get("control_rate_hz")
     if not isinstance(rate, (int, float)) or rate <= 0:
         raise InputError("control_rate_hz of summary.json", rate, "the run's control rate [Hz] (> 0)",
                          str(run_dir / "summary.json"))
-    contents = bagmod.read_bag_contents(run_dir / "bag")
-    record = signals_from_bag(contents, control_period_ns(rate), bool(summary.get("realtime_mode", False)))["record"]
+    ctx = RunContext(dt_ns=control_period_ns(rate), realtime=bool(summary.get("realtime_mode", False)))
+    record = read_run_bag(run_dir / "bag", ctx).record
     return {k: v for k, v in vars(record).items() if isinstance(v, np.ndarray)}
 
 

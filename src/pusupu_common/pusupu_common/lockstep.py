@@ -358,6 +358,13 @@ class CdrTemplate:
         self._structs = [(_struct.Struct("<" + (c * n if n else c)), off) for off, c, n in (numbers[f] for f in fields)]
         self._fixed = [(a, b, self._template[a:b]) for a, b in fixed]
         self._length = len(self._template)
+        # the byte layout, for readers that take many messages at once (numpy gathers,
+        # pusupu_bringup.bag.read_columns): the message's length, the (start, end, bytes)
+        # ranges every message of the layout has unchanged, and where each numeric field
+        # is: path -> (byte offset, struct code, element count; 0 for a scalar)
+        self.length = self._length
+        self.fixed_bytes = tuple(self._fixed)
+        self.field_offsets = dict(numbers)
         self._self_check(template)
 
     def _self_check(self, template) -> None:
