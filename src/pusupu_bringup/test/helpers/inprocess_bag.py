@@ -23,7 +23,7 @@ def tour_scenario(folder: Path, duration_s: float, name: str = "tour") -> Path:
     from pusupu_bringup.scenario import scenario_dir
     data = yaml.safe_load((scenario_dir() / "tuning_waypoints.yaml").read_text())
     traj = data["trajectory"]
-    legs = max(1, int(round((duration_s - data["settle_s"]) / 0.8)))
+    legs = max(1, int((duration_s - data["settle_s"]) / 0.8 + 1e-9))     # at most duration_s
     base = traj["poses"][:-1]
     traj["poses"] = [base[i % len(base)] for i in range(legs)] + [base[0]]
     traj["times_s"] = [round(0.8 * i, 6) for i in range(legs + 1)]

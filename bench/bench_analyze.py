@@ -1,0 +1,93 @@
+"""``pusupu analyze`` on a 10-minute run's bag: wall time and peak memory.
+
+    ./with-venv python bench/bench_analyze.py [--duration 600] [--bag DIR] [--repeat 3]
+
+The bag: a real ``pusupu run`` of 600 s takes about 10 minutes of a busy machine, so it
+is written instead, with the project's recorder writer (``BagWriter``), from an
+in-process run (``run_in_process``) of the same scenario and length: the topics, the
+message layouts (each lockstep topic in its publisher's CDR template, padded as the
+record blocks carry them) and the message counts a graph run records
+(``src/pusupu_bringup/test/helpers/inprocess_bag.py`` says exactly what). The scenario:
+``tuning_waypoints``' tour repeated for ``--duration`` seconds. ``--bag DIR`` keeps the
+bag in DIR (written once, reused when it is there).
+
+Each measurement is one ``pusupu analyze BAG --out NEW`` in a fresh child process, as a
+user runs it (the interpreter's start-up and imports included): wall time measured by
+this process, peak memory the child's ``resource.getrusage(RUSAGE_SELF).ru_maxrss``
+(resident set, what the kernel counts). With and without ``--figures``; medians over
+``--repeat`` runs. Goal (issue "Replay, analysis and scripting"): <= 30 s and <= 500 MB.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+HELPERS = REPO / "src" / "pusupu_bringup" / "test" / "helpers"
+
+
+def child(argv: list[str]) -> int:
+    """Run ``pusupu analyze ARGV`` here and print the peak resident memory as JSON."""
+    from pusupu_bringup import cli
+    code = cli.main(["analyze", *argv])
+    print(json.dumps({"code": code, "maxrss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+    return 0
+
+
+def measure(bag: Path, figures: bool) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "out"
+        argv = [str(bag), "--out", str(out), "--figures" if figures else "--no-figures"]
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, __file__, "--child", *argv], capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        if r.returncode != 0:
+            raise SystemExit(f"pusupu analyze failed: {r.stderr[-2000:]}")
+        got = json.loads(r.stdout.strip().splitlines()[-1])
+        if got["code"] != 0:
+            raise SystemExit(f"pusupu analyze exited {got['code']}: {r.stderr[-2000:]}")
+        steps = json.loads((out / "summary.json").read_text())["steps"]["in_bag"]
+    return {"wall_s": wall, "maxrss_MB": got["maxrss_MB"], "steps": steps}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=600.0, help="sim time of the run [s] (default 600)")
+    ap.add_argument("--bag", default=None, help="keep the bag in this folder (reused when it is there)")
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    tmp = tempfile.TemporaryDirectory()
+    bag = Path(args.bag) if args.bag else Path(tmp.name) / "bag"
+    if not (bag / "metadata.yaml").is_file():
+        sys.path.insert(0, str(HELPERS))
+        from inprocess_bag import tour_scenario, write_run_bag
+        t0 = time.perf_counter()
+        info = write_run_bag(tour_scenario(bag.parent if args.bag else Path(tmp.name), args.duration), bag)
+        print(f"bag written in {time.perf_counter() - t0:.0f} s: {info['steps']} steps, {info['messages']} messages")
+    size = sum(f.stat().st_size for f in bag.iterdir()) / 2**20
+    meta = __import__("yaml").safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    print(f"bag {bag}: {size:.0f} MB, {meta['message_count']} messages; load average "
+          f"{os.getloadavg()[0]:.1f} (2 cores)")
+    for figures in (False, True):
+        runs = [measure(bag, figures) for _ in range(args.repeat)]
+        wall = [r["wall_s"] for r in runs]
+        rss = [r["maxrss_MB"] for r in runs]
+        print(f"pusupu analyze {'--figures   ' if figures else '--no-figures'}: wall median {statistics.median(wall):.1f} s "
+              f"[{min(wall):.1f}, {max(wall):.1f}], peak RSS median {statistics.median(rss):.0f} MB "
+              f"[{min(rss):.0f}, {max(rss):.0f}], {runs[0]['steps']} steps (goal <= 30 s, <= 500 MB)")
+    return 0
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "--child":
+        sys.exit(child(sys.argv[2:]))
+    sys.exit(main())

@@ -1,0 +1,254 @@
+"""``pusupu analyze``: a run's summary recomputed from its bag, as a user runs it.
+
+The bags here are written from an in-process run with the project's recorder writer
+(``helpers/inprocess_bag.py``: the topics, layouts and counts a graph run records), so
+the numbers are known exactly: the bag carries the engine's floats. The graph runs
+themselves (analyze equal to ``pusupu run``'s own summary) are in test_every_command.py
+and test_bag_readers.py, which run the graph anyway.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pusupu_bringup" / "test" / "helpers"))
+from inprocess_bag import tour_scenario, write_run_bag  # noqa: E402
+
+from pusupu_bringup import analysis, results  # noqa: E402
+from pusupu_bringup.analyze import DEFAULT_KEYS, LIVE_KEYS  # noqa: E402
+from pusupu_bringup.recorder import message_definition  # noqa: E402
+from pusupu_common import lockstep as ls  # noqa: E402
+
+PUSUPU = str(Path(sys.executable).with_name("pusupu"))
+
+
+def pusupu(*args, env_root: Path):
+    return subprocess.run([PUSUPU, *map(str, args)], capture_output=True, text=True, timeout=300,
+                          env=dict(os.environ, PUSUPU_RUNS=str(env_root)))
+
+
+@pytest.fixture(scope="module")
+def made(tmp_path_factory):
+    """Two bags of in-process runs (imc + fofpid, three_loop + pi) of a 1 s tour."""
+    d = tmp_path_factory.mktemp("bags")
+    sc = tour_scenario(d, 1.0)
+    a = write_run_bag(sc, d / "a" / "bag", "imc", "fofpid")
+    b = write_run_bag(sc, d / "b" / "bag", "three_loop", "pi")
+    return {"dir": d, "a": (d / "a" / "bag", a["record"]), "b": (d / "b" / "bag", b["record"])}
+
+
+def expected_numbers(rec) -> dict:
+    """The summary's numbers straight from the engine's record (analysis module)."""
+    return {"position_error_mm": analysis.position_error_mm(rec.position_error_m),
+            "branch_force_error_N": {"mean_abs": analysis.mean_abs_force_error_N(rec.branch_force_N,
+                                                                                 rec.branch_force_reference_N)},
+            "peak_branch_force_N": analysis.peak_abs(rec.branch_force_N),
+            "peak_branch_force_reference_N": analysis.peak_abs(rec.branch_force_reference_N),
+            "max_peak_branch_force_N": float(np.max(np.abs(rec.branch_force_N))),
+            "duration_s": float(rec.t_s[-1])}
+
+
+def assert_close(got, want, where="", rel=1e-12):
+    """Equal to ``rel`` relative (absolute below magnitude 1), recursively."""
+    if isinstance(want, dict):
+        assert isinstance(got, dict) and set(got) == set(want), (where, sorted(got) if isinstance(got, dict) else got)
+        for k in want:
+            assert_close(got[k], want[k], f"{where}.{k}", rel)
+    elif isinstance(want, (list, tuple, np.ndarray)):
+        assert len(got) == len(want), where
+        for i, (g, w) in enumerate(zip(got, want)):
+            assert_close(g, w, f"{where}[{i}]", rel)
+    elif isinstance(want, float) and not isinstance(want, bool):
+        assert abs(got - want) <= rel * max(1.0, abs(want)), (where, got, want)
+    else:
+        assert got == want, (where, got, want)
+
+
+def test_fast_path_equals_the_ros2_decoder_on_every_signal(made):
+    bag, rec = made["a"]
+    fast = results.read_run_bag(bag, with_pose=True)
+    slow = results.read_run_bag(bag, with_pose=True, fast=False)
+    n = len(rec.t_s)
+    assert fast.n_steps == slow.n_steps == n and fast.dt_ns == 1_000_000
+    assert all(fast.bag.fast[t] == n for t in results.SIGNAL_FIELDS)        # our bags: every message fast
+    assert all(v == 0 for v in slow.bag.fast.values())
+    assert set(fast.arrays) == set(slow.arrays)
+    for k in fast.arrays:
+        assert np.array_equal(fast.arrays[k], slow.arrays[k]), k
+    assert np.array_equal(fast.record.branch_force_N, rec.branch_force_N)
+    assert np.array_equal(fast.record.slider_reference_m, rec.slider_reference_m)
+    assert np.array_equal(fast.record.torque_command_Nm, rec.torque_command_Nm)
+
+
+def test_analyze_a_bag_alone_gives_the_engines_numbers(made, tmp_path):
+    bag, rec = made["a"]
+    out = tmp_path / "out"
+    r = pusupu("analyze", bag, "--out", out, env_root=tmp_path / "runs")
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    for k, v in expected_numbers(rec).items():
+        assert_close(s[k], v, k)
+    assert s["steps"] == {"planned": len(rec.t_s), "in_bag": len(rec.t_s)}
+    assert s["position_controller"] == "imc" and s["force_controller"] == "fofpid" and s["redundant"] is True
+    assert s["control_rate_hz"] == 1000.0 and s["analyzed_from"]["context"] == "the bag alone"
+    assert all(c["published"] == c["recorded"] for c in s["topics"].values())
+    assert not set(LIVE_KEYS) & set(s)
+    assert set(s["figures"]) == {"position_errors.png", "branch_forces.png", "branch_force_errors.png"}
+    assert all((out / f).stat().st_size > 1000 for f in s["figures"])
+    assert not any(p.name.endswith(".png") for p in bag.iterdir())          # the input is left alone
+
+
+def rewrite_with_rosbags(src: Path, dst: Path, rename_joints: bool = False) -> None:
+    """Every message of ``src`` through rosbags (deserialized, serialized again) into a
+    bag that rosbags' own writer writes (MCAP storage), with rosbags' message
+    definitions; ``rename_joints`` changes the JointState names (another layout)."""
+    from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for name in set(ls.TOPIC_TYPES.values()):
+        if name.startswith("pusupu_msgs/"):
+            store.register(get_types_from_msg(message_definition(name).split("\n" + "=" * 80)[0], name))
+    with Reader(src) as reader, Writer(dst, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=store) for c in reader.connections}
+        for conn, t, data in reader.messages():
+            msg = store.deserialize_cdr(data, conn.msgtype)
+            if rename_joints and conn.msgtype == "sensor_msgs/msg/JointState":
+                msg.name = [f"joint_{i}" for i in range(len(msg.name))]
+            writer.write(conns[conn.id], t, store.serialize_cdr(msg, conn.msgtype))
+
+
+@pytest.mark.parametrize("rename", [False, True])
+def test_a_bag_rosbags_wrote_gives_the_same_numbers(made, tmp_path, rename):
+    bag, rec = made["a"]
+    other = tmp_path / "rosbags_bag"
+    rewrite_with_rosbags(bag, other, rename_joints=rename)
+    mine = results.summary_from_run_bag(results.read_run_bag(bag), results.RunContext())
+    rb = results.read_run_bag(other, require=True)
+    # renamed joints: not the template's layout, so the ROS 2 decoder reads them
+    assert rb.bag.fast[ls.TOPIC_JOINT_STATES] == (0 if rename else len(rec.t_s))
+    out = tmp_path / "out"
+    r = pusupu("analyze", other, "--out", out, "--no-figures", env_root=tmp_path / "runs")
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert "figures" not in s and not any(p.suffix == ".png" for p in out.iterdir())
+    for k, v in expected_numbers(rec).items():
+        assert_close(s[k], v, k)
+    for k in mine:
+        if k != "bag":
+            assert_close(s[k], json.loads(json.dumps(mine[k])), k)
+
+
+def test_comparison_table_of_two_runs(made, tmp_path):
+    (a, ra), (b, rb) = made["a"], made["b"]
+    out = tmp_path / "cmp"
+    r = pusupu("analyze", a.parent, b, "--out", out, "--no-figures", env_root=tmp_path / "runs")
+    assert r.returncode == 0, r.stderr
+    data = json.loads((out / "comparison.json").read_text())
+    assert data["keys"] == list(DEFAULT_KEYS)
+    assert data["columns"] == ([f"branch_force_error_N.mean_abs[{i}]" for i in range(1, 7)]
+                               + [f"position_error_mm.rms[{i}]" for i in range(1, 6)] + ["max_peak_branch_force_N"])
+    labels = [row["label"] for row in data["runs"]]
+    assert labels == ["01-a", "02-bag"]
+    for row, rec in zip(data["runs"], (ra, rb)):
+        want = expected_numbers(rec)
+        assert_close(row["values"]["branch_force_error_N.mean_abs"], want["branch_force_error_N"]["mean_abs"])
+        assert_close(row["values"]["position_error_mm.rms"], want["position_error_mm"]["rms"])
+        assert_close(row["values"]["max_peak_branch_force_N"], want["max_peak_branch_force_N"])
+    md = (out / "comparison.md").read_text().splitlines()
+    assert md[0].startswith("| run | branch_force_error_N.mean_abs[1] |") and len(md) == 4
+    assert md[2].startswith("| 01-a | ") and f"{want['max_peak_branch_force_N']:.6g} |" in md[3]
+    for label in labels:
+        assert (out / label / "summary.json").is_file()
+    # chosen keys
+    out2 = tmp_path / "cmp2"
+    r = pusupu("analyze", a, b, "--out", out2, "--no-figures", "--keys", "duration_s", "steps.in_bag",
+               env_root=tmp_path / "runs")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((out2 / "comparison.json").read_text())["columns"] == ["duration_s", "steps.in_bag"]
+
+
+def assert_refused(r, *words):
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert "Traceback" not in r.stderr
+    for w in words:
+        assert w in r.stderr, (w, r.stderr)
+
+
+def nothing_written(root: Path, out: Path) -> None:
+    assert not out.exists()
+    assert not root.exists() or not any(root.iterdir())
+
+
+def test_bad_input_exits_2_and_writes_nothing(made, tmp_path):
+    bag, _ = made["a"]
+    root, out = tmp_path / "runs", tmp_path / "out"
+    assert_refused(pusupu("analyze", tmp_path / "nope", "--out", out, env_root=root), "nope", "does not exist")
+    nothing_written(root, out)
+    # a folder without metadata.yaml
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    shutil.copy(bag / "bag_0.mcap", bare / "bag_0.mcap")
+    assert_refused(pusupu("analyze", bare, "--out", out, env_root=root), "without metadata.yaml")
+    nothing_written(root, out)
+    # a truncated bag (a copy cut short)
+    cut = tmp_path / "cut"
+    shutil.copytree(bag, cut)
+    f = cut / "bag_0.mcap"
+    f.write_bytes(f.read_bytes()[: f.stat().st_size * 2 // 3])
+    assert_refused(pusupu("analyze", cut, "--out", out, env_root=root), "damaged at byte", "bag_0.mcap",
+                   "pusupu bag repair")
+    nothing_written(root, out)
+    # a second path that is bad: nothing written for the first either
+    assert_refused(pusupu("analyze", bag, cut, "--out", out, env_root=root), "damaged at byte")
+    nothing_written(root, out)
+    # an unknown key
+    assert_refused(pusupu("analyze", bag, bag, "--keys", "no_such_key", "--out", out, env_root=root),
+                   "no_such_key", "max_peak_branch_force_N")
+    nothing_written(root, out)
+
+
+def test_a_bag_without_the_needed_topics_names_them(made, tmp_path):
+    """A bag with every topic but the dsp's command: refused, naming the topics the
+    summary needs and those the bag has."""
+    from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+    bag, _ = made["a"]
+    partial = tmp_path / "partial"
+    with Reader(bag) as reader, Writer(partial, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = {c.id: writer.add_connection(c.topic, c.msgtype, msgdef=c.msgdef.data, rihs01=c.digest)
+                 for c in reader.connections if c.topic != ls.TOPIC_DSP_COMMAND}
+        for conn, t, data in reader.messages():
+            if conn.id in conns:
+                writer.write(conns[conn.id], t, data)
+    root, out = tmp_path / "runs", tmp_path / "out"
+    r = pusupu("analyze", partial, "--out", out, env_root=root)
+    assert_refused(r, "missing /pusupu/dsp/command", "needs " + ", ".join(results.required_topics()),
+                   "this bag has /clock")
+    nothing_written(root, out)
+
+
+def test_a_topic_of_another_type_is_refused(made, tmp_path):
+    from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+    bag, _ = made["a"]
+    store = get_typestore(Stores.ROS2_JAZZY)
+    odd = tmp_path / "odd"
+    with Reader(bag) as reader, Writer(odd, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = {c.id: writer.add_connection(c.topic, c.msgtype, msgdef=c.msgdef.data, rihs01=c.digest)
+                 for c in reader.connections if c.topic != ls.TOPIC_LOAD_CELL}
+        wrong = writer.add_connection(ls.TOPIC_LOAD_CELL, "std_msgs/msg/Float64", typestore=store)
+        for conn, t, data in reader.messages():
+            if conn.id in conns:
+                writer.write(conns[conn.id], t, data)
+        writer.write(wrong, 0, store.serialize_cdr(store.types["std_msgs/msg/Float64"](data=1.0),
+                                                   "std_msgs/msg/Float64"))
+    root, out = tmp_path / "runs", tmp_path / "out"
+    assert_refused(pusupu("analyze", odd, "--out", out, env_root=root), "type of topic /pusupu/load_cell",
+                   "std_msgs/msg/Float64", "geometry_msgs/msg/WrenchStamped")
+    nothing_written(root, out)
