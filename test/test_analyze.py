@@ -20,10 +20,11 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pusupu_bringup" / "test" / "helpers"))
 from inprocess_bag import tour_scenario, write_run_bag  # noqa: E402
+from rosbags_rewrite import rewrite_with_rosbags  # noqa: E402
+from close import assert_close  # noqa: E402
 
 from pusupu_bringup import analysis, results  # noqa: E402
 from pusupu_bringup.analyze import DEFAULT_KEYS, LIVE_KEYS  # noqa: E402
-from pusupu_bringup.recorder import message_definition  # noqa: E402
 from pusupu_common import lockstep as ls  # noqa: E402
 
 PUSUPU = str(Path(sys.executable).with_name("pusupu"))
@@ -53,22 +54,6 @@ def expected_numbers(rec) -> dict:
             "peak_branch_force_reference_N": analysis.peak_abs(rec.branch_force_reference_N),
             "max_peak_branch_force_N": float(np.max(np.abs(rec.branch_force_N))),
             "duration_s": float(rec.t_s[-1])}
-
-
-def assert_close(got, want, where="", rel=1e-12):
-    """Equal to ``rel`` relative (absolute below magnitude 1), recursively."""
-    if isinstance(want, dict):
-        assert isinstance(got, dict) and set(got) == set(want), (where, sorted(got) if isinstance(got, dict) else got)
-        for k in want:
-            assert_close(got[k], want[k], f"{where}.{k}", rel)
-    elif isinstance(want, (list, tuple, np.ndarray)):
-        assert len(got) == len(want), where
-        for i, (g, w) in enumerate(zip(got, want)):
-            assert_close(g, w, f"{where}[{i}]", rel)
-    elif isinstance(want, float) and not isinstance(want, bool):
-        assert abs(got - want) <= rel * max(1.0, abs(want)), (where, got, want)
-    else:
-        assert got == want, (where, got, want)
 
 
 def test_fast_path_equals_the_ros2_decoder_on_every_signal(made):
@@ -103,25 +88,6 @@ def test_analyze_a_bag_alone_gives_the_engines_numbers(made, tmp_path):
     assert set(s["figures"]) == {"position_errors.png", "branch_forces.png", "branch_force_errors.png"}
     assert all((out / f).stat().st_size > 1000 for f in s["figures"])
     assert not any(p.name.endswith(".png") for p in bag.iterdir())          # the input is left alone
-
-
-def rewrite_with_rosbags(src: Path, dst: Path, rename_joints: bool = False) -> None:
-    """Every message of ``src`` through rosbags (deserialized, serialized again) into a
-    bag that rosbags' own writer writes (MCAP storage), with rosbags' message
-    definitions; ``rename_joints`` changes the JointState names (another layout)."""
-    from rosbags.rosbag2 import Reader, StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-    store = get_typestore(Stores.ROS2_JAZZY)
-    for name in set(ls.TOPIC_TYPES.values()):
-        if name.startswith("pusupu_msgs/"):
-            store.register(get_types_from_msg(message_definition(name).split("\n" + "=" * 80)[0], name))
-    with Reader(src) as reader, Writer(dst, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        conns = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=store) for c in reader.connections}
-        for conn, t, data in reader.messages():
-            msg = store.deserialize_cdr(data, conn.msgtype)
-            if rename_joints and conn.msgtype == "sensor_msgs/msg/JointState":
-                msg.name = [f"joint_{i}" for i in range(len(msg.name))]
-            writer.write(conns[conn.id], t, store.serialize_cdr(msg, conn.msgtype))
 
 
 @pytest.mark.parametrize("rename", [False, True])

@@ -3,6 +3,7 @@ project's reader (mcap + mcap_ros2) decodes: the lockstep topics' CDR templates,
 bag of a real graph run, every topic, every message."""
 from __future__ import annotations
 
+import json
 import os
 import random
 import subprocess
@@ -18,6 +19,8 @@ from pusupu_common import lockstep as ls
 
 # the two-reader comparison lives beside the bag reader it pins (pusupu_bringup/test/helpers)
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pusupu_bringup" / "test" / "helpers"))
+from close import assert_close  # noqa: E402
+from rosbags_rewrite import rewrite_with_rosbags  # noqa: E402
 from two_readers import assert_bags_read_alike, assert_same, rosbags_messages  # noqa: E402
 
 
@@ -115,3 +118,18 @@ def test_graph_run_bag_reads_alike_in_mcap_and_rosbags(tmp_path, ros_env):
     assert n == len(seeking) == bag.read_metadata(out / "bag")["message_count"]
     steps = len(ours[ls.TOPIC_JOINT_STATES])
     assert steps == 271 and len(ours[ls.TOPIC_SLIDER_REFERENCE]) == steps    # 0 .. 0.27 s at 1 kHz
+
+    # the same bag as another tool writes it (rosbags' writer, every message deserialized and
+    # serialized again by rosbags, its own message definitions): pusupu analyze of that bag
+    # alone gives the run's own numbers
+    other = tmp_path / "rosbags_bag"
+    rewrite_with_rosbags(out / "bag", other)
+    an = tmp_path / "analyzed"
+    r = subprocess.run([sys.executable, "-m", "pusupu_bringup.cli", "analyze", str(other), "--out", str(an),
+                        "--no-figures"], capture_output=True, text=True, timeout=240, env=os.environ.copy())
+    assert r.returncode == 0, r.stderr[-3000:]
+    a, s = (json.loads((d / "summary.json").read_text()) for d in (an, out))
+    for key in ("position_error_mm", "branch_force_error_N", "peak_branch_force_N", "peak_branch_force_reference_N",
+                "max_peak_branch_force_N", "duration_s", "control_rate_hz", "plant_substeps", "position_controller",
+                "force_controller", "redundant", "distribution", "topics", "timing", "steps"):
+        assert_close(a[key], s[key], key)

@@ -28,7 +28,11 @@ import pytest
 import yaml
 
 from pusupu_bringup import cli, single_axis, tuning
+from pusupu_bringup.analyze import LIVE_KEYS
 from pusupu_bringup.scenario import scenario_dir, shipped_scenarios
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pusupu_bringup" / "test" / "helpers"))
+from close import assert_close  # noqa: E402
 
 PUSUPU = str(Path(sys.executable).with_name("pusupu"))     # the console script of this venv
 
@@ -51,6 +55,10 @@ SINGLE_AXIS_SUMMARY_KEYS = {
     "peak_error_mm", "peak_error_after_step_mm", "settling_time_s", "settled", "steady_state_error_mm", "fault",
     "figures"}
 ROBOT_FIGURES = {"position_errors.png", "branch_forces.png", "branch_force_errors.png"}
+# what pusupu analyze reproduces of a graph run's summary (the README's list)
+ANALYZE_KEYS = (ROBOT_SUMMARY_KEYS - set(LIVE_KEYS)) | {
+    "engine", "realtime_mode", "bag", "topics", "topics_counts_source", "timing", "steps", "parameters_at_start",
+    "parameter_changes", "gains"}
 
 
 def test_the_shipped_scenarios_are_the_ones_covered():
@@ -244,6 +252,7 @@ def test_run_every_robot_scenario_on_the_graph(tmp_path, ros_env, name):
                        capture_output=True, text=True, timeout=300, env=os.environ.copy())
     assert r.returncode == 0, r.stderr[-3000:]
     names = {p.name for p in out.iterdir()}
+    before = sorted(names)
     assert {"summary.json", "params.yaml", "bag", "logs"} | ROBOT_FIGURES <= names
     assert (out / "bag" / "metadata.yaml").is_file() and (out / "bag" / "bag_0.mcap").is_file()
     s = summary_of(out)
@@ -257,3 +266,14 @@ def test_run_every_robot_scenario_on_the_graph(tmp_path, ros_env, name):
     assert ("dou_example" in s) == dou and (out / "dou_example").is_dir() == dou
     if dou:
         assert set(s["dou_example"]["peak_branch_force_N"]) == {"non_redundant", "wls", "minimax"}
+    # pusupu analyze: the same summary from the bag and the run folder's records, to 1e-12
+    an = tmp_path / "analyzed"
+    r = subprocess.run([PUSUPU, "analyze", str(out), "--out", str(an)], capture_output=True, text=True,
+                       timeout=300, env=os.environ.copy())
+    assert r.returncode == 0, r.stderr[-3000:]
+    a = summary_of(an)
+    assert ANALYZE_KEYS <= set(a) and not set(LIVE_KEYS) & set(a)
+    for key in set(a) - {"analyzed_from"}:
+        assert_close(a[key], s[key], key)
+    assert ROBOT_FIGURES <= {p.name for p in an.iterdir()}
+    assert sorted(p.name for p in out.iterdir()) == before        # the run folder is left alone

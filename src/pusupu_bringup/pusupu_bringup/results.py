@@ -247,10 +247,10 @@ def read_run_bag(path: str | Path, ctx: RunContext | None = None, recover: bool 
         stamp = ls.stamp_ns(arr.header.stamp)
         for st in arr.status:
             values = {kv.key: kv.value for kv in st.values}
+            # level is a ROS 2 ``byte``: the decoder gives one byte (bytes) or an int
+            level = st.level[0] if isinstance(st.level, (bytes, bytearray)) else int(st.level)
             raw.append((values.pop(RUN_TOKEN_KEY, None),
-                        Status(stamp, st.hardware_id.lstrip("/"), int.from_bytes(bytes(st.level), "little")
-                               if isinstance(st.level, (bytes, bytearray)) else int(st.level), st.name,
-                               st.message, values)))
+                        Status(stamp, st.hardware_id.lstrip("/"), level, st.name, st.message, values)))
     token = ctx.run_token
     if token is None:
         configured = [t for t, s in raw if s.node == "plant" and s.message == ls.STATUS_CONFIGURED]
