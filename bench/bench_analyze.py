@@ -13,8 +13,9 @@ bag in DIR (written once, reused when it is there).
 
 Each measurement is one ``pusupu analyze BAG --out NEW`` in a fresh child process, as a
 user runs it (the interpreter's start-up and imports included): wall time measured by
-this process, peak memory the child's ``resource.getrusage(RUSAGE_SELF).ru_maxrss``
-(resident set, what the kernel counts). With and without ``--figures``; medians over
+this process (and, inside the child, the imports apart from the analysis), peak
+memory the child's ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` (resident set, what the
+kernel counts). With and without ``--figures``; medians over
 ``--repeat`` runs. Goal (issue "Replay, analysis and scripting"): <= 30 s and <= 500 MB.
 """
 
@@ -36,10 +37,16 @@ HELPERS = REPO / "src" / "pusupu_bringup" / "test" / "helpers"
 
 
 def child(argv: list[str]) -> int:
-    """Run ``pusupu analyze ARGV`` here and print the peak resident memory as JSON."""
-    from pusupu_bringup import cli
+    """Run ``pusupu analyze ARGV`` here; print as JSON the peak resident memory, the
+    time the imports took (numpy, scipy, matplotlib, rclpy: the same for any bag) and
+    the time of the analysis itself."""
+    t0 = time.perf_counter()
+    from pusupu_bringup import analyze, cli, orchestrator, results, simulate  # noqa: F401
+    t1 = time.perf_counter()
     code = cli.main(["analyze", *argv])
-    print(json.dumps({"code": code, "maxrss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+    t2 = time.perf_counter()
+    print(json.dumps({"code": code, "maxrss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                      "imports_s": t1 - t0, "analysis_s": t2 - t1}))
     return 0
 
 
@@ -56,7 +63,8 @@ def measure(bag: Path, figures: bool) -> dict:
         if got["code"] != 0:
             raise SystemExit(f"pusupu analyze exited {got['code']}: {r.stderr[-2000:]}")
         steps = json.loads((out / "summary.json").read_text())["steps"]["in_bag"]
-    return {"wall_s": wall, "maxrss_MB": got["maxrss_MB"], "steps": steps}
+    return {"wall_s": wall, "maxrss_MB": got["maxrss_MB"], "steps": steps, "imports_s": got["imports_s"],
+            "analysis_s": got["analysis_s"]}
 
 
 def main() -> int:
@@ -81,9 +89,14 @@ def main() -> int:
         runs = [measure(bag, figures) for _ in range(args.repeat)]
         wall = [r["wall_s"] for r in runs]
         rss = [r["maxrss_MB"] for r in runs]
-        print(f"pusupu analyze {'--figures   ' if figures else '--no-figures'}: wall median {statistics.median(wall):.1f} s "
-              f"[{min(wall):.1f}, {max(wall):.1f}], peak RSS median {statistics.median(rss):.0f} MB "
-              f"[{min(rss):.0f}, {max(rss):.0f}], {runs[0]['steps']} steps (goal <= 30 s, <= 500 MB)")
+        imports = statistics.median(r["imports_s"] for r in runs)
+        analysis = [r["analysis_s"] for r in runs]
+        option = "--figures   " if figures else "--no-figures"
+        print(f"pusupu analyze {option}: process wall median {statistics.median(wall):.1f} s "
+              f"[{min(wall):.1f}, {max(wall):.1f}] (imports {imports:.1f} s, analysis "
+              f"{statistics.median(analysis):.1f} s [{min(analysis):.1f}, {max(analysis):.1f}]), peak RSS median "
+              f"{statistics.median(rss):.0f} MB [{min(rss):.0f}, {max(rss):.0f}], {runs[0]['steps']} steps "
+              f"(goal <= 30 s, <= 500 MB)")
     return 0
 
 

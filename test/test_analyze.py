@@ -13,6 +13,7 @@ import os
 import shutil
 import subprocess
 import sys
+from functools import reduce
 from pathlib import Path
 
 import numpy as np
@@ -218,3 +219,55 @@ def test_a_topic_of_another_type_is_refused(made, tmp_path):
     assert_refused(pusupu("analyze", odd, "--out", out, env_root=root), "type of topic /pusupu/load_cell",
                    "std_msgs/msg/Float64", "geometry_msgs/msg/WrenchStamped")
     nothing_written(root, out)
+
+
+def reference_steps(path, dt_ns: int) -> dict:
+    """The steps of a bag as the summary defines them, from the ROS 2 decoder's messages
+    one by one: per topic the last message of each step k = stamp // dt in log-time
+    order; the steps 0, 1, ... present on every lockstep topic."""
+    from pusupu_bringup import bag
+    msgs = bag.read_bag(path)
+    per_topic = {}
+    for topic, fields in results.SIGNAL_FIELDS.items():
+        rows = {}
+        for _, m in msgs.get(topic, []):
+            rows[ls.stamp_ns(m.header.stamp) // dt_ns] = {
+                name: np.concatenate([np.ravel(np.asarray(reduce(getattr, p.split("."), m), dtype=float))
+                                      for p in paths])
+                for name, (paths, _) in fields.items()}
+        per_topic[topic] = rows
+    n = 0
+    while all(n in rows for rows in per_topic.values()):
+        n += 1
+    return {name: np.array([per_topic[t][k][name] for k in range(n)]).reshape(n, -1)
+            for t, fields in results.SIGNAL_FIELDS.items() for name in fields}
+
+
+def test_steps_from_a_bag_out_of_order_with_repeats(made, tmp_path):
+    """Messages out of log-time order, logged at other times than their stamps, a step
+    sent twice (the later one counts) and a step missing on one topic: the columnar
+    reader's steps equal the reference's, message by message."""
+    from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+    bag, rec = made["a"]
+    odd = tmp_path / "odd"
+    with Reader(bag) as reader, Writer(odd, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = {c.id: writer.add_connection(c.topic, c.msgtype, msgdef=c.msgdef.data, rihs01=c.digest)
+                 for c in reader.connections}
+        items = list(reader.messages())
+        items.reverse()                                   # file order against log order
+        for i, (conn, t, data) in enumerate(items):
+            step = t // 1_000_000
+            if conn.topic == ls.TOPIC_LOAD_CELL and step == 700:
+                continue                                  # step 700 missing on the load cell
+            writer.write(conns[conn.id], t + 12345, data)  # logged 12.345 us after its stamp
+            if conn.topic == ls.TOPIC_JOINT_STATES and step == 10:   # a second step 10, logged later
+                changed = bytearray(data)
+                off = ls.template_of(ls.TOPIC_JOINT_STATES).field_offsets["effort"][0] + 5 * 8   # effort[5]
+                changed[off:off + 8] = np.float64(-1234.5).tobytes()
+                writer.write(conns[conn.id], t + 99999, bytes(changed))
+    rb = results.read_run_bag(odd, results.RunContext(dt_ns=1_000_000))
+    want = reference_steps(odd, 1_000_000)
+    assert rb.n_steps == 700
+    for name, v in want.items():
+        assert np.array_equal(rb.arrays[name].reshape(len(v), -1), v), name
+    assert rb.arrays["branch_force_N"][10, 5] == -1234.5

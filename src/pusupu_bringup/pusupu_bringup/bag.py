@@ -60,8 +60,10 @@ def mcap_files(path: str | Path) -> list[Path]:
 
 
 def read_metadata(path: str | Path) -> dict:
-    """``rosbag2_bagfile_information`` of a bag directory's ``metadata.yaml``."""
-    return yaml.safe_load((Path(path) / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    """``rosbag2_bagfile_information`` of a bag directory's ``metadata.yaml`` (libyaml's
+    parser when PyYAML has it: the same data, ~20 times faster than the pure-Python one)."""
+    text = (Path(path) / "metadata.yaml").read_text()
+    return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))["rosbag2_bagfile_information"]
 
 
 # --------------------------------------------------------------------------- the scanner
@@ -289,7 +291,8 @@ def _scan(path: Path, data, view: memoryview, report: ScanReport, recover: bool)
         try:
             records = []
             if opcode == Opcode.CHUNK:
-                others, batch = _walk_records(_chunk_data(Chunk.read(ReadDataStream(BytesIO(view[body:body + length])))))
+                chunk = Chunk.read(ReadDataStream(BytesIO(view[body:body + length])))
+                others, batch = _walk_records(_chunk_data(chunk))
                 records = [*others, batch]
             elif opcode == Opcode.MESSAGE:
                 records = [_walk_records(bytes(view[pos:body + length]))[1]]
@@ -526,7 +529,10 @@ class _TopicReader:
         self.layout = spec.layout if fast else None
         self.cols = {name: _Growing(c.width, np.float64, capacity) for name, c in spec.columns.items()}
         self.stamp = _Growing(1, np.int64, capacity)
-        self.log_time = _Growing(1, np.int64, capacity)
+        self._capacity = capacity
+        # log times are kept only once one differs from its stamp (our recorder logs a
+        # message at its stamp): 8 bytes a message saved
+        self.log_time: _Growing | None = None
         self.fast = 0
         if self.layout is not None:
             missing = [p for c in spec.columns.values() for p in c.paths if p not in self.layout.fields]
@@ -580,13 +586,18 @@ class _TopicReader:
                 values[name][i] = row
         for name, g in self.cols.items():
             g.extend(values[name])
+        log_time = batch.log_time[idx]
+        if self.log_time is None and not np.array_equal(log_time, stamp):
+            self.log_time = _Growing(1, np.int64, self._capacity)
+            self.log_time.extend(self.stamp.a[:self.stamp.n])
         self.stamp.extend(stamp[:, None])
-        self.log_time.extend(batch.log_time[idx][:, None])
+        if self.log_time is not None:
+            self.log_time.extend(log_time[:, None])
 
     def result(self) -> dict:
         out = {name: g.result() for name, g in self.cols.items()}
         out["stamp_ns"] = self.stamp.result()[:, 0]
-        out["log_time_ns"] = self.log_time.result()[:, 0]
+        out["log_time_ns"] = out["stamp_ns"] if self.log_time is None else self.log_time.result()[:, 0]
         return out
 
 
