@@ -194,6 +194,65 @@ def _walk_records(data: bytes) -> tuple[list, MessageBatch]:
     return others, batch
 
 
+_MESSAGE_INDEX_HEAD = struct.Struct("<HI")     # channel id, byte length of the (log time, offset) entries
+
+
+def _message_indexes(data, pos: int, n: int) -> tuple[list, int]:
+    """The intact MessageIndex records from ``pos`` on (those after a chunk): a list of
+    (channel id, entries (k, 2) uint64 log time and offset) and the position after them."""
+    out = []
+    op_index = int(Opcode.MESSAGE_INDEX)
+    while pos + 9 <= n:
+        opcode, length = _HEAD.unpack_from(data, pos)
+        if opcode != op_index or length < 6 or pos + 9 + length > n:
+            break
+        channel, nbytes = _MESSAGE_INDEX_HEAD.unpack_from(data, pos + 9)
+        if nbytes + 6 != length or nbytes % 16:
+            break
+        out.append((channel, np.frombuffer(data, dtype="<u8", count=nbytes // 8, offset=pos + 15).reshape(-1, 2)))
+        pos += 9 + length
+    return out, pos
+
+
+def _indexed_records(data: bytes, indexes: list) -> tuple[list, MessageBatch] | None:
+    """:func:`_walk_records` of a chunk from its message indexes, without a Python step
+    per message: every indexed offset must hold a message record of that channel, the
+    records must not overlap, and what lies between them must be whole records without
+    a message (schemas, channels), which are walked. None when any of that fails (the
+    caller walks the chunk record by record)."""
+    if not indexes or not sum(len(e) for _, e in indexes):
+        return None
+    off = np.concatenate([e[:, 1] for _, e in indexes]).astype(np.int64)
+    chs = np.concatenate([np.full(len(e), ch, dtype=np.int64) for ch, e in indexes])
+    order = np.argsort(off, kind="stable")
+    off, chs = off[order], chs[order]
+    n = len(data)
+    if off[0] < 0 or off[-1] + _MSG_RECORD.size > n:
+        return None
+    u8 = np.frombuffer(data, np.uint8)
+    head = np.ascontiguousarray(u8[off[:, None] + np.arange(_MSG_RECORD.size)])
+    length = head[:, 1:9].copy().view("<u8")[:, 0].astype(np.int64)
+    channel = head[:, 9:11].copy().view("<u2")[:, 0].astype(np.int64)
+    ends = off + 9 + length
+    if (np.any(head[:, 0] != int(Opcode.MESSAGE)) or np.any(length < _MSG.size) or np.any(ends > n)
+            or np.any(ends[:-1] > off[1:]) or not np.array_equal(channel, chs)):
+        return None
+    starts, stops = np.concatenate([[0], ends]), np.concatenate([off, [n]])
+    others: list = []
+    for g in np.flatnonzero(stops > starts).tolist():
+        found, unindexed = _walk_records(data[int(starts[g]):int(stops[g])])
+        if len(unindexed):
+            return None
+        others += found
+    def column(a: int, b: int, dtype: str) -> np.ndarray:
+        return head[:, a:b].copy().view(dtype)[:, 0].astype(np.int64)
+
+    batch = MessageBatch(data=data, channel_id=channel, sequence=column(11, 15, "<u4"),
+                         log_time=column(15, 23, "<u8"), publish_time=column(23, 31, "<u8"),
+                         offset=off + _MSG_RECORD.size, length=length - _MSG.size)
+    return others, batch
+
+
 def _check_framing(path: Path, data: bytes) -> None:
     """Walk the record headers to the footer and the closing magic (no parsing)."""
     n, pos = len(data), 8
@@ -250,6 +309,21 @@ def scan_mcap(path: str | Path, report: ScanReport | None = None, recover: bool 
             data.close()
 
 
+_RELEASE_BYTES = 16 << 20
+
+
+def _release(data, start: int, end: int) -> int:
+    """Drop the mapped pages of ``data[start:end]`` (read already) from this process's
+    resident memory, so a long bag read once costs no more memory than a short one;
+    returns where the next release starts. A no-op where madvise is not available."""
+    page = mmap.PAGESIZE
+    a, b = start - start % page, end - end % page
+    if b > a and hasattr(data, "madvise") and hasattr(mmap, "MADV_DONTNEED"):
+        data.madvise(mmap.MADV_DONTNEED, a, b - a)
+        return b
+    return start
+
+
 def _scan(path: Path, data, view: memoryview, report: ScanReport, recover: bool) -> Iterator[Any]:
     n = report.size = len(data)
     if data[:8] != MCAP_MAGIC:
@@ -275,6 +349,7 @@ def _scan(path: Path, data, view: memoryview, report: ScanReport, recover: bool)
                 pass
             raise (probe.damage or err) from None
     pos = 8
+    released = 0
     while True:
         if pos == n:
             damaged(pos, "end of file", "the file ends without a footer (cut short, or its writer was killed)")
@@ -290,9 +365,15 @@ def _scan(path: Path, data, view: memoryview, report: ScanReport, recover: bool)
             return
         try:
             records = []
+            after = body + length
             if opcode == Opcode.CHUNK:
                 chunk = Chunk.read(ReadDataStream(BytesIO(view[body:body + length])))
-                others, batch = _walk_records(_chunk_data(chunk))
+                records_data = _chunk_data(chunk)
+                # its message indexes (they follow it) place the messages without a Python
+                # step per message; a chunk without them, or with ones that do not fit it,
+                # is walked record by record
+                indexes, after = _message_indexes(data, after, n)
+                others, batch = _indexed_records(records_data, indexes) or _walk_records(records_data)
                 records = [*others, batch]
             elif opcode == Opcode.MESSAGE:
                 records = [_walk_records(bytes(view[pos:body + length]))[1]]
@@ -319,7 +400,9 @@ def _scan(path: Path, data, view: memoryview, report: ScanReport, recover: bool)
             elif isinstance(r, Footer):
                 continue
             yield r
-        pos = body + length
+        if pos - released >= _RELEASE_BYTES:
+            released = _release(data, released, pos)
+        pos = after
         if opcode == Opcode.DATA_END:
             report.data_end = True
         if opcode == Opcode.FOOTER:
@@ -534,17 +617,23 @@ class _TopicReader:
         # message at its stamp): 8 bytes a message saved
         self.log_time: _Growing | None = None
         self.fast = 0
+        self._fixed_at = self._fixed_ref = None
         if self.layout is not None:
             missing = [p for c in spec.columns.values() for p in c.paths if p not in self.layout.fields]
             if missing:
                 raise InputError("fields of the fast layout of " + spec.topic, missing, "fields of the layout")
 
     def _fast_rows(self, u8: np.ndarray, off: np.ndarray, length: np.ndarray) -> np.ndarray:
+        """Which messages have the layout: its length, and its fixed bytes (all ranges
+        compared in one gather)."""
         lay = self.layout
+        if self._fixed_at is None:
+            self._fixed_at = np.concatenate([np.arange(a, b) for a, b, _ in lay.fixed] or [np.zeros(0, int)])
+            self._fixed_ref = np.frombuffer(b"".join(ref for _, _, ref in lay.fixed), np.uint8)
         ok = (length >= lay.length) & (length <= lay.length + 8)
-        for a, b, ref in lay.fixed:
-            rows = np.flatnonzero(ok)
-            same = (u8[off[rows, None] + np.arange(a, b)] == np.frombuffer(ref, np.uint8)).all(axis=1)
+        rows = np.flatnonzero(ok)
+        if len(self._fixed_at):
+            same = (u8[off[rows, None] + self._fixed_at] == self._fixed_ref).all(axis=1)
             ok[rows[~same]] = False
         return ok
 
@@ -554,6 +643,16 @@ class _TopicReader:
         k = max(int(count), 1)
         raw = u8[off[:, None] + o + np.arange(dt.itemsize * k)]
         return np.ascontiguousarray(raw).view(dt).reshape(len(off), k)
+
+    def _stamps(self, u8: np.ndarray, off: np.ndarray) -> np.ndarray:
+        """header.stamp [ns]: its int32 sec and uint32 nanosec, side by side (one gather)."""
+        o, code, _ = self.layout.fields["header.stamp.sec"]
+        if self.layout.fields.get("header.stamp.nanosec", (None,))[0] != o + 4 or code != "i":
+            sec = self._gather(u8, off, "header.stamp.sec")[:, 0].astype(np.int64)
+            return sec * 1_000_000_000 + self._gather(u8, off, "header.stamp.nanosec")[:, 0].astype(np.int64)
+        raw = np.ascontiguousarray(u8[off[:, None] + o + np.arange(8)])
+        return raw[:, :4].copy().view("<i4")[:, 0].astype(np.int64) * 1_000_000_000 + \
+            raw[:, 4:].copy().view("<u4")[:, 0].astype(np.int64)
 
     def add(self, batch: MessageBatch, idx: np.ndarray, decode) -> None:
         off, length = batch.offset[idx], batch.length[idx]
@@ -566,9 +665,7 @@ class _TopicReader:
         stamp = np.empty(m, dtype=np.int64)
         fo = off[ok]
         if len(fo):
-            sec = self._gather(u8, fo, "header.stamp.sec")[:, 0].astype(np.int64)
-            nsec = self._gather(u8, fo, "header.stamp.nanosec")[:, 0].astype(np.int64)
-            stamp[ok] = sec * 1_000_000_000 + nsec
+            stamp[ok] = self._stamps(u8, fo)
             for name, c in self.spec.columns.items():
                 values[name][ok] = np.hstack([self._gather(u8, fo, p) for p in c.paths])
             self.fast += len(fo)
