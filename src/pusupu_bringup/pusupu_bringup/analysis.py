@@ -88,3 +88,24 @@ def settling_time_s(t_s: np.ndarray, error: np.ndarray, t_event_s: float, band: 
     if last == len(t) - 1:
         return float("inf")
     return float(t[last + 1] - t_event_s)
+
+
+def envelope(t: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """At most ``max_points`` samples of (t, y): per bucket of consecutive samples its
+    minimum and maximum, in time order, so peaks survive the reduction."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    n = len(t)
+    if n <= max_points:
+        return t, y
+    buckets = max(1, max_points // 2)
+    edges = np.linspace(0, n, buckets + 1).astype(int)
+    idx = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        if b <= a:
+            continue
+        seg = y[a:b]
+        i, j = a + int(np.nanargmin(seg)), a + int(np.nanargmax(seg))
+        idx.extend(sorted({i, j}))
+    idx = np.asarray(idx)
+    return t[idx], y[idx]

@@ -209,7 +209,9 @@ def _message_indexes(data, pos: int, n: int) -> tuple[list, int]:
         channel, nbytes = _MESSAGE_INDEX_HEAD.unpack_from(data, pos + 9)
         if nbytes + 6 != length or nbytes % 16:
             break
-        out.append((channel, np.frombuffer(data, dtype="<u8", count=nbytes // 8, offset=pos + 15).reshape(-1, 2)))
+        # copied: no view may keep the mapped file open
+        entries = np.frombuffer(data, dtype="<u8", count=nbytes // 8, offset=pos + 15)
+        out.append((channel, entries.reshape(-1, 2).copy()))
         pos += 9 + length
     return out, pos
 

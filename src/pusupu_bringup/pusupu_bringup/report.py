@@ -32,6 +32,7 @@ import numpy as np
 
 from pusupu_common.validation import InputError, integer
 
+from .analysis import envelope  # noqa: F401 - also report.envelope, where the plots use it
 from .run_signals import load_signals, load_summary
 
 DEFAULT_MAX_POINTS = 2000
@@ -42,27 +43,6 @@ FOLDED = ("parameters_at_start", "parameter_changes", "paper", "dou_example", "t
 
 
 # --------------------------------------------------------------------------- data
-
-def envelope(t: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:
-    """At most ``max_points`` samples of (t, y): per bucket of consecutive samples its
-    minimum and maximum, in time order, so peaks survive the reduction."""
-    t = np.asarray(t, dtype=float)
-    y = np.asarray(y, dtype=float)
-    n = len(t)
-    if n <= max_points:
-        return t, y
-    buckets = max(1, max_points // 2)
-    edges = np.linspace(0, n, buckets + 1).astype(int)
-    idx = []
-    for a, b in zip(edges[:-1], edges[1:]):
-        if b <= a:
-            continue
-        seg = y[a:b]
-        i, j = a + int(np.nanargmin(seg)), a + int(np.nanargmax(seg))
-        idx.extend(sorted({i, j}))
-    idx = np.asarray(idx)
-    return t[idx], y[idx]
-
 
 def _fmt(v) -> str:
     if v is None:
