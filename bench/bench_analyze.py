@@ -15,7 +15,7 @@ Each measurement is one ``pusupu analyze BAG --out NEW`` in a fresh child proces
 user runs it (the interpreter's start-up and imports included): wall time measured by
 this process (and, inside the child, the imports apart from the analysis), peak
 memory the child's ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` (resident set, what the
-kernel counts). With and without ``--figures``; medians over
+kernel counts), at the end and after the imports. With and without ``--figures``; medians over
 ``--repeat`` runs. Goal (issue "Replay, analysis and scripting"): <= 30 s and <= 500 MB.
 """
 
@@ -43,10 +43,11 @@ def child(argv: list[str]) -> int:
     t0 = time.perf_counter()
     from pusupu_bringup import analyze, cli, orchestrator, results, simulate  # noqa: F401
     t1 = time.perf_counter()
+    imports_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     code = cli.main(["analyze", *argv])
     t2 = time.perf_counter()
     print(json.dumps({"code": code, "maxrss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-                      "imports_s": t1 - t0, "analysis_s": t2 - t1}))
+                      "imports_s": t1 - t0, "analysis_s": t2 - t1, "imports_MB": imports_rss}))
     return 0
 
 
@@ -64,7 +65,7 @@ def measure(bag: Path, figures: bool) -> dict:
             raise SystemExit(f"pusupu analyze exited {got['code']}: {r.stderr[-2000:]}")
         steps = json.loads((out / "summary.json").read_text())["steps"]["in_bag"]
     return {"wall_s": wall, "maxrss_MB": got["maxrss_MB"], "steps": steps, "imports_s": got["imports_s"],
-            "analysis_s": got["analysis_s"]}
+            "analysis_s": got["analysis_s"], "imports_MB": got["imports_MB"]}
 
 
 def main() -> int:
@@ -95,7 +96,8 @@ def main() -> int:
         print(f"pusupu analyze {option}: process wall median {statistics.median(wall):.1f} s "
               f"[{min(wall):.1f}, {max(wall):.1f}] (imports {imports:.1f} s, analysis "
               f"{statistics.median(analysis):.1f} s [{min(analysis):.1f}, {max(analysis):.1f}]), peak RSS median "
-              f"{statistics.median(rss):.0f} MB [{min(rss):.0f}, {max(rss):.0f}], {runs[0]['steps']} steps "
+              f"{statistics.median(rss):.0f} MB [{min(rss):.0f}, {max(rss):.0f}] (after the imports "
+              f"{statistics.median(r['imports_MB'] for r in runs):.0f} MB), {runs[0]['steps']} steps "
               f"(goal <= 30 s, <= 500 MB)")
     return 0
 
