@@ -744,7 +744,7 @@ def test_full_disk_while_results_are_written(finished_run, tmp_path, monkeypatch
     """ENOSPC at a write of the results stage (injected at the write itself: the stage
     is the unit) ends with a summary naming it, or, when not even that can be written,
     with the fault kept for stderr; never an OSError out of finish()."""
-    from pusupu_bringup import orchestrator
+    from pusupu_bringup import orchestrator, results
     run = results_stage(finished_run, tmp_path)
     real_write = orchestrator.write_summary
     calls = []
@@ -757,7 +757,7 @@ def test_full_disk_while_results_are_written(finished_run, tmp_path, monkeypatch
 
     monkeypatch.setattr(orchestrator, "write_summary", write_summary)
     if where in ("figures", "everywhere"):
-        monkeypatch.setattr(orchestrator, "write_robot_figures", _disk_full)
+        monkeypatch.setattr(results, "write_robot_figures", _disk_full)
     summary = run.finish()
     assert "disk is full" in run.fault["message"] and "No space left" in run.fault["message"]
     if where == "everywhere":
@@ -773,7 +773,7 @@ def test_full_disk_while_results_are_written(finished_run, tmp_path, monkeypatch
 def test_signal_while_results_are_written(finished_run, tmp_path, monkeypatch):
     """SIGTERM while the figures are drawn (the nodes have stopped): a summary that says
     so, the signal's exit code, and the handlers as they were."""
-    from pusupu_bringup import orchestrator
+    from pusupu_bringup import results
     run = results_stage(finished_run, tmp_path)
     before = signal.getsignal(signal.SIGTERM)
 
@@ -782,7 +782,7 @@ def test_signal_while_results_are_written(finished_run, tmp_path, monkeypatch):
         time.sleep(30)                       # the handler raises out of this sleep
         raise AssertionError("SIGTERM did not stop the results stage")
 
-    monkeypatch.setattr(orchestrator, "write_robot_figures", figures)
+    monkeypatch.setattr(results, "write_robot_figures", figures)
     summary = run.finish()
     assert run.finish_code == 128 + signal.SIGTERM
     on_disk = json.loads((run.run_dir / "summary.json").read_text())

@@ -72,8 +72,7 @@ from pusupu_dynamics.trajectory import DouCircle
 from . import graph_params as gp
 from .runs import new_run_dir, write_summary
 from .scenario import resolve, robot_scenario_from_dict, scenario_kind
-from .simulate import (add_controller_arguments, check_controller_arguments, print_robot_table, robot_summary,
-                       write_robot_figures)
+from .simulate import add_controller_arguments, check_controller_arguments, print_robot_table
 
 NODES = ("recorder", "planner", "pmac", "dsp", "plant")      # start order; stopped in reverse
 MODULES = {"recorder": "pusupu_bringup.recorder_node", "planner": "pusupu_dynamics.planner_node",

@@ -28,6 +28,7 @@ import numpy as np
 from pusupu_common.validation import InputError
 
 from . import bag as bagmod
+from .simulate import robot_summary, write_robot_figures
 
 # the signals of a run: topic -> {column: (field paths, values per message)}; the steps of
 # a run are those present on every one of these topics (the commands: not in real time)
@@ -354,7 +355,6 @@ def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", pub
     from pusupu_common import lockstep as ls
 
     from . import graph_params as gp
-    from .simulate import robot_summary
     out: dict = {"engine": "graph", "realtime_mode": rb.realtime}
     if ctx.scenario is not None:
         out["scenario"] = ctx.scenario.name
@@ -405,7 +405,6 @@ def figure_label(rb: RunBag, ctx: RunContext) -> str:
 
 def write_figures(out_dir: str | Path, rb: RunBag, ctx: RunContext) -> list[str]:
     """The run's figures (those of ``pusupu simulate``) into ``out_dir``; their names."""
-    from .simulate import write_robot_figures
     return write_robot_figures(Path(out_dir), rb.record, figure_label(rb, ctx))
 
 
