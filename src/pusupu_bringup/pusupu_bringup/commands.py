@@ -18,3 +18,5 @@ SUBCOMMAND_MODULES += ["replay", "report"]
 
 # the plant-sensitivity study of the force-controller ranking
 SUBCOMMAND_MODULES += ["sensitivity"]
+# recomputing a graph run's results from its bag
+SUBCOMMAND_MODULES += ["analyze"]
