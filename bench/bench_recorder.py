@@ -79,7 +79,9 @@ def run_writer_once(recorder, n: int, payloads: list[bytes], root: Path, tag: st
     w = recorder.BagWriter(d)
     ids = [w.add_topic(t, "sensor_msgs/msg/JointState").channel_id for t in TOPICS]
     k = len(payloads)
-    if hasattr(recorder, "_FastWriter"):         # the mcap-Writer-based one: BagWriter commits
+    if hasattr(recorder, "_FastWriter"):
+        # a --base revision from before the own writer (mcap-Writer-based, BagWriter commits):
+        # that frozen revision has no public name for its writer, so only its internals reach it
         add, stream, commit = w._writer.add_message, w._stream, w._commit
         c0 = time.process_time()
         for i in range(n):
@@ -87,7 +89,9 @@ def run_writer_once(recorder, n: int, payloads: list[bytes], root: Path, tag: st
             if stream.pending:
                 commit()
     else:                                        # the own writer: commits itself
-        add = w._writer.add_message
+        # (a --base revision of it from before BagWriter.mcap_writer: the same object, unnamed)
+        writer = w.mcap_writer if hasattr(type(w), "mcap_writer") else w._writer
+        add = writer.add_message
         c0 = time.process_time()
         for i in range(n):
             add(ids[i % 3], i * 333_333, payloads[i % k], i * 333_333, i)

@@ -125,8 +125,8 @@ def test_the_check_catches_a_broken_page(tmp_path, chromium):
 
 
 def _broken_page() -> str:
-    from pusupu_bringup.report import _HEAD_SCRIPT
     """The report's own error capture and two planted faults."""
-    return ("<!DOCTYPE html><html><head><script>" + _HEAD_SCRIPT + "</script></head><body>"
+    from pusupu_bringup.report import ERROR_CAPTURE_SCRIPT
+    return ("<!DOCTYPE html><html><head><script>" + ERROR_CAPTURE_SCRIPT + "</script></head><body>"
             '<pre id="report-errors" hidden></pre>'
             "<script>console.error('planted'); null.x;</script></body></html>")

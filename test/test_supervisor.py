@@ -242,7 +242,9 @@ def test_participants_on_domain_counts_bound_ports():
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         n0 = supervisor.participants_on_domain(d)
-        s.bind(("127.0.0.1", supervisor._PB + supervisor._DG * d + supervisor._D1 + supervisor._PG * 3))
+        # RTPS 2.x section 9.6.1.1: PB + DG * domain + d1 + PG * participant, with the
+        # spec's defaults PB = 7400, DG = 250, d1 = 10, PG = 2 (participant index 3 here)
+        s.bind(("127.0.0.1", 7400 + 250 * d + 10 + 2 * 3))
         assert supervisor.participants_on_domain(d) == n0 + 1       # as participant index 3 would
     finally:
         s.close()

@@ -170,7 +170,7 @@ def fault_text(fault: dict) -> str:
             f"(t = {float(fault.get('t_s', math.nan)):.3f} s)")
 
 
-def _run_one(job):
+def run_one(job):
     """One run of the matrix in process (a top-level function, so a Dask worker can call it):
     ``(pos, force, cond, noise_std, duration, run_dir, seed, with_figures)``."""
     pos, force, cond, noise_std, duration, run_dir, seed, with_figures = job
@@ -275,7 +275,7 @@ def _run_matrix(jobs_list: list, engine: str, jobs: int, progress: bool,
                 cell["seed"] = job[6]       # FIRST_SEED: the scenario's load_cell.seed, which the graph uses
                 arrived(i, (key, cell))
         else:
-            cluster.run_jobs(_run_one, jobs_list, workers=jobs, scheduler=scheduler, progress=progress,
+            cluster.run_jobs(run_one, jobs_list, workers=jobs, scheduler=scheduler, progress=progress,
                              desc="compare runs", label=lambda job: f"{run_key(*job[:3])}, seed {job[6]}",
                              on_result=arrived)
     except (Stopped, StopRequested) as exc:

@@ -576,6 +576,12 @@ class BagWriter:
         return info
 
     @property
+    def mcap_writer(self) -> McapWriter:
+        """The :class:`McapWriter` this bag is written through (to measure its cost alone:
+        messages added to it directly skip this class's checks, counts and flush period)."""
+        return self._writer
+
+    @property
     def counts(self) -> dict[str, int]:
         """Messages written per topic so far."""
         return {t: i.message_count for t, i in self._topics.items()}

@@ -188,7 +188,10 @@ def comparison_figures(runs: list[dict]) -> list:
 
 # --------------------------------------------------------------------------- HTML
 
-_HEAD_SCRIPT = """
+#: JavaScript for the head of a report page: collects uncaught errors, unhandled rejections
+#: and ``console.error`` calls into ``window.__reportErrors`` and shows them in the page's
+#: ``#report-errors`` element, where test/test_report_browser.py reads them.
+ERROR_CAPTURE_SCRIPT = """
 window.__reportErrors = [];
 (function () {
   function note(msg) {
@@ -349,7 +352,7 @@ def render(runs: list[dict], max_points: int = DEFAULT_MAX_POINTS) -> str:
                              + _table(["key", "value"], [list(x) for x in flatten({key: s[key]})]) + "</details>")
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<title>{html.escape(title)}</title><style>{_CSS}</style>"
-            f"<script>{_HEAD_SCRIPT}</script>"
+            f"<script>{ERROR_CAPTURE_SCRIPT}</script>"
             f"<script type=\"text/javascript\">{get_plotlyjs()}</script></head><body>"
             + "\n".join(parts) + f"<script>{_TAIL_SCRIPT}</script></body></html>\n")
 

@@ -117,7 +117,7 @@ def test_a_faulted_run_is_named_in_its_tables_the_others_still_run_and_the_exit_
         tmp_path, monkeypatch, capsys):
     from pusupu_bringup import cli
     runner = _fake_runner(fault_key="imc-fofpid-noise")
-    monkeypatch.setattr(compare, "_run_one", runner)
+    monkeypatch.setattr(compare, "run_one", runner)
     out = tmp_path / "cmp"
     assert cli.main(["compare", "--quick", "--jobs", "0", "--out", str(out)]) == 1
     assert set(runner.done) == EXPECTED_RUNS                    # every other run was done
@@ -140,7 +140,7 @@ def test_a_signal_stops_the_matrix_and_the_partial_report_names_what_is_missing(
     from pusupu_bringup import cli
     order = [compare.run_key(*r) for r in compare.matrix()]
     runner = _fake_runner(stop_key=order[2])
-    monkeypatch.setattr(compare, "_run_one", runner)
+    monkeypatch.setattr(compare, "run_one", runner)
     out = tmp_path / "cmp"
     old = signal.getsignal(signal.SIGINT)
     assert cli.main(["compare", "--quick", "--jobs", "0", "--out", str(out)]) == 128 + signal.SIGINT
@@ -228,7 +228,7 @@ def test_seeds_through_the_command_per_seed_numbers_intervals_tests_and_a_seed_n
         if key == "imc-fofpid-noise" and job[6] == 2:
             cell["fault"] = {"kind": "died", "node": "dsp", "message": "node dsp died"}
         return key, cell
-    monkeypatch.setattr(compare, "_run_one", run)
+    monkeypatch.setattr(compare, "run_one", run)
     out = tmp_path / "cmp"
     assert cli.main(["compare", "--quick", "--jobs", "0", "--seeds", "3", "--out", str(out)]) == 1
     # noisy cells: seeds 1, 2, 3 (figures for the first only); noise-free cells: once

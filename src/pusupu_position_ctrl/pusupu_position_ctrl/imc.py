@@ -120,6 +120,17 @@ class Imc2Dof(PositionController):
         return cls(dt_s, n_axes, section["lambda1_s"], section["lambda2_s"],
                    section["model_K_m_per_rad"], section["model_T_s"], speed_limit_rad_s)
 
+    @property
+    def feedback_pid(self) -> FilteredPid:
+        """The feedback part C(s) = D + r0/s + r1/(s + p) as it runs: its matrices and its
+        live state ``x`` (one row per axis), advanced in place by :meth:`step`."""
+        return self._C
+
+    @property
+    def prefilter(self) -> DiscreteFilter:
+        """The reference prefilter Q1 = f1/f2 as it runs (ZOH state space, live state ``x``)."""
+        return self._Q1
+
     def feedback_tf(self) -> tuple[np.ndarray, np.ndarray]:
         """Continuous C(s) = (T s + 1)(3 l2 s + 1) / (K l2^2 s (l2 s + 3)) as (num, den)."""
         num = np.polymul([self.T, 1.0], [3.0 * self.lambda2_s, 1.0])
@@ -166,6 +177,12 @@ class ImcPid(PositionController):
         check_keys(section, IMC_PID_KEYS, where=where)
         return cls(dt_s, n_axes, section["lambda_s"], section["model_K_m_per_rad"], section["model_T_s"],
                    section["derivative_filter_s"], speed_limit_rad_s)
+
+    @property
+    def feedback_pid(self) -> FilteredPid:
+        """The PID with filtered derivative (eq. 19) as it runs: its matrices and its live
+        state ``x`` (one row per axis), advanced in place by :meth:`step`."""
+        return self._C
 
     def reset(self) -> None:
         self._C.reset()

@@ -53,13 +53,14 @@ def test_imc_tick_is_its_two_filters_in_series():
     rng = np.random.default_rng(3)
     fused = make_position_controller("imc", 1e-3, n_axes=5)
     parts = make_position_controller("imc", 1e-3, n_axes=5)
+    q1, pid = parts.prefilter, parts.feedback_pid
     for k in range(2000):
         ref = 0.02 * np.sin(0.003 * k + np.arange(5)) + rng.normal(0, 1e-4, 5)
         meas = ref + rng.normal(0, 10.0 ** rng.uniform(-6, -2), 5)
-        parts._Q1.start_steady(ref)
-        y_ref, xq = reference_discrete_filter_step(parts._Q1, parts._Q1.x.copy(), ref)
-        u_ref, xc = reference_filtered_pid_step(parts._C, parts._C.x.copy(), y_ref - meas)
-        parts._Q1.x[:], parts._C.x[:] = xq, xc
+        q1.start_steady(ref)
+        y_ref, xq = reference_discrete_filter_step(q1, q1.x.copy(), ref)
+        u_ref, xc = reference_filtered_pid_step(pid, pid.x.copy(), y_ref - meas)
+        q1.x[:], pid.x[:] = xq, xc
         assert np.array_equal(fused.step(ref, meas), u_ref), k
 
 

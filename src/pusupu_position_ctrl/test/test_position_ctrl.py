@@ -108,7 +108,7 @@ def test_eq19_gains_from_eq15_with_eq18_filter():
 
 def test_state_space_realization_matches_transfer_function():
     c = make_position_controller("imc", 0.001)
-    A, B, C, D = c._C.continuous
+    A, B, C, D = c.feedback_pid.continuous
     s = 1j * np.logspace(-1, 4, 40)
     h = np.array([(C @ np.linalg.solve(si * np.eye(2) - A, B) + D)[0, 0] for si in s])
     np.testing.assert_allclose(h, tf_eval(*c.feedback_tf(), s), rtol=1e-9)
@@ -118,7 +118,7 @@ def test_state_space_realization_matches_transfer_function():
 def test_discrete_controller_matches_continuous_at_low_frequency(name):
     dt = 0.001
     c = make_position_controller(name, dt)
-    pid = c._C
+    pid = c.feedback_pid
     w = np.array([0.5, 2.0, 10.0, 30.0])
     z = np.exp(1j * w * dt)
     hd = np.array([pid.Cd @ np.linalg.solve(zi * np.eye(2) - pid.Ad, pid.Bd) + pid.Dd for zi in z])
@@ -199,7 +199,7 @@ def test_output_saturation_and_anti_windup(name):
     for _ in range(200):
         u = c.step(np.array([0.5, -0.5]), np.zeros(2))
         assert np.all(np.abs(u) <= lim)
-        ints.append(c._C.x[:, 0].copy())
+        ints.append(c.feedback_pid.x[:, 0].copy())
     np.testing.assert_allclose(u, [lim, -lim])
     # the integral state is frozen while clamped (without anti-windup it would grow by
     # 0.5 m * 1 ms every tick)
