@@ -37,11 +37,12 @@ HELPERS = REPO / "src" / "pusupu_bringup" / "test" / "helpers"
 
 
 def child(argv: list[str]) -> int:
-    """Run ``pusupu analyze ARGV`` here; print as JSON the peak resident memory, the
-    time the imports took (numpy, scipy, matplotlib, rclpy: the same for any bag) and
-    the time of the analysis itself."""
+    """Run ``pusupu analyze ARGV`` here, as the ``pusupu`` console script does
+    (``cli.main``); print as JSON the peak resident memory, the time the analyze path's
+    imports took (numpy, mcap, rclpy for the CDR templates; matplotlib comes with the
+    figures, in the analysis time: the same for any bag) and the time of the analysis itself."""
     t0 = time.perf_counter()
-    from pusupu_bringup import analyze, cli, orchestrator, results, simulate  # noqa: F401
+    from pusupu_bringup import analyze, cli, results  # noqa: F401
     t1 = time.perf_counter()
     imports_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     code = cli.main(["analyze", *argv])

@@ -271,3 +271,29 @@ def test_steps_from_a_bag_out_of_order_with_repeats(made, tmp_path):
     for name, v in want.items():
         assert np.array_equal(rb.arrays[name].reshape(len(v), -1), v), name
     assert rb.arrays["branch_force_N"][10, 5] == -1234.5
+
+
+def imported_modules(importtime_stderr: str) -> set[str]:
+    """The modules a process imported, from its ``PYTHONPROFILEIMPORTTIME`` lines
+    (``import time: self [us] | cumulative | name``)."""
+    return {line.rsplit("|", 1)[1].strip() for line in importtime_stderr.splitlines()
+            if line.startswith("import time:") and line.count("|") == 2}
+
+
+@pytest.mark.parametrize("figures", [False, True])
+def test_analyze_of_a_bag_imports_neither_numba_nor_scipy(made, tmp_path, figures):
+    """The memory of ``pusupu analyze`` (README, Benchmarks): the console script on a bag
+    alone loads only what reading it back needs, not the engine's compiled kernels
+    (numba, about 115 MB) or the controllers' scipy (about 75 MB); matplotlib only
+    with the figures."""
+    bag, _ = made["a"]
+    out = tmp_path / "out"
+    r = subprocess.run([PUSUPU, "analyze", str(bag), "--out", str(out), "--figures" if figures else "--no-figures"],
+                       capture_output=True, text=True, timeout=300,
+                       env=dict(os.environ, PUSUPU_RUNS=str(tmp_path / "runs"), PYTHONPROFILEIMPORTTIME="1"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert (out / "summary.json").is_file()
+    top = {m.split(".")[0] for m in imported_modules(r.stderr)}
+    assert {"pusupu_bringup", "numpy", "mcap"} <= top          # the profile lists what was imported
+    assert not top & {"numba", "scipy", "pusupu_plant_sim"}, sorted(top & {"numba", "scipy", "pusupu_plant_sim"})
+    assert ("matplotlib" in top) == figures

@@ -6,20 +6,23 @@ import argparse
 import sys
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``pusupu`` parser: with every subcommand, or with ``command`` alone when it
+    names one (its module is then the only one imported)."""
     parser = argparse.ArgumentParser(
         prog="pusupu",
         description="Emulator of the 6PUS-UPU redundantly actuated parallel robot's control system.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     from . import commands
-    commands.register(sub)
+    commands.register(sub, command)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     from pusupu_common.validation import InputError
 
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser(argv[0] if argv else None)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)

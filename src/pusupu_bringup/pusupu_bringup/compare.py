@@ -141,7 +141,7 @@ def register(sub) -> None:
 
 def cell_numbers(rec) -> dict:
     """The numbers of one run of the matrix, from its record: the in-process engine's
-    :class:`~pusupu_bringup.engine.RunRecord` or the one read back from a graph run's bag
+    :class:`~pusupu_bringup.run_record.RunRecord` or the one read back from a graph run's bag
     (:func:`pusupu_bringup.results.read_run_bag`); one implementation for both."""
     return {
         "duration_s": float(rec.t_s[-1]), "steps": int(len(rec.t_s)),

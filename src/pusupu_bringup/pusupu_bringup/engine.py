@@ -19,7 +19,6 @@ the same float64 values in the same order, so a graph run can be checked against
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -30,39 +29,11 @@ from pusupu_plant_sim.scenario_spec import start_plant
 from pusupu_position_ctrl import make_position_controller
 from pusupu_position_ctrl.role import PmacRole
 
-from pusupu_dynamics.checks import REDUNDANT_BRANCH
 from pusupu_force_ctrl import dsp_params
 from pusupu_position_ctrl import pmac_params
 
+from .run_record import POSITION_AXES, RunRecord
 from .scenario import RobotScenario
-
-POSITION_AXES = REDUNDANT_BRANCH    # axes 1-5: the branches before the redundant one (one numbering)
-
-
-@dataclass
-class RunRecord:
-    """Every signal of a run, one row per control step (SI units)."""
-
-    t_s: np.ndarray
-    slider_reference_m: np.ndarray      # (n, 6)
-    encoder_position_m: np.ndarray      # (n, 6)
-    slider_position_m: np.ndarray       # (n, 6)
-    branch_force_N: np.ndarray          # (n, 6)
-    branch_force_reference_N: np.ndarray  # (n, 6)
-    load_cell_N: np.ndarray             # (n,)
-    speed_command_rad_s: np.ndarray     # (n, 5)
-    torque_command_Nm: np.ndarray       # (n,)
-    pose: np.ndarray                    # (n, 6)
-    motor_torque_Nm: np.ndarray         # (n, 6)
-    constraint_torque_Nm: np.ndarray    # (n,)
-    wall_time_s: float = 0.0
-    meta: dict = field(default_factory=dict)
-
-    @property
-    def position_error_m(self) -> np.ndarray:
-        """Following error on the position axes 1-5, reference minus encoder reading
-        (the PMAC convention) [m]."""
-        return self.slider_reference_m[:, :POSITION_AXES] - self.encoder_position_m[:, :POSITION_AXES]
 
 
 def plan_scenario(scenario: RobotScenario) -> SetpointTable:

@@ -1,8 +1,10 @@
 """What ``pusupu run`` hands its nodes: parameters checked against the nodes' own
 schemas, and the configuration files they read, copied into the run folder.
 
-* :data:`SCHEMAS`: each node's :class:`pusupu_common.params.Schema` (the table the
-  node declares its ROS parameters from). :func:`parse_sets` and
+* :data:`SCHEMAS` (also :func:`schemas`): each node's :class:`pusupu_common.params.Schema`
+  (the table the node declares its ROS parameters from), imported on first use: the
+  schemas import their packages' controllers and plant (scipy, numba), which reading a
+  bag back does not need. :func:`parse_sets` and
   :func:`check_node_params` check every ``--set`` and every option against them before
   anything starts, naming the node, the parameter, the value and what is allowed.
 * :data:`RUN_SET`: the parameters the run itself sets (from the scenario, an option or
@@ -27,6 +29,7 @@ schemas, and the configuration files they read, copied into the run folder.
 from __future__ import annotations
 
 import copy
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
@@ -38,7 +41,9 @@ from pusupu_common.params import Schema
 from pusupu_common.validation import InputError
 
 
-def _schemas() -> dict[str, Schema]:
+@lru_cache(maxsize=None)
+def schemas() -> dict[str, Schema]:
+    """Each node's parameter schema, by node name (imported on first use)."""
     from pusupu_dynamics.planner_params import SCHEMA as planner
     from pusupu_force_ctrl.dsp_params import SCHEMA as dsp
     from pusupu_plant_sim.plant_params import SCHEMA as plant
@@ -48,7 +53,13 @@ def _schemas() -> dict[str, Schema]:
     return {"recorder": recorder, "planner": planner, "pmac": pmac, "dsp": dsp, "plant": plant}
 
 
-SCHEMAS: dict[str, Schema] = _schemas()
+def __getattr__(name: str):
+    # ``graph_params.SCHEMAS`` and ``.GAIN_MODULES``, imported when first asked for (PEP 562)
+    if name == "SCHEMAS":
+        return schemas()
+    if name == "GAIN_MODULES":
+        return gain_modules()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 _SCENARIO = "the scenario (--scenario)"
 _RUN = "pusupu run (the run folder)"
@@ -70,7 +81,7 @@ RUN_SET: dict[tuple[str, str], str] = {
 
 def settable() -> dict[str, list[str]]:
     """Per node, the parameters ``--set`` takes: every declared one the run does not set."""
-    return {n: [p for p in s.names() if (n, p) not in RUN_SET] for n, s in SCHEMAS.items()}
+    return {n: [p for p in s.names() if (n, p) not in RUN_SET] for n, s in schemas().items()}
 
 
 def parse_sets(entries: list[str]) -> dict[str, dict]:
@@ -81,9 +92,9 @@ def parse_sets(entries: list[str]) -> dict[str, dict]:
         key, sep, text = e.partition("=")
         node, dot, name = key.partition(".")
         where = f"--set {e}"
-        if not sep or not dot or node not in SCHEMAS or not name:
-            raise InputError("--set", e, "NODE.PARAM=VALUE with NODE one of " + ", ".join(SCHEMAS))
-        schema = SCHEMAS[node]
+        if not sep or not dot or node not in schemas() or not name:
+            raise InputError("--set", e, "NODE.PARAM=VALUE with NODE one of " + ", ".join(schemas()))
+        schema = schemas()[node]
         if (node, name) in RUN_SET:
             raise InputError(f"parameter {name!r} of node {node}", text,
                              f"not through --set: it is set by {RUN_SET[(node, name)]}; --set takes "
@@ -108,16 +119,16 @@ def check_node_params(params: Mapping[str, Mapping[str, Any]], where: Mapping[tu
     once with their gains (:func:`check_gains`), and the pmac and dsp entries get every
     gain parameter of their selected controller (set or default), so that ``params.yaml``
     says which gains ran."""
-    unknown = sorted(set(params) - set(SCHEMAS))
+    unknown = sorted(set(params) - set(schemas()))
     if unknown:
-        raise InputError("node", unknown[0], "one of " + ", ".join(SCHEMAS))
-    out = {node: {n: SCHEMAS[node].check(n, v, where.get((node, n))) for n, v in values.items()}
+        raise InputError("node", unknown[0], "one of " + ", ".join(schemas()))
+    out = {node: {n: schemas()[node].check(n, v, where.get((node, n))) for n, v in values.items()}
            for node, values in params.items()}
     check_gains(out, where)
     gains = controller_params(out)
-    for node, m in GAIN_MODULES.items():
+    for node, m in gain_modules().items():
         if node in out:
-            controller = out[node].get("controller", SCHEMAS[node].default("controller"))
+            controller = out[node].get("controller", schemas()[node].default("controller"))
             used = m.gains_used(controller, gains[node])["values"]
             out[node] = {**out[node], **{n: v for n, v in used.items() if n not in out[node]}}
     return out
@@ -125,20 +136,21 @@ def check_node_params(params: Mapping[str, Mapping[str, Any]], where: Mapping[tu
 
 # --------------------------------------------------------------------------- controller gains
 
-def _gain_modules():
+@lru_cache(maxsize=None)
+def gain_modules() -> dict:
+    """The pmac and dsp nodes' parameter modules (their ``GAIN_NAMES``, ``gains_used``),
+    by node name (imported on first use, as :func:`schemas`)."""
     from pusupu_force_ctrl import dsp_params
     from pusupu_position_ctrl import pmac_params
     return {"pmac": pmac_params, "dsp": dsp_params}
 
 
-GAIN_MODULES = _gain_modules()
-
 
 def controller_params(params: Mapping[str, Mapping[str, Any]]) -> dict:
     """``{"pmac": {gain: value}, "dsp": {gain: value}}``: every gain parameter of the two
     controller nodes as ``params`` (a run's node parameters) set it, else its default."""
-    return {node: {n: params.get(node, {}).get(n, SCHEMAS[node].default(n)) for n in m.GAIN_NAMES}
-            for node, m in GAIN_MODULES.items()}
+    return {node: {n: params.get(node, {}).get(n, schemas()[node].default(n)) for n in m.GAIN_NAMES}
+            for node, m in gain_modules().items()}
 
 
 def check_gains(params: Mapping[str, Mapping[str, Any]], where: Mapping[tuple[str, str], str] | None = None) -> None:
@@ -150,10 +162,10 @@ def check_gains(params: Mapping[str, Mapping[str, Any]], where: Mapping[tuple[st
     gains = controller_params(params)
     build = {"pmac": lambda c, dt, o: make_position_controller(c, dt, overrides=o),
              "dsp": lambda c, dt, o: make_force_controller(c, dt, overrides=o)}
-    for node, m in GAIN_MODULES.items():
+    for node, m in gain_modules().items():
         values = params.get(node, {})
-        controller = values.get("controller", SCHEMAS[node].default("controller"))
-        dt = control_period_ns(values.get("control_rate_hz", SCHEMAS[node].default("control_rate_hz"))) * 1e-9
+        controller = values.get("controller", schemas()[node].default("controller"))
+        dt = control_period_ns(values.get("control_rate_hz", schemas()[node].default("control_rate_hz"))) * 1e-9
         for (n, p), w in (where or {}).items():
             if n == node and p in m.GAIN_NAMES and w.startswith("--set") and \
                     p.partition(".")[0] not in (controller, "common"):
@@ -172,8 +184,8 @@ def check_gains(params: Mapping[str, Mapping[str, Any]], where: Mapping[tuple[st
 def gains_summary(position_controller: str, force_controller: str, gains: Mapping[str, Mapping[str, Any]]) -> dict:
     """The summary's ``gains``: every setting the position and the force controller started
     with (a run-time change is listed under ``parameter_changes``)."""
-    return {"position": GAIN_MODULES["pmac"].gains_used(position_controller, gains.get("pmac", {})),
-            "force": GAIN_MODULES["dsp"].gains_used(force_controller, gains.get("dsp", {}))}
+    return {"position": gain_modules()["pmac"].gains_used(position_controller, gains.get("pmac", {})),
+            "force": gain_modules()["dsp"].gains_used(force_controller, gains.get("dsp", {}))}
 
 
 def parse_gain_sets(entries: list[str], position_controller: str | None = None,
@@ -181,7 +193,7 @@ def parse_gain_sets(entries: list[str], position_controller: str | None = None,
     """``pusupu simulate --set``: as :func:`parse_sets`, for the controllers' gain parameters only
     (the in-process engine has no nodes; the rest are the graph's), checked by building the
     controllers that run (None: the nodes' default ones) with them."""
-    gains = [f"{n}.{g}" for n, m in GAIN_MODULES.items() for g in m.GAIN_NAMES]
+    gains = [f"{n}.{g}" for n, m in gain_modules().items() for g in m.GAIN_NAMES]
     for e in entries:
         key, _, text = e.partition("=")
         if key not in gains:

@@ -4,7 +4,7 @@ summary (``GraphRun._finish``), ``pusupu analyze`` and :func:`run_signals.load_s
 * :func:`read_run_bag`: the bag read once into numpy columns
   (:func:`pusupu_bringup.bag.read_columns`; the lockstep topics' CDR templates of
   :mod:`pusupu_common.lockstep` as the fast path), the signals per control step k =
-  stamp / dt (:class:`~pusupu_bringup.engine.RunRecord`), the statuses on
+  stamp / dt (:class:`~pusupu_bringup.run_record.RunRecord`), the statuses on
   ``/diagnostics`` and the ``/parameter_events``.
 * :func:`summary_from_run_bag`: the summary keys the bag (and, for what the bag does not
   hold, :class:`RunContext`) gives; :func:`write_figures`: the run's figures.
@@ -28,7 +28,7 @@ import numpy as np
 from pusupu_common.validation import InputError
 
 from . import bag as bagmod
-from .simulate import robot_summary, write_robot_figures
+from .run_record import RunRecord, robot_summary, write_robot_figures
 
 # the signals of a run: topic -> {column: (field paths, values per message)}; the steps of
 # a run are those present on every one of these topics (the commands: not in real time)
@@ -228,7 +228,6 @@ def read_run_bag(path: str | Path, ctx: RunContext | None = None, recover: bool 
     from pusupu_common.node_base import RUN_TOKEN_KEY
 
     from . import graph_params as gp
-    from .engine import RunRecord
     from .graph_startup import MODEL_NODES
     _check_contract()
     ctx = ctx or RunContext()

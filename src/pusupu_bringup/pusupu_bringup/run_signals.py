@@ -47,7 +47,7 @@ def load_summary(run_dir: str | Path) -> dict:
 
 
 def _with_error(arrays: dict) -> dict:
-    from .engine import RunRecord
+    from .run_record import RunRecord
     if "slider_reference_m" in arrays and "encoder_position_m" in arrays:
         # RunRecord's definition of the following error, not a second one
         arrays["position_error_m"] = RunRecord.position_error_m.fget(SimpleNamespace(**arrays))

@@ -12,24 +12,14 @@ from pathlib import Path
 import numpy as np
 
 from pusupu_common.validation import InputError
-from pusupu_dynamics import papers
 
 from . import analysis, figures
 from .cli_options import (add_controller_arguments, add_set_argument, check_controller_arguments, print_robot_table,
                           scenario_argument)
-from .engine import RunRecord, run_in_process
+from .engine import run_in_process
+from .run_record import PAPER, RunRecord, robot_summary, write_robot_figures  # noqa: F401 - PAPER: simulate.PAPER
 from .runs import new_run_dir, write_summary
 from .scenario import load_robot_scenario
-
-# Published numbers, printed next to ours (never used in a computation; pusupu_dynamics.papers).
-_DOU = papers.DOU_PEAK_BRANCH_FORCE_N
-PAPER = {
-    "position_error_mm": {**papers.WEN_POSITION_ERROR_MM, "source": papers.WEN_POSITION_SOURCE},
-    "peak_branch_force_N": {"non_redundant": _DOU["numerical"]["non_redundant"],
-                            "redundant_wls": _DOU["numerical"]["wls"],
-                            "rig_non_redundant": _DOU["measured"]["non_redundant"],
-                            "rig_redundant": _DOU["measured"]["wls"], "source": papers.DOU_SOURCE},
-}
 
 
 def register(sub) -> None:
@@ -39,48 +29,6 @@ def register(sub) -> None:
     add_set_argument(p, "a controller gain for this run, as pusupu run takes it (VALUE read as YAML), e.g. "
                         "dsp.fofpid.k_p=0.002 or pmac.imc.lambda1_s=0.01; repeatable")
     p.set_defaults(func=main)
-
-
-def robot_summary(record: RunRecord, scenario, position_controller: str, force_controller: str,
-                  noise_std_N: float) -> dict:
-    """The summary keys shared by ``simulate`` and ``run`` (documented in the README)."""
-    duration = float(record.t_s[-1])
-    return {
-        "scenario": scenario.name,
-        "kind": "robot",
-        "position_controller": position_controller,
-        "force_controller": force_controller if scenario.redundant else "none",
-        "redundant": scenario.redundant,
-        "distribution": "non_redundant" if not scenario.redundant else scenario.distribution,
-        "duration_s": duration,
-        "control_rate_hz": scenario.control_rate_hz,
-        "load_cell_noise_std_N": noise_std_N,
-        "position_error_mm": analysis.position_error_mm(record.position_error_m),
-        "branch_force_error_N": {
-            "mean_abs": analysis.mean_abs_force_error_N(record.branch_force_N, record.branch_force_reference_N)},
-        "peak_branch_force_N": analysis.peak_abs(record.branch_force_N),
-        "peak_branch_force_reference_N": analysis.peak_abs(record.branch_force_reference_N),
-        "max_peak_branch_force_N": float(np.max(np.abs(record.branch_force_N))),
-        "wall_time_s": record.wall_time_s,
-        "real_time_factor": duration / record.wall_time_s if record.wall_time_s > 0 else float("inf"),
-        "plant_substeps": record.meta.get("n_substeps"),
-        "following_error_level": record.meta.get("following_error", "OK"),
-        "fault": record.meta.get("fault"),
-        "paper": PAPER,
-    }
-
-
-def write_robot_figures(run_dir: Path, record: RunRecord, label: str) -> list[str]:
-    t = record.t_s
-    out = [
-        figures.position_errors(run_dir / "position_errors.png", t, record.position_error_m,
-                                f"Position errors, axes 1-5 ({label})"),
-        figures.branch_forces(run_dir / "branch_forces.png", t, record.branch_force_N,
-                              record.branch_force_reference_N, f"Branch forces ({label})"),
-        figures.force_errors(run_dir / "branch_force_errors.png", t, record.branch_force_N,
-                             record.branch_force_reference_N, f"Branch force errors ({label})"),
-    ]
-    return [p.name for p in out]
 
 
 def save_signals(run_dir: Path, record: RunRecord) -> None:

@@ -21,6 +21,23 @@ def test_every_subcommand_has_help(capsys):
         assert "usage: pusupu " + name in capsys.readouterr().out
 
 
+def test_the_command_table_names_what_each_module_registers(capsys):
+    """commands.SUBCOMMANDS (command -> module): each command's parser built alone knows
+    that command (its help) and refuses the others; the whole parser knows them all."""
+    from pusupu_bringup.commands import SUBCOMMANDS
+    assert all(name in build_parser().format_help() for name in SUBCOMMANDS)
+    names = list(SUBCOMMANDS)
+    for i, name in enumerate(names):
+        parser = build_parser(name)
+        with pytest.raises(SystemExit) as info:
+            parser.parse_args([name, "--help"])
+        assert info.value.code == 0 and "usage: pusupu " + name in capsys.readouterr().out
+        other = names[(i + 1) % len(names)]
+        with pytest.raises(SystemExit) as info:
+            parser.parse_args([other, "--help"])
+        assert info.value.code == 2 and "invalid choice" in capsys.readouterr().err
+
+
 def test_bad_scenario_exits_2_with_a_reason(tmp_path, capsys):
     assert main(["simulate", "--scenario", "no_such_scenario", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pusupu_bringup import cli, report
-from pusupu_bringup.engine import RunRecord
+from pusupu_bringup.run_record import RunRecord
 from pusupu_bringup.run_signals import load_signals
 from pusupu_bringup.simulate import PAPER, save_signals
 from pusupu_common.validation import InputError
