@@ -5,8 +5,12 @@ from __future__ import annotations
 import importlib
 
 # The command's name -> the module that registers it (``register(subparsers)``).
-SUBCOMMANDS: dict[str, str] = {"run": "orchestrator", "simulate": "simulate", "dou": "dou_example",
-                               "compare": "compare", "bag": "bag_repair"}
+SUBCOMMANDS: dict[str, str] = {
+    "run": "orchestrator", "simulate": "simulate", "dou": "dou_example", "compare": "compare",
+    "bag": "bag_repair", "replay": "replay", "report": "report",
+    "sensitivity": "sensitivity",      # the plant-sensitivity study of the force-controller ranking
+    "analyze": "analyze",              # a graph run's results recomputed from its bag
+}
 
 
 def register(sub, command: str | None = None) -> None:
@@ -17,11 +21,3 @@ def register(sub, command: str | None = None) -> None:
     for name in names:
         importlib.import_module(f"{__package__}.{SUBCOMMANDS[name]}").register(sub)
 
-
-# bag replay and the HTML report (a line of their own: other branches edit the table above)
-SUBCOMMANDS.update(replay="replay", report="report")
-
-# the plant-sensitivity study of the force-controller ranking
-SUBCOMMANDS.update(sensitivity="sensitivity")
-# recomputing a graph run's results from its bag
-SUBCOMMANDS.update(analyze="analyze")
