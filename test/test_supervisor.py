@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from pusupu_bringup import bag
-from pusupu_bringup.supervisor import ChildDied, ChildSpec, Supervisor, reserve_domain_id
+from pusupu_bringup.supervisor import ChildDied, ChildSpec, Supervisor, ephemeral_port_range, reserve_domain_id
 from pusupu_common.node_base import params_file_args, write_params_file
 
 HELPERS = Path(__file__).resolve().parent / "helpers"
@@ -79,15 +79,30 @@ def _wait_until(cond, timeout_s: float, what: str) -> None:
 
 
 def test_domain_reservation_is_exclusive():
-    a = reserve_domain_id(respect_env=False, candidates=[200, 201])
-    b = reserve_domain_id(respect_env=False, candidates=[200, 201])
-    assert {a.domain_id, b.domain_id} == {200, 201}
+    # ids 1-100: ports 7660-32410, below the ephemeral range, so no outgoing connection of
+    # another process can hold them (ids 200 and 201 failed once: a port of 57410/57660 was taken)
+    pool = list(range(1, 101))
+    a = reserve_domain_id(respect_env=False, candidates=pool)
+    b = reserve_domain_id(respect_env=False, candidates=pool)
+    assert a.domain_id != b.domain_id
     with pytest.raises(RuntimeError):
         reserve_domain_id(respect_env=False, candidates=[a.domain_id])
     a.release()
     c = reserve_domain_id(respect_env=False, candidates=[a.domain_id])
     assert c.domain_id == a.domain_id
     b.release(), c.release()
+
+
+def test_domains_whose_ports_are_ephemeral_come_last():
+    low, high = ephemeral_port_range()
+    outside = [d for d in range(1, 233) if not low <= 7400 + 250 * d + 10 <= high]
+    leases = [reserve_domain_id(respect_env=False) for _ in range(5)]
+    try:
+        # while a domain outside the range is free, none inside it is handed out
+        assert all(lease.domain_id in outside for lease in leases)
+    finally:
+        for lease in leases:
+            lease.release()
 
 
 def test_stop_escalates_and_reports_exit_codes(tmp_path, ros_env, supervisors):

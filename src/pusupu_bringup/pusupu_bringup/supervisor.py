@@ -114,6 +114,16 @@ def participants_on_domain(domain_id: int, max_participants: int = 120) -> int:
     return sum(not _port_free(p) for p in ports if p <= 65535)     # domain 232 ends at the top
 
 
+def ephemeral_port_range() -> tuple[int, int]:
+    """The kernel's range for ephemeral (automatically bound) ports, Linux's default when
+    it cannot be read."""
+    try:
+        low, high = (int(v) for v in Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split())
+    except (OSError, ValueError):
+        return 32768, 60999
+    return low, high
+
+
 def reserve_domain_id(respect_env: bool = True, candidates: Iterable[int] | None = None) -> DomainLease:
     """A free ROS domain id: the user's ``ROS_DOMAIN_ID`` when set (and ``respect_env``),
     else one in 1..MAX_DOMAIN_ID, tried in random order, whose first participant port
@@ -126,6 +136,10 @@ def reserve_domain_id(respect_env: bool = True, candidates: Iterable[int] | None
         return DomainLease(int(value))
     ids = list(candidates) if candidates is not None else list(range(1, MAX_DOMAIN_ID + 1))
     random.shuffle(ids)
+    # ids whose ports lie in the kernel's ephemeral range last (a stable sort keeps the
+    # shuffle within each group): any outgoing connection may take such a port at any time
+    low, high = ephemeral_port_range()
+    ids.sort(key=lambda d: low <= _PB + _DG * d + _D1 <= high)
     for d in ids:
         fd = _try_lock(_LOCK_DIR / f"pusupu_domain_{d}.lock")
         if fd is None or not _try_free_run_lock(d):
