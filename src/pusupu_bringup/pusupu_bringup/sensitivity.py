@@ -164,29 +164,6 @@ class TuneSpec:
 _TABLES_CACHE: dict = {}
 
 
-def unit_from_gains(controller: str, gains: dict) -> np.ndarray:
-    """The inverse of :func:`pusupu_bringup.tuning.gains_from_unit`: a controller's gains
-    (YAML keys) as unit-cube coordinates of the tuning's search box (log10, 0 = lower bound)."""
-    from . import tuning
-    return np.array([(math.log10(gains[key]) - math.log10(lo)) / (math.log10(hi) - math.log10(lo))
-                     for key, lo, hi in tuning.PARAMETERS[controller]])
-
-
-def shipped_gains_cost(controller: str, scenario: str, duration_s: float | None = None) -> dict:
-    """The tuning objective J (E6, R; :class:`pusupu_bringup.tuning.Objective`) of the shipped
-    gains on ``scenario``, the yardstick of a re-tuning there (a re-tuning that ends above it
-    did not find better gains than the shipped ones)."""
-    from pusupu_force_ctrl.factory import controller_parameters
-
-    from . import tuning
-    u = unit_from_gains(controller, controller_parameters(controller))
-    objective = tuning.Objective(controller, scenario, duration_s)
-    objective(u)
-    last = objective.log[-1]
-    return {"E6_N": last["E6_N"], "R_N": last["R_N"], "J_N": last["J_N"],
-            "inside_search_box": bool(np.all((u >= -1e-9) & (u <= 1.0 + 1e-9)))}
-
-
 def run_job(spec):
     """One job of the study, in whatever process runs it: a :class:`RunSpec` (returns the
     run's :func:`~pusupu_bringup.compare.cell_numbers` and fault) or a :class:`TuneSpec`
@@ -197,7 +174,7 @@ def run_job(spec):
                           scenario=spec.scenario_path, duration_s=spec.duration_s)
         return {"best_gains": res["best_gains"], "best": {k: res["best"][k] for k in ("E6_N", "R_N", "J_N")},
                 "start": res["start"], "n_runs": res["n_runs"], "wall_s": res["wall_s"],
-                "shipped": shipped_gains_cost(spec.force_controller, spec.scenario_path, spec.duration_s)}
+                "shipped": tuning.shipped_gains_cost(spec.force_controller, spec.scenario_path, spec.duration_s)}
     from .engine import plan_scenario, run_in_process
     scenario = grid_scenario(spec.point, spec.seed)
     if SCENARIO not in _TABLES_CACHE:       # the plan does not depend on the plant: one per process

@@ -120,6 +120,27 @@ def gains_from_unit(controller: str, u) -> dict:
     return out
 
 
+def unit_from_gains(controller: str, gains: dict) -> np.ndarray:
+    """The inverse of :func:`gains_from_unit`: a controller's gains (YAML keys) as unit-cube
+    coordinates of the search box (log10, 0 = lower bound)."""
+    return np.array([(math.log10(gains[key]) - math.log10(lo)) / (math.log10(hi) - math.log10(lo))
+                     for key, lo, hi in PARAMETERS[controller]])
+
+
+def shipped_gains_cost(controller: str, scenario: str, duration_s: float | None = None) -> dict:
+    """The tuning objective J (E6, R; :class:`Objective`) of the shipped
+    gains on ``scenario``, the yardstick of a re-tuning there (a re-tuning that ends above it
+    did not find better gains than the shipped ones)."""
+    from pusupu_force_ctrl.factory import controller_parameters
+
+    u = unit_from_gains(controller, controller_parameters(controller))
+    objective = Objective(controller, scenario, duration_s)
+    objective(u)
+    last = objective.log[-1]
+    return {"E6_N": last["E6_N"], "R_N": last["R_N"], "J_N": last["J_N"],
+            "inside_search_box": bool(np.all((u >= -1e-9) & (u <= 1.0 + 1e-9)))}
+
+
 def cost_terms(force6_N, force6_ref_N, torque_Nm, lead_m: float) -> dict:
     """E6, R and J of one run (see the module docstring) [N]."""
     f = np.asarray(force6_N, dtype=float)

@@ -84,10 +84,10 @@ def test_unit_from_gains_inverts_the_tunings_map(controller):
     from pusupu_bringup import tuning
     from pusupu_force_ctrl.factory import controller_parameters
     for u in np.random.default_rng(5).uniform(0, 1, (20, len(tuning.PARAMETERS[controller]))):
-        assert np.allclose(sensitivity.unit_from_gains(controller, tuning.gains_from_unit(controller, u)), u,
+        assert np.allclose(tuning.unit_from_gains(controller, tuning.gains_from_unit(controller, u)), u,
                            atol=1e-12)
     shipped = controller_parameters(controller)
-    back = tuning.gains_from_unit(controller, sensitivity.unit_from_gains(controller, shipped))
+    back = tuning.gains_from_unit(controller, tuning.unit_from_gains(controller, shipped))
     assert all(back[k] == pytest.approx(shipped[k], rel=1e-12) for k in back)
 
 
