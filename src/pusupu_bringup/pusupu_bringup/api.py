@@ -32,7 +32,6 @@ import argparse
 import contextlib
 import importlib
 import io
-import json
 import os
 import re
 import shutil
@@ -301,28 +300,11 @@ class RunData(Mapping):
         return to_dataframe(self)
 
 
-def _bag_rate_hz(bag_dir: Path) -> float:
-    """A bag's control rate from the stamps of its first joint states (one per step)."""
-    from pusupu_common import lockstep as ls
-
-    from . import bag as bagmod
-    stamps = []
-    for _, _, msg in bagmod.iter_bag(bag_dir, [ls.TOPIC_JOINT_STATES]):
-        stamps.append(bagmod.stamp_ns(msg))
-        if len(stamps) == 10:
-            break
-    steps = np.diff(np.sort(np.asarray(stamps, dtype=np.int64)))
-    steps = steps[steps > 0]
-    if steps.size == 0:
-        raise InputError("bag", str(bag_dir), f"a pusupu bag with at least two {ls.TOPIC_JOINT_STATES} messages")
-    return 1e9 / float(steps.min())
-
-
 def load_run(path: str | os.PathLike) -> RunData:
     """The signals of a run folder (``pusupu simulate``: ``signals.npz``; ``pusupu run``: its
     bag) or of a bag folder (inside a run folder: that run's; alone: read as a lockstep
     bag whose control rate is that of its stamps), by ``run_signals.load_signals``."""
-    from .run_signals import load_signals, load_summary
+    from .run_signals import load_bag_signals, load_signals, load_summary
     p = Path(path)
     if (p / "summary.json").is_file():
         run_dir = p
@@ -330,13 +312,8 @@ def load_run(path: str | os.PathLike) -> RunData:
         if (p.parent / "summary.json").is_file() and (p.parent / "bag").resolve() == p.resolve():
             run_dir = p.parent
         else:
-            rate = _bag_rate_hz(p)
-            summary = {"control_rate_hz": rate, "realtime_mode": False}
-            with tempfile.TemporaryDirectory(prefix="pusupu-bag-") as tmp:
-                (Path(tmp) / "bag").symlink_to(p.absolute(), target_is_directory=True)
-                (Path(tmp) / "summary.json").write_text(json.dumps(summary))
-                arrays = load_signals(tmp)
-            return _run_data(arrays, summary, p)
+            arrays, rate = load_bag_signals(p)
+            return _run_data(arrays, {"control_rate_hz": rate, "realtime_mode": False}, p)
     else:
         raise InputError("run", str(p), "a run folder (with summary.json) or a bag folder (metadata.yaml, *.mcap)")
     return _run_data(load_signals(run_dir), load_summary(run_dir), run_dir)

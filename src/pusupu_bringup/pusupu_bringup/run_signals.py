@@ -63,8 +63,27 @@ def _from_bag(run_dir: Path, summary: dict) -> dict:
         raise InputError("control_rate_hz of summary.json", rate, "the run's control rate [Hz] (> 0)",
                          str(run_dir / "summary.json"))
     ctx = RunContext(dt_ns=control_period_ns(rate), realtime=bool(summary.get("realtime_mode", False)))
-    record = read_run_bag(run_dir / "bag", ctx).record
+    return _record_arrays(read_run_bag(run_dir / "bag", ctx).record)
+
+
+def _record_arrays(record) -> dict:
     return {k: v for k, v in vars(record).items() if isinstance(v, np.ndarray)}
+
+
+def _cleaned(arrays: dict) -> dict[str, np.ndarray]:
+    """As floats, without the signals that are all NaN, with the following error."""
+    arrays = {k: np.asarray(v, dtype=float) for k, v in arrays.items()}
+    arrays = {k: v for k, v in arrays.items() if v.size and not np.all(np.isnan(v))}
+    return _with_error(arrays)
+
+
+def load_bag_signals(bag_dir: str | Path) -> tuple[dict[str, np.ndarray], float]:
+    """A bag folder on its own (no run folder around it): its signals as :func:`load_signals`
+    gives them, read as a lockstep bag whose step period is that of its stamps
+    (:func:`pusupu_bringup.results.read_run_bag` without a context), and its control rate [Hz]."""
+    from .results import read_run_bag
+    rb = read_run_bag(bag_dir)
+    return _cleaned(_record_arrays(rb.record)), 1e9 / rb.dt_ns
 
 
 def load_signals(run_dir: str | Path) -> dict[str, np.ndarray]:
@@ -80,6 +99,4 @@ def load_signals(run_dir: str | Path) -> dict[str, np.ndarray]:
     else:
         raise InputError("signals of run folder", str(run_dir),
                          "a run folder of pusupu simulate (signals.npz) or pusupu run (bag/)")
-    arrays = {k: np.asarray(v, dtype=float) for k, v in arrays.items()}
-    arrays = {k: v for k, v in arrays.items() if v.size and not np.all(np.isnan(v))}
-    return _with_error(arrays)
+    return _cleaned(arrays)
