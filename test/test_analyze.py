@@ -297,3 +297,15 @@ def test_analyze_of_a_bag_imports_neither_numba_nor_scipy(made, tmp_path, figure
     assert {"pusupu_bringup", "numpy", "mcap"} <= top          # the profile lists what was imported
     assert not top & {"numba", "scipy", "pusupu_plant_sim"}, sorted(top & {"numba", "scipy", "pusupu_plant_sim"})
     assert ("matplotlib" in top) == figures
+
+
+def test_a_plant_status_with_unmeasured_timing_gives_a_valid_summary(made, tmp_path):
+    # a run killed early ends with the plant's last status sent before its first timed
+    # tick: realtime.py says "nan" for the lateness; the summary must still be JSON
+    from pusupu_bringup.runs import write_summary
+    rb = results.read_run_bag(made["a"][0])
+    ctx = results.RunContext(dt_ns=rb.dt_ns, realtime=False)
+    status = {k: "nan" for k in ls.TIMING_KEYS} | {"ticks": "250"}
+    s = results.summary_from_run_bag(rb, ctx, plant_status=status)
+    assert s["timing"]["lateness_median_us"] is None and s["timing"]["ticks"] == 250
+    assert json.loads(write_summary(tmp_path, s).read_text())["timing"]["lateness_max_us"] is None

@@ -119,13 +119,17 @@ def context_from_run_folder(run_dir: str | Path) -> RunContext:
 
 
 def status_number(v):
-    """A status value as a number (int when whole), the text when it is none, None as None."""
+    """A status value as a number (int when whole), the text when it is none, None as None;
+    ``"nan"`` (a figure not measured yet, e.g. the lateness of a plant status sent before
+    its first timed tick) is None too, so a summary stays valid JSON."""
     if v is None:
         return None
     try:
         f = float(v)
     except ValueError:
         return v
+    if not math.isfinite(f):
+        return None
     return int(f) if f.is_integer() else f
 
 
