@@ -11,12 +11,15 @@ record blocks carry them) and the message counts a graph run records
 ``tuning_waypoints``' tour repeated for ``--duration`` seconds. ``--bag DIR`` keeps the
 bag in DIR (written once, reused when it is there).
 
+Both inputs ``pusupu analyze`` takes are measured: the bag folder alone, and a run folder
+around it (``config/`` and ``params.yaml`` as ``GraphRun.prepare`` writes them for the
+tour, the bag linked in as ``bag/``), which adds the scenario, the gains and the parameters.
+
 Each measurement is one ``pusupu analyze BAG --out NEW`` in a fresh child process, as a
 user runs it (the interpreter's start-up and imports included): wall time measured by
 this process (and, inside the child, the imports apart from the analysis), peak
-memory the child's ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` (resident set, what the
-kernel counts), at the end and after the imports. With and without ``--figures``; medians over
-``--repeat`` runs. Goal (issue "Replay, analysis and scripting"): <= 30 s and <= 500 MB.
+memory the child's ``VmHWM`` (peak resident set, what the kernel counts), at the end
+and after the imports. With and without ``--figures``; medians over ``--repeat`` runs. Goal (issue "Replay, analysis and scripting"): <= 30 s and <= 500 MB.
 """
 
 from __future__ import annotations
@@ -36,6 +39,17 @@ REPO = Path(__file__).resolve().parents[1]
 HELPERS = REPO / "src" / "pusupu_bringup" / "test" / "helpers"
 
 
+def peak_rss_MB() -> float:
+    """This process's peak resident set [MB]: ``VmHWM`` of /proc/self/status, which a new
+    program starts afresh (``getrusage``'s ``ru_maxrss`` keeps the high-water mark of the
+    parent the child was forked from, here one that planned the 10-minute tour)."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def child(argv: list[str]) -> int:
     """Run ``pusupu analyze ARGV`` here, as the ``pusupu`` console script does
     (``cli.main``); print as JSON the peak resident memory, the time the analyze path's
@@ -44,10 +58,10 @@ def child(argv: list[str]) -> int:
     t0 = time.perf_counter()
     from pusupu_bringup import analyze, cli, results  # noqa: F401
     t1 = time.perf_counter()
-    imports_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    imports_rss = peak_rss_MB()
     code = cli.main(["analyze", *argv])
     t2 = time.perf_counter()
-    print(json.dumps({"code": code, "maxrss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    print(json.dumps({"code": code, "maxrss_MB": peak_rss_MB(),
                       "imports_s": t1 - t0, "analysis_s": t2 - t1, "imports_MB": imports_rss}))
     return 0
 
@@ -69,6 +83,16 @@ def measure(bag: Path, figures: bool) -> dict:
             "analysis_s": got["analysis_s"], "imports_MB": got["imports_MB"]}
 
 
+def run_folder_around(bag: Path, scenario: Path, folder: Path) -> Path:
+    """A run folder for ``scenario`` as ``pusupu run`` prepares it (nothing started),
+    with ``bag`` linked in as its bag."""
+    from pusupu_bringup.orchestrator import GraphRun
+    run = GraphRun(str(scenario), progress=False)
+    run.prepare(out=str(folder))
+    (folder / "bag").symlink_to(bag.absolute(), target_is_directory=True)
+    return folder
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=600.0, help="sim time of the run [s] (default 600)")
@@ -87,14 +111,20 @@ def main() -> int:
     meta = __import__("yaml").safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     print(f"bag {bag}: {size:.0f} MB, {meta['message_count']} messages; load average "
           f"{os.getloadavg()[0]:.1f} (2 cores)")
-    for figures in (False, True):
-        runs = [measure(bag, figures) for _ in range(args.repeat)]
+    scenario = (bag.parent if args.bag else Path(tmp.name)) / "tour.yaml"
+    inputs = [("bag folder", bag)]
+    if scenario.is_file():
+        inputs.append(("run folder", run_folder_around(bag, scenario, Path(tmp.name) / "run")))
+    else:
+        print(f"no {scenario} beside the bag: the run-folder form is not measured")
+    for (form, path), figures in [(i, f) for i in inputs for f in (False, True)]:
+        runs = [measure(path, figures) for _ in range(args.repeat)]
         wall = [r["wall_s"] for r in runs]
         rss = [r["maxrss_MB"] for r in runs]
         imports = statistics.median(r["imports_s"] for r in runs)
         analysis = [r["analysis_s"] for r in runs]
         option = "--figures   " if figures else "--no-figures"
-        print(f"pusupu analyze {option}: process wall median {statistics.median(wall):.1f} s "
+        print(f"pusupu analyze {form} {option}: process wall median {statistics.median(wall):.1f} s "
               f"[{min(wall):.1f}, {max(wall):.1f}] (imports {imports:.1f} s, analysis "
               f"{statistics.median(analysis):.1f} s [{min(analysis):.1f}, {max(analysis):.1f}]), peak RSS median "
               f"{statistics.median(rss):.0f} MB [{min(rss):.0f}, {max(rss):.0f}] (after the imports "

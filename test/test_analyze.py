@@ -43,7 +43,16 @@ def made(tmp_path_factory):
     sc = tour_scenario(d, 1.0)
     a = write_run_bag(sc, d / "a" / "bag", "imc", "fofpid")
     b = write_run_bag(sc, d / "b" / "bag", "three_loop", "pi")
-    return {"dir": d, "a": (d / "a" / "bag", a["record"]), "b": (d / "b" / "bag", b["record"])}
+    return {"dir": d, "scenario": sc, "a": (d / "a" / "bag", a["record"]), "b": (d / "b" / "bag", b["record"])}
+
+
+def run_folder_around(bag: Path, scenario: Path, folder: Path) -> Path:
+    """A run folder as ``pusupu run`` prepares it for ``scenario`` (config/, params.yaml;
+    nothing started), ``bag`` copied in as its bag."""
+    from pusupu_bringup.orchestrator import GraphRun
+    GraphRun(str(scenario), progress=False).prepare(out=str(folder))
+    shutil.copytree(bag, folder / "bag")
+    return folder
 
 
 def expected_numbers(rec) -> dict:
@@ -84,6 +93,9 @@ def test_analyze_a_bag_alone_gives_the_engines_numbers(made, tmp_path):
     assert s["steps"] == {"planned": len(rec.t_s), "in_bag": len(rec.t_s)}
     assert s["position_controller"] == "imc" and s["force_controller"] == "fofpid" and s["redundant"] is True
     assert s["control_rate_hz"] == 1000.0 and s["analyzed_from"]["context"] == "the bag alone"
+    # the noise the plant started with, from its configured status
+    from pusupu_bringup.scenario import load_robot_scenario
+    assert s["load_cell_noise_std_N"] == load_robot_scenario(str(made["scenario"])).plant_config.load_cell.noise_std_N
     assert all(c["published"] == c["recorded"] for c in s["topics"].values())
     assert not set(LIVE_KEYS) & set(s)
     assert set(s["figures"]) == {"position_errors.png", "branch_forces.png", "branch_force_errors.png"}
@@ -280,23 +292,36 @@ def imported_modules(importtime_stderr: str) -> set[str]:
             if line.startswith("import time:") and line.count("|") == 2}
 
 
-@pytest.mark.parametrize("figures", [False, True])
-def test_analyze_of_a_bag_imports_neither_numba_nor_scipy(made, tmp_path, figures):
-    """The memory of ``pusupu analyze`` (README, Benchmarks): the console script on a bag
-    alone loads only what reading it back needs, not the engine's compiled kernels
-    (numba, about 115 MB) or the controllers' scipy (about 75 MB); matplotlib only
-    with the figures."""
+@pytest.mark.parametrize("form,figures", [("bag", False), ("bag", True), ("run folder", False),
+                                          ("run folder", True)])
+def test_analyze_imports_neither_numba_nor_scipy(made, tmp_path, form, figures):
+    """The memory of ``pusupu analyze`` (README, Benchmarks): the console script loads only
+    what reading a run back needs. A bag alone: not the engine's compiled kernels (numba,
+    about 115 MB) or the controllers' scipy (about 75 MB). A run folder: its scenario is
+    not built again (geometry, trajectory, plant: 160 MB with a JIT compile); the gains
+    and parameters it adds import the controller packages (numba, scipy). Matplotlib
+    only with the figures."""
     bag, _ = made["a"]
+    if form == "run folder":
+        bag = run_folder_around(bag, made["scenario"], tmp_path / "run")
     out = tmp_path / "out"
     r = subprocess.run([PUSUPU, "analyze", str(bag), "--out", str(out), "--figures" if figures else "--no-figures"],
                        capture_output=True, text=True, timeout=300,
                        env=dict(os.environ, PUSUPU_RUNS=str(tmp_path / "runs"), PYTHONPROFILEIMPORTTIME="1"))
     assert r.returncode == 0, r.stderr[-3000:]
     assert (out / "summary.json").is_file()
-    top = {m.split(".")[0] for m in imported_modules(r.stderr)}
+    modules = imported_modules(r.stderr)
+    top = {m.split(".")[0] for m in modules}
     assert {"pusupu_bringup", "numpy", "mcap"} <= top          # the profile lists what was imported
-    assert not top & {"numba", "scipy", "pusupu_plant_sim"}, sorted(top & {"numba", "scipy", "pusupu_plant_sim"})
+    building = {"pusupu_bringup.scenario", "pusupu_dynamics.geometry", "pusupu_plant_sim.plant"}
+    assert not modules & building, sorted(modules & building)
+    if form == "bag":
+        assert not top & {"numba", "scipy", "pusupu_plant_sim"}, sorted(top & {"numba", "scipy", "pusupu_plant_sim"})
     assert ("matplotlib" in top) == figures
+    summary = json.loads((out / "summary.json").read_text())
+    if form == "run folder":
+        assert summary["analyzed_from"]["context"].startswith("run folder") and summary["scenario"] == "tour"
+        assert summary["gains"] and summary["parameters_at_start"]["dsp"]["controller"] == "fofpid"
 
 
 def test_a_plant_status_with_unmeasured_timing_gives_a_valid_summary(made, tmp_path):

@@ -115,6 +115,7 @@ def test_graph_run_bag_reads_alike_in_mcap_and_rosbags(tmp_path, ros_env):
     assert r.returncode == 0, r.stderr[-3000:]
     a, s = (json.loads((d / "summary.json").read_text()) for d in (an, out))
     for key in ("position_error_mm", "branch_force_error_N", "peak_branch_force_N", "peak_branch_force_reference_N",
-                "max_peak_branch_force_N", "duration_s", "control_rate_hz", "plant_substeps", "position_controller",
+                "max_peak_branch_force_N", "duration_s", "control_rate_hz", "plant_substeps", "load_cell_noise_std_N",
+                "position_controller",
                 "force_controller", "redundant", "distribution", "topics", "timing", "steps"):
         assert_close(a[key], s[key], key)

@@ -21,7 +21,6 @@ import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -74,24 +73,60 @@ class RunContext:
     dt_ns: int | None = None
     realtime: bool | None = None
     run_token: str | None = None
-    scenario: object | None = None          # a RobotScenario
+    scenario: object | None = None          # a RobotScenario or its ScenarioFacts
     position_controller: str | None = None
     force_controller: str | None = None
-    noise_std_N: float | None = None         # the load-cell noise used (the scenario's unless set)
+    noise_std_N: float | None = None         # the load-cell noise at the start (None: the bag's)
     node_params: dict | None = None          # {node: {parameter: value}} as the nodes started
     planned_steps: int | None = None
+
+
+@dataclass(frozen=True)
+class ScenarioFacts:
+    """What a run's summary says of its scenario (:func:`robot_summary`'s fields; None:
+    not known). A live run passes its whole RobotScenario instead, which has them too."""
+    name: str | None
+    redundant: bool | None
+    distribution: str | None
+    control_rate_hz: float
+
+
+def scenario_facts(data: dict, copy: Path) -> ScenarioFacts:
+    """The facts of a run folder's scenario copy, read without building the scenario: the
+    copy was validated as a whole when the run started, and building it again (geometry,
+    trajectory: numba, scipy and a JIT compile) took 160 MB that analysing a 10-minute
+    bag cannot spare. The four keys are checked as the scenario loader checks them."""
+    from pusupu_common.timebase import CONTROL_RATE_RANGE_HZ
+    from pusupu_common.validation import in_range, one_of
+    from pusupu_dynamics.checks import PLANNER_METHODS
+
+    from . import graph_params as gp
+    where = str(copy)
+    for key in ("control_rate_hz", "distribution", "redundant"):
+        if key not in data:
+            raise InputError(f"key '{key}'", "missing", "a robot scenario as pusupu run copies it", where)
+    if not isinstance(data["redundant"], bool):
+        raise InputError("redundant", data["redundant"], "true or false", where)
+    source = gp.scenario_source_of_copy(copy)
+    return ScenarioFacts(name=(source or copy).stem, redundant=data["redundant"],
+                         distribution=one_of("distribution", data["distribution"], PLANNER_METHODS, where),
+                         control_rate_hz=in_range("control_rate_hz", data["control_rate_hz"],
+                                                  *CONTROL_RATE_RANGE_HZ, where))
 
 
 def context_from_run_folder(run_dir: str | Path) -> RunContext:
     """The context a ``pusupu run`` folder recorded: ``params.yaml`` (every node's
     parameters as it started) and ``config/scenario.yaml`` (the scenario as validated;
-    its name from the copy's first line). A folder without them gives an empty context."""
+    its name from the copy's first line; :func:`scenario_facts`). A folder without them
+    gives an empty context. The load-cell noise: the plant's parameter when it overrode
+    the scenario's, else what the plant's configured status in the bag says."""
     import yaml
 
     from pusupu_common.timebase import control_period_ns
 
+    from pusupu_common.config import read_yaml
+
     from . import graph_params as gp
-    from .scenario import robot_scenario_from_dict, scenario_kind
     run_dir = Path(run_dir)
     params_file, copy = run_dir / "params.yaml", run_dir / "config" / gp.SCENARIO_COPY
     if not params_file.is_file() or not copy.is_file():
@@ -102,19 +137,16 @@ def context_from_run_folder(run_dir: str | Path) -> RunContext:
     except (yaml.YAMLError, AttributeError, KeyError, TypeError):
         raise InputError("params.yaml", str(params_file), "a ROS params file {node: {ros__parameters: {...}}} "
                          "as pusupu run writes it") from None
-    kind, data = scenario_kind(copy)
-    if kind != "robot":
-        raise InputError("kind", kind, "'robot' (a pusupu run folder's scenario)", str(copy))
-    source = gp.scenario_source_of_copy(copy)
-    sc = robot_scenario_from_dict(data, copy)
-    if source is not None:
-        sc = sc.with_changes(name=source.stem)
+    data = read_yaml(copy)
+    if data.get("kind") != "robot":
+        raise InputError("kind", data.get("kind"), "'robot' (a pusupu run folder's scenario)", str(copy))
+    sc = scenario_facts(data, copy)
     plant = params.get("plant", {})
     noise = plant.get("load_cell_noise_std_N", -1.0)
     return RunContext(dt_ns=control_period_ns(sc.control_rate_hz), realtime=bool(plant.get("realtime", False)),
                       scenario=sc, position_controller=params.get("pmac", {}).get("controller"),
                       force_controller=params.get("dsp", {}).get("controller"),
-                      noise_std_N=noise if noise >= 0 else sc.plant_config.load_cell.noise_std_N,
+                      noise_std_N=noise if noise >= 0 else None,
                       node_params=params, planned_steps=plant.get("n_steps"))
 
 
@@ -339,13 +371,21 @@ def controllers(rb: RunBag, ctx: RunContext) -> tuple[str | None, str | None]:
     return out[0], out[1]
 
 
-def _scenario_of_bag(rb: RunBag) -> SimpleNamespace:
+def _scenario_of_bag(rb: RunBag) -> ScenarioFacts:
     """What a bag alone tells of its scenario (robot_summary's fields): no name, the
     distribution from the planner's ``planned`` status, the rate from the stamps."""
     planned = rb.status_values("planner", "planned") or {}
     method = planned.get("method")
-    return SimpleNamespace(name=None, redundant=None if method is None else method != "non_redundant",
-                           distribution=method, control_rate_hz=1e9 / rb.dt_ns)
+    return ScenarioFacts(name=None, redundant=None if method is None else method != "non_redundant",
+                         distribution=method, control_rate_hz=1e9 / rb.dt_ns)
+
+
+def start_noise_std_N(rb: RunBag) -> float | None:
+    """The load-cell noise [N] the plant started with, from its configured status (None
+    when the bag lacks it: a bag of an older version)."""
+    from pusupu_common import lockstep as ls
+    v = (rb.status_values("plant", ls.STATUS_CONFIGURED) or {}).get(ls.KEY_LOAD_CELL_NOISE)
+    return None if v is None else float(v)
 
 
 def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", published: dict | None = None,
@@ -378,7 +418,7 @@ def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", pub
     rec.wall_time_s = 0.0 if wall_time_s is None else wall_time_s
     try:
         s = robot_summary(rec, ctx.scenario if ctx.scenario is not None else _scenario_of_bag(rb), pos, force,
-                          ctx.noise_std_N)
+                          ctx.noise_std_N if ctx.noise_std_N is not None else start_noise_std_N(rb))
         if wall_time_s is None:
             for k in ("wall_time_s", "real_time_factor", "fault"):
                 s.pop(k)

@@ -146,6 +146,9 @@ STATUS_COUNTS_NAME = "counts"          # the recorder's counts status: name "rec
 KEY_STEP = "step"
 KEY_T_S = "t_s"
 KEY_SUBSTEPS = "substeps"
+# the plant's configured status: the load-cell noise it starts with, 1 sigma [N] (a bag
+# alone then tells the noise its summary reports)
+KEY_LOAD_CELL_NOISE = "load_cell_noise_std_N"
 RECORDED_PREFIX = "recorded "
 # an ERROR status's cause, as a key-value (never read from the message text): the plant's
 # command timeout makes the orchestrator look for the node that stalled the lockstep

@@ -20,6 +20,9 @@ BRANCHES = 6
 REDUNDANT_BRANCH = 5
 CONSTRAINT_TORQUE = 6
 NON_REDUNDANT_COLUMNS = (0, 1, 2, 3, 4, 6)   # the columns of G without branch 6
+# the planner's force distributions (pusupu_dynamics.planner); here so that reading a run's
+# scenario back needs no geometry
+PLANNER_METHODS = ("wls", "minimax", "non_redundant")
 
 
 @lru_cache(maxsize=1)

@@ -20,11 +20,10 @@ import numpy as np
 
 from pusupu_common.validation import InputError, one_of, positive
 
+from .checks import PLANNER_METHODS
 from .geometry import Geometry
 from .inverse_dynamics import inverse_dynamics
 from .trajectory import PoseTrajectory
-
-PLANNER_METHODS = ("wls", "minimax", "non_redundant")
 
 
 @dataclass(frozen=True)

@@ -112,7 +112,8 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
             warning = set_realtime_priority(int(self.param("realtime_priority")))
             if warning:
                 self.get_logger().warning(warning)
-        self.diagnose("OK", ls.STATUS_CONFIGURED, {ls.KEY_SUBSTEPS: self.plant.n_substeps, "n_steps": self.n_steps})
+        self.diagnose("OK", ls.STATUS_CONFIGURED, {ls.KEY_SUBSTEPS: self.plant.n_substeps, "n_steps": self.n_steps,
+                                                 ls.KEY_LOAD_CELL_NOISE: self.plant.load_cell.params.noise_std_N})
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:

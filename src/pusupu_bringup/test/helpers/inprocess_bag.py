@@ -99,7 +99,8 @@ def write_run_bag(scenario_path: Path, bag_dir: Path, position_controller: str =
                0)
         status("pmac", ls.STATUS_CONFIGURED, {"controller": position_controller}, 0)
         status("dsp", ls.STATUS_CONFIGURED, {"controller": force_controller}, 0)
-        status("plant", ls.STATUS_CONFIGURED, {ls.KEY_SUBSTEPS: rec.meta.get("n_substeps"), "n_steps": n}, 0)
+        status("plant", ls.STATUS_CONFIGURED, {ls.KEY_SUBSTEPS: rec.meta.get("n_substeps"), "n_steps": n,
+                                                ls.KEY_LOAD_CELL_NOISE: sc.plant_config.load_cell.noise_std_N}, 0)
         zero6 = [0.0] * 6
         for k in range(n):
             t = k * dt
