@@ -20,6 +20,17 @@ from pusupu_common.validation import InputError, finite_array, positive
 
 from .geometry import Geometry
 
+#: samples checked at a time by :meth:`PoseTrajectory.check` and ``check_slider_rates``:
+#: every check is per sample, so chunks find the same first violation as one batch,
+#: while the kinematics' temporaries (about 7.7 kB a sample, 40 MB a chunk) stay
+#: bounded (a 10-minute run at 1 kHz checked in one batch peaked at 4.6 GB)
+CHECK_CHUNK_SAMPLES = 5_000
+
+
+def _chunks(t: np.ndarray):
+    for start in range(0, len(t), CHECK_CHUNK_SAMPLES):
+        yield t[start:start + CHECK_CHUNK_SAMPLES]
+
 
 class PoseTrajectory:
     """Base type: subclasses define ``duration_s`` and ``_sample(t) -> (q, qd, qdd)``."""
@@ -56,20 +67,20 @@ class PoseTrajectory:
         """
         from .checks import G_WHAT, defaults
         from .fast import solve
-        t = self.times(dt_s)
-        q, _, _ = self.sample(t)
-        z = np.zeros_like(q)
-        try:   # the production kernels: the same G and condition numbers the planner gets
-            sol = solve(geom, q, z, z, methods=("wls", "non_redundant"), check_conditioning=False)
-        except InputError as exc:
-            raise _at_time(exc, t) from None
         limit = defaults()["condition_number_max"]
-        for what, cond in ((G_WHAT[True], sol.condition_number["wls"]),
-                           (G_WHAT[False], sol.condition_number["non_redundant"])):
-            if np.any(~(cond <= limit)):
-                i = int(np.argmax(~(cond <= limit)))
-                raise InputError(f"condition number of {what}", f"{cond[i]:.4g} at t = {t[i]:.4f} s",
-                                 f"at most condition_number_max = {limit:g}")
+        for t in _chunks(self.times(dt_s)):
+            q, _, _ = self.sample(t)
+            z = np.zeros_like(q)
+            try:   # the production kernels: the same G and condition numbers the planner gets
+                sol = solve(geom, q, z, z, methods=("wls", "non_redundant"), check_conditioning=False)
+            except InputError as exc:
+                raise _at_time(exc, t) from None
+            for what, cond in ((G_WHAT[True], sol.condition_number["wls"]),
+                               (G_WHAT[False], sol.condition_number["non_redundant"])):
+                if np.any(~(cond <= limit)):
+                    i = int(np.argmax(~(cond <= limit)))
+                    raise InputError(f"condition number of {what}", f"{cond[i]:.4g} at t = {t[i]:.4f} s",
+                                     f"at most condition_number_max = {limit:g}")
 
 
     def segments(self) -> list[tuple[str, np.ndarray]]:
@@ -81,23 +92,30 @@ class PoseTrajectory:
                            dt_s: float = 0.001) -> None:
         """Refuse a trajectory whose slider speed |l_dot_i| or acceleration |l_ddot_i| exceeds
         what a drive can give (``speed_max_m_s``, ``accel_max_m_s2``), on the control grid and
-        on each segment's own samples, naming the segment, the time, the branch and the limit."""
+        on each segment's own samples, naming the segment, the time, the branch and the limit
+        of the earliest sample over a limit (the control grid first, then the segments)."""
         from .kane import BodyMotion, PartialVelocities
         from .kinematics import PoseTerms
         vmax = positive("slider speed limit [m/s]", speed_max_m_s)
         amax = positive("slider acceleration limit [m/s^2]", accel_max_m_s2)
-        for label, t in [("", self.times(dt_s))] + self.segments():
+        grid = [("", t) for t in _chunks(self.times(dt_s))]
+        for label, t in grid + [(label, t) for label, ts in self.segments() for t in _chunks(ts)]:
             q, qd, qdd = self.sample(t)
             m = BodyMotion(PartialVelocities(geom, PoseTerms(geom, q)), qd, qdd)
-            for what, x, limit, unit in (("speed", m.ld, vmax, "m/s"), ("acceleration", m.ldd, amax, "m/s^2")):
-                over = ~(np.abs(x) <= limit)
-                if np.any(over):
-                    k, i = np.unravel_index(int(np.argmax(over)), over.shape)
-                    seg = f"{label}, " if label else ""
-                    raise InputError(f"slider {i + 1} {what} [{unit}]",
-                                     f"{x[k, i]:.4g} ({seg}t = {t[k]:.6g} s)",
-                                     f"at most {limit:.4g} {unit}, what the drive can give "
-                                     "(pusupu_plant_sim/config/drives.yaml)")
+            checks = (("speed", m.ld, vmax, "m/s"), ("acceleration", m.ldd, amax, "m/s^2"))
+            over = [~(np.abs(x) <= limit) for _, x, limit, _ in checks]
+            over_any = np.any(over[0] | over[1], axis=1)
+            if not np.any(over_any):
+                continue
+            # the earliest sample over a limit (its speed before its acceleration), so the
+            # refusal is the same however the samples are chunked
+            k = int(np.argmax(over_any))
+            (what, x, limit, unit), row = next((c, o[k]) for c, o in zip(checks, over) if np.any(o[k]))
+            i = int(np.argmax(row))
+            seg = f"{label}, " if label else ""
+            raise InputError(f"slider {i + 1} {what} [{unit}]", f"{x[k, i]:.4g} ({seg}t = {t[k]:.6g} s)",
+                             f"at most {limit:.4g} {unit}, what the drive can give "
+                             "(pusupu_plant_sim/config/drives.yaml)")
 
 
 def _at_time(exc: InputError, t: np.ndarray) -> InputError:

@@ -134,3 +134,48 @@ def test_sample_count_is_bounded(geom):
         DouCircle(geom).times(1e-9)
     with pytest.raises(InputError, match="samples"):
         DouCircle(geom, mean_speed_m_s=1e-12, accel_m_s2=1.0).times(1e-3)
+
+
+def _refusal(check) -> str:
+    with pytest.raises(InputError) as info:
+        check()
+    return str(info.value)
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 250])
+def test_checks_in_chunks_refuse_as_one_batch(geom, monkeypatch, chunk):
+    """The trajectory checks run over chunks of samples (trajectory.CHECK_CHUNK_SAMPLES):
+    the first violation, its time and branch, are those of one batch over every sample,
+    wherever the chunk boundaries fall."""
+    from pusupu_dynamics import trajectory
+    h = home_pose(geom)
+    # stroke: leaves it late in the tour; rate: a jump after many quiet samples
+    far = WaypointTrajectory([0.0, 2.0, 3.0], [h, h, h + [0, 0, 0.2, 0, 0, 0]])
+    rest, moved = [0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.05, 0.0, 0.30, 0.0, 0.0, 0.0]
+    jump = WaypointTrajectory([0.0, 2.0, 2.05, 3.0], [rest, rest, moved, moved])
+    cases = (lambda: far.check(geom, dt_s=0.001), lambda: jump.check_slider_rates(geom, 0.5, 1.3, dt_s=0.001))
+    monkeypatch.setattr(trajectory, "CHECK_CHUNK_SAMPLES", 10**9)
+    whole = [_refusal(c) for c in cases]
+    monkeypatch.setattr(trajectory, "CHECK_CHUNK_SAMPLES", chunk)
+    assert [_refusal(c) for c in cases] == whole
+    assert "t = 2." in whole[0] or "t = 3." in whole[0], whole[0]
+
+
+def test_checking_a_long_trajectory_needs_bounded_memory(geom):
+    """A 60 s tour at 1 kHz checked in one batch allocated about 460 MB (7.7 kB a sample);
+    in chunks the peak is that of one chunk, whatever the length."""
+    import tracemalloc
+
+    from pusupu_dynamics import trajectory
+    rest, moved = [0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.02, 0.01, 0.30, 0.0, 0.0, 0.0]
+    times = [float(i) for i in range(61)]
+    tour = WaypointTrajectory(times, [rest if i % 2 == 0 else moved for i in range(61)])
+    tracemalloc.start()
+    try:
+        tour.check(geom, dt_s=0.001)
+        tour.check_slider_rates(geom, 0.5, 1.3, dt_s=0.001)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    grid = 60_001 * 6 * 8 * 4          # the tour's own samples: t, q, qd, qdd
+    assert peak < grid + trajectory.CHECK_CHUNK_SAMPLES * 12_000, peak / 2**20
