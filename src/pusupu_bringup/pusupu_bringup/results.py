@@ -122,9 +122,8 @@ def context_from_run_folder(run_dir: str | Path) -> RunContext:
     the scenario's, else what the plant's configured status in the bag says."""
     import yaml
 
-    from pusupu_common.timebase import control_period_ns
-
     from pusupu_common.config import read_yaml
+    from pusupu_common.timebase import control_period_ns
 
     from . import graph_params as gp
     run_dir = Path(run_dir)
