@@ -83,38 +83,29 @@ def measure(bag: Path, figures: bool) -> dict:
             "analysis_s": got["analysis_s"], "imports_MB": got["imports_MB"]}
 
 
-def run_folder_around(bag: Path, scenario: Path, folder: Path) -> Path:
-    """A run folder for ``scenario`` as ``pusupu run`` prepares it (nothing started),
-    with ``bag`` linked in as its bag."""
-    from pusupu_bringup.orchestrator import GraphRun
-    run = GraphRun(str(scenario), progress=False)
-    run.prepare(out=str(folder))
-    (folder / "bag").symlink_to(bag.absolute(), target_is_directory=True)
-    return folder
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=600.0, help="sim time of the run [s] (default 600)")
     ap.add_argument("--bag", default=None, help="keep the bag in this folder (reused when it is there)")
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
+    sys.path.insert(0, str(HELPERS))
+    from inprocess_bag import run_folder_around, tour_scenario, write_run_bag
     tmp = tempfile.TemporaryDirectory()
     bag = Path(args.bag) if args.bag else Path(tmp.name) / "bag"
+    folder = bag.parent                  # the tour's YAML beside the bag
     if not (bag / "metadata.yaml").is_file():
-        sys.path.insert(0, str(HELPERS))
-        from inprocess_bag import tour_scenario, write_run_bag
         t0 = time.perf_counter()
-        info = write_run_bag(tour_scenario(bag.parent if args.bag else Path(tmp.name), args.duration), bag)
+        info = write_run_bag(tour_scenario(folder, args.duration), bag)
         print(f"bag written in {time.perf_counter() - t0:.0f} s: {info['steps']} steps, {info['messages']} messages")
     size = sum(f.stat().st_size for f in bag.iterdir()) / 2**20
     meta = __import__("yaml").safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     print(f"bag {bag}: {size:.0f} MB, {meta['message_count']} messages; load average "
           f"{os.getloadavg()[0]:.1f} (2 cores)")
-    scenario = (bag.parent if args.bag else Path(tmp.name)) / "tour.yaml"
+    scenario = folder / "tour.yaml"
     inputs = [("bag folder", bag)]
     if scenario.is_file():
-        inputs.append(("run folder", run_folder_around(bag, scenario, Path(tmp.name) / "run")))
+        inputs.append(("run folder", run_folder_around(bag, scenario, Path(tmp.name) / "run", link=True)))
     else:
         print(f"no {scenario} beside the bag: the run-folder form is not measured")
     for (form, path), figures in [(i, f) for i in inputs for f in (False, True)]:

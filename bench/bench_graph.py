@@ -94,7 +94,7 @@ def stop_observer(p: subprocess.Popen) -> str:
 # --------------------------------------------------------------------------- graph runs
 
 def scenario_at_rate(scenario: str, rate_hz: float, tmp: Path) -> str:
-    from pusupu_bringup.scenario import resolve
+    from pusupu_bringup.scenario_files import resolve
     data = yaml.safe_load(Path(resolve(scenario)).read_text())
     data["control_rate_hz"] = float(rate_hz)
     path = tmp / f"scenario_{rate_hz:.0f}hz.yaml"

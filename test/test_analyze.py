@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pusupu_bringup" / "test" / "helpers"))
-from inprocess_bag import tour_scenario, write_run_bag  # noqa: E402
+from inprocess_bag import run_folder_around, tour_scenario, write_run_bag  # noqa: E402
 from rosbags_rewrite import rewrite_with_rosbags  # noqa: E402
 from close import assert_close  # noqa: E402
 
@@ -44,15 +44,6 @@ def made(tmp_path_factory):
     a = write_run_bag(sc, d / "a" / "bag", "imc", "fofpid")
     b = write_run_bag(sc, d / "b" / "bag", "three_loop", "pi")
     return {"dir": d, "scenario": sc, "a": (d / "a" / "bag", a["record"]), "b": (d / "b" / "bag", b["record"])}
-
-
-def run_folder_around(bag: Path, scenario: Path, folder: Path) -> Path:
-    """A run folder as ``pusupu run`` prepares it for ``scenario`` (config/, params.yaml;
-    nothing started), ``bag`` copied in as its bag."""
-    from pusupu_bringup.orchestrator import GraphRun
-    GraphRun(str(scenario), progress=False).prepare(out=str(folder))
-    shutil.copytree(bag, folder / "bag")
-    return folder
 
 
 def expected_numbers(rec) -> dict:

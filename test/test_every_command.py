@@ -29,7 +29,7 @@ import yaml
 
 from pusupu_bringup import cli, single_axis, tuning
 from pusupu_bringup.analyze import LIVE_KEYS
-from pusupu_bringup.scenario import scenario_dir, shipped_scenarios
+from pusupu_bringup.scenario_files import scenario_dir, shipped_scenarios
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pusupu_bringup" / "test" / "helpers"))
 from close import assert_close  # noqa: E402

@@ -9,7 +9,8 @@ import sys
 import pytest
 import yaml
 
-from pusupu_bringup.scenario import load_robot_scenario, resolve
+from pusupu_bringup.scenario import load_robot_scenario
+from pusupu_bringup.scenario_files import resolve
 from pusupu_common.validation import InputError
 
 

@@ -107,7 +107,7 @@ def set_entries(values: Mapping[str, Any] | Iterable[str] | None) -> list[str]:
 def scenario_path(scenario: str | os.PathLike | Mapping, name: str | None = None):
     """The scenario as a file the commands take: a shipped name or a path as it is
     (checked to exist), a dict written to a temporary ``<name>.yaml`` (removed on exit)."""
-    from .scenario import resolve
+    from .scenario_files import resolve
     if isinstance(scenario, (str, os.PathLike)):
         if name is not None:
             raise InputError("name", name, "only with a dict scenario (a file's name is its own)")

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from pusupu_common.validation import in_range
 
-from .scenario import resolve, scenario_kind
+from .scenario_files import resolve, scenario_kind
 
 POSITION_CONTROLLERS = ("three_loop", "imc")
 FORCE_CONTROLLERS = ("pi", "fuzzy_pid", "fofpid")

@@ -80,7 +80,8 @@ from .graph_monitor import Fault, FaultStop, GraphMonitor, Watch
 from .graph_startup import (MODEL_NODES, NODES, LifecycleSequence, child_specs, claim_domain, graph_defaults,
                             node_params, prepare_run_folder)
 from .runs import write_summary
-from .scenario import resolve, robot_scenario_from_dict
+from .scenario import robot_scenario_from_dict
+from .scenario_files import resolve
 
 
 # --------------------------------------------------------------------------- CLI

@@ -95,23 +95,17 @@ def scenario_facts(data: dict, copy: Path) -> ScenarioFacts:
     """The facts of a run folder's scenario copy, read without building the scenario: the
     copy was validated as a whole when the run started, and building it again (geometry,
     trajectory: numba, scipy and a JIT compile) took 160 MB that analysing a 10-minute
-    bag cannot spare. The four keys are checked as the scenario loader checks them."""
-    from pusupu_common.timebase import CONTROL_RATE_RANGE_HZ
-    from pusupu_common.validation import in_range, one_of
-    from pusupu_dynamics.checks import PLANNER_METHODS
-
+    bag cannot spare. The keys are checked by the loader's own checks
+    (:mod:`pusupu_bringup.scenario_files`)."""
     from . import graph_params as gp
+    from . import scenario_files as sf
     where = str(copy)
     for key in ("control_rate_hz", "distribution", "redundant"):
         if key not in data:
             raise InputError(f"key '{key}'", "missing", "a robot scenario as pusupu run copies it", where)
-    if not isinstance(data["redundant"], bool):
-        raise InputError("redundant", data["redundant"], "true or false", where)
     source = gp.scenario_source_of_copy(copy)
-    return ScenarioFacts(name=(source or copy).stem, redundant=data["redundant"],
-                         distribution=one_of("distribution", data["distribution"], PLANNER_METHODS, where),
-                         control_rate_hz=in_range("control_rate_hz", data["control_rate_hz"],
-                                                  *CONTROL_RATE_RANGE_HZ, where))
+    return ScenarioFacts(name=(source or copy).stem, redundant=sf.redundant(data, where),
+                         distribution=sf.distribution(data, where), control_rate_hz=sf.control_rate_hz(data, where))
 
 
 def context_from_run_folder(run_dir: str | Path) -> RunContext:
@@ -122,10 +116,10 @@ def context_from_run_folder(run_dir: str | Path) -> RunContext:
     the scenario's, else what the plant's configured status in the bag says."""
     import yaml
 
-    from pusupu_common.config import read_yaml
     from pusupu_common.timebase import control_period_ns
 
     from . import graph_params as gp
+    from .scenario_files import scenario_kind
     run_dir = Path(run_dir)
     params_file, copy = run_dir / "params.yaml", run_dir / "config" / gp.SCENARIO_COPY
     if not params_file.is_file() or not copy.is_file():
@@ -136,9 +130,9 @@ def context_from_run_folder(run_dir: str | Path) -> RunContext:
     except (yaml.YAMLError, AttributeError, KeyError, TypeError):
         raise InputError("params.yaml", str(params_file), "a ROS params file {node: {ros__parameters: {...}}} "
                          "as pusupu run writes it") from None
-    data = read_yaml(copy)
-    if data.get("kind") != "robot":
-        raise InputError("kind", data.get("kind"), "'robot' (a pusupu run folder's scenario)", str(copy))
+    kind, data = scenario_kind(copy)
+    if kind != "robot":
+        raise InputError("kind", kind, "'robot' (a pusupu run folder's scenario)", str(copy))
     sc = scenario_facts(data, copy)
     plant = params.get("plant", {})
     noise = plant.get("load_cell_noise_std_N", -1.0)

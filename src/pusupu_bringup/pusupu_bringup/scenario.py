@@ -48,14 +48,13 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
-from pusupu_common.config import check_keys, read_yaml
-from pusupu_common.timebase import CONTROL_RATE_RANGE_HZ, MAX_RUN_DURATION_S, check_run_length, control_period_s
-from pusupu_common.validation import InputError, in_range, located, one_of
+from pusupu_common.config import check_keys
+from pusupu_common.timebase import MAX_RUN_DURATION_S, check_run_length, control_period_s
+from pusupu_common.validation import InputError, in_range, located
 from pusupu_dynamics.geometry import Geometry
-from pusupu_dynamics.planner import PLANNER_METHODS, check_twist
+from pusupu_dynamics.planner import check_twist
 from pusupu_dynamics.scenario_spec import geometry_from_spec, trajectory_from_spec
 from pusupu_dynamics.trajectory import PoseTrajectory
 from pusupu_force_ctrl.role import LinkParams
@@ -63,7 +62,8 @@ from pusupu_force_ctrl.scenario_spec import link_params
 from pusupu_plant_sim.plant import PlantConfig
 from pusupu_plant_sim.scenario_spec import plant_config_from_scenario, slider_rate_limits
 
-KINDS = ("robot", "single_axis")
+from .scenario_files import control_rate_hz, distribution, redundant, resolve, scenario_kind
+
 ROBOT_REQUIRED = {"kind", "description", "control_rate_hz", "settle_s", "geometry", "trajectory",
                   "distribution", "redundant"}
 ROBOT_OPTIONAL = {"load_cell", "friction", "disturbances", "link"}
@@ -106,37 +106,6 @@ class RobotScenario:
         return self.with_changes(plant_config=dataclasses.replace(self.plant_config, load_cell=cell))
 
 
-def scenario_dir() -> Path:
-    return Path(str(resources.files("pusupu_bringup") / "config" / "scenarios"))
-
-
-def shipped_scenarios() -> list[str]:
-    return sorted(p.stem for p in scenario_dir().glob("*.yaml"))
-
-
-def resolve(name_or_path: str) -> Path:
-    """A shipped scenario's name or a path to a user's YAML file."""
-    candidate = Path(name_or_path)
-    if candidate.suffix in (".yaml", ".yml") or candidate.exists():
-        if not candidate.is_file():
-            raise InputError("--scenario", name_or_path, "an existing YAML file or one of: "
-                             + ", ".join(shipped_scenarios()))
-        return candidate
-    shipped = scenario_dir() / f"{name_or_path}.yaml"
-    if not shipped.is_file():
-        raise InputError("--scenario", name_or_path, "a path to a YAML file or one of: "
-                         + ", ".join(shipped_scenarios()))
-    return shipped
-
-
-def scenario_kind(path: Path) -> tuple[str, dict]:
-    data = read_yaml(path)
-    if "kind" not in data:
-        raise InputError("key 'kind'", "missing", "one of " + ", ".join(KINDS), str(path))
-    one_of("kind", data["kind"], KINDS, str(path))
-    return data["kind"], data
-
-
 def load_robot_scenario(name_or_path: str) -> RobotScenario:
     path = resolve(name_or_path)
     kind, data = scenario_kind(path)
@@ -149,12 +118,11 @@ def _robot_scenario(data: dict, path: Path) -> RobotScenario:
     """Validate a whole robot scenario; each package parses its own sections."""
     where = str(path)
     check_keys(data, ROBOT_REQUIRED, ROBOT_OPTIONAL, where=where)
-    rate = in_range("control_rate_hz", data["control_rate_hz"], *CONTROL_RATE_RANGE_HZ, where)
+    rate = control_rate_hz(data, where)
     settle = in_range("settle_s", data["settle_s"], 0.0, MAX_RUN_DURATION_S, where)
     geometry = geometry_from_spec(data["geometry"], path)
-    distribution = one_of("distribution", data["distribution"], PLANNER_METHODS, where)
-    if not isinstance(data["redundant"], bool):
-        raise InputError("redundant", data["redundant"], "true or false", where)
+    method = distribution(data, where)
+    is_redundant = redundant(data, where)
     trajectory = trajectory_from_spec(data["trajectory"], geometry, f"{where}: trajectory")
     # before any sample is made: bounds the plan's and the record's memory
     duration = check_run_length(trajectory.duration_s + settle, rate, where,
@@ -167,7 +135,7 @@ def _robot_scenario(data: dict, path: Path) -> RobotScenario:
     plant = plant_config_from_scenario(data, where, duration_s=duration)
     return RobotScenario(name=path.stem, source=where, description=str(data["description"]).strip(),
                          geometry=geometry, trajectory=trajectory, control_rate_hz=rate, settle_s=settle,
-                         distribution=distribution, redundant=data["redundant"], plant_config=plant)
+                         distribution=method, redundant=is_redundant, plant_config=plant)
 
 
 def robot_scenario_from_dict(data: dict, path: Path) -> RobotScenario:

@@ -103,7 +103,7 @@ def plant_scenario_data(scenario_name: str, point, seed: int | None = None) -> t
 
     from pusupu_plant_sim.scenario_spec import plant_config_from_scenario
 
-    from .scenario import resolve
+    from .scenario_files import resolve
     scale, delay, bw = point
     path = resolve(scenario_name)
     data = dict(read_yaml(path))

@@ -55,7 +55,7 @@ def load_scenario(scenario: str | Path | Mapping) -> dict:
         data = dict(scenario)
         where = str(data.pop("_source", "scenario"))  # a dict from an earlier load_scenario
     else:
-        from .scenario import resolve
+        from .scenario_files import resolve
         path = resolve(str(scenario))
         data, where = read_yaml(path), str(path)
     if data.get("kind") != "single_axis":

@@ -105,12 +105,17 @@ def _port_free(port: int) -> bool:
 _PG = 2                        # RTPS participant gain: participant i adds PG * i
 
 
+def participant_port(domain_id: int, index: int = 0) -> int:
+    """The unicast metatraffic port of participant ``index`` on ``domain_id`` (RTPS
+    well-known ports: PB + DG * domain + d1 + PG * index)."""
+    return _PB + _DG * int(domain_id) + _D1 + _PG * index
+
+
 def participants_on_domain(domain_id: int, max_participants: int = 120) -> int:
     """How many DDS participants on this machine are on ``domain_id`` now: their unicast
     metatraffic ports (one per participant index, bound as long as it lives) taken.
     Exact and immediate, unlike discovery; says nothing of their node names."""
-    base = _PB + _DG * int(domain_id) + _D1
-    ports = [base + _PG * i for i in range(max_participants)]
+    ports = [participant_port(domain_id, i) for i in range(max_participants)]
     return sum(not _port_free(p) for p in ports if p <= 65535)     # domain 232 ends at the top
 
 
@@ -139,14 +144,14 @@ def reserve_domain_id(respect_env: bool = True, candidates: Iterable[int] | None
     # ids whose ports lie in the kernel's ephemeral range last (a stable sort keeps the
     # shuffle within each group): any outgoing connection may take such a port at any time
     low, high = ephemeral_port_range()
-    ids.sort(key=lambda d: low <= _PB + _DG * d + _D1 <= high)
+    ids.sort(key=lambda d: low <= participant_port(d) <= high)
     for d in ids:
         fd = _try_lock(_LOCK_DIR / f"pusupu_domain_{d}.lock")
         if fd is None or not _try_free_run_lock(d):
             if fd is not None:
                 os.close(fd)
             continue
-        if _port_free(_PB + _DG * d + _D1) and _port_free(_PB + _DG * d + _D1 + 2):
+        if _port_free(participant_port(d)) and _port_free(participant_port(d, 1)):
             return DomainLease(d, fd)
         os.close(fd)
     raise RuntimeError("no free ROS domain id found (all locked or in use)")

@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 import pusupu_bringup.api as pusupu
-from pusupu_bringup.scenario import scenario_dir
+from pusupu_bringup.scenario_files import scenario_dir
 from pusupu_common.validation import InputError
 
 # 0.2 s of sim time: a few seconds in process

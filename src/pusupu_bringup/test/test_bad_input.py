@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from pusupu_bringup import cli, single_axis, tuning
-from pusupu_bringup.scenario import scenario_dir
+from pusupu_bringup.scenario_files import scenario_dir
 
 DOU = yaml.safe_load((scenario_dir() / "dou_circle.yaml").read_text())
 WEN = yaml.safe_load((scenario_dir() / "wen_axis_load_step.yaml").read_text())

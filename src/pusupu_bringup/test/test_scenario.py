@@ -6,7 +6,8 @@ import copy
 import pytest
 import yaml
 
-from pusupu_bringup.scenario import load_robot_scenario, resolve, scenario_dir, shipped_scenarios
+from pusupu_bringup.scenario import load_robot_scenario
+from pusupu_bringup.scenario_files import resolve, scenario_dir, shipped_scenarios
 from pusupu_common.validation import InputError
 
 ROBOT = ["dou_circle", "dou_circle_noise", "dou_circle_non_redundant", "tuning_waypoints"]

@@ -20,7 +20,7 @@ import yaml
 
 def tour_scenario(folder: Path, duration_s: float, name: str = "tour") -> Path:
     """``tuning_waypoints``' four-pose tour repeated for about ``duration_s`` seconds."""
-    from pusupu_bringup.scenario import scenario_dir
+    from pusupu_bringup.scenario_files import scenario_dir
     data = yaml.safe_load((scenario_dir() / "tuning_waypoints.yaml").read_text())
     traj = data["trajectory"]
     legs = max(1, int((duration_s - data["settle_s"]) / 0.8 + 1e-9))     # at most duration_s
@@ -30,6 +30,21 @@ def tour_scenario(folder: Path, duration_s: float, name: str = "tour") -> Path:
     path = Path(folder) / f"{name}.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path
+
+
+def run_folder_around(bag: Path, scenario: Path, folder: Path, link: bool = False) -> Path:
+    """A run folder as ``pusupu run`` prepares it for ``scenario`` (``config/``,
+    ``params.yaml``; nothing started) with ``bag`` as its bag: copied, or linked
+    (``link``: a bag too big to copy)."""
+    import shutil
+
+    from pusupu_bringup.orchestrator import GraphRun
+    GraphRun(str(scenario), progress=False).prepare(out=str(folder))
+    if link:
+        (folder / "bag").symlink_to(Path(bag).absolute(), target_is_directory=True)
+    else:
+        shutil.copytree(bag, folder / "bag")
+    return folder
 
 
 def _values(tpl, given: dict) -> list:
