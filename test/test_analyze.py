@@ -25,7 +25,7 @@ from rosbags_rewrite import rewrite_with_rosbags  # noqa: E402
 from close import assert_close  # noqa: E402
 
 from pusupu_bringup import analysis, results  # noqa: E402
-from pusupu_bringup.analyze import DEFAULT_KEYS, LIVE_KEYS  # noqa: E402
+from pusupu_bringup.analyze import DEFAULT_KEYS, LIVE_KEYS, RUN_FOLDER_KEYS  # noqa: E402
 from pusupu_common import lockstep as ls  # noqa: E402
 
 PUSUPU = str(Path(sys.executable).with_name("pusupu"))
@@ -89,6 +89,7 @@ def test_analyze_a_bag_alone_gives_the_engines_numbers(made, tmp_path):
     assert s["load_cell_noise_std_N"] == load_robot_scenario(str(made["scenario"])).plant_config.load_cell.noise_std_N
     assert all(c["published"] == c["recorded"] for c in s["topics"].values())
     assert not set(LIVE_KEYS) & set(s)
+    assert not set(RUN_FOLDER_KEYS) & set(s) and s["kind"] == "robot"
     assert set(s["figures"]) == {"position_errors.png", "branch_forces.png", "branch_force_errors.png"}
     assert all((out / f).stat().st_size > 1000 for f in s["figures"])
     assert not any(p.name.endswith(".png") for p in bag.iterdir())          # the input is left alone
@@ -313,6 +314,7 @@ def test_analyze_imports_neither_numba_nor_scipy(made, tmp_path, form, figures):
     if form == "run folder":
         assert summary["analyzed_from"]["context"].startswith("run folder") and summary["scenario"] == "tour"
         assert summary["gains"] and summary["parameters_at_start"]["dsp"]["controller"] == "fofpid"
+        assert set(RUN_FOLDER_KEYS) <= set(summary)
 
 
 def test_a_plant_status_with_unmeasured_timing_gives_a_valid_summary(made, tmp_path):

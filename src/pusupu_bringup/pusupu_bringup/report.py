@@ -17,7 +17,8 @@ trace is reduced to at most ``--max-points`` points by a min/max envelope per bu
 
 The page records any script error (``window.onerror``, rejected promises,
 ``console.error``) in ``<pre id="report-errors">`` and sets ``data-plots-rendered`` on
-``<body>`` once every plot is drawn, so a headless browser can check both.
+``<body>`` once every plot is drawn (its ``Plotly.newPlot`` promise resolved, seen
+through plotly.py's ``post_script``), so a headless browser can check both.
 """
 
 from __future__ import annotations
@@ -208,25 +209,30 @@ window.__reportErrors = [];
 })();
 """
 
+#: run by plotly.py's ``to_html(post_script=...)`` once ``Plotly.newPlot``'s promise has
+#: resolved (the plot is drawn): marks the div and tells the tail script
+_DRAWN_SCRIPT = ("document.getElementById('{plot_id}').setAttribute('data-plot-drawn', '1');"
+                 "document.dispatchEvent(new CustomEvent('pusupu-plot-drawn'));")
+
 _TAIL_SCRIPT = """
 (function () {
   var divs = Array.prototype.slice.call(document.querySelectorAll('.plotly-graph-div'));
+  var finished = false;
+  function drawn() {
+    return divs.filter(function (d) { return d.getAttribute('data-plot-drawn') === '1'; }).length;
+  }
   function done() {
-    var drawn = divs.filter(function (d) { return d.querySelector('svg.main-svg'); }).length;
-    document.body.setAttribute('data-plots-rendered', String(drawn));
+    if (finished) { return; }
+    finished = true;
+    document.body.setAttribute('data-plots-rendered', String(drawn()));
     document.body.setAttribute('data-plots-expected', String(divs.length));
   }
   if (!window.Plotly) { window.__noteReportError('plotly.js did not load'); done(); return; }
-  // newPlot draws asynchronously: wait for each plot's "afterplot" or its SVG
-  var pending = divs.length;
-  if (!pending) { done(); return; }
-  divs.forEach(function (d) {
-    var finished = false;
-    function one() { if (!finished) { finished = true; if (--pending === 0) done(); } }
-    if (d.querySelector('svg.main-svg') && d._fullLayout) { one(); }
-    else if (d.on) { d.on('plotly_afterplot', one); }
-    setTimeout(one, 3000);
-  });
+  // newPlot draws asynchronously; a plot whose promise never resolves is not counted
+  function check() { if (drawn() === divs.length) { done(); } }
+  document.addEventListener('pusupu-plot-drawn', check);
+  check();
+  setTimeout(done, 3000);
 })();
 """
 
@@ -264,7 +270,8 @@ def _table(header: list[str], rows: list[list[str]], num_from: int = 1) -> str:
 def _fig_html(fig, div_id: str) -> str:
     import plotly.io as pio
     return '<div class="plot">' + pio.to_html(fig, include_plotlyjs=False, full_html=False, div_id=div_id,
-                                               config={"displaylogo": False, "responsive": True}) + "</div>"
+                                               config={"displaylogo": False, "responsive": True},
+                                               post_script=_DRAWN_SCRIPT) + "</div>"
 
 
 def _label(run_dir: Path, s: dict) -> str:
