@@ -192,11 +192,13 @@ def _recorder_statuses(data: bytes) -> bool:
     return {s.hardware_id.lstrip("/") for s in deserialize_message(data, DiagnosticArray).status} == {"recorder"}
 
 
-def _messages(bag_dir: Path) -> dict[str, list[tuple[int, bytes]]]:
+def _messages(bag_dir: Path, log_time_order: bool = False) -> dict[str, list[tuple[int, bytes]]]:
+    """Per topic, (log time, bytes) in file order, or in log-time order (ties in file order,
+    the order the player publishes)."""
     from mcap.reader import make_reader
     got: dict[str, list[tuple[int, bytes]]] = {}
     with open(next(bag_dir.glob("*.mcap")), "rb") as f:
-        for _, ch, m in make_reader(f).iter_messages(log_time_order=False):
+        for _, ch, m in make_reader(f).iter_messages(log_time_order=log_time_order):
             got.setdefault(ch.topic, []).append((m.log_time, m.data))
     # the recorders' own statuses are not replayed data (the new one adds its own)
     if "/diagnostics" in got:
@@ -220,14 +222,19 @@ def _graph_bag(tmp_path: Path) -> Path:
     return tmp_path / "run" / "bag"
 
 
-@pytest.mark.parametrize("source", ["written", "graph_run"])
+@pytest.mark.parametrize("source", ["written", "late_status", "graph_run"])
 def test_replay_recorded_by_the_project_recorder(tmp_path, spawn, supervisors, ros_env, source):
+    """Replayed into the project's recorder, a bag comes back with the same messages in
+    the player's order: log time, ties in file order. A graph bag's file is not always in
+    log-time order: a transient-local status that reaches the recorder late (its reader
+    matched that node's writer after later statuses came) is written after them under
+    its own, earlier stamp; ``late_status`` plants one."""
     from pusupu_bringup.replay import open_bag
     from pusupu_bringup.supervisor import ChildSpec, Supervisor
     from pusupu_common.node_base import params_file_args, write_params_file
 
-    if source == "written":
-        make_bag(tmp_path / "bag")
+    if source != "graph_run":
+        make_bag(tmp_path / "bag", late_status=source == "late_status")
         old_bag = tmp_path / "bag"
     else:                                   # a bag of `pusupu run`, every topic of the graph
         old_bag = _graph_bag(tmp_path)
@@ -247,8 +254,10 @@ def test_replay_recorded_by_the_project_recorder(tmp_path, spawn, supervisors, r
     sup.transition_all("deactivate", ["recorder"], 30)
     assert sup.stop() == {"recorder": 0}
     assert bagmod.has_summary(next(new_bag.glob("*.mcap")))
-    want, got = _messages(old_bag), _messages(new_bag)
+    want, got = _messages(old_bag, log_time_order=True), _messages(new_bag)
     assert sum(map(len, want.values())) > 1000
+    if source == "late_status":        # the planted status: last in the file, not in play order
+        assert _messages(old_bag)["/diagnostics"][-1] != want["/diagnostics"][-1]
     for topic, msgs in want.items():
         assert [d for _, d in got.get(topic, [])] == [d for _, d in msgs], topic
         if _stamped(topics[topic]):     # stamped messages keep their log time (= stamp)

@@ -24,10 +24,14 @@ def _stamp(msg_stamp, t_ns: int) -> None:
     msg_stamp.sec, msg_stamp.nanosec = divmod(t_ns, 1_000_000_000)
 
 
-def make_bag(bag_dir: Path, n_steps: int = 400, dt_ns: int = 1_000_000) -> dict[str, list[tuple[int, bytes]]]:
+def make_bag(bag_dir: Path, n_steps: int = 400, dt_ns: int = 1_000_000,
+             late_status: bool = False) -> dict[str, list[tuple[int, bytes]]]:
     """``n_steps`` steps from T0_NS: /clock and joint states every step, the load cell every
     second step, a diagnostics status every 100 (transient local), a String (no header)
-    every 50 from step 25 on. Returns ``{topic: [(log_time_ns, bytes), ...]}``."""
+    every 50 from step 25 on. With ``late_status``, one more status stamped at step 1 is
+    written last (as a recorder writes a transient-local status that reached it late), so
+    the file is not in log-time order. Returns ``{topic: [(log_time_ns, bytes), ...]}`` in
+    file order."""
     keep_all = offered_qos(history="keep_all", depth=1000)
     qos = {t: [keep_all] for t in TYPES}
     qos["/diagnostics"] = [offered_qos(durability="transient_local", depth=100)]
@@ -68,6 +72,11 @@ def make_bag(bag_dir: Path, n_steps: int = 400, dt_ns: int = 1_000_000) -> dict[
                 put("/diagnostics", d, t)
             if k % 50 == 25:
                 put("/note", String(data=f"note {k}"), t)
+        if late_status:
+            d = DiagnosticArray()
+            _stamp(d.header.stamp, T0_NS + dt_ns)
+            d.status = [DiagnosticStatus(name="pmac", message="configured", hardware_id="pmac")]
+            put("/diagnostics", d, T0_NS + dt_ns)
     return out
 
 
