@@ -249,22 +249,29 @@ def iter_messages(info: BagInfo, sel: Selection) -> Iterator[tuple[int, str, byt
 _INFINITE_S = 9223372036
 
 
-def qos_from_offers(offers: list[dict], lossless: bool = False) -> dict:
+def qos_from_offers(offers: list[dict], lossless: bool = False, message_count: int = 0) -> dict:
     """One QoS (``history``, ``depth``, ``reliability``, ``durability``, and
     ``deadline_ns``/``lifespan_ns`` when finite) for a topic's publisher, from the offered
     profiles recorded for it. Several offers: reliable only if every publisher offered
     it, transient local only if every one did (a subscriber that matched all recorded
     publishers then matches the player), the deepest history.
 
-    ``lossless`` (what the player uses): a reliable, volatile topic gets keep-all history,
-    so a player that runs ahead of a subscriber (``--rate 0``) holds every message until
-    it is acknowledged instead of overwriting it: with keep-last N, the N+1-th message
-    not yet acknowledged silently replaces the oldest. History takes no part in QoS
-    matching, so every subscriber that matched the recorded publisher matches this one;
-    a transient-local topic keeps its recorded depth (what a late subscriber gets)."""
+    ``lossless`` (what the player uses): a player that runs ahead of a subscriber
+    (``--rate 0``) must hold every reliable message until it is acknowledged: with
+    keep-last N, the N+1-th message not yet acknowledged silently replaces the oldest.
+    A volatile topic gets keep-all history; a transient-local one keeps keep-last (what a
+    late subscriber gets) with a depth of at least its ``message_count`` in the bag, so
+    no message of it can be replaced (the recorded depth says little: a graph reports a
+    remote publisher's history as unknown, depth 0, which gave depth 10 and lost
+    statuses at ``--rate 0``); with no count known, keep-all. History takes no part in
+    QoS matching, so every subscriber that matched the recorded publisher matches this
+    one."""
     out = _qos_from_offers(offers)
-    if lossless and out["reliability"] == "reliable" and out["durability"] == "volatile":
-        out["history"] = "keep_all"
+    if lossless and out["reliability"] == "reliable":
+        if out["durability"] == "volatile" or message_count <= 0:
+            out["history"] = "keep_all"
+        else:
+            out["depth"] = max(out["depth"], int(message_count))
     return out
 
 

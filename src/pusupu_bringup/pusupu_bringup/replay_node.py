@@ -74,9 +74,8 @@ class Player:
         self.pubs = {}
         for t in sel.topics:
             ti = info.topics[t]
-            self.pubs[t] = self.node.create_publisher(message_class(ti.type), t,
-                                                      _qos_profile(qos_from_offers(ti.offered_qos_profiles,
-                                                                                   lossless=True)))
+            self.pubs[t] = self.node.create_publisher(message_class(ti.type), t, _qos_profile(qos_from_offers(
+                ti.offered_qos_profiles, lossless=True, message_count=ti.message_count)))
         self.clock_pub = None
         if sel.clock == "player":
             from rosgraph_msgs.msg import Clock

@@ -148,8 +148,17 @@ def test_qos_from_recorded_offers():
     assert replay.qos_from_offers([])["reliability"] == "reliable"
     # the player's: reliable volatile topics keep every message until acknowledged
     assert replay.qos_from_offers([offered_qos(depth=5)], lossless=True)["history"] == "keep_all"
-    assert replay.qos_from_offers([offered_qos(durability="transient_local", depth=5)],
-                                  lossless=True)["history"] == "keep_last"
+    # transient local: keep-last, deep enough for every message of the topic in the bag
+    latched = replay.qos_from_offers([offered_qos(durability="transient_local", depth=5)], lossless=True,
+                                     message_count=40)
+    assert latched["history"] == "keep_last" and latched["depth"] == 40
+    # as a graph reports a remote publisher (history unknown, depth 0): the count, not 10
+    unknown = offered_qos(durability="transient_local")
+    unknown.update(history="unknown", depth=0)
+    assert replay.qos_from_offers([unknown], lossless=True, message_count=22)["depth"] == 22
+    assert replay.qos_from_offers([unknown], lossless=True)["history"] == "keep_all"      # count unknown
+    assert replay.qos_from_offers([offered_qos(durability="transient_local", depth=100)], lossless=True,
+                                  message_count=22)["depth"] == 100
     assert replay.qos_from_offers([offered_qos(reliability="best_effort")], lossless=True)["history"] == "keep_last"
 
 
