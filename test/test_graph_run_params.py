@@ -70,4 +70,6 @@ def test_run_uses_its_copies_and_records_parameter_changes(tmp_path, graph, proc
     assert s["parameters_at_start"]["plant"]["command_timeout_s"] == 5.0
     (change,) = [c for c in s["parameter_changes"] if c["parameter"] == "command_timeout_s"]
     assert change["node"] == "plant" and change["from"] == 5.0 and change["to"] == 7.5
-    assert seen_ns * 1e-9 <= change["sim_time_s"] <= s["duration_s"]
+    # the summary's sim time is ns rounded to 1 ns in seconds: the same conversion here (the
+    # change can land on the very /clock tick seen: 60000000 * 1e-9 is 0.06000000000000001)
+    assert round(seen_ns * 1e-9, 9) <= change["sim_time_s"] <= s["duration_s"]
