@@ -24,7 +24,7 @@ import numpy as np
 def plant_step(scenario: str):
     from pusupu_bringup.scenario_files import resolve
     from pusupu_common import lockstep as ls
-    from pusupu_dynamics.kinematics import orientation_quaternion
+    from pusupu_dynamics.kinematics import pose_position_quaternion
     from pusupu_plant_sim.scenario_spec import plant_from_scenario_file
     plant, _, _ = plant_from_scenario_file(resolve(scenario), 1e-3)
     t_joint, t_cell, t_pose = (ls.template_of(t) for t in (ls.TOPIC_JOINT_STATES, ls.TOPIC_LOAD_CELL,
@@ -41,9 +41,7 @@ def plant_step(scenario: str):
         t_joint.encode(sec, nsec, m.encoder_position_m.tolist(), m.encoder_velocity_m_s.tolist(),
                        m.branch_force_N.tolist())
         t_cell.encode(sec, nsec, float(m.load_cell_N))
-        q = m.pose
-        t_pose.encode(sec, nsec, float(q[0]), float(q[1]), float(q[2]),
-                      *orientation_quaternion(float(q[3]), float(q[4]), float(q[5])))
+        t_pose.encode(sec, nsec, *pose_position_quaternion(m.pose))
         plant.overload(m)
     return step
 

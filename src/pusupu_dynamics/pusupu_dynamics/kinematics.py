@@ -5,8 +5,9 @@ Production code (planner, plant, checks) computes these quantities in ``fast`` (
 one sample at a time); this module writes the same equations with whole-array numpy
 operations so that the tests can compare the production kernels against an independent
 form. It refuses bad input exactly as production does (``checks``). Only
-:func:`orientation_quaternion` is used in production (by the plant node and the
-orchestrator): it is not part of the mechanism model.
+:func:`orientation_quaternion` and :func:`pose_position_quaternion` are used in
+production (by the plant node and the orchestrator): they are not part of the
+mechanism model.
 
 Generalized coordinates q = (x, y, z, alpha, beta, gamma) [m, rad]; every function is
 vectorized over leading sample dimensions (q has shape (..., 6)).
@@ -56,6 +57,13 @@ def orientation_quaternion(alpha: float, beta: float, gamma: float) -> tuple[flo
     x1, y1, z1, w1 = sa * cb, ca * sb, sa * sb, ca * cb
     x, y, z, w = x1 * cg + y1 * sg, y1 * cg - x1 * sg, z1 * cg + w1 * sg, w1 * cg - z1 * sg
     return (-x, -y, -z, -w) if w < 0.0 else (x, y, z, w)
+
+
+def pose_position_quaternion(pose) -> tuple[float, float, float, float, float, float, float]:
+    """(x, y, z [m], qx, qy, qz, qw) of a pose (x, y, z, alpha, beta, gamma) [m, rad]:
+    the numbers of the ``geometry_msgs/PoseStamped`` the plant publishes, in field order."""
+    return (float(pose[0]), float(pose[1]), float(pose[2]),
+            *orientation_quaternion(float(pose[3]), float(pose[4]), float(pose[5])))
 
 
 def angular_velocity_map(alpha, beta) -> np.ndarray:

@@ -3,7 +3,8 @@ import pytest
 
 from pusupu_dynamics.kane import body_positions, body_velocities
 from pusupu_dynamics.kinematics import (angular_velocity_map, home_pose, inverse_kinematics,
-                                        orientation_quaternion, rotation_matrix, slider_jacobian)
+                                        orientation_quaternion, pose_position_quaternion, rotation_matrix,
+                                        slider_jacobian)
 
 
 
@@ -28,6 +29,13 @@ def test_orientation_quaternion_is_the_rotation_matrix():
                       [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
         assert np.allclose(R, rotation_matrix(*ang), atol=1e-14)
         assert w >= 0.0 and abs(x * x + y * y + z * z + w * w - 1.0) < 1e-14
+
+
+def test_pose_position_quaternion_is_position_then_quaternion():
+    pose = np.array([0.01, -0.02, 0.30, 0.05, -0.04, 0.03])
+    out = pose_position_quaternion(pose)
+    assert out[:3] == (0.01, -0.02, 0.30) and out[3:] == orientation_quaternion(0.05, -0.04, 0.03)
+    assert all(type(v) is float for v in out)          # what the CDR template packs
 
 
 def test_angular_velocity_map_matches_rotation_derivative():

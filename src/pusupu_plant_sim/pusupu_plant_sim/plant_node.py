@@ -40,7 +40,7 @@ from pusupu_common.realtime import TickTiming, set_realtime_priority
 from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
 from pusupu_common.timebase import control_period_ns
 from pusupu_common.validation import InputError
-from pusupu_dynamics.kinematics import orientation_quaternion
+from pusupu_dynamics.kinematics import pose_position_quaternion
 from pusupu_msgs.msg import AxisCommand, RecordBlock
 
 from .plant_params import SCHEMA
@@ -176,9 +176,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
             self.pub_clock.publish(data)
             rec.add(ls.TOPIC_CLOCK, data, ns)
             self.count(ls.TOPIC_CLOCK)
-        q = m.pose
-        o = orientation_quaternion(float(q[3]), float(q[4]), float(q[5]))
-        data = self._tpl_pose.encode(sec, nsec, float(q[0]), float(q[1]), float(q[2]), *o)
+        data = self._tpl_pose.encode(sec, nsec, *pose_position_quaternion(m.pose))
         self.pub_pose.publish(data)
         rec.add(ls.TOPIC_PLATFORM_POSE, data, ns)
         self.count(ls.TOPIC_PLATFORM_POSE)
