@@ -2,7 +2,7 @@
 
     ./with-venv python bench/bench_graph.py [--scenario dou_circle] [--n 1000] [--repeat 5]
         [--no-observer] [--no-realtime] [--no-search] [--search-range 1000 8000] [--search-steps 4]
-        [--set NODE.PARAM=VALUE ...]
+        [--set NODE.PARAM=VALUE ...] [--chain-priority P [P ...]]
 
 Prints, in this order:
 
@@ -15,7 +15,9 @@ Prints, in this order:
 3. the same with an observer: one more rclpy process (SingleThreadedExecutor, reliable
    keep-last 10, deserializing every message, as ``ros2 topic echo`` does) subscribed at
    full rate to ``/pusupu/joint_states`` and ``/pusupu/load_cell``, runs alternating
-   with the plain ones, back to back;
+   with the plain ones, back to back, and the share of the samples it got;
+   2 and 3 at each ``--chain-priority`` (default: graph.yaml's 50, and 0 = normal
+   scheduling), alternating, so the lever is measured back to back;
 4. real time (``--realtime``: the plant's servo loop on absolute wall-clock ticks, the
    critical chain SCHED_FIFO) at 1 kHz and at the PMAC's 2.259 kHz: late ticks (a
    command not in by its tick's deadline), lateness against each tick's own deadline
@@ -102,10 +104,11 @@ def scenario_at_rate(scenario: str, rate_hz: float, tmp: Path) -> str:
     return str(path)
 
 
-def graph_run(scenario: str, out: Path, realtime: bool, sets: list[str]) -> dict:
+def graph_run(scenario: str, out: Path, realtime: bool, sets: list[str], chain_priority: int) -> dict:
     from pusupu_bringup.graph_params import parse_sets
     from pusupu_bringup.orchestrator import GraphRun
-    run = GraphRun(scenario, "imc", "fofpid", realtime=realtime, overrides=parse_sets(sets), progress=False)
+    run = GraphRun(scenario, "imc", "fofpid", realtime=realtime, cfg={"chain_priority": chain_priority},
+                   overrides=parse_sets(sets), progress=False)
     run.prepare(out)
     run.execute()
     s = run.finish() or {}
@@ -127,13 +130,22 @@ def e_mean(s: dict) -> float:
     return float(np.mean(e)) if e else float("nan")
 
 
-def print_lockstep(s: dict, label: str) -> dict:
+def print_lockstep(s: dict, label: str, seen: str | None = None) -> dict:
+    """One lockstep run's line; ``seen``: the observer's counts ("topic=n ..."), if one watched."""
     cpu = cpu_per_step_us(s)
+    share = None
+    if seen is not None:
+        counts = [int(kv.rpartition("=")[2]) for kv in seen.split()]
+        share = min(counts) / max(s["steps"]["in_bag"], 1) if counts else 0.0
+        label = f"{label} + observer ({seen}: {share:.1%} of the samples)"
     counts_ok = all(c["published"] == c["recorded"] for c in s["topics"].values())
-    print(f"  {label}: RTF {s['real_time_factor']:.3f}, {s['steps']['in_bag']} steps; CPU per step [us]: "
+    sched = sorted(set((s.get("scheduling") or {}).values()), key=str)
+    print(f"  {label} [{', '.join(map(str, sched))}]: RTF {s['real_time_factor']:.3f}, {s['steps']['in_bag']} steps; "
+          "CPU per step [us]: "
           + ", ".join(f"{k} {v:.0f}" for k, v in cpu.items()) + f"; nodes' sum {nodes_sum(cpu):.0f}; "
           f"published == recorded: {counts_ok}; E mean {e_mean(s):.2f} N")
-    return {"rtf": s["real_time_factor"], "cpu": nodes_sum(cpu), "per_node": cpu, "e": e_mean(s), "ok": counts_ok}
+    return {"rtf": s["real_time_factor"], "cpu": nodes_sum(cpu), "per_node": cpu, "e": e_mean(s), "ok": counts_ok,
+            "observed": share}
 
 
 def late_fraction(s: dict) -> float:
@@ -178,11 +190,17 @@ def main() -> int:
     ap.add_argument("--search-range", type=float, nargs=2, default=[1000.0, 8000.0], metavar=("LO", "HI"))
     ap.add_argument("--search-steps", type=int, default=4)
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE")
+    ap.add_argument("--chain-priority", type=int, nargs="+", default=None, metavar="P",
+                    help="lockstep runs at each of these SCHED_FIFO priorities of plant, pmac and dsp, "
+                         "alternating back to back (0: normal scheduling; default: graph.yaml's and 0); "
+                         "the real-time runs use the first")
     args = ap.parse_args()
     if args.observer:
         return run_observer()
     if args.repeat < 1:
         ap.error(f"--repeat {args.repeat}: must be >= 1")
+    from pusupu_bringup.graph_startup import graph_defaults
+    priorities = args.chain_priority or [graph_defaults()["chain_priority"], 0]
 
     from pusupu_bringup.supervisor import reserve_domain_id
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at start")
@@ -193,35 +211,46 @@ def main() -> int:
     lease = reserve_domain_id(respect_env=False)     # the observer must be on the graph's domain
     os.environ["ROS_DOMAIN_ID"] = str(lease.domain_id)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    plain, observed = [], []
+    plain = {p: [] for p in priorities}
+    observed = {p: [] for p in priorities}
+    rt_priority = priorities[0]
     with tempfile.TemporaryDirectory() as tmp_:
         tmp = Path(tmp_)
         try:
-            print(f"lockstep graph on {args.scenario} (imc + fofpid), {args.repeat} runs"
+            print(f"lockstep graph on {args.scenario} (imc + fofpid), {args.repeat} runs per chain priority "
+                  f"({', '.join(map(str, priorities))}; 0: normal scheduling)"
                   + ("" if args.no_observer else ", alternating with runs watched by an observer") + ":")
             for i in range(args.repeat):
-                plain.append(print_lockstep(graph_run(args.scenario, tmp / f"ls{i}", False, args.set), f"run {i + 1}"))
-                if not args.no_observer:
-                    obs = start_observer()
-                    s = graph_run(args.scenario, tmp / f"obs{i}", False, args.set)
-                    got = stop_observer(obs)
-                    observed.append(print_lockstep(s, f"run {i + 1} + observer ({got})"))
+                for prio in priorities:
+                    plain[prio].append(print_lockstep(
+                        graph_run(args.scenario, tmp / f"ls{i}_{prio}", False, args.set, prio),
+                        f"run {i + 1}, priority {prio}"))
+                    if not args.no_observer:
+                        obs = start_observer()
+                        s = graph_run(args.scenario, tmp / f"obs{i}_{prio}", False, args.set, prio)
+                        got = stop_observer(obs)
+                        observed[prio].append(print_lockstep(s, f"run {i + 1}, priority {prio}", got))
             print("summary:")
-            median_line("lockstep", plain)
-            if observed:
-                median_line("lockstep + observer", observed)
-            e_ls = float(np.median([r["e"] for r in plain]))
+            for prio in priorities:
+                median_line(f"lockstep, chain priority {prio}", plain[prio])
+                if observed[prio]:
+                    median_line(f"lockstep + observer, chain priority {prio}", observed[prio])
+                    share = [r["observed"] for r in observed[prio]]
+                    print(f"    the observer's share of the samples: {min(share):.1%} to {max(share):.1%}")
+            e_ls = float(np.median([r["e"] for r in plain[rt_priority]]))
             if not args.no_realtime:
-                print("real time (--realtime):")
+                print(f"real time (--realtime, chain priority {rt_priority}):")
                 for rate in (1000.0, PMAC_RATE_HZ):
                     sc = scenario_at_rate(args.scenario, rate, tmp)
-                    print_realtime(graph_run(sc, tmp / f"rt{rate:.0f}", True, args.set), f"{rate:.1f} Hz", e_ls)
+                    print_realtime(graph_run(sc, tmp / f"rt{rate:.0f}", True, args.set, rt_priority),
+                                   f"{rate:.1f} Hz", e_ls)
             if not args.no_search:
                 lo, hi = args.search_range
                 print(f"highest rate with <= 0.1 % late ticks and no fault, bisection in [{lo:.0f}, {hi:.0f}] Hz:")
                 best, rate = None, lo
                 for _ in range(args.search_steps):
-                    s = graph_run(scenario_at_rate(args.scenario, rate, tmp), tmp / f"search{rate:.0f}", True, args.set)
+                    s = graph_run(scenario_at_rate(args.scenario, rate, tmp), tmp / f"search{rate:.0f}", True, args.set,
+                                  rt_priority)
                     r = print_realtime(s, f"{rate:.0f} Hz", e_ls)
                     if r["fault"] is None and r["late"] <= 0.001:
                         best, lo = rate, rate

@@ -2,7 +2,7 @@
 
     ./with-venv python examples/live_noise_change.py [--noise 5.0] [--at 0.5] [--out DIR]
 
-Starts ``pusupu run`` on a short scenario (a 10 mm move, then a hold; 2 s of sim time)
+Starts ``pusupu run`` on a short scenario (a 10 mm move, then a hold; 4 s of sim time)
 whose load cell reads the branch force without noise, filter or drift (only its 0.01 N
 steps), through ``pusupu.LiveGraph``. At sim time ``--at`` it sets the plant's
 ``load_cell_noise_std_N`` to ``--noise`` through the plant's parameter service, shows
@@ -24,7 +24,7 @@ from pusupu_bringup.runs import new_run_dir
 
 SCENARIO = {
     "kind": "robot", "description": "a 10 mm move, then a hold; an ideal load cell", "control_rate_hz": 1000,
-    "settle_s": 1.75, "geometry": "default", "distribution": "wls", "redundant": True,
+    "settle_s": 3.75, "geometry": "default", "distribution": "wls", "redundant": True,
     "trajectory": {"type": "waypoints", "times_s": [0.0, 0.25],
                    "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.01, 0.005, 0.30, 0.0, 0.005, 0.0]]},
     "load_cell": {"noise_std_N": 0.0, "bandwidth_hz": 0.0, "bias_drift_N_s": 0.0, "resolution_N": 0.01, "seed": 3},

@@ -52,7 +52,8 @@ def _alive(pid: int) -> bool:
 @pytest.mark.slow
 def test_live_graph_handle(tmp_path, ros_env):
     out = tmp_path / "live"
-    with pusupu.LiveGraph(dict(SCENARIO, settle_s=2.75), force_controller="pi", out=out) as graph:
+    # 6 s of sim time: the calls below happen while it runs (ends when the block is left)
+    with pusupu.LiveGraph(dict(SCENARIO, settle_s=5.75), force_controller="pi", out=out) as graph:
         assert graph.wait_until(0.1) >= 0.1
         assert graph.get_parameter("dsp", "controller") == "pi"
         with pytest.raises(InputError, match="load_cell_noise_std_N"):      # it lists what the node has
@@ -86,6 +87,14 @@ def test_live_graph_handle(tmp_path, ros_env):
     with pytest.raises(RuntimeError, match="started already"):
         graph.start()
     assert os.environ["ROS_DOMAIN_ID"] == str(ros_env)
+
+
+def test_bad_chain_priority_refused_before_anything_starts(tmp_path):
+    with pytest.raises(InputError, match=r"--chain-priority.*99"):
+        pusupu.LiveGraph(SCENARIO, chain_priority=100, out=tmp_path / "never")
+    with pytest.raises(InputError, match=r"--chain-priority"):
+        pusupu.run_graph(SCENARIO, chain_priority=-1, out=tmp_path / "never")
+    assert not (tmp_path / "never").exists()
 
 
 @pytest.mark.slow

@@ -27,7 +27,7 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 
-from pusupu_bringup import bag
+from pusupu_bringup import bag, graph_params as gp
 from pusupu_bringup.graph_startup import graph_defaults
 from pusupu_common import lockstep as ls
 
@@ -44,6 +44,19 @@ TINY = {
 TINY_STEPS = 301           # 0 .. 0.300 s at 1 kHz
 # no noise, no filter, no drift, 0.01 N steps: what the load cell reads is the branch force
 IDEAL_LOAD_CELL = {"noise_std_N": 0.0, "bandwidth_hz": 0.0, "bias_drift_N_s": 0.0, "resolution_N": 0.01}
+# a run the test acts on while it goes: 6 s of sim time (6001 steps). The chain runs under
+# SCHED_FIFO (--chain-priority, default 50), so this test's process gets only the CPU the
+# chain leaves while the run goes about twice as fast as real time.
+LIVE_SETTLE_S = 5.75
+LIVE_STEPS = 6001
+
+
+def fifo_allowed() -> bool:
+    """Whether this machine lets a process of ours take SCHED_FIFO (root, CAP_SYS_NICE or
+    an rtprio limit): what the chain's nodes get then, tried in a throwaway child."""
+    r = subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))"],
+                       capture_output=True)
+    return r.returncode == 0
 
 
 def scenario(tmp_path, name="tiny", settle_s=0.05, **changes) -> Path:
@@ -218,6 +231,9 @@ def test_bad_input_refused_before_anything_starts(tmp_path):
     assert not out.exists()
     r = pusupu_run("--scenario", scenario(tmp_path), "--set", "nosuchnode.x=1", "--out", out, timeout=60)
     assert r.returncode == 2 and "NODE.PARAM" in r.stderr
+    r = pusupu_run("--scenario", scenario(tmp_path), "--chain-priority", "100", "--out", out, timeout=60)
+    assert r.returncode == 2 and "--chain-priority" in r.stderr and "99" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()
 
 
 # --------------------------------------------------------------------------- inspection
@@ -228,9 +244,9 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
 
-    # noise-free scenario, long enough (3 s sim) to inspect while it runs
+    # noise-free scenario, long enough to inspect while it runs
     out = tmp_path / "run"
-    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=2.75, load_cell=IDEAL_LOAD_CELL),
+    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=LIVE_SETTLE_S, load_cell=IDEAL_LOAD_CELL),
                   "--out", out)
     graph.wait(lambda: graph.clock_ns > 50_000_000, 120, "the plant to run", p)
 
@@ -238,6 +254,13 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     assert {"/planner", "/pmac", "/dsp", "/plant", "/recorder"} <= names
     for n in ("planner", "pmac", "dsp", "plant", "recorder"):
         assert graph.lc.get_state(n) == "active"
+    # the critical chain runs under SCHED_FIFO in lockstep (every thread), the rest does not
+    kids = children_of(p.pid)
+    chain_policy = os.SCHED_FIFO if fifo_allowed() else os.SCHED_OTHER
+    for n in gp.CHAIN_NODES:
+        tids = [int(t) for t in os.listdir(f"/proc/{kids[n]}/task")]
+        assert {os.sched_getscheduler(t) for t in tids} == {chain_policy}, n
+    assert {os.sched_getscheduler(kids[n]) for n in ("planner", "recorder")} == {os.SCHED_OTHER}
     types = dict(graph.node.get_topic_names_and_types())
     for topic, tname in ls.TOPIC_TYPES.items():
         assert types.get(topic) == [tname], topic
@@ -314,6 +337,8 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     assert s["load_cell_noise_std_N"] == 0.0
     (change,) = [c for c in s["parameter_changes"] if c["parameter"] == "load_cell_noise_std_N"]
     assert change["node"] == "plant" and change["to"] == 5.0 and change["sim_time_s"] >= asked_at_ns * 1e-9
+    assert s["scheduling"] == {n: "SCHED_FIFO 50" if fifo_allowed() else "normal (SCHED_FIFO 50 refused)"
+                               for n in gp.CHAIN_NODES}
 
 
 # --------------------------------------------------------------------------- faults
@@ -322,7 +347,7 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
 @pytest.mark.parametrize("victim", ["pmac", "plant", "recorder", "planner", "dsp"])
 def test_killed_node_is_reported_and_bag_readable(tmp_path, graph, procs, victim):
     out = tmp_path / "run"
-    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=2.75), "--out", out, "--command-timeout", 2.0)
+    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=LIVE_SETTLE_S), "--out", out, "--command-timeout", 2.0)
     graph.wait(lambda: graph.clock_ns > 200_000_000, 120, "the plant to pass 0.2 s", p)
     pid = children_of(p.pid)[victim]
     os.kill(pid, signal.SIGKILL)
@@ -347,7 +372,7 @@ def test_killed_node_is_reported_and_bag_readable(tmp_path, graph, procs, victim
     else:
         assert not contents.truncated and bag.has_summary(out / "bag" / "bag_0.mcap")
         assert n * 1e6 >= killed_at_ns - (lost + 1) * 1e6
-        assert n < 3000                         # and the run did not go on
+        assert n < LIVE_STEPS                   # and the run did not go on
     assert s["steps"]["in_bag"] <= n
 
 
@@ -371,7 +396,7 @@ def test_nan_command_rejected_at_plant(tmp_path, ros_env):
 @pytest.mark.slow
 def test_sigterm_stops_every_child_and_closes_bag(tmp_path, graph, procs):
     out = tmp_path / "run"
-    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=2.75), "--out", out)
+    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=LIVE_SETTLE_S), "--out", out)
     graph.wait(lambda: graph.clock_ns > 100_000_000, 120, "the plant to run", p)
     kids = children_of(p.pid)
     assert set(kids) == {"recorder", "planner", "pmac", "dsp", "plant"}
@@ -594,7 +619,7 @@ def test_children_end_with_the_orchestrator(tmp_path, graph, procs, sig):
     """Whatever ends ``pusupu run`` (SIGKILL: no handler runs; SIGHUP: a closed terminal),
     its five nodes end too, within a bounded time, and the recorder closes its bag."""
     out = tmp_path / "run"
-    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=2.75), "--out", out)
+    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=LIVE_SETTLE_S), "--out", out)
     graph.wait(lambda: graph.clock_ns > 100_000_000, 120, "the plant to run", p)
     kids = children_of(p.pid)
     assert set(kids) == {"recorder", "planner", "pmac", "dsp", "plant"}
@@ -666,7 +691,7 @@ def test_stalled_planner_is_named(tmp_path, graph, procs):
     """The planner stops (SIGSTOP) mid-run: the plant's watchdog sees no pmac and dsp
     command; the fault names the planner that held the lockstep up."""
     out = tmp_path / "run"
-    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=2.75), "--out", out, "--command-timeout", 2.0)
+    p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=LIVE_SETTLE_S), "--out", out, "--command-timeout", 2.0)
     graph.wait(lambda: graph.clock_ns > 200_000_000, 120, "the plant to pass 0.2 s", p)
     os.kill(children_of(p.pid)["planner"], signal.SIGSTOP)
     _, err = p.communicate(timeout=120)

@@ -34,7 +34,8 @@ def test_run_uses_its_copies_and_records_parameter_changes(tmp_path, graph, proc
     src = scenario(tmp_path, settle_s=2.75)              # 3 s of sim time: changed while it runs
     validated = read_yaml(src)
     out = tmp_path / "run"
-    p = start_run(procs, "--scenario", src, "--compare-inprocess", "--out", out)
+    # normal scheduling (--chain-priority 0): the chain shares the CPU with everything else
+    p = start_run(procs, "--scenario", src, "--compare-inprocess", "--chain-priority", 0, "--out", out)
     # params.yaml is written before any node starts: from then on the user's file is
     # edited (another trajectory end, much more noise); the nodes must not see it
     graph.wait(lambda: (out / "params.yaml").exists(), 180, "the run folder's params.yaml", p)
@@ -59,6 +60,8 @@ def test_run_uses_its_copies_and_records_parameter_changes(tmp_path, graph, proc
         assert params[node]["scenario_file"] == str(out / "config" / gp.SCENARIO_COPY)
     for node in ("planner", "pmac", "dsp", "plant"):
         assert params[node]["config_dir"] == str(out / "config")
+    assert {params[n]["realtime_priority"] for n in gp.CHAIN_NODES} == {0}
+    assert s["scheduling"] == {n: "normal" for n in gp.CHAIN_NODES}
     assert read_yaml(out / "config" / gp.SCENARIO_COPY) == validated
     for (pkg, name), installed in gp.package_configs().items():
         assert (out / "config" / pkg / name).read_bytes() == installed.read_bytes()

@@ -236,12 +236,13 @@ def simulate(scenario: str | os.PathLike | Mapping = DEFAULT_SCENARIO, position_
 def run_graph(scenario: str | os.PathLike | Mapping = DEFAULT_SCENARIO, position_controller: str = "imc",
               force_controller: str = "fofpid", set: Mapping | Iterable[str] | None = None,
               load_cell_noise_std_N: float | None = None, out: str | os.PathLike | None = None,
-              realtime: bool = False, name: str | None = None, timeout_s: float | None = None) -> RunResult:
+              realtime: bool = False, name: str | None = None, timeout_s: float | None = None,
+              chain_priority: int | None = None) -> RunResult:
     """Run ``scenario`` on the ROS 2 graph: ``pusupu run`` with these options, in its own
     process and ROS domain, waited for (at most ``timeout_s``, then stopped). Bad input
     raises InputError before anything starts."""
     with LiveGraph(scenario, position_controller, force_controller, set, load_cell_noise_std_N, out, realtime,
-                   name) as graph:
+                   name, chain_priority) as graph:
         return graph.wait(timeout_s)
 
 
@@ -436,7 +437,7 @@ class LiveGraph:
     def __init__(self, scenario: str | os.PathLike | Mapping = DEFAULT_SCENARIO, position_controller: str = "imc",
                  force_controller: str = "fofpid", set: Mapping | Iterable[str] | None = None,
                  load_cell_noise_std_N: float | None = None, out: str | os.PathLike | None = None,
-                 realtime: bool = False, name: str | None = None):
+                 realtime: bool = False, name: str | None = None, chain_priority: int | None = None):
         from . import graph_params as gp
         from .orchestrator import GraphRun
         from .cli_options import check_controller_arguments
@@ -448,8 +449,9 @@ class LiveGraph:
             path = self._stack.enter_context(scenario_path(scenario, name))
             check_controller_arguments(SimpleNamespace(load_cell_noise_std=load_cell_noise_std_N))
             # every check pusupu run makes before it starts (scenario, plan, parameters)
+            cfg = {} if chain_priority is None else {"chain_priority": chain_priority}
             run = GraphRun(str(path), position_controller, force_controller, load_cell_noise_std_N,
-                           realtime=bool(realtime), overrides=gp.parse_sets(entries), progress=False)
+                           realtime=bool(realtime), cfg=cfg, overrides=gp.parse_sets(entries), progress=False)
         except BaseException:
             self._stack.close()
             raise
@@ -460,6 +462,8 @@ class LiveGraph:
                      *_options(path, position_controller, force_controller, entries, load_cell_noise_std_N, out)]
         if realtime:
             self.argv.append("--realtime")
+        if chain_priority is not None:
+            self.argv += ["--chain-priority", str(int(chain_priority))]
         self.proc: subprocess.Popen | None = None
         self.domain_id: int | None = None
         self._lease = None

@@ -61,6 +61,8 @@ def __getattr__(name: str):
         return gain_modules()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
+# the critical chain (plant -> pmac, dsp -> plant): SCHED_FIFO at --chain-priority
+CHAIN_NODES = ("plant", "pmac", "dsp")
 _SCENARIO = "the scenario (--scenario)"
 _RUN = "pusupu run (the run folder)"
 # (node, parameter) -> what sets it in a graph run
@@ -76,6 +78,7 @@ RUN_SET: dict[tuple[str, str], str] = {
     ("plant", "scenario_file"): _RUN, ("plant", "config_dir"): _RUN, ("plant", "control_rate_hz"): _SCENARIO,
     ("plant", "n_steps"): _SCENARIO, ("plant", "command_timeout_s"): "--command-timeout",
     ("plant", "load_cell_noise_std_N"): "--load-cell-noise-std", ("plant", "realtime"): "--realtime",
+    **{(node, "realtime_priority"): "--chain-priority" for node in CHAIN_NODES},
 }
 
 

@@ -27,7 +27,7 @@ MODULES = {"recorder": "pusupu_bringup.recorder_node", "planner": "pusupu_dynami
            "plant": "pusupu_plant_sim.plant_node"}
 MODEL_NODES = ("planner", "pmac", "dsp", "plant")
 GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_timeout_s", "stall_margin_s",
-              "drain_timeout_s", "realtime_priority"}
+              "drain_timeout_s", "chain_priority"}
 # node parameters the orchestrator also uses or passes, with their defaults from the nodes' schemas
 NODE_DEFAULTS = {"command_timeout_s": ("plant", "command_timeout_s"),
                  "lookahead_steps": ("planner", "lookahead_steps"),
@@ -110,9 +110,10 @@ def node_params(scenario, cfg: dict, run_dir: Path | None, position_controller: 
                   "load_cell_noise_std_N": -1.0 if noise_std_N is None else noise_std_N,
                   "realtime": bool(realtime)},
     }
-    if realtime and int(cfg["realtime_priority"]) > 0:      # the critical chain: SCHED_FIFO
-        for node in ("plant", "pmac", "dsp"):
-            p[node]["realtime_priority"] = int(cfg["realtime_priority"])
+    # the critical chain under SCHED_FIFO in both modes: in lockstep an observer or the
+    # recorder then gets the CPU the chain leaves instead of slowing every step
+    for node in gp.CHAIN_NODES:
+        p[node]["realtime_priority"] = cfg["chain_priority"]
     if realtime:
         # the planner runs at normal priority beside SCHED_FIFO controllers: half a
         # second of setpoints ahead, so a busy machine cannot starve pmac and dsp of them

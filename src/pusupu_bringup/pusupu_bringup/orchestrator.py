@@ -98,6 +98,11 @@ def register(sub) -> None:
     p.add_argument("--command-timeout", type=float, default=None, metavar="S",
                    help="wall time the plant waits for a command before it is a fault [s] "
                         f"(default {graph_defaults()['command_timeout_s']})")
+    p.add_argument("--chain-priority", type=int, default=None, metavar="P",
+                   help="SCHED_FIFO priority 1-99 of the critical chain (plant, pmac, dsp: every thread), in "
+                        "lockstep and --realtime; 0: normal scheduling. In lockstep the chain then runs ahead "
+                        "of observers (ros2 topic echo/hz) and the recorder, which take the CPU it leaves "
+                        f"(default {graph_defaults()['chain_priority']}; refused by the OS: a warning)")
     add_set_argument(p, "set a node parameter in the params file (VALUE read as YAML), e.g. "
                         "pmac.state_every_n_steps=10; repeatable")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -112,6 +117,8 @@ def main(args) -> int:
     cfg = graph_defaults()
     if args.command_timeout is not None:
         cfg["command_timeout_s"] = args.command_timeout      # checked with the plant's schema
+    if args.chain_priority is not None:
+        cfg["chain_priority"] = args.chain_priority          # checked with the nodes' schemas
     run = GraphRun(str(path), args.position_controller, args.force_controller, args.load_cell_noise_std,
                    realtime=args.realtime, cfg=cfg, overrides=gp.parse_sets(args.set),
                    progress=not args.no_progress)

@@ -406,6 +406,8 @@ def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", pub
     out["timing"].update({"mode": "realtime" if rb.realtime else "lockstep",
                           "steps_with_pmac_command": recorded.get(ls.TOPIC_PMAC_COMMAND, 0),
                           "steps_with_dsp_command": recorded.get(ls.TOPIC_DSP_COMMAND, 0)})
+    out["scheduling"] = {node: (rb.status_values(node, ls.STATUS_CONFIGURED) or {}).get(ls.KEY_SCHEDULING)
+                         for node in gp.CHAIN_NODES}
     pos, force = controllers(rb, ctx)
     rec = rb.record
     rec.wall_time_s = 0.0 if wall_time_s is None else wall_time_s

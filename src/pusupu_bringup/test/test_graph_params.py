@@ -152,11 +152,20 @@ def test_node_params_paths_realtime_and_overrides(tmp_path):
     before = gs.node_params(sc, cfg, None, **args)
     assert before["plant"]["scenario_file"] == "" and before["recorder"]["bag_path"] == ""
     assert before["plant"]["n_steps"] == 51 and before["plant"]["load_cell_noise_std_N"] == -1.0
-    assert "realtime_priority" not in before["pmac"]
+    # the critical chain under SCHED_FIFO in lockstep too (graph.yaml chain_priority), the rest not
+    assert cfg["chain_priority"] == 50
+    assert all(before[n]["realtime_priority"] == 50 for n in gp.CHAIN_NODES)
+    assert not any("realtime_priority" in before[n] for n in ("planner", "recorder"))
+    normal = gs.node_params(sc, dict(cfg, chain_priority=0), None, **args)
+    assert all(normal[n]["realtime_priority"] == 0 for n in gp.CHAIN_NODES)
+    with pytest.raises(InputError, match=r"--chain-priority.*99"):
+        gs.node_params(sc, dict(cfg, chain_priority=100), None, **args)
+    with pytest.raises(InputError, match="set by --chain-priority"):
+        gp.parse_sets(["pmac.realtime_priority=10"])
     run_dir = tmp_path / "run"
     after = gs.node_params(sc, cfg, run_dir, **args)
     assert after["recorder"]["bag_path"] == str(run_dir / "bag") and after["pmac"]["config_dir"] == str(run_dir / "config")
-    rt = gs.node_params(sc, dict(cfg, lookahead_steps=10, realtime_priority=40), None, **dict(args, realtime=True))
+    rt = gs.node_params(sc, dict(cfg, lookahead_steps=10, chain_priority=40), None, **dict(args, realtime=True))
     assert rt["planner"]["lookahead_steps"] == 500                  # half a second at 1 kHz
     assert all(rt[n]["realtime_priority"] == 40 for n in ("plant", "pmac", "dsp"))
     with pytest.raises(InputError, match="--set planner.lookahead_steps"):

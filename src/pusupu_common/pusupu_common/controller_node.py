@@ -27,6 +27,7 @@ from pusupu_msgs.msg import AxisCommand, ControllerState, RecordBlock
 from . import lockstep as ls
 from .config import set_config_dir
 from .node_base import LifecycleState, ManagedNode, TransitionCallbackReturn
+from .realtime import apply_priority
 from .timebase import control_period_ns
 from .validation import InputError
 
@@ -95,11 +96,9 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
         self._rec = ls.RecordBuffer(self.get_name(), self.create_publisher(RecordBlock, ls.TOPIC_RECORD,
                                                                            ls.RECORD_QOS),
                                     self.param("record_block_steps"))
-        if self.param("realtime_priority") > 0:
-            from .realtime import set_realtime_priority
-            warning = set_realtime_priority(int(self.param("realtime_priority")))
-            if warning:
-                self.get_logger().warning(warning)
+        scheduling, warning = apply_priority(int(self.param("realtime_priority")))
+        if warning:
+            self.get_logger().warning(warning)
         # inputs in the publisher's fast layout (lockstep.TOPICS), read by field name; any
         # other layout is a LayoutError (a fault), never a silent slow path
         self._inputs = {
@@ -113,7 +112,7 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
         self.create_subscription(RecordBlock, ls.TOPIC_SETPOINTS, self._on_setpoints, ls.RECORD_QOS, raw=True)
         self._tpl_cmd = ls.template_of(self.command_topic)
         self._tpl_state = ls.template_of(self.state_topic, controller=self.controller_name)
-        self.diagnose("OK", ls.STATUS_CONFIGURED, {"controller": self.controller_name})
+        self.diagnose("OK", ls.STATUS_CONFIGURED, {"controller": self.controller_name, ls.KEY_SCHEDULING: scheduling})
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:

@@ -149,6 +149,9 @@ KEY_SUBSTEPS = "substeps"
 # the plant's configured status: the load-cell noise it starts with, 1 sigma [N] (a bag
 # alone then tells the noise its summary reports)
 KEY_LOAD_CELL_NOISE = "load_cell_noise_std_N"
+# plant's, pmac's and dsp's configured status: the scheduling the process runs under
+# (pusupu_common.realtime.apply_priority)
+KEY_SCHEDULING = "scheduling"
 RECORDED_PREFIX = "recorded "
 # an ERROR status's cause, as a key-value (never read from the message text): the plant's
 # command timeout makes the orchestrator look for the node that stalled the lockstep

@@ -242,8 +242,8 @@ def record_block_param() -> Param:
 
 def realtime_priority_param() -> Param:
     return Param("realtime_priority", "integer", 0, "SCHED_FIFO priority of every thread of the process "
-                 "(0: none; the orchestrator sets it in real-time mode; refused by the OS: a warning, the "
-                 "run goes on)", range=(0, 99), read_only=True)
+                 "(0: none; pusupu run sets it for plant, pmac and dsp from --chain-priority; refused by the OS: "
+                 "a warning, the run goes on)", range=(0, 99), read_only=True)
 
 
 def controller_role_params() -> list[Param]:

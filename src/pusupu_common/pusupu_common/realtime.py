@@ -1,4 +1,4 @@
-"""Tick timing of the plant's servo loop, and real-time scheduling (no ROS imports).
+"""Tick timing of the plant's servo loop, and the chain's scheduling (no ROS imports).
 
 :class:`TickTiming` keeps, per step k, the deadline of its commands (D_k = the wall
 time measurement k went out + ``deadline_fraction`` periods) and when they were in, and
@@ -104,3 +104,13 @@ def set_realtime_priority(priority: int) -> str | None:
     except (OSError, AttributeError) as exc:
         return f"SCHED_FIFO priority {priority} refused ({exc}); running at normal priority"
     return None
+
+
+def apply_priority(priority: int) -> tuple[str, str | None]:
+    """SCHED_FIFO at ``priority`` (0: normal scheduling, nothing changed). Returns what the
+    process runs under, as its configured status reports it (``"SCHED_FIFO 50"``,
+    ``"normal"``, ``"normal (SCHED_FIFO 50 refused)"``), and the warning if the OS refused."""
+    if priority <= 0:
+        return "normal", None
+    warning = set_realtime_priority(priority)
+    return (f"normal (SCHED_FIFO {priority} refused)" if warning else f"SCHED_FIFO {priority}"), warning

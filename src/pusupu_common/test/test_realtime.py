@@ -50,3 +50,21 @@ def test_restart_rebases_the_first_deadline():
     t.restart(0, 5.0)
     t.answered(0, 5.0 + 0.8e-3)
     assert float(t.summary(5.001)["lateness_max_us"]) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_apply_priority_reports_what_the_process_runs_under(monkeypatch):
+    import os
+
+    from pusupu_common import realtime
+    assert realtime.apply_priority(0) == ("normal", None)       # nothing asked: nothing changed
+
+    def refuse(tid, policy, param):
+        raise PermissionError(1, "Operation not permitted")
+    monkeypatch.setattr(os, "sched_setscheduler", refuse)
+    scheduling, warning = realtime.apply_priority(50)
+    assert scheduling == "normal (SCHED_FIFO 50 refused)"
+    assert "SCHED_FIFO priority 50 refused" in warning and "normal priority" in warning
+    asked = []
+    monkeypatch.setattr(os, "sched_setscheduler", lambda tid, policy, param: asked.append((policy, param.sched_priority)))
+    assert realtime.apply_priority(40) == ("SCHED_FIFO 40", None)
+    assert asked and set(asked) == {(os.SCHED_FIFO, 40)}          # every thread of the process

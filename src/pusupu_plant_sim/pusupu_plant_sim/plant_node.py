@@ -36,7 +36,7 @@ from sensor_msgs.msg import JointState
 
 from pusupu_common import lockstep as ls
 from pusupu_common.config import set_config_dir
-from pusupu_common.realtime import TickTiming, set_realtime_priority
+from pusupu_common.realtime import TickTiming, apply_priority
 from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
 from pusupu_common.timebase import control_period_ns
 from pusupu_common.validation import InputError
@@ -108,11 +108,11 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self._tick_start = 0.0
         self._timing = TickTiming(self.dt_ns * 1e-9, float(self.param("deadline_fraction")))
         self._max_late = int(self.param("max_consecutive_late"))
-        if self._realtime and self.param("realtime_priority") > 0:
-            warning = set_realtime_priority(int(self.param("realtime_priority")))
-            if warning:
-                self.get_logger().warning(warning)
+        scheduling, warning = apply_priority(int(self.param("realtime_priority")))
+        if warning:
+            self.get_logger().warning(warning)
         self.diagnose("OK", ls.STATUS_CONFIGURED, {ls.KEY_SUBSTEPS: self.plant.n_substeps, "n_steps": self.n_steps,
+                                                 ls.KEY_SCHEDULING: scheduling,
                                                  ls.KEY_LOAD_CELL_NOISE: self.plant.load_cell.params.noise_std_N})
         return TransitionCallbackReturn.SUCCESS
 

@@ -8,6 +8,7 @@ settle_s: 1.0               # after the graph is connected: let every DDS reader
 transition_timeout_s: 60.0  # one lifecycle transition (configure plans the whole scenario)
 stall_margin_s: 5.0         # /clock silent for command_timeout_s + this: the graph is stuck
 drain_timeout_s: 15.0       # after the run: until the recorder has every published message
-# --realtime: SCHED_FIFO priority of plant, pmac and dsp (every thread of each process;
-# 0: none; refused by the OS: a warning and normal priority)
-realtime_priority: 50
+# SCHED_FIFO priority of the critical chain, plant, pmac and dsp (every thread of each
+# process), in lockstep and in --realtime alike (pusupu run --chain-priority); 0: normal
+# scheduling. Refused by the OS (no CAP_SYS_NICE, RLIMIT_RTPRIO 0): a warning, normal priority.
+chain_priority: 50
