@@ -89,7 +89,8 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
             self.get_logger().error(str(exc))
             self.diagnose("ERROR", f"configuration refused: {exc}")
             return TransitionCallbackReturn.FAILURE
-        self._joiner = ls.StepJoiner(("measurement", "setpoint"))
+        self._setpoints: dict[int, bytes] = {}    # step -> its setpoint's bytes, decoded when computed
+        self._waiting = None                      # (step, measurement) whose setpoint is not in yet
         self._state_every = int(self.param("state_every_n_steps"))
         self.pub_cmd = self.create_publisher(AxisCommand, self.command_topic, ls.DATA_QOS)
         self.pub_state = self.create_publisher(ControllerState, self.state_topic, ls.DATA_QOS)
@@ -106,7 +107,7 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
             "setpoint": (self.setpoint_topic, ls.template_of(self.setpoint_topic), self.setpoint_from),
         }
         self.create_subscription(self.measurement_type, self.measurement_topic,
-                                 lambda d: self._on_input("measurement", d), ls.DATA_QOS, raw=True)
+                                 self._on_measurement, ls.DATA_QOS, raw=True)
         # the setpoints come in the planner's blocks (lockstep.TOPIC_SETPOINTS), each step's
         # message inside, in the same bytes a per-step topic would carry
         self.create_subscription(RecordBlock, ls.TOPIC_SETPOINTS, self._on_setpoints, ls.RECORD_QOS, raw=True)
@@ -131,44 +132,60 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
             rec.flush_and_wait()
 
     # -- lockstep
+    # The setpoints arrive ahead of their steps, in the planner's blocks (a look-ahead of up
+    # to hundreds of steps at once). A block is only filed by step here (its log times are
+    # the steps' stamps t_k); a setpoint is decoded and checked when its step is computed.
+    # Decoding whole blocks on arrival cost ~200 us of Python per block, which in real time
+    # pushed commands past their deadline whenever a burst of blocks came in mid-tick.
     def _on_setpoints(self, data: bytes) -> None:
         if not self._active or self._fault:
             return
         try:
             _, msgs = ls.decode_record_block(data)
+            mine, dt_ns, filed = self.setpoint_topic, self.dt_ns, self._setpoints
+            for topic, t_ns, payload in msgs:
+                if topic == mine:
+                    filed[ls.step_of_ns(t_ns, dt_ns)] = payload
         except InputError as exc:
             return self._refuse(f"input refused: {exc}")
-        mine = self.setpoint_topic
-        for topic, _, payload in msgs:
-            if topic == mine:
-                self._on_input("setpoint", payload)
+        waiting = self._waiting
+        if waiting is not None and waiting[0] in filed:
+            self._waiting = None
+            self._compute_step(*waiting)
 
     def _refuse(self, reason: str) -> None:
         self._fault = reason
         self.exit_code = 3
         self.get_logger().error(reason)
-        self._rec.flush()
+        self._rec.flush()            # what was published up to the fault, for the bag
         self.diagnose("ERROR", reason)
 
-    def _on_input(self, source: str, data: bytes) -> None:
+    def _on_measurement(self, data: bytes) -> None:
         if not self._active or self._fault:
             return
         try:
-            topic, tpl, read = self._inputs[source]
+            topic, tpl, read = self._inputs["measurement"]
             values = ls.decode_strict(tpl, topic, data)
             step = ls.step_of_ns(values.header_stamp_sec * 1_000_000_000 + values.header_stamp_nanosec, self.dt_ns)
-            both = self._joiner.put(source, step, read(values))
-            if both is None:
-                return
-            command, reference, measured, saturated = self.compute(both["setpoint"], both["measurement"])
+            measurement = read(values)
+        except InputError as exc:
+            return self._refuse(f"input refused: {exc}")
+        if step in self._setpoints:
+            self._compute_step(step, measurement)
+        else:                        # its setpoint is not in yet: the block that brings it computes it
+            self._waiting = (step, measurement)
+
+    def _compute_step(self, step: int, measurement) -> None:
+        try:
+            topic, tpl, read = self._inputs["setpoint"]
+            values = ls.decode_strict(tpl, topic, self._setpoints.pop(step))
+            stamp_ns = values.header_stamp_sec * 1_000_000_000 + values.header_stamp_nanosec
+            if stamp_ns != step * self.dt_ns:
+                raise InputError(f"{topic} stamp [ns]", stamp_ns, f"its setpoint block's log time {step * self.dt_ns}")
+            command, reference, measured, saturated = self.compute(read(values), measurement)
             command = self.tamper(step, command)
         except (InputError, RoleFault) as exc:
-            self._fault = str(exc) if isinstance(exc, RoleFault) else f"input refused: {exc}"
-            self.exit_code = 3
-            self.get_logger().error(self._fault)
-            self._rec.flush()            # what was published up to the fault, for the bag
-            self.diagnose("ERROR", self._fault)
-            return
+            return self._refuse(str(exc) if isinstance(exc, RoleFault) else f"input refused: {exc}")
         ns = step * self.dt_ns
         self.set_sim_time_ns(ns)
         sec, nsec = divmod(ns, 1_000_000_000)

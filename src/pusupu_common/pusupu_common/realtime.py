@@ -114,3 +114,4 @@ def apply_priority(priority: int) -> tuple[str, str | None]:
         return "normal", None
     warning = set_realtime_priority(priority)
     return (f"normal (SCHED_FIFO {priority} refused)" if warning else f"SCHED_FIFO {priority}"), warning
+

@@ -6,10 +6,12 @@ every step, refusing bad trajectories before anything moves); once active it
 streams the setpoints of each step k, stamped t_k, ahead of the plant by
 ``lookahead_steps`` (as a PMAC motion program's look-ahead buffer), following
 ``/clock``, in setpoint blocks on ``/pusupu/setpoints`` (pusupu_msgs/RecordBlock: the
-serialized per-step messages of ``record_block_steps`` steps), in bursts: when fewer than ``lookahead_steps`` steps beyond the latest
-``/clock`` are out, it publishes the next ``lookahead_steps`` at once (so it is always
-between one and two look-aheads ahead; a burst costs each process a fraction of what
-one wake-up per message costs): slider references on ``/pusupu/slider_reference``
+serialized per-step messages of ``record_block_steps`` steps): when fewer than
+``lookahead_steps`` steps beyond the latest ``/clock`` are out, it publishes up to one
+block beyond the look-ahead (so it is between one look-ahead and one look-ahead plus a
+block ahead, and a block costs each process a fraction of what one wake-up per message
+costs; refilling a whole look-ahead at once, 500 steps in real time, came as bursts of
+ten blocks that made the controllers late): slider references on ``/pusupu/slider_reference``
 (sensor_msgs/JointState: position [m], velocity [m/s]) and the distributed
 branch forces on ``/pusupu/force_setpoint`` (pusupu_msgs/ForceDistribution).
 
@@ -115,7 +117,7 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
         if self._active:
             k = ls.step_of_ns(ns, self.dt_ns)
             if self._next <= k + self._lookahead:
-                self._stream_until(k + 2 * self._lookahead)
+                self._stream_until(k + self._lookahead + self._rec.block_steps)
 
     def _stream_until(self, last_step: int) -> None:
         t = self.table

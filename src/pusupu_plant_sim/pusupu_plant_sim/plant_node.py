@@ -65,6 +65,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self._active = False
         self._fault = None
         self._done = False
+        self._rt_running = self._status_due = False     # the real-time loop runs / a status waits for it
 
     # -- lifecycle ------------------------------------------------------------------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -98,7 +99,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
                                  ls.DATA_QOS, raw=True)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=wall)
-        self.create_timer(float(self.param("status_period_s")), self._status, clock=wall)
+        self.create_timer(float(self.param("status_period_s")), self._status_timer, clock=wall)
         # serialized once, numbers patched per step (lockstep.CdrTemplate: the same bytes)
         self._tpl_clock = ls.template_of(ls.TOPIC_CLOCK)
         self._tpl_joint = ls.template_of(ls.TOPIC_JOINT_STATES)
@@ -282,6 +283,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
                                          f"within {self.param('command_timeout_s')} s", ls.FAULT_COMMAND_TIMEOUT)
             spin_once(0.05)
         t0 = now() - frac * dt           # tick 0 answered "at its deadline": the schedule starts here
+        self._status_due, self._rt_running = False, True
         timing.restart(0, t0)
         self._tick_start = t0
         while self._active and not self._fault and not self._done and running():
@@ -319,6 +321,9 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
             self._defer_publish = False
             if self._fault or self._done:
                 break
+            if self._status_due:             # in the idle time between ticks, never in a command window
+                self._status_due = False
+                self._status()
             planned = t0 + (k + 1) * dt
             while now() < planned and self._active and not self._fault:
                 spin_once(planned - now())
@@ -345,6 +350,16 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self._latest[role] = msg
         if self._fresh(k):
             self._answered_at = t
+
+    def _status_timer(self) -> None:
+        """Every status_period_s of wall time. In real time the status (its timing summary
+        sorts every tick's lateness so far) waits for the run loop's idle time after the
+        current tick is applied: sent from here it delayed the commands' callbacks past
+        their deadline once per period."""
+        if self._rt_running and not (self._fault or self._done):
+            self._status_due = True
+        else:
+            self._status()
 
     def _status(self, final: bool = False) -> None:
         """Periodic (while active) and final (on deactivate) status with the counts."""

@@ -1,0 +1,102 @@
+"""The controller shell (pusupu_common.controller_node) on real topics, in this process:
+the setpoints come in the planner's blocks and are filed by step, a measurement whose
+setpoint is not in yet waits for the block that brings it, and a setpoint whose stamp is
+not its block's log time stops the role with a named fault."""
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from pusupu_common import lockstep as ls
+
+DT_NS = 1_000_000          # 1 kHz
+
+
+def _setpoint_block(steps, stamp_offset_ns: int = 0) -> bytes:
+    """The planner's block of ``steps``: slider references and force setpoints, as it sends them."""
+    ref, force = ls.template_of(ls.TOPIC_SLIDER_REFERENCE), ls.template_of(ls.TOPIC_FORCE_SETPOINT)
+    topics = [ls.TOPIC_SLIDER_REFERENCE, ls.TOPIC_FORCE_SETPOINT]
+    index, times, sizes, data = [], [], [], b""
+    for k in steps:
+        ns = k * DT_NS
+        sec, nsec = divmod(ns + stamp_offset_ns, 1_000_000_000)
+        for i, payload in enumerate((ref.encode(sec, nsec, [0.0] * 6, [0.0] * 6),
+                                     force.encode(sec, nsec, k, 1, [100.0 + k] * 6, 0.0, [0.0] * 6, 1.0, 0.0))):
+            payload += bytes(-len(payload) % 4)
+            index.append(i)
+            times.append(ns)
+            sizes.append(len(payload))
+            data += payload
+    return ls.encode_record_block("planner", topics, index, times, sizes, data)
+
+
+def _load_cell(k: int, force_N: float = 95.0) -> bytes:
+    sec, nsec = divmod(k * DT_NS, 1_000_000_000)
+    return ls.template_of(ls.TOPIC_LOAD_CELL).encode(sec, nsec, force_N)
+
+
+@pytest.fixture
+def dsp(rclpy_context):
+    """An active dsp node and a test node with the planner's and the plant's publishers."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import WrenchStamped
+    from pusupu_msgs.msg import AxisCommand, RecordBlock
+
+    from pusupu_force_ctrl.dsp_node import DspNode
+    node = DspNode(context=rclpy_context)
+    peer = rclpy.create_node("shell_test", context=rclpy_context)
+    ex = rclpy.executors.SingleThreadedExecutor(context=rclpy_context)
+    ex.add_node(node)
+    ex.add_node(peer)
+    got = {"commands": [], "errors": []}
+    try:
+        node.trigger_configure()
+        node.trigger_activate()
+        pubs = {"block": peer.create_publisher(RecordBlock, ls.TOPIC_SETPOINTS, ls.RECORD_QOS),
+                "cell": peer.create_publisher(WrenchStamped, ls.TOPIC_LOAD_CELL, ls.DATA_QOS)}
+        tpl = ls.template_of(ls.TOPIC_DSP_COMMAND)
+        peer.create_subscription(AxisCommand, ls.TOPIC_DSP_COMMAND, lambda d: got["commands"].append(tpl.decode(d)[2]),
+                                 ls.DATA_QOS, raw=True)
+        peer.create_subscription(DiagnosticArray, ls.TOPIC_DIAGNOSTICS,
+                                 lambda a: got["errors"].extend(s.message for s in a.status
+                                                                if s.level in (2, b"\x02")), ls.DIAGNOSTICS_QOS)
+
+        def spin_until(cond, what, timeout_s=30.0):
+            end = time.monotonic() + timeout_s
+            while not cond():
+                assert time.monotonic() < end, f"timeout waiting for {what}"
+                ex.spin_once(timeout_sec=0.02)
+
+        spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs.values())
+                   and node.pub_cmd.get_subscription_count() >= 1, "the topics to match")
+        yield pubs, got, spin_until, ex
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        peer.destroy_node()
+
+
+def test_a_measurement_waits_for_the_block_that_brings_its_setpoint(dsp):
+    pubs, got, spin_until, ex = dsp
+    pubs["cell"].publish(_load_cell(0))                 # before any setpoint: it waits
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.02)
+    assert got["commands"] == []
+    pubs["block"].publish(_setpoint_block(range(0, 50)))
+    spin_until(lambda: got["commands"] == [0], "the command of step 0")
+    for k in (1, 2, 3):                                  # filed: each measurement is answered at once
+        pubs["cell"].publish(_load_cell(k))
+        spin_until(lambda: len(got["commands"]) == k + 1, f"the command of step {k}")
+    assert got["commands"] == [0, 1, 2, 3] and got["errors"] == []
+
+
+def test_a_setpoint_stamped_off_its_block_time_is_a_named_fault(dsp):
+    pubs, got, spin_until, ex = dsp
+    pubs["block"].publish(_setpoint_block(range(0, 50), stamp_offset_ns=DT_NS))
+    pubs["cell"].publish(_load_cell(0))
+    spin_until(lambda: got["errors"], "the fault")
+    assert "input refused" in got["errors"][0] and "its setpoint block's log time 0" in got["errors"][0]
+    assert got["commands"] == []
