@@ -325,8 +325,11 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
                 self._status_due = False
                 self._status()
             planned = t0 + (k + 1) * dt
-            while now() < planned and self._active and not self._fault:
-                spin_once(planned - now())
+            while self._active and not self._fault:
+                wait = planned - now()       # read once: a negative timeout makes spin_once wait
+                if wait <= 0:                # for the next event, however long that takes
+                    break
+                spin_once(wait)
             self._tick_start = max(planned, now())
             timing.tick(k + 1, self._tick_start - planned)
             self._publish_measurement()
