@@ -135,7 +135,7 @@ def test_live_noise_change_then_tabulate(tmp_path, spawn):
     assert [row[0] for row in rows] == [str(out / "run"), str(out / "run" / "bag"), str(bare)]
     assert rows[0][1:] == rows[1][1:] == rows[2][1:]
     steps, duration, e = int(rows[0][1]), float(rows[0][2]), [float(x) for x in rows[0][3:9]]
-    assert steps == summary["steps"]["in_bag"] == 2001 and duration == pytest.approx(2.0)
+    assert steps == summary["steps"]["in_bag"] == 4001 and duration == pytest.approx(4.0)
     assert e == pytest.approx(summary["branch_force_error_N"]["mean_abs"], abs=6e-4)
     assert float(rows[0][9]) == pytest.approx(summary["max_peak_branch_force_N"], abs=6e-4)
     assert float(rows[0][10]) == pytest.approx(max(summary["position_error_mm"]["rms"]), abs=6e-4)

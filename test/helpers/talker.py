@@ -2,12 +2,17 @@
 
 On activate it publishes, at ``rate_hz`` wall-clock, ``count`` ticks: ``/clock`` = t_k
 then ``/joint_states`` stamped t_k (t_k = t0 + k / rate_hz), waiting first until both
-topics have a subscriber. When done it writes ``{"published": {...}}`` to ``out_path``.
+topics have a subscriber and then ``settle_s`` more, as ``pusupu run`` lets every pair
+match (graph.yaml ``settle_s``): the writer sees a reader match before the reader has
+matched the writer, and a volatile reader misses what came before its side matched
+(the first tick of each topic, seen once in a loaded full run). When done it writes
+``{"published": {...}}`` to ``out_path``.
 Its parameters exercise node_base: ranges, read_only, choices and a refusing hook.
 """
 import json
 import os
 import sys
+import time
 
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -22,6 +27,8 @@ SPEC = {
     "out_path": {"default": "", "description": "where the published counts go", "read_only": True},
     "mode": {"default": "ramp", "description": "signal shape", "choices": ["ramp", "zero"]},
     "gain": {"default": 1.0, "description": "scale of the positions [-]", "range": (-10.0, 10.0)},
+    "settle_s": {"default": 1.0, "description": "wall time between both subscribers seen and the first tick [s]",
+                 "range": (0.0, 60.0), "read_only": True},
 }
 
 
@@ -32,6 +39,7 @@ class Talker(ManagedNode):
         self.js_pub = self.create_publisher(JointState, "/joint_states", 100)
         self.k = 0
         self.timer = None
+        self.matched_at = None
         self.gain = self.param("gain")
 
     def check_parameter(self, name, value):
@@ -59,6 +67,12 @@ class Talker(ManagedNode):
             return
         if self.clock_pub.get_subscription_count() < 1 or self.js_pub.get_subscription_count() < 1:
             return
+        if self.k == 0:
+            now = time.monotonic()
+            if self.matched_at is None:
+                self.matched_at = now
+            if now - self.matched_at < self.param("settle_s"):
+                return
         t_ns = int(round(self.param("t0_s") * 1e9)) + self.k * int(round(1e9 / self.param("rate_hz")))
         c = ClockMsg()
         c.clock.sec, c.clock.nanosec = divmod(t_ns, 1_000_000_000)
