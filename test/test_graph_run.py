@@ -434,6 +434,19 @@ def test_realtime_mode_reports_lateness_and_lag_apart(tmp_path, ros_env):
 
 
 @pytest.mark.slow
+def test_a_status_period_longer_than_the_stall_window_is_no_stall(tmp_path, ros_env):
+    """The orchestrator sees the plant's progress in its periodic statuses: with one every
+    30 s a 12 s real-time run (wall time about sim time) must still run to its end, not be
+    stopped as stuck after command_timeout_s + stall_margin_s = 10 s (it was, at ~10 s)."""
+    out = tmp_path / "run"
+    r = pusupu_run("--scenario", scenario(tmp_path, settle_s=11.75), "--realtime",
+                   "--set", "plant.status_period_s=30", "--set", "plant.max_consecutive_late=100000", "--out", out)
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = summary_of(out)
+    assert s["timing"]["ticks"] == s["steps"]["in_bag"] == 12001 and s["wall_time_s"] > 10.0
+
+
+@pytest.mark.slow
 def test_realtime_watchdog_stops_a_late_controller_with_a_named_fault(tmp_path, ros_env):
     """pmac stalls 0.2 s before its command of step 100: the plant holds its last command
     for each late tick and, after max_consecutive_late of them, stops with a fault that

@@ -256,13 +256,14 @@ class GraphMonitor:
                                       stalled_node=culprit))
 
     def check_stall(self, now: float, stall_s: float) -> None:
-        """No /clock progress for ``stall_s`` of wall time ends the run (:class:`FaultStop`),
-        naming the node that stalled where it can be found."""
+        """No progress of the plant (its step, from its statuses) for ``stall_s`` of wall
+        time ends the run (:class:`FaultStop`), naming the node that stalled where it can
+        be found."""
         w = self.watch
         if now - w.clock_wall <= stall_s:
             return
         culprit, why = self.who_stalled(w.clock_ns) if w.clock_ns >= 0 else (None, "")
-        self.stop_with(self.fault_now("timeout", culprit, f"no /clock progress for {stall_s:.1f} s wall (stuck ",
+        self.stop_with(self.fault_now("timeout", culprit, f"no progress of the plant for {stall_s:.1f} s wall (stuck ",
                                       names_sim_time=True, why=")" + (f"; {why}" if why else "")))
 
     def who_stalled(self, stamp_ns: int, timeout_s: float = 5.0) -> tuple[str | None, str]:

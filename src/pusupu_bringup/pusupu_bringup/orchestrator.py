@@ -29,8 +29,9 @@ Order of a run (docs/design.md §11.5):
    ``plant`` are activated, so nothing is published before its readers exist.
 5. Progress (tqdm on stderr: sim time, wall time, real-time factor) from ``/clock``.
    The end is the plant's ``run complete`` status (its last step). A child that exits,
-   an ERROR status on ``/diagnostics`` from a node, or ``/clock`` silent for
-   ``command_timeout_s + stall_margin_s`` ends the run as a fault: the reason (which
+   an ERROR status on ``/diagnostics`` from a node, or no progress of the plant's step
+   for ``command_timeout_s + stall_margin_s`` (at least four plant status periods) ends
+   the run as a fault: the reason (which
    node, how, when in wall and sim time) is printed and the exit code is 1; a plant
    that waited in vain for a command names the node that stalled (``stalled_node``).
    Only this run's nodes are listened to (their statuses carry the run's token). SIGINT,
@@ -245,6 +246,15 @@ class GraphRun:
         self.domain_id = self.lease.domain_id
         return self.domain_id
 
+    def stall_s(self) -> float:
+        """Wall time without progress after which the run is stuck [s]: command_timeout_s +
+        stall_margin_s, and at least four of the plant's status periods (the plant's step
+        reaches the orchestrator in those statuses: with a longer period than the window, a
+        healthy run was stopped as stuck)."""
+        period = self.overrides.get("plant", {}).get("status_period_s",
+                                                     gp.SCHEMAS["plant"].default("status_period_s"))
+        return max(float(self.cfg["command_timeout_s"]) + float(self.cfg["stall_margin_s"]), 4.0 * float(period))
+
     # -- files
     def params(self) -> dict:
         """The nodes' parameters, checked against their schemas (graph_params.SCHEMAS);
@@ -288,8 +298,7 @@ class GraphRun:
             t_start = time.monotonic()
             cpu0 = self._cpu()
             seq.activate_plant()
-            self.wall_s = mon.run_until_done(t_start, self.cfg["command_timeout_s"] + self.cfg["stall_margin_s"],
-                                             self.progress)
+            self.wall_s = mon.run_until_done(t_start, self.stall_s(), self.progress)
             cpu1 = self._cpu()
             self.cpu_s = {n: round(cpu1[n] - cpu0[n], 3) for n in cpu0 if n in cpu1}
             seq.deactivate_all(mon.drained)

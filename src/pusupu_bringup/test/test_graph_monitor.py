@@ -152,14 +152,14 @@ def test_silent_clock_is_a_timeout_fault_naming_the_stalled_node():
         mon.check_stall(wall + 5.6, 5.5)
     f = info.value.fault
     assert (f.kind, f.node, f.stalled_node) == ("timeout", "planner", None)
-    assert f.message.startswith("no /clock progress for 5.5 s wall (stuck at sim time 0.100 s); node planner "
+    assert f.message.startswith("no progress of the plant for 5.5 s wall (stuck at sim time 0.100 s); node planner "
                                 "stalled: ")
     # before the first step nobody is searched for
     mon = monitor(recorder_answer=counts)
     mon.watch.clock_wall = 0.0
     with pytest.raises(FaultStop):
         mon.check_stall(10.0, 5.5)
-    assert mon.fault.node is None and mon.fault.message == "no /clock progress for 5.5 s wall (stuck at sim time " \
+    assert mon.fault.node is None and mon.fault.message == "no progress of the plant for 5.5 s wall (stuck at sim time " \
                                                            "0.000 s)"
 
 

@@ -172,6 +172,13 @@ def test_node_params_paths_realtime_and_overrides(tmp_path):
         gs.node_params(sc, cfg, None, **dict(args, overrides={"planner": {"lookahead_steps": 10 ** 6}}))
 
 
+def test_stall_window_covers_several_plant_status_periods(tmp_path):
+    # the plant's step reaches the orchestrator in its periodic statuses
+    assert GraphRun(str(scenario(tmp_path)), progress=False).stall_s() == 10.0          # 5 s + 5 s
+    slow = GraphRun(str(scenario(tmp_path)), progress=False, overrides={"plant": {"status_period_s": 30.0}})
+    assert slow.stall_s() == 120.0
+
+
 def test_graph_run_cut_at_duration_s(tmp_path):
     path = str(scenario(tmp_path))
     whole = GraphRun(path, progress=False)
