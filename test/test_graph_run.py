@@ -14,6 +14,7 @@ machine, most of it process start-up).
 """
 from __future__ import annotations
 
+import functools
 import json
 import os
 import signal
@@ -51,6 +52,7 @@ LIVE_SETTLE_S = 5.75
 LIVE_STEPS = 6001
 
 
+@functools.cache
 def fifo_allowed() -> bool:
     """Whether this machine lets a process of ours take SCHED_FIFO (root, CAP_SYS_NICE or
     an rtprio limit): what the chain's nodes get then, tried in a throwaway child."""

@@ -251,8 +251,7 @@ class GraphRun:
         stall_margin_s, and at least four of the plant's status periods (the plant's step
         reaches the orchestrator in those statuses: with a longer period than the window, a
         healthy run was stopped as stuck)."""
-        period = self.overrides.get("plant", {}).get("status_period_s",
-                                                     gp.SCHEMAS["plant"].default("status_period_s"))
+        period = gp.SCHEMAS["plant"].resolved(self.overrides.get("plant", {}))["status_period_s"]
         return max(float(self.cfg["command_timeout_s"]) + float(self.cfg["stall_margin_s"]), 4.0 * float(period))
 
     # -- files

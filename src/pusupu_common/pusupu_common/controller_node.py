@@ -176,17 +176,17 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
             self._waiting = (step, measurement)
 
     def _compute_step(self, step: int, measurement) -> None:
+        ns = step * self.dt_ns
         try:
             topic, tpl, read = self._inputs["setpoint"]
             values = ls.decode_strict(tpl, topic, self._setpoints.pop(step))
             stamp_ns = values.header_stamp_sec * 1_000_000_000 + values.header_stamp_nanosec
-            if stamp_ns != step * self.dt_ns:
-                raise InputError(f"{topic} stamp [ns]", stamp_ns, f"its setpoint block's log time {step * self.dt_ns}")
+            if stamp_ns != ns:
+                raise InputError(f"{topic} stamp [ns]", stamp_ns, f"its setpoint block's log time {ns}")
             command, reference, measured, saturated = self.compute(read(values), measurement)
             command = self.tamper(step, command)
         except (InputError, RoleFault) as exc:
             return self._refuse(str(exc) if isinstance(exc, RoleFault) else f"input refused: {exc}")
-        ns = step * self.dt_ns
         self.set_sim_time_ns(ns)
         sec, nsec = divmod(ns, 1_000_000_000)
         # compute gives one value per axis, the templates' layout

@@ -94,24 +94,18 @@ class TickTiming:
                 "lag_s": f"{lag:.6f}", "lag_max_s": f"{lag_max:.6f}"}
 
 
-def set_realtime_priority(priority: int) -> str | None:
-    """SCHED_FIFO at ``priority`` for every thread of this process (the DDS threads
-    too); returns a warning instead of raising when the OS refuses."""
+def apply_priority(priority: int) -> tuple[str, str | None]:
+    """SCHED_FIFO at ``priority`` for every thread of this process (the DDS threads too);
+    0: normal scheduling, nothing changed. Returns what the process runs under, as its
+    configured status reports it (``"SCHED_FIFO 50"``, ``"normal"``, ``"normal (SCHED_FIFO
+    50 refused)"``), and a warning instead of raising when the OS refuses."""
+    if priority <= 0:
+        return "normal", None
     try:
         param = os.sched_param(int(priority))
         for tid in os.listdir("/proc/self/task"):
             os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
     except (OSError, AttributeError) as exc:
-        return f"SCHED_FIFO priority {priority} refused ({exc}); running at normal priority"
-    return None
-
-
-def apply_priority(priority: int) -> tuple[str, str | None]:
-    """SCHED_FIFO at ``priority`` (0: normal scheduling, nothing changed). Returns what the
-    process runs under, as its configured status reports it (``"SCHED_FIFO 50"``,
-    ``"normal"``, ``"normal (SCHED_FIFO 50 refused)"``), and the warning if the OS refused."""
-    if priority <= 0:
-        return "normal", None
-    warning = set_realtime_priority(priority)
-    return (f"normal (SCHED_FIFO {priority} refused)" if warning else f"SCHED_FIFO {priority}"), warning
-
+        return (f"normal (SCHED_FIFO {priority} refused)",
+                f"SCHED_FIFO priority {priority} refused ({exc}); running at normal priority")
+    return f"SCHED_FIFO {priority}", None

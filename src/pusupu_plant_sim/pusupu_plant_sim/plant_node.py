@@ -283,7 +283,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
                                          f"within {self.param('command_timeout_s')} s", ls.FAULT_COMMAND_TIMEOUT)
             spin_once(0.05)
         t0 = now() - frac * dt           # tick 0 answered "at its deadline": the schedule starts here
-        self._status_due, self._rt_running = False, True
+        self._rt_running = True          # from now on a due status waits for the idle time
         timing.restart(0, t0)
         self._tick_start = t0
         while self._active and not self._fault and not self._done and running():

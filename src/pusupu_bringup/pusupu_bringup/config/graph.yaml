@@ -6,7 +6,7 @@ startup_timeout_s: 90.0     # child processes up, nodes in the graph, lifecycle 
 connect_timeout_s: 30.0     # every publisher/subscriber pair of the graph visible
 settle_s: 1.0               # after the graph is connected: let every DDS reader/writer pair match
 transition_timeout_s: 60.0  # one lifecycle transition (configure plans the whole scenario)
-stall_margin_s: 5.0         # /clock silent for command_timeout_s + this: the graph is stuck
+stall_margin_s: 5.0         # no plant progress for command_timeout_s + this (and 4 status periods): stuck
 drain_timeout_s: 15.0       # after the run: until the recorder has every published message
 # SCHED_FIFO priority of the critical chain, plant, pmac and dsp (every thread of each
 # process), in lockstep and in --realtime alike (pusupu run --chain-priority); 0: normal
