@@ -39,6 +39,8 @@ def _load_cell(k: int, force_N: float = 95.0) -> bytes:
 @pytest.fixture
 def dsp(rclpy_context):
     """An active dsp node and a test node with the planner's and the plant's publishers."""
+    import gc
+
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import WrenchStamped
@@ -50,10 +52,12 @@ def dsp(rclpy_context):
     ex = rclpy.executors.SingleThreadedExecutor(context=rclpy_context)
     ex.add_node(node)
     ex.add_node(peer)
-    got = {"commands": [], "errors": []}
+    got = {"commands": [], "errors": [], "frozen": 0}
+    gc.unfreeze()
     try:
         node.trigger_configure()
         node.trigger_activate()
+        got["frozen"] = gc.get_freeze_count()
         pubs = {"block": peer.create_publisher(RecordBlock, ls.TOPIC_SETPOINTS, ls.RECORD_QOS),
                 "cell": peer.create_publisher(WrenchStamped, ls.TOPIC_LOAD_CELL, ls.DATA_QOS)}
         tpl = ls.template_of(ls.TOPIC_DSP_COMMAND)
@@ -73,9 +77,16 @@ def dsp(rclpy_context):
                    and node.pub_cmd.get_subscription_count() >= 1, "the topics to match")
         yield pubs, got, spin_until, ex
     finally:
+        gc.unfreeze()
         ex.shutdown()
         node.destroy_node()
         peer.destroy_node()
+
+
+def test_activation_freezes_the_heap(dsp):
+    """realtime.freeze_heap: what the node loaded is out of the full collections' walk."""
+    _, got, _, _ = dsp
+    assert got["frozen"] > 10_000
 
 
 def test_a_measurement_waits_for_the_block_that_brings_its_setpoint(dsp):

@@ -27,7 +27,7 @@ from pusupu_msgs.msg import AxisCommand, ControllerState, RecordBlock
 from . import lockstep as ls
 from .config import set_config_dir
 from .node_base import LifecycleState, ManagedNode, TransitionCallbackReturn
-from .realtime import apply_priority
+from .realtime import apply_priority, freeze_heap
 from .timebase import control_period_ns
 from .validation import InputError
 
@@ -117,6 +117,7 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        freeze_heap()                # no full collection of the loaded heap mid-run (realtime.freeze_heap)
         self._active = True
         return super().on_activate(state)
 
@@ -187,12 +188,12 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
             command = self.tamper(step, command)
         except (InputError, RoleFault) as exc:
             return self._refuse(str(exc) if isinstance(exc, RoleFault) else f"input refused: {exc}")
-        self.set_sim_time_ns(ns)
         sec, nsec = divmod(ns, 1_000_000_000)
         # compute gives one value per axis, the templates' layout
         rec = self._rec
         data = self._tpl_cmd.encode(sec, nsec, step, self.mode, command)
         self.pub_cmd.publish(data)
+        self.set_sim_time_ns(ns)              # after the command: the plant waits for that, not for this
         rec.add(self.command_topic, data, ns)
         self.count(self.command_topic)
         if step % self._state_every == 0:     # steps run 0, 1, 2, ...: internals every n-th

@@ -1,4 +1,4 @@
-"""Tick timing of the plant's servo loop, and the chain's scheduling (no ROS imports).
+"""Tick timing of the plant's servo loop, and the chain's scheduling and heap (no ROS imports).
 
 :class:`TickTiming` keeps, per step k, the deadline of its commands (D_k = the wall
 time measurement k went out + ``deadline_fraction`` periods) and when they were in, and
@@ -12,13 +12,53 @@ reports two things that must not be mixed (docs/design.md §3.6):
   minus sim time at the last step (negative: faster than real time).
 
 The same keys in lockstep (where nothing is ever late: the plant waits) and real time.
+
+A status is sent every 0.25 s for the whole run, so a summary must not cost more
+as the run grows: the lateness is kept as counts per whole microsecond
+(:class:`LatenessHistogram`); its median and p99 are those of the lateness rounded to
+the microsecond, its maximum is exact.
 """
 
 from __future__ import annotations
 
+import gc
 import os
 
 import numpy as np
+
+
+class LatenessHistogram:
+    """Lateness values [s] counted per whole microsecond (a dict: microsecond -> count).
+    Adding is O(1); a quantile sorts the distinct microseconds seen, a few hundred in a
+    healthy run, however many ticks there were (a sorted array of every value cost the
+    plant a growing share of its CPU on long runs, and each status a longer pause: 4.7
+    ms at 60 000 ticks). The maximum is exact."""
+
+    def __init__(self):
+        self._count_at: dict[int, int] = {}
+        self.count = 0
+        self.max_us = -float("inf")
+
+    def add(self, lateness_s: float) -> None:
+        us = lateness_s * 1e6
+        self.count += 1
+        if us > self.max_us:
+            self.max_us = us
+        i = round(us)
+        self._count_at[i] = self._count_at.get(i, 0) + 1
+
+    def quantile_us(self, q: float) -> float:
+        """The ``q`` quantile (0-1) of the values rounded to the microsecond, with numpy's
+        default (linear) interpolation between the values of rank around ``q (count - 1)``."""
+        if not self.count:
+            return float("nan")
+        us = np.array(sorted(self._count_at), dtype=float)
+        cum = np.cumsum([self._count_at[int(u)] for u in us])
+        h = q * (self.count - 1)
+        lo = int(np.floor(h))
+        hi = min(lo + 1, self.count - 1)
+        a, b = us[np.searchsorted(cum, [lo, hi], side="right")]
+        return float(a + (h - lo) * (b - a))
 
 
 class TickTiming:
@@ -26,7 +66,7 @@ class TickTiming:
         self.dt_s, self.frac = float(dt_s), float(deadline_fraction)
         self.t0 = None
         self._deadline: list[float] = []         # per step
-        self._lateness: list[float] = []          # per answered or late-arrived tick [s]
+        self._lateness = LatenessHistogram()      # per answered or late-arrived tick
         self.late_ticks = 0
         self.late_by_role = {"pmac": 0, "dsp": 0}
         self.max_consecutive = 0
@@ -52,7 +92,7 @@ class TickTiming:
 
     def answered(self, step: int, t: float) -> None:
         """Both commands of ``step`` were in at ``t``."""
-        self._lateness.append(t - self._deadline[step])
+        self._lateness.add(t - self._deadline[step])
 
     def late(self, role: str, consecutive: int) -> None:
         self.late_by_role[role] += 1
@@ -65,7 +105,7 @@ class TickTiming:
         """A command for an earlier tick came in at ``t`` (after that tick held the last one)."""
         late = t - self._deadline[step]
         self._last_late_s[role] = late
-        self._lateness.append(late)
+        self._lateness.add(late)
 
     def late_text(self, role: str) -> str:
         v = self._last_late_s[role]
@@ -78,7 +118,7 @@ class TickTiming:
         self._lag_max_s = max(self._lag_max_s, lag_s)
 
     def summary(self, now: float) -> dict:
-        lat = np.asarray(self._lateness) * 1e6
+        lat = self._lateness
         n = len(self._deadline)
         if self._realtime:
             lag, lag_max = self._lag_s, self._lag_max_s
@@ -88,9 +128,9 @@ class TickTiming:
         r = (lambda v: f"{v:.1f}")
         return {"ticks": n, "late_ticks": self.late_ticks, "late_pmac": self.late_by_role["pmac"],
                 "late_dsp": self.late_by_role["dsp"], "max_consecutive_late": self.max_consecutive,
-                "lateness_median_us": r(np.median(lat)) if lat.size else "nan",
-                "lateness_p99_us": r(np.percentile(lat, 99)) if lat.size else "nan",
-                "lateness_max_us": r(lat.max()) if lat.size else "nan",
+                "lateness_median_us": r(lat.quantile_us(0.5)) if lat.count else "nan",
+                "lateness_p99_us": r(lat.quantile_us(0.99)) if lat.count else "nan",
+                "lateness_max_us": r(lat.max_us) if lat.count else "nan",
                 "lag_s": f"{lag:.6f}", "lag_max_s": f"{lag_max:.6f}"}
 
 
@@ -109,3 +149,18 @@ def apply_priority(priority: int) -> tuple[str, str | None]:
         return (f"normal (SCHED_FIFO {priority} refused)",
                 f"SCHED_FIFO priority {priority} refused ({exc}); running at normal priority")
     return f"SCHED_FIFO {priority}", None
+
+
+def freeze_heap() -> int:
+    """Collect once and move every object that survives into the permanent generation
+    (``gc.freeze``), as a chain node becomes active; returns how many were frozen.
+
+    The interpreter's full (generation 2) collection walks every tracked object: 46-65 ms
+    in the plant, pmac and dsp with rclpy, numpy and their models loaded, measured with a
+    ``gc.callbacks`` probe, at activation. pmac and dsp allocate alike and reached it within
+    5 ms of each other, so one mid-run would stop both for longer than the watchdog's 20
+    late ticks at 1 kHz. Frozen objects are never walked again; later collections see
+    only what the run allocates."""
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()

@@ -68,3 +68,49 @@ def test_apply_priority_reports_what_the_process_runs_under(monkeypatch):
     monkeypatch.setattr(os, "sched_setscheduler", lambda tid, policy, param: asked.append((policy, param.sched_priority)))
     assert realtime.apply_priority(40) == ("SCHED_FIFO 40", None)
     assert asked and set(asked) == {(os.SCHED_FIFO, 40)}          # every thread of the process
+
+
+def test_histogram_quantiles_are_numpys_on_the_microsecond():
+    """Dense random lateness with far outliers (the start-up of new DDS writers, a
+    stall): every quantile equals numpy's (linear) on the values rounded to the
+    microsecond; the maximum is the exact one."""
+    import numpy as np
+
+    from pusupu_common.realtime import LatenessHistogram
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 3, 10, 101, 5000):
+        us = rng.normal(-300.0, 120.0, n)
+        us[rng.random(n) < 0.03] = rng.uniform(20_001.0, 400_000.0)
+        us[rng.random(n) < 0.01] = -1_500.4
+        h = LatenessHistogram()
+        for v in us:
+            h.add(v * 1e-6)
+        ref = np.round(us)
+        for q in (0.0, 0.01, 0.5, 0.9, 0.99, 0.999, 1.0):
+            assert h.quantile_us(q) == pytest.approx(np.quantile(ref, q), abs=1e-6), (n, q)
+        assert h.count == n and h.max_us == pytest.approx(us.max())
+
+
+def test_histogram_of_nothing_is_nan():
+    import math
+
+    from pusupu_common.realtime import LatenessHistogram
+    assert math.isnan(LatenessHistogram().quantile_us(0.5))
+    t = TickTiming(1e-3, 0.8)
+    t.start(0.0)
+    s = t.summary(0.0)
+    assert s["lateness_median_us"] == s["lateness_p99_us"] == s["lateness_max_us"] == "nan"
+
+
+def test_freeze_heap_moves_the_survivors_out_of_the_collections():
+    import gc
+
+    from pusupu_common.realtime import freeze_heap
+    kept = [[i] for i in range(1000)]            # tracked objects that survive
+    gc.unfreeze()
+    try:
+        assert gc.get_freeze_count() == 0
+        frozen = freeze_heap()
+        assert frozen == gc.get_freeze_count() >= len(kept)
+    finally:
+        gc.unfreeze()

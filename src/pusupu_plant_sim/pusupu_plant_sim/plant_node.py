@@ -36,7 +36,7 @@ from sensor_msgs.msg import JointState
 
 from pusupu_common import lockstep as ls
 from pusupu_common.config import set_config_dir
-from pusupu_common.realtime import TickTiming, apply_priority
+from pusupu_common.realtime import TickTiming, apply_priority, freeze_heap
 from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
 from pusupu_common.timebase import control_period_ns
 from pusupu_common.validation import InputError
@@ -118,6 +118,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        freeze_heap()                # no full collection of the loaded heap mid-run (realtime.freeze_heap)
         self._active = True
         self._waiting_since = time.monotonic()
         if self._realtime:           # the first tick is published by run_loop (node_base.main)
@@ -156,7 +157,6 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         m = self.plant.measure()
         ns = m.step * self.dt_ns
         sec, nsec = divmod(ns, 1_000_000_000)
-        self.set_sim_time_ns(ns)
         # the controllers' inputs first (the critical path: plant -> pmac/dsp -> plant),
         # then /clock and the pose, which only the planner and the recorder take and
         # which go out while pmac and dsp compute
@@ -171,6 +171,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self.pub_cell.publish(data)
         rec.add(ls.TOPIC_LOAD_CELL, data, ns)
         self.count(ls.TOPIC_LOAD_CELL)
+        self.set_sim_time_ns(ns)         # after the controllers' inputs are out
         last = m.step >= self.n_steps - 1
         if m.step % self._clock_every == 0 or last:
             data = self._tpl_clock.encode(sec, nsec)

@@ -1,0 +1,79 @@
+"""The plant's tick timing: cost per tick and of one status summary as a run grows.
+
+    ./with-venv python bench/bench_tick_timing.py [--ticks 5000 60000 600000] [--base REV]
+
+The plant records every tick's lateness (``pusupu_common.realtime.TickTiming``) and
+sends a status with its median, p99 and maximum every ``status_period_s`` (0.25 s) of
+wall time for the whole run; in real time that status goes out in the idle time
+between two ticks, so what it costs is a pause of the servo loop. This prints, for
+runs of ``--ticks`` ticks (1 kHz: 5 s, 60 s, 10 min), the CPU per tick of recording
+(``published`` + ``answered``, Python floats as the node passes them) and the median of
+seven summaries at the end. With ``--base REV`` the ``realtime.py`` of that git
+revision runs too, alternating with the working tree's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import statistics
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+REALTIME = "src/pusupu_common/pusupu_common/realtime.py"
+
+
+def _load(path: Path, name: str):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def measure(module, ticks: int, dt_s: float = 1e-3) -> tuple[float, float]:
+    """(CPU per tick [us], median summary [ms]) for one run of ``ticks`` ticks whose
+    lateness is -400 +- 50 us, as in a healthy 1 kHz run."""
+    lateness = np.random.default_rng(0).normal(-4e-4, 5e-5, ticks).tolist()
+    timing = module.TickTiming(dt_s, 0.8)
+    timing.start(0.0)
+    c0 = time.process_time()
+    for k in range(ticks):
+        timing.published(k, k * dt_s)
+        timing.answered(k, k * dt_s + 0.8 * dt_s + lateness[k])
+    per_tick_us = (time.process_time() - c0) / ticks * 1e6
+    summaries = []
+    for _ in range(7):
+        c0 = time.process_time()
+        timing.summary(ticks * dt_s)
+        summaries.append(time.process_time() - c0)
+    return per_tick_us, statistics.median(summaries) * 1e3
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--ticks", type=int, nargs="+", default=[5_000, 60_000, 600_000])
+    ap.add_argument("--base", default=None, help="git revision whose realtime.py to compare with")
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="bench_tick_timing_") as tmp:
+        modules = {}
+        if args.base:
+            src = subprocess.run(["git", "show", f"{args.base}:{REALTIME}"], cwd=REPO, check=True,
+                                 capture_output=True, text=True).stdout
+            (Path(tmp) / "realtime_base.py").write_text(src)
+            modules["base"] = _load(Path(tmp) / "realtime_base.py", "realtime_base")
+        modules["new"] = _load(REPO / REALTIME, "realtime_new")
+        for ticks in args.ticks:
+            for name, module in modules.items():
+                per_tick_us, summary_ms = measure(module, ticks)
+                print(f"{name:4s} {ticks:7d} ticks: {per_tick_us:5.2f} us CPU per tick, "
+                      f"summary {summary_ms:6.2f} ms (median of 7)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
