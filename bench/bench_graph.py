@@ -2,7 +2,7 @@
 
     ./with-venv python bench/bench_graph.py [--scenario dou_circle] [--n 1000] [--repeat 5]
         [--no-observer] [--no-realtime] [--no-search] [--search-range 1000 8000] [--search-steps 4]
-        [--set NODE.PARAM=VALUE ...] [--chain-priority P [P ...]]
+        [--set NODE.PARAM=VALUE ...] [--chain-priority P [P ...]] [--rt-repeat 3] [--tour-s 60]
 
 Prints, in this order:
 
@@ -19,10 +19,12 @@ Prints, in this order:
    2 and 3 at each ``--chain-priority`` (default: graph.yaml's 50, and 0 = normal
    scheduling), alternating, so the lever is measured back to back;
 4. real time (``--realtime``: the plant's servo loop on absolute wall-clock ticks, the
-   critical chain SCHED_FIFO) at 1 kHz and at the PMAC's 2.259 kHz: late ticks (a
-   command not in by its tick's deadline), lateness against each tick's own deadline
-   (median, p99, max) and the accumulated lag, fault or none, branch-force error E
-   against the lockstep run's;
+   critical chain SCHED_FIFO) at 1 kHz (``--rt-repeat`` runs, and their median) and at
+   the PMAC's 2.259 kHz: late ticks (a command not in by its tick's deadline), lateness
+   against each tick's own deadline (median, p99, max) and the accumulated lag, fault or
+   none, branch-force error E against the lockstep run's; then ``--rt-repeat`` runs of
+   a ``--tour-s`` tour at 1 kHz (``tuning_waypoints``' poses repeated, as the tests'
+   ``tour_scenario`` makes it; 0: none), E against one lockstep run of it;
 5. the highest control rate whose real-time run has <= 0.1 % late ticks and no fault
    (bisection over ``--search-range`` in ``--search-steps`` runs).
 
@@ -48,6 +50,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_rtt  # noqa: E402  (the round-trip code, reused rather than copied)
 
 OBSERVED = ("/pusupu/joint_states", "/pusupu/load_cell")
+HELPERS = Path(__file__).resolve().parents[1] / "src" / "pusupu_bringup" / "test" / "helpers"
 PMAC_RATE_HZ = 1e6 / 442.7          # the PMAC's servo period, 442.7 us
 
 
@@ -167,6 +170,13 @@ def print_realtime(s: dict, label: str, e_lockstep: float) -> dict:
     return {"late": frac, "fault": fault, "e": e_mean(s)}
 
 
+def late_median_line(name: str, rs: list[dict]) -> None:
+    late = np.array([r["late"] for r in rs])
+    faults = sum(r["fault"] is not None for r in rs)
+    print(f"  {name}: late ticks median {np.median(late):.3%} [{late.min():.3%}, {late.max():.3%}] over "
+          f"{len(rs)} runs; {faults} with a fault")
+
+
 def median_line(name: str, rs: list[dict]) -> None:
     rtf = np.array([r["rtf"] for r in rs])
     cpu = np.array([r["cpu"] for r in rs])
@@ -194,6 +204,8 @@ def main() -> int:
                     help="lockstep runs at each of these SCHED_FIFO priorities of plant, pmac and dsp, "
                          "alternating back to back (0: normal scheduling; default: graph.yaml's and 0); "
                          "the real-time runs use the first")
+    ap.add_argument("--rt-repeat", type=int, default=3, help="real-time runs at 1 kHz, on the scenario and the tour")
+    ap.add_argument("--tour-s", type=float, default=60.0, help="sim time of the real-time tour [s] (0: no tour)")
     args = ap.parse_args()
     if args.observer:
         return run_observer()
@@ -240,10 +252,20 @@ def main() -> int:
             e_ls = float(np.median([r["e"] for r in plain[rt_priority]]))
             if not args.no_realtime:
                 print(f"real time (--realtime, chain priority {rt_priority}):")
-                for rate in (1000.0, PMAC_RATE_HZ):
+                for rate, repeat in ((1000.0, args.rt_repeat), (PMAC_RATE_HZ, 1)):
                     sc = scenario_at_rate(args.scenario, rate, tmp)
-                    print_realtime(graph_run(sc, tmp / f"rt{rate:.0f}", True, args.set, rt_priority),
-                                   f"{rate:.1f} Hz", e_ls)
+                    rs = [print_realtime(graph_run(sc, tmp / f"rt{rate:.0f}_{i}", True, args.set, rt_priority),
+                                         f"{rate:.1f} Hz, run {i + 1}", e_ls) for i in range(repeat)]
+                    late_median_line(f"{args.scenario} at {rate:.1f} Hz", rs)
+                if args.tour_s > 0:
+                    sys.path.insert(0, str(HELPERS))
+                    from inprocess_bag import tour_scenario
+                    tour = str(tour_scenario(tmp, args.tour_s))
+                    e_tour = e_mean(graph_run(tour, tmp / "tour_lockstep", False, args.set, rt_priority))
+                    print(f"  a {args.tour_s:.0f} s tour at 1 kHz (E in lockstep {e_tour:.2f} N):")
+                    rs = [print_realtime(graph_run(tour, tmp / f"tour{i}", True, args.set, rt_priority),
+                                         f"tour, run {i + 1}", e_tour) for i in range(args.rt_repeat)]
+                    late_median_line(f"the {args.tour_s:.0f} s tour at 1000.0 Hz", rs)
             if not args.no_search:
                 lo, hi = args.search_range
                 print(f"highest rate with <= 0.1 % late ticks and no fault, bisection in [{lo:.0f}, {hi:.0f}] Hz:")
