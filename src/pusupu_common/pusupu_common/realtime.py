@@ -31,8 +31,8 @@ class LatenessHistogram:
     """Lateness values [s] counted per whole microsecond (a dict: microsecond -> count).
     Adding is O(1); a quantile sorts the distinct microseconds seen, a few hundred in a
     healthy run, however many ticks there were (a sorted array of every value cost the
-    plant a growing share of its CPU on long runs, and each status a longer pause: 4.7
-    ms at 60 000 ticks). The maximum is exact."""
+    plant a growing share of its CPU on long runs, and each status a longer pause: 4.3
+    ms at 60 000 ticks, bench/bench_tick_timing.py). The maximum is exact."""
 
     def __init__(self):
         self._count_at: dict[int, int] = {}
