@@ -43,12 +43,22 @@ def _payloads(k: int) -> list[bytes]:
     return out
 
 
-def _load(path: Path, name: str):
+def load_module(path: Path, name: str):
+    """The Python file ``path`` imported as module ``name``."""
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module            # dataclasses look their module up there
     spec.loader.exec_module(module)
     return module
+
+
+def module_at(rev: str, rel_path: str, folder: Path, name: str):
+    """The repository file ``rel_path`` as it was at git revision ``rev``, imported as
+    module ``name`` (written into ``folder`` first), for a back-to-back comparison."""
+    src = subprocess.run(["git", "show", f"{rev}:{rel_path}"], cwd=REPO, check=True,
+                         capture_output=True, text=True).stdout
+    (folder / f"{name}.py").write_text(src)
+    return load_module(folder / f"{name}.py", name)
 
 
 def run_once(recorder, n: int, payloads: list[bytes], root: Path, tag: str) -> tuple[float, float, float]:
@@ -116,11 +126,8 @@ def main(argv: list[str] | None = None) -> int:
         root = Path(tmp)
         writers = {}
         if args.base:
-            base_src = subprocess.run(["git", "show", f"{args.base}:{RECORDER}"], cwd=REPO, check=True,
-                                      capture_output=True, text=True).stdout
-            (root / "recorder_base.py").write_text(base_src)
-            writers["base"] = _load(root / "recorder_base.py", "recorder_base")
-        writers["new"] = _load(REPO / RECORDER, "recorder_new")
+            writers["base"] = module_at(args.base, RECORDER, root, "recorder_base")
+        writers["new"] = load_module(REPO / RECORDER, "recorder_new")
         times: dict[str, list[tuple[float, float, float]]] = {k: [] for k in writers}
         writer_cpu: dict[str, list[float]] = {k: [] for k in writers}
         run_once(writers["new"], min(args.n, 10_000), payloads, root, "warmup")

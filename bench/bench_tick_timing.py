@@ -15,24 +15,18 @@ revision runs too, alternating with the working tree's.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import statistics
-import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_recorder import REPO, load_module, module_at  # noqa: E402  (one way to load a revision's file)
+
 REALTIME = "src/pusupu_common/pusupu_common/realtime.py"
-
-
-def _load(path: Path, name: str):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def measure(module, ticks: int, dt_s: float = 1e-3) -> tuple[float, float]:
@@ -62,11 +56,8 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench_tick_timing_") as tmp:
         modules = {}
         if args.base:
-            src = subprocess.run(["git", "show", f"{args.base}:{REALTIME}"], cwd=REPO, check=True,
-                                 capture_output=True, text=True).stdout
-            (Path(tmp) / "realtime_base.py").write_text(src)
-            modules["base"] = _load(Path(tmp) / "realtime_base.py", "realtime_base")
-        modules["new"] = _load(REPO / REALTIME, "realtime_new")
+            modules["base"] = module_at(args.base, REALTIME, Path(tmp), "realtime_base")
+        modules["new"] = load_module(REPO / REALTIME, "realtime_new")
         for ticks in args.ticks:
             for name, module in modules.items():
                 per_tick_us, summary_ms = measure(module, ticks)

@@ -47,18 +47,22 @@ class LatenessHistogram:
         i = round(us)
         self._count_at[i] = self._count_at.get(i, 0) + 1
 
-    def quantile_us(self, q: float) -> float:
-        """The ``q`` quantile (0-1) of the values rounded to the microsecond, with numpy's
-        default (linear) interpolation between the values of rank around ``q (count - 1)``."""
+    def quantiles_us(self, *qs: float) -> list[float]:
+        """The quantiles ``qs`` (0-1) of the values rounded to the microsecond, with numpy's
+        default (linear) interpolation between the values of rank around ``q (count - 1)``;
+        one sort for all of them."""
         if not self.count:
-            return float("nan")
-        us = np.array(sorted(self._count_at), dtype=float)
-        cum = np.cumsum([self._count_at[int(u)] for u in us])
-        h = q * (self.count - 1)
-        lo = int(np.floor(h))
-        hi = min(lo + 1, self.count - 1)
-        a, b = us[np.searchsorted(cum, [lo, hi], side="right")]
-        return float(a + (h - lo) * (b - a))
+            return [float("nan")] * len(qs)
+        keys = sorted(self._count_at)
+        us = np.array(keys, dtype=float)
+        cum = np.cumsum([self._count_at[k] for k in keys])
+        out = []
+        for q in qs:
+            h = q * (self.count - 1)
+            lo = int(np.floor(h))
+            a, b = us[np.searchsorted(cum, [lo, min(lo + 1, self.count - 1)], side="right")]
+            out.append(float(a + (h - lo) * (b - a)))
+        return out
 
 
 class TickTiming:
@@ -126,10 +130,11 @@ class TickTiming:
             lag = (now - self.t0) - max(n - 1, 0) * self.dt_s if self.t0 is not None else 0.0
             lag_max = max(lag, 0.0)
         r = (lambda v: f"{v:.1f}")
+        median, p99 = lat.quantiles_us(0.5, 0.99)
         return {"ticks": n, "late_ticks": self.late_ticks, "late_pmac": self.late_by_role["pmac"],
                 "late_dsp": self.late_by_role["dsp"], "max_consecutive_late": self.max_consecutive,
-                "lateness_median_us": r(lat.quantile_us(0.5)) if lat.count else "nan",
-                "lateness_p99_us": r(lat.quantile_us(0.99)) if lat.count else "nan",
+                "lateness_median_us": r(median) if lat.count else "nan",
+                "lateness_p99_us": r(p99) if lat.count else "nan",
                 "lateness_max_us": r(lat.max_us) if lat.count else "nan",
                 "lag_s": f"{lag:.6f}", "lag_max_s": f"{lag_max:.6f}"}
 

@@ -86,8 +86,9 @@ def test_histogram_quantiles_are_numpys_on_the_microsecond():
         for v in us:
             h.add(v * 1e-6)
         ref = np.round(us)
-        for q in (0.0, 0.01, 0.5, 0.9, 0.99, 0.999, 1.0):
-            assert h.quantile_us(q) == pytest.approx(np.quantile(ref, q), abs=1e-6), (n, q)
+        qs = (0.0, 0.01, 0.5, 0.9, 0.99, 0.999, 1.0)
+        for q, got in zip(qs, h.quantiles_us(*qs)):
+            assert got == pytest.approx(np.quantile(ref, q), abs=1e-6), (n, q)
         assert h.count == n and h.max_us == pytest.approx(us.max())
 
 
@@ -95,7 +96,7 @@ def test_histogram_of_nothing_is_nan():
     import math
 
     from pusupu_common.realtime import LatenessHistogram
-    assert math.isnan(LatenessHistogram().quantile_us(0.5))
+    assert all(math.isnan(v) for v in LatenessHistogram().quantiles_us(0.5, 0.99))
     t = TickTiming(1e-3, 0.8)
     t.start(0.0)
     s = t.summary(0.0)
