@@ -1,7 +1,7 @@
 """The ROS 2 graph's costs and its real-time behaviour, in one run on this machine.
 
     ./with-venv python bench/bench_graph.py [--scenario dou_circle] [--n 1000] [--repeat 5]
-        [--no-observer] [--no-realtime] [--no-search] [--search-range 1000 8000] [--search-steps 4]
+        [--no-observer] [--no-realtime] [--no-search] [--search-range 1000 4000] [--search-steps 6]
         [--set NODE.PARAM=VALUE ...] [--chain-priority P [P ...]] [--rt-repeat 3] [--tour-s 60]
 
 Prints, in this order:
@@ -22,11 +22,13 @@ Prints, in this order:
    critical chain SCHED_FIFO) at 1 kHz (``--rt-repeat`` runs, and their median) and at
    the PMAC's 2.259 kHz: late ticks (a command not in by its tick's deadline), lateness
    against each tick's own deadline (median, p99, max) and the accumulated lag, fault or
-   none, branch-force error E against the lockstep run's; then ``--rt-repeat`` runs of
+   none, branch-force error E against a lockstep run's at the same rate, CPU per step
+   (summary.json's ``cpu_us_per_step``); then ``--rt-repeat`` runs of
    a ``--tour-s`` tour at 1 kHz (``tuning_waypoints``' poses repeated, as the tests'
    ``tour_scenario`` makes it; 0: none), E against one lockstep run of it;
 5. the highest control rate whose real-time run has <= 0.1 % late ticks and no fault
-   (bisection over ``--search-range`` in ``--search-steps`` runs).
+   (bisection over ``--search-range`` in ``--search-steps`` runs, one per rate: a rate's
+   late ticks vary from run to run, so the answer is that of this run of the bench).
 
 The machines are shared: the load average is printed at the start and the end; compare
 figures measured back to back, and CPU per step rather than wall-clock rates.
@@ -119,15 +121,6 @@ def graph_run(scenario: str, out: Path, realtime: bool, sets: list[str], chain_p
     return s
 
 
-def cpu_per_step_us(s: dict) -> dict[str, float]:
-    n = max(s["steps"]["in_bag"], 1)
-    return {name: c / n * 1e6 for name, c in s.get("cpu_s_during_run", {}).items()}
-
-
-def nodes_sum(cpu: dict[str, float]) -> float:
-    return sum(v for k, v in cpu.items() if k != "orchestrator")
-
-
 def e_mean(s: dict) -> float:
     e = (s.get("branch_force_error_N") or {}).get("mean_abs")
     return float(np.mean(e)) if e else float("nan")
@@ -135,7 +128,8 @@ def e_mean(s: dict) -> float:
 
 def print_lockstep(s: dict, label: str, seen: str | None = None) -> dict:
     """One lockstep run's line; ``seen``: the observer's counts ("topic=n ..."), if one watched."""
-    cpu = cpu_per_step_us(s)
+    cpu = dict(s["cpu_us_per_step"])      # summary.json's, per process and the nodes' sum
+    total = cpu.pop("nodes")
     share = None
     if seen is not None:
         counts = [int(kv.rpartition("=")[2]) for kv in seen.split()]
@@ -145,9 +139,9 @@ def print_lockstep(s: dict, label: str, seen: str | None = None) -> dict:
     sched = sorted(set((s.get("scheduling") or {}).values()), key=str)
     print(f"  {label} [{', '.join(map(str, sched))}]: RTF {s['real_time_factor']:.3f}, {s['steps']['in_bag']} steps; "
           "CPU per step [us]: "
-          + ", ".join(f"{k} {v:.0f}" for k, v in cpu.items()) + f"; nodes' sum {nodes_sum(cpu):.0f}; "
+          + ", ".join(f"{k} {v:.0f}" for k, v in cpu.items()) + f"; nodes' sum {total:.0f}; "
           f"published == recorded: {counts_ok}; E mean {e_mean(s):.2f} N")
-    return {"rtf": s["real_time_factor"], "cpu": nodes_sum(cpu), "per_node": cpu, "e": e_mean(s), "ok": counts_ok,
+    return {"rtf": s["real_time_factor"], "cpu": total, "per_node": cpu, "e": e_mean(s), "ok": counts_ok,
             "observed": share}
 
 
@@ -157,15 +151,18 @@ def late_fraction(s: dict) -> float:
     return (late / ticks) if ticks else float("nan")
 
 
-def print_realtime(s: dict, label: str, e_lockstep: float) -> dict:
+def print_realtime(s: dict, label: str, e_lockstep: float | None) -> dict:
+    """One real-time run's line; E against ``e_lockstep`` (a lockstep run's at the same rate), if given."""
     t = s.get("timing") or {}
     fault = s["_fault"]
     frac = late_fraction(s)
+    versus = "" if e_lockstep is None else f" ({e_mean(s) / e_lockstep - 1:+.1%} vs lockstep)"
+    cpu = (s.get("cpu_us_per_step") or {}).get("nodes")
     print(f"  {label}: {t.get('ticks')} ticks, late {t.get('late_ticks')} ({frac:.3%}; pmac {t.get('late_pmac')}, "
           f"dsp {t.get('late_dsp')}, at most {t.get('max_consecutive_late')} in a row); lateness vs each tick's "
           f"deadline median {t.get('lateness_median_us')} us, p99 {t.get('lateness_p99_us')} us, max "
           f"{t.get('lateness_max_us')} us; lag at the end {t.get('lag_s')} s (max {t.get('lag_max_s')} s); "
-          f"E mean {e_mean(s):.2f} N ({e_mean(s) / e_lockstep - 1:+.1%} vs lockstep); "
+          f"E mean {e_mean(s):.2f} N{versus}; CPU per step, nodes' sum {cpu if cpu is None else round(cpu)} us; "
           f"fault: {fault['message'] if fault else 'none'}")
     return {"late": frac, "fault": fault, "e": e_mean(s)}
 
@@ -197,8 +194,9 @@ def main() -> int:
     ap.add_argument("--no-observer", action="store_true")
     ap.add_argument("--no-realtime", action="store_true")
     ap.add_argument("--no-search", action="store_true")
-    ap.add_argument("--search-range", type=float, nargs=2, default=[1000.0, 8000.0], metavar=("LO", "HI"))
-    ap.add_argument("--search-steps", type=int, default=4)
+    ap.add_argument("--search-range", type=float, nargs=2, default=[1000.0, 4000.0], metavar=("LO", "HI"),
+                    help="rates [Hz]: LO is tried first, then the middle of what passed and what failed")
+    ap.add_argument("--search-steps", type=int, default=6, help="real-time runs of the bisection (one per rate)")
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE")
     ap.add_argument("--chain-priority", type=int, nargs="+", default=None, metavar="P",
                     help="lockstep runs at each of these SCHED_FIFO priorities of plant, pmac and dsp, "
@@ -254,8 +252,11 @@ def main() -> int:
                 print(f"real time (--realtime, chain priority {rt_priority}):")
                 for rate, repeat in ((1000.0, args.rt_repeat), (PMAC_RATE_HZ, 1)):
                     sc = scenario_at_rate(args.scenario, rate, tmp)
+                    # E against a lockstep run at the same rate (the rate changes E)
+                    e_rate = e_ls if rate == 1000.0 else e_mean(graph_run(sc, tmp / f"ls{rate:.0f}", False, args.set,
+                                                                         rt_priority))
                     rs = [print_realtime(graph_run(sc, tmp / f"rt{rate:.0f}_{i}", True, args.set, rt_priority),
-                                         f"{rate:.1f} Hz, run {i + 1}", e_ls) for i in range(repeat)]
+                                         f"{rate:.1f} Hz, run {i + 1}", e_rate) for i in range(repeat)]
                     late_median_line(f"{args.scenario} at {rate:.1f} Hz", rs)
                 if args.tour_s > 0:
                     sys.path.insert(0, str(HELPERS))
@@ -273,7 +274,7 @@ def main() -> int:
                 for _ in range(args.search_steps):
                     s = graph_run(scenario_at_rate(args.scenario, rate, tmp), tmp / f"search{rate:.0f}", True, args.set,
                                   rt_priority)
-                    r = print_realtime(s, f"{rate:.0f} Hz", e_ls)
+                    r = print_realtime(s, f"{rate:.0f} Hz", e_ls if rate == 1000.0 else None)
                     if r["fault"] is None and r["late"] <= 0.001:
                         best, lo = rate, rate
                     else:

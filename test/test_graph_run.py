@@ -29,7 +29,7 @@ import yaml
 from mcap.reader import make_reader
 
 from pusupu_bringup import bag, graph_params as gp
-from pusupu_bringup.graph_startup import graph_defaults
+from pusupu_bringup.graph_startup import NODES, graph_defaults
 from pusupu_common import lockstep as ls
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
@@ -222,6 +222,13 @@ def test_graph_equals_in_process_and_counts_match(tmp_path, ros_env):
     assert meta["relative_file_paths"] == ["bag_0.mcap"]
     assert {"summary.json", "params.yaml", "position_errors.png", "branch_forces.png"} <= {p.name for p in out.iterdir()}
     assert s["position_controller"] == "three_loop" and s["steps"] == {"planned": TINY_STEPS, "in_bag": TINY_STEPS}
+    # CPU per step, per process and the nodes' sum, from the CPU seconds over the steps run
+    cpu, per_step = s["cpu_s_during_run"], s["cpu_us_per_step"]
+    assert set(per_step) == set(cpu) | {"nodes"} and set(NODES) <= set(cpu)
+    for name, c in cpu.items():
+        assert per_step[name] == pytest.approx(c / TINY_STEPS * 1e6, abs=0.05), name
+    assert per_step["nodes"] == pytest.approx(sum(cpu[n] for n in NODES) / TINY_STEPS * 1e6, abs=0.05)
+    assert per_step["nodes"] > 0
 
 
 def test_bad_input_refused_before_anything_starts(tmp_path):

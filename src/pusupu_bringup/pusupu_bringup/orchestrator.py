@@ -434,6 +434,9 @@ class GraphRun:
             except (InputError, ValueError, IndexError) as exc:
                 summary["analysis_error"] = str(exc)
         summary["cpu_s_during_run"] = self.cpu_s
+        steps_run = (summary.get("timing") or {}).get("ticks")       # the plant's own count
+        if self.cpu_s and steps_run:
+            summary["cpu_us_per_step"] = results.cpu_per_step_us(self.cpu_s, steps_run)
         (self.run_dir / "logs" / "diagnostics_seen.txt").write_text(
             "".join(f"{t} {n} {m}\n" for t, n, m in self.watch.seen))
         sc = self.scenario

@@ -40,7 +40,7 @@ DEFAULT_MAX_POINTS = 2000
 COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"]
 # big or nested keys shown in their own folded block instead of the key table
 FOLDED = ("parameters_at_start", "parameter_changes", "paper", "dou_example", "topics",
-          "max_abs_diff_vs_inprocess", "cpu_s_during_run")
+          "max_abs_diff_vs_inprocess", "cpu_s_during_run", "cpu_us_per_step")
 
 
 # --------------------------------------------------------------------------- data

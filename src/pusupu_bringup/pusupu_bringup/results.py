@@ -345,6 +345,16 @@ def published_totals(final_counts: dict) -> dict[str, int]:
     return out
 
 
+def cpu_per_step_us(cpu_s: dict[str, float], steps: int) -> dict[str, float]:
+    """CPU per step [us] of each process (``cpu_s``: CPU seconds during the run, per
+    node and the orchestrator) over ``steps`` steps, and ``"nodes"``: the sum over the
+    nodes (the orchestrator apart), the real-time issue's "CPU per lockstep step"."""
+    n = max(int(steps), 1)
+    out = {name: round(c / n * 1e6, 1) for name, c in cpu_s.items()}
+    out["nodes"] = round(sum(c for name, c in cpu_s.items() if name != "orchestrator") / n * 1e6, 1)
+    return out
+
+
 def _bag_counts(rb: RunBag) -> dict[str, dict]:
     from pusupu_common import lockstep as ls
     return {node: {k[len(ls.COUNT_PREFIX):]: int(v) for k, v in values.items() if k.startswith(ls.COUNT_PREFIX)}
