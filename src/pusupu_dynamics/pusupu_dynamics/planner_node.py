@@ -6,12 +6,12 @@ every step, refusing bad trajectories before anything moves); once active it
 streams the setpoints of each step k, stamped t_k, ahead of the plant by
 ``lookahead_steps`` (as a PMAC motion program's look-ahead buffer), following
 ``/clock``, in setpoint blocks on ``/pusupu/setpoints`` (pusupu_msgs/RecordBlock: the
-serialized per-step messages of ``record_block_steps`` steps): when fewer than
-``lookahead_steps`` steps beyond the latest ``/clock`` are out, it publishes up to one
-block beyond the look-ahead (so it is between one look-ahead and one look-ahead plus a
-block ahead, and a block costs each process a fraction of what one wake-up per message
-costs; refilling a whole look-ahead at once, 500 steps in real time, came as bursts of
-ten blocks that made the controllers late): slider references on ``/pusupu/slider_reference``
+serialized per-step messages of ``record_block_steps`` steps), in whole blocks, by
+:func:`pusupu_dynamics.lookahead.stream_end`: the controllers have at least
+``lookahead_steps`` - ``clock_every_n_steps`` + 1 steps of setpoints ahead, and a burst is
+at most a block and a clock period (a block costs each process a fraction of what one
+wake-up per message costs; refilling a whole look-ahead at once, 500 steps in real time,
+came as bursts of ten blocks that made the controllers late): slider references on ``/pusupu/slider_reference``
 (sensor_msgs/JointState: position [m], velocity [m/s]) and the distributed
 branch forces on ``/pusupu/force_setpoint`` (pusupu_msgs/ForceDistribution).
 
@@ -32,6 +32,7 @@ from pusupu_common.timebase import control_period_ns
 from pusupu_common.validation import InputError
 from pusupu_msgs.msg import ForceDistribution, RecordBlock
 
+from .lookahead import stream_end
 from .planner import plan_setpoints
 from .planner_params import SCHEMA
 from .scenario_spec import geometry_from_spec, trajectory_from_spec
@@ -95,7 +96,7 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = True
-        self._stream_until(self._lookahead)
+        self._stream_until(stream_end(0, 0, self._lookahead, self._rec.block_steps))
         return super().on_activate(state)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -115,9 +116,9 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
         ns = c.clock_sec * 1_000_000_000 + c.clock_nanosec
         self.set_sim_time_ns(ns)
         if self._active:
-            k = ls.step_of_ns(ns, self.dt_ns)
-            if self._next <= k + self._lookahead:
-                self._stream_until(k + self._lookahead + self._rec.block_steps)
+            end = stream_end(ls.step_of_ns(ns, self.dt_ns), self._next, self._lookahead, self._rec.block_steps)
+            if end is not None:
+                self._stream_until(end)
 
     def _stream_until(self, last_step: int) -> None:
         t = self.table

@@ -3,11 +3,11 @@
 from pusupu_common.params import (MIN_BLOCK_STEPS, RECORD_QUEUE_DEPTH, Param, Schema, config_dir_param,
                                   control_rate_param, record_block_param, scenario_file_param)
 
-#: the planner has up to 2 * lookahead_steps + 1 steps of setpoints out beyond the
-#: plant's step (it streams a burst of lookahead_steps + 1 whenever fewer than
-#: lookahead_steps are ahead), in blocks of at least MIN_BLOCK_STEPS steps; those blocks
-#: must fit the block topics' KEEP_ALL history, or a reliable publish blocks on
-#: unacknowledged samples and fails, and the planner dies
+#: the planner has fewer than lookahead_steps + record_block_steps steps of setpoints out
+#: beyond the plant's step (pusupu_dynamics.lookahead), in blocks of at least
+#: MIN_BLOCK_STEPS steps; those blocks must fit the block topics' KEEP_ALL history, or a
+#: reliable publish blocks on unacknowledged samples and fails, and the planner dies
+#: (this bound, from the earlier rule's 2 * lookahead_steps + 1, leaves room to spare)
 MAX_LOOKAHEAD_STEPS = (RECORD_QUEUE_DEPTH - 1) // 2 * MIN_BLOCK_STEPS
 
 SCHEMA = Schema("planner", [
