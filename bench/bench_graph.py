@@ -100,9 +100,13 @@ def stop_observer(p: subprocess.Popen) -> str:
 
 # --------------------------------------------------------------------------- graph runs
 
-def scenario_at_rate(scenario: str, rate_hz: float, tmp: Path) -> str:
+def scenario_data(scenario: str) -> dict:
     from pusupu_bringup.scenario_files import resolve
-    data = yaml.safe_load(Path(resolve(scenario)).read_text())
+    return yaml.safe_load(Path(resolve(scenario)).read_text())
+
+
+def scenario_at_rate(scenario: str, rate_hz: float, tmp: Path) -> str:
+    data = scenario_data(scenario)
     data["control_rate_hz"] = float(rate_hz)
     path = tmp / f"scenario_{rate_hz:.0f}hz.yaml"
     path.write_text(yaml.safe_dump(data))
@@ -247,16 +251,18 @@ def main() -> int:
                     median_line(f"lockstep + observer, chain priority {prio}", observed[prio])
                     share = [r["observed"] for r in observed[prio]]
                     print(f"    the observer's share of the samples: {min(share):.1%} to {max(share):.1%}")
-            e_ls = float(np.median([r["e"] for r in plain[rt_priority]]))
+            # E of lockstep runs per control rate [Hz] (the rate changes E): a real-time run
+            # is compared with the one at its rate, where there is one
+            e_lockstep = {float(scenario_data(args.scenario)["control_rate_hz"]):
+                          float(np.median([r["e"] for r in plain[rt_priority]]))}
             if not args.no_realtime:
                 print(f"real time (--realtime, chain priority {rt_priority}):")
                 for rate, repeat in ((1000.0, args.rt_repeat), (PMAC_RATE_HZ, 1)):
                     sc = scenario_at_rate(args.scenario, rate, tmp)
-                    # E against a lockstep run at the same rate (the rate changes E)
-                    e_rate = e_ls if rate == 1000.0 else e_mean(graph_run(sc, tmp / f"ls{rate:.0f}", False, args.set,
-                                                                         rt_priority))
+                    if rate not in e_lockstep:
+                        e_lockstep[rate] = e_mean(graph_run(sc, tmp / f"ls{rate:.0f}", False, args.set, rt_priority))
                     rs = [print_realtime(graph_run(sc, tmp / f"rt{rate:.0f}_{i}", True, args.set, rt_priority),
-                                         f"{rate:.1f} Hz, run {i + 1}", e_rate) for i in range(repeat)]
+                                         f"{rate:.1f} Hz, run {i + 1}", e_lockstep[rate]) for i in range(repeat)]
                     late_median_line(f"{args.scenario} at {rate:.1f} Hz", rs)
                 if args.tour_s > 0:
                     sys.path.insert(0, str(HELPERS))
@@ -274,7 +280,7 @@ def main() -> int:
                 for _ in range(args.search_steps):
                     s = graph_run(scenario_at_rate(args.scenario, rate, tmp), tmp / f"search{rate:.0f}", True, args.set,
                                   rt_priority)
-                    r = print_realtime(s, f"{rate:.0f} Hz", e_ls if rate == 1000.0 else None)
+                    r = print_realtime(s, f"{rate:.0f} Hz", e_lockstep.get(rate))
                     if r["fault"] is None and r["late"] <= 0.001:
                         best, lo = rate, rate
                     else:

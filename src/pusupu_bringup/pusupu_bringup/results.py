@@ -348,10 +348,12 @@ def published_totals(final_counts: dict) -> dict[str, int]:
 def cpu_per_step_us(cpu_s: dict[str, float], steps: int) -> dict[str, float]:
     """CPU per step [us] of each process (``cpu_s``: CPU seconds during the run, per
     node and the orchestrator) over ``steps`` steps, and ``"nodes"``: the sum over the
-    nodes (the orchestrator apart), the real-time issue's "CPU per lockstep step"."""
+    nodes (graph_startup.NODES; the orchestrator apart), the real-time issue's "CPU per
+    lockstep step"."""
+    from .graph_startup import NODES
     n = max(int(steps), 1)
     out = {name: round(c / n * 1e6, 1) for name, c in cpu_s.items()}
-    out["nodes"] = round(sum(c for name, c in cpu_s.items() if name != "orchestrator") / n * 1e6, 1)
+    out["nodes"] = round(sum(cpu_s[name] for name in NODES if name in cpu_s) / n * 1e6, 1)
     return out
 
 

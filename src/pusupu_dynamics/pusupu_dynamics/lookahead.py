@@ -9,7 +9,8 @@ controller at step s (the latest clock k > s - C, with the clock every C steps) 
 least L - C + 1 steps of setpoints ahead, and a burst is at most B + C - 1 steps (B the
 block's steps). Streaming to k + L + B without rounding, as before, left the block of
 some steps (250, 550, ... at L = B = 50, C = 10) to go out only on that step's own clock:
-in lockstep the controllers then waited for the planner (34 times on ``dou_circle``).
+in lockstep the controllers then waited for the planner (29-34 times per ``dou_circle``
+run).
 """
 
 from __future__ import annotations
