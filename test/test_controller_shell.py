@@ -37,22 +37,25 @@ def _load_cell(k: int, force_N: float = 95.0) -> bytes:
 
 
 @pytest.fixture
-def dsp(rclpy_context):
-    """An active dsp node and a test node with the planner's and the plant's publishers."""
+def dsp(request, rclpy_context):
+    """An active dsp node (its parameters: the test's ``indirect`` parameter, default none)
+    and a test node with the planner's and the plant's publishers."""
     import gc
 
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import WrenchStamped
-    from pusupu_msgs.msg import AxisCommand, RecordBlock
+    from pusupu_msgs.msg import AxisCommand, ControllerState, RecordBlock
+    from rclpy.parameter import Parameter
 
     from pusupu_force_ctrl.dsp_node import DspNode
-    node = DspNode(context=rclpy_context)
+    params = getattr(request, "param", {})
+    node = DspNode(context=rclpy_context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
     peer = rclpy.create_node("shell_test", context=rclpy_context)
     ex = rclpy.executors.SingleThreadedExecutor(context=rclpy_context)
     ex.add_node(node)
     ex.add_node(peer)
-    got = {"commands": [], "errors": [], "frozen": 0}
+    got = {"commands": [], "errors": [], "frozen": 0, "states": []}
     gc.unfreeze()
     try:
         node.trigger_configure()
@@ -63,6 +66,7 @@ def dsp(rclpy_context):
         tpl = ls.template_of(ls.TOPIC_DSP_COMMAND)
         peer.create_subscription(AxisCommand, ls.TOPIC_DSP_COMMAND, lambda d: got["commands"].append(tpl.decode(d)[2]),
                                  ls.DATA_QOS, raw=True)
+        peer.create_subscription(ControllerState, ls.TOPIC_DSP_STATE, got["states"].append, ls.DATA_QOS)
         peer.create_subscription(DiagnosticArray, ls.TOPIC_DIAGNOSTICS,
                                  lambda a: got["errors"].extend(s.message for s in a.status
                                                                 if s.level in (2, b"\x02")), ls.DIAGNOSTICS_QOS)
@@ -74,7 +78,8 @@ def dsp(rclpy_context):
                 ex.spin_once(timeout_sec=0.02)
 
         spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs.values())
-                   and node.pub_cmd.get_subscription_count() >= 1, "the topics to match")
+                   and node.pub_cmd.get_subscription_count() >= 1 and node.pub_state.get_subscription_count() >= 1,
+                   "the topics to match")
         yield pubs, got, spin_until, ex
     finally:
         gc.unfreeze()
@@ -111,3 +116,20 @@ def test_a_setpoint_stamped_off_its_block_time_is_a_named_fault(dsp):
     spin_until(lambda: got["errors"], "the fault")
     assert "input refused" in got["errors"][0] and "its setpoint block's log time 0" in got["errors"][0]
     assert got["commands"] == []
+
+
+@pytest.mark.parametrize("dsp", [{"link_delay_s": 0.002, "state_every_n_steps": 1}], indirect=True)
+def test_state_reference_is_the_setpoint_the_link_delivered(dsp):
+    """/pusupu/dsp/state's reference (and so its error) is what the controller acted on:
+    with a 2 ms link at 1 kHz, step k's is the setpoint sent for step k - 2 (the first
+    one before anything has arrived), not step k's own (100 + k N in the block)."""
+    pubs, got, spin_until, ex = dsp
+    pubs["block"].publish(_setpoint_block(range(0, 50)))
+    for k in range(6):
+        pubs["cell"].publish(_load_cell(k, 95.0))
+        spin_until(lambda: len(got["states"]) == k + 1, f"the state of step {k}")
+    assert [m.step for m in got["states"]] == list(range(6)) and got["errors"] == []
+    used = [100.0 + max(k - 2, 0) for k in range(6)]
+    assert [list(m.reference) for m in got["states"]] == [[u] for u in used]
+    assert [list(m.error) for m in got["states"]] == [[u - 95.0] for u in used]
+    assert [list(m.measured) for m in got["states"]] == [[95.0]] * 6

@@ -5,7 +5,10 @@ load cell (``/pusupu/load_cell``, force.z [N]) and the planner's distributed
 setpoint of branch 6 (``/pusupu/force_setpoint``), runs the force controller
 of this package (``pi``, ``fuzzy_pid`` or ``fofpid``) and publishes the torque
 command of drive 6 [N m] on ``/pusupu/dsp/command``. With ``redundant: false``
-(branch 6 disconnected) it commands zero torque.
+(branch 6 disconnected) it commands zero torque. Its ``/pusupu/dsp/state`` carries
+the setpoint it acted on as ``reference`` (after the PMAC -> DSP link's delay and
+hold; the planner's undelayed one is ``/pusupu/force_setpoint``), so ``error`` is
+the error the controller saw.
 
 Run: ``python -m pusupu_force_ctrl.dsp_node --ros-args --params-file FILE``.
 """
@@ -63,7 +66,8 @@ class DspNode(ControllerRoleNode):
 
     def compute(self, setpoint, measurement):
         torque = self.role.step(setpoint, measurement)
-        return [float(torque)], [setpoint], [measurement], self.role.saturated
+        # the reference the controller acted on (the link's), not the one sent for this tick
+        return [float(torque)], [self.role.reference_N], [measurement], self.role.saturated
 
 
 def run(args=None) -> int:

@@ -65,11 +65,14 @@ class DspRole:
         self.controller = controller
         self.redundant = bool(redundant)
         self.link = SetpointLink(link)
-        self._direct = self.link.params == LinkParams()
+        self._direct = self.link.params.delay_periods == 0 and self.link.params.hold_periods == 1
+        self.reference_N = None      # the setpoint the controller acted on at the last tick
 
     def step(self, force_ref_N: float, force_meas_N: float) -> float:
-        """Torque command [N m] from the branch-6 setpoint sent for this tick and the load cell [N]."""
+        """Torque command [N m] from the branch-6 setpoint sent for this tick and the load cell
+        [N]. The setpoint the link delivered, the one acted on, is then :attr:`reference_N`."""
         ref = force_ref_N if self._direct else self.link.pass_setpoint(force_ref_N)
+        self.reference_N = ref
         return self.controller.step(ref, force_meas_N) if self.redundant else 0.0
 
     @property
