@@ -3,7 +3,7 @@
     ./with-venv python examples/live_noise_change.py [--noise 5.0] [--at 0.5] [--out DIR]
 
 Starts ``pusupu run`` on a short scenario (a 10 mm move, then a hold; 4 s of sim time)
-whose load cell reads the branch force without noise, filter or drift (only its 0.01 N
+whose load cell reads the branch force without noise, filter or drift (only its 0.0048 N
 steps), through ``pusupu.LiveGraph``. At sim time ``--at`` it sets the plant's
 ``load_cell_noise_std_N`` to ``--noise`` through the plant's parameter service, shows
 that a read-only parameter is refused with the plant's reason, and reads the newest
@@ -27,7 +27,7 @@ SCENARIO = {
     "settle_s": 3.75, "geometry": "default", "distribution": "wls", "redundant": True,
     "trajectory": {"type": "waypoints", "times_s": [0.0, 0.25],
                    "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.01, 0.005, 0.30, 0.0, 0.005, 0.0]]},
-    "load_cell": {"noise_std_N": 0.0, "bandwidth_hz": 0.0, "bias_drift_N_s": 0.0, "resolution_N": 0.01, "seed": 3},
+    "load_cell": {"noise_std_N": 0.0, "bandwidth_hz": 0.0, "bias_drift_N_s": 0.0, "bits": 20, "seed": 3},
 }
 
 

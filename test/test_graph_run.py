@@ -43,8 +43,8 @@ TINY = {
     "load_cell": {"noise_std_N": 0.5, "seed": 3},
 }
 TINY_STEPS = 301           # 0 .. 0.300 s at 1 kHz
-# no noise, no filter, no drift, 0.01 N steps: what the load cell reads is the branch force
-IDEAL_LOAD_CELL = {"noise_std_N": 0.0, "bandwidth_hz": 0.0, "bias_drift_N_s": 0.0, "resolution_N": 0.01}
+# no noise, no filter, no drift, 20 bits (0.0048 N steps): what the load cell reads is the branch force
+IDEAL_LOAD_CELL = {"noise_std_N": 0.0, "bandwidth_hz": 0.0, "bias_drift_N_s": 0.0, "bits": 20}
 # a run the test acts on while it goes: 6 s of sim time (6001 steps). The chain runs under
 # SCHED_FIFO (--chain-priority, default 50), so this test's process gets only the CPU the
 # chain leaves while the run goes about twice as fast as real time.
@@ -327,7 +327,7 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     cell = bag.wrenches_to_arrays(msgs[ls.TOPIC_LOAD_CELL])
     resid = cell["force_N"][:, 2] - js["effort"][:, 5]
     t_ns = np.round(js["t_s"] * 1e9)
-    # without noise the load cell only quantises (resolution 0.01 N): every sample before
+    # without noise the load cell only quantises (steps of 0.0048 N): every sample before
     # the request; the change is where the first larger residual is (with 5 N noise a
     # sample within 0.01 N has a probability of 0.2 %), and after it the noise is 5 N
     before = resid[t_ns < asked_at_ns]

@@ -145,4 +145,5 @@ def run_in_process(scenario: RobotScenario, position_controller: str, force_cont
     return RunRecord(t_s=table.t_s[:n], slider_reference_m=table.slider_position_m[:n],
                      branch_force_reference_N=table.branch_force_N[:n], wall_time_s=wall,
                      meta={"n_substeps": plant.n_substeps, "dt_sub_s": plant.dt_sub_s,
+                           "load_cell_clipped": plant.load_cell.clipped_readings,
                            "following_error": pmac.monitor.worst.level, "fault": fault}, **rec)

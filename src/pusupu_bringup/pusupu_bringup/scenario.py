@@ -26,7 +26,7 @@ Robot scenario keys::
       type: dou_circle               # type waypoints:  times_s [s], poses [[x, y, z, alpha, beta, gamma]]
     distribution: wls                # force setpoints: wls | minimax | non_redundant
     redundant: true                  # false: branch 6 disconnected (non-redundant robot)
-    load_cell: {noise_std_N: 0.0, bias_N: 0.0, resolution_N: 0.01, seed: 1,   # optional keys
+    load_cell: {noise_std_N: 0.0, bias_N: 0.0, range_N: 2500.0, bits: 16, seed: 1,   # optional keys
                 bandwidth_hz: 200.0, filter_order: 2, damping_ratio: 0.707, bias_drift_N_s: 0.0}
     friction: {enabled: true, rail: {...}, screw: {...}, stribeck_velocity_m_s: 0.005}   # optional
                                      # keys: pusupu_plant_sim.scenario_spec

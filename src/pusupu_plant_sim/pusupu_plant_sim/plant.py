@@ -93,7 +93,7 @@ class PlantConfig:
 
 PLANT_KEYS = {"compliance", "encoder", "load_cell", "friction", "omega_dt_max", "max_substeps",
               "branch_force_limit_N"}
-LOAD_CELL_KEYS = {"noise_std_N", "bias_N", "resolution_N", "seed", "bandwidth_hz", "filter_order",
+LOAD_CELL_KEYS = {"noise_std_N", "bias_N", "range_N", "bits", "seed", "bandwidth_hz", "filter_order",
                   "damping_ratio", "bias_drift_N_s"}
 
 

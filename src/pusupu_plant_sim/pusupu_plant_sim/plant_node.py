@@ -43,7 +43,7 @@ from pusupu_common.validation import InputError
 from pusupu_dynamics.kinematics import pose_position_quaternion
 from pusupu_msgs.msg import AxisCommand, RecordBlock
 
-from .plant_params import SCHEMA
+from .plant_params import KEY_LOAD_CELL_CLIPPED, SCHEMA
 from .scenario_spec import plant_from_scenario_file
 
 
@@ -369,8 +369,14 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         """Periodic (while active) and final (on deactivate) status with the counts."""
         if self.plant is None or not self._active:
             return
+        clipped = self.plant.load_cell.clipped_readings
         values = {ls.KEY_STEP: self.plant.step_index, ls.KEY_T_S: f"{self.plant.t_s:.6f}",
-                  **self._timing.summary(time.monotonic())}
+                  **self._timing.summary(time.monotonic()), KEY_LOAD_CELL_CLIPPED: clipped}
+        if clipped and not getattr(self, "_clip_warned", False):
+            self._clip_warned = True
+            cell = self.plant.load_cell.params
+            self.get_logger().warning(f"the load cell read beyond its range +-{cell.range_N:g} N ({clipped} readings "
+                                      f"by step {self.plant.step_index}, read as +-{cell.range_N:g} N)")
         if self._fault:
             self.diagnose("ERROR", self._fault, values, with_counts=True)
         else:

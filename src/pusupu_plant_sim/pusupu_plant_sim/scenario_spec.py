@@ -4,7 +4,7 @@ and ``disturbances`` (see ``pusupu_bringup.scenario`` for the whole file).
 Strict: unknown or missing keys are errors naming the file and the key::
 
     redundant: true                  # false: branch 6 disconnected
-    load_cell: {noise_std_N: 0.0, bias_N: 0.0, resolution_N: 0.01, seed: 1,    # any subset
+    load_cell: {noise_std_N: 0.0, bias_N: 0.0, range_N: 2500.0, bits: 16, seed: 1,    # any subset
                 bandwidth_hz: 200.0, filter_order: 2, damping_ratio: 0.707, bias_drift_N_s: 0.0}
     friction:                        # any subset; each number may be a list of six (branches 1-6)
       enabled: true
@@ -19,8 +19,9 @@ Physical bounds (refused beyond them, naming the key): a load torque within
 +-MAX_LOAD_TORQUE_NM (Wen's step is 20 N m, 20 times what drive 6 can give),
 an inertia in (0, MAX_INERTIA_KG_M2], a disturbance time inside the run
 [0, duration), a load-cell bias and noise within the plant's internal-force
-limit (``branch_force_limit_N``, 3000 N: a reading beyond it stops the run) and a
-resolution up to MAX_LOAD_CELL_RESOLUTION_N.
+limit (``branch_force_limit_N``, 3000 N: a reading beyond it stops the run), a range
+in (0, MAX_RANGE_N], whole ``bits`` in [0, MAX_BITS] and the quantum they give,
+2 range_N / 2^bits, at most MAX_LOAD_CELL_RESOLUTION_N.
 """
 
 from __future__ import annotations
@@ -28,17 +29,18 @@ from __future__ import annotations
 import dataclasses
 
 from pusupu_common.config import check_keys
-from pusupu_common.validation import InputError, in_range, located
+from pusupu_common.validation import InputError, in_range, integer, located
 
 from .plant import InertiaChange, LoadTorqueStep, PlantConfig, default_plant_config
 from .plant import LOAD_CELL_KEYS
 from .friction import KEYS as FRICTION_KEYS, RAIL_KEYS, SCREW_KEYS, FrictionParams
+from .sensors import MAX_BITS, MAX_RANGE_N
 
 #: largest load-torque disturbance on a motor shaft [N m] (single-axis scenarios too)
 MAX_LOAD_TORQUE_NM = 100.0
 #: largest rotor + screw inertia [kg m^2] (the drive's own is 6.2e-3)
 MAX_INERTIA_KG_M2 = 1.0
-#: coarsest load-cell resolution [N]
+#: coarsest load-cell quantum [N] (2 range_N / 2^bits)
 MAX_LOAD_CELL_RESOLUTION_N = 100.0
 
 
@@ -81,15 +83,21 @@ def plant_config_from_scenario(data: dict, where: str, duration_s: float | None 
     plant, data = _phenomena(plant, data, where)
     if "load_cell" in data:
         cell = data["load_cell"]
-        check_keys(cell, set(), {"noise_std_N", "bias_N", "resolution_N", "seed"}, where=f"{where}: load_cell")
+        check_keys(cell, set(), {"noise_std_N", "bias_N", "range_N", "bits", "seed"}, where=f"{where}: load_cell")
         limit = plant.branch_force_limit_N
         for key, low in (("bias_N", -limit), ("noise_std_N", 0.0)):
             if key in cell:
                 in_range(key, cell[key], low, limit, f"{where}: load_cell")
-        if "resolution_N" in cell:
-            in_range("resolution_N", cell["resolution_N"], 0.0, MAX_LOAD_CELL_RESOLUTION_N, f"{where}: load_cell")
-        plant = dataclasses.replace(plant, load_cell=located(
-            f"{where}: load_cell", lambda: dataclasses.replace(plant.load_cell, **cell)))
+        if "range_N" in cell:
+            in_range("range_N", cell["range_N"], 0.0, MAX_RANGE_N, f"{where}: load_cell", low_open=True)
+        if "bits" in cell:
+            integer("bits", cell["bits"], 0, MAX_BITS, f"{where}: load_cell")
+        load_cell = located(f"{where}: load_cell", lambda: dataclasses.replace(plant.load_cell, **cell))
+        if load_cell.resolution_N > MAX_LOAD_CELL_RESOLUTION_N:
+            raise InputError("quantum 2 range_N / 2^bits [N]", load_cell.resolution_N,
+                             f"at most {MAX_LOAD_CELL_RESOLUTION_N:g} N (range_N {load_cell.range_N:g} N, "
+                             f"bits {load_cell.bits}: more bits or a smaller range)", f"{where}: load_cell")
+        plant = dataclasses.replace(plant, load_cell=load_cell)
     steps, changes = (), ()
     if "disturbances" in data:
         dist = data["disturbances"]

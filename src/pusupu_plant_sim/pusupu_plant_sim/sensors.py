@@ -8,7 +8,9 @@ The load cell sits in branch 6 and measures the branch force (tension and
 compression) through its amplifier's low-pass (first or second order; the plant
 runs it in the compiled sub-step on the sub-step force, exact ZOH), with a bias that
 drifts linearly in time, Gaussian noise (seeded, so a run is reproducible) and the
-resolution of the DSP's conversion. Defaults and their reasons: ``config/plant.yaml``.
+DSP's conversion: ``bits`` over +-``range_N``, so one quantum is 2 range_N / 2^bits,
+and a reading beyond the range is clipped to +-range_N and counted
+(:attr:`LoadCell.clipped_readings`). Defaults and their reasons: ``config/plant.yaml``.
 """
 
 from __future__ import annotations
@@ -22,6 +24,11 @@ import numpy as np
 from pusupu_common.validation import finite, in_range, integer, non_negative, positive
 
 from . import kernels
+
+#: widest load-cell range [N] (the drives can push about 3.1 kN; 100 kN is far beyond any cell here)
+MAX_RANGE_N = 1.0e5
+#: finest conversion [bits] (a 32-bit converter over +-2.5 kN: 1.2 uN steps)
+MAX_BITS = 32
 
 
 @dataclass(frozen=True)
@@ -61,12 +68,14 @@ def encoder_reading_m(nut_position_m: np.ndarray, params: EncoderParams, lead_m=
 @dataclass(frozen=True)
 class LoadCellParams:
     """Branch-6 load cell: ``noise_std_N`` Gaussian noise, ``bias_N`` plus ``bias_drift_N_s``
-    times t, ``resolution_N``; a low-pass of ``filter_order`` 1 or 2 with corner
+    times t, a conversion of ``bits`` over +-``range_N`` (0 bits: no quantisation; the
+    range clips in any case); a low-pass of ``filter_order`` 1 or 2 with corner
     ``bandwidth_hz`` (0: an ideal cell) and, for order 2, ``damping_ratio``."""
 
     noise_std_N: float = 0.0
     bias_N: float = 0.0
-    resolution_N: float = 0.01
+    range_N: float = 2500.0
+    bits: int = 0
     seed: int = 1
     bandwidth_hz: float = 0.0
     filter_order: int = 2
@@ -76,13 +85,20 @@ class LoadCellParams:
     def __post_init__(self):
         object.__setattr__(self, "noise_std_N", non_negative("load_cell.noise_std_N", self.noise_std_N))
         object.__setattr__(self, "bias_N", finite("load_cell.bias_N", self.bias_N))
-        object.__setattr__(self, "resolution_N", non_negative("load_cell.resolution_N", self.resolution_N))
+        object.__setattr__(self, "range_N", in_range("load_cell.range_N", self.range_N, 0.0, MAX_RANGE_N,
+                                                      low_open=True))
+        object.__setattr__(self, "bits", integer("load_cell.bits", self.bits, 0, MAX_BITS))
         object.__setattr__(self, "seed", integer("load_cell.seed", self.seed, low=0))
         object.__setattr__(self, "bandwidth_hz", in_range("load_cell.bandwidth_hz", self.bandwidth_hz, 0.0, 1.0e6))
         object.__setattr__(self, "filter_order", integer("load_cell.filter_order", self.filter_order, 1, 2))
         object.__setattr__(self, "damping_ratio",
                            in_range("load_cell.damping_ratio", self.damping_ratio, 0.0, 10.0, low_open=True))
         object.__setattr__(self, "bias_drift_N_s", finite("load_cell.bias_drift_N_s", self.bias_drift_N_s))
+
+    @property
+    def resolution_N(self) -> float:
+        """One quantum of the conversion [N]: the range 2 range_N over 2^bits (0: none)."""
+        return 2.0 * self.range_N / 2 ** self.bits if self.bits else 0.0
 
     @property
     def filtered(self) -> bool:
@@ -115,8 +131,9 @@ NORMALS_PER_DRAW = 1024   # the cell's noise is drawn this many samples at a tim
 
 
 class LoadCell:
-    """Noisy, biased, quantised reading of one branch force.
+    """Noisy, biased, clipped and quantised reading of one branch force.
 
+    A reading beyond +-range_N reads +-range_N and adds one to :attr:`clipped_readings`.
     The standard normals come from the seeded generator NORMALS_PER_DRAW at a time (one
     call instead of one per tick); a block continues the stream exactly where single
     draws would, so the readings are those of one draw per sample."""
@@ -129,6 +146,8 @@ class LoadCell:
         self._rng = np.random.default_rng(self.params.seed)
         self._normals: list[float] = []
         self._next_normal = 0
+        self._quantum = self.params.resolution_N
+        self.clipped_readings = 0      # readings beyond the range, read as +-range_N
 
     def set_noise_std(self, noise_std_N: float) -> None:
         """Change the noise level during a run (e.g. a ROS parameter set)."""
@@ -146,6 +165,10 @@ class LoadCell:
         z = self._normals[self._next_normal]
         self._next_normal += 1
         value = force_N + p.bias_N + p.bias_drift_N_s * t_s + p.noise_std_N * z
-        if p.resolution_N > 0.0:
-            value = math.floor(value / p.resolution_N + 0.5) * p.resolution_N
+        if value > p.range_N or value < -p.range_N:     # (a NaN passes on, as the force it came from)
+            value = p.range_N if value > 0.0 else -p.range_N
+            self.clipped_readings += 1
+        q = self._quantum
+        if q > 0.0:
+            value = math.floor(value / q + 0.5) * q
         return value

@@ -183,7 +183,7 @@ def test_plant_load_cell_lags_through_its_filter():
     for bw in (0.0, 20.0):
         base = default_plant_config()
         cfg = dataclasses.replace(base, friction=dataclasses.replace(base.friction, enabled=False),
-                                  load_cell=dataclasses.replace(base.load_cell, bandwidth_hz=bw, resolution_N=0.0,
+                                  load_cell=dataclasses.replace(base.load_cell, bandwidth_hz=bw, bits=0,
                                                                 bias_drift_N_s=0.0))
         plant = Plant(g, kinematics.home_pose(g), 0.001, cfg, initial_branch_force_6_N=150.0)
         m = plant.measure()
@@ -197,7 +197,7 @@ def test_plant_load_cell_lags_through_its_filter():
 
 
 def test_load_cell_bias_drift_and_bad_values():
-    cell = LoadCell(LoadCellParams(bias_N=1.0, bias_drift_N_s=0.5, resolution_N=0.0))
+    cell = LoadCell(LoadCellParams(bias_N=1.0, bias_drift_N_s=0.5))
     assert cell.read(10.0, 4.0) == pytest.approx(13.0)
     for key, value in (("bandwidth_hz", -1.0), ("bandwidth_hz", float("nan")), ("filter_order", 3),
                        ("damping_ratio", 0.0), ("bias_drift_N_s", float("inf"))):

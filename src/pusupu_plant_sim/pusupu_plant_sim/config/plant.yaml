@@ -16,8 +16,12 @@ load_cell:
   # column cells, OIML R60 class C3 and similar); 0.03 % of 5 kN in 1800 s = 8e-4 N/s.
   # Over a 5.5 s run that is 4 mN: kept for honesty, negligible here.
   bias_drift_N_s: 8.0e-4
-  # The DSP converts the amplifier's output: 16 bits over +-2.5 kN = 5000 N / 65536.
-  resolution_N: 0.0763
+  # The DSP converts the amplifier's output: 16 bits over +-2.5 kN, one quantum
+  # 2 range_N / 2^bits = 5000 N / 65536 = 0.0763 N (sensors.LoadCellParams.resolution_N).
+  # A reading beyond the range reads +-range_N and is counted (the plant's status
+  # load_cell_clipped). bits: 0 is an ideal converter (the range still clips).
+  range_N: 2500.0
+  bits: 16
   seed: 1
   # The cell's own mechanical resonance is several kHz; what limits it is the strain-gauge
   # amplifier's low-pass, which must sit below the 500 Hz Nyquist limit of the DSP's 1 kHz
