@@ -25,13 +25,17 @@ def write(tmp_path, **changes):
 @pytest.mark.parametrize("changes, key, value, allowed", [
     ({"friction": {"rail": {"viscous_N_s_m": -5.0}}}, "friction.rail.viscous_N_s_m", "-5.0", ">= 0"),
     ({"friction": {"screw": {"coulomb_Nm": float("inf")}}}, "friction.screw.coulomb_Nm", "inf", "finite"),
-    ({"link": {"delay_periods": 6000}}, "delay_periods", "6000", "fewer than the run's"),
-    ({"link": {"delay_periods": -2}}, "delay_periods", "-2", ">= 0"),
+    ({"link": {"delay_s": 6.0}}, "delay_s", "6.0", "less than the run's"),
+    ({"link": {"delay_s": -0.002}}, "delay_s", "-0.002", "[0.0, 600.0]"),
+    ({"link": {"delay_s": True}}, "delay_s", "True", "a finite real number"),
+    ({"link": {"delay_periods": 1}}, "delay_periods", "", "delay_s"),
     ({"load_cell": {"bandwidth_hz": -1.0}}, "load_cell.bandwidth_hz", "-1.0", "[0.0, 1000000.0]"),
-    # non-finite values and a delay exactly as long as the run (5327 periods of the circle)
-    ({"link": {"delay_periods": float("nan")}}, "delay_periods", "nan", "a whole number >= 0"),
-    ({"link": {"delay_periods": float("inf")}}, "delay_periods", "inf", "a whole number >= 0"),
-    ({"link": {"delay_periods": 5327}}, "delay_periods", "5327", "fewer than the run's 5327"),
+    # non-finite values and a delay exactly as long as the run (5327 periods of the circle),
+    # also when it only rounds to that (5326.5 periods: halves round up)
+    ({"link": {"delay_s": float("nan")}}, "delay_s", "nan", "finite"),
+    ({"link": {"delay_s": float("inf")}}, "delay_s", "inf", "finite"),
+    ({"link": {"delay_s": 5.327}}, "delay_s", "5.327", "less than the run's 5327"),
+    ({"link": {"delay_s": 5.3265}}, "delay_s", "5.3265", "5327 periods"),
     ({"friction": {"stribeck_velocity_m_s": -0.001}}, "friction.stribeck_velocity_m_s", "-0.001", ">= 0"),
     ({"friction": {"rail": {"coulomb_N": [10.0] * 5 + [float("inf")]}}}, "friction.rail.coulomb_N[5]", "inf",
      "finite"),
@@ -52,9 +56,9 @@ def test_shipped_scenario_has_the_phenomena_on():
 
 
 def test_cli_exits_2_before_anything_runs(tmp_path):
-    path = write(tmp_path, link={"delay_periods": 10 ** 5})
+    path = write(tmp_path, link={"delay_s": 10 ** 5})
     out = tmp_path / "never"
     r = subprocess.run([sys.executable, "-m", "pusupu_bringup.cli", "simulate", "--scenario", str(path),
                         "--out", str(out)], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2 and "delay_periods" in r.stderr and str(path) in r.stderr
+    assert r.returncode == 2 and "delay_s" in r.stderr and str(path) in r.stderr
     assert not out.exists()

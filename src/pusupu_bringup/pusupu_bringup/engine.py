@@ -146,4 +146,5 @@ def run_in_process(scenario: RobotScenario, position_controller: str, force_cont
                      branch_force_reference_N=table.branch_force_N[:n], wall_time_s=wall,
                      meta={"n_substeps": plant.n_substeps, "dt_sub_s": plant.dt_sub_s,
                            "load_cell_clipped": plant.load_cell.clipped_readings,
+                           "link": scenario.link.report(scenario.control_period_s),
                            "following_error": pmac.monitor.worst.level, "fault": fault}, **rec)

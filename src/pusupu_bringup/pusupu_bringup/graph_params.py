@@ -74,7 +74,7 @@ RUN_SET: dict[tuple[str, str], str] = {
     ("pmac", "config_dir"): _RUN,
     ("dsp", "controller"): "--force-controller", ("dsp", "control_rate_hz"): _SCENARIO,
     ("dsp", "redundant"): _SCENARIO, ("dsp", "config_dir"): _RUN,
-    ("dsp", "link_delay_periods"): _SCENARIO, ("dsp", "setpoint_hold_periods"): _SCENARIO,
+    ("dsp", "link_delay_s"): _SCENARIO, ("dsp", "setpoint_hold_periods"): _SCENARIO,
     ("plant", "scenario_file"): _RUN, ("plant", "config_dir"): _RUN, ("plant", "control_rate_hz"): _SCENARIO,
     ("plant", "n_steps"): _SCENARIO, ("plant", "command_timeout_s"): "--command-timeout",
     ("plant", "load_cell_noise_std_N"): "--load-cell-noise-std", ("plant", "realtime"): "--realtime",

@@ -393,6 +393,19 @@ def start_noise_std_N(rb: RunBag) -> float | None:
     return None if v is None else float(v)
 
 
+def link_report(ctx: RunContext, control_period_s: float) -> dict | None:
+    """The PMAC -> DSP link's ``LinkParams.report`` of a run: from its scenario, else from
+    the dsp node's parameters (a run folder's params.yaml); None when neither is known."""
+    link = getattr(ctx.scenario, "link", None)           # a RobotScenario has it, ScenarioFacts not
+    dsp = (ctx.node_params or {}).get("dsp") or {}
+    if link is None and "link_delay_s" in dsp:
+        from pusupu_force_ctrl.dsp_params import SCHEMA
+        from pusupu_force_ctrl.role import link_of
+        hold = dsp.get("setpoint_hold_periods", SCHEMA.default("setpoint_hold_periods"))
+        link = link_of(dsp["link_delay_s"], hold, control_period_s, "params.yaml: dsp")
+    return None if link is None else link.report(control_period_s)
+
+
 def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", published: dict | None = None,
                          plant_status: dict | None = None, wall_time_s: float | None = None) -> dict:
     """The summary keys a run's bag gives (see the README): with ``published`` (topic ->
@@ -425,6 +438,7 @@ def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", pub
     rec.wall_time_s = 0.0 if wall_time_s is None else wall_time_s
     from pusupu_plant_sim.plant_params import KEY_LOAD_CELL_CLIPPED
     rec.meta["load_cell_clipped"] = status_number(f.get(KEY_LOAD_CELL_CLIPPED))
+    rec.meta["link"] = link_report(ctx, rb.dt_ns * 1e-9)
     try:
         s = robot_summary(rec, ctx.scenario if ctx.scenario is not None else _scenario_of_bag(rb), pos, force,
                           ctx.noise_std_N if ctx.noise_std_N is not None else start_noise_std_N(rb))

@@ -84,6 +84,7 @@ def robot_summary(record: RunRecord, scenario, position_controller: str, force_c
         "real_time_factor": duration / record.wall_time_s if record.wall_time_s > 0 else float("inf"),
         "plant_substeps": record.meta.get("n_substeps"),
         "load_cell_clipped_readings": record.meta.get("load_cell_clipped"),
+        "link": record.meta.get("link"),
         "following_error_level": record.meta.get("following_error", "OK"),
         "fault": record.meta.get("fault"),
         "paper": PAPER,

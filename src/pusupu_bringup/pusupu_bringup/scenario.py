@@ -30,7 +30,7 @@ Robot scenario keys::
                 bandwidth_hz: 200.0, filter_order: 2, damping_ratio: 0.707, bias_drift_N_s: 0.0}
     friction: {enabled: true, rail: {...}, screw: {...}, stribeck_velocity_m_s: 0.005}   # optional
                                      # keys: pusupu_plant_sim.scenario_spec
-    link: {delay_periods: 1, setpoint_rate_hz: null}   # optional: the PMAC -> DSP setpoint path
+    link: {delay_s: 0.001, setpoint_rate_hz: null}   # optional: the PMAC -> DSP setpoint path
     disturbances:                    # optional
       load_torque_steps: [{axis: 1, time_s: 2.0, torque_Nm: 5.0}]
       inertia_changes: [{axis: 1, time_s: 0.0, inertia_kg_m2: 5.5e-3}]

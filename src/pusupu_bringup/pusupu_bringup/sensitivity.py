@@ -8,7 +8,7 @@ fuzzy-PID (base) vs FOFPID (new) under the 2-DOF IMC), on the Dou circle with
 * friction scale: a factor on every friction coefficient of the shipped plant
   (plant.yaml ``friction:`` rail and screw Coulomb, breakaway and viscous terms;
   0: friction off);
-* PMAC -> DSP link delay [control periods] (scenario ``link: delay_periods``);
+* PMAC -> DSP link delay [control periods] (scenario ``link: delay_s``, periods times the period);
 * load-cell bandwidth [Hz] (scenario ``load_cell: bandwidth_hz``; 0: an ideal cell).
 
 Each grid point is the ``dou_circle`` scenario with those three sections set,
@@ -111,7 +111,9 @@ def plant_scenario_data(scenario_name: str, point, seed: int | None = None) -> t
     cell = dict(data.get("load_cell") or {}, bandwidth_hz=float(bw))
     if seed is not None:
         cell["seed"] = int(seed)
-    link = dict(data.get("link") or {}, delay_periods=int(delay))
+    from pusupu_common.timebase import control_period_s
+    # the grid's delay in control periods, the scenario's in seconds (whole periods again when applied)
+    link = dict(data.get("link") or {}, delay_s=int(delay) * control_period_s(data["control_rate_hz"]))
     data.update(friction=friction_section(base, float(scale)), load_cell=cell, link=link)
     return data, path
 

@@ -25,7 +25,7 @@ from pusupu_msgs.msg import AxisCommand, ForceDistribution
 
 from .dsp_params import GAIN_NAMES, SCHEMA, controller_overrides, refuse_change
 from .factory import make_force_controller
-from .role import DspRole, LinkParams
+from .role import DspRole, link_of
 
 class DspNode(ControllerRoleNode):
     measurement_type = WrenchStamped
@@ -43,7 +43,15 @@ class DspNode(ControllerRoleNode):
     def build(self, dt_s: float) -> str:
         name = self.param("controller")
         gains = controller_overrides(name, {n: self.param(n) for n in GAIN_NAMES})   # the declared gains
-        link = LinkParams(self.param("link_delay_periods"), self.param("setpoint_hold_periods"))
+        link = link_of(self.param("link_delay_s"), self.param("setpoint_hold_periods"), dt_s, "dsp")
+        report = link.report(dt_s)
+        text = (f"PMAC -> DSP link: delay {link.delay_s:g} s applied as {link.delay_periods} control periods of "
+                f"{dt_s * 1e3:g} ms = {report['delay_applied_s']:g} s (rounding {report['delay_rounding_s']:+.3g} s), "
+                f"a new setpoint every {link.hold_periods} periods")
+        if report["delay_rounding_s"]:
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
         self.role = DspRole(make_force_controller(name, dt_s, overrides=gains), self.param("redundant"), link)
         return name
 

@@ -20,6 +20,7 @@ from pusupu_common.params import Param, Schema, config_param, controller_role_pa
 
 from .factory import CONTROLLERS, load_config
 from .fofpid import METHODS
+from .role import MAX_DELAY_S
 
 _CFG = load_config()
 _BIG = 1.0e6
@@ -79,8 +80,9 @@ SCHEMA = Schema("dsp", [
     Param("controller", "string", "fofpid", "force controller of branch 6", choices=tuple(CONTROLLERS),
           read_only=True),
     Param("redundant", "bool", True, "false: branch 6 disconnected, zero torque", read_only=True),
-    Param("link_delay_periods", "integer", 0, "PMAC -> DSP setpoint link: transport delay in control periods "
-          "(the scenario's link.delay_periods)", range=(0, 1_000_000), read_only=True),
+    Param("link_delay_s", "double", 0.0, "PMAC -> DSP setpoint link: transport delay [s] (the scenario's "
+          "link.delay_s), applied in the nearest whole number of control periods (the rounding is logged "
+          "at configuration)", range=(0.0, MAX_DELAY_S), read_only=True),
     Param("setpoint_hold_periods", "integer", 1, "PMAC -> DSP setpoint link: a new setpoint every n control "
           "periods (control rate / the scenario's link.setpoint_rate_hz)", range=(1, 1_000_000), read_only=True),
     *controller_role_params(),

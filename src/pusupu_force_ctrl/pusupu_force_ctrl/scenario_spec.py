@@ -1,30 +1,24 @@
 """The DSP's section of a scenario file: ``link``, the PMAC -> DSP setpoint path
 (see ``role.SetpointLink``; defaults and their reasons: ``config/link.yaml``)::
 
-    link: {delay_periods: 1, setpoint_rate_hz: null}   # any subset; null: every period
+    link: {delay_s: 0.001, setpoint_rate_hz: null}   # any subset; null: every period
 
-Refused before anything starts (naming the file and the key): a negative or
-non-integer delay, a delay as long as the run or longer, a rate that is not a
-whole fraction of the control rate.
+The delay is applied in whole control periods, the nearest to ``delay_s`` (halves
+up; ``role.delay_periods_of``); the run's summary reports the rounding
+(``role.LinkParams.report``). Refused before anything starts (naming the file and the
+key): a delay that is not a number in [0, 600] s, a delay of as many periods as the
+run or more, a rate that is not a whole fraction of the control rate.
 """
 
 from __future__ import annotations
 
-import math
-
 from pusupu_common.config import check_keys, shipped_yaml
-from pusupu_common.validation import InputError, finite, located
+from pusupu_common.timebase import control_period_s
+from pusupu_common.validation import InputError, finite, in_range, located
 
-from .role import LinkParams
+from .role import MAX_DELAY_S, LinkParams, delay_periods_of
 
-LINK_KEYS = {"delay_periods", "setpoint_rate_hz"}
-
-
-def _whole(quantity: str, value, where: str, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or value != int(value) or value < low:
-        raise InputError(quantity, value, f"a whole number >= {low}", where)
-    return int(value)
+LINK_KEYS = {"delay_s", "setpoint_rate_hz"}
 
 
 def link_params(section: dict | None, where: str, control_rate_hz: float, n_steps: int) -> LinkParams:
@@ -38,11 +32,13 @@ def link_params(section: dict | None, where: str, control_rate_hz: float, n_step
         check_keys(section, set(), LINK_KEYS, where=f"{where}: link")
         values.update(section)
     where = f"{where}: link"
-    delay = _whole("delay_periods", values["delay_periods"], where, 0)
+    dt = control_period_s(control_rate_hz)
+    delay_s = in_range("delay_s", values["delay_s"], 0.0, MAX_DELAY_S, where)
+    delay = delay_periods_of(delay_s, dt, where)
     if delay >= n_steps:
-        raise InputError("delay_periods", delay,
-                         f"fewer than the run's {n_steps} control periods "
-                         f"({n_steps / control_rate_hz:g} s at {control_rate_hz:g} Hz)", where)
+        raise InputError("delay_s", values["delay_s"],
+                         f"less than the run's {n_steps} control periods ({n_steps * dt:g} s at "
+                         f"{control_rate_hz:g} Hz; {delay_s:g} s is {delay} periods)", where)
     rate = values["setpoint_rate_hz"]
     hold = 1
     if rate is not None:
@@ -56,4 +52,4 @@ def link_params(section: dict | None, where: str, control_rate_hz: float, n_step
         if hold > n_steps:
             raise InputError("setpoint_rate_hz", rate, f"at least one setpoint during the run "
                              f"(>= {control_rate_hz / n_steps:g} Hz)", where)
-    return located(where, lambda: LinkParams(delay, hold))
+    return located(where, lambda: LinkParams(delay, hold, delay_s))

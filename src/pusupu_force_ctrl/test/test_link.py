@@ -5,7 +5,8 @@ import pytest
 
 from pusupu_common.validation import InputError
 from pusupu_force_ctrl import make_force_controller
-from pusupu_force_ctrl.role import DspRole, LinkParams, SetpointLink
+from pusupu_common.timebase import control_period_s
+from pusupu_force_ctrl.role import DspRole, LinkParams, SetpointLink, delay_periods_of, link_of
 from pusupu_force_ctrl.scenario_spec import link_params
 
 DT = 0.001
@@ -40,21 +41,60 @@ def test_dsp_role_feeds_the_controller_the_delayed_setpoint():
     assert [a.step(float(r), 0.0) for r in ref] == [b.step(float(r), 0.0) for r in ref]
 
 
+def test_dsp_role_reports_the_setpoint_it_acted_on():
+    """reference_N is the link's output, the controller's input, not the setpoint sent
+    for the tick (what /pusupu/dsp/state publishes as reference)."""
+    ref = np.linspace(100.0, 300.0, 30)
+    for delay, hold in ((0, 1), (2, 1), (1, 3)):
+        role = DspRole(make_force_controller("pi", DT), True, LinkParams(delay, hold))
+        used = []
+        for r in ref:
+            role.step(float(r), 150.0)
+            used.append(role.reference_N)
+        assert np.array_equal(used, expected(ref, delay, hold)), (delay, hold)
+        assert delay == 0 or not np.array_equal(used, ref)
+
+
 def test_shipped_default_and_a_rate():
-    assert link_params(None, "s.yaml", 1000.0, 5000) == LinkParams(1, 1)
-    assert link_params({"setpoint_rate_hz": 250.0, "delay_periods": 0}, "s.yaml", 1000.0, 5000) == LinkParams(0, 4)
+    """The shipped 1 ms is one period at 1 kHz (the behaviour the shipped results have),
+    eight at 8 kHz; the summary's report says what was applied."""
+    shipped = link_params(None, "s.yaml", 1000.0, 5000)
+    assert (shipped.delay_periods, shipped.hold_periods, shipped.delay_s) == (1, 1, 0.001)
+    assert shipped.report(0.001) == {"delay_s": 0.001, "delay_periods": 1, "delay_applied_s": 0.001,
+                                     "delay_rounding_s": 0.0, "setpoint_hold_periods": 1}
+    assert link_params(None, "s.yaml", 8000.0, 5000).delay_periods == 8
+    rated = link_params({"setpoint_rate_hz": 250.0, "delay_s": 0}, "s.yaml", 1000.0, 5000)
+    assert (rated.delay_periods, rated.hold_periods) == (0, 4)
+
+
+@pytest.mark.parametrize("rate_hz, delay_s, periods", [
+    (1000.0, 0.001, 1), (8000.0, 0.001, 8), (2259.0, 0.001, 2), (1000.0, 0.0004, 0), (1000.0, 0.0005, 1),
+    (1000.0, 0.0015, 2), (500.0, 0.0, 0), (1000.0, 0.003, 3), (1000.0, 0.0029, 3)])
+def test_delay_in_seconds_rounds_to_the_nearest_period(rate_hz, delay_s, periods):
+    """Nearest whole period, halves up; the report's rounding is applied minus asked."""
+    dt = control_period_s(rate_hz)
+    assert delay_periods_of(delay_s, dt) == periods
+    link = link_params({"delay_s": delay_s}, "s.yaml", rate_hz, 5000)
+    assert link == link_of(delay_s, 1, dt) and link.delay_periods == periods
+    r = link.report(dt)
+    assert r["delay_applied_s"] == periods * dt and r["delay_rounding_s"] == periods * dt - delay_s
+    assert abs(r["delay_rounding_s"]) <= dt / 2 + 1e-15
 
 
 @pytest.mark.parametrize("section, key, allowed", [
-    ({"delay_periods": -1}, "delay_periods", "whole number >= 0"),
-    ({"delay_periods": 1.5}, "delay_periods", "whole number >= 0"),
-    ({"delay_periods": float("nan")}, "delay_periods", "whole number >= 0"),
-    ({"delay_periods": 5000}, "delay_periods", "fewer than the run's 5000 control periods"),
+    ({"delay_s": -0.001}, "delay_s", "[0.0, 600.0]"),
+    ({"delay_s": 601.0}, "delay_s", "[0.0, 600.0]"),
+    ({"delay_s": float("nan")}, "delay_s", "finite"),
+    ({"delay_s": "soon"}, "delay_s", "finite"),
+    ({"delay_s": None}, "delay_s", "finite"),
+    ({"delay_s": 5.0}, "delay_s", "less than the run's 5000 control periods"),
+    ({"delay_s": 4.9995}, "delay_s", "is 5000 periods"),
+    ({"delay_periods": 1}, "delay_periods", "delay_s"),
     ({"setpoint_rate_hz": 300.0}, "setpoint_rate_hz", "divided by a whole number"),
     ({"setpoint_rate_hz": -10.0}, "setpoint_rate_hz", "divided by a whole number"),
     ({"setpoint_rate_hz": float("inf")}, "setpoint_rate_hz", "finite"),
     ({"setpoint_rate_hz": 0.1}, "setpoint_rate_hz", "at least one setpoint"),
-    ({"delay": 1}, "delay", "delay_periods"),
+    ({"delay": 1}, "delay", "delay_s"),
 ])
 def test_bad_link_refused_naming_file_key_value(section, key, allowed):
     with pytest.raises(InputError) as err:
