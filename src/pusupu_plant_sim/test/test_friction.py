@@ -104,6 +104,35 @@ def test_friction_only_dissipates():
     assert e_fric[-1] < 0.01 * e_free[-1]
 
 
+@pytest.mark.parametrize("fraction, omega0, stuck", [(1.05, 0.1, True), (2.0, 0.1, False)])
+def test_a_reversal_under_torque_is_the_one_sub_step_where_friction_does_work(fraction, omega0, stuck):
+    """A torque above breakaway against the motion: the shaft stops and reverses. The held
+    friction torque of the sub-step holding the zero crossing (the stick torque, or the
+    slide torque capped at the stopping one) pushes with the motion for the part of that
+    sub-step before the crossing, so there, and only there, friction's work -T_f dtheta
+    can be positive (it is for these two starts; whether it is depends on where in the
+    sub-step the crossing falls): a few 1e-8 J (tools/friction_reversal_work.py sweeps it),
+    against a net dissipation of order 0.1 J over the run."""
+    ts = 0.2
+    bank = torque_axis(0.15, ts, viscous=1e-4, stribeck=3.0)
+    torque = -fraction * ts
+    bank.set_equilibrium([0.0], [torque])
+    x, held = bank.kernel_arguments()[:2]
+    x[0, IX_W] = omega0
+    work, speeds = [], []
+    for _ in range(4000):
+        theta = x[0, IX_TH]
+        bank.step([torque], [0.0])
+        work.append(-held[1] * (x[0, IX_TH] - theta))       # no load: the held load torque is T_f
+        speeds.append(x[0, IX_W])
+    work, speeds = np.array(work), np.array(speeds)
+    crossing = int(np.argmax(speeds <= 0.0))                  # the sub-step that ends at or past 0
+    assert speeds[crossing - 1] > 0.0 and speeds[-1] < -0.5   # it reversed
+    assert (speeds[crossing] == 0.0) == stuck
+    assert np.flatnonzero(work > 0.0).tolist() == [crossing]
+    assert 0.0 < work[crossing] < 1e-6 and work.sum() < -0.01
+
+
 def test_shaft_terms_reflect_rail_and_screw():
     f = FrictionParams(True, 10.0, 13.0, 50.0, 0.15, 0.2, 1e-4, 0.005)
     r = 0.01 / (2 * math.pi)
