@@ -436,8 +436,7 @@ def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", pub
     pos, force = controllers(rb, ctx)
     rec = rb.record
     rec.wall_time_s = 0.0 if wall_time_s is None else wall_time_s
-    from pusupu_plant_sim.plant_params import KEY_LOAD_CELL_CLIPPED
-    rec.meta["load_cell_clipped"] = status_number(f.get(KEY_LOAD_CELL_CLIPPED))
+    rec.meta["load_cell_clipped"] = status_number(f.get(ls.KEY_LOAD_CELL_CLIPPED))
     rec.meta["link"] = link_report(ctx, rb.dt_ns * 1e-9)
     try:
         s = robot_summary(rec, ctx.scenario if ctx.scenario is not None else _scenario_of_bag(rb), pos, force,

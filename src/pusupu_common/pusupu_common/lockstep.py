@@ -149,6 +149,7 @@ KEY_SUBSTEPS = "substeps"
 # the plant's configured status: the load-cell noise it starts with, 1 sigma [N] (a bag
 # alone then tells the noise its summary reports)
 KEY_LOAD_CELL_NOISE = "load_cell_noise_std_N"
+KEY_LOAD_CELL_CLIPPED = "load_cell_clipped"   # the plant's load-cell readings beyond its range so far
 # plant's, pmac's and dsp's configured status: the scheduling the process runs under
 # (pusupu_common.realtime.apply_priority)
 KEY_SCHEDULING = "scheduling"

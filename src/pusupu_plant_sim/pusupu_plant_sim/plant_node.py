@@ -43,7 +43,7 @@ from pusupu_common.validation import InputError
 from pusupu_dynamics.kinematics import pose_position_quaternion
 from pusupu_msgs.msg import AxisCommand, RecordBlock
 
-from .plant_params import KEY_LOAD_CELL_CLIPPED, SCHEMA
+from .plant_params import SCHEMA
 from .scenario_spec import plant_from_scenario_file
 
 
@@ -371,7 +371,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
             return
         clipped = self.plant.load_cell.clipped_readings
         values = {ls.KEY_STEP: self.plant.step_index, ls.KEY_T_S: f"{self.plant.t_s:.6f}",
-                  **self._timing.summary(time.monotonic()), KEY_LOAD_CELL_CLIPPED: clipped}
+                  **self._timing.summary(time.monotonic()), ls.KEY_LOAD_CELL_CLIPPED: clipped}
         if clipped and not getattr(self, "_clip_warned", False):
             self._clip_warned = True
             cell = self.plant.load_cell.params

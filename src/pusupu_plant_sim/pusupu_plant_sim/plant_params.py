@@ -3,9 +3,6 @@
 from pusupu_common.params import (Param, Schema, config_dir_param, control_rate_param, realtime_priority_param,
                                   record_block_param, scenario_file_param)
 
-#: the plant's status key: load-cell readings so far beyond the cell's range, read as +-range_N
-KEY_LOAD_CELL_CLIPPED = "load_cell_clipped"
-
 SCHEMA = Schema("plant", [
     scenario_file_param(),
     control_rate_param(),
