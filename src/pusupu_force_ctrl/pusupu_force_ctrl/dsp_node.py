@@ -5,7 +5,10 @@ load cell (``/pusupu/load_cell``, force.z [N]) and the planner's distributed
 setpoint of branch 6 (``/pusupu/force_setpoint``), runs the force controller
 of this package (``pi``, ``fuzzy_pid`` or ``fofpid``) and publishes the torque
 command of drive 6 [N m] on ``/pusupu/dsp/command``. With ``redundant: false``
-(branch 6 disconnected) it commands zero torque.
+(branch 6 disconnected) it commands zero torque. Its ``/pusupu/dsp/state`` carries
+the setpoint it acted on as ``reference`` (after the PMAC -> DSP link's delay and
+hold; the planner's undelayed one is ``/pusupu/force_setpoint``), so ``error`` is
+the error the controller saw.
 
 Run: ``python -m pusupu_force_ctrl.dsp_node --ros-args --params-file FILE``.
 """
@@ -22,7 +25,7 @@ from pusupu_msgs.msg import AxisCommand, ForceDistribution
 
 from .dsp_params import GAIN_NAMES, SCHEMA, controller_overrides, refuse_change
 from .factory import make_force_controller
-from .role import DspRole, LinkParams
+from .role import DspRole, link_of
 
 class DspNode(ControllerRoleNode):
     measurement_type = WrenchStamped
@@ -40,7 +43,15 @@ class DspNode(ControllerRoleNode):
     def build(self, dt_s: float) -> str:
         name = self.param("controller")
         gains = controller_overrides(name, {n: self.param(n) for n in GAIN_NAMES})   # the declared gains
-        link = LinkParams(self.param("link_delay_periods"), self.param("setpoint_hold_periods"))
+        link = link_of(self.param("link_delay_s"), self.param("setpoint_hold_periods"), dt_s, "dsp")
+        report = link.report(dt_s)
+        text = (f"PMAC -> DSP link: delay {link.delay_s:g} s applied as {link.delay_periods} control periods of "
+                f"{dt_s * 1e3:g} ms = {report['delay_applied_s']:g} s (rounding {report['delay_rounding_s']:+.3g} s), "
+                f"a new setpoint every {link.hold_periods} periods")
+        if report["delay_rounding_s"]:
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
         self.role = DspRole(make_force_controller(name, dt_s, overrides=gains), self.param("redundant"), link)
         return name
 
@@ -63,7 +74,8 @@ class DspNode(ControllerRoleNode):
 
     def compute(self, setpoint, measurement):
         torque = self.role.step(setpoint, measurement)
-        return [float(torque)], [setpoint], [measurement], self.role.saturated
+        # the reference the controller acted on (the link's), not the one sent for this tick
+        return [float(torque)], [self.role.reference_N], [measurement], self.role.saturated
 
 
 def run(args=None) -> int:
