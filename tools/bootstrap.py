@@ -17,7 +17,11 @@ Steps, each skipped when a stamp in .venv/.pusupu-stamps says it is current:
    package's ``data_files`` (its ament index entry, ``share/<pkg>/package.xml``
    and configs; symlinks to the sources) and its console scripts in
    ``lib/<pkg>/``, where ``ros2 run`` looks for executables;
-6. compile the numba kernels once into their cache.
+6. compile the numba kernels once into their cache;
+7. write ``.venv/setup.bash``: sourced (``source .venv/setup.bash``), it gives a
+   shell the venv's ``bin/`` on PATH and the venv as a ROS prefix
+   (AMENT_PREFIX_PATH, LD_LIBRARY_PATH), so ROS tools and scripts find
+   pusupu's packages and interfaces; ``./with-venv`` sources it too.
 
 Writes nothing outside the repository and its venv; needs no root and no ROS
 install. Run as ``python3 tools/bootstrap.py`` or through ``./with-venv``.
@@ -29,6 +33,7 @@ import hashlib
 import json
 import os
 import re
+import shlex
 import subprocess
 import sys
 import sysconfig
@@ -281,6 +286,64 @@ def warm_kernels(stamps: dict) -> None:
     save_stamps(stamps)
 
 
+def setup_script_text(venv: Path) -> str:
+    """The text of ``venv/setup.bash``: what a shell needs to use ``venv`` as a ROS prefix.
+
+    POSIX sh, so bash, zsh and dash can source it. It does what a colcon install's
+    ``setup.bash`` does for its packages: the prefix first on AMENT_PREFIX_PATH (the ament
+    index: ``ros2 pkg prefix``, ``ros2 interface show``, ``ros2 run``) and on
+    CMAKE_PREFIX_PATH (``find_package`` of a package built on top), its libraries
+    on LD_LIBRARY_PATH (the message libraries have no RPATH: without it ``ldd`` and any
+    program that is not the venv's python find neither them nor the ROS wheels' bundled
+    libraries in ``site-packages/ros_*.libs``), plus what ``bin/activate`` does (PATH,
+    VIRTUAL_ENV) and the ROS_DISTRO variables of ROS's own setup. Each list entry is
+    added once: sourcing it again changes nothing."""
+    libs = [venv / "lib", *sorted(venv.glob("lib/python3*/site-packages/ros_*.libs"))]
+    q = shlex.quote
+    lines = [
+        "# Written by tools/bootstrap.py when the venv changes: edit that, not this file.",
+        "# In bash, zsh or sh:  source .venv/setup.bash",
+        "# Afterwards ROS tools and rclpy scripts find pusupu's packages and interfaces.",
+        "_pusupu_prepend() {  # VAR DIR: DIR first in the list VAR, unless VAR has it already",
+        '    eval "_pusupu_list=\\${$1:-}"',
+        '    case ":$_pusupu_list:" in',
+        '        *":$2:"*) ;;',
+        '        *) eval "$1=\\$2\\${_pusupu_list:+:\\$_pusupu_list}" ;;',
+        "    esac",
+        '    export "$1"',
+        "    unset _pusupu_list",
+        "}",
+        f"_pusupu_prepend PATH {q(str(venv / 'bin'))}",
+        f"_pusupu_prepend AMENT_PREFIX_PATH {q(str(venv))}",
+        f"_pusupu_prepend CMAKE_PREFIX_PATH {q(str(venv))}",
+        *(f"_pusupu_prepend LD_LIBRARY_PATH {q(str(d))}" for d in reversed(libs)),
+        "unset -f _pusupu_prepend",
+        f"VIRTUAL_ENV={q(str(venv))}",
+        "export VIRTUAL_ENV",
+        "unset PYTHONHOME",
+        "ROS_DISTRO=jazzy ROS_VERSION=2 ROS_PYTHON_VERSION=3",
+        "export ROS_DISTRO ROS_VERSION ROS_PYTHON_VERSION",
+        "hash -r 2>/dev/null || true",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def write_setup_script(venv: Path) -> bool:
+    """Write ``venv/setup.bash`` when its text changed (True then), else leave it alone."""
+    path = venv / "setup.bash"
+    text = setup_script_text(venv)
+    try:
+        if path.read_text() == text:
+            return False
+    except FileNotFoundError:
+        pass
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+    log(f"wrote {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")
+    return True
+
+
 def main() -> int:
     ensure_venv()
     stamps = load_stamps()
@@ -289,6 +352,7 @@ def main() -> int:
     build_messages(stamps)
     install_python_packages(stamps)
     warm_kernels(stamps)
+    write_setup_script(VENV)
     return 0
 
 
