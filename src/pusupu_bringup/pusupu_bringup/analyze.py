@@ -34,8 +34,19 @@ RUN_FOLDER_KEYS = ("scenario", "gains", "parameters_at_start", "parameter_change
 
 
 def register(sub) -> None:
+    from .cli import help_texts
+    texts = help_texts("""
+        Recompute a graph run's summary.json and figures from its bag, into a new
+        folder (the input is never changed). PATH is a pusupu run folder or a bag
+        folder (also one another tool wrote). Several PATHs: one subfolder each and a
+        comparison table of --keys (comparison.md, comparison.json).""",
+                       ["pusupu analyze runs/latest",
+                        "pusupu analyze runs/A runs/B --keys duration_s --no-figures"],
+                       """
+        Exit status: 0 done, 2 bad input (a missing or damaged bag, an unknown key;
+        nothing written).""")
     p = sub.add_parser("analyze", help="recompute a graph run's summary.json and figures from its bag; compare runs",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       **texts)
     p.add_argument("paths", nargs="+", metavar="PATH", help="a pusupu run folder (holding bag/) or a bag folder")
     p.add_argument("--out", default=None, help="write into this new or empty folder instead of runs/")
     p.add_argument("--keys", nargs="+", default=None, metavar="KEY",

@@ -149,9 +149,23 @@ def _main(args) -> int:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("bag", help="bag tools: repair", description="Tools for the bags `pusupu run` writes.")
+    from .cli import help_texts
+    p = sub.add_parser("bag", help="bag tools: repair",
+                       **help_texts("Tools for the bags pusupu run writes.",
+                                    ["pusupu bag repair runs/latest/bag", "pusupu bag repair --help"]))
     tools = p.add_subparsers(dest="bag_command", metavar="TOOL", required=True)
-    r = tools.add_parser("repair", help="a complete bag from a crashed or truncated one", description=__doc__)
+    texts = help_texts("""
+        A complete bag from a crashed or truncated one, as ros2 bag reindex and mcap
+        recover make it: every message of every intact chunk, bytes unchanged, with
+        its topic's type and QoS, in a new bag (BAG-repaired beside BAG unless --out
+        or --in-place). The original is changed only with --in-place.""",
+                       ["pusupu bag repair runs/latest/bag",
+                        "pusupu bag repair runs/latest/bag --out runs/repaired-bag",
+                        "pusupu bag repair runs/latest/bag --in-place"],
+                       """
+        Exit status: 0 repaired (or copied when undamaged), 2 bad input (nothing
+        written).""")
+    r = tools.add_parser("repair", help="a complete bag from a crashed or truncated one", **texts)
     r.add_argument("bag", metavar="BAG", help="bag directory (metadata.yaml + .mcap) or .mcap file")
     where = r.add_mutually_exclusive_group()
     where.add_argument("--out", metavar="DIR", default=None,

@@ -3,15 +3,37 @@
 from __future__ import annotations
 
 import argparse
+import inspect
 import sys
+
+WHAT = """\
+Emulator of the 6PUS-UPU redundantly actuated parallel robot's control system:
+the PMAC position loops, the DSP force loop and the plant, as a ROS 2 graph or
+in one process, with the papers' examples and comparisons."""
+
+EXAMPLES = ("pusupu run", "pusupu simulate --scenario dou_circle_noise", "pusupu report runs/latest",
+            "pusupu run --help")
+
+
+def help_texts(what: str, examples: tuple[str, ...] | list[str], notes: str = "") -> dict:
+    """The ``ArgumentParser`` / ``add_parser`` keywords of a command's ``--help``, a text for
+    users: ``what`` the command does (a few lines) above the options, its ``examples`` (one
+    command line each) and ``notes`` (a few lines: outputs, exit status) below them, all
+    printed as written. How a command works belongs in its module docstring and
+    docs/design.md, not here."""
+    epilog = "examples:\n" + "\n".join(f"  {line}" for line in examples)
+    if notes:
+        epilog += "\n\n" + inspect.cleandoc(notes)
+    return {"description": inspect.cleandoc(what), "epilog": epilog,
+            "formatter_class": argparse.RawDescriptionHelpFormatter}
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The ``pusupu`` parser: with every subcommand, or with ``command`` alone when it
     names one (its module is then the only one imported)."""
     parser = argparse.ArgumentParser(
-        prog="pusupu",
-        description="Emulator of the 6PUS-UPU redundantly actuated parallel robot's control system.")
+        prog="pusupu", **help_texts(WHAT, EXAMPLES, "pusupu COMMAND --help: what a command does, its options, "
+                                                     "examples."))
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     from . import commands
     commands.register(sub, command)

@@ -116,8 +116,21 @@ def matrix() -> list[tuple[str, str, str]]:
 
 
 def register(sub) -> None:
+    from .cli import help_texts
+    texts = help_texts("""
+        Wen et al.'s force-controller comparisons on the Dou circle, each without and
+        with load-cell noise: Table III, PI against fuzzy-PID under the three-loop
+        position controller; Table IV, fuzzy-PID against FOFPID under the 2-DOF IMC.
+        Writes report.md (the tables beside the paper's numbers), compare.json and
+        figures into a new run folder.""",
+                       ["pusupu compare --quick", "pusupu compare --seeds 5 --jobs 2", "pusupu compare --engine graph"],
+                       """
+        Per branch E = mean |F - F_ref| [N]; with --seeds N (N >= 2) the mean over N
+        paired noise seeds with its 95 % interval and a paired t-test per ranking.
+        Exit status: 0 done, 1 a run faulted (named in the report), 2 bad input,
+        128+N stopped by signal N (a partial report names the missing runs).""")
     p = sub.add_parser("compare", help="Wen's Tables III and IV: force controllers compared on the Dou circle",
-                       description=__doc__)
+                       **texts)
     p.add_argument("--out", default=None, help="write into this new or empty folder instead of runs/")
     p.add_argument("--noise-std", type=float, default=DEFAULT_NOISE_STD_N, metavar="N",
                    help=f"load-cell noise of the noisy runs, 1 sigma [N] (default {DEFAULT_NOISE_STD_N:g})")

@@ -122,10 +122,18 @@ def _main(args) -> int:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("dou", help="Dou's numerical example", description=__doc__)
+    from .cli import help_texts
+    texts = help_texts("""
+        Dou et al.'s numerical example (Dou 2014, section 3.2, Figs. 3 and 4), no
+        control loop: the platform runs once round the 200 mm circle, and at every
+        sample the inverse dynamics and three force distributions (non-redundant,
+        weighted least squares, minimax). Prints the peak branch forces; writes
+        peak_forces.txt, the figures and summary.json into a new run folder.""",
+                       ["pusupu dou", "pusupu dou --dt 0.0005 --out runs/dou"])
+    p = sub.add_parser("dou", help="Dou's numerical example", **texts)
     p.add_argument("--out", metavar="DIR", default=None,
                    help="write into this (new or empty) folder instead of a new runs/<stamp>-dou")
     p.add_argument("--geometry", metavar="PATH", default=None,
-                   help="geometry YAML (same keys as pusupu_dynamics/config/geometry_default.yaml)")
+                   help="geometry YAML with the keys of the shipped geometry_default.yaml")
     p.add_argument("--dt", type=float, default=0.001, help="sample period [s] (default 0.001)")
     p.set_defaults(func=_main)

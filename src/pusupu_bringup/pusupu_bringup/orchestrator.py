@@ -88,8 +88,21 @@ from .scenario_files import resolve
 # --------------------------------------------------------------------------- CLI
 
 def register(sub) -> None:
-    p = sub.add_parser("run", help="run a scenario on the ROS 2 node graph (one process per node)",
-                       description=__doc__, formatter_class=__import__("argparse").RawDescriptionHelpFormatter)
+    from .cli import help_texts
+    texts = help_texts("""
+        Run a scenario on the ROS 2 node graph: planner, pmac, dsp, plant and recorder,
+        one process each, in lockstep simulated time (or on the wall clock with
+        --realtime). Writes the bag, summary.json and figures into a new run folder.""",
+                       ["pusupu run",
+                        "pusupu run --scenario dou_circle_noise --force-controller pi",
+                        "ROS_DOMAIN_ID=42 pusupu run --realtime --out runs/rt"],
+                       """
+        While it runs, ROS 2 tools on the same ROS_DOMAIN_ID see the nodes (ros2 node
+        list, ros2 topic echo /pusupu/load_cell, ros2 param get /plant ...): start it
+        with ROS_DOMAIN_ID set to know where to look.
+        Exit status: 0 complete, 1 fault (named on stderr), 2 bad input (nothing
+        started), 128+N stopped by signal N.""")
+    p = sub.add_parser("run", help="run a scenario on the ROS 2 node graph (one process per node)", **texts)
     add_controller_arguments(p)
     p.add_argument("--realtime", action="store_true",
                    help="a servo loop on absolute wall-clock ticks instead of lockstep; late ticks, lateness "

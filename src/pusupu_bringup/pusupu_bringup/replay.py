@@ -345,9 +345,22 @@ class PlaybackClock:
 # --------------------------------------------------------------------------- CLI
 
 def register(sub) -> None:
-    import argparse
+    from .cli import help_texts
+    texts = help_texts("""
+        Play a bag (or a run folder's bag) back onto ROS 2, as ros2 bag play does:
+        every recorded topic with its recorded type, QoS and bytes, in log-time order,
+        with the bag's /clock, paced by sim time x --rate. The player node
+        /pusupu_replay offers the services pause, resume, toggle_paused, is_paused
+        and play_next.""",
+                       ["pusupu replay runs/latest",
+                        "pusupu replay runs/latest --rate 0.5 --topics /pusupu/load_cell --loop",
+                        "pusupu replay runs/latest --start-paused",
+                        "ros2 service call /pusupu_replay/resume std_srvs/srv/Trigger"],
+                       """
+        Exit status: 0 played, 2 bad input (checked before anything is published),
+        130 stopped with Ctrl-C.""")
     p = sub.add_parser("replay", help="play a bag back onto ROS 2 (topics, types, QoS, /clock, pacing, services)",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       **texts)
     p.add_argument("bag", metavar="BAG_DIR|RUN_DIR", help="a bag folder, or a run folder holding bag/")
     p.add_argument("--rate", type=float, default=1.0,
                    help="sim seconds per wall second (default 1; 0: as fast as possible); "

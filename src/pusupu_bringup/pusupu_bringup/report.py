@@ -389,9 +389,15 @@ def write_report(run_dirs: list[str | Path], out: str | Path | None = None,
 
 
 def register(sub) -> None:
-    import argparse
+    from .cli import help_texts
+    texts = help_texts("""
+        One self-contained HTML file of one or more run folders (pusupu run or pusupu
+        simulate): per run its summary tables, the papers' numbers and interactive
+        plots of the following errors and branch forces; several runs are compared.
+        The file opens offline in any browser.""",
+                       ["pusupu report runs/latest", "pusupu report runs/A runs/B --out comparison.html"])
     p = sub.add_parser("report", help="one self-contained HTML report (tables, interactive plots) of run folders",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       **texts)
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="run folders; several are compared")
     p.add_argument("--out", default=None, metavar="FILE",
                    help="the HTML file (default RUN_DIR/report.html, or a new runs/ folder for several runs)")

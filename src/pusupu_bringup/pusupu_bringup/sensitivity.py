@@ -622,8 +622,18 @@ def retune_study(run_dir: Path, grid: dict, seeds: int, jobs: int, scheduler: st
 
 
 def register(sub) -> None:
+    from .cli import help_texts
+    texts = help_texts("""
+        Which force controller wins as the plant changes: the comparisons of pusupu
+        compare over a grid of friction scale x PMAC -> DSP link delay x load-cell
+        bandwidth, on paired noise seeds, with 95 % confidence intervals. Writes
+        sensitivity.json, a heat map per table and report.md into a new run folder.""",
+                       ["pusupu sensitivity --quick --seeds 2",
+                        "pusupu sensitivity --friction-scales 1 --delays 1 --bandwidths 50 --seeds 5",
+                        "pusupu sensitivity --retune --retune-budget 40"],
+                       "Exit status: 0 done, 1 a run faulted (named in report.md), 2 bad input.")
     p = sub.add_parser("sensitivity", help="which force controller wins over friction, link delay and load-cell "
-                                           "bandwidth, with confidence intervals", description=__doc__)
+                                           "bandwidth, with confidence intervals", **texts)
     p.add_argument("--friction-scales", default="0,1,2", metavar="LIST",
                    help="factors on the shipped friction, comma-separated (default 0,1,2)")
     p.add_argument("--delays", default="0,1,3", metavar="LIST",

@@ -23,8 +23,18 @@ from .scenario import load_robot_scenario
 
 
 def register(sub) -> None:
-    p = sub.add_parser("simulate", help="run a scenario in one process (no ROS) and summarise it",
-                       description=__doc__)
+    from .cli import help_texts
+    texts = help_texts("""
+        Run a scenario in one process, without ROS: the models of pusupu run in the
+        same lockstep order. Writes summary.json, PNG figures and signals.npz (every
+        signal) into a new run folder and prints a table.""",
+                       ["pusupu simulate",
+                        "pusupu simulate --scenario wen_axis_load_step --position-controller three_loop",
+                        "pusupu simulate --set dsp.fofpid.k_p=0.002 --out runs/kp"],
+                       """
+        Exit status: 0 done, 1 a fault in the run (named on stderr; the folder is
+        still written), 2 bad input (nothing written).""")
+    p = sub.add_parser("simulate", help="run a scenario in one process (no ROS) and summarise it", **texts)
     add_controller_arguments(p)
     add_set_argument(p, "a controller gain for this run, as pusupu run takes it (VALUE read as YAML), e.g. "
                         "dsp.fofpid.k_p=0.002 or pmac.imc.lambda1_s=0.01; repeatable")

@@ -193,11 +193,20 @@ def main(argv: list[str] | None = None) -> int:
     """Print the single-axis results table (python -m pusupu_bringup.single_axis)."""
     import argparse
     import sys
-    ap = argparse.ArgumentParser(prog="python -m pusupu_bringup.single_axis", description=__doc__.splitlines()[0])
-    ap.add_argument("--controllers", default="three_loop,imc")
+    from .cli import help_texts
+    texts = help_texts("""
+        Wen et al.'s single-axis tests (section III.B, Figs. 7-9), in process, no ROS:
+        one speed-mode drive under each position controller, a reference move, a load
+        step and an inertia change. Prints a table of the peak, settling and
+        steady-state errors.""",
+                       ["python -m pusupu_bringup.single_axis",
+                        "python -m pusupu_bringup.single_axis --controllers imc --dt 0.0005"])
+    ap = argparse.ArgumentParser(prog="python -m pusupu_bringup.single_axis", **texts)
+    ap.add_argument("--controllers", default="three_loop,imc",
+                    help="position controllers, comma-separated (default three_loop,imc)")
     ap.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), metavar="NAME|PATH",
                     help="single-axis scenarios: shipped names or YAML paths (default: Wen's three)")
-    ap.add_argument("--dt", type=float, default=0.001)
+    ap.add_argument("--dt", type=float, default=0.001, help="control period [s] (default 0.001)")
     a = ap.parse_args(argv)
     try:
         controllers = tuple(a.controllers.split(","))

@@ -306,14 +306,29 @@ def yaml_lines(result: dict) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m pusupu_bringup.tuning", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--controllers", nargs="+", default=list(PARAMETERS), choices=list(PARAMETERS))
+    from .cli import help_texts
+    texts = help_texts("""
+        Tune the branch-6 force controllers (PI, fuzzy-PID, FOFPID) by the one
+        automatic procedure: the same objective, budget and bounds for each, on the
+        tuning_waypoints trajectory (not the Dou circle). The defaults reproduce the
+        shipped gains. Prints the best gains as YAML lines and writes tuning.json.""",
+                       ["python -m pusupu_bringup.tuning",
+                        "python -m pusupu_bringup.tuning --controllers fofpid --budget 40 --duration 2",
+                        "python -m pusupu_bringup.tuning --jobs 2 --out runs/tuning"],
+                       """
+        The objective: per candidate, E6 + the command-rate penalty, averaged over a
+        noise-free and a 5 N noisy run. Exit status: 0 done, 1 a tuning job failed,
+        2 bad input.""")
+    p = argparse.ArgumentParser(prog="python -m pusupu_bringup.tuning", **texts)
+    p.add_argument("--controllers", nargs="+", default=list(PARAMETERS), choices=list(PARAMETERS),
+                   help="the controllers to tune (default: all three)")
     p.add_argument("--budget", type=int, default=DEFAULT_BUDGET,
                    help=f"candidates per controller, 2 plant runs each ({DEFAULT_BUDGET})")
     p.add_argument("--explore", type=int, default=DEFAULT_EXPLORE, help=f"Sobol points ({DEFAULT_EXPLORE})")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED)
-    p.add_argument("--scenario", default=TUNING_SCENARIO)
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED,
+                   help=f"seed of the Sobol exploration ({DEFAULT_SEED})")
+    p.add_argument("--scenario", default=TUNING_SCENARIO,
+                   help=f"the tuning trajectory: a scenario name or YAML path ({TUNING_SCENARIO})")
     p.add_argument("--duration", type=float, default=None, help="run only the first DURATION s of the scenario")
     p.add_argument("--jobs", type=int, default=1,
                    help="local Dask worker processes, one controller each at a time (result unchanged; "
