@@ -12,12 +12,15 @@ import numpy as np
 import pytest
 
 import pusupu_bringup.api as pusupu
+from pusupu_bringup import bag
+from pusupu_common import lockstep as ls
 from pusupu_common.validation import InputError
 
 _spec = importlib.util.spec_from_file_location("graph_run_helpers", Path(__file__).with_name("test_graph_run.py"))
 _h = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(_h)
 SCENARIO = _h.TINY                  # 0.3 s of sim time
+PERIOD_NS = round(1e9 / SCENARIO["control_rate_hz"])
 
 
 @pytest.mark.slow
@@ -67,8 +70,12 @@ def test_live_graph_handle(tmp_path, ros_env):
         assert graph.get_parameter("dsp", "pi.kp_Nm_per_N") == 0.02
         assert graph.set_parameter("plant", "command_timeout_s", 7)      # a whole number for a double
         assert graph.get_parameter("plant", "command_timeout_s") == 7.0
-        msg = graph.latest("/pusupu/joint_states")
-        assert len(msg.position) == 6 and msg.header.stamp.sec * 1e9 + msg.header.stamp.nanosec >= 0
+        graph_time_ns = round(graph.sim_time_s * 1e9)           # the run's sim time before subscribing
+        msg = graph.latest(ls.TOPIC_JOINT_STATES)
+        stamp_ns = ls.stamp_ns(msg.header.stamp)
+        # stamped with its step's sim time (a whole control period), a step the run had not
+        # passed when the subscription was made (the topic is volatile: no older messages)
+        assert len(msg.position) == 6 and stamp_ns % PERIOD_NS == 0 and stamp_ns >= graph_time_ns, stamp_ns
         with pytest.raises(InputError, match="topic"):
             graph.latest("/no/such/topic", timeout_s=1.0)
         with pytest.raises(InputError, match="sim_time_s"):
@@ -84,6 +91,11 @@ def test_live_graph_handle(tmp_path, ros_env):
     assert result.run_dir == out and (out / "bag" / "metadata.yaml").is_file()
     changes = {(c["node"], c["parameter"]): c["to"] for c in result.summary["parameter_changes"]}
     assert changes == {("dsp", "pi.kp_Nm_per_N"): 0.02, ("plant", "command_timeout_s"): 7.0}
+    # latest() gave the message the plant published at that step, as the bag recorded it
+    recorded = {ls.stamp_ns(m.header.stamp): m for _, m in
+                bag.read_bag(out / "bag", [ls.TOPIC_JOINT_STATES])[ls.TOPIC_JOINT_STATES]}
+    assert list(recorded[stamp_ns].position) == list(msg.position)
+    assert list(recorded[stamp_ns].effort) == list(msg.effort)
     with pytest.raises(RuntimeError, match="started already"):
         graph.start()
     assert os.environ["ROS_DOMAIN_ID"] == str(ros_env)

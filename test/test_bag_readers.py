@@ -63,11 +63,15 @@ def test_lockstep_templates_decode_in_rosbags():
         schema = Schema(id=sid, name=type_name, encoding="ros2msg", data=message_definition(type_name).encode())
         decode = factory.decoder_for("cdr", schema)
         for _ in range(5):
-            data = tpl.encode(*random_field_values(template, fields, rnd))
+            values = random_field_values(template, fields, rnd)
+            data = tpl.encode(*values)
             assert len(data) % 4 == 0 or topic in (ls.TOPIC_PMAC_STATE, ls.TOPIC_DSP_STATE), (topic, len(data))
             theirs = store.deserialize_cdr(data, type_name)          # raises on a size mismatch
             assert_same(decode(data), theirs, topic)
-            assert tpl.decode(data) is not None
+            # the fast path reads back every number written (exactly: all float64, ints, bools);
+            # None would be a layout it does not recognise
+            back = tpl.decode(data)
+            assert back is not None and [list(v) if isinstance(v, tuple) else v for v in back] == values, topic
 
 
 TINY = {
