@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import mmap
 import os
+import re
 import struct
 import zlib
 from dataclasses import dataclass, field
@@ -33,6 +34,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
 from mcap_ros2.decoder import DecoderFactory
 
+from pusupu_common.config import read_yaml
 from pusupu_common.validation import InputError
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -40,17 +42,15 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 def mcap_files(path: str | Path) -> list[Path]:
     """The MCAP files of a bag: ``relative_file_paths`` of its ``metadata.yaml`` when it
-    has one, else every ``*.mcap`` in the directory; a ``.mcap`` path is itself."""
+    has one (checked: :func:`read_metadata`) and they all exist, else every ``*.mcap`` in
+    the directory; a ``.mcap`` path is itself."""
     path = Path(path)
     if path.is_file():
         return [path]
     if not path.is_dir():
         raise InputError("bag", str(path), "an existing bag directory or .mcap file")
     if (path / "metadata.yaml").is_file():
-        try:
-            files = [path / f for f in read_metadata(path).get("relative_file_paths", [])]
-        except (KeyError, TypeError, AttributeError, yaml.YAMLError):
-            files = []           # not a (readable) rosbag2 metadata.yaml: the *.mcap files below
+        files = [path / f for f in read_metadata(path)["relative_file_paths"]]
         if files and all(f.is_file() for f in files):
             return files
     files = sorted(path.glob("*.mcap"))
@@ -59,11 +59,131 @@ def mcap_files(path: str | Path) -> list[Path]:
     return files
 
 
+def shown(value: Any) -> Any:
+    """A value as an error message shows it: scalars as they are, containers by their
+    kind only (a YAML structure can be huge; its repr is never built)."""
+    if value is None or isinstance(value, (bool, int, float)):
+        return value
+    if isinstance(value, str):
+        return value if len(value) <= 200 else value[:197] + "..."
+    return f"a {type(value).__name__}"
+
+
+def _count(n: Any) -> bool:
+    return isinstance(n, int) and not isinstance(n, bool) and n >= 0
+
+
+def _metadata_error(key: str, value: Any, allowed: str, where: Path) -> InputError:
+    return InputError(key, shown(value), allowed, str(where))
+
+
 def read_metadata(path: str | Path) -> dict:
-    """``rosbag2_bagfile_information`` of a bag directory's ``metadata.yaml`` (libyaml's
-    parser when PyYAML has it: the same data, ~20 times faster than the pure-Python one)."""
-    text = (Path(path) / "metadata.yaml").read_text()
-    return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))["rosbag2_bagfile_information"]
+    """``rosbag2_bagfile_information`` of a bag directory's ``metadata.yaml``, read with
+    the project's strict YAML reader (:func:`pusupu_common.config.read_yaml`: UTF-8 text,
+    bounded size and nesting) and checked where pusupu uses it: ``relative_file_paths`` a
+    list of file names inside the bag folder, ``topics_with_message_count`` a list of
+    ``topic_metadata`` (``name``, ``type``, ``serialization_format`` strings) with a
+    whole ``message_count`` >= 0, ``message_count`` a whole number >= 0. Anything else is
+    refused with an InputError naming the file, the key and the value."""
+    meta_path = Path(path) / "metadata.yaml"
+    try:
+        data = read_yaml(meta_path)
+    except yaml.YAMLError as exc:        # PyYAML's reader refuses control characters as it is made
+        raise InputError("file", str(meta_path), f"valid YAML ({exc})".replace("\n", " ")[:300]) from None
+    info = data.get("rosbag2_bagfile_information")
+    if not isinstance(info, dict):
+        raise _metadata_error("rosbag2_bagfile_information", info,
+                              "a mapping (rosbag2 metadata: relative_file_paths, topics_with_message_count, ...)",
+                              meta_path)
+    names = info.get("relative_file_paths")
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise _metadata_error("relative_file_paths", names, "a list of file names (strings)", meta_path)
+    for n in names:
+        rel = Path(n)
+        if not n or rel.is_absolute() or ".." in rel.parts or rel.name in ("", ".", "metadata.yaml"):
+            raise _metadata_error("relative_file_paths", n, "names of files inside the bag folder "
+                                  "(relative, no '..')", meta_path)
+    if not _count(info.get("message_count", 0)):
+        raise _metadata_error("message_count", info["message_count"], "a whole number >= 0", meta_path)
+    entries = info.get("topics_with_message_count")
+    if entries is None:
+        entries = info["topics_with_message_count"] = []
+    if not isinstance(entries, list):
+        raise _metadata_error("topics_with_message_count", entries, "a list of topic_metadata and "
+                              "message_count entries", meta_path)
+    for i, e in enumerate(entries):
+        key = f"topics_with_message_count[{i}]"
+        tm = e.get("topic_metadata") if isinstance(e, dict) else None
+        if not isinstance(tm, dict):
+            raise _metadata_error(key, e, "a mapping with topic_metadata (name, type) and message_count", meta_path)
+        for k in ("name", "type"):
+            if not isinstance(tm.get(k), str) or not tm[k]:
+                raise _metadata_error(f"{key}.topic_metadata.{k}", tm.get(k), "a non-empty string", meta_path)
+        if not isinstance(tm.get("serialization_format", "cdr"), str):
+            raise _metadata_error(f"{key}.topic_metadata.serialization_format", tm["serialization_format"],
+                                  "a string (cdr)", meta_path)
+        n = e.get("message_count", 0)
+        if not _count(n):
+            raise _metadata_error(f"message_count of topic {tm['name']}", n, "a whole number >= 0", meta_path)
+    return info
+
+
+#: what the mcap library's summary reader raises on a damaged or hostile file
+SUMMARY_ERRORS = (McapError, struct.error, ValueError, KeyError, IndexError, OverflowError, EOFError, OSError,
+                  MemoryError, RecursionError)
+
+_MESSAGE_RECORD_MIN = 9 + 2 + 4 + 8 + 8      # opcode, length, channel id, sequence, log and publish time
+
+
+def messages_held(files: Iterable[str | Path]) -> int:
+    """At most how many messages the MCAP ``files`` hold: a file's summary statistics
+    when it has them, else what its records can hold (every chunk's uncompressed size,
+    and every record outside chunks, at the 31 bytes of the smallest message record).
+    What a ``metadata.yaml`` count is checked against before it sizes anything."""
+    total = 0
+    for f in files:
+        with open(f, "rb") as stream:
+            try:
+                summary = make_reader(stream).get_summary()
+            except SUMMARY_ERRORS:           # any damage: counted from the records below
+                summary = None
+        if summary is not None and summary.statistics is not None:
+            total += int(summary.statistics.message_count)
+            continue
+        with open(f, "rb") as fh:
+            n = os.fstat(fh.fileno()).st_size
+            data = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) if n else b""
+        try:
+            pos, held = 8, 0
+            while pos + 9 <= n:
+                opcode, length = _HEAD.unpack_from(data, pos)
+                if length > n - pos - 9:
+                    break
+                if opcode == Opcode.CHUNK and length >= 24:
+                    held += struct.unpack_from("<Q", data, pos + 9 + 16)[0]
+                elif opcode == Opcode.MESSAGE:
+                    held += 9 + length
+                pos += 9 + length
+            total += held // _MESSAGE_RECORD_MIN
+        finally:
+            if n:
+                data.close()
+    return total
+
+
+def check_message_counts(meta: dict, files: Iterable[str | Path], where: str | Path) -> None:
+    """Refuse a ``metadata.yaml`` (:func:`read_metadata`'s ``meta``) whose message counts
+    are more than its MCAP ``files`` can hold (:func:`messages_held`): a count sizes
+    arrays and queues, and ``10**12`` must not ask for terabytes."""
+    held = None
+    counts = [("message_count", meta.get("message_count", 0))] + [
+        (f"message_count of topic {e['topic_metadata']['name']}", e.get("message_count", 0))
+        for e in meta["topics_with_message_count"]]
+    for key, n in counts:
+        if n:
+            held = messages_held(files) if held is None else held
+            if n > held:
+                raise InputError(key, n, f"at most {held}, the messages its .mcap files can hold", str(where))
 
 
 # --------------------------------------------------------------------------- the scanner
@@ -415,6 +535,72 @@ def _scan(path: Path, data, view: memoryview, report: ScanReport, recover: bool)
             return
 
 
+def check_chunks(path: str | Path, chunk_indexes: Iterable[Any], channels: Iterable[int],
+                 wanted: Iterable[int] | None = None, begin_ns: int = 0, end_ns: int | None = None) -> int:
+    """Check, before a seeking reader plays them, the chunks of an MCAP file's summary
+    (``chunk_indexes``) that may hold a message of the ``wanted`` channel ids (None: any)
+    with log time in ``[begin_ns, end_ns)``: each a chunk record inside the file that
+    parses, decompresses to its recorded size and CRC, and holds whole records whose
+    messages are on ``channels`` (the ids the summary defines). The first one that is
+    not raises :class:`BagDamagedError` naming the chunk's byte offset; returns how many
+    were checked. Costs about one read of those chunks (decompression and CRC)."""
+    path = Path(path)
+    known = set(channels)
+    wanted = None if wanted is None else set(wanted)
+    checked = 0
+    with open(path, "rb") as fh:
+        n = os.fstat(fh.fileno()).st_size
+        data = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) if n else b""
+    view = memoryview(data)
+    try:
+        released = 0
+        for ci in sorted(chunk_indexes, key=lambda c: c.chunk_start_offset):
+            if ci.message_end_time < begin_ns or (end_ns is not None and ci.message_start_time >= end_ns):
+                continue
+            if wanted is not None and ci.message_index_offsets and not wanted & set(ci.message_index_offsets):
+                continue
+            pos = int(ci.chunk_start_offset)
+            if pos < 8 or pos + 9 > n:
+                raise BagDamagedError(path, pos, "chunk index", f"it points at byte {pos} of a {n}-byte file")
+            opcode, length = _HEAD.unpack_from(data, pos)
+            if opcode != Opcode.CHUNK:
+                raise BagDamagedError(path, pos, _name(opcode), "the summary's chunk index points here, at no chunk")
+            if length > n - pos - 9:
+                raise BagDamagedError(path, pos, "chunk record",
+                                      f"its body needs {length} bytes, the file has {n - pos - 9} after its header")
+            try:
+                chunk = Chunk.read(ReadDataStream(BytesIO(view[pos + 9:pos + 9 + length])))
+                records = _chunk_data(chunk)
+                indexes, _ = _message_indexes(data, pos + 9 + length, n)
+                _, batch = _indexed_records(records, indexes) or _walk_records(records)
+            except _PARSE_ERRORS as exc:
+                raise BagDamagedError(path, pos, "chunk record",
+                                      f"it does not parse ({type(exc).__name__}: {exc})") from None
+            unknown = set(np.unique(batch.channel_id).tolist()) - known
+            if unknown:
+                raise BagDamagedError(path, pos, "chunk record",
+                                      f"it holds messages of channel {min(unknown)}, which the summary does not define")
+            checked += 1
+            if pos - released >= _RELEASE_BYTES:
+                released = _release(data, released, pos)
+    finally:
+        view.release()
+        if n:
+            data.close()
+    return checked
+
+
+def parse_qos_text(text: str, quantity: str, where: str | Path) -> Any:
+    """The YAML of a QoS profile list held in a string (a channel's
+    ``offered_qos_profiles`` metadata, a version <= 8 ``metadata.yaml`` value); InputError
+    naming ``quantity`` and ``where`` when it is not YAML."""
+    try:
+        return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+    except (yaml.YAMLError, RecursionError, ValueError) as exc:
+        raise InputError(quantity, shown(text), f"a YAML list of QoS profiles ({type(exc).__name__})",
+                         str(where)) from None
+
+
 # --------------------------------------------------------------------------- decoded reading
 
 @dataclass
@@ -441,8 +627,29 @@ def _decoder(message_encoding: str, schema: Schema | None):
     key = (message_encoding, schema.encoding, schema.name, bytes(schema.data))
     dec = _DECODERS.get(key)
     if dec is None:
-        dec = _DECODERS[key] = DecoderFactory().decoder_for(message_encoding, schema)
+        try:
+            dec = DecoderFactory().decoder_for(message_encoding, schema)
+        except Exception as exc:        # noqa: BLE001 - its parser's own classes (InvalidSpecification,
+            # InvalidValue) derive from Exception only, besides the builtins it lets through
+            raise InputError(f"schema {schema.name!r}", f"{type(exc).__name__}: {exc}"[:200],
+                             "a ros2msg definition the mcap ROS 2 decoder parses") from None
+        if dec is None:
+            return None
+        dec = _DECODERS[key] = _checked_decoder(dec, schema.name)
     return dec
+
+
+def _checked_decoder(dec, type_name: str):
+    """A decoder that raises InputError, naming the type, for bytes its schema does not
+    describe (mcap_ros2 raises whatever its reader met: struct.error, IndexError, ...)."""
+    def decode(data):
+        try:
+            return dec(data)
+        except (McapError, struct.error, ValueError, KeyError, IndexError, TypeError, OverflowError,
+                MemoryError, EOFError, RecursionError) as exc:
+            raise InputError(f"message of type {type_name}", f"{len(data)} bytes",
+                             f"CDR bytes its schema describes ({type(exc).__name__}: {exc})"[:300]) from None
+    return decode
 
 
 def iter_bag(path: str | Path, topics: Iterable[str] | None = None,
@@ -510,6 +717,124 @@ def has_summary(mcap_path: str | Path) -> bool:
             return make_reader(stream).get_summary() is not None
         except McapError:
             return False
+
+
+# --------------------------------------------------------------------------- schemas
+
+_SECTION_LINE = re.compile(r"^={3,}\s*$", re.MULTILINE)
+_MSG_LINE = re.compile(r"^MSG:\s+(\S+)\s*$", re.MULTILINE)
+# a field or constant line: type (bounded string, array), name, then a default or "=" value
+_FIELD_LINE = re.compile(r"([A-Za-z][A-Za-z0-9_/]*(?:<=\d+)?(?:\[(?:<=)?\d*\])?)\s+"
+                         r"([A-Za-z][A-Za-z0-9_]*)(\s*=.*|\s.*)?")
+_PRIMITIVE_TYPES = frozenset({"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
+                              "int32", "uint32", "int64", "uint64", "string", "wstring"})
+
+
+def _short_type(name: str) -> str:
+    """``pkg/msg/Type`` or ``pkg/Type`` -> ``pkg/Type``."""
+    parts = name.split("/")
+    return f"{parts[0]}/{parts[-1]}" if len(parts) in (2, 3) else name
+
+
+def _uncommented(line: str) -> str:
+    """A definition line without its comment (a ``#`` inside quotes is a value's)."""
+    quote = None
+    for i, c in enumerate(line):
+        if quote:
+            quote = None if c == quote else quote
+        elif c in "\"'":
+            quote = c
+        elif c == "#":
+            return line[:i].strip()
+    return line.strip()
+
+
+def definition_fields(type_name: str, text: str) -> dict[str, tuple]:
+    """The messages a ``ros2msg`` definition text (a type's ``.msg`` text, then each
+    dependency after a line of ``=`` and ``MSG: pkg/Type``) defines, as their CDR bytes
+    carry them: ``{pkg/Type: ((field type, field name), ...)}`` in order, every field type
+    written ``pkg/Type``; comments, spacing, constants and default values are left out
+    (they are not in the bytes), so two writers' texts of one type compare equal.
+    ValueError when a line is no field or constant."""
+    out: dict[str, tuple] = {}
+    name = _short_type(type_name)
+    for k, section in enumerate(_SECTION_LINE.split(text)):
+        m = _MSG_LINE.search(section)
+        if m:
+            name = _short_type(m.group(1))
+            section = section[:m.start()] + section[m.end():]
+        elif k:
+            raise ValueError(f"section {k + 1} has no 'MSG: pkg/Type' line")
+        pkg = name.split("/")[0]
+        fields = []
+        for line in section.splitlines():
+            line = _uncommented(line)
+            if not line:
+                continue
+            m = _FIELD_LINE.fullmatch(line)
+            if m is None:
+                raise ValueError(f"{line[:80]!r} in {name} is no field or constant")
+            ftype, fname, tail = m.groups()
+            if tail and tail.lstrip().startswith("="):
+                continue                                  # a constant
+            base = re.sub(r"\[[^\]]*\]$", "", ftype)
+            array = ftype[len(base):]
+            if re.sub(r"<=\d+$", "", base) not in _PRIMITIVE_TYPES:
+                base = (_short_type(base) if "/" in base else
+                        "std_msgs/Header" if base == "Header" else f"{pkg}/{base}")
+            fields.append((base + array, fname))
+        if name in out:
+            raise ValueError(f"{name} is defined twice")
+        out[name] = tuple(fields)
+    return out
+
+
+def definition_difference(type_name: str, text: str, expected: str) -> str | None:
+    """How the ``ros2msg`` definition ``text`` of ``type_name`` differs from ``expected``
+    (:func:`definition_fields` of the types the root reaches, in words), or None when
+    they define the same messages."""
+    try:
+        got = definition_fields(type_name, text)
+    except ValueError as exc:
+        return f"it does not parse ({exc})"
+    want = definition_fields(type_name, expected)
+    todo, seen = [_short_type(type_name)], set()
+    while todo:
+        t = todo.pop()
+        if t in seen:
+            continue
+        seen.add(t)
+        if t not in got:
+            return f"it does not define {t}"
+        if got[t] != want.get(t):
+            mine, theirs = [" ".join(e) for e in got[t]], [" ".join(e) for e in want.get(t, ())]
+            first = next((i for i, (a, b) in enumerate(zip(mine, theirs)) if a != b), min(len(mine), len(theirs)))
+            a = mine[first] if first < len(mine) else "(nothing)"
+            b = theirs[first] if first < len(theirs) else "(nothing)"
+            return f"{t} field {first + 1} is {a!r}, the installed definition has {b!r}"
+        for ftype, _ in want[t]:
+            base = re.sub(r"\[[^\]]*\]$", "", ftype)
+            if "/" in base:
+                todo.append(base)
+    return None
+
+
+def check_schema(topic: str, schema: Schema | None, type_name: str, expected: str, file: str | Path) -> None:
+    """Refuse ``topic``'s channel unless its schema is a ``ros2msg`` definition of
+    ``type_name`` that defines the same messages as ``expected`` (:func:`definition_difference`)."""
+    quantity = f"schema of topic {topic} in {file}"
+    if schema is None or schema.encoding != "ros2msg" or not _same_type(schema.name, type_name):
+        got = "(none)" if schema is None else f"{schema.name} ({schema.encoding or 'no encoding'})"
+        raise InputError(quantity, got, f"a ros2msg schema of {type_name}")
+    try:
+        text = bytes(schema.data).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(quantity, f"{schema.name} with bytes that are not UTF-8 text (byte {exc.start})",
+                         f"the ros2msg definition of {type_name}") from None
+    diff = definition_difference(type_name, text, expected)
+    if diff is not None:
+        raise InputError(quantity, f"{schema.name} with another definition: {diff}",
+                         f"the definition of {type_name} installed here (the type the readers' layouts are made from)")
 
 
 # --------------------------------------------------------------------------- columnar reading
@@ -675,10 +1000,16 @@ class _TopicReader:
         for i in np.flatnonzero(~ok).tolist():
             a = int(off[i])
             msg = decode(data[a:a + int(length[i])])
-            st = msg.header.stamp
-            stamp[i] = int(st.sec) * 1_000_000_000 + int(st.nanosec)
+            try:
+                stamp[i] = stamp_ns(msg)
+                rows = {name: np.concatenate([np.asarray(_field(msg, p), dtype=float).reshape(-1) for p in c.paths])
+                        for name, c in self.spec.columns.items()}
+            except (AttributeError, TypeError, ValueError, OverflowError):
+                paths = ", ".join(p for c in self.spec.columns.values() for p in c.paths)
+                raise InputError(f"fields of topic {self.spec.topic}", type(msg).__name__,
+                                 f"a header stamp and the numeric fields {paths} of {self.spec.type}") from None
             for name, c in self.spec.columns.items():
-                row = np.concatenate([np.asarray(_field(msg, p), dtype=float).reshape(-1) for p in c.paths])
+                row = rows[name]
                 if row.size != c.width:
                     raise InputError(f"values of {', '.join(c.paths)} on {self.spec.topic}", row.size,
                                      f"{c.width} per message")
@@ -701,26 +1032,34 @@ class _TopicReader:
 
 
 def read_columns(path: str | Path, topics: Iterable[TopicColumns], decoded: Iterable[str] = (),
-                 recover: bool = False, fast: bool = True) -> ColumnarBag:
+                 recover: bool = False, fast: bool = True,
+                 definitions: Mapping[str, tuple[str, str]] | None = None) -> ColumnarBag:
     """Read a bag once into numpy columns (see :class:`TopicColumns`): memory grows with
     the chosen fields only (8 bytes a value), never with a decoded message per sample.
     ``decoded``: topics (few messages, e.g. /diagnostics) also decoded whole into
     ``messages``. ``fast=False`` takes every message through the mcap ROS 2 decoder (the
-    reference the fast path is tested against). A topic whose type is not the one asked
-    for raises InputError; a damaged file as :func:`iter_bag`."""
+    reference the fast path is tested against). ``definitions``: topic -> (type, the
+    ``ros2msg`` definition its schema must have: :func:`check_schema`, the same messages,
+    comments and spacing aside), checked before any of its messages is read. A topic whose type
+    or definition is not the one asked for, or whose messages do not decode with their
+    schema, raises InputError; a damaged file as :func:`iter_bag`. The columns are
+    presized from ``metadata.yaml``'s counts, which must not exceed what the files can
+    hold (:func:`check_message_counts`)."""
     specs = {t.topic: t for t in topics}
     wanted_decoded = set(decoded)
+    definitions = dict(definitions or {})
     out = ColumnarBag()
     capacity: dict[str, int] = {}
     p = Path(path)
+    files = mcap_files(path)
     if p.is_dir() and (p / "metadata.yaml").is_file():
-        try:
-            for t in read_metadata(p).get("topics_with_message_count", []):
-                capacity[t["topic_metadata"]["name"]] = int(t["message_count"])
-        except (KeyError, TypeError, ValueError, AttributeError, yaml.YAMLError):
-            capacity = {}
+        meta = read_metadata(p)
+        check_message_counts(meta, files, p / "metadata.yaml")
+        room = sum(f.stat().st_size for f in files)       # a hint only: never more rows than file bytes
+        for t in meta["topics_with_message_count"]:
+            capacity[t["topic_metadata"]["name"]] = min(int(t.get("message_count", 0)), room)
     readers: dict[str, _TopicReader] = {}
-    for f in mcap_files(path):
+    for f in files:
         report = ScanReport(f)
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
@@ -748,6 +1087,8 @@ def read_columns(path: str | Path, topics: Iterable[TopicColumns], decoded: Iter
                 if spec is not None and not _same_type(out.types[rec.topic], spec.type):
                     raise InputError(f"type of topic {rec.topic} in {f}", out.types[rec.topic] or "(no schema)",
                                      spec.type)
+                if rec.topic in definitions:
+                    check_schema(rec.topic, schema, *definitions[rec.topic], f)
             elif isinstance(rec, MessageBatch):
                 ids = rec.channel_id
                 for cid in np.unique(ids).tolist():

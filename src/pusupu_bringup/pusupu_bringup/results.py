@@ -201,6 +201,12 @@ class RunBag:
 
 
 @lru_cache(maxsize=None)
+def _definition(type_name: str) -> str:
+    from .recorder import message_definition
+    return message_definition(type_name)
+
+
+@lru_cache(maxsize=None)
 def _layout(topic: str) -> bagmod.CdrLayout:
     from pusupu_common import lockstep as ls
     tpl = ls.template_of(topic)
@@ -266,8 +272,13 @@ def read_run_bag(path: str | Path, ctx: RunContext | None = None, recover: bool 
         specs.append(bagmod.TopicColumns(topic, ls.TOPIC_TYPES[topic],
                                          {n: bagmod.FieldColumn(p, w) for n, (p, w) in fields.items()},
                                          _layout(topic) if fast else None))
+    # every topic read must have the installed definition: the fast layouts and the
+    # decoded fields are made from it
+    types = {**{t: ls.TOPIC_TYPES[t] for t in (*SIGNAL_FIELDS, ls.TOPIC_DIAGNOSTICS)},
+             gp.TOPIC_PARAMETER_EVENTS: gp.PARAMETER_EVENT_TYPE}
     columnar = bagmod.read_columns(path, specs, decoded=(ls.TOPIC_DIAGNOSTICS, gp.TOPIC_PARAMETER_EVENTS),
-                                   recover=recover, fast=fast)
+                                   recover=recover, fast=fast,
+                                   definitions={t: (ty, _definition(ty)) for t, ty in types.items()})
     if require:
         check_topics(columnar, path)
     # /diagnostics: every status, then this run's (by the run token)
