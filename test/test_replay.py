@@ -145,7 +145,8 @@ class Client:
 def test_services_pause_play_next_resume_set_rate(tmp_path, spawn):
     # a long bag (sparse: 10 ms steps over 40 s) so that pausing lands mid-way
     expected = make_bag(tmp_path / "bag", n_steps=4000, dt_ns=10_000_000)
-    flat = [f"{topic} {t}" for t, topic, _ in play_order(expected)]   # what play_next names
+    # what play_next names: the topic and the log time in seconds, as the docs give bag times
+    flat = [f"{topic} {t // 10**9}.{t % 10**9:09d} s" for t, topic, _ in play_order(expected)]
     listener, out = start_listener(spawn, tmp_path)
     player = spawn(replay_cmd(tmp_path / "bag", "--start-paused", "--wait-for-subscribers", 1),
                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -156,6 +157,10 @@ def test_services_pause_play_next_resume_set_rate(tmp_path, spawn):
         assert firsts == [(True, m) for m in flat[:3]]
         ok, reason = c.set_rate(-1.0)
         assert not ok and reason
+        from pusupu_bringup.replay import MAX_RATE
+        ok, reason = c.set_rate(MAX_RATE * 2)           # the range `--rate` is checked against
+        assert not ok and reason
+        assert c.set_rate(MAX_RATE)[0]
         assert c.set_rate(1.0)[0]
         assert c("resume") == (True, "playing")
         assert c("play_next")[0] is False              # only while paused
@@ -271,7 +276,8 @@ def _stamped(type_name: str) -> bool:
 
 def test_loop_wraps_around_the_window(tmp_path, spawn):
     expected = make_bag(tmp_path / "bag", n_steps=10)
-    window = [f"{topic} {t}" for t, topic, _ in play_order(expected) if t < T0_NS + 2_000_000]   # steps 0, 1
+    window = [f"{topic} {t // 10**9}.{t % 10**9:09d} s" for t, topic, _ in play_order(expected)
+              if t < T0_NS + 2_000_000]                                                       # steps 0, 1
     player = spawn(replay_cmd(tmp_path / "bag", "--loop", "--start-paused", "--duration", 0.002),
                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     c = Client()

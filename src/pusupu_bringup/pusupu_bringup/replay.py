@@ -35,14 +35,15 @@ from __future__ import annotations
 
 import heapq
 import math
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
-import yaml
+from pusupu_common.validation import InputError, in_range, integer, non_negative, positive
 
-from pusupu_common.validation import InputError, non_negative, positive
+from . import bag as bagmod
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
@@ -68,6 +69,8 @@ class BagInfo:
     start_ns: int
     end_ns: int              # last log time (inclusive)
     message_count: int
+    chunks: dict = field(default_factory=dict)      # file -> the chunk indexes of its summary
+    channels: dict = field(default_factory=dict)    # file -> {channel id: topic}
 
 
 def resolve_bag_dir(path: str | Path) -> Path:
@@ -86,67 +89,92 @@ def resolve_bag_dir(path: str | Path) -> Path:
     return p
 
 
+#: a ROS 2 message type as rosbag2's metadata names it: package (lower case), msg, Name
+TYPE_NAME = re.compile(r"[a-z][a-z0-9_]*/msg/[A-Z][A-Za-z0-9]*")
+#: DDS's history depth is a 32-bit signed integer
+MAX_DEPTH = 2**31 - 1
+_POLICIES = {"history": ("keep_last", "keep_all", "system_default", "unknown"),
+             "reliability": ("reliable", "best_effort", "system_default", "unknown", "best_available"),
+             "durability": ("volatile", "transient_local", "system_default", "unknown", "best_available")}
+
+
+def check_type_name(type_name: str, quantity: str, where: str) -> str:
+    """``pkg/msg/Name`` (:data:`TYPE_NAME`), checked before anything is imported for it."""
+    if not isinstance(type_name, str) or not TYPE_NAME.fullmatch(type_name):
+        raise InputError(quantity, type_name, "a message type 'pkg/msg/Name' (e.g. sensor_msgs/msg/JointState)", where)
+    return type_name
+
+
 def _offers(raw, topic: str, where: str) -> list[dict]:
-    """``offered_qos_profiles`` as a list of dicts: metadata version 9 writes a list,
-    versions up to 8 a YAML string of one."""
+    """``offered_qos_profiles`` as a list of checked dicts: metadata version 9 writes a
+    list, versions up to 8 a YAML string of one. Each profile's policies must be known
+    names, its depth a whole number in [0, 2**31 - 1] and its deadline and lifespan
+    whole ``sec`` and ``nsec`` >= 0."""
+    quantity = f"offered_qos_profiles of topic {topic}"
     if raw in (None, ""):
         return []
     if isinstance(raw, str):
-        try:
-            raw = yaml.safe_load(raw)
-        except yaml.YAMLError:
-            raise InputError(f"offered_qos_profiles of topic {topic}", raw, "a YAML list of QoS profiles",
-                             where) from None
+        raw = bagmod.parse_qos_text(raw, quantity, where)
     if not isinstance(raw, list) or not all(isinstance(q, dict) for q in raw):
-        raise InputError(f"offered_qos_profiles of topic {topic}", raw, "a list of QoS profiles (mappings)", where)
+        raise InputError(quantity, bagmod.shown(raw), "a list of QoS profiles (mappings)", where)
+    for q in raw:
+        for key, names in _POLICIES.items():
+            if key in q and str(q[key]).lower() not in names:
+                raise InputError(f"{key} of {quantity}", bagmod.shown(q[key]), "one of " + ", ".join(names), where)
+        if "depth" in q:
+            integer(f"depth of {quantity}", q["depth"], 0, MAX_DEPTH, where)
+        for key in ("deadline", "lifespan"):
+            d = q.get(key)
+            if d is None:
+                continue
+            if not isinstance(d, dict):
+                raise InputError(f"{key} of {quantity}", bagmod.shown(d), "a mapping of sec and nsec", where)
+            for part in ("sec", "nsec"):
+                if part in d:
+                    integer(f"{key}.{part} of {quantity}", d[part], 0, 2**63 - 1, where)
     return raw
 
 
 def open_bag(path: str | Path) -> BagInfo:
     """Check a bag completely enough that playing it cannot fail half-way on its files:
-    ``metadata.yaml`` readable with its topics and types, every MCAP file present and
-    closed properly (summary and footer: a truncated file, e.g. of a killed recorder, is
-    refused), and every topic of the metadata present in the files with the same type."""
-    from mcap.exceptions import McapError
+    ``metadata.yaml`` readable and well formed (:func:`pusupu_bringup.bag.read_metadata`,
+    its counts within what the files hold) with its topics, ``pkg/msg/Name`` types and
+    QoS profiles, every MCAP file present and closed properly (summary and footer: a
+    truncated file, e.g. of a killed recorder, is refused), and every topic of the
+    metadata present in the files with a schema of the same type. The chunks a
+    selection plays are checked by :func:`check_selection`."""
     from mcap.reader import make_reader
 
     bag_dir = resolve_bag_dir(path)
     meta_path = bag_dir / "metadata.yaml"
-    try:
-        meta = yaml.safe_load(meta_path.read_text())["rosbag2_bagfile_information"]
-        entries = meta["topics_with_message_count"]
-        names = meta["relative_file_paths"]
-    except (yaml.YAMLError, KeyError, TypeError) as exc:
-        raise InputError("metadata.yaml", str(meta_path),
-                         f"rosbag2 metadata (rosbag2_bagfile_information with topics_with_message_count and "
-                         f"relative_file_paths); reading it failed at {exc!r}") from None
+    where = str(meta_path)
+    meta = bagmod.read_metadata(bag_dir)
     topics: dict[str, TopicInfo] = {}
-    for e in entries or []:
-        try:
-            tm = e["topic_metadata"]
-            name, tname = str(tm["name"]), str(tm["type"])
-        except (KeyError, TypeError):
-            raise InputError("topics_with_message_count entry", e, "topic_metadata with name and type",
-                             str(meta_path)) from None
+    for e in meta["topics_with_message_count"]:
+        tm = e["topic_metadata"]
+        name, tname = tm["name"], tm["type"]
+        check_type_name(tname, f"type of topic {name}", where)
         if tm.get("serialization_format", "cdr") != "cdr":
-            raise InputError(f"serialization_format of topic {name}", tm.get("serialization_format"), "cdr",
-                             str(meta_path))
-        topics[name] = TopicInfo(name, tname, _offers(tm.get("offered_qos_profiles"), name, str(meta_path)),
+            raise InputError(f"serialization_format of topic {name}", bagmod.shown(tm.get("serialization_format")),
+                             "cdr", where)
+        topics[name] = TopicInfo(name, tname, _offers(tm.get("offered_qos_profiles"), name, where),
                                  int(e.get("message_count", 0) or 0))
-    files = [bag_dir / n for n in names or []]
+    files = [bag_dir / n for n in meta["relative_file_paths"]]
     if not files:
-        raise InputError("relative_file_paths", names, "at least one .mcap file", str(meta_path))
+        raise InputError("relative_file_paths", [], "at least one .mcap file", where)
     start, end, count = None, None, 0
     seen: dict[str, str] = {}
+    chunks: dict[Path, list] = {}
+    channels: dict[Path, dict[int, str]] = {}
     for f in files:
         if not f.is_file():
             raise InputError("bag file", str(f), "a file named in metadata.yaml's relative_file_paths that exists")
         with open(f, "rb") as stream:
             try:
                 summary = make_reader(stream).get_summary()
-            except McapError as exc:
+            except bagmod.SUMMARY_ERRORS as exc:
                 summary = None
-                why = f"{type(exc).__name__}: {exc}"
+                why = f"{type(exc).__name__}: {exc}"[:300]
             else:
                 why = "no summary section"
         if summary is None or summary.statistics is None:
@@ -154,22 +182,45 @@ def open_bag(path: str | Path) -> BagInfo:
                              f"truncated or damaged ({why}): the recorder did not close it")
         for ch in summary.channels.values():
             schema = summary.schemas.get(ch.schema_id)
+            if ch.schema_id and schema is None:
+                raise InputError(f"schema of topic {ch.topic} in {f}", f"id {ch.schema_id}",
+                                 "a schema the file's summary holds")
             seen[ch.topic] = schema.name if schema else ""
+        chunks[f] = list(summary.chunk_indexes)
+        channels[f] = {cid: ch.topic for cid, ch in summary.channels.items()}
         st = summary.statistics
         if st.message_count:
             start = st.message_start_time if start is None else min(start, st.message_start_time)
             end = st.message_end_time if end is None else max(end, st.message_end_time)
         count += st.message_count
+    bagmod.check_message_counts(meta, files, meta_path)
     for name, info in topics.items():
         if name not in seen:
             raise InputError(f"topic {name} of metadata.yaml", name, "a topic that has a channel in the .mcap files",
-                             str(meta_path))
-        if seen[name] and seen[name] != info.type:
-            raise InputError(f"type of topic {name}", info.type, f"the schema of its channel, {seen[name]}",
-                             str(meta_path))
+                             where)
+        if seen[name] != info.type:
+            raise InputError(f"type of topic {name}", info.type,
+                             f"the schema of its channel, {seen[name] or '(none: a channel without schema)'}", where)
     if count == 0:
         raise InputError("bag", str(bag_dir), "a bag with at least one message")
-    return BagInfo(bag_dir, files, topics, int(start), int(end), count)
+    return BagInfo(bag_dir, files, topics, int(start), int(end), count, chunks, channels)
+
+
+def check_selection(info: BagInfo, sel: "Selection") -> int:
+    """Read every chunk the selection plays once before anything is published
+    (:func:`pusupu_bringup.bag.check_chunks`: decompressed, CRC, records), so a damaged
+    chunk is refused, naming its file and byte offset, instead of ending the playback
+    half-way; a file without chunk indexes is scanned whole. Returns the chunks checked."""
+    checked = 0
+    for f in info.files:
+        ids = info.channels.get(f, {})
+        if not info.chunks.get(f):
+            for _ in bagmod.scan_mcap(f, batches=True):       # what a linear reader reads
+                pass
+            continue
+        wanted = {cid for cid, topic in ids.items() if topic in sel.topics}
+        checked += bagmod.check_chunks(f, info.chunks[f], ids, wanted, sel.begin_ns, sel.end_ns)
+    return checked
 
 
 # --------------------------------------------------------------------------- what to play
@@ -213,29 +264,65 @@ def select(info: BagInfo, topics: list[str] | None = None, start_offset_s: float
     begin = info.start_ns + round(offset_s * 1e9)
     end = None
     if duration_s is not None:
-        end = begin + round(positive("--duration [s]", duration_s) * 1e9)
+        # a window reaching past the bag's last message plays to its end
+        left_s = (info.end_ns + 1 - begin) * 1e-9
+        d = positive("--duration [s]", duration_s)
+        end = None if d >= left_s else begin + round(d * 1e9)
     return Selection(chosen, clock, begin, end)
 
 
+#: the fastest rate: the player node's ``rate`` parameter has the same range
+MAX_RATE = 1e9
+#: the longest wait for acknowledgements [s]
+MAX_ACK_TIMEOUT_S = 3600.0
+#: a ROS 2 node name: letters, digits and underscores, not starting with a digit
+NODE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,254}")
+
+
 def check_rate(rate: float) -> float:
-    """``--rate``: a finite number >= 0 (0: as fast as possible)."""
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not math.isfinite(rate) or rate < 0:
-        raise InputError("--rate", rate, "a finite number >= 0 (1 real time, 2 twice as fast, 0 as fast as possible)")
+    """``--rate`` and the node's ``rate`` parameter: a number in [0, MAX_RATE] (0: as
+    fast as possible)."""
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not math.isfinite(rate) or not \
+            0 <= rate <= MAX_RATE:
+        raise InputError("--rate", rate, f"a number in [0, {MAX_RATE:g}] (1 real time, 2 twice as fast, "
+                         "0 as fast as possible)")
     return float(rate)
+
+
+def check_node_name(name: str) -> str:
+    """``--node-name``: a ROS 2 node name (:data:`NODE_NAME`; a leading / is dropped)."""
+    bare = name[1:] if isinstance(name, str) and name.startswith("/") else name
+    if not isinstance(bare, str) or not NODE_NAME.fullmatch(bare):
+        raise InputError("--node-name", name, "a ROS 2 node name: letters, digits and underscores, not starting "
+                         "with a digit, at most 255 characters")
+    return bare
+
+
+def seconds(t_ns: int) -> str:
+    """A log time [ns] in seconds, exactly (nine decimals): how the player names times."""
+    sign, t = ("-", -int(t_ns)) if t_ns < 0 else ("", int(t_ns))
+    return f"{sign}{t // 1_000_000_000}.{t % 1_000_000_000:09d}"
 
 
 def iter_messages(info: BagInfo, sel: Selection) -> Iterator[tuple[int, str, bytes]]:
     """``(log_time_ns, topic, serialized bytes)`` of the selection in log-time order
     (ties in file order: the mcap reader orders by log time, then position), merged
-    over the bag's files."""
+    over the bag's files. A file that cannot be read raises BagDamagedError."""
     from mcap.reader import make_reader
+
+    import zstandard
 
     def one(f: Path):
         with open(f, "rb") as stream:
             reader = make_reader(stream)
-            for _, channel, message in reader.iter_messages(topics=sel.topics, starting_at=sel.begin_ns,
-                                                           ending_before=sel.end_ns, log_time_order=True):
-                yield message.log_time, channel.topic, message.data
+            try:
+                for _, channel, message in reader.iter_messages(topics=sel.topics, starting_at=sel.begin_ns,
+                                                               ending_before=sel.end_ns, log_time_order=True):
+                    yield message.log_time, channel.topic, message.data
+            except (*bagmod.SUMMARY_ERRORS, zstandard.ZstdError, RuntimeError) as exc:
+                # checked before playing (check_selection): the file changed since
+                raise bagmod.BagDamagedError(f, stream.tell(), "record", f"reading it failed ({type(exc).__name__}: "
+                                             f"{exc})"[:300]) from None
 
     streams = [one(f) for f in info.files]
     if len(streams) == 1:
@@ -271,7 +358,7 @@ def qos_from_offers(offers: list[dict], lossless: bool = False, message_count: i
         if out["durability"] == "volatile" or message_count <= 0:
             out["history"] = "keep_all"
         else:
-            out["depth"] = max(out["depth"], int(message_count))
+            out["depth"] = min(max(out["depth"], int(message_count)), MAX_DEPTH)
     return out
 
 
@@ -350,13 +437,14 @@ def register(sub) -> None:
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("bag", metavar="BAG_DIR|RUN_DIR", help="a bag folder, or a run folder holding bag/")
     p.add_argument("--rate", type=float, default=1.0,
-                   help="sim seconds per wall second (default 1; 0: as fast as possible); "
+                   help=f"sim seconds per wall second, 0 to {MAX_RATE:g} (default 1; 0: as fast as possible); "
                         "also the player's 'rate' parameter, settable while it plays")
     p.add_argument("--loop", action="store_true", help="play the selection again and again until stopped")
     p.add_argument("--topics", nargs="+", metavar="T", default=None, help="play only these topics")
     p.add_argument("--start-offset", type=float, default=0.0, metavar="S",
                    help="start S seconds (sim) after the bag's first message")
-    p.add_argument("--duration", type=float, default=None, metavar="D", help="play D seconds (sim) only")
+    p.add_argument("--duration", type=float, default=None, metavar="D",
+                   help="play D seconds (sim) only (past the bag's end: to its end)")
     p.add_argument("--start-paused", action="store_true", help="start paused (resume or play_next by service)")
     p.add_argument("--clock", choices=CLOCK_CHOICES, default="auto",
                    help="/clock from the bag's recorded /clock (bag) or made by the player from the log times "
@@ -365,7 +453,8 @@ def register(sub) -> None:
                    help="before playing, wait until every played topic has N matched subscribers, then "
                         "(unless --start-paused) publish the first message and wait until they acknowledged it")
     p.add_argument("--ack-timeout", type=float, default=10.0, metavar="S",
-                   help="at the end, wait up to S wall seconds for reliable subscribers to acknowledge")
+                   help=f"at the end, wait up to S wall seconds (at most {MAX_ACK_TIMEOUT_S:g}) for reliable "
+                        "subscribers to acknowledge")
     p.add_argument("--node-name", default="pusupu_replay", help="the player node's name (default pusupu_replay)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=main)
@@ -375,14 +464,18 @@ def main(args) -> int:
     rate = check_rate(args.rate)
     if args.wait_for_subscribers < 0:
         raise InputError("--wait-for-subscribers", args.wait_for_subscribers, "an integer >= 0")
-    non_negative("--ack-timeout [s]", args.ack_timeout)
+    ack_timeout_s = in_range("--ack-timeout [s]", args.ack_timeout, 0.0, MAX_ACK_TIMEOUT_S)
+    node_name = check_node_name(args.node_name)
     info = open_bag(args.bag)
     sel = select(info, args.topics, args.start_offset, args.duration, args.clock)
+    check_selection(info, sel)
     # ROS only now: every check above runs (and refuses) without it
-    from .recorder import message_class
-    for t in sel.topics:
-        message_class(info.topics[t].type)    # every type importable, before anything starts
+    from .recorder import message_class, message_definition
+    for t in sel.topics + ([CLOCK_TOPIC] if sel.clock == "player" else []):
+        type_name = info.topics[t].type if t in info.topics else CLOCK_TYPE
+        message_definition(type_name)         # its .msg is installed (share/<pkg>/msg/): a ROS type, and
+        message_class(type_name)              # only then imported, before anything starts
     from .replay_node import play
     return play(info, sel, rate=rate, loop=args.loop, start_paused=args.start_paused,
-                wait_for_subscribers=args.wait_for_subscribers, ack_timeout_s=args.ack_timeout,
-                node_name=args.node_name, progress=not args.no_progress)
+                wait_for_subscribers=args.wait_for_subscribers, ack_timeout_s=ack_timeout_s,
+                node_name=node_name, progress=not args.no_progress)

@@ -9,7 +9,7 @@ bytes unchanged (``Publisher.publish(bytes)``), and
   ``rosbag2_interfaces`` are not on PyPI; Trigger is the standard type with a reply:
   ``~/pause``, ``~/resume``, ``~/toggle_paused``, ``~/is_paused`` (success = paused),
   ``~/play_next`` (paused only: publishes the next message at once; message = its topic
-  and log time);
+  and log time in seconds, ``/pusupu/load_cell 2.100000000 s``);
 * the rate as the node parameter ``rate`` (a double >= 0, checked by its descriptor's
   range), so it is set with the standard ``rcl_interfaces/srv/SetParameters`` service
   (``ros2 param set /pusupu_replay rate 2.0``): no standard service type carries one float,
@@ -26,7 +26,9 @@ import sys
 import threading
 import time
 
-from .replay import CLOCK_TOPIC, CLOCK_TYPE, BagInfo, PlaybackClock, Selection, iter_messages, qos_from_offers
+from .bag import BagDamagedError
+from .replay import (CLOCK_TOPIC, CLOCK_TYPE, MAX_RATE, BagInfo, PlaybackClock, Selection, iter_messages,
+                     qos_from_offers, seconds)
 
 
 def _qos_profile(q: dict):
@@ -68,7 +70,7 @@ class Player:
         self.node = Node(node_name, parameter_overrides=[])
         desc = ParameterDescriptor(
             description="playback rate: sim seconds per wall second (0: as fast as possible)",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9, step=0.0)])
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=MAX_RATE, step=0.0)])
         self.node.declare_parameter("rate", float(rate), desc)
         self.node.add_post_set_parameters_callback(self._on_parameters)
         self.pubs = {}
@@ -147,7 +149,7 @@ class Player:
             else:
                 t, topic, _ = self.head
                 self._publish_head()
-                resp.success, resp.message = True, f"{topic} {t}"
+                resp.success, resp.message = True, f"{topic} {seconds(t)} s"
             self.cond.notify_all()
         return resp
 
@@ -267,7 +269,9 @@ class Player:
 def play(info: BagInfo, sel: Selection, rate: float = 1.0, loop: bool = False, start_paused: bool = False,
          wait_for_subscribers: int = 0, ack_timeout_s: float = 10.0, node_name: str = "pusupu_replay",
          progress: bool = True) -> int:
-    """Play, then wait for acknowledgements; 0 when done, 128 + N when stopped by signal N."""
+    """Play, then wait for acknowledgements; 0 when done, 128 + N when stopped by signal N,
+    1 when a file could not be read any more (it changed after the checks: what was
+    played is said)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
@@ -305,6 +309,11 @@ def play(info: BagInfo, sel: Selection, rate: float = 1.0, loop: bool = False, s
         code = 128 + int(stop.signum)
         done = player.published if player is not None else 0
         print(f"\npusupu replay: stopped by signal after {done} messages", file=sys.stderr)
+    except BagDamagedError as exc:            # checked before playing: the file changed while playing
+        code = 1
+        done = player.published if player is not None else 0
+        last = f", the last at log time {seconds(player.last_ns)} s" if player and player.last_ns is not None else ""
+        print(f"pusupu replay: stopped after {done} messages{last}: {exc}", file=sys.stderr)
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)       # a second Ctrl-C must not cut the clean-up
         executor.shutdown(timeout_sec=2.0)
