@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import os
 import shutil
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
 from mcap.records import Channel, Message, Schema
 
 from pusupu_common.validation import InputError
@@ -37,6 +37,7 @@ class RepairResult:
     counts: dict[str, int] = field(default_factory=dict)
     damage: list[str] = field(default_factory=list)     # one line per damaged file
     complete_before: bool = True                        # every input file was intact
+    copied: int = 0                                     # messages copied so far
 
     @property
     def message_count(self) -> int:
@@ -53,8 +54,8 @@ def _check_mcap(path: Path) -> None:
 
 def _qos_of(channel) -> list | None:
     try:
-        qos = yaml.safe_load(channel.metadata.get("offered_qos_profiles", "") or "")
-    except yaml.YAMLError:
+        qos = bagmod.parse_qos_text(channel.metadata.get("offered_qos_profiles", "") or "", "qos", "channel")
+    except InputError:
         return None
     return qos if isinstance(qos, list) else None
 
@@ -62,7 +63,7 @@ def _qos_of(channel) -> list | None:
 def _custom_data(src: Path) -> dict | None:
     try:
         data = bagmod.read_metadata(src).get("custom_data")
-    except (OSError, KeyError, TypeError, AttributeError, yaml.YAMLError):
+    except (OSError, InputError):
         return None
     return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else None
 
@@ -79,7 +80,12 @@ def _copy(files: list[Path], writer: BagWriter, result: RepairResult) -> None:
                 if rec.message_encoding != SERIALIZATION_FORMAT or schema is None or schema.encoding != "ros2msg":
                     raise InputError(f"encoding of topic {rec.topic} in {f}", rec.message_encoding,
                                      "cdr messages with a ros2msg schema (a ROS 2 bag)")
-                writer.add_topic(rec.topic, schema.name, _qos_of(rec), definition=schema.data.decode(),
+                try:
+                    definition = bytes(schema.data).decode("utf-8")
+                except UnicodeDecodeError:
+                    raise InputError(f"schema of topic {rec.topic} in {f}", schema.name,
+                                     "a ros2msg definition in UTF-8 text") from None
+                writer.add_topic(rec.topic, schema.name, _qos_of(rec), definition=definition,
                                  type_description_hash=rec.metadata.get("topic_type_hash", ""))
                 topics[rec.id] = rec.topic
             elif isinstance(rec, Message):
@@ -87,15 +93,44 @@ def _copy(files: list[Path], writer: BagWriter, result: RepairResult) -> None:
                 if topic is None:
                     raise bagmod.BagDamagedError(f, -1, "message record", f"channel {rec.channel_id} is never defined")
                 writer.write(topic, rec.data, rec.log_time, rec.publish_time)
+                result.copied += 1
         if report.damage is not None:
             result.complete_before = False
             result.damage.append(str(report.damage))
 
 
+class RepairWriteError(Exception):
+    """Writing the repaired bag failed (a full disk, a file size limit, ...): nothing of
+    it is left, the original is unchanged; the message says how far it got."""
+
+
+def _make_folder(target: Path) -> bool:
+    """Create the output folder (and its parents) unless it exists; True when created.
+    A place where no folder can be made or written is refused, naming it."""
+    created = not target.exists()
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+        probe = target / ".pusupu-repair-probe"
+        probe.touch(exist_ok=False)
+        probe.unlink()
+    except OSError as exc:
+        if created and target.is_dir():
+            shutil.rmtree(target, ignore_errors=True)
+        raise InputError("output folder", str(target), f"a folder that can be created and written "
+                         f"({exc.strerror or type(exc).__name__})") from None
+    return created
+
+
 def repair_bag(src: str | Path, out: str | Path | None = None, in_place: bool = False) -> RepairResult:
     """Write a complete bag from ``src`` (a bag directory or a ``.mcap`` file): into
     ``out`` (new or empty), by default ``<src>-repaired`` beside it; with ``in_place`` the
-    repaired files replace the original's (a single-file bag directory only)."""
+    repaired files replace the original's (a single-file bag directory only).
+
+    The bag is written under temporary names in the destination (a hidden folder inside
+    ``out``, or beside ``src`` for ``in_place``) and renamed into place only once it is
+    complete; if writing fails (e.g. the disk is full), what was written is removed (and
+    ``out`` too when this call created it) and :class:`RepairWriteError` says after how
+    many messages: no half-written bag is ever left, and the original is unchanged."""
     src = Path(src)
     if not src.exists():
         raise InputError("bag", str(src), "an existing bag directory or .mcap file")
@@ -107,37 +142,59 @@ def repair_bag(src: str | Path, out: str | Path | None = None, in_place: bool = 
             raise InputError("--out with --in-place", str(out), "one of the two")
         if not src.is_dir() or len(files) != 1:
             raise InputError("bag for --in-place", str(src), "a bag directory holding one .mcap file")
-        target = src.parent / f".{src.name}.repairing"
+        target = src
+        work = src.parent / f".{src.name}.repairing"
         mcap_name = files[0].name
-        if target.exists():
-            raise InputError("temporary folder", str(target), "a path that does not exist (left by an "
+        if work.exists():
+            raise InputError("temporary folder", str(work), "a path that does not exist (left by an "
                              "interrupted repair: remove it)")
+        created = False
     else:
         stem = src.name if src.is_dir() else src.stem
         target = Path(out) if out is not None else src.parent / f"{stem}-repaired"
-        mcap_name = None
         if target.exists() and (not target.is_dir() or any(target.iterdir())):
             raise InputError("output folder", str(target), "a folder that does not exist yet, or an empty one")
-    result = RepairResult(out=src if in_place else target)
-    writer = BagWriter(target, flush_period_s=_NO_WALL_FLUSH_S, custom_data=_custom_data(src) if src.is_dir() else None,
-                       mcap_name=mcap_name)
+        created = _make_folder(target)
+        work = target / ".repairing"
+        mcap_name = f"{target.name}_0.mcap"
+    result = RepairResult(out=target)
+    custom = _custom_data(src) if src.is_dir() else None
+    writer = None
     try:
+        writer = BagWriter(work, flush_period_s=_NO_WALL_FLUSH_S, custom_data=custom, mcap_name=mcap_name)
         _copy(files, writer, result)
         summary = writer.close()
-    except BaseException:
-        writer.close()
-        shutil.rmtree(target)
+        # complete: into place, the .mcap first, metadata.yaml (what makes it a bag) last
+        os.replace(work / mcap_name, target / mcap_name)
+        os.replace(work / "metadata.yaml", target / "metadata.yaml")
+        shutil.rmtree(work)
+    except BaseException as exc:
+        if writer is not None:
+            try:
+                writer.close()
+            except OSError:                  # the same full disk again: the files go anyway
+                pass
+        shutil.rmtree(work, ignore_errors=True)
+        if created:
+            shutil.rmtree(target, ignore_errors=True)
+        if isinstance(exc, OSError):
+            where = "the original bag is unchanged" if in_place else (
+                f"{target} removed" if created else f"{target} left empty")
+            raise RepairWriteError(
+                f"writing the repaired bag failed after {result.copied} messages were copied "
+                f"({exc.strerror or type(exc).__name__}{': ' + exc.filename if exc.filename else ''}); "
+                f"nothing of it was kept ({where}; the original {src} is unchanged)") from None
         raise
     result.counts = dict(summary.counts)
-    if in_place:
-        os.replace(target / mcap_name, src / mcap_name)
-        os.replace(target / "metadata.yaml", src / "metadata.yaml")
-        shutil.rmtree(target)
     return result
 
 
 def _main(args) -> int:
-    result = repair_bag(args.bag, args.out, args.in_place)
+    try:
+        result = repair_bag(args.bag, args.out, args.in_place)
+    except RepairWriteError as exc:
+        print(f"pusupu bag repair: error: {exc}", file=sys.stderr)
+        return 1
     if result.complete_before:
         print(f"{args.bag}: no damage found; copied as it is")
     for line in result.damage:

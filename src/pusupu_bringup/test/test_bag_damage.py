@@ -294,3 +294,77 @@ def test_repair_command_refuses_bad_input(tmp_path):
         assert sorted(p.name for p in tmp_path.iterdir()) == listing          # nothing written
     r = _pusupu("bag", "repair", notmcap, "--out", tmp_path / "x", "--in-place")
     assert r.returncode == 2 and not (tmp_path / "x").exists()
+
+
+@pytest.fixture
+def read_only_dir(tmp_path):
+    """A folder on a read-only filesystem (a tmpfs mounted read-only; root only) or,
+    for other users, one without write permission."""
+    d = tmp_path / "ro"
+    d.mkdir()
+    if os.geteuid() != 0:
+        d.chmod(0o555)
+        yield d
+        d.chmod(0o755)
+        return
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(d)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"mounting a read-only tmpfs is not permitted here: {r.stderr.strip()}")
+    try:
+        yield d
+    finally:
+        subprocess.run(["umount", str(d)], check=True)
+
+
+def test_repair_refuses_an_out_where_nothing_can_be_written(tmp_path, read_only_dir):
+    small_bag(tmp_path / "bag")
+    a_file = tmp_path / "a_file"
+    a_file.write_text("not a folder\n")
+    for out in (a_file / "out", Path("/proc/pusupu_repair/out"), read_only_dir / "out", read_only_dir):
+        listing = sorted(p.name for p in tmp_path.iterdir())
+        r = _pusupu("bag", "repair", tmp_path / "bag", "--out", out)
+        assert r.returncode == 2, (out, r.stderr)
+        assert f"output folder = '{out}'" in r.stderr and "can be created and written" in r.stderr, r.stderr
+        assert "Traceback" not in r.stderr
+        assert sorted(p.name for p in tmp_path.iterdir()) == listing
+        assert out == read_only_dir or not out.exists()
+
+
+def _repair_with_file_size_limit(args, limit_bytes: int) -> subprocess.CompletedProcess:
+    """`pusupu bag repair` where no file may grow past ``limit_bytes`` (RLIMIT_FSIZE: a
+    write beyond it fails with EFBIG, as one on a full disk fails with ENOSPC)."""
+    import resource
+
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)      # a failing write, not a killed process
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, limit_bytes))
+    exe = shutil.which("pusupu") or str(Path(sys.executable).parent / "pusupu")
+    return subprocess.run([exe, "bag", "repair", *map(str, args)], capture_output=True, text=True, timeout=120,
+                          env=os.environ.copy(), preexec_fn=limit)
+
+
+def test_repair_that_cannot_write_leaves_nothing_half_written(tmp_path):
+    d = tmp_path / "crash"
+    _kill_writer_after_flushes(d, 700, 300)
+    before = _digest(d)
+    size = (d / "crash_0.mcap").stat().st_size
+    out = tmp_path / "fixed"
+    r = _repair_with_file_size_limit([d, "--out", out], size // 3)
+    assert r.returncode == 1, r.stderr
+    assert "Traceback" not in r.stderr
+    assert "writing the repaired bag failed after" in r.stderr and "nothing of it was kept" in r.stderr, r.stderr
+    assert not out.exists() and _digest(d) == before
+    # into an empty folder of the user's: left empty
+    out.mkdir()
+    r = _repair_with_file_size_limit([d, "--out", out], size // 3)
+    assert r.returncode == 1 and f"{out} left empty" in r.stderr and list(out.iterdir()) == []
+    # in place: the original as it was, no temporary folder left
+    r = _repair_with_file_size_limit([d, "--in-place"], size // 3)
+    assert r.returncode == 1 and "the original bag is unchanged" in r.stderr, r.stderr
+    assert _digest(d) == before and sorted(p.name for p in tmp_path.iterdir()) == ["crash", "fixed"]
+    # with room, the same command writes the bag
+    r = _repair_with_file_size_limit([d, "--out", out], 10 * size)
+    assert r.returncode == 0, r.stderr
+    assert bag.read_bag_contents(out).counts() == bag.read_bag_contents(d, recover=True).counts() == {
+        "/joint_states": 600}
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".")]       # no temporary name left
