@@ -384,7 +384,9 @@ def _qos_from_offers(offers: list[dict]) -> dict:
         for q in offers:
             d = q.get(key) or {}
             sec, nsec = int(d.get("sec", _INFINITE_S)), int(d.get("nsec", 0))
-            ns.append(None if sec >= _INFINITE_S or (sec == 0 and nsec == 0) else sec * 1_000_000_000 + nsec)
+            total = sec * 1_000_000_000 + nsec
+            # rmw's infinite, and anything an int64 of nanoseconds cannot hold, is no limit
+            ns.append(None if sec >= _INFINITE_S or total >= 2**63 - 1 or total == 0 else total)
         if len(offers) == 1 and ns[0] is not None:
             out[f"{key}_ns"] = ns[0]
     return out

@@ -145,6 +145,8 @@ def test_qos_from_recorded_offers():
     q = offered_qos()
     q["deadline"] = {"sec": 0, "nsec": 5_000_000}
     assert replay.qos_from_offers([q])["deadline_ns"] == 5_000_000
+    q["deadline"] = {"sec": 9223372035, "nsec": 2**63 - 1}           # more than int64 nanoseconds hold
+    assert "deadline_ns" not in replay.qos_from_offers([q])
     assert replay.qos_from_offers([])["reliability"] == "reliable"
     # the player's: reliable volatile topics keep every message until acknowledged
     assert replay.qos_from_offers([offered_qos(depth=5)], lossless=True)["history"] == "keep_all"
