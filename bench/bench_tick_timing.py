@@ -15,6 +15,7 @@ revision runs too, alternating with the working tree's.
 from __future__ import annotations
 
 import argparse
+import inspect
 import statistics
 import sys
 import tempfile
@@ -33,7 +34,10 @@ def measure(module, ticks: int, dt_s: float = 1e-3) -> tuple[float, float]:
     """(CPU per tick [us], median summary [ms]) for one run of ``ticks`` ticks whose
     lateness is -400 +- 50 us, as in a healthy 1 kHz run."""
     lateness = np.random.default_rng(0).normal(-4e-4, 5e-5, ticks).tolist()
-    timing = module.TickTiming(dt_s, 0.8)
+    # the servo loop's timing; an older revision's has no mode and takes the time of the summary
+    new = "realtime" in inspect.signature(module.TickTiming).parameters
+    timing = module.TickTiming(dt_s, 0.8, realtime=True) if new else module.TickTiming(dt_s, 0.8)
+    at = () if new else (ticks * dt_s,)
     timing.start(0.0)
     c0 = time.process_time()
     for k in range(ticks):
@@ -43,7 +47,7 @@ def measure(module, ticks: int, dt_s: float = 1e-3) -> tuple[float, float]:
     summaries = []
     for _ in range(7):
         c0 = time.process_time()
-        timing.summary(ticks * dt_s)
+        timing.summary(*at)
         summaries.append(time.process_time() - c0)
     return per_tick_us, statistics.median(summaries) * 1e3
 

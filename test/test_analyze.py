@@ -323,7 +323,24 @@ def test_a_plant_status_with_unmeasured_timing_gives_a_valid_summary(made, tmp_p
     from pusupu_bringup.runs import write_summary
     rb = results.read_run_bag(made["a"][0])
     ctx = results.RunContext(dt_ns=rb.dt_ns, realtime=False)
-    status = {k: "nan" for k in ls.TIMING_KEYS} | {"ticks": "250"}
+    status = {k: "nan" for k in ls.TIMING_KEYS_LOCKSTEP} | {"ticks": "250"}
     s = results.summary_from_run_bag(rb, ctx, plant_status=status)
-    assert s["timing"]["lateness_median_us"] is None and s["timing"]["ticks"] == 250
-    assert json.loads(write_summary(tmp_path, s).read_text())["timing"]["lateness_max_us"] is None
+    assert s["timing"]["round_trip_median_us"] is None and s["timing"]["ticks"] == 250
+    assert json.loads(write_summary(tmp_path, s).read_text())["timing"]["round_trip_max_us"] is None
+
+
+@pytest.mark.parametrize("realtime", [False, True])
+def test_the_timing_keys_are_the_modes_own(made, realtime):
+    """A lockstep summary has lockstep's timing keys only (no lateness, late ticks or
+    lag, which mean nothing where the plant waits for every step), a real-time one real
+    time's; each from the plant's final status."""
+    rb = results.read_run_bag(made["a"][0])
+    ctx = results.RunContext(dt_ns=rb.dt_ns, realtime=realtime)
+    keys = ls.timing_keys(realtime)
+    status = {k: str(i + 1) for i, k in enumerate(keys)} | {"lag_s": "-164.1", "lateness_max_us": "333227"}
+    s = results.summary_from_run_bag(results.read_run_bag(made["a"][0], ctx), ctx, plant_status=status)
+    extra = {"mode", "steps_with_pmac_command", "steps_with_dsp_command"}
+    assert set(s["timing"]) == set(keys) | extra and s["timing"]["mode"] == ("realtime" if realtime else "lockstep")
+    assert all(s["timing"][k] == (float(status[k]) if "." in status[k] else int(status[k])) for k in keys)
+    if not realtime:
+        assert not {"lag_s", "lateness_max_us", "late_ticks"} & set(s["timing"])

@@ -214,9 +214,11 @@ def test_graph_equals_in_process_and_counts_match(tmp_path, ros_env):
         assert ind[topic] == s["topics"][topic]["recorded"]
     # the record topic is not in the bag: it only carries the others
     assert ls.TOPIC_RECORD not in ind
-    # lockstep: the same timing keys as real time, nothing late (the plant waits)
-    assert set(ls.TIMING_KEYS) <= set(s["timing"]) and s["timing"]["mode"] == "lockstep"
-    assert s["timing"]["ticks"] == TINY_STEPS and s["timing"]["late_ticks"] == 0
+    # lockstep: its own timing keys (the plant waits: nothing is late, there is no schedule)
+    t = s["timing"]
+    assert set(t) == set(ls.TIMING_KEYS_LOCKSTEP) | {"mode", "steps_with_pmac_command", "steps_with_dsp_command"}
+    assert t["mode"] == "lockstep" and t["ticks"] == TINY_STEPS
+    assert 0 < t["round_trip_median_us"] <= t["round_trip_p99_us"] <= t["round_trip_max_us"]
     assert ind[ls.TOPIC_DIAGNOSTICS] >= s["topics"][ls.TOPIC_DIAGNOSTICS]["recorded"] >= 8
     meta = bag.read_metadata(out / "bag")
     assert meta["relative_file_paths"] == ["bag_0.mcap"]
@@ -430,7 +432,7 @@ def test_realtime_mode_reports_lateness_and_lag_apart(tmp_path, ros_env):
     assert r.returncode == 0, r.stderr[-3000:]
     s = summary_of(out)
     t = s["timing"]
-    assert t["mode"] == "realtime" and set(ls.TIMING_KEYS) <= set(t)
+    assert t["mode"] == "realtime" and set(ls.TIMING_KEYS_REALTIME) <= set(t)
     assert t["ticks"] == TINY_STEPS and 0 <= t["late_ticks"] <= TINY_STEPS
     assert t["late_pmac"] + t["late_dsp"] >= t["late_ticks"]
     assert t["lateness_median_us"] <= t["lateness_p99_us"] <= t["lateness_max_us"]

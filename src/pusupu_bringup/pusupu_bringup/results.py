@@ -414,7 +414,8 @@ def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", pub
     out["topics"] = {t: {"published": published.get(t), "recorded": recorded.get(t, 0)} for t in ls.TOPIC_TYPES}
     out["topics_counts_source"] = TOPICS_COUNTS_SOURCE
     f = rb.final.get("plant", {}) if plant_status is None else plant_status
-    out["timing"] = {k: status_number(f.get(k)) for k in ls.TIMING_KEYS}
+    # the mode's own keys (lockstep has no deadlines or schedule: realtime.TickTiming)
+    out["timing"] = {k: status_number(f.get(k)) for k in ls.timing_keys(rb.realtime)}
     out["timing"].update({"mode": "realtime" if rb.realtime else "lockstep",
                           "steps_with_pmac_command": recorded.get(ls.TOPIC_PMAC_COMMAND, 0),
                           "steps_with_dsp_command": recorded.get(ls.TOPIC_DSP_COMMAND, 0)})

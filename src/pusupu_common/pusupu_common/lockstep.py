@@ -157,9 +157,17 @@ RECORDED_PREFIX = "recorded "
 # command timeout makes the orchestrator look for the node that stalled the lockstep
 KEY_FAULT = "fault"
 FAULT_COMMAND_TIMEOUT = "command_timeout"
-# the plant's timing keys (lockstep and real time alike; docs/design.md §3.4)
-TIMING_KEYS = ("ticks", "late_ticks", "late_pmac", "late_dsp", "max_consecutive_late", "lateness_median_us",
-               "lateness_p99_us", "lateness_max_us", "lag_s", "lag_max_s")
+# the plant's timing keys (pusupu_common.realtime.TickTiming; docs/design.md §3.6): real
+# time's servo loop (late ticks, lateness against each tick's deadline, lag behind the
+# schedule) and lockstep's, where nothing can be late (the steps, each one's round trip)
+TIMING_KEYS_REALTIME = ("ticks", "late_ticks", "late_pmac", "late_dsp", "max_consecutive_late",
+                        "lateness_median_us", "lateness_p99_us", "lateness_max_us", "lag_s", "lag_max_s")
+TIMING_KEYS_LOCKSTEP = ("ticks", "round_trip_median_us", "round_trip_p99_us", "round_trip_max_us")
+
+
+def timing_keys(realtime: bool) -> tuple[str, ...]:
+    """The plant's timing keys in real time or in lockstep."""
+    return TIMING_KEYS_REALTIME if realtime else TIMING_KEYS_LOCKSTEP
 
 
 COUNT_PREFIX = "published "

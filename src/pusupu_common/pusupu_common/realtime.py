@@ -7,11 +7,15 @@ reports two things that must not be mixed (docs/design.md §3.6):
 * lateness: per tick, the arrival of the later of its two commands minus that tick's
   own deadline [us] (negative: early; median, p99, max), and the late ticks (a command
   not in by its deadline: the plant held the previous one), per role;
-* lag: how far the tick starts are behind their absolute schedule T_k = T_0 + k dt in
-  real time (a loop that cannot keep up accumulates it), or, in lockstep, wall time
-  minus sim time at the last step (negative: faster than real time).
+* lag: how far the tick starts are behind their absolute schedule T_k = T_0 + k dt
+  (a loop that cannot keep up accumulates it).
 
-The same keys in lockstep (where nothing is ever late: the plant waits) and real time.
+Those are real time's keys (``lockstep.TIMING_KEYS_REALTIME``). In lockstep nothing is
+ever late (the plant waits for every step's commands) and there is no schedule, so
+deadlines, lateness and lag mean nothing there; its keys
+(``lockstep.TIMING_KEYS_LOCKSTEP``) are the steps and the round trip of each: from
+measurement k going out to both commands of step k in (median, p99, max), what the
+chain costs per step and so what bounds the lockstep speed (docs/design.md §3.6).
 
 A status is sent every 0.25 s for the whole run, so a summary must not cost more
 as the run grows: the lateness is kept as counts per whole microsecond
@@ -66,8 +70,13 @@ class LatenessHistogram:
 
 
 class TickTiming:
-    def __init__(self, dt_s: float, deadline_fraction: float):
-        self.dt_s, self.frac = float(dt_s), float(deadline_fraction)
+    """The plant's tick timing; ``realtime``: the servo loop's keys, else lockstep's (the
+    module docstring)."""
+
+    def __init__(self, dt_s: float, deadline_fraction: float, realtime: bool = False):
+        # lockstep: a step's "deadline" is the moment its measurement went out, so what is
+        # recorded per step is the round trip to its commands
+        self.dt_s, self.frac = float(dt_s), float(deadline_fraction) if realtime else 0.0
         self.t0 = None
         self._deadline: list[float] = []         # per step
         self._lateness = LatenessHistogram()      # per answered or late-arrived tick
@@ -77,7 +86,7 @@ class TickTiming:
         self._last_late_s = {"pmac": None, "dsp": None}
         self._lag_s = 0.0
         self._lag_max_s = 0.0
-        self._realtime = False
+        self._realtime = bool(realtime)
 
     def start(self, t0: float) -> None:
         self.t0 = t0
@@ -117,26 +126,24 @@ class TickTiming:
 
     def tick(self, step: int, lag_s: float) -> None:
         """Real time: tick ``step`` started ``lag_s`` after its planned start."""
-        self._realtime = True
         self._lag_s = lag_s
         self._lag_max_s = max(self._lag_max_s, lag_s)
 
-    def summary(self, now: float) -> dict:
+    def summary(self) -> dict:
+        """The timing keys of the mode (``lockstep.timing_keys``), as status texts; a
+        figure not measured yet is ``"nan"``."""
         lat = self._lateness
         n = len(self._deadline)
-        if self._realtime:
-            lag, lag_max = self._lag_s, self._lag_max_s
-        else:   # lockstep: wall time behind sim time at the last published step
-            lag = (now - self.t0) - max(n - 1, 0) * self.dt_s if self.t0 is not None else 0.0
-            lag_max = max(lag, 0.0)
         r = (lambda v: f"{v:.1f}")
         median, p99 = lat.quantiles_us(0.5, 0.99)
+        spread = (r(median), r(p99), r(lat.max_us)) if lat.count else ("nan",) * 3
+        if not self._realtime:
+            return {"ticks": n, **dict(zip(("round_trip_median_us", "round_trip_p99_us", "round_trip_max_us"),
+                                           spread))}
         return {"ticks": n, "late_ticks": self.late_ticks, "late_pmac": self.late_by_role["pmac"],
                 "late_dsp": self.late_by_role["dsp"], "max_consecutive_late": self.max_consecutive,
-                "lateness_median_us": r(median) if lat.count else "nan",
-                "lateness_p99_us": r(p99) if lat.count else "nan",
-                "lateness_max_us": r(lat.max_us) if lat.count else "nan",
-                "lag_s": f"{lag:.6f}", "lag_max_s": f"{lag_max:.6f}"}
+                **dict(zip(("lateness_median_us", "lateness_p99_us", "lateness_max_us"), spread)),
+                "lag_s": f"{self._lag_s:.6f}", "lag_max_s": f"{self._lag_max_s:.6f}"}
 
 
 def apply_priority(priority: int) -> tuple[str, str | None]:

@@ -1,14 +1,17 @@
-"""TickTiming: lateness against each tick's own deadline and the accumulated lag are
-reported apart (a late start of one tick is lag, not lateness of every later tick)."""
+"""TickTiming: in real time, lateness against each tick's own deadline and the accumulated
+lag are reported apart (a late start of one tick is lag, not lateness of every later
+tick); in lockstep, each step's round trip and nothing of real time's."""
 
+import numpy as np
 import pytest
 
+from pusupu_common.lockstep import TIMING_KEYS_LOCKSTEP, TIMING_KEYS_REALTIME
 from pusupu_common.realtime import TickTiming
 
 
 def test_lateness_is_per_tick_and_lag_is_separate():
     dt = 1e-3
-    t = TickTiming(dt, 0.8)
+    t = TickTiming(dt, 0.8, realtime=True)
     t.start(0.0)
     # tick 0 starts on time, answered 0.3 ms in: 0.5 ms early against its 0.8 ms deadline
     t.published(0, 0.0)
@@ -23,7 +26,8 @@ def test_lateness_is_per_tick_and_lag_is_separate():
     t.late_tick()
     t.late("pmac", 1)
     t.arrived_late("pmac", 2, 2.9e-3)
-    s = t.summary(now=3e-3)
+    s = t.summary()
+    assert tuple(s) == TIMING_KEYS_REALTIME
     assert s["ticks"] == 3 and s["late_ticks"] == 1 and s["late_pmac"] == 1 and s["late_dsp"] == 0
     assert s["max_consecutive_late"] == 1
     assert float(s["lateness_median_us"]) == pytest.approx(-500.0)   # ticks 0 and 1 alike: the lag is not in it
@@ -32,24 +36,33 @@ def test_lateness_is_per_tick_and_lag_is_separate():
     assert "arrived 100 us after its deadline" in t.late_text("pmac") and t.late_text("dsp") == ""
 
 
-def test_lockstep_lag_is_wall_minus_sim_time():
+def test_lockstep_reports_each_steps_round_trip_and_nothing_of_real_time():
+    """Lockstep has no deadline and no schedule (the plant waits for every step): its
+    summary is the steps and the round trip from each measurement out to both commands
+    in, never a lateness, late tick or lag (a 0.1-0.3 ms round trip read as "lateness
+    -700 us" and a slow run as "lag -164 s")."""
     t = TickTiming(1e-3, 0.8)
     t.start(10.0)
-    for k in range(5):
+    waits_s = [0.1e-3, 0.3e-3, 0.2e-3, 0.2e-3, 40e-3]          # the last one: a slow step
+    for k, w in enumerate(waits_s):
         t.published(k, 10.0 + k * 0.5e-3)      # twice as fast as real time
-        t.answered(k, 10.0 + k * 0.5e-3 + 0.1e-3)
-    s = t.summary(now=10.0 + 4 * 0.5e-3)
-    assert float(s["lag_s"]) == pytest.approx(-2e-3) and s["late_ticks"] == 0
-    assert float(s["lateness_p99_us"]) == pytest.approx(-700.0)
+        t.answered(k, 10.0 + k * 0.5e-3 + w)
+    s = t.summary()
+    assert tuple(s) == TIMING_KEYS_LOCKSTEP
+    assert s["ticks"] == 5
+    assert float(s["round_trip_median_us"]) == pytest.approx(200.0)
+    assert float(s["round_trip_p99_us"]) == pytest.approx(np.quantile(np.array(waits_s) * 1e6, 0.99), abs=1e-6)
+    assert float(s["round_trip_max_us"]) == pytest.approx(40_000.0)
+    assert not {"late_ticks", "lateness_max_us", "lag_s", "lag_max_s"} & set(s)
 
 
 def test_restart_rebases_the_first_deadline():
-    t = TickTiming(1e-3, 0.8)
+    t = TickTiming(1e-3, 0.8, realtime=True)
     t.start(0.0)
     t.published(0, 0.0)          # the start-up wait (first DDS messages) is not lateness
     t.restart(0, 5.0)
     t.answered(0, 5.0 + 0.8e-3)
-    assert float(t.summary(5.001)["lateness_max_us"]) == pytest.approx(0.0, abs=1e-6)
+    assert float(t.summary()["lateness_max_us"]) == pytest.approx(0.0, abs=1e-6)
 
 
 def test_apply_priority_reports_what_the_process_runs_under(monkeypatch):
@@ -97,10 +110,11 @@ def test_histogram_of_nothing_is_nan():
 
     from pusupu_common.realtime import LatenessHistogram
     assert all(math.isnan(v) for v in LatenessHistogram().quantiles_us(0.5, 0.99))
-    t = TickTiming(1e-3, 0.8)
-    t.start(0.0)
-    s = t.summary(0.0)
-    assert s["lateness_median_us"] == s["lateness_p99_us"] == s["lateness_max_us"] == "nan"
+    for realtime, prefix in ((True, "lateness"), (False, "round_trip")):
+        t = TickTiming(1e-3, 0.8, realtime=realtime)
+        t.start(0.0)
+        s = t.summary()
+        assert s[f"{prefix}_median_us"] == s[f"{prefix}_p99_us"] == s[f"{prefix}_max_us"] == "nan"
 
 
 def test_freeze_heap_moves_the_survivors_out_of_the_collections():

@@ -14,7 +14,8 @@ times (:meth:`PlantNode.run_loop`); a command not in by its tick's deadline is
 late: the last one is held and counted, and ``max_consecutive_late`` late ticks
 in a row stop the run with a named watchdog fault. Lateness per tick against its
 own deadline and the accumulated lag are reported separately on ``/diagnostics``
-(``pusupu_common.realtime.TickTiming``; the same keys in lockstep).
+(``pusupu_common.realtime.TickTiming``; in lockstep, where nothing is late, the steps
+and each one's round trip instead).
 
 Every message published is also appended to the plant's record block, which goes
 to the recorder on ``/pusupu/record`` (``lockstep.RecordBuffer``).
@@ -107,7 +108,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self._tpl_pose = ls.template_of(ls.TOPIC_PLATFORM_POSE)
         self._realtime = bool(self.param("realtime"))
         self._tick_start = 0.0
-        self._timing = TickTiming(self.dt_ns * 1e-9, float(self.param("deadline_fraction")))
+        self._timing = TickTiming(self.dt_ns * 1e-9, float(self.param("deadline_fraction")), self._realtime)
         self._max_late = int(self.param("max_consecutive_late"))
         scheduling, warning = apply_priority(int(self.param("realtime_priority")))
         if warning:
@@ -240,7 +241,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         # has the timing and the counts so far (the orchestrator's summary reads them).
         self.diagnose("ERROR", reason, {ls.KEY_STEP: self.plant.step_index, ls.KEY_T_S: self.plant.t_s,
                                         **({ls.KEY_FAULT: cause} if cause else {}),
-                                        **self._timing.summary(time.monotonic())}, with_counts=True)
+                                        **self._timing.summary()}, with_counts=True)
 
     def _watchdog(self) -> None:
         if not self._active or self._fault or self._done or self._realtime:
@@ -370,7 +371,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         if self.plant is None or not self._active:
             return
         values = {ls.KEY_STEP: self.plant.step_index, ls.KEY_T_S: f"{self.plant.t_s:.6f}",
-                  **self._timing.summary(time.monotonic())}
+                  **self._timing.summary()}
         if self._fault:
             self.diagnose("ERROR", self._fault, values, with_counts=True)
         else:

@@ -109,7 +109,7 @@ def write_run_bag(scenario_path: Path, bag_dir: Path, position_controller: str =
             arr.header.stamp = Time(sec=sec, nanosec=nsec)
             w.write(ls.TOPIC_DIAGNOSTICS, bytes(serialize_message(arr)), t_ns)
 
-        timing = {k: 0 for k in ls.TIMING_KEYS}
+        timing = {k: 0 for k in ls.TIMING_KEYS_LOCKSTEP}
         status("planner", "planned", {"steps": n, "method": "non_redundant" if not sc.redundant else sc.distribution},
                0)
         status("pmac", ls.STATUS_CONFIGURED, {"controller": position_controller}, 0)
