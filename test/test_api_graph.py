@@ -36,9 +36,11 @@ def test_run_graph_gives_what_simulate_gives(tmp_path, ros_env):
     g, s = graph.load(), inproc.load()
     # the graph's times are step * dt_ns * 1e-9, the planner's are its own: equal to the last bit or so
     np.testing.assert_allclose(g.t_s, s.t_s, rtol=0, atol=1e-15)
-    assert set(g) < set(s)                  # the bag has no true slider positions, pose, motor torques
+    # the bag has no true slider positions or motor torques; it has the pose (/pusupu/platform_pose)
+    assert set(g) < set(s) and "pose" in g and g["pose"].shape == s["pose"].shape
     for k in g:
         np.testing.assert_allclose(g[k], s[k], rtol=0, atol=1e-12, err_msg=k)
+    assert pusupu.to_dataframe(graph).equals(pusupu.to_dataframe(g))        # a result, as a user passes it
 
 
 def _alive(pid: int) -> bool:

@@ -335,14 +335,16 @@ def _columns(name: str, values: np.ndarray) -> list[tuple[str, np.ndarray, str]]
     return [(f"{name}[{lab}]", values[:, i], u) for i, (lab, u) in enumerate(zip(labels, units))]
 
 
-def to_dataframe(run: RunData | str | os.PathLike):
-    """A pandas DataFrame of a run's signals (a :class:`RunData` or a path for
-    :func:`load_run`): index ``t_s`` [s], one column per scalar signal (``load_cell_N``) and
-    per component of a vector (``branch_force_N[1]`` .. ``branch_force_N[6]``, branches
-    and axes numbered from 1; ``pose[x]`` .. ``pose[gamma]``); ``frame.attrs["units"]``
-    maps every column to its unit."""
+def to_dataframe(run: "RunResult | RunData | Mapping | str | os.PathLike"):
+    """A pandas DataFrame of a run's signals: of a :class:`RunResult` (what :func:`simulate`
+    and :func:`run_graph` return), a :class:`RunData`, a path for :func:`load_run`, or
+    signals already loaded (a mapping of arrays with ``t_s``, as
+    ``run_signals.load_signals`` gives them). Index ``t_s`` [s], one column per scalar
+    signal (``load_cell_N``) and per component of a vector (``branch_force_N[1]`` ..
+    ``branch_force_N[6]``, branches and axes numbered from 1; ``pose[x]`` ..
+    ``pose[gamma]``); ``frame.attrs["units"]`` maps every column to its unit."""
     import pandas as pd
-    data = run if isinstance(run, RunData) else load_run(run)
+    data = _run_data_of(run)
     cols: dict[str, np.ndarray] = {}
     units: dict[str, str] = {}
     for name, values in data.signals.items():
@@ -352,6 +354,26 @@ def to_dataframe(run: RunData | str | os.PathLike):
     frame.attrs["units"] = units
     frame.attrs["source"] = str(data.source)
     return frame
+
+
+def _run_data_of(run) -> RunData:
+    """``run`` as a RunData: a RunData, a RunResult's run, a path, or a mapping of arrays."""
+    if isinstance(run, RunData):
+        return run
+    if isinstance(run, RunResult):
+        return run.load()
+    if isinstance(run, (str, os.PathLike)):
+        return load_run(run)
+    if isinstance(run, Mapping) and "t_s" in run:
+        arrays = {str(k): np.asarray(v) for k, v in run.items()}
+        t = arrays["t_s"]
+        bad = [k for k, v in arrays.items() if v.ndim not in (1, 2) or len(v) != len(t)]
+        if t.ndim != 1 or bad:
+            raise InputError("run signals", ", ".join(bad) or "t_s",
+                             f"arrays of one row per step of t_s ({len(t)} steps), 1 or 2 dimensions")
+        return _run_data(arrays, {}, Path("<signals>"))      # no folder: given in memory
+    raise InputError("run", type(run).__name__, "a RunResult, a RunData, a path of a run or bag folder, or a "
+                     "mapping of signal arrays with 't_s'")
 
 
 def markdown_table(frame, float_format: str = "{:.3f}") -> str:

@@ -40,7 +40,8 @@ SIGNAL_FIELDS = {
     "/pusupu/pmac/command": {"speed_command_rad_s": (("command",), 5)},
     "/pusupu/dsp/command": {"torque_command_Nm": (("command",), 1)},
 }
-# the pose, for --compare-inprocess only
+# the pose (``with_pose``): the record's ``pose`` (x, y, z, alpha, beta, gamma), and
+# --compare-inprocess's two signals as recorded
 POSE_FIELDS = {"pose_position_m": (("pose.position.x", "pose.position.y", "pose.position.z"), 3),
                "pose_quaternion": (("pose.orientation.x", "pose.orientation.y", "pose.orientation.z",
                                     "pose.orientation.w"), 4)}
@@ -252,7 +253,9 @@ def read_run_bag(path: str | Path, ctx: RunContext | None = None, recover: bool 
     ``ctx`` gives the step period, the mode and the run token (else: from the stamps, a
     lockstep run, the token of the plant's ``configured`` status); ``recover`` reads a
     damaged bag as far as it is intact; ``require`` refuses a bag without the topics
-    the summary needs (:func:`check_topics`); ``with_pose`` also reads the pose."""
+    the summary needs (:func:`check_topics`); ``with_pose`` also reads the pose
+    (``arrays``: ``pose_position_m``, ``pose_quaternion``; the record's ``pose`` as the
+    engine's, x, y, z [m], alpha, beta, gamma [rad]; else NaN)."""
     from pusupu_common import lockstep as ls
     from pusupu_common.node_base import RUN_TOKEN_KEY
 
@@ -316,12 +319,16 @@ def read_run_bag(path: str | Path, ctx: RunContext | None = None, recover: bool 
                     a = col[:n] if rows is None else col[rows[:n]]
             arrays[name] = a.reshape(-1) if name in SCALAR_SIGNALS else a
     nan6 = np.broadcast_to(np.nan, (n, 6))            # what the bag does not carry (read-only, no memory)
+    pose = nan6
+    if with_pose and len(arrays["pose_position_m"]) == n:
+        from pusupu_dynamics.kinematics import pose_from_position_quaternion
+        pose = pose_from_position_quaternion(arrays["pose_position_m"], arrays["pose_quaternion"])
     record = RunRecord(t_s=np.arange(n) * dt_ns * 1e-9, slider_reference_m=arrays["slider_reference_m"],
                        encoder_position_m=arrays["encoder_position_m"], slider_position_m=nan6,
                        branch_force_N=arrays["branch_force_N"],
                        branch_force_reference_N=arrays["branch_force_reference_N"],
                        load_cell_N=arrays["load_cell_N"], speed_command_rad_s=arrays["speed_command_rad_s"],
-                       torque_command_Nm=arrays["torque_command_Nm"], pose=nan6, motor_torque_Nm=nan6,
+                       torque_command_Nm=arrays["torque_command_Nm"], pose=pose, motor_torque_Nm=nan6,
                        constraint_torque_Nm=np.broadcast_to(np.nan, (n,)), meta={"n_substeps": n_sub})
     last_js = None
     if js is not None and len(js["stamp_ns"]):

@@ -18,10 +18,13 @@ never NaN-filled):
 ``load_cell_N``                (n,)     the load cell of branch 6 [N]
 ``speed_command_rad_s``        (n, 5)   PMAC speed commands [rad/s]
 ``torque_command_Nm``          (n,)     DSP torque command [N m]
+``pose``                       (n, 6)   the platform's pose x, y, z [m], alpha, beta, gamma
+                                        [rad] (a bag: from ``/pusupu/platform_pose``'s
+                                        position and quaternion)
 =============================  =======  ==================================================
 
-``simulate`` runs also have the true ``slider_position_m``, ``pose``, ``motor_torque_Nm``
-and ``constraint_torque_Nm``.
+``simulate`` runs also have the true ``slider_position_m``, ``motor_torque_Nm`` and
+``constraint_torque_Nm``.
 """
 
 from __future__ import annotations
@@ -63,7 +66,7 @@ def _from_bag(run_dir: Path, summary: dict) -> dict:
         raise InputError("control_rate_hz of summary.json", rate, "the run's control rate [Hz] (> 0)",
                          str(run_dir / "summary.json"))
     ctx = RunContext(dt_ns=control_period_ns(rate), realtime=bool(summary.get("realtime_mode", False)))
-    return _record_arrays(read_run_bag(run_dir / "bag", ctx).record)
+    return _record_arrays(read_run_bag(run_dir / "bag", ctx, with_pose=True).record)
 
 
 def _record_arrays(record) -> dict:
@@ -82,7 +85,7 @@ def load_bag_signals(bag_dir: str | Path) -> tuple[dict[str, np.ndarray], float]
     gives them, read as a lockstep bag whose step period is that of its stamps
     (:func:`pusupu_bringup.results.read_run_bag` without a context), and its control rate [Hz]."""
     from .results import read_run_bag
-    rb = read_run_bag(bag_dir)
+    rb = read_run_bag(bag_dir, with_pose=True)
     return _cleaned(_record_arrays(rb.record)), 1e9 / rb.dt_ns
 
 

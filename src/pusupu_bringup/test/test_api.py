@@ -192,6 +192,48 @@ def test_dataframe_columns_units_and_values(dict_run):
     assert pusupu.to_dataframe(dict_run.run_dir).equals(frame)
 
 
+def test_dataframe_of_a_result_a_path_or_loaded_signals(dict_run):
+    """``to_dataframe`` takes what ``simulate`` returns, as well as a path, a RunData and
+    signals already loaded (``run_signals.load_signals``); anything else: InputError."""
+    from pusupu_bringup.run_signals import load_signals
+    frame = pusupu.to_dataframe(dict_run.load())
+    assert pusupu.to_dataframe(dict_run).equals(frame)
+    assert pusupu.to_dataframe(str(dict_run.run_dir)).equals(frame)
+    loaded = pusupu.to_dataframe(load_signals(dict_run.run_dir))
+    assert loaded.equals(frame) and loaded.attrs["units"] == frame.attrs["units"]
+    for bad in (42, {"branch_force_N": np.zeros((3, 6))}, {"t_s": np.zeros(3), "load_cell_N": np.zeros(4)}):
+        with pytest.raises(InputError, match="run"):
+            pusupu.to_dataframe(bad)
+
+
+def test_load_run_of_a_graph_run_has_the_pose(tmp_path):
+    """A graph run folder's bag records /pusupu/platform_pose every step: ``load_run``
+    gives it as ``pose`` with the key and shape of a simulate run's (x, y, z [m], alpha,
+    beta, gamma [rad]), equal to the engine's pose the bag was written from."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
+    from inprocess_bag import run_folder_around, write_run_bag
+    scenario = tmp_path / "short.yaml"
+    scenario.write_text(yaml.safe_dump(SHORT, sort_keys=False))
+    made = write_run_bag(scenario, tmp_path / "bag", "three_loop", "pi")
+    rec = made["record"]
+    from pusupu_bringup import results
+    from pusupu_bringup.runs import write_summary
+    run = run_folder_around(tmp_path / "bag", scenario, tmp_path / "run")
+    ctx = results.context_from_run_folder(run)        # the summary pusupu run writes from its bag
+    write_summary(run, results.summary_from_run_bag(results.read_run_bag(run / "bag", ctx), ctx))
+    for source in (run, run / "bag", tmp_path / "bag"):        # a run folder, its bag, a bag alone
+        data = pusupu.load_run(source)
+        assert data["pose"].shape == rec.pose.shape == (STEPS, 6), source
+        np.testing.assert_array_equal(data["pose"][:, :3], rec.pose[:, :3])
+        # the orientation went through the message's quaternion: equal to rounding
+        np.testing.assert_allclose(data["pose"][:, 3:], rec.pose[:, 3:], rtol=0, atol=1e-15)
+        assert np.ptp(data["pose"][:, 0]) > 1e-3               # the platform moved 5 mm in x
+        frame = pusupu.to_dataframe(data)
+        assert [c for c in frame.columns if c.startswith("pose[")] == [f"pose[{c}]" for c in pusupu.POSE_COMPONENTS]
+
+
 def test_markdown_table():
     import pandas as pd
     frame = pd.DataFrame({"n": [1, 22], "x [N]": [0.5, 1.0 / 3.0], "a|b": ["p|q", "r"]},

@@ -5,9 +5,9 @@ Production code (planner, plant, checks) computes these quantities in ``fast`` (
 one sample at a time); this module writes the same equations with whole-array numpy
 operations so that the tests can compare the production kernels against an independent
 form. It refuses bad input exactly as production does (``checks``). Only
-:func:`orientation_quaternion` and :func:`pose_position_quaternion` are used in
-production (by the plant node and the orchestrator): they are not part of the
-mechanism model.
+:func:`orientation_quaternion`, :func:`pose_position_quaternion` and its inverse
+:func:`pose_from_position_quaternion` are used in production (by the plant node, the
+orchestrator and the bag reader): they are not part of the mechanism model.
 
 Generalized coordinates q = (x, y, z, alpha, beta, gamma) [m, rad]; every function is
 vectorized over leading sample dimensions (q has shape (..., 6)).
@@ -64,6 +64,34 @@ def pose_position_quaternion(pose) -> tuple[float, float, float, float, float, f
     the numbers of the ``geometry_msgs/PoseStamped`` the plant publishes, in field order."""
     return (float(pose[0]), float(pose[1]), float(pose[2]),
             *orientation_quaternion(float(pose[3]), float(pose[4]), float(pose[5])))
+
+
+def pose_from_position_quaternion(position_m, quaternion) -> np.ndarray:
+    """Poses (x, y, z, alpha, beta, gamma) [m, rad], shape (n, 6), of positions (n, 3) and
+    unit quaternions (x, y, z, w) (n, 4): the inverse of :func:`pose_position_quaternion`
+    (a recorded ``PoseStamped`` back to the pose the plant had).
+
+    With R = Rx(alpha) Ry(beta) Rz(gamma) (:func:`rotation_matrix`): R02 = s_beta,
+    R12 = -s_alpha c_beta, R22 = c_alpha c_beta, R01 = -c_beta s_gamma, R00 = c_beta c_gamma,
+    so alpha = atan2(-R12, R22), beta = atan2(R02, hypot(R12, R22)), gamma = atan2(-R01,
+    R00): exact for |beta| < pi/2 (the workspace is far inside it) and independent of the
+    quaternion's sign and of a norm off 1 by rounding.
+    """
+    p = np.asarray(position_m, dtype=float).reshape(-1, 3)
+    q = np.asarray(quaternion, dtype=float).reshape(-1, 4)
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    s = 2.0 / np.maximum(np.einsum("ij,ij->i", q, q), np.finfo(float).tiny)     # 2 / |q|^2
+    r00 = 1.0 - s * (y * y + z * z)
+    r01 = s * (x * y - z * w)
+    r02 = s * (x * z + y * w)
+    r12 = s * (y * z - x * w)
+    r22 = 1.0 - s * (x * x + y * y)
+    out = np.empty((len(p), 6))
+    out[:, :3] = p
+    out[:, 3] = np.arctan2(-r12, r22)
+    out[:, 4] = np.arctan2(r02, np.hypot(r12, r22))
+    out[:, 5] = np.arctan2(-r01, r00)
+    return out
 
 
 def angular_velocity_map(alpha, beta) -> np.ndarray:

@@ -3,8 +3,8 @@ import pytest
 
 from pusupu_dynamics.kane import body_positions, body_velocities
 from pusupu_dynamics.kinematics import (angular_velocity_map, home_pose, inverse_kinematics,
-                                        orientation_quaternion, pose_position_quaternion, rotation_matrix,
-                                        slider_jacobian)
+                                        orientation_quaternion, pose_from_position_quaternion,
+                                        pose_position_quaternion, rotation_matrix, slider_jacobian)
 
 
 
@@ -36,6 +36,22 @@ def test_pose_position_quaternion_is_position_then_quaternion():
     out = pose_position_quaternion(pose)
     assert out[:3] == (0.01, -0.02, 0.30) and out[3:] == orientation_quaternion(0.05, -0.04, 0.03)
     assert all(type(v) is float for v in out)          # what the CDR template packs
+
+
+def test_pose_from_position_quaternion_inverts_it():
+    """A recorded pose read back (position, quaternion -> x, y, z, alpha, beta, gamma) is
+    the pose the plant had, to rounding: angles within |beta| < pi/2 (the workspace's
+    are below 0.6 rad), either quaternion sign, a norm off by rounding."""
+    rng = np.random.default_rng(3)
+    poses = np.column_stack([rng.uniform(-0.05, 0.05, (200, 2)), rng.uniform(0.25, 0.35, 200),
+                             rng.uniform(-3.1, 3.1, 200), rng.uniform(-1.5, 1.5, 200), rng.uniform(-3.1, 3.1, 200)])
+    packed = np.array([pose_position_quaternion(p) for p in poses])
+    back = pose_from_position_quaternion(packed[:, :3], packed[:, 3:])
+    assert back.shape == (200, 6)
+    np.testing.assert_array_equal(back[:, :3], poses[:, :3])
+    np.testing.assert_allclose(back[:, 3:], poses[:, 3:], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pose_from_position_quaternion(packed[:, :3], -packed[:, 3:] * (1 + 1e-15)),
+                               back, rtol=0, atol=1e-12)
 
 
 def test_angular_velocity_map_matches_rotation_derivative():
