@@ -796,6 +796,26 @@ def test_full_disk_while_results_are_written(finished_run, tmp_path, monkeypatch
 
 
 @pytest.mark.slow
+def test_a_full_filesystem_leaves_nothing_truncated(finished_run, tmp_path):
+    """The results stage on a real full filesystem (a tmpfs the bag fits on, then filled):
+    no empty or partial figure or summary.json is left (each goes to a temporary name and
+    is renamed when whole), and the fault names every file that was not written."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pusupu_bringup" / "test" / "helpers"))
+    from small_fs import fill, leftovers, tmpfs
+    bag_bytes = sum(p.stat().st_size for p in (finished_run[1] / "bag").rglob("*") if p.is_file())
+    with tmpfs(tmp_path / "disk", bag_bytes + (4 << 20)) as disk:
+        run = results_stage(finished_run, disk)
+        fill(disk)
+        assert run.finish() is None                      # not even the summary fits
+        message = run.fault["message"]
+        assert "disk is full" in message and "summary.json not written either" in message
+        for name in ("position_errors.png", "branch_forces.png", "branch_force_errors.png", "summary.json"):
+            assert str(run.run_dir / name) in message, (name, message)
+        assert leftovers(disk) == []
+        assert not any(p.suffix in (".png", ".json") for p in run.run_dir.iterdir())
+
+
+@pytest.mark.slow
 def test_signal_while_results_are_written(finished_run, tmp_path, monkeypatch):
     """SIGTERM while the figures are drawn (the nodes have stopped): a summary that says
     so, the signal's exit code, and the handlers as they were."""

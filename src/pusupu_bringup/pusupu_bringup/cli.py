@@ -21,6 +21,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     from pusupu_common.validation import InputError
 
+    from .runs import NotWritten
+
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser(argv[0] if argv else None)
     args = parser.parse_args(argv)
@@ -30,6 +32,10 @@ def main(argv: list[str] | None = None) -> int:
         # Bad input: say what was wrong and what is allowed, no traceback.
         print(f"pusupu {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except NotWritten as exc:
+        # an output that did not fit (a full disk): named, nothing half written, no traceback
+        print(f"pusupu {args.command}: the results are incomplete: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

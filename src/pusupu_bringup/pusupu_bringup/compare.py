@@ -70,7 +70,7 @@ from pusupu_common.validation import InputError, integer
 from pusupu_dynamics import papers
 
 from . import analysis, cluster, figures
-from .runs import new_run_dir, write_summary
+from .runs import new_run_dir, write_summary, write_text
 
 SCENARIO = "dou_circle"
 DEFAULT_NOISE_STD_N = 5.0   # as the dou_circle_noise scenario
@@ -483,9 +483,7 @@ def write_report(run_dir: Path, result: dict) -> Path:
         for fig in run.get("figures", []):
             lines.append(f"![{fig}]({fig})")
         lines.append("")
-    path = Path(run_dir) / "report.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return write_text(Path(run_dir) / "report.md", "\n".join(lines) + "\n")
 
 
 def run_compare(noise_std_N: float = DEFAULT_NOISE_STD_N, quick: bool = False, out=None, jobs: int = 1,

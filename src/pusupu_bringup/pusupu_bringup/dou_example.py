@@ -24,7 +24,7 @@ from pusupu_dynamics.inverse_dynamics import run_trajectory
 from pusupu_dynamics.papers import DOU_PEAK_BRANCH_FORCE_N
 from pusupu_dynamics.trajectory import DouCircle
 
-from .runs import new_run_dir, write_summary
+from .runs import new_run_dir, write_summary, write_text
 
 METHODS = ("non_redundant", "wls", "minimax")
 TITLES = {"non_redundant": "non-redundant (branch 6 removed)", "wls": "redundant, weighted least squares (W = I)",
@@ -48,9 +48,9 @@ def _table(per_branch: dict[str, list[float]]) -> str:
 
 
 def _figures(run_dir: Path, t: np.ndarray, res) -> list[str]:
-    import matplotlib
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from .figures import save            # the Agg backend, and whole files only
     names = []
     ymax = max(float(np.abs(res.distributions[m].branch_force_N).max()) for m in METHODS) * 1.08
     for m in METHODS:
@@ -68,8 +68,7 @@ def _figures(run_dir: Path, t: np.ndarray, res) -> list[str]:
         ax.legend(ncol=6, fontsize=8, loc="lower center")
         fig.tight_layout()
         name = f"branch_forces_{m}.png"
-        fig.savefig(run_dir / name, dpi=110)
-        plt.close(fig)
+        save(fig, run_dir / name)
         names.append(name)
     return names
 
@@ -91,7 +90,7 @@ def run_dou_example(out_dir=None, geometry=None, dt_s: float = 0.001) -> dict:
     run_dir = new_run_dir("dou", out_dir)
     per_branch = {m: [float(v) for v in np.abs(res.distributions[m].branch_force_N).max(axis=0)] for m in METHODS}
     table = _table(per_branch)
-    (run_dir / "peak_forces.txt").write_text(table + "\n")
+    write_text(run_dir / "peak_forces.txt", table + "\n")
     figures = _figures(run_dir, res.t_s, res)
     summary = {
         "kind": "dou_example",

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .analysis import envelope  # noqa: E402
+from .runs import write_atomic  # noqa: E402
 
 BRANCH_LABELS = [f"F{i}" for i in range(1, 7)]
 # points drawn per line at most: a min/max envelope (every peak kept) of a longer run;
@@ -23,11 +24,19 @@ def _line(t_s: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return envelope(t_s, y, MAX_POINTS_PER_LINE)
 
 
+def save(fig, path: Path, **savefig_kwargs) -> Path:
+    """``fig`` as a PNG at ``path``, whole or not at all (:func:`runs.write_atomic`), and
+    closed; :class:`runs.NotWritten` when it could not be written."""
+    try:
+        write_atomic(path, lambda f: fig.savefig(f, format="png", dpi=110, **savefig_kwargs))
+    finally:
+        plt.close(fig)
+    return path
+
+
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def position_errors(path: Path, t_s: np.ndarray, error_m: np.ndarray, title: str) -> Path:

@@ -80,7 +80,7 @@ from .cli_options import (add_controller_arguments, add_set_argument, check_cont
 from .graph_monitor import Fault, FaultStop, GraphMonitor, Watch
 from .graph_startup import (MODEL_NODES, NODES, LifecycleSequence, child_specs, claim_domain, graph_defaults,
                             node_params, prepare_run_folder)
-from .runs import write_summary
+from .runs import write_summary, write_text
 from .scenario import robot_scenario_from_dict
 from .scenario_files import resolve
 
@@ -437,8 +437,8 @@ class GraphRun:
         steps_run = (summary.get("timing") or {}).get("ticks")       # the plant's own count
         if self.cpu_s and steps_run:
             summary["cpu_us_per_step"] = results.cpu_per_step_us(self.cpu_s, steps_run)
-        (self.run_dir / "logs" / "diagnostics_seen.txt").write_text(
-            "".join(f"{t} {n} {m}\n" for t, n, m in self.watch.seen))
+        write_text(self.run_dir / "logs" / "diagnostics_seen.txt",
+                   "".join(f"{t} {n} {m}\n" for t, n, m in self.watch.seen))
         sc = self.scenario
         if compare and self.fault is None:
             from .engine import run_in_process

@@ -366,26 +366,22 @@ def render(runs: list[dict], max_points: int = DEFAULT_MAX_POINTS) -> str:
 
 def write_report(run_dirs: list[str | Path], out: str | Path | None = None,
                  max_points: int = DEFAULT_MAX_POINTS) -> Path:
-    """Read every run first (bad input: nothing written), then write the one HTML file.
-    Default place: ``RUN_DIR/report.html`` for one run, a new ``runs/<stamp>-report/``
-    folder for several."""
+    """Read every run first (bad input: nothing written), then write the one HTML file,
+    whole or not at all (:func:`runs.write_atomic`), never over an existing file. ``out``:
+    a new file in an existing, writable folder (checked first). Default place:
+    ``RUN_DIR/report.html`` for one run (``report-2.html``, ... when that exists), a new
+    ``runs/<stamp>-report/`` folder for several."""
+    from .runs import check_writable_folder, new_file, new_run_dir, write_atomic, write_free_name
     max_points = integer("--max-points", max_points, low=10)
+    path = new_file("--out", out) if out is not None else None
     runs = load_runs(run_dirs)
-    if out is None:
-        if len(runs) == 1:
-            path = runs[0]["dir"] / "report.html"
-        else:
-            from .runs import new_run_dir
-            path = new_run_dir("report") / "report.html"
-    else:
-        path = Path(out)
-        if path.is_dir() or not path.parent.is_dir():
-            raise InputError("--out", str(path), "a file path in an existing folder")
-    text = render(runs, max_points)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
-    return path
+    if path is None and len(runs) == 1:
+        folder = runs[0]["dir"]
+        check_writable_folder("RUN_DIR", folder, "a run folder a report can be written into (else --out FILE)")
+        return write_free_name(folder, "report", ".html", render(runs, max_points))
+    if path is None:
+        path = new_run_dir("report") / "report.html"
+    return write_atomic(path, render(runs, max_points), replace=False)
 
 
 def register(sub) -> None:
@@ -394,7 +390,8 @@ def register(sub) -> None:
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="run folders; several are compared")
     p.add_argument("--out", default=None, metavar="FILE",
-                   help="the HTML file (default RUN_DIR/report.html, or a new runs/ folder for several runs)")
+                   help="a new HTML file (an existing one is never overwritten; default RUN_DIR/report.html, "
+                        "report-2.html, ... when it exists, or a new runs/ folder for several runs)")
     p.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS, metavar="N",
                    help=f"at most N points per plotted trace (min/max envelope; default {DEFAULT_MAX_POINTS})")
     p.set_defaults(func=main)

@@ -91,16 +91,23 @@ def robot_summary(record: RunRecord, scenario, position_controller: str, force_c
 
 def write_robot_figures(run_dir: Path, record: RunRecord, label: str) -> list[str]:
     """The position errors, branch forces and branch force errors of ``record`` as PNGs
-    in ``run_dir``; their file names."""
+    in ``run_dir``; their file names. Each is written whole or not at all; when one cannot
+    be (a full disk), the others are still tried, then :class:`~pusupu_bringup.runs.NotWritten`
+    names those missing (its ``written``: the names of those written)."""
     from . import figures      # matplotlib: only when figures are drawn
+    from .runs import NotWritten, Writes
 
     t = record.t_s
+    writes = Writes()
     out = [
-        figures.position_errors(run_dir / "position_errors.png", t, record.position_error_m,
-                                f"Position errors, axes 1-5 ({label})"),
-        figures.branch_forces(run_dir / "branch_forces.png", t, record.branch_force_N,
-                              record.branch_force_reference_N, f"Branch forces ({label})"),
-        figures.force_errors(run_dir / "branch_force_errors.png", t, record.branch_force_N,
-                             record.branch_force_reference_N, f"Branch force errors ({label})"),
+        writes(figures.position_errors, run_dir / "position_errors.png", t, record.position_error_m,
+               f"Position errors, axes 1-5 ({label})"),
+        writes(figures.branch_forces, run_dir / "branch_forces.png", t, record.branch_force_N,
+               record.branch_force_reference_N, f"Branch forces ({label})"),
+        writes(figures.force_errors, run_dir / "branch_force_errors.png", t, record.branch_force_N,
+               record.branch_force_reference_N, f"Branch force errors ({label})"),
     ]
-    return [p.name for p in out]
+    names = [p.name for p in out if p is not None]
+    if writes.lost:
+        raise NotWritten(writes.lost, writes.first.cause, written=names)
+    return names

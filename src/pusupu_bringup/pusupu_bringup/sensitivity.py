@@ -58,7 +58,7 @@ import numpy as np
 from pusupu_common.validation import InputError
 
 from . import analysis, cluster, compare
-from .runs import new_run_dir, write_summary
+from .runs import new_run_dir, write_summary, write_text
 
 SCENARIO = compare.SCENARIO
 NOISE_STD_N = compare.DEFAULT_NOISE_STD_N
@@ -399,9 +399,7 @@ def write_report(run_dir: Path, result: dict) -> Path:
                 lines.append(f"| {key} | {force} | {t['start']['J_N']:.2f} -> {t['best']['J_N']:.2f} | "
                              f"{t['shipped']['J_N']:.2f} | {g} |")
         lines.append("")
-    path = Path(run_dir) / "report.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return write_text(Path(run_dir) / "report.md", "\n".join(lines) + "\n")
 
 
 def retune_paragraph(rt: dict) -> str:
@@ -437,7 +435,7 @@ def retune_paragraph(rt: dict) -> str:
 def heat_map(path: Path, table: str, cells: dict, grid: dict) -> Path:
     """One panel per friction scale: rows delay, columns bandwidth, colour = relative
     improvement of the new controller [%], annotated with it, its CI and * if significant."""
-    from . import figures  # noqa: F401  (selects the Agg backend)
+    from . import figures     # the Agg backend, and whole files only
     import matplotlib.pyplot as plt
     from matplotlib.colors import TwoSlopeNorm
 
@@ -471,9 +469,7 @@ def heat_map(path: Path, table: str, cells: dict, grid: dict) -> Path:
     fig.colorbar(image, ax=axes[0].tolist(), label=f"improvement of {new} over {base} [%]")
     fig.suptitle(f"{'Table III' if table == 'table_iii' else 'Table IV'}: {pos} positions, {new} vs {base}, "
                  f"mean E over branches 1-6 (95 % CI; * CI excludes 0)", fontsize=9)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return figures.save(fig, path, bbox_inches="tight")
 
 
 # -- options -------------------------------------------------------------------------------
@@ -598,7 +594,7 @@ def retune_study(run_dir: Path, grid: dict, seeds: int, jobs: int, scheduler: st
         data, _ = plant_scenario_data(tuning.TUNING_SCENARIO, point)
         data["description"] = f"{data['description'].strip()} Plant of grid point {point_key(point)}."
         path = folder / f"{tuning.TUNING_SCENARIO}-{point_key(point)}.yaml"
-        path.write_text(yaml.safe_dump(data, sort_keys=False))
+        write_text(path, yaml.safe_dump(data, sort_keys=False))
         for force in FORCE_CONTROLLERS:
             tune_specs.append(TuneSpec(point, force, str(path), budget, n_explore,
                                        QUICK_TUNING_DURATION_S if quick else None))

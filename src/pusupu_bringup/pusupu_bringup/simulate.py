@@ -1,7 +1,10 @@
 """``pusupu simulate``: a scenario run in one process, without ROS.
 
 Writes into a new run folder: ``summary.json``, PNG figures and ``signals.npz``
-(every recorded signal, for analysis beyond the summary), and prints a table.
+(every recorded signal, for analysis beyond the summary), and prints a table. Each
+file is written whole or not at all; one that could not be written (a full disk) is
+named on stderr and in the summary's ``files_not_written`` (when the summary itself
+could be written), and the exit code is 1.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from .cli_options import (add_controller_arguments, add_set_argument, check_cont
                           scenario_argument)
 from .engine import run_in_process
 from .run_record import PAPER, RunRecord, robot_summary, write_robot_figures  # noqa: F401 - PAPER: simulate.PAPER
-from .runs import new_run_dir, write_summary
+from .runs import Writes, new_run_dir, write_atomic, write_summary
 from .scenario import load_robot_scenario
 
 
@@ -31,9 +34,23 @@ def register(sub) -> None:
     p.set_defaults(func=main)
 
 
-def save_signals(run_dir: Path, record: RunRecord) -> None:
-    arrays = {k: v for k, v in vars(record).items() if isinstance(v, np.ndarray)}
-    np.savez_compressed(run_dir / "signals.npz", **arrays)
+def save_signals(run_dir: Path, record: RunRecord | None = None, **arrays) -> Path:
+    """``signals.npz``: every array of ``record`` (or ``arrays``), whole or not at all."""
+    if record is not None:
+        arrays = {k: v for k, v in vars(record).items() if isinstance(v, np.ndarray)}
+    return write_atomic(Path(run_dir) / "signals.npz", lambda f: np.savez_compressed(f, **arrays))
+
+
+def write_outputs(run_dir: Path, summary: dict, writes: Writes) -> int:
+    """``summary.json`` after the other files (``writes``: how they went); what was lost on
+    stderr. Returns 1 when a file is missing, else 0."""
+    if writes.lost:
+        summary["files_not_written"] = [p.name for p in writes.lost]
+    writes(write_summary, run_dir, summary)
+    if writes.lost:
+        print(f"pusupu simulate: {writes.message()}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def simulate_single_axis(path: Path, args) -> int:
@@ -66,19 +83,19 @@ def simulate_single_axis(path: Path, args) -> int:
         "real_time_factor": duration / m["wall_time_s"] if m["wall_time_s"] > 0 else float("inf"),
         "fault": None,
     }
-    fig = figures.position_errors(run_dir / "position_error.png", result.t_s, result.error_m[:, None],
-                                  f"{result.scenario}: following error ({args.position_controller})")
-    summary["figures"] = [fig.name]
-    np.savez_compressed(run_dir / "signals.npz", t_s=result.t_s, reference_m=result.ref_m,
-                        position_m=result.pos_m, error_m=result.error_m,
-                        speed_command_rad_s=result.speed_cmd_rad_s, current_A=result.current_A)
-    write_summary(run_dir, summary)
+    writes = Writes()
+    fig = writes(figures.position_errors, run_dir / "position_error.png", result.t_s, result.error_m[:, None],
+                 f"{result.scenario}: following error ({args.position_controller})")
+    summary["figures"] = [fig.name] if fig is not None else []
+    writes(save_signals, run_dir, t_s=result.t_s, reference_m=result.ref_m, position_m=result.pos_m,
+           error_m=result.error_m, speed_command_rad_s=result.speed_cmd_rad_s, current_A=result.current_A)
+    code = write_outputs(run_dir, summary, writes)
     settle = f"{m['settling_time_s']:.3f} s" if m["settled"] else "not settled"
     print(f"{result.scenario} with {args.position_controller}: peak error {summary['peak_error_mm']:.3f} mm, "
           f"after the step {summary['peak_error_after_step_mm']:.3f} mm, settling {settle}, "
           f"steady-state error {summary['steady_state_error_mm']:.4f} mm")
     print(f"run folder: {run_dir}")
-    return 0
+    return code
 
 
 def main(args) -> int:
@@ -103,13 +120,15 @@ def main(args) -> int:
     summary = robot_summary(record, scenario, args.position_controller, args.force_controller, noise)
     summary["engine"] = "in_process"
     summary["gains"] = gains_summary(args.position_controller, args.force_controller, gains)
-    summary["figures"] = write_robot_figures(run_dir, record, f"{args.position_controller} + {args.force_controller}")
-    save_signals(run_dir, record)
-    write_summary(run_dir, summary)
+    writes = Writes()
+    summary["figures"] = writes(write_robot_figures, run_dir, record,
+                                f"{args.position_controller} + {args.force_controller}")
+    writes(save_signals, run_dir, record)
+    code = write_outputs(run_dir, summary, writes)
     print_robot_table(summary)
     print(f"run folder: {run_dir}")
     if summary["fault"]:
         f = summary["fault"]
         print(f"pusupu simulate: fault at t = {f['t_s']:.3f} s ({f['node']}): {f['reason']}", file=sys.stderr)
         return 1
-    return 0
+    return code
