@@ -145,6 +145,59 @@ def test_comparison_table_of_two_runs(made, tmp_path):
     assert json.loads((out2 / "comparison.json").read_text())["columns"] == ["duration_s", "steps.in_bag"]
 
 
+def test_analyze_a_simulate_folder_recomputes_its_summary_and_figures(made, tmp_path):
+    """``pusupu analyze`` of a ``pusupu simulate`` folder, as a user types it: every key of
+    the simulate summary but the live run's own (LIVE_KEYS) comes back, the numbers
+    recomputed from signals.npz equal to the last bit or so, the same figures; alone and
+    compared with a graph run's bag."""
+    sim = tmp_path / "sim"
+    r = pusupu("simulate", "--scenario", made["scenario"], "--position-controller", "three_loop",
+               "--force-controller", "pi", "--out", sim, env_root=tmp_path / "runs")
+    assert r.returncode == 0, r.stderr[-3000:]
+    mine = json.loads((sim / "summary.json").read_text())
+    out = tmp_path / "out"
+    r = pusupu("analyze", sim, "--out", out, env_root=tmp_path / "runs")
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr[-3000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert set(s) == set(mine) - set(LIVE_KEYS) | {"analyzed_from"}
+    for k in set(mine) - set(LIVE_KEYS) - {"figures"}:
+        assert_close(s[k], mine[k], k)
+    assert s["figures"] == mine["figures"] and all((out / f).stat().st_size > 1000 for f in s["figures"])
+    assert s["analyzed_from"]["signals"] == str(sim / "signals.npz")
+    # the numbers really are recomputed: signals changed, numbers changed
+    changed = tmp_path / "changed"
+    changed.mkdir()
+    (changed / "summary.json").write_bytes((sim / "summary.json").read_bytes())
+    with np.load(sim / "signals.npz") as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    arrays["branch_force_N"] = arrays["branch_force_N"] + 1.0
+    np.savez(changed / "signals.npz", **arrays)
+    r = pusupu("analyze", changed, "--out", tmp_path / "out2", "--no-figures", env_root=tmp_path / "runs")
+    assert r.returncode == 0, r.stderr[-3000:]
+    s2 = json.loads((tmp_path / "out2" / "summary.json").read_text())
+    assert s2["max_peak_branch_force_N"] != mine["max_peak_branch_force_N"]
+    # compared with the bag of the same scenario (another run: imc + fofpid)
+    r = pusupu("analyze", sim, made["a"][0], "--out", tmp_path / "cmp", "--no-figures", env_root=tmp_path / "runs")
+    assert r.returncode == 0, r.stderr[-3000:]
+    rows = json.loads((tmp_path / "cmp" / "comparison.json").read_text())["runs"]
+    assert_close(rows[0]["values"]["max_peak_branch_force_N"], mine["max_peak_branch_force_N"])
+
+
+def test_analyze_says_what_it_reads_of_other_folders(tmp_path):
+    """A single-axis simulate folder, or a folder with a summary and no signals: exit 2,
+    the message names the three kinds of folder analyze reads."""
+    sim = tmp_path / "axis"
+    r = pusupu("simulate", "--scenario", "wen_axis_nominal", "--out", sim, env_root=tmp_path / "runs")
+    assert r.returncode == 0, r.stderr[-3000:]
+    root, out = tmp_path / "runs2", tmp_path / "out"
+    assert_refused(pusupu("analyze", sim, "--out", out, env_root=root), "kind of summary.json", "single_axis")
+    nothing_written(root, out)
+    (sim / "signals.npz").unlink()
+    assert_refused(pusupu("analyze", sim, "--out", out, env_root=root), "pusupu simulate folder",
+                   "signals.npz", "bag/")
+    nothing_written(root, out)
+
+
 def assert_refused(r, *words):
     assert r.returncode == 2, (r.returncode, r.stderr)
     assert "Traceback" not in r.stderr
