@@ -91,6 +91,7 @@ def pose_from_position_quaternion(position_m, quaternion) -> np.ndarray:
     out[:, 3] = np.arctan2(-r12, r22)
     out[:, 4] = np.arctan2(r02, np.hypot(r12, r22))
     out[:, 5] = np.arctan2(-r01, r00)
+    out[:, 3:] += 0.0          # -0.0 (atan2 of -0) as 0.0, as the engine has it
     return out
 
 
