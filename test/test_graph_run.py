@@ -792,7 +792,11 @@ def test_full_disk_while_results_are_written(finished_run, tmp_path, monkeypatch
     else:
         on_disk = json.loads((run.run_dir / "summary.json").read_text())
         assert on_disk["fault"] == summary["fault"] and "disk is full" in on_disk["fault"]["message"]
-        assert on_disk["nodes"] == {n: 0 for n in on_disk["nodes"]} and "figures" not in on_disk
+        assert on_disk["nodes"] == {n: 0 for n in on_disk["nodes"]}
+        if where == "figures":
+            assert "figures" not in on_disk
+        else:                # written whole before the summary failed: kept and listed
+            assert on_disk["figures"] and all((run.run_dir / f).stat().st_size > 1000 for f in on_disk["figures"])
 
 
 @pytest.mark.slow
@@ -813,6 +817,34 @@ def test_a_full_filesystem_leaves_nothing_truncated(finished_run, tmp_path):
             assert str(run.run_dir / name) in message, (name, message)
         assert leftovers(disk) == []
         assert not any(p.suffix in (".png", ".json") for p in run.run_dir.iterdir())
+
+
+@pytest.mark.slow
+def test_figures_that_do_not_fit_are_named_and_those_that_do_kept(finished_run, tmp_path):
+    """A file-size limit (RLIMIT_FSIZE, in this process for the results stage only)
+    between the smallest figure's size and the others': the smallest is written and
+    listed in ``figures``, the others are absent and named in ``files_not_written`` and
+    in the fault, and the summary is whole."""
+    import resource
+    src = finished_run[1]
+    sizes = sorted((p.stat().st_size, p.name) for p in src.glob("*.png"))      # the same bag, the same figures
+    assert len(sizes) == 3 and sizes[0][0] + 1 < sizes[1][0], sizes
+    limit = sizes[0][0] + 1
+    assert (src / "summary.json").stat().st_size * 2 < limit          # room for the summary
+    run = results_stage(finished_run, tmp_path)
+    old_limit, old_handler = resource.getrlimit(resource.RLIMIT_FSIZE), signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, old_limit[1]))
+    try:
+        summary = run.finish()
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, old_limit)
+        signal.signal(signal.SIGXFSZ, old_handler)
+    on_disk = json.loads((run.run_dir / "summary.json").read_text())
+    lost = sorted(name for _, name in sizes[1:])
+    assert on_disk == json.loads(json.dumps(summary))
+    assert on_disk["figures"] == [sizes[0][1]] and sorted(on_disk["files_not_written"]) == lost
+    assert {p.name for p in run.run_dir.glob("*.png")} == {sizes[0][1]}
+    assert all(str(run.run_dir / name) in on_disk["fault"]["message"] for name in lost)
 
 
 @pytest.mark.slow

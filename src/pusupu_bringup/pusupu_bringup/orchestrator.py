@@ -80,7 +80,7 @@ from .cli_options import (add_controller_arguments, add_set_argument, check_cont
 from .graph_monitor import Fault, FaultStop, GraphMonitor, Watch
 from .graph_startup import (MODEL_NODES, NODES, LifecycleSequence, child_specs, claim_domain, graph_defaults,
                             node_params, prepare_run_folder)
-from .runs import write_summary, write_text
+from .runs import NotWritten, write_summary, write_text
 from .scenario import robot_scenario_from_dict
 from .scenario_files import resolve
 
@@ -382,8 +382,7 @@ class GraphRun:
     def _fault_summary(self, kind: str, message: str) -> dict | None:
         """The summary as far as :meth:`_finish` got, with the fault that stopped it (the
         run's own fault, when it had one, stays ``fault``; this one is ``finish_error``)."""
-        summary = dict(self.summary or self._summary_head())
-        summary.pop("figures", None)          # maybe half written
+        summary = dict(self.summary or self._summary_head())     # figures: those written whole
         if self.fault is None:
             self._set_fault(kind, None, message)
         else:
@@ -433,6 +432,10 @@ class GraphRun:
                 summary["figures"] = results.write_figures(self.run_dir, rb, ctx)
             except (InputError, ValueError, IndexError) as exc:
                 summary["analysis_error"] = str(exc)
+            except NotWritten as exc:        # a full disk: the fault summary keeps what was written
+                summary["figures"] = exc.written or []
+                summary["files_not_written"] = [p.name for p in exc.paths]
+                raise
         summary["cpu_s_during_run"] = self.cpu_s
         steps_run = (summary.get("timing") or {}).get("ticks")       # the plant's own count
         if self.cpu_s and steps_run:
