@@ -145,6 +145,59 @@ def test_comparison_table_of_two_runs(made, tmp_path):
     assert json.loads((out2 / "comparison.json").read_text())["columns"] == ["duration_s", "steps.in_bag"]
 
 
+def test_analyze_a_simulate_folder_recomputes_its_summary_and_figures(made, tmp_path):
+    """``pusupu analyze`` of a ``pusupu simulate`` folder, as a user types it: every key of
+    the simulate summary but the live run's own (LIVE_KEYS) comes back, the numbers
+    recomputed from signals.npz equal to the last bit or so, the same figures; alone and
+    compared with a graph run's bag."""
+    sim = tmp_path / "sim"
+    r = pusupu("simulate", "--scenario", made["scenario"], "--position-controller", "three_loop",
+               "--force-controller", "pi", "--out", sim, env_root=tmp_path / "runs")
+    assert r.returncode == 0, r.stderr[-3000:]
+    mine = json.loads((sim / "summary.json").read_text())
+    out = tmp_path / "out"
+    r = pusupu("analyze", sim, "--out", out, env_root=tmp_path / "runs")
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr[-3000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert set(s) == set(mine) - set(LIVE_KEYS) | {"analyzed_from"}
+    for k in set(mine) - set(LIVE_KEYS) - {"figures"}:
+        assert_close(s[k], mine[k], k)
+    assert s["figures"] == mine["figures"] and all((out / f).stat().st_size > 1000 for f in s["figures"])
+    assert s["analyzed_from"]["signals"] == str(sim / "signals.npz")
+    # the numbers really are recomputed: signals changed, numbers changed
+    changed = tmp_path / "changed"
+    changed.mkdir()
+    (changed / "summary.json").write_bytes((sim / "summary.json").read_bytes())
+    with np.load(sim / "signals.npz") as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    arrays["branch_force_N"] = arrays["branch_force_N"] + 1.0
+    np.savez(changed / "signals.npz", **arrays)
+    r = pusupu("analyze", changed, "--out", tmp_path / "out2", "--no-figures", env_root=tmp_path / "runs")
+    assert r.returncode == 0, r.stderr[-3000:]
+    s2 = json.loads((tmp_path / "out2" / "summary.json").read_text())
+    assert s2["max_peak_branch_force_N"] != mine["max_peak_branch_force_N"]
+    # compared with the bag of the same scenario (another run: imc + fofpid)
+    r = pusupu("analyze", sim, made["a"][0], "--out", tmp_path / "cmp", "--no-figures", env_root=tmp_path / "runs")
+    assert r.returncode == 0, r.stderr[-3000:]
+    rows = json.loads((tmp_path / "cmp" / "comparison.json").read_text())["runs"]
+    assert_close(rows[0]["values"]["max_peak_branch_force_N"], mine["max_peak_branch_force_N"])
+
+
+def test_analyze_says_what_it_reads_of_other_folders(tmp_path):
+    """A single-axis simulate folder, or a folder with a summary and no signals: exit 2,
+    the message names the three kinds of folder analyze reads."""
+    sim = tmp_path / "axis"
+    r = pusupu("simulate", "--scenario", "wen_axis_nominal", "--out", sim, env_root=tmp_path / "runs")
+    assert r.returncode == 0, r.stderr[-3000:]
+    root, out = tmp_path / "runs2", tmp_path / "out"
+    assert_refused(pusupu("analyze", sim, "--out", out, env_root=root), "kind of summary.json", "single_axis")
+    nothing_written(root, out)
+    (sim / "signals.npz").unlink()
+    assert_refused(pusupu("analyze", sim, "--out", out, env_root=root), "pusupu simulate folder",
+                   "signals.npz", "bag/")
+    nothing_written(root, out)
+
+
 def assert_refused(r, *words):
     assert r.returncode == 2, (r.returncode, r.stderr)
     assert "Traceback" not in r.stderr
@@ -323,7 +376,24 @@ def test_a_plant_status_with_unmeasured_timing_gives_a_valid_summary(made, tmp_p
     from pusupu_bringup.runs import write_summary
     rb = results.read_run_bag(made["a"][0])
     ctx = results.RunContext(dt_ns=rb.dt_ns, realtime=False)
-    status = {k: "nan" for k in ls.TIMING_KEYS} | {"ticks": "250"}
+    status = {k: "nan" for k in ls.TIMING_KEYS_LOCKSTEP} | {"ticks": "250"}
     s = results.summary_from_run_bag(rb, ctx, plant_status=status)
-    assert s["timing"]["lateness_median_us"] is None and s["timing"]["ticks"] == 250
-    assert json.loads(write_summary(tmp_path, s).read_text())["timing"]["lateness_max_us"] is None
+    assert s["timing"]["round_trip_median_us"] is None and s["timing"]["ticks"] == 250
+    assert json.loads(write_summary(tmp_path, s).read_text())["timing"]["round_trip_max_us"] is None
+
+
+@pytest.mark.parametrize("realtime", [False, True])
+def test_the_timing_keys_are_the_modes_own(made, realtime):
+    """A lockstep summary has lockstep's timing keys only (no lateness, late ticks or
+    lag, which mean nothing where the plant waits for every step), a real-time one real
+    time's; each from the plant's final status."""
+    rb = results.read_run_bag(made["a"][0])
+    ctx = results.RunContext(dt_ns=rb.dt_ns, realtime=realtime)
+    keys = ls.timing_keys(realtime)
+    status = {k: str(i + 1) for i, k in enumerate(keys)} | {"lag_s": "-164.1", "lateness_max_us": "333227"}
+    s = results.summary_from_run_bag(results.read_run_bag(made["a"][0], ctx), ctx, plant_status=status)
+    extra = {"mode", "steps_with_pmac_command", "steps_with_dsp_command"}
+    assert set(s["timing"]) == set(keys) | extra and s["timing"]["mode"] == ("realtime" if realtime else "lockstep")
+    assert all(s["timing"][k] == (float(status[k]) if "." in status[k] else int(status[k])) for k in keys)
+    if not realtime:
+        assert not {"lag_s", "lateness_max_us", "late_ticks"} & set(s["timing"])

@@ -214,9 +214,11 @@ def test_graph_equals_in_process_and_counts_match(tmp_path, ros_env):
         assert ind[topic] == s["topics"][topic]["recorded"]
     # the record topic is not in the bag: it only carries the others
     assert ls.TOPIC_RECORD not in ind
-    # lockstep: the same timing keys as real time, nothing late (the plant waits)
-    assert set(ls.TIMING_KEYS) <= set(s["timing"]) and s["timing"]["mode"] == "lockstep"
-    assert s["timing"]["ticks"] == TINY_STEPS and s["timing"]["late_ticks"] == 0
+    # lockstep: its own timing keys (the plant waits: nothing is late, there is no schedule)
+    t = s["timing"]
+    assert set(t) == set(ls.TIMING_KEYS_LOCKSTEP) | {"mode", "steps_with_pmac_command", "steps_with_dsp_command"}
+    assert t["mode"] == "lockstep" and t["ticks"] == TINY_STEPS
+    assert 0 < t["round_trip_median_us"] <= t["round_trip_p99_us"] <= t["round_trip_max_us"]
     assert ind[ls.TOPIC_DIAGNOSTICS] >= s["topics"][ls.TOPIC_DIAGNOSTICS]["recorded"] >= 8
     meta = bag.read_metadata(out / "bag")
     assert meta["relative_file_paths"] == ["bag_0.mcap"]
@@ -430,7 +432,7 @@ def test_realtime_mode_reports_lateness_and_lag_apart(tmp_path, ros_env):
     assert r.returncode == 0, r.stderr[-3000:]
     s = summary_of(out)
     t = s["timing"]
-    assert t["mode"] == "realtime" and set(ls.TIMING_KEYS) <= set(t)
+    assert t["mode"] == "realtime" and set(ls.TIMING_KEYS_REALTIME) <= set(t)
     assert t["ticks"] == TINY_STEPS and 0 <= t["late_ticks"] <= TINY_STEPS
     assert t["late_pmac"] + t["late_dsp"] >= t["late_ticks"]
     assert t["lateness_median_us"] <= t["lateness_p99_us"] <= t["lateness_max_us"]
@@ -790,7 +792,59 @@ def test_full_disk_while_results_are_written(finished_run, tmp_path, monkeypatch
     else:
         on_disk = json.loads((run.run_dir / "summary.json").read_text())
         assert on_disk["fault"] == summary["fault"] and "disk is full" in on_disk["fault"]["message"]
-        assert on_disk["nodes"] == {n: 0 for n in on_disk["nodes"]} and "figures" not in on_disk
+        assert on_disk["nodes"] == {n: 0 for n in on_disk["nodes"]}
+        if where == "figures":
+            assert "figures" not in on_disk
+        else:                # written whole before the summary failed: kept and listed
+            assert on_disk["figures"] and all((run.run_dir / f).stat().st_size > 1000 for f in on_disk["figures"])
+
+
+@pytest.mark.slow
+def test_a_full_filesystem_leaves_nothing_truncated(finished_run, tmp_path):
+    """The results stage on a real full filesystem (a tmpfs the bag fits on, then filled):
+    no empty or partial figure or summary.json is left (each goes to a temporary name and
+    is renamed when whole), and the fault names every file that was not written."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pusupu_bringup" / "test" / "helpers"))
+    from small_fs import fill, leftovers, tmpfs
+    bag_bytes = sum(p.stat().st_size for p in (finished_run[1] / "bag").rglob("*") if p.is_file())
+    with tmpfs(tmp_path / "disk", bag_bytes + (4 << 20)) as disk:
+        run = results_stage(finished_run, disk)
+        fill(disk)
+        assert run.finish() is None                      # not even the summary fits
+        message = run.fault["message"]
+        assert "disk is full" in message and "summary.json not written either" in message
+        for name in ("position_errors.png", "branch_forces.png", "branch_force_errors.png", "summary.json"):
+            assert str(run.run_dir / name) in message, (name, message)
+        assert leftovers(disk) == []
+        assert not any(p.suffix in (".png", ".json") for p in run.run_dir.iterdir())
+
+
+@pytest.mark.slow
+def test_figures_that_do_not_fit_are_named_and_those_that_do_kept(finished_run, tmp_path):
+    """A file-size limit (RLIMIT_FSIZE, in this process for the results stage only)
+    between the smallest figure's size and the others': the smallest is written and
+    listed in ``figures``, the others are absent and named in ``files_not_written`` and
+    in the fault, and the summary is whole."""
+    import resource
+    src = finished_run[1]
+    sizes = sorted((p.stat().st_size, p.name) for p in src.glob("*.png"))      # the same bag, the same figures
+    assert len(sizes) == 3 and sizes[0][0] + 1 < sizes[1][0], sizes
+    limit = sizes[0][0] + 1
+    assert (src / "summary.json").stat().st_size * 2 < limit          # room for the summary
+    run = results_stage(finished_run, tmp_path)
+    old_limit, old_handler = resource.getrlimit(resource.RLIMIT_FSIZE), signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, old_limit[1]))
+    try:
+        summary = run.finish()
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, old_limit)
+        signal.signal(signal.SIGXFSZ, old_handler)
+    on_disk = json.loads((run.run_dir / "summary.json").read_text())
+    lost = sorted(name for _, name in sizes[1:])
+    assert on_disk == json.loads(json.dumps(summary))
+    assert on_disk["figures"] == [sizes[0][1]] and sorted(on_disk["files_not_written"]) == lost
+    assert {p.name for p in run.run_dir.glob("*.png")} == {sizes[0][1]}
+    assert all(str(run.run_dir / name) in on_disk["fault"]["message"] for name in lost)
 
 
 @pytest.mark.slow

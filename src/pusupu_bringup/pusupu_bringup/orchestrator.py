@@ -53,7 +53,7 @@ Order of a run (docs/design.md §11.5):
    ``{"published", "recorded"}``: published from the nodes' final statuses, recorded
    counted in the bag; ``/diagnostics`` counts the statuses of the four model nodes,
    not the recorder's own), ``timing`` (the plant's
-   tick timing, the same keys in lockstep and with ``--realtime``), ``fault`` when there was one, and ``max_abs_diff_vs_inprocess`` with
+   tick timing, each mode's own keys: README "timing"), ``fault`` when there was one, and ``max_abs_diff_vs_inprocess`` with
    ``--compare-inprocess`` (the same scenario stepped by ``run_in_process``, compared
    on every recorded signal). A signal or a failed write (a full disk) while these are
    made still ends with a summary naming it (``finish_error`` when the run had its own
@@ -80,7 +80,7 @@ from .cli_options import (add_controller_arguments, add_set_argument, check_cont
 from .graph_monitor import Fault, FaultStop, GraphMonitor, Watch
 from .graph_startup import (MODEL_NODES, NODES, LifecycleSequence, child_specs, claim_domain, graph_defaults,
                             node_params, prepare_run_folder)
-from .runs import write_summary
+from .runs import NotWritten, write_summary, write_text
 from .scenario import robot_scenario_from_dict
 from .scenario_files import resolve
 
@@ -395,8 +395,7 @@ class GraphRun:
     def _fault_summary(self, kind: str, message: str) -> dict | None:
         """The summary as far as :meth:`_finish` got, with the fault that stopped it (the
         run's own fault, when it had one, stays ``fault``; this one is ``finish_error``)."""
-        summary = dict(self.summary or self._summary_head())
-        summary.pop("figures", None)          # maybe half written
+        summary = dict(self.summary or self._summary_head())     # figures: those written whole
         if self.fault is None:
             self._set_fault(kind, None, message)
         else:
@@ -446,12 +445,16 @@ class GraphRun:
                 summary["figures"] = results.write_figures(self.run_dir, rb, ctx)
             except (InputError, ValueError, IndexError) as exc:
                 summary["analysis_error"] = str(exc)
+            except NotWritten as exc:        # a full disk: the fault summary keeps what was written
+                summary["figures"] = exc.written or []
+                summary["files_not_written"] = [p.name for p in exc.paths]
+                raise
         summary["cpu_s_during_run"] = self.cpu_s
         steps_run = (summary.get("timing") or {}).get("ticks")       # the plant's own count
         if self.cpu_s and steps_run:
             summary["cpu_us_per_step"] = results.cpu_per_step_us(self.cpu_s, steps_run)
-        (self.run_dir / "logs" / "diagnostics_seen.txt").write_text(
-            "".join(f"{t} {n} {m}\n" for t, n, m in self.watch.seen))
+        write_text(self.run_dir / "logs" / "diagnostics_seen.txt",
+                   "".join(f"{t} {n} {m}\n" for t, n, m in self.watch.seen))
         sc = self.scenario
         if compare and self.fault is None:
             from .engine import run_in_process
