@@ -38,7 +38,8 @@ RUN_FOLDER_KEYS = ("scenario", "gains", "parameters_at_start", "parameter_change
 # what a pusupu simulate folder's summary.json gives besides its signals.npz (the facts
 # the signals do not hold; robot_summary recomputes every number from the signals)
 SIMULATE_FACTS = ("scenario", "kind", "position_controller", "force_controller", "redundant", "distribution",
-                  "control_rate_hz", "load_cell_noise_std_N", "plant_substeps", "following_error_level", "gains")
+                  "control_rate_hz", "load_cell_noise_std_N", "plant_substeps", "following_error_level", "gains",
+                  "load_cell_clipped_readings", "link")
 
 
 def register(sub) -> None:
@@ -46,8 +47,9 @@ def register(sub) -> None:
     texts = help_texts("""
         Recompute a run's summary.json and figures into a new folder (the input is
         never changed): a pusupu run folder or a bag folder (also one another tool
-        wrote) from its bag, a pusupu simulate folder from its signals.npz. Several PATHs: one subfolder each and a
-        comparison table of --keys (comparison.md, comparison.json).""",
+        wrote) from its bag, a pusupu simulate folder from its signals.npz.
+        Several PATHs: one subfolder each and a comparison table of --keys
+        (comparison.md, comparison.json).""",
                        ["pusupu analyze runs/latest",
                         "pusupu analyze runs/A runs/B --keys duration_s --no-figures"],
                        """
@@ -150,7 +152,9 @@ def simulate_record(inp: Input):
                                                                         if bad else ""),
                          "one row per control step in every signal, at least 2 steps")
     record = RunRecord(**arrays, meta={"n_substeps": summary.get("plant_substeps"),
-                                       "following_error": summary.get("following_error_level", "OK")})
+                                       "following_error": summary.get("following_error_level", "OK"),
+                                       "load_cell_clipped": summary.get("load_cell_clipped_readings"),
+                                       "link": summary.get("link")})
     return record, summary
 
 
