@@ -25,7 +25,6 @@ from pathlib import Path
 from typing import Any, Iterable, Iterator, Mapping
 
 import numpy as np
-import yaml
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
@@ -33,6 +32,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
 from mcap_ros2.decoder import DecoderFactory
 
+from pusupu_common.config import parse_yaml
 from pusupu_common.validation import InputError
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -49,7 +49,7 @@ def mcap_files(path: str | Path) -> list[Path]:
     if (path / "metadata.yaml").is_file():
         try:
             files = [path / f for f in read_metadata(path).get("relative_file_paths", [])]
-        except (KeyError, TypeError, AttributeError, yaml.YAMLError):
+        except (KeyError, TypeError, AttributeError, InputError):
             files = []           # not a (readable) rosbag2 metadata.yaml: the *.mcap files below
         if files and all(f.is_file() for f in files):
             return files
@@ -60,10 +60,10 @@ def mcap_files(path: str | Path) -> list[Path]:
 
 
 def read_metadata(path: str | Path) -> dict:
-    """``rosbag2_bagfile_information`` of a bag directory's ``metadata.yaml`` (libyaml's
-    parser when PyYAML has it: the same data, ~20 times faster than the pure-Python one)."""
-    text = (Path(path) / "metadata.yaml").read_text()
-    return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))["rosbag2_bagfile_information"]
+    """``rosbag2_bagfile_information`` of a bag directory's ``metadata.yaml`` (strict YAML,
+    libyaml's parser when PyYAML has it: the same data, several times faster)."""
+    meta_path = Path(path) / "metadata.yaml"
+    return parse_yaml(meta_path.read_text(), str(meta_path), fast=True)["rosbag2_bagfile_information"]
 
 
 # --------------------------------------------------------------------------- the scanner
@@ -717,7 +717,7 @@ def read_columns(path: str | Path, topics: Iterable[TopicColumns], decoded: Iter
         try:
             for t in read_metadata(p).get("topics_with_message_count", []):
                 capacity[t["topic_metadata"]["name"]] = int(t["message_count"])
-        except (KeyError, TypeError, ValueError, AttributeError, yaml.YAMLError):
+        except (KeyError, TypeError, ValueError, AttributeError):
             capacity = {}
     readers: dict[str, _TopicReader] = {}
     for f in mcap_files(path):

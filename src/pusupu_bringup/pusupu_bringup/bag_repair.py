@@ -18,9 +18,9 @@ import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
 from mcap.records import Channel, Message, Schema
 
+from pusupu_common.config import parse_yaml
 from pusupu_common.validation import InputError
 
 from . import bag as bagmod
@@ -53,8 +53,8 @@ def _check_mcap(path: Path) -> None:
 
 def _qos_of(channel) -> list | None:
     try:
-        qos = yaml.safe_load(channel.metadata.get("offered_qos_profiles", "") or "")
-    except yaml.YAMLError:
+        qos = parse_yaml(channel.metadata.get("offered_qos_profiles", "") or "", f"channel {channel.topic}")
+    except InputError:
         return None
     return qos if isinstance(qos, list) else None
 
@@ -62,7 +62,7 @@ def _qos_of(channel) -> list | None:
 def _custom_data(src: Path) -> dict | None:
     try:
         data = bagmod.read_metadata(src).get("custom_data")
-    except (OSError, KeyError, TypeError, AttributeError, yaml.YAMLError):
+    except (OSError, KeyError, TypeError, AttributeError, InputError):
         return None
     return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else None
 

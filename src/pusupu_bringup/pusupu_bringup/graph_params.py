@@ -36,7 +36,7 @@ from typing import Any, Mapping
 
 import yaml
 
-from pusupu_common.config import read_yaml
+from pusupu_common.config import parse_yaml, read_yaml
 from pusupu_common.params import Schema
 from pusupu_common.validation import InputError
 
@@ -107,11 +107,11 @@ def parse_sets(entries: list[str]) -> dict[str, dict]:
                              f"one of the parameters {node} declares that --set takes: "
                              + ", ".join(settable()[node]), where)
         try:
-            value = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
+            value = parse_yaml(text, where)
+        except InputError as exc:
             raise InputError(f"value of parameter {name!r} of node {node}", text,
-                             f"a YAML value: {schema[name].allowed()} "
-                             f"({str(exc).splitlines()[0]})", where) from None
+                             f"a YAML value: {schema[name].allowed()} ({exc.quantity}: {exc.value}; "
+                             f"{exc.allowed})", where) from None
         out.setdefault(node, {})[name] = schema.check(name, value, where)
     return out
 

@@ -40,8 +40,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
-import yaml
-
+from pusupu_common.config import parse_yaml
 from pusupu_common.validation import InputError, non_negative, positive
 
 CLOCK_TOPIC = "/clock"
@@ -93,8 +92,8 @@ def _offers(raw, topic: str, where: str) -> list[dict]:
         return []
     if isinstance(raw, str):
         try:
-            raw = yaml.safe_load(raw)
-        except yaml.YAMLError:
+            raw = parse_yaml(raw, where)
+        except InputError:
             raise InputError(f"offered_qos_profiles of topic {topic}", raw, "a YAML list of QoS profiles",
                              where) from None
     if not isinstance(raw, list) or not all(isinstance(q, dict) for q in raw):
@@ -113,10 +112,10 @@ def open_bag(path: str | Path) -> BagInfo:
     bag_dir = resolve_bag_dir(path)
     meta_path = bag_dir / "metadata.yaml"
     try:
-        meta = yaml.safe_load(meta_path.read_text())["rosbag2_bagfile_information"]
+        meta = parse_yaml(meta_path.read_text(), str(meta_path), fast=True)["rosbag2_bagfile_information"]
         entries = meta["topics_with_message_count"]
         names = meta["relative_file_paths"]
-    except (yaml.YAMLError, KeyError, TypeError) as exc:
+    except (KeyError, TypeError) as exc:
         raise InputError("metadata.yaml", str(meta_path),
                          f"rosbag2 metadata (rosbag2_bagfile_information with topics_with_message_count and "
                          f"relative_file_paths); reading it failed at {exc!r}") from None

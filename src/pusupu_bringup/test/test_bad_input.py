@@ -14,6 +14,7 @@ import yaml
 
 from pusupu_bringup import cli, single_axis, tuning
 from pusupu_bringup.scenario_files import scenario_dir
+from pusupu_common.validation import InputError
 
 DOU = yaml.safe_load((scenario_dir() / "dou_circle.yaml").read_text())
 WEN = yaml.safe_load((scenario_dir() / "wen_axis_load_step.yaml").read_text())
@@ -33,6 +34,11 @@ def torque_step(**entry) -> dict:
 
 def dumped(data) -> str:
     return yaml.safe_dump(data, sort_keys=False)
+
+
+# "billion laughs": 9 levels of lists of 9 aliases of the level before (4e8 values in
+# 500 bytes); PyYAML shares the nodes, a walk over the values or a repr of them does not
+LAUGHS = "".join(f"z{i}: &l{i} [" + ", ".join([f"*l{i - 1}" if i else "lol"] * 9) + "]\n" for i in range(9))
 
 
 # (id, text of the scenario file, what the message must name)
@@ -56,6 +62,9 @@ ROBOT_CASES = [
     ("duplicate_top_key", dumped(robot()) + "settle_s: 0.1\n", "given twice"),
     ("duplicate_nested_key", dumped(robot()).replace("  type: waypoints\n", "  type: waypoints\n  type: dou_circle\n"),
      "given twice"),
+    ("alias_bomb_unknown_key", dumped(robot()) + LAUGHS + "aa: *l8\n", "anchors and aliases"),
+    ("alias_bomb_known_key", LAUGHS + dumped(robot(trajectory=dict(MOVE, times_s="ALIAS"))).replace("'ALIAS'", "*l8"),
+     "anchors and aliases"),
     ("bool_time", dumped(robot(trajectory=dict(MOVE, times_s=[0, True]))), "true/false"),
     ("bool_pose", dumped(robot(trajectory=dict(MOVE, poses=[MOVE["poses"][0], [True, 0, 0.3, 0, 0, 0]]))),
      "true/false"),
@@ -231,6 +240,30 @@ def test_existing_empty_read_only_folder_is_refused(tmp_path, runs_root, capsys,
     refused(capsys, cli.main(["simulate", "--scenario", "wen_axis_nominal", "--out", str(out)]),
             "--out", "Read-only file system")
     assert not any(out.iterdir())
+
+
+@pytest.mark.parametrize("command", ["simulate", "run"])
+def test_set_value_with_an_alias_bomb_exits_2(runs_root, capsys, command):
+    bomb, inner = "&i [" + ", ".join(["lol"] * 9) + "]", "i"      # one flow value, 8 levels of 9
+    for anchor in "hgfedcb":
+        bomb, inner = f"&{anchor} [{bomb}" + f", *{inner}" * 8 + "]", anchor
+    argv = [command, "--set", f"dsp.fofpid.k_p={bomb}"] + (["--no-progress"] if command == "run" else [])
+    refused(capsys, cli.main(argv), "anchors and aliases", "--set dsp.fofpid.k_p", "fofpid.k_p")
+    assert not runs_root.exists() or not any(runs_root.iterdir())
+
+
+def test_bag_metadata_with_an_alias_bomb_is_refused(tmp_path, capsys):
+    """A bag's metadata.yaml is read with the same strict loader (bag readers and replay)."""
+    from pusupu_bringup import bag, replay
+    d = tmp_path / "bag"
+    d.mkdir()
+    (d / "metadata.yaml").write_text(LAUGHS + "rosbag2_bagfile_information:\n  version: 9\n"
+                                     "  relative_file_paths: [a.mcap]\n  topics_with_message_count: *l8\n")
+    for read in (bag.read_metadata, replay.open_bag):
+        with pytest.raises(InputError, match="anchors and aliases") as info:
+            read(d)
+        assert str(d / "metadata.yaml") in str(info.value)
+    refused(capsys, cli.main(["replay", str(d)]), "anchors and aliases", str(d / "metadata.yaml"))
 
 
 def test_noise_option_bounded_and_refused_for_a_single_axis(runs_root, capsys):

@@ -5,7 +5,12 @@ is refused with an :class:`~pusupu_common.validation.InputError` that names the
 file and the key, before anything runs. So is a file that is not YAML text: one
 larger than :data:`MAX_FILE_BYTES`, one that is not UTF-8 (a binary file), one
 nested deeper than :data:`MAX_DEPTH` levels, or a mapping that gives the same key
-twice (YAML 1.2 forbids it; PyYAML would silently keep the last value).
+twice (YAML 1.2 forbids it; PyYAML would silently keep the last value). Anchors and
+aliases may share a block, but together they may add at most :data:`MAX_ALIAS_NODES`
+nodes to the document and may not refer to themselves: a few hundred bytes of nested
+aliases ("billion laughs") would otherwise stand for 10^9 values, which any walk over
+the data or ``repr`` of it builds in full. :func:`parse_yaml` reads YAML text (a
+``--set`` value, a bag's ``metadata.yaml``) with the same rules.
 """
 
 from __future__ import annotations
@@ -23,31 +28,62 @@ from .validation import InputError
 MAX_FILE_BYTES = 4 * 1024 * 1024
 #: the deepest nesting of mappings and lists accepted (the shipped files use 3)
 MAX_DEPTH = 32
+#: the most nodes anchors and aliases may add to a document, each alias counted as a
+#: copy of what it names (the shipped files use none; a shared block of gains is tens)
+MAX_ALIAS_NODES = 10_000
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that also reads ``2.0e7`` and ``1e-3`` as floats.
+class _Strict:
+    """The rules both loaders share: no key twice in a mapping, and aliases that neither
+    expand beyond MAX_ALIAS_NODES nodes, nor nest beyond MAX_DEPTH, nor refer to
+    themselves (checked on the composed node graph, before anything is built from it)."""
 
-    YAML 1.1 (PyYAML) requires a dot and a signed exponent, so ``2.0e7`` would
-    silently become the string "2.0e7"; YAML 1.2 and every engineer read it as
-    a number. It also refuses duplicate keys and nesting beyond MAX_DEPTH (the
-    composer recurses once per level: 20 000 levels would be a RecursionError).
-    """
+    name = None             # the file (or option) InputErrors name
 
-    _depth = 0
+    def get_single_node(self):
+        node = super().get_single_node()
+        if node is not None:
+            self._check_aliases(node)
+        return node
 
-    def compose_node(self, parent, index):
-        if self.check_event(yaml.ScalarEvent, yaml.AliasEvent):     # leaves do not nest
-            return super().compose_node(parent, index)
-        self._depth += 1
-        try:
-            if self._depth > MAX_DEPTH:
-                mark = self.peek_event().start_mark
-                raise InputError("nesting depth", f"more than {MAX_DEPTH} levels at line {mark.line + 1}",
+    def _check_aliases(self, root) -> None:
+        # An alias is the very node its anchor names, so the composed document is a graph;
+        # each node's size and height with every alias expanded are computed once (memo).
+        memo: dict[int, tuple[int, int]] = {}       # id(node) -> (nodes, nesting levels)
+        open_nodes: set[int] = set()
+
+        def walk(node, above: int) -> tuple[int, int]:
+            key = id(node)
+            if key in open_nodes:
+                raise InputError("alias", f"to the anchor at line {node.start_mark.line + 1}, inside itself",
+                                 "aliases to a node outside themselves (a recursive alias never ends)",
+                                 self.name)
+            if key not in memo:
+                if isinstance(node, yaml.MappingNode):
+                    kids = [n for pair in node.value for n in pair]
+                else:
+                    kids = node.value if isinstance(node, yaml.SequenceNode) else []
+                if isinstance(node, yaml.CollectionNode) and above + 1 > MAX_DEPTH:
+                    raise InputError("nesting depth", f"more than {MAX_DEPTH} levels, aliases expanded "
+                                     f"(line {node.start_mark.line + 1})",
+                                     f"at most {MAX_DEPTH} nested mappings or lists", self.name)
+                open_nodes.add(key)
+                below = [walk(k, above + 1) for k in kids]
+                open_nodes.discard(key)
+                memo[key] = (1 + sum(n for n, _ in below),
+                             int(isinstance(node, yaml.CollectionNode)) + max((h for _, h in below), default=0))
+            size, height = memo[key]
+            if above + height > MAX_DEPTH:
+                raise InputError("nesting depth", f"more than {MAX_DEPTH} levels, aliases expanded "
+                                 f"(line {node.start_mark.line + 1})",
                                  f"at most {MAX_DEPTH} nested mappings or lists", self.name)
-            return super().compose_node(parent, index)
-        finally:
-            self._depth -= 1
+            return size, height
+
+        added = walk(root, 0)[0] - len(memo)
+        if added > MAX_ALIAS_NODES:
+            raise InputError("anchors and aliases", f"{added} nodes added by expanding them",
+                             f"aliases that add at most {MAX_ALIAS_NODES} nodes to the document "
+                             "(write the values out instead)", self.name)
 
     def construct_mapping(self, node, deep=False):
         seen: dict = {}
@@ -66,10 +102,60 @@ class _Loader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
-    list("-+0123456789."))
+class _Loader(_Strict, yaml.SafeLoader):
+    """SafeLoader that also reads ``2.0e7`` and ``1e-3`` as floats.
+
+    YAML 1.1 (PyYAML) requires a dot and a signed exponent, so ``2.0e7`` would
+    silently become the string "2.0e7"; YAML 1.2 and every engineer read it as
+    a number. It also refuses duplicate keys, aliases beyond their bound and nesting
+    beyond MAX_DEPTH (the composer recurses once per level: 20 000 levels would be a
+    RecursionError).
+    """
+
+    _depth = 0
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.ScalarEvent, yaml.AliasEvent):     # leaves do not nest
+            return super().compose_node(parent, index)
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                mark = self.peek_event().start_mark
+                raise InputError("nesting depth", f"more than {MAX_DEPTH} levels at line {mark.line + 1}",
+                                 f"at most {MAX_DEPTH} nested mappings or lists", self.name)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+# libyaml's parser, when PyYAML has it (about 8 times faster, for long machine-written
+# files such as a bag's metadata.yaml); libyaml itself stops at 1000 levels, so the
+# nesting is checked after composing (_Strict), before anything is built.
+_FastLoader = type("_FastLoader", (_Strict, getattr(yaml, "CSafeLoader", _Loader)), {})
+
+for _cls in (_Loader, _FastLoader):
+    _cls.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+        list("-+0123456789."))
+
+
+def parse_yaml(text: str, where: str, fast: bool = False) -> Any:
+    """The value of the YAML text ``text`` under the rules of :func:`read_yaml` (no key
+    twice, bounded nesting and aliases), any kind of value; ``where`` (a file, an option)
+    is named by the InputError of a text that breaks them or is not YAML. ``fast``: with
+    libyaml's parser, for long machine-written texts."""
+    loader = (_FastLoader if fast else _Loader)(text)
+    loader.name = where           # InputErrors raised while loading name it
+    try:
+        return loader.get_single_data()
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or " ".join(str(exc).split())
+        raise InputError("YAML", f"{problem}{at}", "valid YAML text", where) from None
+    finally:
+        loader.dispose()
 
 
 def read_yaml(path: str | Path) -> dict:
@@ -90,14 +176,7 @@ def read_yaml(path: str | Path) -> dict:
                          "is it a binary file?)") from None
     if "\0" in text:
         raise InputError("file", str(path), "a YAML text file (it holds NUL bytes: is it a binary file?)")
-    loader = _Loader(text)
-    loader.name = str(path)       # InputErrors raised while loading name the file
-    try:
-        data = loader.get_single_data()
-    except yaml.YAMLError as exc:
-        raise InputError("file", str(path), f"valid YAML ({exc})".replace("\n", " ")) from None
-    finally:
-        loader.dispose()
+    data = parse_yaml(text, str(path))
     if not isinstance(data, dict):
         raise InputError("top level", type(data).__name__, "a mapping of keys to values", str(path))
     return data

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pusupu_common.config import MAX_DEPTH, MAX_FILE_BYTES, read_yaml
+from pusupu_common.config import MAX_ALIAS_NODES, MAX_DEPTH, MAX_FILE_BYTES, parse_yaml, read_yaml
 from pusupu_common.timebase import MAX_RUN_DURATION_S, MAX_RUN_STEPS, check_run_length
 from pusupu_common.validation import InputError, finite_array
 
@@ -40,6 +40,60 @@ def test_deep_nesting_is_refused_not_a_recursion_error(tmp_path):
             read_yaml(write(tmp_path, text))
     ok = "[" * (MAX_DEPTH - 1) + "1" + "]" * (MAX_DEPTH - 1)
     assert read_yaml(write(tmp_path, f"a: {ok}\n"))["a"] is not None
+
+
+def laughs(levels: int = 9, width: int = 9) -> str:
+    """"Billion laughs": each anchor a list of ``width`` aliases of the one before
+    (9 levels of 9: 4e8 values in a few hundred bytes)."""
+    lines = ["l0: &l0 [" + ", ".join(["lol"] * width) + "]"]
+    lines += [f"l{i}: &l{i} [" + ", ".join([f"*l{i - 1}"] * width) + "]" for i in range(1, levels)]
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("fast", [False, True])
+def test_alias_expansion_is_bounded(tmp_path, fast):
+    text = laughs()
+    assert len(text) < 700
+    with pytest.raises(InputError, match="anchors and aliases") as info:
+        parse_yaml(text, "bomb.yaml", fast=fast)
+    assert "bomb.yaml" in str(info.value) and str(MAX_ALIAS_NODES) in str(info.value)
+    path = write(tmp_path, text)
+    with pytest.raises(InputError, match="anchors and aliases") as info:
+        read_yaml(path)
+    assert str(path) in str(info.value)
+    assert parse_yaml(laughs(3, 9) + "x: [*l2, *l2]\n", "ok.yaml", fast=fast)["x"][1][8] == [["lol"] * 9] * 9
+
+    def aliases_of_100_nodes(n):    # a: a list of 99 scalars (100 nodes); each *a copies them
+        return "a: &a [" + ", ".join(["1"] * 99) + "]\nb: [" + ", ".join(["*a"] * n) + "]\n"
+    at_bound = MAX_ALIAS_NODES // 100
+    assert len(parse_yaml(aliases_of_100_nodes(at_bound), "ok.yaml", fast=fast)["b"]) == at_bound
+    with pytest.raises(InputError, match=f"{(at_bound + 1) * 100} nodes added"):
+        parse_yaml(aliases_of_100_nodes(at_bound + 1), "over.yaml", fast=fast)
+
+
+@pytest.mark.parametrize("fast", [False, True])
+@pytest.mark.parametrize("text, what", [
+    ("a: &a [1, *a]\n", "recursive alias"),
+    ("a: &a {k: *a}\n", "recursive alias"),
+    # each anchor nests the one before 5 levels down: 8 anchors, 40 levels expanded
+    ("".join(f"a{i}: &a{i} " + "[" * 5 + (f"*a{i - 1}" if i else "1") + "]" * 5 + "\n" for i in range(8)),
+     "nesting depth"),
+])
+def test_recursive_and_deepening_aliases_are_refused(text, what, fast):
+    with pytest.raises(InputError, match=what) as info:
+        parse_yaml(text, "f.yaml", fast=fast)
+    assert "f.yaml" in str(info.value)
+
+
+@pytest.mark.parametrize("fast", [False, True])
+def test_parse_yaml_has_the_rules_of_read_yaml(fast):
+    assert parse_yaml("a: 2.0e7\nb: [1e-3, x]\n", "t", fast=fast) == {"a": 2.0e7, "b": [1e-3, "x"]}
+    assert parse_yaml("7", "t", fast=fast) == 7 and parse_yaml("", "t", fast=fast) is None
+    for bad, match in (("a: 1\na: 2\n", "given twice"), ("a: [1", "valid YAML"),
+                       ("[" * 40 + "]" * 40, "nesting depth")):
+        with pytest.raises(InputError, match=match) as info:
+            parse_yaml(bad, "--set x", fast=fast)
+        assert "--set x" in str(info.value)
 
 
 @pytest.mark.parametrize("content", [b"\x89PNG\r\n\x1a\n\xff\xfe", b"a: 1\n\x00\x01"])
