@@ -185,6 +185,38 @@ def test_bad_input_exits_2_and_writes_nothing(made, tmp_path):
     nothing_written(root, out)
 
 
+@pytest.fixture(scope="module")
+def run_folder(made, tmp_path_factory):
+    """A run folder as pusupu run leaves it (params.yaml, config/) around bag a, linked."""
+    return run_folder_around(made["a"][0], made["scenario"], tmp_path_factory.mktemp("run") / "run", link=True)
+
+
+@pytest.mark.parametrize("case, old, new, words", [
+    ("unknown_node", "plant:\n", "stranger:\n  ros__parameters:\n    x: 1\nplant:\n", ["node = 'stranger'"]),
+    ("realtime_string", "realtime: false", "realtime: 'false'", ["'realtime' of node plant", "true or false"]),
+    ("string_noise", "load_cell_noise_std_N: -1.0", "load_cell_noise_std_N: lots",
+     ["'load_cell_noise_std_N' of node plant", "'lots'"]),
+    ("nan_gain", "fofpid.k_p: ", "fofpid.k_p: .nan #", ["'fofpid.k_p' of node dsp", "nan"]),
+    ("deep", "plant:\n", "deep: " + "[" * 50000 + "]" * 50000 + "\nplant:\n", ["nesting depth"]),
+])
+def test_a_bad_params_yaml_exits_2_naming_it(run_folder, tmp_path, capsys, case, old, new, words):
+    """A run folder's params.yaml is checked by the nodes' schemas before anything is
+    written (a string 'false' is not read as real time, a NaN gain left an empty --out)."""
+    from pusupu_bringup import cli
+    folder = tmp_path / "run"
+    shutil.copytree(run_folder, folder, symlinks=True)
+    params = folder / "params.yaml"
+    assert old in params.read_text()
+    params.write_text(params.read_text().replace(old, new, 1))
+    out = tmp_path / "out"
+    code = cli.main(["analyze", str(folder), "--out", str(out), "--no-figures"])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err, err
+    for w in [str(params), *words]:
+        assert w in err, (w, err)
+    assert not out.exists()
+
+
 def test_a_bag_without_the_needed_topics_names_them(made, tmp_path):
     """A bag with every topic but the dsp's command: refused, naming the topics the
     summary needs and those the bag has."""

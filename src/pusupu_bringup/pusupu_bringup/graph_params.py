@@ -137,6 +137,28 @@ def check_node_params(params: Mapping[str, Mapping[str, Any]], where: Mapping[tu
     return out
 
 
+def read_run_params(path: str | Path) -> dict[str, dict]:
+    """A run folder's ``params.yaml`` read back: ``{node: {parameter: value}}``, each node
+    one of :func:`schemas` under ``ros__parameters`` and each value checked and typed by
+    its schema (``realtime: 'false'``, a string, is refused, not read as true); an
+    InputError names the file, the node, the parameter and what is allowed."""
+    where = str(path)
+    data = read_yaml(path)
+    out: dict[str, dict] = {}
+    for node, section in data.items():
+        if node not in schemas():
+            raise InputError("node", node, "one of the nodes pusupu run writes parameters for: "
+                             + ", ".join(schemas()), where)
+        if not isinstance(section, Mapping) or set(section) != {"ros__parameters"} \
+                or not isinstance(section["ros__parameters"], Mapping):
+            raise InputError(f"section of node {node}",
+                             f"keys {sorted(map(str, section))}" if isinstance(section, Mapping) else section,
+                             "{ros__parameters: {parameter: value, ...}} as pusupu run writes it", where)
+        schema = schemas()[node]
+        out[node] = {name: schema.check(name, value, where) for name, value in section["ros__parameters"].items()}
+    return out
+
+
 # --------------------------------------------------------------------------- controller gains
 
 @lru_cache(maxsize=None)

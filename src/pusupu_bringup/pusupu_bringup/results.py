@@ -114,8 +114,6 @@ def context_from_run_folder(run_dir: str | Path) -> RunContext:
     its name from the copy's first line; :func:`scenario_facts`). A folder without them
     gives an empty context. The load-cell noise: the plant's parameter when it overrode
     the scenario's, else what the plant's configured status in the bag says."""
-    import yaml
-
     from pusupu_common.timebase import control_period_ns
 
     from . import graph_params as gp
@@ -124,12 +122,7 @@ def context_from_run_folder(run_dir: str | Path) -> RunContext:
     params_file, copy = run_dir / "params.yaml", run_dir / "config" / gp.SCENARIO_COPY
     if not params_file.is_file() or not copy.is_file():
         return RunContext()
-    try:
-        raw = yaml.safe_load(params_file.read_text())
-        params = {n: dict(v["ros__parameters"]) for n, v in raw.items()}
-    except (yaml.YAMLError, AttributeError, KeyError, TypeError):
-        raise InputError("params.yaml", str(params_file), "a ROS params file {node: {ros__parameters: {...}}} "
-                         "as pusupu run writes it") from None
+    params = gp.read_run_params(params_file)
     kind, data = scenario_kind(copy)
     if kind != "robot":
         raise InputError("kind", kind, "'robot' (a pusupu run folder's scenario)", str(copy))

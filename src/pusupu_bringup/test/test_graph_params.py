@@ -189,3 +189,34 @@ def test_graph_run_cut_at_duration_s(tmp_path):
     assert cut.params()["plant"]["n_steps"] == 21
     with pytest.raises(InputError, match=r"GraphRun: duration_s = 5.0 .* in \(0, 0.1\] s"):
         GraphRun(path, progress=False, duration_s=5.0)
+
+
+def written_run_params(tmp_path):
+    from pusupu_common.node_base import write_params_file
+    params = GraphRun(str(scenario(tmp_path)), "imc", "fofpid").params()
+    return write_params_file(tmp_path / "params.yaml", params), params
+
+
+@pytest.mark.parametrize("change, words", [
+    (lambda t: t + "stranger:\n  ros__parameters:\n    x: 1\n", ["node = 'stranger'", "recorder, planner"]),
+    (lambda t: t.replace("realtime: false", "realtime: 'false'"), ["'realtime' of node plant", "'false'",
+                                                                   "true or false"]),
+    (lambda t: t.replace("load_cell_noise_std_N: -1.0", "load_cell_noise_std_N: lots"),
+     ["'load_cell_noise_std_N' of node plant", "'lots'", "[-1.0, 1000.0]"]),
+    (lambda t: t.replace("fofpid.k_p: ", "fofpid.k_p: .nan #"), ["'fofpid.k_p' of node dsp", "nan", "finite"]),
+    (lambda t: t.replace("imc.lambda1_s: ", "imc.lambda1_s: [1, 2] #"), ["'imc.lambda1_s' of node pmac", "[1, 2]"]),
+    (lambda t: t.replace("pmac:\n  ros__parameters:", "pmac:\n  ros_parameters:"),
+     ["section of node pmac", "ros__parameters"]),
+    (lambda t: t + "dsp2: " + "[" * 50000 + "]" * 50000 + "\n", ["nesting depth"]),
+    (lambda t: "- 1\n- 2\n", ["top level", "mapping"]),
+])
+def test_run_params_read_back_checked_by_the_schemas(tmp_path, change, words):
+    """``pusupu analyze`` reads a run folder's params.yaml: every node known, every value
+    of its schema's type and range, or an InputError naming the file, node and value."""
+    path, params = written_run_params(tmp_path)
+    assert gp.read_run_params(path) == params
+    path.write_text(change(path.read_text()))
+    with pytest.raises(InputError) as info:
+        gp.read_run_params(path)
+    for w in [str(path), *words]:
+        assert w in str(info.value), (w, str(info.value))
