@@ -73,6 +73,68 @@ def flatten(summary: dict, prefix: str = "") -> list[tuple[str, str]]:
     return rows
 
 
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def check_summary(summary: dict, where: str) -> dict:
+    """The keys the report reads as numbers, names or tables, of the shapes pusupu's jobs
+    write them (null or absent: not shown); any other key is shown as it is. A key of
+    another shape is an InputError naming ``where`` (the file), the key and the value."""
+    def refuse(key, value, allowed):
+        raise InputError(f"key {key!r}", value, allowed, where)
+
+    def mapping(key, v) -> dict:
+        if v is not None and not isinstance(v, dict):
+            refuse(key, v, "an object (or null)")
+        return v or {}
+
+    def numbers(key, v, n=None, nulls=True):
+        if v is not None and not (isinstance(v, list) and all(_number(x) or (nulls and x is None) for x in v)
+                                  and (n is None or len(v) == n) and (nulls or v)):
+            refuse(key, v, ("a list of " + (f"{n} " if n else "") + "numbers" + (" or nulls" if nulls else ""))
+                   + " (or null)")
+
+    def number_map(key, v):
+        if any(not _number(x) for x in mapping(key, v).values()):
+            refuse(key, v, "an object of numbers (or null)")
+
+    for key in ("scenario", "kind", "engine", "position_controller", "force_controller"):
+        if summary.get(key) is not None and not isinstance(summary[key], str):
+            refuse(key, summary[key], "a name (a string, or null)")
+    for sub, v in mapping("position_error_mm", summary.get("position_error_mm")).items():
+        if sub in ("min", "max", "rms"):
+            numbers(f"position_error_mm.{sub}", v, nulls=False)
+    numbers("branch_force_error_N.mean_abs", mapping("branch_force_error_N", summary.get("branch_force_error_N"))
+            .get("mean_abs"), 6)
+    peaks = summary.get("peak_branch_force_N")
+    number_map("peak_branch_force_N", peaks) if isinstance(peaks, dict) else numbers("peak_branch_force_N", peaks)
+    numbers("peak_branch_force_reference_N", summary.get("peak_branch_force_reference_N"))
+    if summary.get("max_peak_branch_force_N") is not None and not _number(summary["max_peak_branch_force_N"]):
+        refuse("max_peak_branch_force_N", summary["max_peak_branch_force_N"], "a number (or null)")
+    paper = mapping("paper", summary.get("paper"))
+    for part in ("position_error_mm", "peak_branch_force_N"):
+        section = mapping(f"paper.{part}", paper.get(part))
+        for k, v in section.items():
+            ok = isinstance(v, str) if k == "source" else (
+                _number(v) or v is None if part == "peak_branch_force_N"
+                else isinstance(v, list) and len(v) == 2 and all(map(_number, v)))
+            if not ok:
+                refuse(f"paper.{part}.{k}", v, "a string" if k == "source" else
+                       "a number (or null)" if part == "peak_branch_force_N" else "[low, high] (two numbers)")
+    dou = mapping("dou_example", summary.get("dou_example"))
+    for prefix, d in (("", summary), ("dou_example.", dou)):
+        if prefix or summary.get("kind") == "dou_example":
+            if prefix:
+                number_map("dou_example.peak_branch_force_N", d.get("peak_branch_force_N"))
+            for kind, vals in mapping(f"{prefix}paper_peak_branch_force_N",
+                                      d.get("paper_peak_branch_force_N")).items():
+                number_map(f"{prefix}paper_peak_branch_force_N.{kind}", vals)
+    for method, v in mapping("per_branch_peak_N", summary.get("per_branch_peak_N")).items():
+        numbers(f"per_branch_peak_N.{method}", v, nulls=False)
+    return summary
+
+
 def paper_rows(summary: dict) -> list[tuple[str, str, str, str]]:
     """(quantity, this run, paper, source) for the numbers the papers publish."""
     paper = summary.get("paper") or {}
@@ -289,7 +351,7 @@ def load_runs(run_dirs: list[str | Path]) -> list[dict]:
         p = Path(d)
         if not p.is_dir():
             raise InputError("run folder", str(p), "an existing folder written by a pusupu job")
-        s = load_summary(p)
+        s = check_summary(load_summary(p), str(p / "summary.json"))
         try:
             sig, why = load_signals(p), ""
         except (InputError, ValueError, KeyError, IndexError) as exc:

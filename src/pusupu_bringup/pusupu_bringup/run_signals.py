@@ -35,15 +35,56 @@ import numpy as np
 from pusupu_common.validation import InputError
 
 
+#: the largest summary.json read [bytes] (a 10-minute run's is about 20 kB)
+MAX_SUMMARY_BYTES = 64 * 1024 * 1024
+
+
 def load_summary(run_dir: str | Path) -> dict:
-    """``summary.json`` of a run folder."""
+    """``summary.json`` of a run folder: a JSON object in UTF-8 of at most
+    MAX_SUMMARY_BYTES, nested at most ``pusupu_common.config.MAX_DEPTH`` levels (the
+    jobs write 5), or an InputError naming the file."""
+    from pusupu_common.config import MAX_DEPTH
     path = Path(run_dir) / "summary.json"
     if not path.is_file():
         raise InputError("run folder", str(run_dir), "a folder written by a pusupu job, holding summary.json")
     try:
-        return json.loads(path.read_text())
+        with open(path, "rb") as f:
+            raw = f.read(MAX_SUMMARY_BYTES + 1)
+    except OSError as exc:
+        raise InputError("summary.json", str(path), f"a readable file ({exc.strerror})") from None
+    if len(raw) > MAX_SUMMARY_BYTES:
+        raise InputError("file size", f"more than {MAX_SUMMARY_BYTES} bytes",
+                         f"a summary.json of at most {MAX_SUMMARY_BYTES} bytes", str(path))
+    try:
+        data = json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise InputError("summary.json", str(path), f"UTF-8 JSON text (byte {exc.start} is not UTF-8)") from None
     except json.JSONDecodeError as exc:
         raise InputError("summary.json", str(path), f"valid JSON (it fails at line {exc.lineno})") from None
+    except RecursionError:            # the decoder recurses once per level
+        data = None
+        depth = MAX_DEPTH + 1
+    else:
+        depth = _depth(data, MAX_DEPTH)
+    if depth > MAX_DEPTH:
+        raise InputError("nesting depth", f"more than {MAX_DEPTH} levels", f"at most {MAX_DEPTH} nested "
+                         "objects or arrays", str(path))
+    if not isinstance(data, dict):
+        raise InputError("top level", type(data).__name__, "a JSON object of summary keys", str(path))
+    return data
+
+
+def _depth(value, limit: int) -> int:
+    """How deep ``value`` nests lists and dicts (a scalar 0), counted level by level up to
+    limit + 1 (no recursion)."""
+    depth, level = 0, [value]
+    while depth <= limit:
+        containers = [v for v in level if isinstance(v, (dict, list))]
+        if not containers:
+            break
+        depth += 1
+        level = [c for v in containers for c in (v.values() if isinstance(v, dict) else v)]
+    return depth
 
 
 def _with_error(arrays: dict) -> dict:

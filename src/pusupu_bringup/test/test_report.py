@@ -125,3 +125,31 @@ def test_a_run_whose_bag_has_no_signals_still_gets_its_tables(tmp_path):
     text = report.render(report.load_runs([d]))
     assert "no signals in this run folder" in text and "no bag was written" in text
     assert 'class="plotly-graph-div' not in text
+
+
+@pytest.mark.parametrize("case, content, words", [
+    ("a_list", b"[1, 2]", ["top level", "'list'", "JSON object"]),
+    ("not_utf8", b'{"scenario": "\xff\xfe"}', ["UTF-8", "byte 14"]),
+    ("deep", b'{"a": ' + b"[" * 100_000 + b"]" * 100_000 + b"}", ["nesting depth"]),
+    ("deep_40", b'{"a": ' + b"[" * 40 + b"]" * 40 + b"}", ["nesting depth"]),
+    ("paper_5", {"paper": 5}, ["'paper' = 5", "an object"]),
+    ("paper_pair", {"paper": dict(PAPER, position_error_mm={"imc": "x"})}, ["'paper.position_error_mm.imc' = 'x'"]),
+    ("paper_source", {"paper": dict(PAPER, peak_branch_force_N={"source": 5})}, ["'paper.peak_branch_force_N.source'"]),
+    ("three_E", {"branch_force_error_N": {"mean_abs": [1.0] * 3}}, ["'branch_force_error_N.mean_abs'", "6 numbers"]),
+    ("peak_text", {"max_peak_branch_force_N": "big"}, ["'max_peak_branch_force_N' = 'big'"]),
+    ("controller_list", {"position_controller": ["imc"]}, ["'position_controller'"]),
+    ("dou_peaks", {"kind": "dou_example", "peak_branch_force_N": {"wls": "x"}}, ["'peak_branch_force_N'"]),
+])
+def test_a_bad_summary_exits_2_naming_file_and_key(tmp_path, capsys, case, content, words):
+    """What the report reads of summary.json is checked before anything is written: a
+    traceback before (a list, not UTF-8, 10^5 levels, a bad paper value)."""
+    _, summary = _sim_run(tmp_path / "run")
+    path = tmp_path / "run" / "summary.json"
+    path.write_bytes(content if isinstance(content, bytes) else json.dumps(dict(summary, **content)).encode())
+    out = tmp_path / "report.html"
+    assert cli.main(["report", str(tmp_path / "run"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    for w in [str(path), *words]:
+        assert w in err, (w, err)
+    assert not out.exists()
