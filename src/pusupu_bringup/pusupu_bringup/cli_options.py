@@ -40,14 +40,18 @@ def add_set_argument(parser, help_text: str) -> None:
     parser.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE", help=help_text)
 
 
+def noise_std_limit_N() -> float:
+    """The largest load-cell noise an option takes [N, 1 sigma]: the plant node's declared
+    range (one bound for simulate, run, compare and a run-time change)."""
+    from pusupu_plant_sim.plant_params import SCHEMA
+    return SCHEMA["load_cell_noise_std_N"].range[1]
+
+
 def check_controller_arguments(args) -> None:
     """Refuse what :func:`add_controller_arguments` lets through but no run takes."""
     if args.load_cell_noise_std is not None:
-        # the plant node's declared range (one bound for simulate, run and a run-time
-        # change); its negative values mean "the scenario's" and are no option value
-        from pusupu_plant_sim.plant_params import SCHEMA
-        limit = SCHEMA["load_cell_noise_std_N"].range[1]
-        in_range("--load-cell-noise-std", args.load_cell_noise_std, 0.0, limit)
+        # the parameter's negative values mean "the scenario's" and are no option value
+        in_range("--load-cell-noise-std", args.load_cell_noise_std, 0.0, noise_std_limit_N())
 
 
 def scenario_argument(args) -> tuple[Path, str]:

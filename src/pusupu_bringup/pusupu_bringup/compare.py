@@ -66,14 +66,17 @@ from pathlib import Path
 
 import numpy as np
 
-from pusupu_common.validation import InputError, integer
+from pusupu_common.validation import InputError, in_range, integer
 from pusupu_dynamics import papers
 
 from . import analysis, cluster, figures
+from .cli_options import noise_std_limit_N
 from .runs import new_run_dir, write_summary
 
 SCENARIO = "dou_circle"
 DEFAULT_NOISE_STD_N = 5.0   # as the dou_circle_noise scenario
+#: the most noise seeds per noisy cell (--seeds; pusupu sensitivity's bound too)
+MAX_SEEDS = 100
 QUICK_DURATION_S = 0.4      # --quick: the first 0.4 s of the circle (a smoke test, not a result)
 
 #: (table key, position controller, base force controller, new force controller)
@@ -100,7 +103,7 @@ def run_key(position_controller: str, force_controller: str, condition: str) -> 
 def noise_seeds(n_seeds: int) -> list[int]:
     """The load-cell seeds of the N runs of a noisy cell, the same list for every cell
     (seed k = ``FIRST_SEED`` + k, a function of k only), so that base and new pair up."""
-    integer("--seeds", n_seeds, 1, None)
+    integer("--seeds", n_seeds, 1, MAX_SEEDS)
     return [FIRST_SEED + k for k in range(n_seeds)]
 
 
@@ -499,8 +502,7 @@ def run_compare(noise_std_N: float = DEFAULT_NOISE_STD_N, quick: bool = False, o
     ``result["faults"]`` (run key -> the fault in words) and ``result["stopped"]`` (None, or
     the signal and the run it stopped; ``result["missing"]`` names the runs not done) say
     whether the tables are complete."""
-    if not (np.isfinite(noise_std_N) and noise_std_N > 0):
-        raise InputError("--noise-std", noise_std_N, "a finite number > 0 [N] (the noisy runs need noise)")
+    in_range("--noise-std", noise_std_N, 0.0, noise_std_limit_N(), low_open=True)   # the noisy runs need noise
     cluster.check_workers("--jobs", jobs)
     seed_list = noise_seeds(seeds)
     if engine not in ENGINES:

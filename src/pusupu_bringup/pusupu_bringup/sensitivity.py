@@ -68,7 +68,7 @@ DEFAULT_FRICTION_SCALES = (0.0, 1.0, 2.0)
 DEFAULT_DELAYS = (0, 1, 3)
 DEFAULT_BANDWIDTHS_HZ = (0.0, 200.0, 50.0)
 DEFAULT_SEEDS = 3
-MAX_SEEDS = 100
+MAX_SEEDS = compare.MAX_SEEDS
 MAX_FRICTION_SCALE = 100.0         # 100 x the shipped friction: far beyond any rail guide
 FORCE_CONTROLLERS = ("pi", "fuzzy_pid", "fofpid")
 #: the shipped plant's point (plant.yaml, link.yaml), re-tuned too as the budget's reference

@@ -4,11 +4,14 @@ workers give bitwise equal numbers; failures named; bad input refused; the bar a
 import json
 import math
 import operator
+import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
+import psutil
 import pytest
 
 from pusupu_bringup import cluster, compare
@@ -114,6 +117,11 @@ def test_the_noise_free_run_does_not_depend_on_the_seed_and_the_noisy_one_does()
 @pytest.mark.parametrize("argv, quantity", [
     (["--seeds", "0"], "--seeds"), (["--seeds", "-1"], "--seeds"), (["--jobs", "-1"], "--jobs"),
     (["--engine", "graph", "--seeds", "3"], "--seeds"),
+    (["--jobs", "1000000"], f"0 .. {cluster.max_workers()}"),
+    (["--seeds", "10000000"], f"1 .. {compare.MAX_SEEDS}"),
+    (["--noise-std", "1e300"], "(0.0, 1000.0]"),
+    (["--scheduler", "tls://127.0.0.1:8786"], "plain TCP"),
+    (["--scheduler", "ucx://127.0.0.1:8786"], "plain TCP"),
 ])
 def test_bad_counts_exit_2_naming_the_option_and_write_nothing(tmp_path, argv, quantity):
     out = tmp_path / "cmp"
@@ -138,3 +146,101 @@ def test_an_unreachable_scheduler_exits_2_naming_it_and_writes_nothing(tmp_path,
     assert "--scheduler" in proc.stderr and UNREACHABLE in proc.stderr
     assert time.monotonic() - t0 < 100
     assert not out.exists()
+
+
+def test_resources_are_bounded_by_documented_constants(tmp_path, capsys):
+    """--jobs at most 4 per usable CPU, --seeds at most compare.MAX_SEEDS (sensitivity's
+    bound too), --noise-std at most the plant node's range (--load-cell-noise-std's)."""
+    from pusupu_bringup import cli, sensitivity
+    from pusupu_bringup.cli_options import noise_std_limit_N
+    from pusupu_plant_sim.plant_params import SCHEMA
+    assert cluster.max_workers() >= cluster.WORKERS_PER_CPU == 4
+    assert cluster.check_workers("--jobs", cluster.max_workers()) == cluster.max_workers()
+    with pytest.raises(InputError, match="0 .. "):
+        cluster.check_workers("--jobs", cluster.max_workers() + 1)
+    assert compare.noise_seeds(compare.MAX_SEEDS)[-1] == compare.FIRST_SEED + compare.MAX_SEEDS - 1
+    with pytest.raises(InputError, match="--seeds"):
+        compare.noise_seeds(compare.MAX_SEEDS + 1)
+    assert sensitivity.MAX_SEEDS == compare.MAX_SEEDS
+    assert noise_std_limit_N() == SCHEMA["load_cell_noise_std_N"].range[1] == 1000.0
+    out = tmp_path / "never"
+    for argv in (["sensitivity", "--quick", "--jobs", "1000000"], ["compare", "--quick", "--noise-std", "1000.5"]):
+        assert cli.main(argv + ["--out", str(out)]) == 2
+        assert "is not allowed" in capsys.readouterr().err and not out.exists()
+
+
+@pytest.mark.parametrize("address", ["tls://127.0.0.1:8786", "ucx://127.0.0.1:8786", "ws://127.0.0.1:8786",
+                                     "inproc://x", "http://127.0.0.1:8786", "tcp://127.0.0.1:99999", "tcp://:8786",
+                                     "tcp://127.0.0.1", "", 5])
+def test_a_scheduler_address_other_than_plain_tcp_is_refused_at_once(address):
+    with pytest.raises(InputError, match="plain TCP") as info:
+        cluster.check_scheduler(address)
+    assert repr(address) in str(info.value)
+    assert cluster.scheduler_address("127.0.0.1:8786") == "tcp://127.0.0.1:8786"
+
+
+def tcp_listeners(procs) -> set:
+    out = set()
+    for p in procs:
+        try:
+            out |= {(p.pid, c.laddr) for c in p.net_connections(kind="tcp") if c.status == psutil.CONN_LISTEN}
+        except psutil.NoSuchProcess:
+            pass
+    return out
+
+
+@pytest.mark.slow
+def test_a_local_cluster_listens_on_localhost_only():
+    """The LocalCluster run_jobs makes (scheduler and dashboard in this process, a nanny and
+    a worker per worker process) binds 127.0.0.1 only, looked at while it runs."""
+    me = psutil.Process()
+    before = tcp_listeners([me])
+    seen: list[set] = []
+
+    def look(i, result):
+        seen.append(tcp_listeners([me, *me.children(recursive=True)]) - before)
+
+    assert cluster.run_jobs(operator.neg, [1, 2], workers=2, on_result=look) == [-1, -2]
+    listeners = seen[0]
+    # the scheduler, its dashboard, and per worker process a nanny and a worker (each a port)
+    assert len(listeners) >= 6, listeners
+    assert {addr.ip for _, addr in listeners} == {"127.0.0.1"}, listeners
+
+
+@pytest.fixture
+def mute_server():
+    """A TCP server on 127.0.0.1 that accepts every connection and never sends a byte."""
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(16)
+    held = []
+
+    def serve():
+        while True:
+            try:
+                held.append(server.accept()[0])
+            except OSError:            # closed below
+                return
+
+    threading.Thread(target=serve, daemon=True).start()
+    try:
+        yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    finally:
+        server.close()
+        for c in held:
+            c.close()
+
+
+@pytest.mark.slow                           # waits out the scheduler timeout (10 s)
+def test_a_scheduler_that_accepts_and_never_answers_exits_2(tmp_path, mute_server):
+    """distributed's own connect waits for the handshake without a timeout (minutes); the
+    whole exchange is bounded by SCHEDULER_TIMEOUT_S. The subprocess timeout only guards
+    against hanging."""
+    out = tmp_path / "out"
+    t0 = time.monotonic()
+    proc = subprocess.run([PUSUPU, "compare", "--quick", "--out", str(out), "--scheduler", mute_server],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    assert mute_server in proc.stderr and f"answering within {cluster.SCHEDULER_TIMEOUT_S:g} s" in proc.stderr
+    assert "Traceback" not in proc.stderr and not out.exists()
+    assert time.monotonic() - t0 < cluster.SCHEDULER_TIMEOUT_S + 90      # start-up on a busy machine
