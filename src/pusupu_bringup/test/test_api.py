@@ -86,6 +86,11 @@ def test_a_shipped_name_and_a_path_resolve_as_the_command_line_does():
     ({"scenario": SHORT, "set": "dsp.pi.kp_Nm_per_N=1"}, ["set", "NODE.PARAM=VALUE"]),
     ({"scenario": SHORT, "load_cell_noise_std_N": -2.0}, ["--load-cell-noise-std"]),
     ({"scenario": SHORT, "load_cell_noise_std_N": "loud"}, ["load_cell_noise_std_N", "loud"]),
+    # ints beyond a float's range (float() raises OverflowError) are refused as numbers too
+    ({"scenario": dict(SHORT, settle_s=10 ** 400)}, ["scenario dict 'custom'", "settle_s", "finite"]),
+    ({"scenario": SHORT, "load_cell_noise_std_N": 10 ** 400}, ["load_cell_noise_std_N", "finite"]),
+    ({"scenario": SHORT, "set": {"dsp.fofpid.k_p": 10 ** 400}}, ["fofpid.k_p", "finite number"]),
+    ({"scenario": SHORT, "set": {"dsp.fofpid.band_rad_s": [1, 10 ** 400]}}, ["fofpid.band_rad_s"]),
 ])
 def test_bad_input_raises_input_error_and_writes_nothing(tmp_path, kwargs, words):
     out = tmp_path / "never"

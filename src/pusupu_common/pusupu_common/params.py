@@ -96,7 +96,10 @@ class Param:
                     refuse()
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 refuse()
-            x = float(value)
+            try:
+                x = float(value)
+            except OverflowError:          # an int such as 10**400
+                refuse()
             if not math.isfinite(x) or (self.range and not self.range[0] <= x <= self.range[1]):
                 refuse()
             return x
@@ -121,7 +124,10 @@ class Param:
                 refuse()
             if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
                 refuse()
-            xs = [float(v) for v in value]
+            try:
+                xs = [float(v) for v in value]
+            except OverflowError:
+                refuse()
             if not all(math.isfinite(x) and (not self.range or self.range[0] <= x <= self.range[1]) for x in xs):
                 refuse()
             return xs

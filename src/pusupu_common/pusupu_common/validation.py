@@ -49,7 +49,7 @@ def finite_array(quantity: str, value: Any, shape: tuple[int | None, ...] | None
         raise InputError(quantity, value, "an array of real numbers (true/false are not numbers)", where)
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(quantity, value, "an array of real numbers", where) from None
     if shape is not None:
         trailing = arr.shape[len(arr.shape) - len(shape):] if len(arr.shape) >= len(shape) else None
@@ -81,7 +81,7 @@ def finite(quantity: str, value: Any, where: str | None = None) -> float:
         raise InputError(quantity, value, "a finite real number", where)
     try:
         x = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):      # OverflowError: an int such as 10**400
         raise InputError(quantity, value, "a finite real number", where) from None
     if not math.isfinite(x):
         raise InputError(quantity, value, "a finite real number (no NaN or Inf)", where)

@@ -92,3 +92,10 @@ def test_double_array_parameter_checks_length_and_range():
     for bad in ([1.0], [1.0, 2.0, 3.0], [0.0, 1.0], [1.0, float("nan")], "1, 2", [True, 1.0]):
         with pytest.raises(InputError, match="a list of 2 finite numbers"):
             p.check(bad)
+
+
+def test_an_int_beyond_a_float_is_refused_not_an_overflow_error():
+    arrays = Schema("n", [Param("band", "double_array", [1.0, 2.0], "a band", length=2)])
+    for schema, name, value in ((SCHEMA, "rate_hz", 10 ** 400), (arrays, "band", [1, 10 ** 400])):
+        with pytest.raises(InputError, match=f"'{name}' of node n"):
+            schema.check(name, value)

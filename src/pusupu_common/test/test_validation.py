@@ -14,10 +14,13 @@ def test_message_names_quantity_value_and_allowed():
     assert "link_length_m" in text and "-0.5" in text and "> 0" in text
 
 
-@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, "abc", None, True])
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, "abc", None, True, 10 ** 400, -(10 ** 400)],
+                         ids=["nan", "inf", "-inf", "text", "None", "True", "int_1e400", "int_-1e400"])
 def test_finite_rejects(bad):
     with pytest.raises(InputError):
         finite("x", bad)
+    with pytest.raises(InputError):
+        finite_array("x", [1.0, bad])
 
 
 def test_finite_array_shape_and_nan():
