@@ -74,7 +74,10 @@ def flatten(summary: dict, prefix: str = "") -> list[tuple[str, str]]:
 
 
 def _number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+    """A JSON number the tables can format (an int beyond a float's range cannot)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    return isinstance(v, float) or abs(v) <= 1e308
 
 
 def check_summary(summary: dict, where: str) -> dict:
@@ -102,9 +105,11 @@ def check_summary(summary: dict, where: str) -> dict:
     for key in ("scenario", "kind", "engine", "position_controller", "force_controller"):
         if summary.get(key) is not None and not isinstance(summary[key], str):
             refuse(key, summary[key], "a name (a string, or null)")
-    for sub, v in mapping("position_error_mm", summary.get("position_error_mm")).items():
-        if sub in ("min", "max", "rms"):
-            numbers(f"position_error_mm.{sub}", v, nulls=False)
+    errors = mapping("position_error_mm", summary.get("position_error_mm"))
+    for sub in ("min", "max", "rms") if errors else ():
+        if sub not in errors:
+            refuse(f"position_error_mm.{sub}", "missing", "min, max and rms per axis, as the jobs write them")
+        numbers(f"position_error_mm.{sub}", errors[sub], nulls=False)
     numbers("branch_force_error_N.mean_abs", mapping("branch_force_error_N", summary.get("branch_force_error_N"))
             .get("mean_abs"), 6)
     peaks = summary.get("peak_branch_force_N")

@@ -145,9 +145,10 @@ def parse_yaml(text: str, where: str, fast: bool = False) -> Any:
     twice, bounded nesting and aliases), any kind of value; ``where`` (a file, an option)
     is named by the InputError of a text that breaks them or is not YAML. ``fast``: with
     libyaml's parser, for long machine-written texts."""
-    loader = (_FastLoader if fast else _Loader)(text)
-    loader.name = where           # InputErrors raised while loading name it
+    loader = None
     try:
+        loader = (_FastLoader if fast else _Loader)(text)      # the reader checks the characters here
+        loader.name = where           # InputErrors raised while loading name it
         return loader.get_single_data()
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
@@ -155,7 +156,8 @@ def parse_yaml(text: str, where: str, fast: bool = False) -> Any:
         problem = getattr(exc, "problem", None) or " ".join(str(exc).split())
         raise InputError("YAML", f"{problem}{at}", "valid YAML text", where) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def read_yaml(path: str | Path) -> dict:
