@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from pusupu_bringup import compare, sensitivity
+from pusupu_bringup import cluster, compare, sensitivity
 from pusupu_common.validation import InputError
 
 PUSUPU = str(Path(sys.executable).with_name("pusupu"))     # the console script of this venv
@@ -129,7 +129,8 @@ def test_winner_has_the_sign_of_the_difference():
     (["--bandwidths", "inf"], "--bandwidths", "inf", "finite"),
     (["--bandwidths", "2e6"], "--bandwidths", "2000000", "[0.0, 1000000.0]"),
     (["--seeds", "1"], "--seeds", "1", "2 .. 100"),
-    (["--jobs", "-1"], "--jobs", "-1", "0 .. inf"),
+    (["--jobs", "-1"], "--jobs", "-1", f"0 .. {cluster.max_workers()}"),
+    (["--jobs", "1000000"], "--jobs", "1000000", f"0 .. {cluster.max_workers()}"),
     (["--retune-budget", "1"], "--retune-budget", "1", ">= 2"),
 ])
 def test_bad_options_exit_2_and_write_nothing(tmp_path, args, option, value, allowed):
