@@ -26,7 +26,6 @@ from pathlib import Path
 from typing import Any, Iterable, Iterator, Mapping
 
 import numpy as np
-import yaml
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
@@ -34,7 +33,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
 from mcap_ros2.decoder import DecoderFactory
 
-from pusupu_common.config import read_yaml
+from pusupu_common.config import parse_yaml, read_yaml
 from pusupu_common.validation import InputError
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -86,10 +85,7 @@ def read_metadata(path: str | Path) -> dict:
     whole ``message_count`` >= 0, ``message_count`` a whole number >= 0. Anything else is
     refused with an InputError naming the file, the key and the value."""
     meta_path = Path(path) / "metadata.yaml"
-    try:
-        data = read_yaml(meta_path)
-    except yaml.YAMLError as exc:        # PyYAML's reader refuses control characters as it is made
-        raise InputError("file", str(meta_path), f"valid YAML ({exc})".replace("\n", " ")[:300]) from None
+    data = read_yaml(meta_path, fast=True)
     info = data.get("rosbag2_bagfile_information")
     if not isinstance(info, dict):
         raise _metadata_error("rosbag2_bagfile_information", info,
@@ -595,8 +591,8 @@ def parse_qos_text(text: str, quantity: str, where: str | Path) -> Any:
     ``offered_qos_profiles`` metadata, a version <= 8 ``metadata.yaml`` value); InputError
     naming ``quantity`` and ``where`` when it is not YAML."""
     try:
-        return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
-    except (yaml.YAMLError, RecursionError, ValueError) as exc:
+        return parse_yaml(text, str(where), fast=True)
+    except (InputError, RecursionError, ValueError) as exc:
         raise InputError(quantity, shown(text), f"a YAML list of QoS profiles ({type(exc).__name__})",
                          str(where)) from None
 

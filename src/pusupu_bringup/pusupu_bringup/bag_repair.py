@@ -63,7 +63,7 @@ def _qos_of(channel) -> list | None:
 def _custom_data(src: Path) -> dict | None:
     try:
         data = bagmod.read_metadata(src).get("custom_data")
-    except (OSError, InputError):
+    except (OSError, KeyError, TypeError, AttributeError, InputError):
         return None
     return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else None
 

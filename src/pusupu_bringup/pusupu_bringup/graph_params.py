@@ -36,7 +36,7 @@ from typing import Any, Mapping
 
 import yaml
 
-from pusupu_common.config import read_yaml
+from pusupu_common.config import parse_yaml, read_yaml
 from pusupu_common.params import Schema
 from pusupu_common.validation import InputError
 
@@ -107,11 +107,11 @@ def parse_sets(entries: list[str]) -> dict[str, dict]:
                              f"one of the parameters {node} declares that --set takes: "
                              + ", ".join(settable()[node]), where)
         try:
-            value = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
+            value = parse_yaml(text, where)
+        except InputError as exc:
             raise InputError(f"value of parameter {name!r} of node {node}", text,
-                             f"a YAML value: {schema[name].allowed()} "
-                             f"({str(exc).splitlines()[0]})", where) from None
+                             f"a YAML value: {schema[name].allowed()} ({exc.quantity}: {exc.value}; "
+                             f"{exc.allowed})", where) from None
         out.setdefault(node, {})[name] = schema.check(name, value, where)
     return out
 
@@ -134,6 +134,28 @@ def check_node_params(params: Mapping[str, Mapping[str, Any]], where: Mapping[tu
             controller = out[node].get("controller", schemas()[node].default("controller"))
             used = m.gains_used(controller, gains[node])["values"]
             out[node] = {**out[node], **{n: v for n, v in used.items() if n not in out[node]}}
+    return out
+
+
+def read_run_params(path: str | Path) -> dict[str, dict]:
+    """A run folder's ``params.yaml`` read back: ``{node: {parameter: value}}``, each node
+    one of :func:`schemas` under ``ros__parameters`` and each value checked and typed by
+    its schema (``realtime: 'false'``, a string, is refused, not read as true); an
+    InputError names the file, the node, the parameter and what is allowed."""
+    where = str(path)
+    data = read_yaml(path)
+    out: dict[str, dict] = {}
+    for node, section in data.items():
+        if node not in schemas():
+            raise InputError("node", node, "one of the nodes pusupu run writes parameters for: "
+                             + ", ".join(schemas()), where)
+        if not isinstance(section, Mapping) or set(section) != {"ros__parameters"} \
+                or not isinstance(section["ros__parameters"], Mapping):
+            raise InputError(f"section of node {node}",
+                             f"keys {sorted(map(str, section))}" if isinstance(section, Mapping) else section,
+                             "{ros__parameters: {parameter: value, ...}} as pusupu run writes it", where)
+        schema = schemas()[node]
+        out[node] = {name: schema.check(name, value, where) for name, value in section["ros__parameters"].items()}
     return out
 
 
