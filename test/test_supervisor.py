@@ -1,7 +1,8 @@
 """The supervisor with real processes and real DDS: a 1 kHz talker and the recorder node
 as children; lifecycle through the standard services; published == recorded; a child
 killed with SIGKILL is reported and leaves a readable bag; SIGTERM of an orchestrator
-stops every child and leaves a closed, valid bag."""
+stops every child and leaves a closed, valid bag; SIGKILL of an orchestrator leaves no
+child behind, not even a stopped one, and the bag closed."""
 from __future__ import annotations
 
 import json
@@ -227,7 +228,7 @@ def test_sigterm_of_orchestrator_stops_children_and_closes_bag(tmp_path, ros_env
     report = tmp_path / "report.json"
     p = spawn([sys.executable, str(HELPERS / "mini_orchestrator.py"), str(params), str(report)],
               stdout=subprocess.PIPE, text=True)
-    assert p.stdout.readline().strip() == "running"
+    assert p.stdout.readline().split()[0] == "running"
     from pusupu_bringup.supervisor import LifecycleClient
     lc = LifecycleClient(ros_env, node_name="sigterm_test")
     try:
@@ -246,12 +247,87 @@ def test_sigterm_of_orchestrator_stops_children_and_closes_bag(tmp_path, ros_env
     assert bag.read_metadata(bag_dir)["message_count"] == n + contents.counts()["/clock"]
 
 
+def _start_time(pid: int) -> str | None:
+    """The process's start time (/proc stat field 22), None when it is gone or a zombie
+    (what is left of a process that has ended, until its new parent reaps it)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return None if fields[0] in ("Z", "X") else fields[19]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stopped", ["talker", "recorder"])
+def test_sigkill_of_orchestrator_leaves_no_child_even_a_stopped_one(tmp_path, ros_env, spawn, stopped):
+    """A stopped (SIGSTOP) child cannot act on a parent-death SIGTERM: it stayed an orphan.
+    The kernel's parent-death SIGCONT resumes it and it ends; the recorder, stopped or
+    not, still closes its bag."""
+    from pusupu_bringup.graph_monitor import process_state
+    from pusupu_bringup.supervisor import LifecycleClient
+    bag_dir, out, params, _ = _graph(tmp_path, count=100_000)    # would run 100 s
+    p = spawn([sys.executable, str(HELPERS / "mini_orchestrator.py"), str(params), str(tmp_path / "report.json")],
+              stdout=subprocess.PIPE, text=True)
+    word, pids = p.stdout.readline().split(maxsplit=1)
+    assert word == "running"
+    pids = json.loads(pids)
+    started = {n: _start_time(pid) for n, pid in pids.items()}
+    try:
+        assert set(pids) == {"recorder", "talker"} and None not in started.values()
+        lc = LifecycleClient(ros_env, node_name="sigkill_test")
+        try:
+            RecorderCounts(lc).wait({"/joint_states": 400}, timeout_s=60)
+        finally:
+            lc.close()
+        os.kill(pids[stopped], signal.SIGSTOP)
+        _wait_until(lambda: process_state(pids[stopped]) == "T", 30, f"{stopped} to stop")
+        p.kill()
+        assert p.wait(timeout=30) == -signal.SIGKILL
+        # bounded well above the children's own exit (ORPHAN_EXIT_S); only guards a hang
+        _wait_until(lambda: all(_start_time(pid) != started[n] for n, pid in pids.items()), 120,
+                    f"every child to end (stopped: {stopped}; states "
+                    f"{ {n: process_state(pid) for n, pid in pids.items()} })")
+    finally:
+        for n, pid in pids.items():           # by pid, only the processes this test started
+            if _start_time(pid) == started[n]:
+                os.kill(pid, signal.SIGKILL)
+    assert not (tmp_path / "report.json").exists()          # the orchestrator had no say in it
+    assert bag.has_summary(bag_dir / "bag_0.mcap")          # closed by the recorder on its way out
+    contents = bag.read_bag_contents(bag_dir)
+    n = contents.counts()["/joint_states"]
+    assert n >= 400 and not contents.truncated
+    assert bag.read_metadata(bag_dir)["message_count"] == n + contents.counts()["/clock"]
+
+
+@pytest.mark.slow
+def test_an_orphan_that_does_not_end_is_ended_by_the_kernel(tmp_path):
+    """end_orphan, the second stage: SIGALRM at its default action ends the process
+    whatever its Python code does (here: it ignores SIGTERM and sleeps)."""
+    code = ("import signal, time; from pusupu_common.node_base import end_orphan; "
+            "signal.signal(signal.SIGTERM, signal.SIG_IGN); end_orphan(1); time.sleep(120)")
+    r = subprocess.run([sys.executable, "-c", code], timeout=100)
+    assert r.returncode == -signal.SIGALRM
+
+
 def test_participants_on_domain_counts_bound_ports():
     """A participant of a domain holds its metatraffic port: counted at once (no
     discovery); the largest domain's ports end at 65535."""
     import socket
     from pusupu_bringup import supervisor
-    assert supervisor.participants_on_domain(supervisor.MAX_DOMAIN_ID) >= 0     # no port past 65535
+    # MAX_DOMAIN_ID is the largest domain whose first port fits in 16 bits, and its count
+    # takes the ports up to 65535 (binding a port past it raises OverflowError, not OSError)
+    top = supervisor.MAX_DOMAIN_ID
+    assert supervisor.participant_port(top) <= 65535 < supervisor.participant_port(top + 1)
+    last = max(i for i in range(120) if supervisor.participant_port(top, i) <= 65535)
+    s_top = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        try:
+            s_top.bind(("127.0.0.1", supervisor.participant_port(top, last)))
+        except OSError:
+            pass                                    # someone holds it already: counted all the same
+        assert 1 <= supervisor.participants_on_domain(top) <= last + 1     # the top port counted
+    finally:
+        s_top.close()
     lease = reserve_domain_id(respect_env=False)          # a domain nobody uses, held by this test
     d = lease.domain_id
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -1,8 +1,9 @@
 """Test helper: the orchestrator's skeleton on top of Supervisor.
 
     python mini_orchestrator.py PARAMS_FILE REPORT_JSON
-Starts recorder + talker, configures and activates them, prints "running", waits;
-on SIGINT/SIGTERM stops every child (recorder last) and writes the exit codes.
+Starts recorder + talker, configures and activates them, prints "running" and the
+children's pids (``running {"recorder": PID, "talker": PID}``), waits; on SIGINT/SIGTERM
+stops every child (recorder last) and writes the exit codes.
 """
 import json
 import sys
@@ -28,7 +29,7 @@ def main() -> int:
         sup.wait_for_nodes(timeout_s=60)
         sup.transition_all("configure")
         sup.transition_all("activate")
-        print("running", flush=True)
+        print("running", json.dumps({n: c.proc.pid for n, c in sup.children.items()}), flush=True)
         while True:
             died = sup.poll()
             if died:

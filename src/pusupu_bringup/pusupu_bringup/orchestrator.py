@@ -38,8 +38,9 @@ Order of a run (docs/design.md §11.5):
    SIGTERM and SIGHUP stop the run (exit 128 + signal number). Every path stops every
    child (recorder last), so the bag is closed properly whenever the recorder is alive;
    when the orchestrator dies without stopping them (SIGKILL), the kernel sends each
-   node SIGTERM (``node_base.die_with_parent``) and they end, the recorder closing its
-   bag.
+   node SIGCONT (``node_base.die_with_parent``: it also resumes a node stopped with
+   SIGSTOP) and they end, the recorder closing its bag (``node_base.end_orphan``: the
+   kernel ends one still there after ``ORPHAN_EXIT_S``).
 6. After a complete run the nodes are deactivated (plant first); each sends a final
    status with its per-topic published counts (``published TOPIC`` key-values, see
    :class:`pusupu_common.lockstep.CountedDiagnostics`); the orchestrator waits until the

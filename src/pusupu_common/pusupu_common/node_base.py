@@ -39,6 +39,8 @@ FloatingPointRange, an int default an IntegerRange.
 
 from __future__ import annotations
 
+import math
+import signal
 import sys
 import traceback
 from pathlib import Path
@@ -414,14 +416,25 @@ def _stop_profile(prof, name: str) -> None:
 #: must end with (see :func:`die_with_parent`)
 PARENT_PID_ENV = "PUSUPU_PARENT_PID"
 _PR_SET_PDEATHSIG = 1     # linux/prctl.h
+#: signal the kernel sends a node when its parent dies (:func:`die_with_parent`): SIGCONT,
+#: the one signal that also resumes a stopped process
+PARENT_DEATH_SIGNAL = signal.SIGCONT
+#: wall time an orphaned node has to close its files before the kernel ends it [s]: as
+#: long as the supervisor's SIGINT + SIGTERM waits (supervisor.Supervisor.stop)
+ORPHAN_EXIT_S = 15
 
 
-def die_with_parent(signum: int = 15) -> int | None:
-    """Ask the kernel to send ``signum`` (SIGTERM: the node closes its files on the way
-    out) when the process that started this one dies, however it dies (SIGKILL
-    included), if ``$PUSUPU_PARENT_PID`` names that parent. Returns that pid, or None
-    when not started by a supervisor. Exits at once (code 1) when the parent is already
-    gone (it died between the fork and this call)."""
+def die_with_parent(signum: int = PARENT_DEATH_SIGNAL) -> int | None:
+    """Ask the kernel to send ``signum`` when the process that started this one dies,
+    however it dies (SIGKILL included), if ``$PUSUPU_PARENT_PID`` names that parent.
+    Returns that pid, or None when not started by a supervisor. Exits at once (code 1)
+    when the parent is already gone (it died between the fork and this call).
+
+    The signal is SIGCONT, not SIGTERM: a node stopped with SIGSTOP (or Ctrl-Z) keeps a
+    SIGTERM pending and never acts on it, so it outlived its run; SIGCONT resumes it, and
+    :func:`main`'s handler then ends it as a SIGTERM would (files closed, bag finished),
+    with the kernel's SIGALRM (:func:`end_orphan`) as the second stage. SIGKILL would end
+    a stopped node too, but the recorder could not close its bag."""
     import ctypes
     import os
     value = os.environ.get(PARENT_PID_ENV, "")
@@ -429,13 +442,22 @@ def die_with_parent(signum: int = 15) -> int | None:
         return None
     parent = int(value)
     try:
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signum, 0, 0, 0)
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signum), 0, 0, 0)
     except (OSError, AttributeError):
         pass              # not Linux: the parent-pid watch in main() still ends the node
     if os.getppid() != parent:
         print(f"parent process {parent} is gone; not starting", file=sys.stderr)
         raise SystemExit(1)
     return parent
+
+
+def end_orphan(after_s: float = ORPHAN_EXIT_S) -> None:
+    """The second stage for a node whose parent is gone: the kernel ends this process with
+    SIGALRM (its default action: terminate) in ``after_s`` unless it has exited by then,
+    whatever its Python code is doing. Cannot be undone (SIGALRM's disposition is reset
+    to the default)."""
+    signal.signal(signal.SIGALRM, signal.SIG_DFL)
+    signal.alarm(max(1, int(math.ceil(after_s))))
 
 
 def _orphaned(parent: int | None) -> bool:
@@ -450,22 +472,31 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
     Returns the node's ``exit_code`` (0 unless the node set it).
 
     Started by the orchestrator (``$PUSUPU_PARENT_PID``), the node also ends when that
-    process dies: SIGTERM from the kernel (:func:`die_with_parent`) and, as a fallback,
-    a check of the parent pid in the spin loop (at least every 0.1 s when idle, every 64
-    events when busy)."""
-    parent = die_with_parent()
+    process dies, stopped (SIGSTOP) or not: SIGCONT from the kernel (:func:`die_with_parent`)
+    and, as a fallback, a check of the parent pid in the spin loop (at least every 0.1 s
+    when idle, every 64 events when busy), then :func:`end_orphan` as the second stage."""
     # SIGINT/SIGTERM/SIGHUP set a flag that the loop checks (at least every 0.1 s),
     # instead of rclpy's handlers, which shut the context down at once: the node must
     # still publish on exit (its last record block for the bag) before the context goes.
-    import signal as _signal
+    # SIGCONT sets it when the parent is gone (the kernel's parent-death signal); a plain
+    # resume (the supervisor's SIGCONT after its SIGINT, kill -CONT) changes nothing.
     from rclpy.signals import SignalHandlerOptions
-    rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
     stop = []
+    watched: list[int] = []         # the parent, once the kernel watches it
 
     def on_signal(signum, frame):
         stop.append(signum)
-    for sig in (_signal.SIGINT, _signal.SIGTERM, _signal.SIGHUP):
-        _signal.signal(sig, on_signal)
+
+    def on_continue(signum, frame):
+        if watched and _orphaned(watched[0]):
+            stop.append(signum)
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, on_signal)
+    signal.signal(PARENT_DEATH_SIGNAL, on_continue)
+    parent = die_with_parent()
+    if parent is not None:
+        watched.append(parent)
+    rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = node_factory(**node_kwargs)
@@ -507,7 +538,9 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
                 if not n & 63 and (not ctx_ok() or _orphaned(parent)):
                     break
             if _orphaned(parent):
-                node.get_logger().error(f"parent process {parent} is gone: ending")
+                end_orphan()
+                node.get_logger().error(f"parent process {parent} is gone: ending (at the latest in "
+                                        f"{ORPHAN_EXIT_S} s)")
             if ctx_ok():
                 node.drain(spin_once)
         except (KeyboardInterrupt, ExternalShutdownException):
