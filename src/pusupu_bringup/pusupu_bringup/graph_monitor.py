@@ -197,14 +197,16 @@ class GraphMonitor:
 
     # -- /diagnostics
     def subscribe(self, ros) -> None:
-        """Listen to /diagnostics on ``ros.node`` (spun by ``ros.executor``) from now on.
-        Progress comes from the plant's
+        """Listen to /diagnostics on ``ros.node`` (spun by ``ros.executor``) from now on,
+        transient-local as the recorder (lockstep.DIAGNOSTICS_QOS): a status a node sent
+        before this reader matched its writer still arrives. Progress comes from the plant's
         periodic status (its step = the /clock it published), not from a /clock
         subscription: at 1 kHz that subscription cost this process about 0.45 ms of CPU
         per step, a sixth of the whole graph's (bench_graph.py)."""
         from diagnostic_msgs.msg import DiagnosticArray
         self.ros = ros
-        self.ros.node.create_subscription(DiagnosticArray, ls.TOPIC_DIAGNOSTICS, self.on_diagnostics, ls.DATA_QOS)
+        self.ros.node.create_subscription(DiagnosticArray, ls.TOPIC_DIAGNOSTICS, self.on_diagnostics,
+                                          ls.DIAGNOSTICS_QOS)
 
     def on_diagnostics(self, arr) -> None:
         """Take one DiagnosticArray into :attr:`watch` (only this run's nodes: by name and

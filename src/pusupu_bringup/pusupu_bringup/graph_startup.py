@@ -5,14 +5,18 @@ the nodes' parameters (checked against their schemas) and the run folder, the ch
 processes' specs, and the lifecycle sequence of docs/design.md §11.5:
 :class:`LifecycleSequence` drives a supervisor (``transition_all``, ``wait_for_nodes``,
 ``raise_if_died``) and reads the ROS graph of a node (``count_publishers``, ...) given
-to it, so its order can be checked against a fake of both.
+to it, so its order can be checked against a fake of both. :class:`StartupPhases` keeps
+the time each phase of the start-up took, prints it as it happens and hands it to the
+summary (``startup``).
 """
 
 from __future__ import annotations
 
+import os
+import sys
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, TextIO
 
 from pusupu_common import lockstep as ls
 from pusupu_common.config import check_keys, shipped_yaml
@@ -146,6 +150,59 @@ def child_specs(params_file: Path, run_token: str) -> list:
             for n in NODES]
 
 
+# --------------------------------------------------------------------------- phases
+
+def process_start_monotonic() -> float:
+    """``time.monotonic()`` at the moment this process started (Linux: its start time in
+    /proc/self/stat against CLOCK_BOOTTIME, to the kernel's clock tick, 10 ms); now when
+    that cannot be read."""
+    now = time.monotonic()
+    try:
+        ticks = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])
+        age = time.clock_gettime(time.CLOCK_BOOTTIME) - ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError, AttributeError):
+        return now
+    return now - max(0.0, age)
+
+
+#: the phases of a graph run's start-up, in order (summary.json ``startup``)
+STARTUP_PHASES = ("checked", "domain", "run_folder", "started", "nodes_ready", "recorder_active",
+                  "configured", "connected", "activated")
+
+
+class StartupPhases:
+    """The start-up of one run, phase by phase (:data:`STARTUP_PHASES`): :meth:`done` at
+    the end of each records how long it took (from the end of the one before, the first
+    from ``t0``: the process start by default) and prints ``pusupu run: TEXT (1.2 s)`` on
+    ``out`` (None: nothing printed). :meth:`as_dict` is the summary's ``startup``."""
+
+    def __init__(self, out: TextIO | None = sys.stderr, t0: float | None = None,
+                 clock: Callable[[], float] = time.monotonic):
+        self.out, self.clock = out, clock
+        self.t0 = process_start_monotonic() if t0 is None else t0
+        self.last = self.t0
+        self.phases: dict[str, dict] = {}
+
+    def done(self, phase: str, text: str) -> float:
+        """Phase ``phase`` ended now; returns its duration [s]."""
+        if phase not in STARTUP_PHASES:
+            raise ValueError(f"unknown start-up phase {phase!r}: one of {', '.join(STARTUP_PHASES)}")
+        now = self.clock()
+        took = now - self.last
+        self.last = now
+        self.phases[phase] = {"took_s": round(took, 3), "end_s": round(now - self.t0, 3)}
+        if self.out is not None:
+            print(f"pusupu run: {text} ({took:.1f} s)", file=self.out, flush=True)
+        return took
+
+    def as_dict(self) -> dict:
+        """``{phase: {"took_s", "end_s"}}`` of the phases done, in order (``end_s``: since
+        ``t0``, the process start), and ``total_s``: the end of the last one."""
+        out = {p: dict(self.phases[p]) for p in STARTUP_PHASES if p in self.phases}
+        out["total_s"] = round(self.last - self.t0, 3)
+        return out
+
+
 # --------------------------------------------------------------------------- lifecycle
 
 def missing_connections(node, graph: dict) -> list[str]:
@@ -168,16 +225,20 @@ class LifecycleSequence:
 
     ``sup``: the supervisor (``wait_for_nodes``, ``transition_all``, ``raise_if_died``);
     ``node``: an rclpy node to read the ROS graph with; ``spin(seconds)``: serve the
-    orchestrator's callbacks for that long; ``cfg``: the settings (:func:`graph_defaults`)."""
+    orchestrator's callbacks for that long; ``cfg``: the settings (:func:`graph_defaults`);
+    ``phases``: where the end of each start-up phase goes (:class:`StartupPhases`; None:
+    not kept)."""
 
-    def __init__(self, sup, node, spin: Callable[[float], None], cfg: dict):
+    def __init__(self, sup, node, spin: Callable[[float], None], cfg: dict, phases: StartupPhases | None = None):
         self.sup, self.node, self.spin, self.cfg = sup, node, spin, cfg
+        self.phases = phases if phases is not None else StartupPhases(out=None)
 
     def wait_for_nodes(self) -> None:
         self.sup.wait_for_nodes(self.cfg["startup_timeout_s"])
+        self.phases.done("nodes_ready", f"{len(NODES)} nodes in the graph, their lifecycle services ready")
 
-    def _transition(self, transition: str, names) -> None:
-        self.sup.transition_all(transition, list(names), self.cfg["transition_timeout_s"])
+    def _transition(self, transition: str, names, at_once: bool = False) -> None:
+        self.sup.transition_all(transition, list(names), self.cfg["transition_timeout_s"], at_once=at_once)
 
     def wait_connected(self, graph: dict, settle: bool = True) -> None:
         """Until every (publisher node, subscriber nodes) pair of ``graph`` is visible,
@@ -203,15 +264,18 @@ class LifecycleSequence:
         self._transition("activate", ["recorder"])
 
     def configure_model_nodes(self, check_errors: Callable[[], None]) -> None:
-        """planner, pmac, dsp, plant configured once their /diagnostics writers reach the
-        recorder; then ``check_errors()`` (an ERROR status ends the run there)."""
-        # The model nodes report on /diagnostics when they configure: their writers
-        # must have matched the recorder's new reader first, or (volatile) a status
-        # is lost. Hence settle_s after the connections are seen.
+        """planner, pmac, dsp, plant configured, all at once (each process plans or builds
+        its part side by side with the others), once their /diagnostics writers are seen
+        by the recorder and the orchestrator; then ``check_errors()`` (an ERROR status
+        ends the run there)."""
+        # The model nodes report on /diagnostics when they configure. Its writers and
+        # both readers (the recorder's, the orchestrator's: GraphMonitor.subscribe) are
+        # transient-local (lockstep.DIAGNOSTICS_QOS), so a status sent before a reader
+        # has matched reaches it when it matches: no settle time here (bench_startup.py).
+        me = self.node.get_name()
         for name in MODEL_NODES:
-            self.wait_connected({ls.TOPIC_DIAGNOSTICS: (name, ("recorder",))}, settle=False)
-        self.spin(self.cfg["settle_s"])
-        self._transition("configure", MODEL_NODES)
+            self.wait_connected({ls.TOPIC_DIAGNOSTICS: (name, ("recorder", me))}, settle=False)
+        self._transition("configure", MODEL_NODES, at_once=True)
         check_errors()
 
     def connect_graph(self) -> None:
@@ -230,13 +294,17 @@ class LifecycleSequence:
         :meth:`configure_model_nodes`, :meth:`connect_graph`, :meth:`activate_controllers`
         (the nodes found with :meth:`wait_for_nodes` first, the caller listening)."""
         self.start_recorder()
+        self.phases.done("recorder_active", "recorder active")
         self.configure_model_nodes(check_errors)
+        self.phases.done("configured", "configured " + ", ".join(MODEL_NODES))
         self.connect_graph()
+        self.phases.done("connected", "graph connected")
         self.activate_controllers()
 
     def activate_plant(self) -> None:
         """The plant active, last: its first step starts the run."""
         self._transition("activate", ["plant"])
+        self.phases.done("activated", "activated pmac, dsp, planner and the plant: running")
 
     def deactivate_all(self, drained: Callable[[], bool]) -> None:
         """plant, pmac, dsp, planner deactivated (each sends its final counts status); the

@@ -79,8 +79,8 @@ from . import graph_params as gp
 from .cli_options import (add_controller_arguments, add_set_argument, check_controller_arguments, print_robot_table,
                           scenario_argument)
 from .graph_monitor import Fault, FaultStop, GraphMonitor, Watch
-from .graph_startup import (MODEL_NODES, NODES, LifecycleSequence, child_specs, claim_domain, graph_defaults,
-                            node_params, prepare_run_folder)
+from .graph_startup import (MODEL_NODES, NODES, LifecycleSequence, StartupPhases, child_specs, claim_domain,
+                            graph_defaults, node_params, prepare_run_folder, process_start_monotonic)
 from .runs import write_summary
 from .scenario import robot_scenario_from_dict
 from .scenario_files import resolve
@@ -107,7 +107,7 @@ def register(sub) -> None:
                         f"(default {graph_defaults()['chain_priority']}; refused by the OS: a warning)")
     add_set_argument(p, "set a node parameter in the params file (VALUE read as YAML), e.g. "
                         "pmac.state_every_n_steps=10; repeatable")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar and no start-up lines")
     p.set_defaults(func=main)
 
 
@@ -123,7 +123,7 @@ def main(args) -> int:
         cfg["chain_priority"] = args.chain_priority          # checked with the nodes' schemas
     run = GraphRun(str(path), args.position_controller, args.force_controller, args.load_cell_noise_std,
                    realtime=args.realtime, cfg=cfg, overrides=gp.parse_sets(args.set),
-                   progress=not args.no_progress)
+                   progress=not args.no_progress, t0=process_start_monotonic())
     # the environment (ROS_DOMAIN_ID, nobody else on it) before the run folder exists
     run.claim_domain()
     try:
@@ -171,16 +171,21 @@ class GraphRun:
     watch while it runs (progress, stalls, the :class:`~pusupu_bringup.graph_monitor.Fault`)
     from :mod:`pusupu_bringup.graph_monitor`. ``duration_s``: run the plant only up to
     this sim time (the steps of the plan up to it; the planner still plans the whole
-    scenario, as ``run_in_process`` does when it cuts at ``duration_s``); None: all of it."""
+    scenario, as ``run_in_process`` does when it cuts at ``duration_s``); None: all of it.
+    ``progress``: the progress bar and the start-up phases on stderr as they end (kept in
+    the summary's ``startup`` either way: graph_startup.StartupPhases), timed from ``t0``
+    (``time.monotonic()``; None: now)."""
 
     def __init__(self, scenario: str, position_controller: str = "imc", force_controller: str = "fofpid",
                  load_cell_noise_std_N: float | None = None, realtime: bool = False, cfg: dict | None = None,
-                 overrides: dict | None = None, progress: bool = True, duration_s: float | None = None):
+                 overrides: dict | None = None, progress: bool = True, duration_s: float | None = None,
+                 t0: float | None = None):
         import secrets
 
         from pusupu_common.timebase import control_period_ns
 
         from .engine import plan_scenario, steps_until
+        self.phases = StartupPhases(out=sys.stderr if progress else None, t0=time.monotonic() if t0 is None else t0)
         # the files the nodes will read, taken once; this is what is validated and copied
         self.snapshot = gp.ConfigSnapshot(resolve(scenario))
         kind = self.snapshot.data.get("kind")
@@ -215,6 +220,8 @@ class GraphRun:
         self.monitor = GraphMonitor(NODES, self.run_token, self.dt_ns, self.n_steps, MODEL_NODES)
         self.params()                 # every node parameter checked before anything starts
         self.snapshot.verify()        # and the files unchanged since they were read
+        self.phases.done("checked", f"scenario {sc.name} checked and planned ({self.n_steps} steps), "
+                                    "parameters checked")
 
     # -- what the run found (graph_monitor)
     @property
@@ -245,6 +252,7 @@ class GraphRun:
         already on it."""
         self.lease = claim_domain(self.cfg["connect_timeout_s"])
         self.domain_id = self.lease.domain_id
+        self.phases.done("domain", f"ROS domain {self.domain_id} held")
         return self.domain_id
 
     def stall_s(self) -> float:
@@ -269,6 +277,7 @@ class GraphRun:
         """The run folder: ``config/`` (the copies the nodes read) and ``params.yaml``."""
         name = f"run-{self.scenario.name}-{self.position_controller}-{self.force_controller}"
         self.run_dir, self.params_file = prepare_run_folder(self.snapshot, name, out, self._params_in)
+        self.phases.done("run_folder", f"run folder {self.run_dir}")
         return self.run_dir
 
     # -- the live part
@@ -289,9 +298,10 @@ class GraphRun:
             self.sup = sup
             self.domain_id = sup.domain_id
             sup.start()
+            self.phases.done("started", f"started {len(sup.children)} nodes")
             mon.attach(sup.children, sup.raise_if_died)
             self.ros = sup.ros()
-            seq = LifecycleSequence(sup, self.ros.node, self._spin, self.cfg)
+            seq = LifecycleSequence(sup, self.ros.node, self._spin, self.cfg, self.phases)
             seq.wait_for_nodes()
             mon.subscribe(self.ros)   # a death before this has no sim time to wait for
             seq.bring_up(mon.check_errors)
@@ -404,7 +414,8 @@ class GraphRun:
 
     def _summary_head(self) -> dict:
         return {"engine": "graph", "scenario": self.scenario.name, "realtime_mode": self.realtime,
-                "ros_domain_id": self.domain_id, "nodes": {n: self.exit_codes.get(n) for n in NODES}}
+                "ros_domain_id": self.domain_id, "nodes": {n: self.exit_codes.get(n) for n in NODES},
+                "startup": self.phases.as_dict()}
 
     def _finish(self, compare: bool = False) -> dict:
         from . import results

@@ -338,12 +338,18 @@ class Supervisor:
         self.ros().wait_for_nodes(names, timeout_s, lifecycle=lifecycle, check=self.raise_if_died)
 
     def transition_all(self, transition: str, names: Iterable[str] | None = None,
-                       timeout_s: float = 10.0) -> dict[str, str]:
+                       timeout_s: float = 10.0, at_once: bool = False) -> dict[str, str]:
         """Apply one lifecycle transition (``configure``, ``activate``, ``deactivate``,
         ``cleanup``, ``shutdown``) to the nodes (all children, in start order) and return
-        their new states."""
+        their new states. ``at_once``: every request sent before any answer is awaited
+        (:meth:`LifecycleClient.change_states`), so the processes work on it side by side,
+        the children checked while it lasts; else one node after the other."""
+        names = list(self.children) if names is None else list(names)
+        if at_once:
+            self.raise_if_died()
+            return self.ros().change_states(names, transition, timeout_s, check=self.raise_if_died)
         out = {}
-        for name in (list(self.children) if names is None else list(names)):
+        for name in names:
             self.raise_if_died()
             out[name] = self.ros().change_state(name, transition, timeout_s)
         return out
@@ -492,26 +498,58 @@ class LifecycleClient:
         from lifecycle_msgs.srv import GetState
         return self._call(node, "get_state", GetState.Request(), timeout_s).current_state.label
 
-    def change_state(self, node: str, transition: str, timeout_s: float = 10.0) -> str:
-        """Trigger ``transition`` (configure, cleanup, activate, deactivate, shutdown) on
-        ``node``; return the state it reached; raise ``RuntimeError`` when it refuses."""
+    def _transition_id(self, node: str, transition: str, timeout_s: float) -> int:
         from lifecycle_msgs.msg import Transition
-        from lifecycle_msgs.srv import ChangeState
         ids = {"configure": Transition.TRANSITION_CONFIGURE, "cleanup": Transition.TRANSITION_CLEANUP,
                "activate": Transition.TRANSITION_ACTIVATE, "deactivate": Transition.TRANSITION_DEACTIVATE}
         if transition == "shutdown":
             state = self.get_state(node, timeout_s)
             if state not in _SHUTDOWN_BY_STATE:
                 raise RuntimeError(f"node {node} cannot shut down from state {state}")
-            tid = _SHUTDOWN_BY_STATE[state]
-        elif transition in ids:
-            tid = ids[transition]
-        else:
-            raise InputError("lifecycle transition", transition,
-                             "one of configure, activate, deactivate, cleanup, shutdown")
-        req = ChangeState.Request()
-        req.transition.id = tid
-        if not self._call(node, "change_state", req, timeout_s).success:
-            raise RuntimeError(f"node {node} refused transition {transition} "
-                               f"(state now {self.get_state(node, timeout_s)})")
-        return self.get_state(node, timeout_s)
+            return _SHUTDOWN_BY_STATE[state]
+        if transition in ids:
+            return ids[transition]
+        raise InputError("lifecycle transition", transition,
+                         "one of configure, activate, deactivate, cleanup, shutdown")
+
+    def change_state(self, node: str, transition: str, timeout_s: float = 10.0) -> str:
+        """Trigger ``transition`` (configure, cleanup, activate, deactivate, shutdown) on
+        ``node``; return the state it reached; raise ``RuntimeError`` when it refuses."""
+        return self.change_states([node], transition, timeout_s)[node]
+
+    def change_states(self, nodes: Iterable[str], transition: str, timeout_s: float = 10.0,
+                      check: Callable[[], None] | None = None) -> dict[str, str]:
+        """:meth:`change_state` on every node of ``nodes`` at once: the requests all sent,
+        then their answers awaited together (``timeout_s`` for all of them; ``check()``
+        between looks, e.g. a supervisor's ``raise_if_died``). Returns each node's new
+        state; ``RuntimeError`` naming every node that refused, ``TimeoutError`` naming
+        those that did not answer."""
+        from lifecycle_msgs.srv import ChangeState
+        nodes = list(nodes)
+        pending = {}
+        try:
+            for node in nodes:
+                client = self._client(node, "change_state")
+                if not client.wait_for_service(timeout_sec=timeout_s):
+                    raise TimeoutError(f"service /{node}/change_state not available after {timeout_s:.1f} s")
+                req = ChangeState.Request()
+                req.transition.id = self._transition_id(node, transition, timeout_s)
+                pending[node] = (client, client.call_async(req))
+            deadline = time.monotonic() + timeout_s
+            while not all(f.done() for _, f in pending.values()):
+                if check is not None:
+                    check()
+                if time.monotonic() > deadline:
+                    late = [n for n, (_, f) in pending.items() if not f.done()]
+                    raise TimeoutError(", ".join(f"/{n}/change_state" for n in late)
+                                       + f" did not answer within {timeout_s:.1f} s")
+                self.executor.spin_once(timeout_sec=0.05)
+        finally:
+            for client, future in pending.values():
+                if not future.done():
+                    client.remove_pending_request(future)
+        refused = [n for n, (_, f) in pending.items() if not f.result().success]
+        if refused:
+            raise RuntimeError("; ".join(f"node {n} refused transition {transition} "
+                                         f"(state now {self.get_state(n, timeout_s)})" for n in refused))
+        return {n: self.get_state(n, timeout_s) for n in nodes}
