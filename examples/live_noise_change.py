@@ -57,8 +57,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"set load_cell_noise_std_N = {args.noise} at sim time {change.sim_time_s:.3f} s (as seen here)")
         print(f"newest load cell reading: {graph.latest('/pusupu/load_cell').wrench.force.z:.3f} N")
         result = graph.wait()
-    if not result.ok:
-        print(f"the run failed: {result.fault}", file=sys.stderr)
+    # exit code 3: the run is complete, and says that its parameters changed (this change)
+    if result.fault is not None or result.exit_code != 3:
+        print(f"the run failed (exit code {result.exit_code}): {result.fault}", file=sys.stderr)
         return 1
     (recorded,) = [c for c in result.summary["parameter_changes"] if c["parameter"] == "load_cell_noise_std_N"]
     t_change = recorded["sim_time_s"]

@@ -318,7 +318,7 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
                                                              message="foreign fault", hardware_id=hw)]))
 
     p.wait(timeout=180)
-    assert p.returncode == 0, p.stderr.read()[-3000:]
+    assert p.returncode == 3, p.stderr.read()[-3000:]         # complete, its parameters changed
     diag = bag.read_bag(out / "bag", [ls.TOPIC_DIAGNOSTICS])[ls.TOPIC_DIAGNOSTICS]
     assert {"/foreign_driver", "/plant"} <= {st.hardware_id for _, a in diag for st in a.status
                                              if st.message == "foreign fault"}     # they were there

@@ -51,7 +51,7 @@ def test_run_uses_its_copies_and_records_parameter_changes(tmp_path, graph, proc
     assert res.successful, res.reason
 
     p.wait(timeout=240)
-    assert p.returncode == 0, p.stderr.read()[-3000:]
+    assert p.returncode == 3, p.stderr.read()[-3000:]         # complete, its parameters changed
     s = summary_of(out)
     assert s["max_abs_diff_vs_inprocess"]["max"] == 0.0
     # what the nodes read: the copies, as validated

@@ -82,6 +82,47 @@ def test_a_node_clocked_by_its_steps_has_no_time_source_subscription(rclpy_conte
         stepped.destroy_node()
 
 
+def test_locked_parameters_refuse_every_change_naming_the_option(rclpy_context, monkeypatch):
+    """pusupu run --lock-parameters (LOCK_PARAMETERS_ENV): every change is refused, with a
+    reason naming the option, the declared values from the spec stay; without it the same
+    change is taken."""
+    from rclpy.parameter import Parameter
+
+    from pusupu_common.node_base import LOCK_PARAMETERS_ENV, LOCKED_REASON, ManagedNode
+    spec = {"gain": {"default": 1.0, "description": "a gain", "range": (0.0, 10.0)}}
+    monkeypatch.setenv(LOCK_PARAMETERS_ENV, "1")
+    locked = ManagedNode("locked", spec, context=rclpy_context)
+    monkeypatch.delenv(LOCK_PARAMETERS_ENV)
+    free = ManagedNode("free", spec, context=rclpy_context)
+    try:
+        assert locked.parameters_locked and not free.parameters_locked
+        for name, value in (("gain", 2.0), ("use_sim_time", False)):
+            (res,) = locked.set_parameters([Parameter(name, value=value)])
+            assert not res.successful and res.reason == LOCKED_REASON and "--lock-parameters" in res.reason
+        assert locked.param("gain") == 1.0 and locked.get_parameter("use_sim_time").value is True
+        (res,) = free.set_parameters([Parameter("gain", value=2.0)])
+        assert res.successful and free.param("gain") == 2.0
+    finally:
+        locked.destroy_node()
+        free.destroy_node()
+
+
+@pytest.mark.slow
+def test_a_locked_node_refuses_changes_through_its_parameter_service(ros_env, supervisors):
+    """What ros2 param set sends (the set_parameters service) to a node of a run with
+    --lock-parameters: refused with the reason, the value unchanged."""
+    from pusupu_common.node_base import LOCK_PARAMETERS_ENV, LOCKED_REASON
+    sup = Supervisor([ChildSpec("talker", TALKER, env={LOCK_PARAMETERS_ENV: "1"})], domain_id=ros_env)
+    supervisors.append(sup)
+    sup.start()
+    sup.wait_for_nodes(timeout_s=20)
+    lc = sup.ros()
+    r = _set(lc, "gain", 2.0, ParameterType.PARAMETER_DOUBLE)
+    assert not r.successful and r.reason == LOCKED_REASON
+    values = _call(lc, GetParameters, "/talker/get_parameters", GetParameters.Request(names=["gain"])).values
+    assert values[0].double_value == 1.0
+
+
 def test_refused_transition_and_raising_callback_are_logged(rclpy_context, capfd):
     """An invalid change_state request answers success=False (naming the state) instead of
     killing the node; an exception in a transition callback is logged with its traceback."""

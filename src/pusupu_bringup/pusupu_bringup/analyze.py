@@ -28,9 +28,10 @@ from .runs import new_run_dir, write_summary
 DEFAULT_KEYS = ("branch_force_error_N.mean_abs", "position_error_mm.rms", "max_peak_branch_force_N")
 # keys only the live run knows: never in analyze's summary (the README lists them)
 LIVE_KEYS = ("nodes", "ros_domain_id", "cpu_s_during_run", "cpu_us_per_step", "wall_time_s", "real_time_factor", "fault",
-             "finish_error", "dou_example", "max_abs_diff_vs_inprocess")
+             "finish_error", "dou_example", "max_abs_diff_vs_inprocess", "startup", "parameters_locked")
 # keys only a run folder gives (its params.yaml and scenario copy): absent for a bag alone
-RUN_FOLDER_KEYS = ("scenario", "gains", "parameters_at_start", "parameter_changes")
+RUN_FOLDER_KEYS = ("scenario", "gains", "parameters_at_start", "parameter_changes", "parameters_changed_during_run",
+                   "parameter_changes_without_effect")
 
 
 def register(sub) -> None:

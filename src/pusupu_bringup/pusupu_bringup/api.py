@@ -146,7 +146,8 @@ def scenario_path(scenario: str | os.PathLike | Mapping, name: str | None = None
 class RunResult:
     """What a run left: its folder and summary, and how it ended.
 
-    ``exit_code``: the command's (0 complete, 1 fault, 128 + N stopped by signal N);
+    ``exit_code``: the command's (0 complete, 1 fault, 3 complete but a node's parameters
+    were changed while it ran, 128 + N stopped by signal N);
     ``fault``: the summary's ``fault`` (None when there was none); ``bag``: the bag folder
     (graph runs); ``figures``: the PNG files; ``stdout``/``stderr``: what the command printed.
     """

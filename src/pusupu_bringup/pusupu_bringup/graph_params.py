@@ -315,11 +315,17 @@ _VALUE_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "str
                  8: "double_array_value", 9: "string_array_value"}
 
 
-def parameter_changes(events, start: Mapping[str, Mapping[str, Any]]) -> list[dict]:
+def parameter_changes(events, start: Mapping[str, Mapping[str, Any]], last_step_ns: int | None = None) -> list[dict]:
     """The changes of the nodes' parameters recorded on ``/parameter_events`` (decoded
-    messages, in log order): ``{"node", "parameter", "from", "to", "sim_time_s"}`` each,
-    ``from`` chained from ``start`` (``{node: {parameter: value}}``, the values the nodes
-    started with). Only nodes of ``start`` and their declared parameters count."""
+    messages, in log order): ``{"node", "parameter", "from", "to", "sim_time_s",
+    "took_effect"}`` each, ``from`` chained from ``start`` (``{node: {parameter: value}}``,
+    the values the nodes started with). Only nodes of ``start`` and their declared
+    parameters count.
+
+    ``took_effect``: False for a change stamped at or after ``last_step_ns`` (the sim time
+    of the run's last step): a node stamps it with the step it had handled last and takes
+    it from its next step on, so no step of the run used it; True for one before; None
+    when ``last_step_ns`` is None (not known)."""
     current = {n: dict(v) for n, v in start.items()}
     out = []
     for _, ev in events:
@@ -335,6 +341,7 @@ def parameter_changes(events, start: Mapping[str, Mapping[str, Any]]) -> list[di
             if isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
                 value = list(value)
             out.append({"node": node, "parameter": p.name, "from": current[node][p.name], "to": value,
-                        "sim_time_s": round(t * 1e-9, 9)})
+                        "sim_time_s": round(t * 1e-9, 9),
+                        "took_effect": None if last_step_ns is None else t < int(last_step_ns)})
             current[node][p.name] = value
     return out

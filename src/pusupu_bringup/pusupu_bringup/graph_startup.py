@@ -31,7 +31,7 @@ MODULES = {"recorder": "pusupu_bringup.recorder_node", "planner": "pusupu_dynami
            "plant": "pusupu_plant_sim.plant_node"}
 MODEL_NODES = ("planner", "pmac", "dsp", "plant")
 GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_timeout_s", "stall_margin_s",
-              "drain_timeout_s", "chain_priority"}
+              "drain_timeout_s", "chain_priority", "lock_parameters"}
 # node parameters the orchestrator also uses or passes, with their defaults from the nodes' schemas
 NODE_DEFAULTS = {"command_timeout_s": ("plant", "command_timeout_s"),
                  "lookahead_steps": ("planner", "lookahead_steps"),
@@ -140,14 +140,15 @@ def prepare_run_folder(snapshot: gp.ConfigSnapshot, name: str, out: str | None,
     return run_dir, write_params_file(run_dir / "params.yaml", params_for(run_dir))
 
 
-def child_specs(params_file: Path, run_token: str) -> list:
+def child_specs(params_file: Path, run_token: str, lock_parameters: bool = False) -> list:
     """The five children (supervisor ChildSpec, in start order), each reading
-    ``params_file`` and carrying ``run_token`` in its statuses."""
-    from pusupu_common.node_base import RUN_TOKEN_ENV, params_file_args
+    ``params_file`` and carrying ``run_token`` in its statuses; with ``lock_parameters``
+    each refuses every parameter change while it runs (node_base.LOCK_PARAMETERS_ENV)."""
+    from pusupu_common.node_base import LOCK_PARAMETERS_ENV, RUN_TOKEN_ENV, params_file_args
 
     from .supervisor import ChildSpec
-    return [ChildSpec.module(n, MODULES[n], *params_file_args(params_file), env={RUN_TOKEN_ENV: run_token})
-            for n in NODES]
+    env = {RUN_TOKEN_ENV: run_token, **({LOCK_PARAMETERS_ENV: "1"} if lock_parameters else {})}
+    return [ChildSpec.module(n, MODULES[n], *params_file_args(params_file), env=dict(env)) for n in NODES]
 
 
 # --------------------------------------------------------------------------- phases

@@ -61,7 +61,11 @@ Order of a run (docs/design.md §11.5):
    fault).
 
 Exit codes: 0 complete; 1 fault (node died, ERROR status, timeout, counts mismatch);
-2 bad input; 128 + N stopped by signal N.
+2 bad input; 3 complete, but a node accepted a parameter change while it ran (``ros2
+param set`` from anywhere on the domain: the results are not those of ``params.yaml``;
+the summary's ``parameters_changed_during_run`` and ``parameter_changes``, a warning on
+stderr; ``--lock-parameters`` refuses such changes); 128 + N stopped by signal N. A fault
+or a signal takes precedence over 3.
 """
 
 from __future__ import annotations
@@ -107,6 +111,11 @@ def register(sub) -> None:
                         f"(default {graph_defaults()['chain_priority']}; refused by the OS: a warning)")
     add_set_argument(p, "set a node parameter in the params file (VALUE read as YAML), e.g. "
                         "pmac.state_every_n_steps=10; repeatable")
+    p.add_argument("--lock-parameters", action="store_true",
+                   help="the nodes refuse every parameter change while the run lasts (ros2 param set, another "
+                        "process on the domain), with a reason naming this option; without it a change is "
+                        "taken, and the run ends with exit code 3 and the change in the summary "
+                        "(graph.yaml lock_parameters)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar and no start-up lines")
     p.set_defaults(func=main)
 
@@ -121,6 +130,8 @@ def main(args) -> int:
         cfg["command_timeout_s"] = args.command_timeout      # checked with the plant's schema
     if args.chain_priority is not None:
         cfg["chain_priority"] = args.chain_priority          # checked with the nodes' schemas
+    if args.lock_parameters:
+        cfg["lock_parameters"] = True
     run = GraphRun(str(path), args.position_controller, args.force_controller, args.load_cell_noise_std,
                    realtime=args.realtime, cfg=cfg, overrides=gp.parse_sets(args.set),
                    progress=not args.no_progress, t0=process_start_monotonic())
@@ -140,10 +151,36 @@ def main(args) -> int:
     if summary is not None and "max_abs_diff_vs_inprocess" in summary:
         print(f"max |graph - in-process| over every recorded signal: "
               f"{summary['max_abs_diff_vs_inprocess']['max']:.3g}")
+    changed = summary is not None and bool(summary.get("parameters_changed_during_run"))
+    for line in parameter_change_warnings(summary or {}):
+        print(f"pusupu run: warning: {line}", file=sys.stderr)
     if run.fault_record is not None:
         print(f"pusupu run: {run.fault_record.message}", file=sys.stderr)
     print(f"run folder: {run.run_dir}")
-    return code if code else (1 if run.fault_record is not None else 0)
+    if code or run.fault_record is not None:
+        return code or 1
+    return EXIT_PARAMETERS_CHANGED if changed else 0
+
+
+#: ``pusupu run``'s exit code for a complete run whose nodes accepted a parameter change
+EXIT_PARAMETERS_CHANGED = 3
+
+
+def parameter_change_warnings(summary: dict) -> list[str]:
+    """What ``pusupu run`` warns of on stderr from a summary: the run-time parameter
+    changes (``parameters_changed_during_run``) and those that no step used
+    (``parameter_changes_without_effect``)."""
+    changes = summary.get("parameter_changes") or []
+    if not summary.get("parameters_changed_during_run"):
+        return []
+    def one(c):
+        return f"{c['node']}.{c['parameter']} {c['from']!r} -> {c['to']!r} at sim time {c['sim_time_s']:.3f} s"
+    out = [f"the parameters changed while the run ran ({len(changes)} change{'s' if len(changes) != 1 else ''}: "
+           + "; ".join(one(c) for c in changes[:5]) + ("; ..." if len(changes) > 5 else "")
+           + "): its results are not those of params.yaml (--lock-parameters refuses such changes)"]
+    out += [f"{one(c)} was accepted after the run's last step: no step used it"
+            for c in summary.get("parameter_changes_without_effect") or []]
+    return out
 
 
 def add_dou_example(run_dir: Path, scenario, summary: dict) -> None:
@@ -286,7 +323,7 @@ class GraphRun:
         from .supervisor import STOP_SIGNALS, ChildDied, StopRequested, Supervisor, raise_on_signals
 
         mon = self.monitor
-        specs = child_specs(self.params_file, self.run_token)
+        specs = child_specs(self.params_file, self.run_token, bool(self.cfg["lock_parameters"]))
         old = {s: signal.getsignal(s) for s in STOP_SIGNALS}
         raise_on_signals()
         mon.t0 = time.monotonic()
@@ -415,7 +452,7 @@ class GraphRun:
     def _summary_head(self) -> dict:
         return {"engine": "graph", "scenario": self.scenario.name, "realtime_mode": self.realtime,
                 "ros_domain_id": self.domain_id, "nodes": {n: self.exit_codes.get(n) for n in NODES},
-                "startup": self.phases.as_dict()}
+                "startup": self.phases.as_dict(), "parameters_locked": bool(self.cfg["lock_parameters"])}
 
     def _finish(self, compare: bool = False) -> dict:
         from . import results

@@ -39,7 +39,7 @@ from .run_signals import load_signals, load_summary
 DEFAULT_MAX_POINTS = 2000
 COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"]
 # big or nested keys shown in their own folded block instead of the key table
-FOLDED = ("parameters_at_start", "parameter_changes", "paper", "dou_example", "topics",
+FOLDED = ("parameters_at_start", "parameter_changes", "parameter_changes_without_effect", "paper", "dou_example", "topics",
           "max_abs_diff_vs_inprocess", "cpu_s_during_run", "cpu_us_per_step")
 
 
@@ -248,11 +248,33 @@ td.key { font-family: ui-monospace, Menlo, monospace; white-space: nowrap; }
 details { margin: 6px 0; } summary { cursor: pointer; color: #335; }
 pre#report-errors { background: #fee; color: #900; padding: 8px; }
 .note { color: #555; font-size: 13px; }
+.warning { background: #fff3cd; border: 1px solid #d4a000; padding: 6px 10px; }
 .plot { border: 1px solid #eee; margin: 10px 0; }
 """
 
 
 _NUMERIC = re.compile(r"^[-+0-9.eE\[\], ()]*[0-9]|^(inf|null|true|false)$")
+
+
+def parameter_change_notes(summary: dict) -> list[str]:
+    """The warnings (HTML paragraphs, class ``warning``) of a run whose parameters changed
+    while it ran (the summary's ``parameters_changed_during_run``), naming each change,
+    and of the changes no step used (``parameter_changes_without_effect``)."""
+    if summary.get("parameters_changed_during_run") is not True:
+        return []
+    changes = [c for c in summary.get("parameter_changes") or [] if isinstance(c, dict)]
+
+    def one(c):
+        return html.escape(f"{c.get('node')}.{c.get('parameter')}: {_fmt(c.get('from'))} -> {_fmt(c.get('to'))} "
+                           f"at sim time {_fmt(c.get('sim_time_s'))} s")
+    out = ['<p class="warning" data-parameters-changed>The parameters changed while this run ran: its results '
+           "are not those of the parameters it started with (<code>parameters_at_start</code>). "
+           + "; ".join(one(c) for c in changes) + ".</p>"]
+    late = [c for c in summary.get("parameter_changes_without_effect") or [] if isinstance(c, dict)]
+    if late:
+        out.append('<p class="warning">Accepted after the run\'s last step, so no step used them: '
+                   + "; ".join(one(c) for c in late) + ".</p>")
+    return out
 
 
 def _table(header: list[str], rows: list[list[str]], num_from: int = 1) -> str:
@@ -311,7 +333,8 @@ def render(runs: list[dict], max_points: int = DEFAULT_MAX_POINTS) -> str:
     if len(runs) > 1:
         parts.append("<h2>Comparison</h2>")
         keys = ["scenario", "engine", "position_controller", "force_controller", "load_cell_noise_std_N",
-                "duration_s", "max_peak_branch_force_N", "following_error_level", "real_time_factor"]
+                "duration_s", "max_peak_branch_force_N", "following_error_level", "real_time_factor",
+                "parameters_changed_during_run"]
         rows = [[k] + [_fmt(r["summary"].get(k)) for r in runs] for k in keys]
         for i in range(6):
             rows.append([f"E branch {i + 1} [N]"] + [
@@ -325,6 +348,7 @@ def render(runs: list[dict], max_points: int = DEFAULT_MAX_POINTS) -> str:
         s = r["summary"]
         parts.append(f"<h2 id=\"run-{k}\">{html.escape(r['label'])}</h2>")
         parts.append(f"<p class=\"note\">run folder: {html.escape(str(r['dir']))}</p>")
+        parts.extend(parameter_change_notes(s))
         br = branch_rows(s)
         if br:
             parts.append("<h3>Per branch</h3>")

@@ -443,9 +443,25 @@ def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", pub
     if ctx.node_params is not None:
         start = {n: gp.SCHEMAS[n].resolved(v) for n, v in ctx.node_params.items()}
         out["parameters_at_start"] = start
-        out["parameter_changes"] = gp.parameter_changes(rb.parameter_events, start)
+        # the last step run is the last one recorded when the bag has every step the plant
+        # published; else when a change came is not comparable with it
+        js = out["topics"].get(ls.TOPIC_JOINT_STATES, {})
+        whole = js.get("published") is not None and js.get("published") == js.get("recorded")
+        changes = gp.parameter_changes(rb.parameter_events, start, rb.last_joint_state_ns if whole else None)
+        out["parameter_changes"] = changes
+        out.update(parameter_change_flags(changes))
         out["gains"] = gp.gains_summary(pos, force, gp.controller_params(ctx.node_params))
     return out
+
+
+def parameter_change_flags(changes: list[dict]) -> dict:
+    """The summary's flags of run-time parameter changes (``changes``: its
+    ``parameter_changes``): ``parameters_changed_during_run`` (True when a node accepted
+    any change while it ran: the results are then not those of the parameters it started
+    with) and ``parameter_changes_without_effect`` (the changes that came after the run's
+    last step, ``took_effect`` False: accepted, but no step used them)."""
+    return {"parameters_changed_during_run": bool(changes),
+            "parameter_changes_without_effect": [c for c in changes if c.get("took_effect") is False]}
 
 
 def figure_label(rb: RunBag, ctx: RunContext) -> str:

@@ -138,10 +138,31 @@ def test_parameter_changes_chain_from_the_start_values():
               (3, _event("/planner", 2, 0, lookahead_steps=20))]
     changes = gp.parameter_changes(events, start)
     assert changes == [
-        {"node": "plant", "parameter": "load_cell_noise_std_N", "from": -1.0, "to": 3.0, "sim_time_s": 0.12},
-        {"node": "plant", "parameter": "load_cell_noise_std_N", "from": 3.0, "to": 0.0, "sim_time_s": 1.5},
-        {"node": "planner", "parameter": "lookahead_steps", "from": 50, "to": 20, "sim_time_s": 2.0}]
+        {"node": "plant", "parameter": "load_cell_noise_std_N", "from": -1.0, "to": 3.0, "sim_time_s": 0.12,
+         "took_effect": None},
+        {"node": "plant", "parameter": "load_cell_noise_std_N", "from": 3.0, "to": 0.0, "sim_time_s": 1.5,
+         "took_effect": None},
+        {"node": "planner", "parameter": "lookahead_steps", "from": 50, "to": 20, "sim_time_s": 2.0,
+         "took_effect": None}]
     assert math.isclose(changes[0]["sim_time_s"], 0.12)
+
+
+def test_a_change_stamped_at_or_after_the_last_step_took_no_effect():
+    """A node stamps a change with the step it handled last and uses it from the next one:
+    stamped at the run's last step (or later), no step used it."""
+    start = {"plant": {"load_cell_noise_std_N": 0.0}}
+    last_ns = 1_500_000_000
+    events = [(0, _event("/plant", 1, 499_000_000, load_cell_noise_std_N=1.0)),     # one step before the last
+              (1, _event("/plant", 1, 500_000_000, load_cell_noise_std_N=2.0)),     # at the last step
+              (2, _event("/plant", 1, 600_000_000, load_cell_noise_std_N=3.0))]     # after it (deactivating)
+    changes = gp.parameter_changes(events, start, last_step_ns=last_ns)
+    assert [c["took_effect"] for c in changes] == [True, False, False]
+    from pusupu_bringup.results import parameter_change_flags
+    flags = parameter_change_flags(changes)
+    assert flags["parameters_changed_during_run"] is True
+    assert [c["to"] for c in flags["parameter_changes_without_effect"]] == [2.0, 3.0]
+    assert parameter_change_flags([]) == {"parameters_changed_during_run": False,
+                                          "parameter_changes_without_effect": []}
 
 
 def test_node_params_paths_realtime_and_overrides(tmp_path):

@@ -150,6 +150,11 @@ def test_child_specs_in_start_order(tmp_path):
     for s in specs:
         assert s.argv[:3] == [sys.executable, "-m", gs.MODULES[s.name]]
         assert str(tmp_path / "params.yaml") in s.argv and s.env == {RUN_TOKEN_ENV: "abc123"}
+    # pusupu run --lock-parameters: every node is told to refuse run-time changes
+    from pusupu_common.node_base import LOCK_PARAMETERS_ENV
+    locked = gs.child_specs(tmp_path / "params.yaml", "abc123", lock_parameters=True)
+    assert [s.env for s in locked] == [{RUN_TOKEN_ENV: "abc123", LOCK_PARAMETERS_ENV: "1"}] * len(gs.NODES)
+    assert gs.graph_defaults()["lock_parameters"] is False
 
 
 def test_model_nodes_configure_once_the_orchestrator_reads_their_statuses_too():

@@ -62,8 +62,9 @@ from .config import check_keys, read_yaml
 from .lockstep import DIAGNOSTICS_QOS
 from .validation import InputError, one_of
 
-__all__ = ["ManagedNode", "main", "make_executor", "die_with_parent", "PARENT_PID_ENV",
-           "RUN_TOKEN_ENV", "RUN_TOKEN_KEY", "read_params_file", "write_params_file",
+__all__ = ["ManagedNode", "main", "make_executor", "die_with_parent", "end_orphan", "PARENT_PID_ENV",
+           "PARENT_DEATH_SIGNAL", "ORPHAN_EXIT_S",
+           "RUN_TOKEN_ENV", "RUN_TOKEN_KEY", "LOCK_PARAMETERS_ENV", "LOCKED_REASON", "read_params_file", "write_params_file",
            "params_file_args", "SPEC_KEYS", "TransitionCallbackReturn", "LifecycleState"]
 
 SPEC_KEYS = frozenset({"default", "description", "range", "read_only", "choices", "type"})
@@ -78,6 +79,11 @@ _STANDARD_PARAMS = frozenset({"use_sim_time", "start_type_description_service"})
 #: send carries it under RUN_TOKEN_KEY, so the orchestrator listens to its own nodes only
 RUN_TOKEN_ENV = "PUSUPU_RUN_TOKEN"
 RUN_TOKEN_KEY = "run_token"
+#: "1" (set by the orchestrator for ``pusupu run --lock-parameters``): the node refuses
+#: every parameter change while it runs, with :data:`LOCKED_REASON`
+LOCK_PARAMETERS_ENV = "PUSUPU_LOCK_PARAMETERS"
+LOCKED_REASON = ("parameters are locked for this run (pusupu run --lock-parameters, "
+                 "graph.yaml lock_parameters: true)")
 
 
 # --------------------------------------------------------------------------- params files
@@ -190,6 +196,8 @@ class ManagedNode(LifecycleNode):
         self._sim_ns = -1
         self._drop_clock_subscription()
         self._guard_lifecycle()
+        # from here on a change comes from outside (the declarations above are done)
+        self._parameters_locked = os.environ.get(LOCK_PARAMETERS_ENV, "") == "1"
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
 
@@ -261,7 +269,16 @@ class ManagedNode(LifecycleNode):
             return str(exc)
         return None
 
+    @property
+    def parameters_locked(self) -> bool:
+        """True when the node refuses every parameter change (:data:`LOCK_PARAMETERS_ENV`)."""
+        return self._parameters_locked
+
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        if self._parameters_locked:
+            self.get_logger().warning(f"refused parameter change of {', '.join(p.name for p in parameters)}: "
+                                      f"{LOCKED_REASON}")
+            return SetParametersResult(successful=False, reason=LOCKED_REASON)
         for p in parameters:
             if p.name not in self._spec:
                 continue

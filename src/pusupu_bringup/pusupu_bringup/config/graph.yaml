@@ -12,3 +12,7 @@ drain_timeout_s: 15.0       # after the run: until the recorder has every publis
 # process), in lockstep and in --realtime alike (pusupu run --chain-priority); 0: normal
 # scheduling. Refused by the OS (no CAP_SYS_NICE, RLIMIT_RTPRIO 0): a warning, normal priority.
 chain_priority: 50
+# Refuse every run-time parameter change (ros2 param set, another process on the domain)
+# with a reason naming this option (pusupu run --lock-parameters). Off: changes are taken,
+# and the run says so (summary parameters_changed_during_run, exit code 3).
+lock_parameters: false

@@ -6,8 +6,8 @@ the topics and message counts a ``pusupu run`` bag of the same scenario has: eve
 lockstep topic once per step in its publisher's CDR template (padded to 4 bytes as the
 record blocks carry them), ``/clock`` and the controller states every 10th step, the
 nodes' statuses on ``/diagnostics`` (configured, planned, the plant's every 250 steps, the
-final ones with their ``published`` counts, all with a run token) and an empty
-``/parameter_events``. The signals the engine does not keep (velocities, the states'
+final ones with their ``published`` counts, all with a run token) and ``/parameter_events``
+(empty unless ``parameter_events`` are given). The signals the engine does not keep (velocities, the states'
 internals) are zero. Used by the analyze tests and ``bench/bench_analyze.py``.
 """
 from __future__ import annotations
@@ -60,9 +60,13 @@ def _values(tpl, given: dict) -> list:
 
 
 def write_run_bag(scenario_path: Path, bag_dir: Path, position_controller: str = "imc",
-                  force_controller: str = "fofpid", run_token: str = "0123456789abcdef") -> dict:
+                  force_controller: str = "fofpid", run_token: str = "0123456789abcdef",
+                  parameter_events=()) -> dict:
     """The bag of ``scenario_path`` as a graph run would record it; returns
-    ``{"steps", "messages", "record"}`` (the in-process RunRecord)."""
+    ``{"steps", "messages", "record"}`` (the in-process RunRecord). ``parameter_events``:
+    ``(node, step, {parameter: float value})`` each (a negative step counts from the end:
+    -1 is the last step), a ParameterEvent as the node sends it on a change accepted after
+    it handled that step (stamped with its sim time), recorded at that log time."""
     from builtin_interfaces.msg import Time
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from rclpy.serialization import serialize_message
@@ -75,6 +79,7 @@ def write_run_bag(scenario_path: Path, bag_dir: Path, position_controller: str =
     from pusupu_common.node_base import RUN_TOKEN_KEY
     from pusupu_common.timebase import control_period_ns
     from pusupu_dynamics.kinematics import orientation_quaternion
+    from rcl_interfaces.msg import Parameter, ParameterEvent, ParameterType, ParameterValue
 
     sc = load_robot_scenario(str(scenario_path))
     rec = run_in_process(sc, position_controller, force_controller)
@@ -141,6 +146,13 @@ def write_run_bag(scenario_path: Path, bag_dir: Path, position_controller: str =
             if k % 10 == 0:
                 put(ls.TOPIC_PMAC_STATE, {**stamp, "step": k}, t)
                 put(ls.TOPIC_DSP_STATE, {**stamp, "step": k}, t)
+            for node, step, values in parameter_events:
+                if step % n == k:
+                    ev = ParameterEvent(node="/" + node, stamp=Time(sec=sec, nanosec=nsec), changed_parameters=[
+                        Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                                  double_value=float(v)))
+                        for name, v in values.items()])
+                    w.write(gp.TOPIC_PARAMETER_EVENTS, bytes(serialize_message(ev)), t)
             if k % 250 == 249:
                 status("plant", "running", {ls.KEY_STEP: k, ls.KEY_T_S: f"{t * 1e-9:.6f}", **timing}, t, counts=True)
         end = (n - 1) * dt
