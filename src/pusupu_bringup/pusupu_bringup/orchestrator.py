@@ -21,12 +21,15 @@ Order of a run (docs/design.md §11.5):
    ROS_DOMAIN_ID unless the user set one; logs in ``logs/``) and are waited for by name
    and lifecycle services.
 4. ``recorder`` is configured and activated first (so it records every status the
-   others publish from their configure on); then the others are configured; then the
+   others publish from their configure on); then the others are configured, all four
+   at once; then the
    orchestrator waits until every publisher/subscriber pair of
    :data:`pusupu_common.lockstep.GRAPH` is in the graph (``count_publishers`` /
    ``count_subscribers`` and the endpoints' node names), plus ``settle_s`` for the DDS
    readers and writers to match; then ``pmac``, ``dsp``, ``planner`` and, last, the
-   ``plant`` are activated, so nothing is published before its readers exist.
+   ``plant`` are activated, so nothing is published before its readers exist. Each
+   phase of 1-4 prints a line with its time on stderr as it ends (the summary's
+   ``startup``: :class:`pusupu_bringup.graph_startup.StartupPhases`).
 5. Progress (tqdm on stderr: sim time, wall time, real-time factor) from ``/clock``.
    The end is the plant's ``run complete`` status (its last step). A child that exits,
    an ERROR status on ``/diagnostics`` from a node, or no progress of the plant's step
