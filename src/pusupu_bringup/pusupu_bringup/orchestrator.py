@@ -21,12 +21,15 @@ Order of a run (docs/design.md §11.5):
    ROS_DOMAIN_ID unless the user set one; logs in ``logs/``) and are waited for by name
    and lifecycle services.
 4. ``recorder`` is configured and activated first (so it records every status the
-   others publish from their configure on); then the others are configured; then the
+   others publish from their configure on); then the others are configured, all four
+   at once; then the
    orchestrator waits until every publisher/subscriber pair of
    :data:`pusupu_common.lockstep.GRAPH` is in the graph (``count_publishers`` /
    ``count_subscribers`` and the endpoints' node names), plus ``settle_s`` for the DDS
    readers and writers to match; then ``pmac``, ``dsp``, ``planner`` and, last, the
-   ``plant`` are activated, so nothing is published before its readers exist.
+   ``plant`` are activated, so nothing is published before its readers exist. Each
+   phase of 1-4 prints a line with its time on stderr as it ends (the summary's
+   ``startup``: :class:`pusupu_bringup.graph_startup.StartupPhases`).
 5. Progress (tqdm on stderr: sim time, wall time, real-time factor) from ``/clock``.
    The end is the plant's ``run complete`` status (its last step). A child that exits,
    an ERROR status on ``/diagnostics`` from a node, or no progress of the plant's step
@@ -38,8 +41,9 @@ Order of a run (docs/design.md §11.5):
    SIGTERM and SIGHUP stop the run (exit 128 + signal number). Every path stops every
    child (recorder last), so the bag is closed properly whenever the recorder is alive;
    when the orchestrator dies without stopping them (SIGKILL), the kernel sends each
-   node SIGTERM (``node_base.die_with_parent``) and they end, the recorder closing its
-   bag.
+   node SIGCONT (``node_base.die_with_parent``: it also resumes a node stopped with
+   SIGSTOP) and they end, the recorder closing its bag (``node_base.end_orphan``: the
+   kernel ends one still there after ``ORPHAN_EXIT_S``).
 6. After a complete run the nodes are deactivated (plant first); each sends a final
    status with its per-topic published counts (``published TOPIC`` key-values, see
    :class:`pusupu_common.lockstep.CountedDiagnostics`); the orchestrator waits until the
@@ -60,7 +64,11 @@ Order of a run (docs/design.md §11.5):
    fault).
 
 Exit codes: 0 complete; 1 fault (node died, ERROR status, timeout, counts mismatch);
-2 bad input; 128 + N stopped by signal N.
+2 bad input; 3 complete, but a node accepted a parameter change while it ran (``ros2
+param set`` from anywhere on the domain: the results are not those of ``params.yaml``;
+the summary's ``parameters_changed_during_run`` and ``parameter_changes``, a warning on
+stderr; ``--lock-parameters`` refuses such changes); 128 + N stopped by signal N. A fault
+or a signal takes precedence over 3.
 """
 
 from __future__ import annotations
@@ -78,8 +86,8 @@ from . import graph_params as gp
 from .cli_options import (add_controller_arguments, add_set_argument, check_controller_arguments, print_robot_table,
                           scenario_argument)
 from .graph_monitor import Fault, FaultStop, GraphMonitor, Watch
-from .graph_startup import (MODEL_NODES, NODES, LifecycleSequence, child_specs, claim_domain, graph_defaults,
-                            node_params, prepare_run_folder)
+from .graph_startup import (MODEL_NODES, NODES, LifecycleSequence, StartupPhases, child_specs, claim_domain,
+                            graph_defaults, node_params, prepare_run_folder, process_start_monotonic)
 from .runs import NotWritten, write_summary, write_text
 from .scenario import robot_scenario_from_dict
 from .scenario_files import resolve
@@ -119,7 +127,12 @@ def register(sub) -> None:
                         f"(default {graph_defaults()['chain_priority']}; refused by the OS: a warning)")
     add_set_argument(p, "set a node parameter in the params file (VALUE read as YAML), e.g. "
                         "pmac.state_every_n_steps=10; repeatable")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--lock-parameters", action="store_true",
+                   help="the nodes refuse every parameter change while the run lasts (ros2 param set, another "
+                        "process on the domain), with a reason naming this option; without it a change is "
+                        "taken, and the run ends with exit code 3 and the change in the summary "
+                        "(graph.yaml lock_parameters)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar and no start-up lines")
     p.set_defaults(func=main)
 
 
@@ -133,9 +146,11 @@ def main(args) -> int:
         cfg["command_timeout_s"] = args.command_timeout      # checked with the plant's schema
     if args.chain_priority is not None:
         cfg["chain_priority"] = args.chain_priority          # checked with the nodes' schemas
+    if args.lock_parameters:
+        cfg["lock_parameters"] = True
     run = GraphRun(str(path), args.position_controller, args.force_controller, args.load_cell_noise_std,
                    realtime=args.realtime, cfg=cfg, overrides=gp.parse_sets(args.set),
-                   progress=not args.no_progress)
+                   progress=not args.no_progress, t0=process_start_monotonic())
     # the environment (ROS_DOMAIN_ID, nobody else on it) before the run folder exists
     run.claim_domain()
     try:
@@ -152,10 +167,36 @@ def main(args) -> int:
     if summary is not None and "max_abs_diff_vs_inprocess" in summary:
         print(f"max |graph - in-process| over every recorded signal: "
               f"{summary['max_abs_diff_vs_inprocess']['max']:.3g}")
+    changed = summary is not None and bool(summary.get("parameters_changed_during_run"))
+    for line in parameter_change_warnings(summary or {}):
+        print(f"pusupu run: warning: {line}", file=sys.stderr)
     if run.fault_record is not None:
         print(f"pusupu run: {run.fault_record.message}", file=sys.stderr)
     print(f"run folder: {run.run_dir}")
-    return code if code else (1 if run.fault_record is not None else 0)
+    if code or run.fault_record is not None:
+        return code or 1
+    return EXIT_PARAMETERS_CHANGED if changed else 0
+
+
+#: ``pusupu run``'s exit code for a complete run whose nodes accepted a parameter change
+EXIT_PARAMETERS_CHANGED = 3
+
+
+def parameter_change_warnings(summary: dict) -> list[str]:
+    """What ``pusupu run`` warns of on stderr from a summary: the run-time parameter
+    changes (``parameters_changed_during_run``) and those that no step used
+    (``parameter_changes_without_effect``)."""
+    changes = summary.get("parameter_changes") or []
+    if not summary.get("parameters_changed_during_run"):
+        return []
+    def one(c):
+        return f"{c['node']}.{c['parameter']} {c['from']!r} -> {c['to']!r} at sim time {c['sim_time_s']:.3f} s"
+    out = [f"the parameters changed while the run ran ({len(changes)} change{'s' if len(changes) != 1 else ''}: "
+           + "; ".join(one(c) for c in changes[:5]) + ("; ..." if len(changes) > 5 else "")
+           + "): its results are not those of params.yaml (--lock-parameters refuses such changes)"]
+    out += [f"{one(c)} was accepted after the run's last step: no step used it"
+            for c in summary.get("parameter_changes_without_effect") or []]
+    return out
 
 
 def add_dou_example(run_dir: Path, scenario, summary: dict) -> None:
@@ -183,16 +224,21 @@ class GraphRun:
     watch while it runs (progress, stalls, the :class:`~pusupu_bringup.graph_monitor.Fault`)
     from :mod:`pusupu_bringup.graph_monitor`. ``duration_s``: run the plant only up to
     this sim time (the steps of the plan up to it; the planner still plans the whole
-    scenario, as ``run_in_process`` does when it cuts at ``duration_s``); None: all of it."""
+    scenario, as ``run_in_process`` does when it cuts at ``duration_s``); None: all of it.
+    ``progress``: the progress bar and the start-up phases on stderr as they end (kept in
+    the summary's ``startup`` either way: graph_startup.StartupPhases), timed from ``t0``
+    (``time.monotonic()``; None: now)."""
 
     def __init__(self, scenario: str, position_controller: str = "imc", force_controller: str = "fofpid",
                  load_cell_noise_std_N: float | None = None, realtime: bool = False, cfg: dict | None = None,
-                 overrides: dict | None = None, progress: bool = True, duration_s: float | None = None):
+                 overrides: dict | None = None, progress: bool = True, duration_s: float | None = None,
+                 t0: float | None = None):
         import secrets
 
         from pusupu_common.timebase import control_period_ns
 
         from .engine import plan_scenario, steps_until
+        self.phases = StartupPhases(out=sys.stderr if progress else None, t0=time.monotonic() if t0 is None else t0)
         # the files the nodes will read, taken once; this is what is validated and copied
         self.snapshot = gp.ConfigSnapshot(resolve(scenario))
         kind = self.snapshot.data.get("kind")
@@ -227,6 +273,8 @@ class GraphRun:
         self.monitor = GraphMonitor(NODES, self.run_token, self.dt_ns, self.n_steps, MODEL_NODES)
         self.params()                 # every node parameter checked before anything starts
         self.snapshot.verify()        # and the files unchanged since they were read
+        self.phases.done("checked", f"scenario {sc.name} checked and planned ({self.n_steps} steps), "
+                                    "parameters checked")
 
     # -- what the run found (graph_monitor)
     @property
@@ -257,6 +305,7 @@ class GraphRun:
         already on it."""
         self.lease = claim_domain(self.cfg["connect_timeout_s"])
         self.domain_id = self.lease.domain_id
+        self.phases.done("domain", f"ROS domain {self.domain_id} held")
         return self.domain_id
 
     def stall_s(self) -> float:
@@ -281,6 +330,7 @@ class GraphRun:
         """The run folder: ``config/`` (the copies the nodes read) and ``params.yaml``."""
         name = f"run-{self.scenario.name}-{self.position_controller}-{self.force_controller}"
         self.run_dir, self.params_file = prepare_run_folder(self.snapshot, name, out, self._params_in)
+        self.phases.done("run_folder", f"run folder {self.run_dir}")
         return self.run_dir
 
     # -- the live part
@@ -289,7 +339,7 @@ class GraphRun:
         from .supervisor import STOP_SIGNALS, ChildDied, StopRequested, Supervisor, raise_on_signals
 
         mon = self.monitor
-        specs = child_specs(self.params_file, self.run_token)
+        specs = child_specs(self.params_file, self.run_token, bool(self.cfg["lock_parameters"]))
         old = {s: signal.getsignal(s) for s in STOP_SIGNALS}
         raise_on_signals()
         mon.t0 = time.monotonic()
@@ -301,9 +351,10 @@ class GraphRun:
             self.sup = sup
             self.domain_id = sup.domain_id
             sup.start()
+            self.phases.done("started", f"started {len(sup.children)} nodes")
             mon.attach(sup.children, sup.raise_if_died)
             self.ros = sup.ros()
-            seq = LifecycleSequence(sup, self.ros.node, self._spin, self.cfg)
+            seq = LifecycleSequence(sup, self.ros.node, self._spin, self.cfg, self.phases)
             seq.wait_for_nodes()
             mon.subscribe(self.ros)   # a death before this has no sim time to wait for
             seq.bring_up(mon.check_errors)
@@ -415,7 +466,8 @@ class GraphRun:
 
     def _summary_head(self) -> dict:
         return {"engine": "graph", "scenario": self.scenario.name, "realtime_mode": self.realtime,
-                "ros_domain_id": self.domain_id, "nodes": {n: self.exit_codes.get(n) for n in NODES}}
+                "ros_domain_id": self.domain_id, "nodes": {n: self.exit_codes.get(n) for n in NODES},
+                "startup": self.phases.as_dict(), "parameters_locked": bool(self.cfg["lock_parameters"])}
 
     def _finish(self, compare: bool = False) -> dict:
         from . import results
