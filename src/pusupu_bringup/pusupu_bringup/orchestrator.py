@@ -109,7 +109,8 @@ def register(sub) -> None:
         list, ros2 topic echo /pusupu/load_cell, ros2 param get /plant ...): start it
         with ROS_DOMAIN_ID set to know where to look.
         Exit status: 0 complete, 1 fault (named on stderr), 2 bad input (nothing
-        started), 128+N stopped by signal N.""")
+        started), 3 complete but parameters were changed while it ran (named on
+        stderr; --lock-parameters refuses such changes), 128+N stopped by signal N.""")
     p = sub.add_parser("run", help="run a scenario on the ROS 2 node graph (one process per node)", **texts)
     add_controller_arguments(p)
     p.add_argument("--realtime", action="store_true",
