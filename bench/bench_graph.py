@@ -16,8 +16,8 @@ Prints, in this order:
    keep-last 10, deserializing every message, as ``ros2 topic echo`` does) subscribed at
    full rate to ``/pusupu/joint_states`` and ``/pusupu/load_cell``, runs alternating
    with the plain ones, back to back, and the share of the samples it got;
-   2 and 3 at each ``--chain-priority`` (default: graph.yaml's 50, and 0 = normal
-   scheduling), alternating, so the lever is measured back to back;
+   2 and 3 at each ``--chain-priority`` (default: graph.yaml's real-time 50, and 0 = normal
+   scheduling, the lockstep default), alternating, so the lever is measured back to back;
 4. real time (``--realtime``: the plant's servo loop on absolute wall-clock ticks, the
    critical chain SCHED_FIFO) at 1 kHz (``--rt-repeat`` runs, and their median) and at
    the PMAC's 2.259 kHz: late ticks (a command not in by its tick's deadline), lateness
@@ -204,7 +204,7 @@ def main() -> int:
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE")
     ap.add_argument("--chain-priority", type=int, nargs="+", default=None, metavar="P",
                     help="lockstep runs at each of these SCHED_FIFO priorities of plant, pmac and dsp, "
-                         "alternating back to back (0: normal scheduling; default: graph.yaml's and 0); "
+                         "alternating back to back (0: normal scheduling; default: graph.yaml's real-time one and 0); "
                          "the real-time runs use the first")
     ap.add_argument("--rt-repeat", type=int, default=3, help="real-time runs at 1 kHz, on the scenario and the tour")
     ap.add_argument("--tour-s", type=float, default=60.0, help="sim time of the real-time tour [s] (0: no tour)")
@@ -214,7 +214,7 @@ def main() -> int:
     if args.repeat < 1:
         ap.error(f"--repeat {args.repeat}: must be >= 1")
     from pusupu_bringup.graph_startup import graph_defaults
-    priorities = args.chain_priority or [graph_defaults()["chain_priority"], 0]
+    priorities = args.chain_priority or [graph_defaults()["realtime_chain_priority"], 0]
 
     from pusupu_bringup.supervisor import reserve_domain_id
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at start")

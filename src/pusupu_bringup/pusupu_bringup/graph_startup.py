@@ -27,7 +27,7 @@ MODULES = {"recorder": "pusupu_bringup.recorder_node", "planner": "pusupu_dynami
            "plant": "pusupu_plant_sim.plant_node"}
 MODEL_NODES = ("planner", "pmac", "dsp", "plant")
 GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_timeout_s", "stall_margin_s",
-              "drain_timeout_s", "chain_priority"}
+              "drain_timeout_s", "realtime_chain_priority", "lockstep_chain_priority"}
 # node parameters the orchestrator also uses or passes, with their defaults from the nodes' schemas
 NODE_DEFAULTS = {"command_timeout_s": ("plant", "command_timeout_s"),
                  "lookahead_steps": ("planner", "lookahead_steps"),
@@ -36,10 +36,21 @@ PROBE_NODE = "pusupu_probe"
 
 
 def graph_defaults() -> dict:
-    """The orchestrator's settings (``config/graph.yaml``) and the node defaults it uses."""
+    """The orchestrator's settings (``config/graph.yaml``) and the node defaults it uses;
+    ``chain_priority`` None: the mode's (:func:`chain_priority`)."""
     data = shipped_yaml("pusupu_bringup", "graph.yaml")
     check_keys(data, GRAPH_KEYS, where="pusupu_bringup/config/graph.yaml")
-    return {**data, **{k: gp.SCHEMAS[n].default(p) for k, (n, p) in NODE_DEFAULTS.items()}}
+    return {**data, "chain_priority": None, **{k: gp.SCHEMAS[n].default(p) for k, (n, p) in NODE_DEFAULTS.items()}}
+
+
+def chain_priority(cfg: dict, realtime: bool) -> int:
+    """The chain's SCHED_FIFO priority for a run: ``cfg["chain_priority"]`` when given
+    (``--chain-priority``), else graph.yaml's for the mode (``realtime_chain_priority``,
+    ``lockstep_chain_priority``)."""
+    given = cfg.get("chain_priority")
+    if given is not None:
+        return given
+    return cfg["realtime_chain_priority" if realtime else "lockstep_chain_priority"]
 
 
 # --------------------------------------------------------------------------- the environment
@@ -110,10 +121,9 @@ def node_params(scenario, cfg: dict, run_dir: Path | None, position_controller: 
                   "load_cell_noise_std_N": -1.0 if noise_std_N is None else noise_std_N,
                   "realtime": bool(realtime)},
     }
-    # the critical chain under SCHED_FIFO in both modes: in lockstep an observer or the
-    # recorder then gets the CPU the chain leaves instead of slowing every step
+    # the critical chain under SCHED_FIFO in real time, normal in lockstep (graph.yaml)
     for node in gp.CHAIN_NODES:
-        p[node]["realtime_priority"] = cfg["chain_priority"]
+        p[node]["realtime_priority"] = chain_priority(cfg, realtime)
     if realtime:
         # the planner runs at normal priority beside SCHED_FIFO controllers: half a
         # second of setpoints ahead, so a busy machine cannot starve pmac and dsp of them

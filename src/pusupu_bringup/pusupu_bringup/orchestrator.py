@@ -100,10 +100,11 @@ def register(sub) -> None:
                    help="wall time the plant waits for a command before it is a fault [s] "
                         f"(default {graph_defaults()['command_timeout_s']})")
     p.add_argument("--chain-priority", type=int, default=None, metavar="P",
-                   help="SCHED_FIFO priority 1-99 of the critical chain (plant, pmac, dsp: every thread), in "
-                        "lockstep and --realtime; 0: normal scheduling. In lockstep the chain then runs ahead "
-                        "of observers (ros2 topic echo/hz) and the recorder, which take the CPU it leaves "
-                        f"(default {graph_defaults()['chain_priority']}; refused by the OS: a warning)")
+                   help="SCHED_FIFO priority 1-99 of the critical chain (plant, pmac, dsp: every thread); 0: "
+                        f"normal scheduling (default {graph_defaults()['realtime_chain_priority']} with --realtime, "
+                        f"{graph_defaults()['lockstep_chain_priority']} in lockstep, where SCHED_FIFO makes the run "
+                        "faster but leaves a 2-core machine's other programs, the ros2 tools included, almost no "
+                        "CPU; refused by the OS: a warning)")
     add_set_argument(p, "set a node parameter in the params file (VALUE read as YAML), e.g. "
                         "pmac.state_every_n_steps=10; repeatable")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -152,12 +152,18 @@ def test_node_params_paths_realtime_and_overrides(tmp_path):
     before = gs.node_params(sc, cfg, None, **args)
     assert before["plant"]["scenario_file"] == "" and before["recorder"]["bag_path"] == ""
     assert before["plant"]["n_steps"] == 51 and before["plant"]["load_cell_noise_std_N"] == -1.0
-    # the critical chain under SCHED_FIFO in lockstep too (graph.yaml chain_priority), the rest not
-    assert cfg["chain_priority"] == 50
-    assert all(before[n]["realtime_priority"] == 50 for n in gp.CHAIN_NODES)
+    # lockstep: the critical chain at normal scheduling (graph.yaml lockstep_chain_priority:
+    # under SCHED_FIFO it starved every other program, the ros2 tools included); the
+    # planner and the recorder have no priority parameter
+    assert cfg["chain_priority"] is None and cfg["lockstep_chain_priority"] == 0
+    assert all(before[n]["realtime_priority"] == 0 for n in gp.CHAIN_NODES)
     assert not any("realtime_priority" in before[n] for n in ("planner", "recorder"))
-    normal = gs.node_params(sc, dict(cfg, chain_priority=0), None, **args)
-    assert all(normal[n]["realtime_priority"] == 0 for n in gp.CHAIN_NODES)
+    fifo = gs.node_params(sc, dict(cfg, chain_priority=50), None, **args)      # --chain-priority 50
+    assert all(fifo[n]["realtime_priority"] == 50 for n in gp.CHAIN_NODES)
+    # real time: SCHED_FIFO by default (graph.yaml realtime_chain_priority)
+    assert cfg["realtime_chain_priority"] == 50
+    rt_default = gs.node_params(sc, cfg, None, **dict(args, realtime=True))
+    assert all(rt_default[n]["realtime_priority"] == 50 for n in gp.CHAIN_NODES)
     with pytest.raises(InputError, match=r"--chain-priority.*99"):
         gs.node_params(sc, dict(cfg, chain_priority=100), None, **args)
     with pytest.raises(InputError, match="set by --chain-priority"):

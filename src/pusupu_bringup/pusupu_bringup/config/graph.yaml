@@ -9,6 +9,11 @@ transition_timeout_s: 60.0  # one lifecycle transition (configure plans the whol
 stall_margin_s: 5.0         # no plant progress for command_timeout_s + this (and 4 status periods): stuck
 drain_timeout_s: 15.0       # after the run: until the recorder has every published message
 # SCHED_FIFO priority of the critical chain, plant, pmac and dsp (every thread of each
-# process), in lockstep and in --realtime alike (pusupu run --chain-priority); 0: normal
+# process), per mode; pusupu run --chain-priority P sets it for the run's mode; 0: normal
 # scheduling. Refused by the OS (no CAP_SYS_NICE, RLIMIT_RTPRIO 0): a warning, normal priority.
-chain_priority: 50
+# Real time: the servo loop meets its deadlines on a busy machine (docs/design.md §3.6).
+realtime_chain_priority: 50
+# Lockstep: normal. The chain is runnable nearly all the time there, so under SCHED_FIFO it
+# kept both cores of a 2-core machine busy and starved everything at normal priority,
+# the ros2 command line and the user's desktop included (docs/design.md §3.6).
+lockstep_chain_priority: 0
