@@ -170,6 +170,7 @@ class GraphMonitor:
         self.children: dict = {}
         self.raise_if_died: Callable[[], None] = lambda: None
         self._clock_sub = None
+        self.run_control = None            # run_control.RunControl: pauses, and the plant's holds
 
     def attach(self, children: dict, raise_if_died: Callable[[], None]) -> None:
         self.children, self.raise_if_died = children, raise_if_died
@@ -233,6 +234,8 @@ class GraphMonitor:
                 w.final[node] = values
             if st.level == DiagnosticStatus.ERROR:
                 w.errors.append((node, st.message, stamp, values))
+            if node == "plant" and self.run_control is not None:
+                self.run_control.on_plant_status(st.message, values)
             if node == "plant" and ls.KEY_STEP in values:
                 w.plant_steps.append(int(values[ls.KEY_STEP]))
                 ns = int(values[ls.KEY_STEP]) * self.dt_ns
@@ -260,6 +263,9 @@ class GraphMonitor:
         time ends the run (:class:`FaultStop`), naming the node that stalled where it can
         be found."""
         w = self.watch
+        if self.run_control is not None and self.run_control.holding():
+            w.clock_wall = now             # paused: no progress is asked for; the window starts at resume
+            return
         if now - w.clock_wall <= stall_s:
             return
         culprit, why = self.who_stalled(w.clock_ns) if w.clock_ns >= 0 else (None, "")

@@ -78,6 +78,7 @@ RUN_SET: dict[tuple[str, str], str] = {
     ("plant", "scenario_file"): _RUN, ("plant", "config_dir"): _RUN, ("plant", "control_rate_hz"): _SCENARIO,
     ("plant", "n_steps"): _SCENARIO, ("plant", "command_timeout_s"): "--command-timeout",
     ("plant", "load_cell_noise_std_N"): "--load-cell-noise-std", ("plant", "realtime"): "--realtime",
+    ("plant", "lockstep_rate"): "--rate",
     **{(node, "realtime_priority"): "--chain-priority" for node in CHAIN_NODES},
 }
 

@@ -31,7 +31,8 @@ GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_
 # node parameters the orchestrator also uses or passes, with their defaults from the nodes' schemas
 NODE_DEFAULTS = {"command_timeout_s": ("plant", "command_timeout_s"),
                  "lookahead_steps": ("planner", "lookahead_steps"),
-                 "state_every_n_steps": ("pmac", "state_every_n_steps")}
+                 "state_every_n_steps": ("pmac", "state_every_n_steps"),
+                 "lockstep_rate": ("plant", "lockstep_rate")}
 PROBE_NODE = "pusupu_probe"
 
 
@@ -119,7 +120,7 @@ def node_params(scenario, cfg: dict, run_dir: Path | None, position_controller: 
                   "n_steps": int(n_steps),
                   "command_timeout_s": cfg["command_timeout_s"],
                   "load_cell_noise_std_N": -1.0 if noise_std_N is None else noise_std_N,
-                  "realtime": bool(realtime)},
+                  "realtime": bool(realtime), "lockstep_rate": float(cfg["lockstep_rate"])},
     }
     # the critical chain under SCHED_FIFO in real time, normal in lockstep (graph.yaml)
     for node in gp.CHAIN_NODES:

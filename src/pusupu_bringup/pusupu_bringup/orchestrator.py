@@ -94,6 +94,9 @@ def register(sub) -> None:
     p.add_argument("--realtime", action="store_true",
                    help="a servo loop on absolute wall-clock ticks instead of lockstep; late ticks, lateness "
                         "against each tick's deadline and the accumulated lag are reported")
+    p.add_argument("--rate", type=float, default=None, metavar="R",
+                   help=f"lockstep: at most R x real time ({RATE_RANGE[0]}-{RATE_RANGE[1]:.0f}; 1.0 to watch it, "
+                        "pause and step it: see the README's inspection section); default: as fast as it runs")
     p.add_argument("--compare-inprocess", action="store_true",
                    help="also run the in-process engine and report the largest difference on every signal")
     p.add_argument("--command-timeout", type=float, default=None, metavar="S",
@@ -121,6 +124,8 @@ def main(args) -> int:
         cfg["command_timeout_s"] = args.command_timeout      # checked with the plant's schema
     if args.chain_priority is not None:
         cfg["chain_priority"] = args.chain_priority          # checked with the nodes' schemas
+    if args.rate is not None:
+        cfg["lockstep_rate"] = check_rate(args.rate, args.realtime)
     run = GraphRun(str(path), args.position_controller, args.force_controller, args.load_cell_noise_std,
                    realtime=args.realtime, cfg=cfg, overrides=gp.parse_sets(args.set),
                    progress=not args.no_progress)
@@ -144,6 +149,25 @@ def main(args) -> int:
         print(f"pusupu run: {run.fault_record.message}", file=sys.stderr)
     print(f"run folder: {run.run_dir}")
     return code if code else (1 if run.fault_record is not None else 0)
+
+
+#: --rate: at most R x real time; below 0.01 a step at a low control rate would take
+#: longer than the stall window, above 1000 it is no pacing (the plant's parameter range)
+RATE_RANGE = (0.01, 1000.0)
+
+
+def check_rate(rate, realtime: bool) -> float:
+    """``--rate R`` as the plant's ``lockstep_rate``: InputError (exit 2) with the allowed
+    range, and with ``--realtime`` (which runs at 1.0 x real time by construction)."""
+    from pusupu_common.validation import in_range
+    if realtime:
+        raise InputError("--rate", rate, "no --rate with --realtime (a real-time run goes at 1.0 x real time); "
+                                         "--rate paces lockstep")
+    try:
+        return in_range("--rate", rate, *RATE_RANGE)
+    except InputError:
+        raise InputError("--rate", rate, f"a number in [{RATE_RANGE[0]}, {RATE_RANGE[1]}] (at most R x real "
+                                         "time)") from None
 
 
 def add_dou_example(run_dir: Path, scenario, summary: dict) -> None:
@@ -291,6 +315,8 @@ class GraphRun:
             sup.start()
             mon.attach(sup.children, sup.raise_if_died)
             self.ros = sup.ros()
+            from .run_control import RunControl
+            mon.run_control = RunControl(self.ros.node, self.realtime)     # pause / resume / step
             seq = LifecycleSequence(sup, self.ros.node, self._spin, self.cfg)
             seq.wait_for_nodes()
             mon.subscribe(self.ros)   # a death before this has no sim time to wait for

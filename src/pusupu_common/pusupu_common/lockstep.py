@@ -63,6 +63,19 @@ DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 TOPIC_RECORD = f"{NAMESPACE}/record"
 TOPIC_SETPOINTS = f"{NAMESPACE}/setpoints"
 
+# The orchestrator's pause / resume / step of a lockstep run, to the plant
+# (std_msgs/msg/Int64: RUN_RESUME, RUN_PAUSE, or N > 0 steps while paused). A control
+# channel, not data: outside TOPICS and not in the bag; the plant's statuses on
+# /diagnostics (STATUS_PAUSED, KEY_PAUSED) say what it did, and those are recorded.
+# Transient-local: a request sent before the plant has subscribed (a pause while the run
+# starts up) reaches it when it does, in order with the later ones.
+TOPIC_RUN_CONTROL = f"{NAMESPACE}/run_control"
+RUN_CONTROL_TYPE = "std_msgs/msg/Int64"
+RUN_CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                             reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+RUN_RESUME = -1
+RUN_PAUSE = 0
+
 
 @dataclass(frozen=True)
 class Topic:
@@ -145,6 +158,11 @@ STATUS_RUN_COMPLETE = "run complete"
 STATUS_COUNTS_NAME = "counts"          # the recorder's counts status: name "recorder: counts"
 KEY_STEP = "step"
 KEY_T_S = "t_s"
+# the plant held at KEY_STEP by a pause ("true"/"false"), in every status; STATUS_PAUSED
+# when a hold starts, STATUS_RESUMED when a resume ends it
+KEY_PAUSED = "paused"
+STATUS_PAUSED = "paused"
+STATUS_RESUMED = "resumed"
 KEY_SUBSTEPS = "substeps"
 # the plant's configured status: the load-cell noise it starts with, 1 sigma [N] (a bag
 # alone then tells the noise its summary reports)

@@ -139,6 +139,57 @@ class TickTiming:
                 "lag_s": f"{lag:.6f}", "lag_max_s": f"{lag_max:.6f}"}
 
 
+class LockstepGate:
+    """When the lockstep plant may integrate its next step (docs/design.md §3.2): paced at
+    most ``rate`` x real time (``pusupu run --rate``; 0: as fast as the chain runs) and held
+    while paused, except for the steps a ``step`` grants. Wall times are monotonic [s].
+
+    The pace is an absolute schedule, re-based at :meth:`start` and at every resume: step
+    k (integrated from t_k to t_k+1) is released no earlier than ``T_0 + (k + 1 - k_0) dt /
+    rate``, so a slow step is made up by the next ones but a pause is not."""
+
+    def __init__(self, dt_s: float, rate: float = 0.0):
+        self.dt_s, self.rate = float(dt_s), float(rate)
+        self.paused = False
+        self.budget = 0                   # steps still granted while paused
+        self._base = (0, 0.0)             # (step k_0, wall T_0) of the pace
+
+    def start(self, step: int, now: float) -> None:
+        self._base = (step, now)
+
+    def pause(self) -> None:
+        self.paused, self.budget = True, 0
+
+    def resume(self, step: int, now: float) -> None:
+        self.paused, self.budget = False, 0
+        self.start(step, now)
+
+    def grant(self, steps: int, step: int, now: float) -> bool:
+        """Paused: ``steps`` more steps go (paced from ``now``); False when not paused."""
+        if not self.paused:
+            return False
+        if self.budget == 0:
+            self.start(step, now)
+        self.budget += int(steps)
+        return True
+
+    def release_at(self, step: int) -> float | None:
+        """The wall time from which ``step`` may be integrated; None while held."""
+        if self.paused and self.budget <= 0:
+            return None
+        if self.rate <= 0:
+            return -float("inf")
+        k0, t0 = self._base
+        return t0 + (step + 1 - k0) * self.dt_s / self.rate
+
+    def released(self) -> bool:
+        """A step was integrated; True when that used the last granted step (held again)."""
+        if self.paused and self.budget > 0:
+            self.budget -= 1
+            return self.budget == 0
+        return False
+
+
 def apply_priority(priority: int) -> tuple[str, str | None]:
     """SCHED_FIFO at ``priority`` for every thread of this process (the DDS threads too);
     0: normal scheduling, nothing changed. Returns what the process runs under, as its

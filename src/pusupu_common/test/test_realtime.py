@@ -3,6 +3,7 @@ reported apart (a late start of one tick is lag, not lateness of every later tic
 
 import pytest
 
+from pusupu_common import realtime
 from pusupu_common.realtime import TickTiming
 
 
@@ -115,3 +116,23 @@ def test_freeze_heap_moves_the_survivors_out_of_the_collections():
         assert frozen == gc.get_freeze_count() >= len(kept)
     finally:
         gc.unfreeze()
+
+
+def test_lockstep_gate_paces_pauses_and_steps():
+    dt = 0.001
+    free = realtime.LockstepGate(dt)                       # no --rate: never held
+    assert free.release_at(0) == -float("inf") and not free.released()
+    g = realtime.LockstepGate(dt, rate=0.5)                # half real time: a step per 2 ms
+    g.start(0, 100.0)
+    assert [g.release_at(k) for k in (0, 1, 9)] == pytest.approx([100.002, 100.004, 100.020])
+    g.pause()
+    assert g.release_at(3) is None                         # held, whatever the time
+    assert g.grant(2, 3, 200.0)                            # two steps, paced from now
+    assert g.release_at(3) == pytest.approx(200.002)
+    assert not g.released()                                # step 3: one left
+    assert g.release_at(4) == pytest.approx(200.004)
+    assert g.released()                                    # step 4: the last one, held again
+    assert g.release_at(5) is None
+    g.resume(5, 300.0)                                     # the pace re-based: no rush after the pause
+    assert g.release_at(5) == pytest.approx(300.002) and not g.released()
+    assert not g.grant(10, 6, 301.0)                       # step only while paused

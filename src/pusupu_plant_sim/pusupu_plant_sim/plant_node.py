@@ -36,7 +36,7 @@ from sensor_msgs.msg import JointState
 
 from pusupu_common import lockstep as ls
 from pusupu_common.config import set_config_dir
-from pusupu_common.realtime import TickTiming, apply_priority, freeze_heap
+from pusupu_common.realtime import LockstepGate, TickTiming, apply_priority, freeze_heap
 from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
 from pusupu_common.timebase import control_period_ns
 from pusupu_common.validation import InputError
@@ -45,6 +45,14 @@ from pusupu_msgs.msg import AxisCommand, RecordBlock
 
 from .plant_params import SCHEMA
 from .scenario_spec import plant_from_scenario_file
+
+
+#: what the real-time watchdog's fault tells the user to do (README "Real time")
+WATCHDOG_ADVICE = ("; the machine did not give the chain its CPU in time: run it under SCHED_FIFO "
+                   "(--chain-priority, default 50 in real time; as root or with CAP_SYS_NICE or an rtprio "
+                   "limit, else the summary's scheduling says 'refused'), stop other jobs and observers "
+                   "(ros2 topic echo/hz at full rate), or run lockstep instead (no --realtime; --rate 1.0 "
+                   "to watch it at real-time speed)")
 
 
 class _Command(NamedTuple):
@@ -66,6 +74,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self._fault = None
         self._done = False
         self._rt_running = self._status_due = False     # the real-time loop runs / a status waits for it
+        self._held_pair = None       # lockstep: both commands of the current step, held by the gate
 
     # -- lifecycle ------------------------------------------------------------------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -109,6 +118,10 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self._tick_start = 0.0
         self._timing = TickTiming(self.dt_ns * 1e-9, float(self.param("deadline_fraction")))
         self._max_late = int(self.param("max_consecutive_late"))
+        # lockstep pacing (--rate) and the orchestrator's pause / resume / step
+        self._gate = LockstepGate(self.dt_ns * 1e-9, float(self.param("lockstep_rate")))
+        from std_msgs.msg import Int64
+        self.create_subscription(Int64, ls.TOPIC_RUN_CONTROL, self._on_run_control, ls.RUN_CONTROL_QOS)
         scheduling, warning = apply_priority(int(self.param("realtime_priority")))
         if warning:
             self.get_logger().warning(warning)
@@ -126,6 +139,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
             self._rt_pending = True
         else:
             self._timing.start(self._waiting_since)
+            self._gate.start(0, self._waiting_since)
             self._publish_measurement()
         return super().on_activate(state)
 
@@ -212,8 +226,47 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
             return self._raise_fault(f"{role} command for step {msg.step} (stamp step {step}) arrived at step {k}")
         pair = self._joiner.put(role, k, msg)
         if pair is not None:
-            self._timing.answered(k, time.monotonic())
+            now = time.monotonic()
+            self._timing.answered(k, now)
+            if self._gate.release_at(k) is None or self._gate.release_at(k) > now:
+                self._held_pair = pair   # paced or paused: run_loop releases it (node_base.main)
+                return
+            self._release(pair)
+
+    def _release(self, pair) -> None:
+        """Integrate the current step with ``pair`` (the gate let it go)."""
+        if self._gate.released():
             self._apply(pair["pmac"], pair["dsp"])
+            if not (self._fault or self._done):
+                self._report_pause()     # the last granted step: held again at the next one
+            return
+        self._apply(pair["pmac"], pair["dsp"])
+
+    def _on_run_control(self, msg) -> None:
+        """The orchestrator's pause (RUN_PAUSE), resume (RUN_RESUME) or step (N > 0: N more
+        steps while paused), lockstep only (in real time the servo loop runs on wall-clock
+        ticks and the orchestrator refuses these)."""
+        if self._realtime or self.plant is None or self._fault or self._done:
+            return
+        value, k, now = int(msg.data), self.plant.step_index, time.monotonic()
+        if value == ls.RUN_PAUSE:
+            if not self._gate.paused:
+                self._gate.pause()
+                self._report_pause()
+        elif value == ls.RUN_RESUME:
+            if self._gate.paused:
+                self._gate.resume(k, now)
+                self._waiting_since = now
+                self.diagnose("OK", ls.STATUS_RESUMED, {ls.KEY_STEP: k, ls.KEY_T_S: f"{self.plant.t_s:.6f}",
+                                                        ls.KEY_PAUSED: "false"})
+        elif value > 0:
+            self._gate.grant(value, k, now)
+
+    def _report_pause(self) -> None:
+        """A status as the plant starts holding at its current step (by a pause, or after
+        the last step a step request granted)."""
+        self.diagnose("OK", ls.STATUS_PAUSED, {ls.KEY_STEP: self.plant.step_index,
+                                               ls.KEY_T_S: f"{self.plant.t_s:.6f}", ls.KEY_PAUSED: "true"})
 
     def _apply(self, pmac: "_Command", dsp: "_Command") -> None:
         try:
@@ -245,6 +298,9 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
     def _watchdog(self) -> None:
         if not self._active or self._fault or self._done or self._realtime:
             return
+        if self._held_pair is not None:       # both commands are in: the gate holds them
+            self._waiting_since = time.monotonic()
+            return
         waited = time.monotonic() - self._waiting_since
         if waited > self.param("command_timeout_s"):
             missing = self._joiner.missing(self.plant.step_index)
@@ -260,11 +316,14 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
     # tick counted late; max_consecutive_late late ticks in a row of one role stop the
     # run with a watchdog fault naming the node, the step, the sim time and how late.
     def loop_pending(self) -> bool:
-        return getattr(self, "_rt_pending", False) and self._active
+        return (getattr(self, "_rt_pending", False) or self._held_pair is not None) and self._active
 
     def run_loop(self, spin_once, running) -> None:
-        """The real-time loop, run by node_base.main between executor calls (it spins the
-        executor itself while it waits, so commands and services are served)."""
+        """The real-time loop, or in lockstep the wait of a held step (:meth:`_hold_loop`);
+        run by node_base.main between executor calls (it spins the executor itself while
+        it waits, so commands, the run control and services are served)."""
+        if not self._realtime:
+            return self._hold_loop(spin_once, running)
         self._rt_pending = False
         dt = self.dt_ns * 1e-9
         frac = float(self.param("deadline_fraction"))
@@ -314,7 +373,8 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
                         f"watchdog: {self._consecutive[role]} consecutive late commands from {role} at step {k} "
                         f"(sim time {k * dt:.6f} s): " + (f"its newest is for step {held.step}, "
                                                           f"{(k - held.step)} steps behind" if held else
-                                                          "none received yet") + timing.late_text(role))
+                                                          "none received yet") + timing.late_text(role)
+                        + WATCHDOG_ADVICE)
             if any(self._latest.get(r) is None for r in ("pmac", "dsp")):
                 return self._raise_fault(f"watchdog: no command at all by the deadline of step {k}")
             self._defer_publish = True       # measurement k+1 goes out at its own tick start
@@ -334,6 +394,22 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
             self._tick_start = max(planned, now())
             timing.tick(k + 1, self._tick_start - planned)
             self._publish_measurement()
+
+    def _hold_loop(self, spin_once, running) -> None:
+        """Lockstep: both commands of the current step are in, the gate holds them (paced
+        or paused); wait until it lets them go, serving the executor meanwhile."""
+        now = time.monotonic
+        while self._held_pair is not None and self._active and not self._fault and running():
+            at = self._gate.release_at(self.plant.step_index)
+            if at is None:               # paused: the run control comes through the executor
+                spin_once(0.1)
+                continue
+            wait = at - now()            # read once: a negative timeout makes spin_once wait
+            if wait > 0:                 # for the next event, however long that takes
+                spin_once(wait)
+                continue
+            pair, self._held_pair = self._held_pair, None
+            self._release(pair)
 
     def _fresh(self, k: int) -> bool:
         lt = self._latest
@@ -370,6 +446,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         if self.plant is None or not self._active:
             return
         values = {ls.KEY_STEP: self.plant.step_index, ls.KEY_T_S: f"{self.plant.t_s:.6f}",
+                  ls.KEY_PAUSED: "true" if self._gate.release_at(self.plant.step_index) is None else "false",
                   **self._timing.summary(time.monotonic())}
         if self._fault:
             self.diagnose("ERROR", self._fault, values, with_counts=True)

@@ -26,5 +26,8 @@ SCHEMA = Schema("plant", [
     Param("deadline_fraction", "double", 0.8, "real time: the commands of tick k are due this fraction of a "
           "period after measurement k is published (the rest is the plant's integration)", range=(0.1, 1.0),
           read_only=True),
+    Param("lockstep_rate", "double", 0.0, "lockstep: at most this many sim seconds per wall second (1.0: "
+          "real time, for watching; pusupu run --rate); 0: as fast as the chain runs", range=(0.0, 1000.0),
+          read_only=True),
     realtime_priority_param(),
 ])
