@@ -45,9 +45,9 @@ TINY = {
 TINY_STEPS = 301           # 0 .. 0.300 s at 1 kHz
 # no noise, no filter, no drift, 0.01 N steps: what the load cell reads is the branch force
 IDEAL_LOAD_CELL = {"noise_std_N": 0.0, "bandwidth_hz": 0.0, "bias_drift_N_s": 0.0, "resolution_N": 0.01}
-# a run the test acts on while it goes: 6 s of sim time (6001 steps). The chain runs under
-# SCHED_FIFO (--chain-priority, default 50), so this test's process gets only the CPU the
-# chain leaves while the run goes about twice as fast as real time.
+# a run the test acts on while it goes: 6 s of sim time (6001 steps); a test that must act
+# before it ends pauses it first (the orchestrator's ~/pause), as the run may go several
+# times faster than real time
 LIVE_SETTLE_S = 5.75
 LIVE_STEPS = 6001
 
@@ -127,6 +127,33 @@ class Graph:
         self.lc.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
         assert future.done()
         return future.result()
+
+    def trigger(self, service: str, timeout_s=60.0) -> tuple[bool, str]:
+        """Call the orchestrator's ``~/<service>`` (std_srvs/srv/Trigger): (success, message)."""
+        from std_srvs.srv import Trigger
+        if not hasattr(self, "_triggers"):
+            self._triggers = {}
+        if service not in self._triggers:
+            self._triggers[service] = self.node.create_client(Trigger, f"/pusupu_orchestrator/{service}")
+        client = self._triggers[service]
+        assert client.wait_for_service(timeout_sec=timeout_s), service
+        r = self.call(client.call_async(Trigger.Request()), timeout_s)
+        return r.success, r.message
+
+    def held_step(self, proc, other_than: int | None = None) -> int:
+        """Wait until the orchestrator says the plant holds (``~/is_paused``) at a step
+        other than ``other_than``; that step."""
+        import re
+        found = []
+
+        def held():
+            ok, msg = self.trigger("is_paused")
+            m = re.match(r"paused at step (\d+)", msg)
+            if ok and m and int(m.group(1)) != other_than:
+                found.append(int(m.group(1)))
+            return bool(found)
+        self.wait(held, 120, "the plant to hold", proc)
+        return found[0]
 
     def close(self):
         self.lc.close()
@@ -258,14 +285,20 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     p = start_run(procs, "--scenario", scenario(tmp_path, settle_s=LIVE_SETTLE_S, load_cell=IDEAL_LOAD_CELL),
                   "--out", out)
     graph.wait(lambda: graph.clock_ns > 50_000_000, 120, "the plant to run", p)
+    # held while the test acts on it, however fast the run goes and however slowly this
+    # machine lets the test go (the change below once landed after the run's last step)
+    assert graph.trigger("pause")[0]
+    held = graph.held_step(p)
+    assert held < LIVE_STEPS - 1000
 
     names = set(graph.lc.node_names())
     assert {"/planner", "/pmac", "/dsp", "/plant", "/recorder"} <= names
     for n in ("planner", "pmac", "dsp", "plant", "recorder"):
         assert graph.lc.get_state(n) == "active"
-    # the critical chain runs under SCHED_FIFO in lockstep (every thread), the rest does not
+    # lockstep: the critical chain at normal scheduling by default, like the rest
+    # (graph.yaml lockstep_chain_priority: under SCHED_FIFO it left other programs no CPU)
     kids = children_of(p.pid)
-    chain_policy = os.SCHED_FIFO if fifo_allowed() else os.SCHED_OTHER
+    chain_policy = os.SCHED_OTHER
     for n in gp.CHAIN_NODES:
         tids = [int(t) for t in os.listdir(f"/proc/{kids[n]}/task")]
         assert {os.sched_getscheduler(t) for t in tids} == {chain_policy}, n
@@ -300,9 +333,9 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     # out of range: refused with a reason
     (res,) = graph.call(plant.set_parameters([Parameter("load_cell_noise_std_N", value=5000.0)])).results
     assert not res.successful and res.reason
-    # takes effect: load-cell noise from the next step on. The plant cannot have changed
-    # it before the step this test saw before asking (its /clock lags the plant's).
-    asked_at_ns = graph.clock_ns
+    # takes effect: load-cell noise from the next step on (the plant holds at step
+    # `held`: the measurement of that step went out before the change)
+    asked_at_ns = held * 1_000_000
     (res,) = graph.call(plant.set_parameters([Parameter("load_cell_noise_std_N", value=5.0)])).results
     assert res.successful, res.reason
     (val,) = graph.call(plant.get_parameters(["load_cell_noise_std_N"])).values
@@ -317,6 +350,7 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
         pub.publish(DiagnosticArray(status=[DiagnosticStatus(level=DiagnosticStatus.ERROR, name=f"{hw}: x",
                                                              message="foreign fault", hardware_id=hw)]))
 
+    assert graph.trigger("resume") == (True, "running")
     p.wait(timeout=180)
     assert p.returncode == 0, p.stderr.read()[-3000:]
     diag = bag.read_bag(out / "bag", [ls.TOPIC_DIAGNOSTICS])[ls.TOPIC_DIAGNOSTICS]
@@ -330,14 +364,12 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     # without noise the load cell only quantises (resolution 0.01 N): every sample before
     # the request; the change is where the first larger residual is (with 5 N noise a
     # sample within 0.01 N has a probability of 0.2 %), and after it the noise is 5 N
-    before = resid[t_ns < asked_at_ns]
-    assert before.size > 20 and np.max(np.abs(before)) <= 0.01
+    before = resid[t_ns <= asked_at_ns]
+    assert before.size == held + 1 and np.max(np.abs(before)) <= 0.01
     noisy = np.flatnonzero(np.abs(resid) > 0.01)
-    assert noisy.size and t_ns[noisy[0]] >= asked_at_ns
+    assert noisy.size and t_ns[noisy[0]] > asked_at_ns
     after = resid[noisy[0]:]
-    # (how many steps are left after the change depends on how fast this machine ran the
-    # inspection above, not on the product: at least 100 of the 3000)
-    assert after.size >= 100
+    assert after.size >= 1000            # the run was held at least 1000 steps before its end
     # sample std of n samples: 5 N +- 5 sigma, sigma = 5 / sqrt(2 n) (chi distribution)
     tol = 5 * 5.0 / np.sqrt(2 * after.size)
     assert 5.0 - tol < np.std(after) < 5.0 + tol
@@ -346,8 +378,81 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     assert s["load_cell_noise_std_N"] == 0.0
     (change,) = [c for c in s["parameter_changes"] if c["parameter"] == "load_cell_noise_std_N"]
     assert change["node"] == "plant" and change["to"] == 5.0 and change["sim_time_s"] >= asked_at_ns * 1e-9
-    assert s["scheduling"] == {n: "SCHED_FIFO 50" if fifo_allowed() else "normal (SCHED_FIFO 50 refused)"
-                               for n in gp.CHAIN_NODES}
+    assert s["scheduling"] == {n: "normal" for n in gp.CHAIN_NODES}
+
+
+# the summary's values that are the run's physics (the same bits whatever its pace)
+RESULT_KEYS = ("position_error_mm", "branch_force_error_N", "peak_branch_force_N", "peak_branch_force_reference_N",
+               "max_peak_branch_force_N", "following_error_level", "steps")
+
+
+@pytest.mark.slow
+def test_rate_paces_and_pause_step_resume_keep_the_results(tmp_path, graph, procs):
+    """--rate R: at most R x real time. The orchestrator's ~/pause holds the plant before its
+    next step (sim time stands still while wall time goes on), ~/step advances exactly
+    step_size steps, ~/resume goes on; the results are those of an unpaced run, bit for bit."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    ref = tmp_path / "ref"
+    r = pusupu_run("--scenario", scenario(tmp_path), "--out", ref)
+    assert r.returncode == 0, r.stderr[-3000:]
+    rate = 0.05                      # 0.3 s of sim in at least 6 s of wall
+    out = tmp_path / "run"
+    p = start_run(procs, "--scenario", scenario(tmp_path), "--rate", rate, "--out", out)
+    held_statuses = []               # (step, paused) of the plant's statuses, as they come
+    graph.node.create_subscription(DiagnosticArray, ls.TOPIC_DIAGNOSTICS, lambda a: held_statuses.extend(
+        (int(st.values[[kv.key for kv in st.values].index(ls.KEY_STEP)].value),
+         any(kv.key == ls.KEY_PAUSED and kv.value == "true" for kv in st.values))
+        for st in a.status if st.hardware_id == "/plant" and any(kv.key == ls.KEY_STEP for kv in st.values)),
+        ls.DIAGNOSTICS_QOS)
+    graph.clock_ns = -1              # the reference run's /clock is not this one's
+    graph.wait(lambda: graph.clock_ns >= 0, 120, "the plant to run", p)
+    assert graph.trigger("step") == (False, "not paused: call ~/pause first")
+    assert graph.trigger("pause")[0]
+    k = graph.held_step(p)
+    assert k < TINY_STEPS - 10
+    # held: four more periodic statuses (0.25 s of wall apart) all at step k, no /clock beyond it
+    n0 = len(held_statuses)
+    graph.wait(lambda: len(held_statuses) >= n0 + 4, 60, "four plant statuses while paused", p)
+    assert set(held_statuses[n0:]) == {(k, True)}
+    assert graph.clock_ns <= k * 1_000_000
+    # step: exactly step_size steps, then held again
+    orch = AsyncParameterClient(graph.node, "pusupu_orchestrator")
+    assert orch.wait_for_services(timeout_sec=30)
+    (res,) = graph.call(orch.set_parameters([Parameter("step_size", value=7)])).results
+    assert res.successful, res.reason
+    ok, msg = graph.trigger("step")
+    assert ok and msg.startswith("7 step(s) from paused at step"), msg
+    assert graph.held_step(p, other_than=k) == k + 7
+    assert graph.trigger("resume") == (True, "running")
+    _, err = p.communicate(timeout=180)
+    assert p.returncode == 0, err[-3000:]
+    s, s_ref = summary_of(out), summary_of(ref)
+    assert s["wall_time_s"] >= s["duration_s"] / rate            # paced: never faster than R x real time
+    for key in RESULT_KEYS:
+        assert s[key] == s_ref[key], key
+    topics = [ls.TOPIC_JOINT_STATES, ls.TOPIC_LOAD_CELL, ls.TOPIC_PMAC_COMMAND, ls.TOPIC_DSP_COMMAND]
+    got, want = bag.read_bag(out / "bag", topics), bag.read_bag(ref / "bag", topics)
+    js, js_ref = (bag.joint_states_to_arrays(m[ls.TOPIC_JOINT_STATES]) for m in (got, want))
+    for f in ("position", "velocity", "effort"):
+        assert np.array_equal(js[f], js_ref[f]), f
+    for topic in (ls.TOPIC_PMAC_COMMAND, ls.TOPIC_DSP_COMMAND):
+        assert [list(m.command) for _, m in got[topic]] == [list(m.command) for _, m in want[topic]], topic
+    # the bag says where the run was held
+    diag = bag.read_bag(out / "bag", [ls.TOPIC_DIAGNOSTICS])[ls.TOPIC_DIAGNOSTICS]
+    messages = [st.message for _, a in diag for st in a.status if st.hardware_id == "/plant"]
+    assert messages.count(ls.STATUS_PAUSED) == 2 and messages.count(ls.STATUS_RESUMED) == 1
+
+
+def test_rate_refused_out_of_range_and_in_real_time(tmp_path):
+    out = tmp_path / "never"
+    for argv in (["--rate", "0"], ["--rate", "1e308"], ["--rate", "nan"], ["--rate", "1", "--realtime"]):
+        r = pusupu_run("--scenario", scenario(tmp_path), *argv, "--out", out, timeout=60)
+        assert r.returncode == 2 and "--rate" in r.stderr and "Traceback" not in r.stderr, (argv, r.stderr)
+        assert ("[0.01, 1000.0]" in r.stderr) or ("--realtime" in argv and "lockstep" in r.stderr), r.stderr
+    assert not out.exists()
 
 
 # --------------------------------------------------------------------------- faults
@@ -377,7 +482,10 @@ def test_killed_node_is_reported_and_bag_readable(tmp_path, graph, procs, victim
     contents = bag.read_bag_contents(out / "bag", recover=True)    # a killed recorder: what is intact
     n = len(contents.messages.get(ls.TOPIC_JOINT_STATES, []))
     if victim == "recorder":
-        assert contents.truncated or n >= 0     # cut at the last flushed chunk (1 s period)
+        # cut at the last flushed chunk (1 s period): what is intact is the run's first n
+        # steps, none missing, and the run did not go on to its end
+        stamps = [ls.stamp_ns(m.header.stamp) for _, m in contents.messages.get(ls.TOPIC_JOINT_STATES, [])]
+        assert stamps == [k * 1_000_000 for k in range(n)] and n < LIVE_STEPS
     else:
         assert not contents.truncated and bag.has_summary(out / "bag" / "bag_0.mcap")
         assert n * 1e6 >= killed_at_ns - (lost + 1) * 1e6
@@ -468,6 +576,9 @@ def test_realtime_watchdog_stops_a_late_controller_with_a_named_fault(tmp_path, 
     f = s["fault"]
     assert f["node"] == "plant" and "watchdog: 5 consecutive late commands from" in f["message"], f
     assert "at step" in f["message"] and "sim time" in f["message"] and "behind" in f["message"]
+    # ... and what to do about it: priority, fewer observers, or lockstep (paced to watch)
+    for advice in ("--chain-priority", "observers", "lockstep", "--rate 1.0"):
+        assert advice in f["message"], advice
     t = s["timing"]
     assert t["max_consecutive_late"] == 5 and t["late_ticks"] >= 5
     # the bag is complete up to the fault, and nothing was integrated after it
