@@ -116,16 +116,20 @@ def register(sub) -> None:
     p.add_argument("--realtime", action="store_true",
                    help="a servo loop on absolute wall-clock ticks instead of lockstep; late ticks, lateness "
                         "against each tick's deadline and the accumulated lag are reported")
+    p.add_argument("--rate", type=float, default=None, metavar="R",
+                   help=f"lockstep: at most R x real time ({RATE_RANGE[0]}-{RATE_RANGE[1]:.0f}; 1.0 to watch it, "
+                        "pause and step it: see the README's inspection section); default: as fast as it runs")
     p.add_argument("--compare-inprocess", action="store_true",
                    help="also run the in-process engine and report the largest difference on every signal")
     p.add_argument("--command-timeout", type=float, default=None, metavar="S",
                    help="wall time the plant waits for a command before it is a fault [s] "
                         f"(default {graph_defaults()['command_timeout_s']})")
     p.add_argument("--chain-priority", type=int, default=None, metavar="P",
-                   help="SCHED_FIFO priority 1-99 of the critical chain (plant, pmac, dsp: every thread), in "
-                        "lockstep and --realtime; 0: normal scheduling. In lockstep the chain then runs ahead "
-                        "of observers (ros2 topic echo/hz) and the recorder, which take the CPU it leaves "
-                        f"(default {graph_defaults()['chain_priority']}; refused by the OS: a warning)")
+                   help="SCHED_FIFO priority 1-99 of the critical chain (plant, pmac, dsp: every thread); 0: "
+                        f"normal scheduling (default {graph_defaults()['realtime_chain_priority']} with --realtime, "
+                        f"{graph_defaults()['lockstep_chain_priority']} in lockstep, where SCHED_FIFO makes the run "
+                        "faster but leaves a 2-core machine's other programs, the ros2 tools included, almost no "
+                        "CPU; refused by the OS: a warning)")
     add_set_argument(p, "set a node parameter in the params file (VALUE read as YAML), e.g. "
                         "pmac.state_every_n_steps=10; repeatable")
     p.add_argument("--lock-parameters", action="store_true",
@@ -149,6 +153,8 @@ def main(args) -> int:
         cfg["chain_priority"] = args.chain_priority          # checked with the nodes' schemas
     if args.lock_parameters:
         cfg["lock_parameters"] = True
+    if args.rate is not None:
+        cfg["lockstep_rate"] = check_rate(args.rate, args.realtime)
     run = GraphRun(str(path), args.position_controller, args.force_controller, args.load_cell_noise_std,
                    realtime=args.realtime, cfg=cfg, overrides=gp.parse_sets(args.set),
                    progress=not args.no_progress, t0=process_start_monotonic())
@@ -198,6 +204,25 @@ def parameter_change_warnings(summary: dict) -> list[str]:
     out += [f"{one(c)} was accepted after the run's last step: no step used it"
             for c in summary.get("parameter_changes_without_effect") or []]
     return out
+
+
+#: --rate: at most R x real time; below 0.01 a step at a low control rate would take
+#: longer than the stall window, above 1000 it is no pacing (the plant's parameter range)
+RATE_RANGE = (0.01, 1000.0)
+
+
+def check_rate(rate, realtime: bool) -> float:
+    """``--rate R`` as the plant's ``lockstep_rate``: InputError (exit 2) with the allowed
+    range, and with ``--realtime`` (which runs at 1.0 x real time by construction)."""
+    from pusupu_common.validation import in_range
+    if realtime:
+        raise InputError("--rate", rate, "no --rate with --realtime (a real-time run goes at 1.0 x real time); "
+                                         "--rate paces lockstep")
+    try:
+        return in_range("--rate", rate, *RATE_RANGE)
+    except InputError:
+        raise InputError("--rate", rate, f"a number in [{RATE_RANGE[0]}, {RATE_RANGE[1]}] (at most R x real "
+                                         "time)") from None
 
 
 def add_dou_example(run_dir: Path, scenario, summary: dict) -> None:
@@ -355,6 +380,8 @@ class GraphRun:
             self.phases.done("started", f"started {len(sup.children)} nodes")
             mon.attach(sup.children, sup.raise_if_died)
             self.ros = sup.ros()
+            from .run_control import RunControl
+            mon.run_control = RunControl(self.ros.node, self.realtime)     # pause / resume / step
             seq = LifecycleSequence(sup, self.ros.node, self._spin, self.cfg, self.phases)
             seq.wait_for_nodes()
             mon.subscribe(self.ros)   # a death before this has no sim time to wait for
