@@ -377,7 +377,7 @@ def test_inspect_running_graph_and_change_parameters(tmp_path, graph, procs):
     s = summary_of(out)
     assert s["load_cell_noise_std_N"] == 0.0
     (change,) = [c for c in s["parameter_changes"] if c["parameter"] == "load_cell_noise_std_N"]
-    assert change["node"] == "plant" and change["to"] == 5.0 and change["sim_time_s"] >= asked_at_ns * 1e-9
+    assert change["node"] == "plant" and change["to"] == 5.0 and round(change["sim_time_s"] * 1e9) >= asked_at_ns
     assert s["scheduling"] == {n: "normal" for n in gp.CHAIN_NODES}
 
 
