@@ -34,6 +34,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Int64
 
 from pusupu_common import lockstep as ls
 from pusupu_common.config import set_config_dir
@@ -76,6 +77,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self._done = False
         self._rt_running = self._status_due = False     # the real-time loop runs / a status waits for it
         self._held_pair = None       # lockstep: both commands of the current step, held by the gate
+        self._clip_warned = False    # the load cell's beyond-range warning is logged once
 
     # -- lifecycle ------------------------------------------------------------------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -121,7 +123,6 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self._max_late = int(self.param("max_consecutive_late"))
         # lockstep pacing (--rate) and the orchestrator's pause / resume / step
         self._gate = LockstepGate(self.dt_ns * 1e-9, float(self.param("lockstep_rate")))
-        from std_msgs.msg import Int64
         self.create_subscription(Int64, ls.TOPIC_RUN_CONTROL, self._on_run_control, ls.RUN_CONTROL_QOS)
         scheduling, warning = apply_priority(int(self.param("realtime_priority")))
         if warning:
@@ -229,7 +230,8 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         if pair is not None:
             now = time.monotonic()
             self._timing.answered(k, now)
-            if self._gate.release_at(k) is None or self._gate.release_at(k) > now:
+            release_at = self._gate.release_at(k)      # once: this is every step's path
+            if release_at is None or release_at > now:
                 self._held_pair = pair   # paced or paused: run_loop releases it (node_base.main)
                 return
             self._release(pair)
@@ -450,7 +452,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         values = {ls.KEY_STEP: self.plant.step_index, ls.KEY_T_S: f"{self.plant.t_s:.6f}",
                   ls.KEY_PAUSED: "true" if self._gate.release_at(self.plant.step_index) is None else "false",
                   **self._timing.summary(), ls.KEY_LOAD_CELL_CLIPPED: clipped}
-        if clipped and not getattr(self, "_clip_warned", False):
+        if clipped and not self._clip_warned:
             self._clip_warned = True
             cell = self.plant.load_cell.params
             self.get_logger().warning(f"the load cell read beyond its range +-{cell.range_N:g} N ({clipped} readings "
