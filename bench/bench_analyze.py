@@ -7,7 +7,7 @@ is written instead, with the project's recorder writer (``BagWriter``), from an
 in-process run (``run_in_process``) of the same scenario and length: the topics, the
 message layouts (each lockstep topic in its publisher's CDR template, padded as the
 record blocks carry them) and the message counts a graph run records
-(``src/pusupu_bringup/test/helpers/inprocess_bag.py`` says exactly what). The scenario:
+(``src/pusupu_testing/pusupu_testing/inprocess_bag.py`` says exactly what). The scenario:
 ``tuning_waypoints``' tour repeated for ``--duration`` seconds. ``--bag DIR`` keeps the
 bag in DIR (written once, reused when it is there).
 
@@ -36,7 +36,6 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-HELPERS = REPO / "src" / "pusupu_bringup" / "test" / "helpers"
 
 
 def peak_rss_MB() -> float:
@@ -56,7 +55,8 @@ def child(argv: list[str]) -> int:
     imports took (numpy, mcap, rclpy for the CDR templates; matplotlib comes with the
     figures, in the analysis time: the same for any bag) and the time of the analysis itself."""
     t0 = time.perf_counter()
-    from pusupu_bringup import analyze, cli, results  # noqa: F401
+    from pusupu_analysis import analyze, results  # noqa: F401
+    from pusupu import cli  # noqa: F401
     t1 = time.perf_counter()
     imports_rss = peak_rss_MB()
     code = cli.main(["analyze", *argv])
@@ -89,8 +89,7 @@ def main() -> int:
     ap.add_argument("--bag", default=None, help="keep the bag in this folder (reused when it is there)")
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
-    sys.path.insert(0, str(HELPERS))
-    from inprocess_bag import run_folder_around, tour_scenario, write_run_bag
+    from pusupu_testing.inprocess_bag import run_folder_around, tour_scenario, write_run_bag
     tmp = tempfile.TemporaryDirectory()
     bag = Path(args.bag) if args.bag else Path(tmp.name) / "bag"
     folder = bag.parent                  # the tour's YAML beside the bag

@@ -22,8 +22,8 @@ import numpy as np
 
 
 def plant_step(scenario: str):
-    from pusupu_bringup.scenario_files import resolve
-    from pusupu_common import lockstep as ls
+    from pusupu_scenarios.scenario_files import resolve
+    from pusupu_ros import lockstep as ls
     from pusupu_dynamics.kinematics import pose_position_quaternion
     from pusupu_plant_sim.scenario_spec import plant_from_scenario_file
     plant, _, _ = plant_from_scenario_file(resolve(scenario), 1e-3)
@@ -47,7 +47,7 @@ def plant_step(scenario: str):
 
 
 def pmac_step():
-    from pusupu_common import lockstep as ls
+    from pusupu_ros import lockstep as ls
     from pusupu_position_ctrl import make_position_controller
     from pusupu_position_ctrl.role import PmacRole
     role = PmacRole(make_position_controller("imc", 1e-3, n_axes=5))
@@ -63,7 +63,7 @@ def pmac_step():
 
 
 def dsp_step():
-    from pusupu_common import lockstep as ls
+    from pusupu_ros import lockstep as ls
     from pusupu_force_ctrl.factory import make_force_controller
     from pusupu_force_ctrl.role import DspRole
     role = DspRole(make_force_controller("fofpid", 1e-3), True)

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pusupu_bringup import compare
+from pusupu_experiments import compare
 
 WAYS = (("serial", 0), ("1 worker", 1), ("2 workers", 2))
 

@@ -25,8 +25,8 @@ import numpy as np
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from pusupu_bringup.engine import build_components, plan_scenario, run_in_process  # noqa: E402
-from pusupu_bringup.scenario import load_robot_scenario  # noqa: E402
+from pusupu_sim.engine import build_components, plan_scenario, run_in_process  # noqa: E402
+from pusupu_scenarios.scenario import load_robot_scenario  # noqa: E402
 from pusupu_force_ctrl import make_force_controller  # noqa: E402
 from pusupu_force_ctrl.role import LinkParams  # noqa: E402
 from pusupu_position_ctrl import make_position_controller  # noqa: E402

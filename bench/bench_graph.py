@@ -52,7 +52,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_rtt  # noqa: E402  (the round-trip code, reused rather than copied)
 
 OBSERVED = ("/pusupu/joint_states", "/pusupu/load_cell")
-HELPERS = Path(__file__).resolve().parents[1] / "src" / "pusupu_bringup" / "test" / "helpers"
 PMAC_RATE_HZ = 1e6 / 442.7          # the PMAC's servo period, 442.7 us
 
 
@@ -101,7 +100,7 @@ def stop_observer(p: subprocess.Popen) -> str:
 # --------------------------------------------------------------------------- graph runs
 
 def scenario_data(scenario: str) -> dict:
-    from pusupu_bringup.scenario_files import resolve
+    from pusupu_scenarios.scenario_files import resolve
     return yaml.safe_load(Path(resolve(scenario)).read_text())
 
 
@@ -265,8 +264,7 @@ def main() -> int:
                                          f"{rate:.1f} Hz, run {i + 1}", e_lockstep[rate]) for i in range(repeat)]
                     late_median_line(f"{args.scenario} at {rate:.1f} Hz", rs)
                 if args.tour_s > 0:
-                    sys.path.insert(0, str(HELPERS))
-                    from inprocess_bag import tour_scenario
+                    from pusupu_testing.inprocess_bag import tour_scenario
                     tour = str(tour_scenario(tmp, args.tour_s))
                     e_tour = e_mean(graph_run(tour, tmp / "tour_lockstep", False, args.set, rt_priority))
                     print(f"  a {args.tour_s:.0f} s tour at 1 kHz (E in lockstep {e_tour:.2f} N):")

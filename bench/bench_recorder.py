@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-RECORDER = "src/pusupu_bringup/pusupu_bringup/recorder.py"
+RECORDER = "src/pusupu_bag/pusupu_bag/writer.py"
 TOPICS = ("/joint_states", "/slider_reference", "/pmac/state")
 N_FLOATS = 74
 

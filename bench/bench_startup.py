@@ -58,7 +58,7 @@ def child(args) -> int:
 
 def one_run(args, out: Path) -> dict:
     if args.settle_s is None:
-        argv = [sys.executable, "-m", "pusupu_bringup.cli", "run", "--no-progress", "--scenario", args.scenario,
+        argv = [sys.executable, "-m", "pusupu.cli", "run", "--no-progress", "--scenario", args.scenario,
                 "--out", str(out)]
         if args.chain_priority is not None:
             argv += ["--chain-priority", str(args.chain_priority)]

@@ -15,8 +15,8 @@ import sys
 
 import pandas as pd
 
-import pusupu_bringup.api as pusupu
-from pusupu_bringup.runs import new_run_dir
+import pusupu.api as pusupu
+from pusupu_common.runs import new_run_dir
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -19,8 +19,8 @@ import sys
 
 import numpy as np
 
-import pusupu_bringup.api as pusupu
-from pusupu_bringup.runs import new_run_dir
+import pusupu.api as pusupu
+from pusupu_common.runs import new_run_dir
 
 SCENARIO = {
     "kind": "robot", "description": "a 10 mm move, then a hold; an ideal load cell", "control_rate_hz": 1000,

@@ -19,14 +19,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pusupu_bringup" / "test" / "helpers"))
-from inprocess_bag import run_folder_around, tour_scenario, write_run_bag  # noqa: E402
-from rosbags_rewrite import rewrite_with_rosbags  # noqa: E402
-from close import assert_close  # noqa: E402
+from pusupu_testing.inprocess_bag import run_folder_around, tour_scenario, write_run_bag
+from pusupu_testing.rosbags_rewrite import rewrite_with_rosbags
+from pusupu_testing.close import assert_close
 
-from pusupu_bringup import analysis, results  # noqa: E402
-from pusupu_bringup.analyze import DEFAULT_KEYS, LIVE_KEYS, RUN_FOLDER_KEYS  # noqa: E402
-from pusupu_common import lockstep as ls  # noqa: E402
+from pusupu_analysis import metrics as analysis, results  # noqa: E402
+from pusupu_analysis.analyze import DEFAULT_KEYS, LIVE_KEYS, RUN_FOLDER_KEYS  # noqa: E402
+from pusupu_ros import lockstep as ls  # noqa: E402
 
 PUSUPU = str(Path(sys.executable).with_name("pusupu"))
 
@@ -85,7 +84,7 @@ def test_analyze_a_bag_alone_gives_the_engines_numbers(made, tmp_path):
     assert s["position_controller"] == "imc" and s["force_controller"] == "fofpid" and s["redundant"] is True
     assert s["control_rate_hz"] == 1000.0 and s["analyzed_from"]["context"] == "the bag alone"
     # the noise the plant started with, from its configured status
-    from pusupu_bringup.scenario import load_robot_scenario
+    from pusupu_scenarios.scenario import load_robot_scenario
     assert s["load_cell_noise_std_N"] == load_robot_scenario(str(made["scenario"])).plant_config.load_cell.noise_std_N
     assert all(c["published"] == c["recorded"] for c in s["topics"].values())
     assert not set(LIVE_KEYS) & set(s)
@@ -255,7 +254,7 @@ def run_folder(made, tmp_path_factory):
 def test_a_bad_params_yaml_exits_2_naming_it(run_folder, tmp_path, capsys, case, old, new, words):
     """A run folder's params.yaml is checked by the nodes' schemas before anything is
     written (a string 'false' is not read as real time, a NaN gain left an empty --out)."""
-    from pusupu_bringup import cli
+    from pusupu import cli
     folder = tmp_path / "run"
     shutil.copytree(run_folder, folder, symlinks=True)
     params = folder / "params.yaml"
@@ -314,7 +313,7 @@ def reference_steps(path, dt_ns: int) -> dict:
     """The steps of a bag as the summary defines them, from the ROS 2 decoder's messages
     one by one: per topic the last message of each step k = stamp // dt in log-time
     order; the steps 0, 1, ... present on every lockstep topic."""
-    from pusupu_bringup import bag
+    from pusupu_bag import reader as bag
     msgs = bag.read_bag(path)
     per_topic = {}
     for topic, fields in results.SIGNAL_FIELDS.items():
@@ -389,8 +388,8 @@ def test_analyze_imports_neither_numba_nor_scipy(made, tmp_path, form, figures):
     assert (out / "summary.json").is_file()
     modules = imported_modules(r.stderr)
     top = {m.split(".")[0] for m in modules}
-    assert {"pusupu_bringup", "numpy", "mcap"} <= top          # the profile lists what was imported
-    building = {"pusupu_bringup.scenario", "pusupu_dynamics.geometry", "pusupu_plant_sim.plant"}
+    assert {"pusupu_analysis", "numpy", "mcap"} <= top          # the profile lists what was imported
+    building = {"pusupu_scenarios.scenario", "pusupu_dynamics.geometry", "pusupu_plant_sim.plant"}
     assert not modules & building, sorted(modules & building)
     if form == "bag":
         assert not top & {"numba", "scipy", "pusupu_plant_sim"}, sorted(top & {"numba", "scipy", "pusupu_plant_sim"})
@@ -405,7 +404,7 @@ def test_analyze_imports_neither_numba_nor_scipy(made, tmp_path, form, figures):
 def test_a_plant_status_with_unmeasured_timing_gives_a_valid_summary(made, tmp_path):
     # a run killed early ends with the plant's last status sent before its first timed
     # tick: realtime.py says "nan" for the lateness; the summary must still be JSON
-    from pusupu_bringup.runs import write_summary
+    from pusupu_common.runs import write_summary
     rb = results.read_run_bag(made["a"][0])
     ctx = results.RunContext(dt_ns=rb.dt_ns, realtime=False)
     status = {k: "nan" for k in ls.TIMING_KEYS_LOCKSTEP} | {"ticks": "250"}

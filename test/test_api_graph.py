@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import pusupu_bringup.api as pusupu
-from pusupu_bringup import bag
-from pusupu_common import lockstep as ls
+import pusupu.api as pusupu
+from pusupu_bag import reader as bag
+from pusupu_ros import lockstep as ls
 from pusupu_common.validation import InputError
 
 _spec = importlib.util.spec_from_file_location("graph_run_helpers", Path(__file__).with_name("test_graph_run.py"))

@@ -13,15 +13,14 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pusupu_bringup import bag
-from pusupu_bringup.recorder import message_definition
-from pusupu_common import lockstep as ls
+from pusupu_bag import reader as bag
+from pusupu_bag.writer import message_definition
+from pusupu_ros import lockstep as ls
 
 # the two-reader comparison lives beside the bag reader it pins (pusupu_bringup/test/helpers)
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pusupu_bringup" / "test" / "helpers"))
-from close import assert_close  # noqa: E402
-from rosbags_rewrite import rewrite_with_rosbags  # noqa: E402
-from two_readers import assert_bags_read_alike, assert_same, rosbags_messages  # noqa: E402
+from pusupu_testing.close import assert_close
+from pusupu_testing.rosbags_rewrite import rewrite_with_rosbags
+from pusupu_testing.two_readers import assert_bags_read_alike, assert_same, rosbags_messages
 sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
 from message_fields import random_field_values  # noqa: E402
 
@@ -94,7 +93,7 @@ def test_graph_run_bag_reads_alike_in_mcap_and_rosbags(tmp_path, ros_env):
     path = tmp_path / "tiny.yaml"
     path.write_text(yaml.safe_dump(TINY))
     out = tmp_path / "run"
-    r = subprocess.run([sys.executable, "-m", "pusupu_bringup.cli", "run", "--no-progress", "--scenario", str(path),
+    r = subprocess.run([sys.executable, "-m", "pusupu.cli", "run", "--no-progress", "--scenario", str(path),
                         "--out", str(out)],
                        capture_output=True, text=True, timeout=240, env=os.environ.copy())
     assert r.returncode == 0, r.stderr[-3000:]
@@ -114,7 +113,7 @@ def test_graph_run_bag_reads_alike_in_mcap_and_rosbags(tmp_path, ros_env):
     other = tmp_path / "rosbags_bag"
     rewrite_with_rosbags(out / "bag", other)
     an = tmp_path / "analyzed"
-    r = subprocess.run([sys.executable, "-m", "pusupu_bringup.cli", "analyze", str(other), "--out", str(an),
+    r = subprocess.run([sys.executable, "-m", "pusupu.cli", "analyze", str(other), "--out", str(an),
                         "--no-figures"], capture_output=True, text=True, timeout=240, env=os.environ.copy())
     assert r.returncode == 0, r.stderr[-3000:]
     a, s = (json.loads((d / "summary.json").read_text()) for d in (an, out))

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from pusupu_bringup import compare
+from pusupu_experiments import compare
 
 # what is allowed to differ: how it ran, not what it computed
 NOT_NUMBERS = {"engine", "wall_time_s", "figures", "folder"}
@@ -86,7 +86,7 @@ def _gone(pid: int) -> bool:
 @pytest.mark.slow
 def test_ctrl_c_stops_the_graph_run_and_writes_a_partial_report(tmp_path, spawn):
     out = tmp_path / "cmp"
-    p = spawn([sys.executable, "-m", "pusupu_bringup.cli", "compare", "--quick", "--engine", "graph",
+    p = spawn([sys.executable, "-m", "pusupu.cli", "compare", "--quick", "--engine", "graph",
                "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     kids: list[int] = []

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from pusupu_bringup import compare
+from pusupu_experiments import compare
 
 BIN = Path(sys.executable).parent
 ADDRESS = re.compile(r"Scheduler at:\s+(tcp://\S+)")
@@ -65,7 +65,7 @@ def test_compare_and_tuning_on_an_existing_scheduler_equal_the_serial_runs(tmp_p
     # the tuning: two controllers as two tasks on that worker, against a serial tuning
     results = {}
     for name, extra in (("remote", ["--scheduler", address]), ("serial", ["--jobs", "0"])):
-        proc = subprocess.run([sys.executable, "-m", "pusupu_bringup.tuning", "--controllers", "pi", "fofpid",
+        proc = subprocess.run([sys.executable, "-m", "pusupu_experiments.tuning", "--controllers", "pi", "fofpid",
                                "--budget", "2", "--explore", "1", "--duration", "0.05",
                                "--out", str(tmp_path / f"tuning_{name}")] + extra,
                               capture_output=True, text=True, timeout=900)

@@ -1,4 +1,4 @@
-"""The controller shell (pusupu_common.controller_node) on real topics, in this process:
+"""The controller shell (pusupu_ros.controller_node) on real topics, in this process:
 the setpoints come in the planner's blocks and are filed by step, a measurement whose
 setpoint is not in yet waits for the block that brings it, and a setpoint whose stamp is
 not its block's log time stops the role with a named fault."""
@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from pusupu_common import lockstep as ls
+from pusupu_ros import lockstep as ls
 
 DT_NS = 1_000_000          # 1 kHz
 

@@ -6,7 +6,7 @@
   renumbering or removing a section without its references fails here.
 * No reference to the old, external design notes is left (they were cited as the
   upper-case word followed by a section number).
-* The topic table of ``docs/design.md`` is the graph of ``pusupu_common.lockstep``.
+* The topic table of ``docs/design.md`` is the graph of ``pusupu_ros.lockstep``.
 * The docs name no paths of a particular machine.
 """
 
@@ -127,7 +127,7 @@ def _design_topic_rows() -> dict[str, tuple[str, str, set[str]]]:
 
 
 def test_design_topic_table_is_the_lockstep_graph():
-    from pusupu_common import lockstep as ls
+    from pusupu_ros import lockstep as ls
 
     rows = _design_topic_rows()
     assert set(rows) == set(ls.TOPIC), "topics of docs/design.md §11.2 differ from lockstep.TOPICS"

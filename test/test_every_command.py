@@ -1,10 +1,10 @@
 """Every user command on every shipped scenario it accepts, run as a user runs it.
 
 The commands: ``pusupu run``, ``simulate``, ``dou``, ``compare`` (the subcommands of
-``pusupu_bringup.commands``) and the two tools the README lists,
-``python -m pusupu_bringup.tuning`` and ``python -m pusupu_bringup.single_axis``.
+``pusupu.commands``) and the two tools the README lists,
+``python -m pusupu_experiments.tuning`` and ``python -m pusupu_sim.single_axis``.
 Each accepted scenario runs through the real entry point (the ``pusupu`` console
-script in a subprocess, or ``pusupu_bringup.cli.main`` / the tool's ``main`` in
+script in a subprocess, or ``pusupu.cli.main`` / the tool's ``main`` in
 process where a subprocess only adds start-up time) and the test checks the exit code
 and the files and keys written; each scenario a command does not take is refused with
 exit 2 and a message that says why, with nothing written.
@@ -27,12 +27,15 @@ import numpy as np
 import pytest
 import yaml
 
-from pusupu_bringup import cli, single_axis, tuning
-from pusupu_bringup.analyze import LIVE_KEYS
-from pusupu_bringup.scenario_files import scenario_dir, shipped_scenarios
+from pusupu import cli
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pusupu_bringup" / "test" / "helpers"))
-from close import assert_close  # noqa: E402
+from pusupu_sim import single_axis
+
+from pusupu_experiments import tuning
+from pusupu_analysis.analyze import LIVE_KEYS
+from pusupu_scenarios.scenario_files import scenario_dir, shipped_scenarios
+
+from pusupu_testing.close import assert_close
 
 PUSUPU = str(Path(sys.executable).with_name("pusupu"))     # the console script of this venv
 

@@ -52,7 +52,7 @@ def test_set_gains_reach_run_folder_and_inprocess_engine(tmp_path, ros_env):
 
 
 def _simulate(*args):
-    return subprocess.run([sys.executable, "-m", "pusupu_bringup.cli", "simulate", *map(str, args)],
+    return subprocess.run([sys.executable, "-m", "pusupu.cli", "simulate", *map(str, args)],
                           capture_output=True, text=True, timeout=600, env=os.environ.copy())
 
 

@@ -28,9 +28,11 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 
-from pusupu_bringup import bag, graph_params as gp
+from pusupu_bag import reader as bag
+
+from pusupu_bringup import graph_params as gp
 from pusupu_bringup.graph_startup import NODES, graph_defaults
-from pusupu_common import lockstep as ls
+from pusupu_ros import lockstep as ls
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
 from message_fields import field_value, random_field_values  # noqa: E402
@@ -69,7 +71,7 @@ def scenario(tmp_path, name="tiny", settle_s=0.05, **changes) -> Path:
 
 
 def run_cmd(*args) -> list[str]:
-    return [sys.executable, "-m", "pusupu_bringup.cli", "run", "--no-progress", *map(str, args)]
+    return [sys.executable, "-m", "pusupu.cli", "run", "--no-progress", *map(str, args)]
 
 
 def pusupu_run(*args, timeout=240) -> subprocess.CompletedProcess:
@@ -700,8 +702,8 @@ def test_fatal_following_error_stops_graph_and_engine_alike(tmp_path, ros_env):
              "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.0, 0.0, 0.33, 0.0, 0.0, 0.0]]}
     heavy = {"inertia_changes": [{"axis": a, "time_s": 0.0, "inertia_kg_m2": 1.0} for a in range(1, 6)]}
     path = scenario(tmp_path, name="heavy", settle_s=0.1, trajectory=heave, disturbances=heavy)
-    from pusupu_bringup.engine import run_in_process
-    from pusupu_bringup.scenario import load_robot_scenario
+    from pusupu_sim.engine import run_in_process
+    from pusupu_scenarios.scenario import load_robot_scenario
     rec = run_in_process(load_robot_scenario(str(path)), "imc", "fofpid")
     fault = rec.meta["fault"]
     assert fault is not None and fault["node"] == "pmac" and "fatal limit" in fault["reason"]
@@ -881,7 +883,8 @@ def test_full_disk_while_results_are_written(finished_run, tmp_path, monkeypatch
     """ENOSPC at a write of the results stage (injected at the write itself: the stage
     is the unit) ends with a summary naming it, or, when not even that can be written,
     with the fault kept for stderr; never an OSError out of finish()."""
-    from pusupu_bringup import orchestrator, results
+    from pusupu_bringup import orchestrator
+    from pusupu_analysis import results
     run = results_stage(finished_run, tmp_path)
     real_write = orchestrator.write_summary
     calls = []
@@ -915,8 +918,7 @@ def test_a_full_filesystem_leaves_nothing_truncated(finished_run, tmp_path):
     """The results stage on a real full filesystem (a tmpfs the bag fits on, then filled):
     no empty or partial figure or summary.json is left (each goes to a temporary name and
     is renamed when whole), and the fault names every file that was not written."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pusupu_bringup" / "test" / "helpers"))
-    from small_fs import fill, leftovers, tmpfs
+    from pusupu_testing.small_fs import fill, leftovers, tmpfs
     bag_bytes = sum(p.stat().st_size for p in (finished_run[1] / "bag").rglob("*") if p.is_file())
     with tmpfs(tmp_path / "disk", bag_bytes + (4 << 20)) as disk:
         run = results_stage(finished_run, disk)
@@ -962,7 +964,7 @@ def test_figures_that_do_not_fit_are_named_and_those_that_do_kept(finished_run, 
 def test_signal_while_results_are_written(finished_run, tmp_path, monkeypatch):
     """SIGTERM while the figures are drawn (the nodes have stopped): a summary that says
     so, the signal's exit code, and the handlers as they were."""
-    from pusupu_bringup import results
+    from pusupu_analysis import results
     run = results_stage(finished_run, tmp_path)
     before = signal.getsignal(signal.SIGTERM)
 

@@ -16,7 +16,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pusupu_bringup import bag, graph_params as gp
+from pusupu_bag import reader as bag
+
+from pusupu_bringup import graph_params as gp
 from pusupu_common.config import read_yaml
 
 _spec = importlib.util.spec_from_file_location("graph_run_helpers", Path(__file__).with_name("test_graph_run.py"))

@@ -30,10 +30,14 @@ import numpy as np
 import pytest
 import yaml
 
-from pusupu_bringup import report, results, single_axis
+from pusupu_analysis import report
+
+from pusupu_analysis import results
+
+from pusupu_sim import single_axis
 from pusupu_bringup.orchestrator import GraphRun
-from pusupu_bringup.scenario import load_robot_scenario
-from pusupu_bringup.scenario_files import scenario_dir, scenario_kind
+from pusupu_scenarios.scenario import load_robot_scenario
+from pusupu_scenarios.scenario_files import scenario_dir, scenario_kind
 from pusupu_common.validation import InputError
 
 PUSUPU = str(Path(sys.executable).with_name("pusupu"))
@@ -196,8 +200,8 @@ def test_mutated_params_yaml_is_read_or_refused(run_folder):
 
 def a_summary() -> dict:
     """A robot run's summary with the keys the report interprets, and Dou's example."""
-    from pusupu_bringup.dou_example import PAPER_PEAKS_N
-    from pusupu_bringup.simulate import PAPER
+    from pusupu_sim.dou_example import PAPER_PEAKS_N
+    from pusupu_sim.simulate import PAPER
     rng = np.random.default_rng(0)
     six = lambda scale: (scale * rng.random(6)).tolist()       # noqa: E731
     return {"scenario": "dou_circle", "kind": "robot", "engine": "in_process", "position_controller": "imc",

@@ -1,4 +1,4 @@
-"""pusupu_common.node_base with a real node process (the talker helper): lifecycle states
+"""pusupu_ros.node_base with a real node process (the talker helper): lifecycle states
 through the standard services, parameters through the rcl_interfaces services
 (list/get/describe/set, as `ros2 param` uses them), refusals with reasons, params-file
 loading and its errors, /diagnostics, clean exit on SIGTERM."""
@@ -16,7 +16,7 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 
 from pusupu_bringup.supervisor import ChildSpec, Supervisor
-from pusupu_common.node_base import params_file_args, read_params_file, write_params_file
+from pusupu_ros.node_base import params_file_args, read_params_file, write_params_file
 from pusupu_common.validation import InputError
 
 HELPERS = Path(__file__).resolve().parent / "helpers"
@@ -59,7 +59,7 @@ def test_a_node_clocked_by_its_steps_has_no_time_source_subscription(rclpy_conte
     from rclpy.parameter import Parameter
     from rosgraph_msgs.msg import Clock
 
-    from pusupu_common.node_base import ManagedNode
+    from pusupu_ros.node_base import ManagedNode
 
     class Stepped(ManagedNode):
         clock_from_steps = True
@@ -88,7 +88,7 @@ def test_locked_parameters_refuse_every_change_naming_the_option(rclpy_context, 
     change is taken."""
     from rclpy.parameter import Parameter
 
-    from pusupu_common.node_base import LOCK_PARAMETERS_ENV, LOCKED_REASON, ManagedNode
+    from pusupu_ros.node_base import LOCK_PARAMETERS_ENV, LOCKED_REASON, ManagedNode
     spec = {"gain": {"default": 1.0, "description": "a gain", "range": (0.0, 10.0)}}
     monkeypatch.setenv(LOCK_PARAMETERS_ENV, "1")
     locked = ManagedNode("locked", spec, context=rclpy_context)
@@ -111,7 +111,7 @@ def test_locked_parameters_refuse_every_change_naming_the_option(rclpy_context, 
 def test_a_locked_node_refuses_changes_through_its_parameter_service(ros_env, supervisors):
     """What ros2 param set sends (the set_parameters service) to a node of a run with
     --lock-parameters: refused with the reason, the value unchanged."""
-    from pusupu_common.node_base import LOCK_PARAMETERS_ENV, LOCKED_REASON
+    from pusupu_ros.node_base import LOCK_PARAMETERS_ENV, LOCKED_REASON
     sup = Supervisor([ChildSpec("talker", TALKER, env={LOCK_PARAMETERS_ENV: "1"})], domain_id=ros_env)
     supervisors.append(sup)
     sup.start()
@@ -129,7 +129,7 @@ def test_refused_transition_and_raising_callback_are_logged(rclpy_context, capfd
     from lifecycle_msgs.msg import Transition
     from lifecycle_msgs.srv import ChangeState
 
-    from pusupu_common.node_base import ManagedNode, TransitionCallbackReturn
+    from pusupu_ros.node_base import ManagedNode, TransitionCallbackReturn
 
     class Failing(ManagedNode):
         def on_configure(self, state):

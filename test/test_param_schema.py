@@ -78,7 +78,7 @@ def test_orchestrator_accepts_exactly_the_declared_parameters(node):
 def test_node_modules_hold_no_parameter_table(node):
     mods = [importlib.import_module(MODULES[node])]
     if node in ("pmac", "dsp"):
-        mods.append(importlib.import_module("pusupu_common.controller_node"))
+        mods.append(importlib.import_module("pusupu_ros.controller_node"))
     for m in mods:
         src = inspect.getsource(m)
         assert '"default":' not in src and "PARAMETERS = {" not in src, m.__name__
@@ -177,8 +177,8 @@ def test_screw_lead_and_speed_limit_are_the_drives():
     assert "lead" not in text and "speed_limit" not in text
 
 
-SOURCES_OF_PAPER_NUMBERS = ["pusupu_bringup.simulate", "pusupu_bringup.dou_example", "pusupu_bringup.orchestrator",
-                            "pusupu_bringup.compare"]
+SOURCES_OF_PAPER_NUMBERS = ["pusupu_sim.simulate", "pusupu_sim.dou_example", "pusupu_bringup.orchestrator",
+                            "pusupu_experiments.compare"]
 
 
 @pytest.mark.parametrize("module", SOURCES_OF_PAPER_NUMBERS)
@@ -194,7 +194,7 @@ def test_papers_numbers_only_in_papers(module):
             assert not re.search(rf"(?<![\w.]){re.escape(text)}(?![\w.])", src), (module, text)
 
 
-@pytest.mark.parametrize("module", ["pusupu_bringup.engine", "pusupu_position_ctrl.pmac_node"])
+@pytest.mark.parametrize("module", ["pusupu_sim.engine", "pusupu_position_ctrl.pmac_node"])
 def test_branch_numbering_from_one_place(module):
     from pusupu_dynamics.checks import REDUNDANT_BRANCH
     m = importlib.import_module(module)

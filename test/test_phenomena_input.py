@@ -9,8 +9,8 @@ import sys
 import pytest
 import yaml
 
-from pusupu_bringup.scenario import load_robot_scenario
-from pusupu_bringup.scenario_files import resolve
+from pusupu_scenarios.scenario import load_robot_scenario
+from pusupu_scenarios.scenario_files import resolve
 from pusupu_common.validation import InputError
 
 
@@ -58,7 +58,7 @@ def test_shipped_scenario_has_the_phenomena_on():
 def test_cli_exits_2_before_anything_runs(tmp_path):
     path = write(tmp_path, link={"delay_s": 10 ** 5})
     out = tmp_path / "never"
-    r = subprocess.run([sys.executable, "-m", "pusupu_bringup.cli", "simulate", "--scenario", str(path),
+    r = subprocess.run([sys.executable, "-m", "pusupu.cli", "simulate", "--scenario", str(path),
                         "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "delay_s" in r.stderr and str(path) in r.stderr
     assert not out.exists()

@@ -69,7 +69,7 @@ def private_uses(source: str) -> list[tuple[int, str]]:
 
 def test_the_check_finds_each_form():
     planted = ("from pusupu_bringup import report, compare\n"
-               "from pusupu_bringup.report import _HEAD\n"
+               "from pusupu_analysis.report import _HEAD\n"
                "from .sibling import _helper\n"
                "import pusupu_bringup.supervisor as sup\n"
                "import pusupu_bringup.supervisor\n"

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from pusupu_bringup import bag as bagmod
+from pusupu_bag import reader as bagmod
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
 from replay_bag import T0_NS, TYPES, listener_args, make_bag, play_order  # noqa: E402
@@ -24,7 +24,7 @@ pytestmark = pytest.mark.slow
 
 
 def replay_cmd(*args) -> list[str]:
-    return [sys.executable, "-m", "pusupu_bringup.cli", "replay", "--no-progress", *map(str, args)]
+    return [sys.executable, "-m", "pusupu.cli", "replay", "--no-progress", *map(str, args)]
 
 
 def start_listener(spawn, tmp_path, topics=None):
@@ -48,7 +48,7 @@ def run_replay(spawn, *args, timeout=180):
 
 
 def clock_ns(data: bytes) -> int:
-    from pusupu_bringup.recorder import cdr_stamp_ns
+    from pusupu_bag.writer import cdr_stamp_ns
     return cdr_stamp_ns(data)
 
 
@@ -157,7 +157,7 @@ def test_services_pause_play_next_resume_set_rate(tmp_path, spawn):
         assert firsts == [(True, m) for m in flat[:3]]
         ok, reason = c.set_rate(-1.0)
         assert not ok and reason
-        from pusupu_bringup.replay import MAX_RATE
+        from pusupu_bag_transport.player import MAX_RATE
         ok, reason = c.set_rate(MAX_RATE * 2)           # the range `--rate` is checked against
         assert not ok and reason
         assert c.set_rate(MAX_RATE)[0]
@@ -220,7 +220,7 @@ def _graph_bag(tmp_path: Path) -> Path:
             "load_cell": {"noise_std_N": 0.5, "seed": 3}}
     sc = tmp_path / "tiny.yaml"
     sc.write_text(yaml.safe_dump(tiny))
-    p = subprocess.run([sys.executable, "-m", "pusupu_bringup.cli", "run", "--no-progress", "--scenario", str(sc),
+    p = subprocess.run([sys.executable, "-m", "pusupu.cli", "run", "--no-progress", "--scenario", str(sc),
                         "--out", str(tmp_path / "run")], capture_output=True, text=True, timeout=300,
                        env=os.environ.copy())
     assert p.returncode == 0, p.stderr[-3000:]
@@ -234,9 +234,9 @@ def test_replay_recorded_by_the_project_recorder(tmp_path, spawn, supervisors, r
     log-time order: a transient-local status that reaches the recorder late (its reader
     matched that node's writer after later statuses came) is written after them under
     its own, earlier stamp; ``late_status`` plants one."""
-    from pusupu_bringup.replay import open_bag
+    from pusupu_bag_transport.player import open_bag
     from pusupu_bringup.supervisor import ChildSpec, Supervisor
-    from pusupu_common.node_base import params_file_args, write_params_file
+    from pusupu_ros.node_base import params_file_args, write_params_file
 
     if source != "graph_run":
         make_bag(tmp_path / "bag", late_status=source == "late_status")
@@ -247,7 +247,7 @@ def test_replay_recorded_by_the_project_recorder(tmp_path, spawn, supervisors, r
     new_bag = tmp_path / "rerecorded"
     params = write_params_file(tmp_path / "params.yaml", {"recorder": {
         "bag_path": str(new_bag), "topics": [f"{t}:{ty}" for t, ty in topics.items()], "flush_period_s": 0.2}})
-    sup = Supervisor([ChildSpec.module("recorder", "pusupu_bringup.recorder_node", *params_file_args(params))],
+    sup = Supervisor([ChildSpec.module("recorder", "pusupu_bag_transport.recorder_node", *params_file_args(params))],
                      domain_id=ros_env, log_dir=tmp_path / "logs")
     supervisors.append(sup)
     sup.start()
@@ -270,7 +270,7 @@ def test_replay_recorded_by_the_project_recorder(tmp_path, spawn, supervisors, r
 
 
 def _stamped(type_name: str) -> bool:
-    from pusupu_bringup.recorder import starts_with_header
+    from pusupu_bag.writer import starts_with_header
     return starts_with_header(type_name)
 
 

@@ -79,14 +79,14 @@ def rendered(dom: str) -> tuple[int, int]:
 
 
 def pusupu(*args, timeout=300):
-    p = subprocess.run([sys.executable, "-m", "pusupu_bringup.cli", *map(str, args)], capture_output=True,
+    p = subprocess.run([sys.executable, "-m", "pusupu.cli", *map(str, args)], capture_output=True,
                        text=True, timeout=timeout, env=os.environ.copy())
     assert p.returncode == 0, p.stderr[-3000:]
     return p
 
 
 def test_report_of_a_graph_run_and_a_simulate_run_renders(tmp_path, chromium, ros_env):
-    from pusupu_bringup.run_signals import load_signals
+    from pusupu_analysis.run_signals import load_signals
     sc = tmp_path / "tiny.yaml"
     sc.write_text(yaml.safe_dump(TINY))
     pusupu("run", "--no-progress", "--scenario", sc, "--out", tmp_path / "graph")
@@ -126,7 +126,7 @@ def test_the_check_catches_a_broken_page(tmp_path, chromium):
 
 def _broken_page() -> str:
     """The report's own error capture and two planted faults."""
-    from pusupu_bringup.report import ERROR_CAPTURE_SCRIPT
+    from pusupu_analysis.report import ERROR_CAPTURE_SCRIPT
     return ("<!DOCTYPE html><html><head><script>" + ERROR_CAPTURE_SCRIPT + "</script></head><body>"
             '<pre id="report-errors" hidden></pre>'
             "<script>console.error('planted'); null.x;</script></body></html>")

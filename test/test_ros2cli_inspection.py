@@ -78,7 +78,7 @@ def start_graph(tmp_path, realtime: bool) -> subprocess.Popen:
     # default priority (no --chain-priority)
     path = tmp_path / "still.yaml"
     path.write_text(yaml.safe_dump(dict(STILL, settle_s=89.75 if realtime else 119.75)))
-    argv = [sys.executable, "-m", "pusupu_bringup.cli", "run", "--no-progress", "--scenario", str(path),
+    argv = [sys.executable, "-m", "pusupu.cli", "run", "--no-progress", "--scenario", str(path),
             "--out", str(tmp_path / "run")]
     if realtime:
         # this test is about inspection: on a machine this busy the real-time watchdog

@@ -14,8 +14,9 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 VENV = Path(sys.prefix)
 HELPERS = Path(__file__).resolve().parent / "helpers"
-PACKAGES = ["pusupu_msgs", "pusupu_common", "pusupu_dynamics", "pusupu_position_ctrl",
-            "pusupu_force_ctrl", "pusupu_plant_sim", "pusupu_bringup"]
+PACKAGES = ["pusupu_msgs", "pusupu_common", "pusupu_ros", "pusupu_dynamics", "pusupu_position_ctrl",
+            "pusupu_force_ctrl", "pusupu_plant_sim", "pusupu_scenarios", "pusupu_bag", "pusupu_bag_transport",
+            "pusupu_sim", "pusupu_analysis", "pusupu_bringup", "pusupu_experiments", "pusupu", "pusupu_testing"]
 
 
 def _load_executables_test():

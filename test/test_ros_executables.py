@@ -14,16 +14,17 @@ import pytest
 from rcl_interfaces.srv import GetParameters
 
 from pusupu_bringup.supervisor import LifecycleClient
-from pusupu_common.node_base import write_params_file
+from pusupu_ros.node_base import write_params_file
 
 VENV = Path(sys.prefix)
 ROS2_RUN = [sys.executable, str(Path(__file__).resolve().parent / "helpers" / "ros2_run.py")]
-# (package, executable): the node of each role; the pusupu command is bringup's too.
+# (package, executable): the node of each role; the pusupu command is the pusupu package's.
 EXECUTABLES = [("pusupu_dynamics", "planner_node"), ("pusupu_position_ctrl", "pmac_node"),
                ("pusupu_force_ctrl", "dsp_node"), ("pusupu_plant_sim", "plant_node"),
-               ("pusupu_bringup", "recorder_node"), ("pusupu_bringup", "pusupu")]
-PACKAGES = ["pusupu_msgs", "pusupu_common", "pusupu_dynamics", "pusupu_position_ctrl",
-            "pusupu_force_ctrl", "pusupu_plant_sim", "pusupu_bringup"]
+               ("pusupu_bag_transport", "recorder_node"), ("pusupu", "pusupu")]
+PACKAGES = ["pusupu_msgs", "pusupu_common", "pusupu_ros", "pusupu_dynamics", "pusupu_position_ctrl",
+            "pusupu_force_ctrl", "pusupu_plant_sim", "pusupu_scenarios", "pusupu_bag", "pusupu_bag_transport",
+            "pusupu_sim", "pusupu_analysis", "pusupu_bringup", "pusupu_experiments", "pusupu", "pusupu_testing"]
 
 
 def venv_env() -> dict:

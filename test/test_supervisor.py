@@ -15,9 +15,9 @@ from pathlib import Path
 
 import pytest
 
-from pusupu_bringup import bag
+from pusupu_bag import reader as bag
 from pusupu_bringup.supervisor import ChildDied, ChildSpec, Supervisor, ephemeral_port_range, reserve_domain_id
-from pusupu_common.node_base import params_file_args, write_params_file
+from pusupu_ros.node_base import params_file_args, write_params_file
 
 HELPERS = Path(__file__).resolve().parent / "helpers"
 TOPICS = ["/clock:rosgraph_msgs/msg/Clock", "/joint_states:sensor_msgs/msg/JointState"]
@@ -32,7 +32,7 @@ def _graph(tmp_path, count=1000, **recorder):
         "recorder": {"bag_path": str(bag_dir), "topics": TOPICS, "flush_period_s": 0.2, **recorder},
         "talker": {"count": count, "out_path": str(out), "rate_hz": 1000.0, "t0_s": T0_NS / 1e9},
     })
-    specs = [ChildSpec.module("recorder", "pusupu_bringup.recorder_node", *params_file_args(params)),
+    specs = [ChildSpec.module("recorder", "pusupu_bag_transport.recorder_node", *params_file_args(params)),
              ChildSpec("talker", [sys.executable, str(HELPERS / "talker.py"), *params_file_args(params)])]
     return bag_dir, out, params, specs
 
@@ -52,7 +52,7 @@ class RecorderCounts:
 
     def __init__(self, lc):
         from diagnostic_msgs.msg import DiagnosticArray
-        from pusupu_common.lockstep import DIAGNOSTICS_QOS
+        from pusupu_ros.lockstep import DIAGNOSTICS_QOS
         self.lc, self.recorded = lc, {}
         lc.node.create_subscription(DiagnosticArray, "/diagnostics", self._on, DIAGNOSTICS_QOS)
 
@@ -303,7 +303,7 @@ def test_sigkill_of_orchestrator_leaves_no_child_even_a_stopped_one(tmp_path, ro
 def test_an_orphan_that_does_not_end_is_ended_by_the_kernel(tmp_path):
     """end_orphan, the second stage: SIGALRM at its default action ends the process
     whatever its Python code does (here: it ignores SIGTERM and sleeps)."""
-    code = ("import signal, time; from pusupu_common.node_base import end_orphan; "
+    code = ("import signal, time; from pusupu_ros.node_base import end_orphan; "
             "signal.signal(signal.SIGTERM, signal.SIG_IGN); end_orphan(1); time.sleep(120)")
     r = subprocess.run([sys.executable, "-c", code], timeout=100)
     assert r.returncode == -signal.SIGALRM

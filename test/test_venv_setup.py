@@ -28,7 +28,7 @@ MSG_SOURCES = ROOT / "src" / "pusupu_msgs" / "msg"
 # package -> its node executables (setup.py console scripts, laid out in lib/<pkg>/)
 EXECUTABLES = {"pusupu_plant_sim": "plant_node", "pusupu_dynamics": "planner_node",
                "pusupu_position_ctrl": "pmac_node", "pusupu_force_ctrl": "dsp_node",
-               "pusupu_bringup": "recorder_node"}
+               "pusupu_bag_transport": "recorder_node"}
 
 # What the ros2 verbs look up, printed as JSON by the venv's python.
 LOOKUPS = """

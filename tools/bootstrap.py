@@ -12,7 +12,7 @@ Steps, each skipped when a stamp in .venv/.pusupu-stamps says it is current:
 4. configure, build and install ``src/pusupu_msgs`` with CMake into the venv
    prefix, so the generated messages import with no environment set;
 5. install the ament_python packages of ``src/`` into the venv in editable
-   mode (the ``pusupu`` console command comes from ``pusupu_bringup``), and lay
+   mode (the ``pusupu`` console command comes from the ``pusupu`` package), and lay
    out what a colcon install has and an editable wheel does not: each
    package's ``data_files`` (its ament index entry, ``share/<pkg>/package.xml``
    and configs; symlinks to the sources) and its console scripts in
@@ -48,11 +48,20 @@ BUILD_DIR = ROOT / "build" / "bootstrap" / "pusupu_msgs"
 PIP_VERSION = "26.3"
 PYTHON_PACKAGES = [
     "pusupu_common",
+    "pusupu_ros",
     "pusupu_dynamics",
     "pusupu_position_ctrl",
     "pusupu_force_ctrl",
     "pusupu_plant_sim",
+    "pusupu_scenarios",
+    "pusupu_bag",
+    "pusupu_bag_transport",
+    "pusupu_sim",
+    "pusupu_analysis",
     "pusupu_bringup",
+    "pusupu_experiments",
+    "pusupu",
+    "pusupu_testing",
 ]
 
 
@@ -202,7 +211,7 @@ def install_python_packages(stamps: dict) -> None:
     setup_files += [p for name in PYTHON_PACKAGES for p in files_under(ROOT / "src" / name / name, (".yaml",))]
     key = digest([p for p in setup_files if p.exists()]) + str(stamps.get("requirements"))
     if stamps.get("python_packages") == key and (VENV / "bin" / "pusupu").exists() \
-            and (VENV / "lib" / "pusupu_bringup" / "pusupu").exists():
+            and (VENV / "lib" / "pusupu" / "pusupu").exists():
         return
     log("installing the pusupu ament_python packages (editable) into .venv")
     cmd = [str(venv_python()), "-m", "pip", "install", "--quiet", "--disable-pip-version-check",

@@ -22,8 +22,8 @@ import dataclasses
 
 import numpy as np
 
-from pusupu_bringup.engine import run_in_process
-from pusupu_bringup.scenario import load_robot_scenario
+from pusupu_sim.engine import run_in_process
+from pusupu_scenarios.scenario import load_robot_scenario
 
 
 def filtered(force_N: np.ndarray, cell, n_sub: int, dt_sub_s: float) -> np.ndarray:

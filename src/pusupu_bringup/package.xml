@@ -3,11 +3,14 @@
 <package format="3">
   <name>pusupu_bringup</name>
   <version>0.1.0</version>
-  <description>Orchestrator (the pusupu command), scenarios, configuration, recorder and analysis for the pusupu graph.</description>
+  <description>Graph bring-up: the orchestrator that launches, configures and supervises the node graph of a run, and the graph configuration.</description>
   <maintainer email="dev@pusupu.invalid">pusupu developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>pusupu_common</exec_depend>
+  <exec_depend>pusupu_ros</exec_depend>
+  <exec_depend>pusupu_scenarios</exec_depend>
+  <exec_depend>pusupu_bag_transport</exec_depend>
   <exec_depend>pusupu_dynamics</exec_depend>
   <exec_depend>pusupu_position_ctrl</exec_depend>
   <exec_depend>pusupu_force_ctrl</exec_depend>
@@ -17,9 +20,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-pandas</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>sensor_msgs</test_depend>
   <!-- the tests also use mcap-ros2-support (pip, requirements.txt; no rosdep key) -->

@@ -10,26 +10,23 @@ setup(
     packages=find_packages(exclude=['test']),
     # Shipped YAML lives inside the module (found with importlib.resources,
     # also in editable installs) and is copied to share/ for ROS users.
-    package_data={package_name: ['config/*.yaml', 'config/scenarios/*.yaml']},
+    package_data={package_name: ['config/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob(package_name + '/config/*.yaml')),
-        ('share/' + package_name + '/config/scenarios', glob(package_name + '/config/scenarios/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='pusupu developers',
     maintainer_email='dev@pusupu.invalid',
-    description='Orchestrator (the pusupu command), scenarios, configuration, recorder and analysis for the pusupu graph.',
+    description='Graph bring-up: the orchestrator that launches, configures and supervises the node graph of a run, and the graph configuration.',
     license='Apache-2.0',
     # colcon test runs pytest only for a package that names it as a test dependency.
     extras_require={'test': ['pytest']},
     # Console scripts land in lib/<package> (setup.cfg), where `ros2 run` looks.
     entry_points={
         'console_scripts': [
-            'pusupu = pusupu_bringup.cli:main',
-            'recorder_node = pusupu_bringup.recorder_node:main',
         ],
     },
 )

@@ -3,18 +3,12 @@
 <package format="3">
   <name>pusupu_common</name>
   <version>0.1.0</version>
-  <description>Shared pieces of the pusupu packages: input validation, strict YAML loading and the lockstep time base (no ROS imports), and the ROS node shells (node_base, lockstep, controller_node).</description>
+  <description>Shared pieces of the pusupu packages without ROS: input validation, strict YAML loading, parameter schemas, the time base, real-time scheduling and run folders.</description>
   <maintainer email="dev@pusupu.invalid">pusupu developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- node_base, lockstep, controller_node: the ROS modules of this package -->
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>pusupu_msgs</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 from pusupu_bringup.supervisor import ChildSpec, StopRequested, Supervisor, raise_on_signals
-from pusupu_common.node_base import params_file_args
+from pusupu_ros.node_base import params_file_args
 
 HERE = Path(__file__).resolve().parent
 
@@ -20,7 +20,7 @@ def main() -> int:
     params, report = sys.argv[1], sys.argv[2]
     raise_on_signals()
     sup = Supervisor([
-        ChildSpec.module("recorder", "pusupu_bringup.recorder_node", *params_file_args(params)),
+        ChildSpec.module("recorder", "pusupu_bag_transport.recorder_node", *params_file_args(params)),
         ChildSpec("talker", [sys.executable, str(HERE / "talker.py"), *params_file_args(params)]),
     ])
     reason = "finished"

@@ -18,7 +18,7 @@ from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from pusupu_common.node_base import ManagedNode, TransitionCallbackReturn, main
+from pusupu_ros.node_base import ManagedNode, TransitionCallbackReturn, main
 
 SPEC = {
     "rate_hz": {"default": 1000.0, "description": "tick rate [Hz]", "range": (1.0, 5000.0)},

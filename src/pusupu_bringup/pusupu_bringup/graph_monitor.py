@@ -5,7 +5,7 @@ What the orchestrator learns from ``/diagnostics`` (:class:`Watch`, filled by
 run's :class:`Fault`: a record built where the fault is found (an ERROR status, a
 silent ``/clock``, a child that exited, a signal, a failed check of the results) and
 handed unchanged to the summary's ``fault`` and the printed line. The statuses and keys
-read are the constants of :mod:`pusupu_common.lockstep`. The ROS side (the orchestrator's
+read are the constants of :mod:`pusupu_ros.lockstep`. The ROS side (the orchestrator's
 node and executor, the children's processes) is attached by the caller, so everything
 here can be driven by hand in a test.
 """
@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from pusupu_common import lockstep as ls
+from pusupu_ros import lockstep as ls
 
 
 @dataclass(frozen=True)
@@ -215,7 +215,7 @@ class GraphMonitor:
         names, cannot end this run)."""
         from diagnostic_msgs.msg import DiagnosticStatus
 
-        from pusupu_common.node_base import RUN_TOKEN_KEY
+        from pusupu_ros.node_base import RUN_TOKEN_KEY
         w = self.watch
         stamp = ls.stamp_ns(arr.header.stamp)
         for st in arr.status:

@@ -49,7 +49,7 @@ def schemas() -> dict[str, Schema]:
     from pusupu_plant_sim.plant_params import SCHEMA as plant
     from pusupu_position_ctrl.pmac_params import SCHEMA as pmac
 
-    from .recorder_params import SCHEMA as recorder
+    from pusupu_bag_transport.recorder_params import SCHEMA as recorder
     return {"recorder": recorder, "planner": planner, "pmac": pmac, "dsp": dsp, "plant": plant}
 
 

@@ -18,15 +18,15 @@ import time
 from pathlib import Path
 from typing import Callable, TextIO
 
-from pusupu_common import lockstep as ls
+from pusupu_ros import lockstep as ls
 from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.validation import InputError
 
-from . import graph_params as gp
-from .runs import new_run_dir
+from pusupu_bringup import graph_params as gp
+from pusupu_common.runs import new_run_dir
 
 NODES = ("recorder", "planner", "pmac", "dsp", "plant")      # start order; stopped in reverse
-MODULES = {"recorder": "pusupu_bringup.recorder_node", "planner": "pusupu_dynamics.planner_node",
+MODULES = {"recorder": "pusupu_bag_transport.recorder_node", "planner": "pusupu_dynamics.planner_node",
            "pmac": "pusupu_position_ctrl.pmac_node", "dsp": "pusupu_force_ctrl.dsp_node",
            "plant": "pusupu_plant_sim.plant_node"}
 MODEL_NODES = ("planner", "pmac", "dsp", "plant")
@@ -66,7 +66,7 @@ def claim_domain(connect_timeout_s: float):
     that no node with one of our names is already on it (an orphan of an old run,
     another graph): returns the lease, or ``InputError`` (exit 2, nothing started or
     written, the lease released)."""
-    from .supervisor import LifecycleClient, claim_run_domain, participants_on_domain
+    from pusupu_bringup.supervisor import LifecycleClient, claim_run_domain, participants_on_domain
     lease = claim_run_domain()
     domain_id = lease.domain_id
     others = participants_on_domain(domain_id)      # exact: bound ports
@@ -147,7 +147,7 @@ def prepare_run_folder(snapshot: gp.ConfigSnapshot, name: str, out: str | None,
     """A new run folder ``name`` (under runs/, or ``out``): ``config/`` (the copies the
     nodes read, from ``snapshot``) and ``params.yaml`` (``params_for(run_dir)``).
     Returns (run folder, params file)."""
-    from pusupu_common.node_base import write_params_file
+    from pusupu_ros.node_base import write_params_file
     run_dir = new_run_dir(name, out)
     snapshot.write(run_dir)
     return run_dir, write_params_file(run_dir / "params.yaml", params_for(run_dir))
@@ -157,9 +157,9 @@ def child_specs(params_file: Path, run_token: str, lock_parameters: bool = False
     """The five children (supervisor ChildSpec, in start order), each reading
     ``params_file`` and carrying ``run_token`` in its statuses; with ``lock_parameters``
     each refuses every parameter change while it runs (node_base.LOCK_PARAMETERS_ENV)."""
-    from pusupu_common.node_base import LOCK_PARAMETERS_ENV, RUN_TOKEN_ENV, params_file_args
+    from pusupu_ros.node_base import LOCK_PARAMETERS_ENV, RUN_TOKEN_ENV, params_file_args
 
-    from .supervisor import ChildSpec
+    from pusupu_bringup.supervisor import ChildSpec
     env = {RUN_TOKEN_ENV: run_token, **({LOCK_PARAMETERS_ENV: "1"} if lock_parameters else {})}
     return [ChildSpec.module(n, MODULES[n], *params_file_args(params_file), env=dict(env)) for n in NODES]
 

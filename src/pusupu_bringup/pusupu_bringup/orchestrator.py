@@ -4,7 +4,7 @@
 folder, children, lifecycle order) and :mod:`pusupu_bringup.graph_monitor` (what the
 nodes report while it runs, progress, the run's
 :class:`~pusupu_bringup.graph_monitor.Fault`); the options it shares with ``pusupu
-simulate`` are in :mod:`pusupu_bringup.cli_options`.
+simulate`` are in :mod:`pusupu.cli_options`.
 
 Order of a run (docs/design.md §11.5):
 
@@ -24,7 +24,7 @@ Order of a run (docs/design.md §11.5):
    others publish from their configure on); then the others are configured, all four
    at once; then the
    orchestrator waits until every publisher/subscriber pair of
-   :data:`pusupu_common.lockstep.GRAPH` is in the graph (``count_publishers`` /
+   :data:`pusupu_ros.lockstep.GRAPH` is in the graph (``count_publishers`` /
    ``count_subscribers`` and the endpoints' node names), plus ``settle_s`` for the DDS
    readers and writers to match; then ``pmac``, ``dsp``, ``planner`` and, last, the
    ``plant`` are activated, so nothing is published before its readers exist. Each
@@ -46,12 +46,12 @@ Order of a run (docs/design.md §11.5):
    kernel ends one still there after ``ORPHAN_EXIT_S``).
 6. After a complete run the nodes are deactivated (plant first); each sends a final
    status with its per-topic published counts (``published TOPIC`` key-values, see
-   :class:`pusupu_common.lockstep.CountedDiagnostics`); the orchestrator waits until the
+   :class:`pusupu_ros.lockstep.CountedDiagnostics`); the orchestrator waits until the
    recorder's own counts status has them all, then deactivates the recorder and stops
    every child.
 7. The run folder gets ``bag/`` (``metadata.yaml``, ``bag_0.mcap``), ``summary.json``
    and the figures. Everything in the summary and the figures is computed from the bag
-   read back with :mod:`pusupu_bringup.bag` (the ``mcap`` library and its ROS 2
+   read back with :mod:`pusupu_bag.reader` (the ``mcap`` library and its ROS 2
    decoder), never from in-memory results: the keys of ``pusupu simulate`` plus
    ``engine: "graph"``, ``nodes`` (name -> exit code), ``topics`` (name ->
    ``{"published", "recorded"}``: published from the nodes' final statuses, recorded
@@ -82,21 +82,21 @@ from pathlib import Path
 from pusupu_common.validation import InputError
 from pusupu_dynamics.trajectory import DouCircle
 
-from . import graph_params as gp
-from .cli_options import (add_controller_arguments, add_set_argument, check_controller_arguments, print_robot_table,
+from pusupu_bringup import graph_params as gp
+from pusupu.cli_options import (add_controller_arguments, add_set_argument, check_controller_arguments, print_robot_table,
                           scenario_argument)
-from .graph_monitor import Fault, FaultStop, GraphMonitor, Watch
-from .graph_startup import (MODEL_NODES, NODES, LifecycleSequence, StartupPhases, child_specs, claim_domain,
+from pusupu_bringup.graph_monitor import Fault, FaultStop, GraphMonitor, Watch
+from pusupu_bringup.graph_startup import (MODEL_NODES, NODES, LifecycleSequence, StartupPhases, child_specs, claim_domain,
                             graph_defaults, node_params, prepare_run_folder, process_start_monotonic)
-from .runs import NotWritten, write_summary, write_text
-from .scenario import robot_scenario_from_dict
-from .scenario_files import resolve
+from pusupu_common.runs import NotWritten, write_summary, write_text
+from pusupu_scenarios.scenario import robot_scenario_from_dict
+from pusupu_scenarios.scenario_files import resolve
 
 
 # --------------------------------------------------------------------------- CLI
 
 def register(sub) -> None:
-    from .cli import help_texts
+    from pusupu.cli import help_texts
     texts = help_texts("""
         Run a scenario on the ROS 2 node graph: planner, pmac, dsp, plant and recorder,
         one process each, in lockstep simulated time (or on the wall clock with
@@ -229,7 +229,7 @@ def add_dou_example(run_dir: Path, scenario, summary: dict) -> None:
     """Dou's numerical example on the scenario's geometry, beside the graph run:
     ``dou_example/`` (the files of ``pusupu dou``) and its peaks in the summary
     under ``dou_example`` (``peak_branch_force_N`` by method, ``per_branch_peak_N``)."""
-    from .dou_example import run_dou_example
+    from pusupu_sim.dou_example import run_dou_example
     dou = run_dou_example(out_dir=run_dir / "dou_example", geometry=scenario.geometry)
     summary["dou_example"] = {"folder": "dou_example", "peak_branch_force_N": dou["peak_branch_force_N"],
                               "per_branch_peak_N": dou["per_branch_peak_N"],
@@ -263,7 +263,7 @@ class GraphRun:
 
         from pusupu_common.timebase import control_period_ns
 
-        from .engine import plan_scenario, steps_until
+        from pusupu_sim.engine import plan_scenario, steps_until
         self.phases = StartupPhases(out=sys.stderr if progress else None, t0=time.monotonic() if t0 is None else t0)
         # the files the nodes will read, taken once; this is what is validated and copied
         self.snapshot = gp.ConfigSnapshot(resolve(scenario))
@@ -362,7 +362,7 @@ class GraphRun:
     # -- the live part
     def execute(self) -> int:
         """Start, connect, configure, activate, run, stop. Returns 0, or 128 + signal."""
-        from .supervisor import STOP_SIGNALS, ChildDied, StopRequested, Supervisor, raise_on_signals
+        from pusupu_bringup.supervisor import STOP_SIGNALS, ChildDied, StopRequested, Supervisor, raise_on_signals
 
         mon = self.monitor
         specs = child_specs(self.params_file, self.run_token, bool(self.cfg["lock_parameters"]))
@@ -380,7 +380,7 @@ class GraphRun:
             self.phases.done("started", f"started {len(sup.children)} nodes")
             mon.attach(sup.children, sup.raise_if_died)
             self.ros = sup.ros()
-            from .run_control import RunControl
+            from pusupu_bringup.run_control import RunControl
             mon.run_control = RunControl(self.ros.node, self.realtime)     # pause / resume / step
             seq = LifecycleSequence(sup, self.ros.node, self._spin, self.cfg, self.phases)
             seq.wait_for_nodes()
@@ -448,7 +448,7 @@ class GraphRun:
         while the bag is read or the figures drawn (``finish_code`` = 128 + N), a full
         disk or another OSError at any write. Returns the summary written, or None when
         not even that could be written (the fault is then only on stderr)."""
-        from .supervisor import STOP_SIGNALS, StopRequested, raise_on_signals
+        from pusupu_bringup.supervisor import STOP_SIGNALS, StopRequested, raise_on_signals
         old = {s: signal.getsignal(s) for s in STOP_SIGNALS}
         raise_on_signals()
         try:
@@ -498,7 +498,7 @@ class GraphRun:
                 "startup": self.phases.as_dict(), "parameters_locked": bool(self.cfg["lock_parameters"])}
 
     def _finish(self, compare: bool = False) -> dict:
-        from . import results
+        from pusupu_analysis import results
         bag_dir = self.run_dir / "bag"
         summary: dict = self._summary_head()
         self.summary = summary
@@ -537,7 +537,7 @@ class GraphRun:
                    "".join(f"{t} {n} {m}\n" for t, n, m in self.watch.seen))
         sc = self.scenario
         if compare and self.fault is None:
-            from .engine import run_in_process
+            from pusupu_sim.engine import run_in_process
             ref = run_in_process(sc, self.position_controller, self.force_controller, load_cell_noise_std_N=self.noise,
                                  table=self.table, controller_params=gains)
             summary["max_abs_diff_vs_inprocess"] = results.compare_with_inprocess(rb, ref)

@@ -1,6 +1,6 @@
 """Pause, resume and step a lockstep graph run: the orchestrator's services.
 
-Like the player's (:mod:`pusupu_bringup.replay_node`), all ``std_srvs/srv/Trigger`` on
+Like the player's (:mod:`pusupu_bag_transport.player_node`), all ``std_srvs/srv/Trigger`` on
 the orchestrator's node (``/pusupu_orchestrator``); ``success`` says whether the request
 was taken, ``message`` what and the run's state:
 
@@ -22,7 +22,7 @@ loop runs on wall-clock ticks.
 
 from __future__ import annotations
 
-from pusupu_common import lockstep as ls
+from pusupu_ros import lockstep as ls
 
 SERVICES = ("pause", "resume", "step", "is_paused")
 STEP_SIZE_PARAM = "step_size"

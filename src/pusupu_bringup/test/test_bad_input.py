@@ -1,7 +1,7 @@
 """Bad input ends as a clear InputError (exit 2), never a traceback or a wrong run, for
 every command that reads it: ``pusupu simulate``, ``pusupu run`` (refused before any
-process starts), ``python -m pusupu_bringup.tuning``, ``python -m
-pusupu_bringup.single_axis`` and ``pusupu dou --geometry``. Nothing is written: neither
+process starts), ``python -m pusupu_experiments.tuning``, ``python -m
+pusupu_sim.single_axis`` and ``pusupu dou --geometry``. Nothing is written: neither
 ``--out`` nor a folder under ``runs/``."""
 
 from __future__ import annotations
@@ -12,8 +12,12 @@ import os
 import pytest
 import yaml
 
-from pusupu_bringup import cli, single_axis, tuning
-from pusupu_bringup.scenario_files import scenario_dir
+from pusupu import cli
+
+from pusupu_sim import single_axis
+
+from pusupu_experiments import tuning
+from pusupu_scenarios.scenario_files import scenario_dir
 from pusupu_common.validation import InputError
 
 DOU = yaml.safe_load((scenario_dir() / "dou_circle.yaml").read_text())
@@ -254,7 +258,8 @@ def test_set_value_with_an_alias_bomb_exits_2(runs_root, capsys, command):
 
 def test_bag_metadata_with_an_alias_bomb_is_refused(tmp_path, capsys):
     """A bag's metadata.yaml is read with the same strict loader (bag readers and replay)."""
-    from pusupu_bringup import bag, replay
+    from pusupu_bag import reader as bag
+    from pusupu_bag_transport import player as replay
     d = tmp_path / "bag"
     d.mkdir()
     (d / "metadata.yaml").write_text(LAUGHS + "rosbag2_bagfile_information:\n  version: 9\n"

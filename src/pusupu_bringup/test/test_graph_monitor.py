@@ -12,8 +12,8 @@ from pusupu_bringup.graph_monitor import (Fault, FaultStop, GraphMonitor, last_e
                                           progress_figures, progress_postfix)
 from pusupu_bringup.graph_startup import NODES
 from pusupu_bringup.supervisor import ChildExit
-from pusupu_common import lockstep as ls
-from pusupu_common.node_base import RUN_TOKEN_KEY
+from pusupu_ros import lockstep as ls
+from pusupu_ros.node_base import RUN_TOKEN_KEY
 
 TOKEN = "feedc0de"
 DT_NS = 1_000_000

@@ -11,10 +11,10 @@ import yaml
 
 from pusupu_bringup import graph_params as gp
 from pusupu_bringup import graph_startup as gs
-from pusupu_bringup.cli import main
-from pusupu_bringup.engine import steps_until
+from pusupu.cli import main
+from pusupu_sim.engine import steps_until
 from pusupu_bringup.orchestrator import GraphRun
-from pusupu_bringup.scenario import load_robot_scenario
+from pusupu_scenarios.scenario import load_robot_scenario
 from pusupu_common.validation import InputError
 
 TINY = {
@@ -157,7 +157,7 @@ def test_a_change_stamped_at_or_after_the_last_step_took_no_effect():
               (2, _event("/plant", 1, 600_000_000, load_cell_noise_std_N=3.0))]     # after it (deactivating)
     changes = gp.parameter_changes(events, start, last_step_ns=last_ns)
     assert [c["took_effect"] for c in changes] == [True, False, False]
-    from pusupu_bringup.results import parameter_change_flags
+    from pusupu_analysis.results import parameter_change_flags
     flags = parameter_change_flags(changes)
     assert flags["parameters_changed_during_run"] is True
     assert [c["to"] for c in flags["parameter_changes_without_effect"]] == [2.0, 3.0]
@@ -219,7 +219,7 @@ def test_graph_run_cut_at_duration_s(tmp_path):
 
 
 def written_run_params(tmp_path):
-    from pusupu_common.node_base import write_params_file
+    from pusupu_ros.node_base import write_params_file
     params = GraphRun(str(scenario(tmp_path)), "imc", "fofpid").params()
     return write_params_file(tmp_path / "params.yaml", params), params
 

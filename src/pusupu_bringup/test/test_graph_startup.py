@@ -9,8 +9,8 @@ from types import SimpleNamespace
 import pytest
 
 from pusupu_bringup import graph_startup as gs
-from pusupu_common import lockstep as ls
-from pusupu_common.node_base import RUN_TOKEN_ENV
+from pusupu_ros import lockstep as ls
+from pusupu_ros.node_base import RUN_TOKEN_ENV
 
 ORCHESTRATOR = "pusupu_orchestrator"
 CFG = dict(startup_timeout_s=7.0, connect_timeout_s=3.0, settle_s=0.4, transition_timeout_s=9.0, drain_timeout_s=2.0)
@@ -151,7 +151,7 @@ def test_child_specs_in_start_order(tmp_path):
         assert s.argv[:3] == [sys.executable, "-m", gs.MODULES[s.name]]
         assert str(tmp_path / "params.yaml") in s.argv and s.env == {RUN_TOKEN_ENV: "abc123"}
     # pusupu run --lock-parameters: every node is told to refuse run-time changes
-    from pusupu_common.node_base import LOCK_PARAMETERS_ENV
+    from pusupu_ros.node_base import LOCK_PARAMETERS_ENV
     locked = gs.child_specs(tmp_path / "params.yaml", "abc123", lock_parameters=True)
     assert [s.env for s in locked] == [{RUN_TOKEN_ENV: "abc123", LOCK_PARAMETERS_ENV: "1"}] * len(gs.NODES)
     assert gs.graph_defaults()["lock_parameters"] is False

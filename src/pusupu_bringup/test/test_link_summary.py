@@ -6,10 +6,10 @@ from __future__ import annotations
 import yaml
 
 from pusupu_bringup import graph_startup as gs
-from pusupu_bringup.engine import run_in_process
-from pusupu_bringup.results import RunContext, link_report
-from pusupu_bringup.run_record import robot_summary
-from pusupu_bringup.scenario import load_robot_scenario
+from pusupu_sim.engine import run_in_process
+from pusupu_analysis.results import RunContext, link_report
+from pusupu_analysis.run_record import robot_summary
+from pusupu_scenarios.scenario import load_robot_scenario
 from pusupu_force_ctrl.role import link_of
 
 SHORT = {

@@ -18,11 +18,14 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pusupu_bringup import cli, runs, tuning
+from pusupu import cli
+
+from pusupu_common import runs
+
+from pusupu_experiments import tuning
 from pusupu_common.validation import InputError
 
-sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
-from small_fs import file_size_limited, fill, leftovers, tmpfs  # noqa: E402
+from pusupu_testing.small_fs import file_size_limited, fill, leftovers, tmpfs
 
 PUSUPU = str(Path(sys.executable).with_name("pusupu"))
 # 0.2 s of sim time: a few seconds in process

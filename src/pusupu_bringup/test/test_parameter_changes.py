@@ -14,10 +14,11 @@ from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
-from inprocess_bag import run_folder_around, tour_scenario, write_run_bag  # noqa: E402
+from pusupu_testing.inprocess_bag import run_folder_around, tour_scenario, write_run_bag
 
-from pusupu_bringup import orchestrator, report  # noqa: E402
+from pusupu_bringup import orchestrator  # noqa: E402
+
+from pusupu_analysis import report  # noqa: E402
 
 PUSUPU = str(Path(sys.executable).with_name("pusupu"))
 

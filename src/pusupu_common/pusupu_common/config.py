@@ -22,7 +22,7 @@ from typing import Any, Mapping
 
 import yaml
 
-from .validation import InputError
+from pusupu_common.validation import InputError
 
 #: the largest YAML file pusupu reads [bytes] (the shipped ones are a few kB)
 MAX_FILE_BYTES = 4 * 1024 * 1024

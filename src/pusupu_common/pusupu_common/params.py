@@ -25,8 +25,8 @@ import math
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping
 
-from .timebase import CONTROL_RATE_RANGE_HZ
-from .validation import InputError
+from pusupu_common.timebase import CONTROL_RATE_RANGE_HZ
+from pusupu_common.validation import InputError
 
 TYPES = ("double", "integer", "bool", "string", "string_array", "double_array")
 

@@ -8,7 +8,7 @@ graph use that same rounded period, so their sample times agree exactly.
 
 from __future__ import annotations
 
-from .validation import InputError, in_range
+from pusupu_common.validation import InputError, in_range
 
 #: the control rates pusupu accepts [Hz] (scenarios, node parameters, periods)
 CONTROL_RATE_RANGE_HZ = (10.0, 20000.0)

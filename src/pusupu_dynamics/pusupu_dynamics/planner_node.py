@@ -25,9 +25,9 @@ from pathlib import Path
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from pusupu_common import lockstep as ls
+from pusupu_ros import lockstep as ls
 from pusupu_common.config import read_yaml, set_config_dir
-from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
+from pusupu_ros.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
 from pusupu_common.timebase import control_period_ns
 from pusupu_common.validation import InputError
 from pusupu_msgs.msg import ForceDistribution, RecordBlock

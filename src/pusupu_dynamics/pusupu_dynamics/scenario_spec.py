@@ -1,6 +1,6 @@
 """The planner's sections of a scenario file: ``geometry`` and ``trajectory``.
 
-A scenario YAML (see ``pusupu_bringup.scenario``) is read by several packages,
+A scenario YAML (see ``pusupu_scenarios.scenario``) is read by several packages,
 each parsing its own sections: this module turns the ``geometry`` value and the
 ``trajectory`` mapping into a :class:`Geometry` and a :class:`PoseTrajectory`.
 Strict: unknown or missing keys are errors naming the file and the key.

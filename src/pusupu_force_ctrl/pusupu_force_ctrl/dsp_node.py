@@ -1,6 +1,6 @@
 """The ``dsp`` node: force control of the redundant branch 6 (the DSP's role).
 
-A thin shell (see ``pusupu_common.controller_node``): per step it joins the
+A thin shell (see ``pusupu_ros.controller_node``): per step it joins the
 load cell (``/pusupu/load_cell``, force.z [N]) and the planner's distributed
 setpoint of branch 6 (``/pusupu/force_setpoint``), runs the force controller
 of this package (``pi``, ``fuzzy_pid`` or ``fofpid``) and publishes the torque
@@ -17,9 +17,9 @@ from __future__ import annotations
 
 from geometry_msgs.msg import WrenchStamped
 
-from pusupu_common import lockstep as ls
-from pusupu_common.controller_node import ControllerRoleNode
-from pusupu_common.node_base import main
+from pusupu_ros import lockstep as ls
+from pusupu_ros.controller_node import ControllerRoleNode
+from pusupu_ros.node_base import main
 from pusupu_common.validation import finite
 from pusupu_msgs.msg import AxisCommand, ForceDistribution
 

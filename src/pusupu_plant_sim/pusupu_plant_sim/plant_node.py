@@ -36,10 +36,10 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Int64
 
-from pusupu_common import lockstep as ls
+from pusupu_ros import lockstep as ls
 from pusupu_common.config import set_config_dir
 from pusupu_common.realtime import LockstepGate, TickTiming, apply_priority, freeze_heap
-from pusupu_common.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
+from pusupu_ros.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
 from pusupu_common.timebase import control_period_ns
 from pusupu_common.validation import InputError
 from pusupu_dynamics.kinematics import pose_position_quaternion

@@ -1,5 +1,5 @@
 """The plant's sections of a scenario file: ``redundant``, ``load_cell``, ``friction``
-and ``disturbances`` (see ``pusupu_bringup.scenario`` for the whole file).
+and ``disturbances`` (see ``pusupu_scenarios.scenario`` for the whole file).
 
 Strict: unknown or missing keys are errors naming the file and the key::
 

@@ -1,6 +1,6 @@
 """The ``pmac`` node: position control of axes 1-5 (the Delta Tau PMAC's role).
 
-A thin shell (see ``pusupu_common.controller_node``): per step it joins the
+A thin shell (see ``pusupu_ros.controller_node``): per step it joins the
 encoder readings (``/pusupu/joint_states``, positions of axes 1-5 [m]) and the
 planner's slider references (``/pusupu/slider_reference``), runs the position
 controller of this package (``three_loop`` or ``imc``) and publishes the speed
@@ -16,9 +16,9 @@ from math import isfinite
 import numpy as np
 from sensor_msgs.msg import JointState
 
-from pusupu_common import lockstep as ls
-from pusupu_common.controller_node import ControllerRoleNode, RoleFault
-from pusupu_common.node_base import main
+from pusupu_ros import lockstep as ls
+from pusupu_ros.controller_node import ControllerRoleNode, RoleFault
+from pusupu_ros.node_base import main
 from pusupu_common.validation import finite_array
 from pusupu_dynamics.checks import REDUNDANT_BRANCH
 from pusupu_msgs.msg import AxisCommand

@@ -4,12 +4,12 @@
 # TUNED GAINS: the paper gives no force-controller gains, so every gain below (kp/ki of
 # pi; k_e_per_N, k_ec, k_p, k_i of fuzzy_pid and fofpid, k_u_Nm fixed at 1) is the
 # output of one automatic procedure applied identically to all three controllers
-# (pusupu_bringup/tuning.py): minimise J = (J_clean + J_noisy) / 2 with
+# (pusupu_experiments/tuning.py): minimise J = (J_clean + J_noisy) / 2 with
 # J_run = mean|F6 - F6ref| + mean|d tau| 2 pi / lead [N], over a noise-free and a 5 N
 # load-cell-noise run of the tuning_waypoints scenario (not the Dou circle), IMC
 # positions; log-space box per gain; centre start, 32 Sobol points (seed 1), then
 # bounded Nelder-Mead; at most 200 candidates each; same torque limit. Reproduce with
-#   ./with-venv python -m pusupu_bringup.tuning --jobs 2
+#   ./with-venv python -m pusupu_experiments.tuning --jobs 2
 # (values printed rounded to 4 significant digits; 11 min on a busy 2-core machine). Cost
 # reached [N] (E6, R: means of the clean and the noisy run), re-tuned on the plant with
 # rail and screw friction, the 200 Hz load-cell filter and the one-period PMAC -> DSP link

@@ -1,0 +1,27 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>pusupu</name>
+  <version>0.1.0</version>
+  <description>The pusupu Python API (import pusupu) and the pusupu command, argparse over that API.</description>
+  <maintainer email="dev@pusupu.invalid">pusupu developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>pusupu_common</exec_depend>
+  <exec_depend>pusupu_scenarios</exec_depend>
+  <exec_depend>pusupu_sim</exec_depend>
+  <exec_depend>pusupu_bringup</exec_depend>
+  <exec_depend>pusupu_analysis</exec_depend>
+  <exec_depend>pusupu_bag</exec_depend>
+  <exec_depend>pusupu_bag_transport</exec_depend>
+  <exec_depend>pusupu_experiments</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-pandas</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

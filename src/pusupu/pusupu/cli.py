@@ -1,0 +1,64 @@
+"""The ``pusupu`` command: one entry point with subcommands."""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import sys
+
+WHAT = """\
+Emulator of the 6PUS-UPU redundantly actuated parallel robot's control system:
+the PMAC position loops, the DSP force loop and the plant, as a ROS 2 graph or
+in one process, with the papers' examples and comparisons."""
+
+EXAMPLES = ("pusupu run", "pusupu simulate --scenario dou_circle_noise", "pusupu report runs/latest",
+            "pusupu run --help")
+
+
+def help_texts(what: str, examples: tuple[str, ...] | list[str], notes: str = "") -> dict:
+    """The ``ArgumentParser`` / ``add_parser`` keywords of a command's ``--help``, a text for
+    users: ``what`` the command does (a few lines) above the options, its ``examples`` (one
+    command line each) and ``notes`` (a few lines: outputs, exit status) below them, all
+    printed as written. How a command works belongs in its module docstring and
+    docs/design.md, not here."""
+    epilog = "examples:\n" + "\n".join(f"  {line}" for line in examples)
+    if notes:
+        epilog += "\n\n" + inspect.cleandoc(notes)
+    return {"description": inspect.cleandoc(what), "epilog": epilog,
+            "formatter_class": argparse.RawDescriptionHelpFormatter}
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``pusupu`` parser: with every subcommand, or with ``command`` alone when it
+    names one (its module is then the only one imported)."""
+    parser = argparse.ArgumentParser(
+        prog="pusupu", **help_texts(WHAT, EXAMPLES, "pusupu COMMAND --help: what a command does, its options, "
+                                                     "examples."))
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    from pusupu import commands
+    commands.register(sub, command)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from pusupu_common.validation import InputError
+
+    from pusupu_common.runs import NotWritten
+
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser(argv[0] if argv else None)
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except InputError as exc:
+        # Bad input: say what was wrong and what is allowed, no traceback.
+        print(f"pusupu {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except NotWritten as exc:
+        # an output that did not fit (a full disk): named, nothing half written, no traceback
+        print(f"pusupu {args.command}: the results are incomplete: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

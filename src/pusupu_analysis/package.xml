@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>pusupu_analysis</name>
+  <version>0.1.0</version>
+  <description>Analysis of recorded runs without ROS: metrics and statistics, results recomputed from a bag, the HTML report and figures.</description>
+  <maintainer email="dev@pusupu.invalid">pusupu developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>pusupu_common</exec_depend>
+  <exec_depend>pusupu_bag</exec_depend>
+  <exec_depend>pusupu_dynamics</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-pandas</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,1 @@
+"""Experiments over many runs: controller comparisons, the plant-sensitivity study, gain tuning, and Dask task distribution."""
