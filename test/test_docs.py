@@ -6,15 +6,27 @@
   renumbering or removing a section without its references fails here.
 * No reference to the old, external design notes is left (they were cited as the
   upper-case word followed by a section number).
-* The topic table of ``docs/design.md`` is the graph of ``pusupu_ros.lockstep``.
+* The generated reference (``docs/reference/*.md``) is what ``tools/docs_reference.py``
+  writes from the code now: a topic, a parameter, a key set, an option or a package
+  changed without the pages fails here.
+* The site builds offline with ``mkdocs build --strict`` (no warning: every page in the
+  navigation, every link and anchor found), and every relative link of ``docs/``,
+  ``README.md`` and ``CONTRIBUTING.md`` resolves.
+* The README stays a front page: at most 200 lines, the two commands, links to the
+  design, the contributing guide and the docs.
 * The docs name no paths of a particular machine.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import re
+import subprocess
+import sys
 from pathlib import Path
+
+from markdown.extensions.toc import slugify
 
 ROOT = Path(__file__).resolve().parents[1]
 DESIGN = ROOT / "docs" / "design.md"
@@ -110,35 +122,6 @@ def test_no_citation_of_the_old_design_notes_is_left():
                        "section of docs/design.md):\n" + "\n".join(stale))
 
 
-def _design_topic_rows() -> dict[str, tuple[str, str, set[str]]]:
-    """topic -> (type, publisher, subscribers) from the table with a 'topic | type' header."""
-    rows, in_table = {}, False
-    for line in DESIGN.read_text(encoding="utf-8").splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if cells[:4] == ["topic", "type", "publisher", "subscribers"]:
-            in_table = True
-            continue
-        if in_table and not line.startswith("|"):
-            break
-        if in_table and cells[0].startswith("`/"):
-            subs = {s.strip() for s in cells[3].split(",")}
-            rows[cells[0].strip("`")] = (cells[1].strip("`"), cells[2], subs)
-    return rows
-
-
-def test_design_topic_table_is_the_lockstep_graph():
-    from pusupu_ros import lockstep as ls
-
-    rows = _design_topic_rows()
-    assert set(rows) == set(ls.TOPIC), "topics of docs/design.md §11.2 differ from lockstep.TOPICS"
-    for topic, t in ls.TOPIC.items():
-        assert rows[topic][0] == t.type, topic
-    for topic, (publisher, subscribers) in ls.GRAPH.items():
-        _, pub, subs = rows[topic]
-        assert pub == publisher, topic
-        assert subs == set(subscribers), topic
-
-
 def test_docs_name_no_machine_paths():
     docs = [p for p in (ROOT / "docs").rglob("*.md")] + [ROOT / "CONTRIBUTING.md", ROOT / "README.md"]
     found = [f"{p.relative_to(ROOT)}: {m.group(0)}" for p in docs
@@ -151,3 +134,148 @@ def test_readme_links_the_design_and_the_contributing_guide():
     for target in ("docs/design.md", "CONTRIBUTING.md"):
         assert f"]({target})" in readme, target
         assert (ROOT / target).is_file(), target
+
+
+# --------------------------------------------------------------------------- the README
+
+README_MAX_LINES = 200
+
+
+def test_readme_is_a_front_page():
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert len(text.splitlines()) <= README_MAX_LINES, "the README grew: move the detail into docs/"
+    # the two set-up commands, exactly, and CI runs the second
+    assert "```bash\n./with-venv pusupu run\n./with-venv pytest\n```" in text
+    assert (ROOT / ".ci" / "run").read_text(encoding="utf-8").rstrip().endswith("./with-venv pytest")
+    for page in ("docs/guide/first-run.md", "docs/guide/outputs.md", "docs/results.md", "docs/benchmarks.md",
+                 "docs/reference/parameters.md"):
+        assert f"]({page})" in text, page
+
+
+# --------------------------------------------------------------------------- the generated reference
+
+def reference_generator():
+    """tools/docs_reference.py as a module (a script, not a package: loaded from its file)."""
+    spec = importlib.util.spec_from_file_location("docs_reference", ROOT / "tools" / "docs_reference.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_generated_reference_is_current():
+    gen = reference_generator()
+    texts = gen.pages()
+    assert set(texts) == {"topics.md", "parameters.md", "summary-keys.md", "cli.md", "packages.md"}
+    # argparse lays --help out differently across Python versions: the command-line page
+    # is compared on the version that wrote it (the one CI runs)
+    wrote = re.search(r"argparse's of Python (\d+\.\d+)", (gen.OUT / "cli.md").read_text(encoding="utf-8"))
+    if wrote and wrote.group(1) != "%d.%d" % sys.version_info[:2]:
+        texts.pop("cli.md")
+    stale = gen.stale(texts, gen.OUT)
+    assert not stale, ("docs/reference is stale (run ./with-venv python tools/docs_reference.py): "
+                       + ", ".join(stale))
+
+
+def test_reference_pages_hold_the_code_tables():
+    from pusupu_ros import lockstep as ls
+
+    gen = reference_generator()
+    assert ls.topic_table_markdown() in (gen.OUT / "topics.md").read_text(encoding="utf-8")
+    params = (gen.OUT / "parameters.md").read_text(encoding="utf-8")
+    for node, schema in gen.node_schemas().items():
+        assert f"## /{node}\n" in params
+        assert all(f"| `{name}` |" in params for name in schema.names()), node
+    cli_text = (gen.OUT / "cli.md").read_text(encoding="utf-8")
+    assert all(f"## pusupu {name}\n" in cli_text for name in gen.command_names())
+
+
+def test_staleness_check_names_a_changed_or_missing_page(tmp_path):
+    gen = reference_generator()
+    texts = {"a.md": "one\n", "b.md": "two\n"}
+    (tmp_path / "a.md").write_text("one\n")
+    (tmp_path / "b.md").write_text("two\n")
+    assert gen.stale(texts, tmp_path) == []
+    (tmp_path / "b.md").write_text("two, edited by hand\n")
+    assert gen.stale(texts, tmp_path) == ["b.md"]
+    (tmp_path / "a.md").unlink()
+    assert gen.stale(texts, tmp_path) == ["a.md", "b.md"]
+
+
+# --------------------------------------------------------------------------- the site and its links
+
+LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)(?:\s+\"[^\"]*\")?\)")
+FENCE = re.compile(r"^(```|~~~).*?^\1[ \t]*$", re.S | re.M)
+INLINE_CODE = re.compile(r"`[^`\n]*`")
+
+
+def anchors(markdown_text: str) -> set[str]:
+    """The heading anchors of a page, as the site's table of contents makes them."""
+    text = FENCE.sub("", markdown_text)
+    out: set[str] = set()
+    for title in re.findall(r"^#{1,6}[ \t]+(.+?)[ \t]*#*[ \t]*$", text, re.M):
+        base = slugify(INLINE_CODE.sub(lambda m: m.group(0).strip("`"), title), "-")
+        slug, n = base, 0
+        while slug in out:             # a repeated heading gets _1, _2, ...
+            n += 1
+            slug = f"{base}_{n}"
+        out.add(slug)
+    return out
+
+
+def broken_links(files: dict[Path, str]) -> list[str]:
+    """Each relative link of ``files`` (path -> Markdown) whose file or anchor is missing."""
+    found = []
+    for path, text in files.items():
+        for target in LINK.findall(INLINE_CODE.sub("", FENCE.sub("", text))):
+            if re.match(r"[a-z][a-z0-9+.-]*:", target):            # http:, mailto: ...
+                continue
+            file_part, _, anchor = target.partition("#")
+            dest = (path.parent / file_part).resolve() if file_part else path
+            if dest not in files and not dest.exists():
+                found.append(f"{path}: {target} (no such file)")
+            elif anchor and dest.suffix == ".md":
+                dest_text = files.get(dest) or dest.read_text(encoding="utf-8")
+                if anchor not in anchors(dest_text):
+                    found.append(f"{path}: {target} (no such heading)")
+    return found
+
+
+def doc_files() -> dict[Path, str]:
+    paths = sorted((ROOT / "docs").rglob("*.md")) + [ROOT / "README.md", ROOT / "CONTRIBUTING.md"]
+    return {p.resolve(): p.read_text(encoding="utf-8") for p in paths}
+
+
+def test_every_relative_link_resolves():
+    files = doc_files()
+    n = sum(len(LINK.findall(t)) for t in files.values())
+    assert n >= 100, f"only {n} links found: is the pattern still right?"
+    broken = broken_links(files)
+    assert not broken, "broken links:\n" + "\n".join(broken)
+
+
+def test_link_checker_reports_a_missing_file_or_heading(tmp_path):
+    a, b = tmp_path / "a.md", tmp_path / "b.md"
+    b.write_text("# B\n\n## 2.1 Packages and `pusupu`\n")
+    files = {a: "[ok](b.md) [ok](b.md#21-packages-and-pusupu) [ok](#a) `[not a link](x.md)`\n# A\n"
+                "[gone](c.md) [renamed](b.md#22-packages) <https://example.org> [web](https://example.org)\n",
+             b: b.read_text()}
+    assert broken_links(files) == [f"{a}: c.md (no such file)", f"{a}: b.md#22-packages (no such heading)"]
+
+
+def test_site_builds_offline_without_warnings(tmp_path):
+    site = tmp_path / "site"
+    # a proxy that does not exist: anything the build tried to fetch would fail it
+    env = dict(os.environ, HTTP_PROXY="http://127.0.0.1:9", HTTPS_PROXY="http://127.0.0.1:9",
+               http_proxy="http://127.0.0.1:9", https_proxy="http://127.0.0.1:9", NO_PROXY="", no_proxy="")
+    r = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(site)],
+                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "WARNING" not in r.stdout + r.stderr
+    pages = sorted(p.relative_to(ROOT / "docs").with_suffix(".html") for p in (ROOT / "docs").rglob("*.md"))
+    missing = [str(p) for p in pages if not (site / p).is_file()]
+    assert not missing, missing
+    # nothing the pages load comes from another host: the site works offline
+    remote = [f"{p.name}: {m}" for p in site.rglob("*.html")
+              for m in re.findall(r"<(?:script|link|img)[^>]*(?:src|href)=\"(?:https?:)?//[^\"]+\"",
+                                  p.read_text(encoding="utf-8"))]
+    assert not remote, remote

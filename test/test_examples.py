@@ -1,4 +1,4 @@
-"""Every script in ``examples/`` and the README's Python API blocks, run as a user runs them.
+"""Every script in ``examples/`` and the Python API guide's two scripts, run as a user runs them.
 
 ``./with-venv python examples/NAME.py ARGS`` sets up the venv and then runs this venv's
 ``python`` on the script from the repository root with the venv's ``bin/`` first on
@@ -162,8 +162,8 @@ def test_tabulate_refuses_a_folder_that_is_no_run(tmp_path):
 
 
 def readme_blocks() -> list[str]:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = text.split("\n## Python API\n", 1)[1].split("\n## ", 1)[0]
+    text = (ROOT / "docs" / "guide" / "python-api.md").read_text(encoding="utf-8")
+    section = text.split("\n## Two scripts to start from\n", 1)[1].split("\n## ", 1)[0]
     return re.findall(r"```python\n(.*?)```", section, re.S)
 
 

@@ -7,7 +7,7 @@
   orchestrator; a bad scenario refused before anything starts;
 * real-time mode: lateness and lag reported apart; the watchdog stops a late controller;
 * the graph contract: every fast-path reader accepts its publisher's bytes, the record
-  blocks are rclpy's serialization, the README's topic table is lockstep.TOPICS.
+  blocks are rclpy's serialization, the docs' topic table is lockstep.TOPICS.
 
 Every graph run is marked slow (each takes 10-20 s of wall time on a loaded 2-core
 machine, most of it process start-up).
@@ -688,7 +688,7 @@ def test_record_block_codec_is_rclpy_serialization():
 
 
 def test_readme_topic_table_is_the_contract():
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    readme = (Path(__file__).resolve().parents[1] / "docs" / "reference" / "topics.md").read_text(encoding="utf-8")
     assert ls.topic_table_markdown() in readme
 
 
