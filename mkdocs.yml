@@ -14,6 +14,9 @@ theme:
   highlightjs: false
   navigation_depth: 3
 
+extra_css:
+  - css/extra.css
+
 markdown_extensions:
   - toc:
       permalink: true

@@ -103,14 +103,22 @@ def command_names() -> list[str]:
 
 
 def command_help(argv: list[str]) -> str:
-    """What ``pusupu ARGV --help`` prints."""
+    """What ``pusupu ARGV --help`` prints, wrapped at :data:`HELP_COLUMNS`."""
     from pusupu import cli
     out = io.StringIO()
-    with contextlib.redirect_stdout(out):
-        try:
-            cli.main([*argv, "--help"])
-        except SystemExit:
-            pass
+    columns = os.environ.get("COLUMNS")
+    os.environ["COLUMNS"] = str(HELP_COLUMNS)       # argparse's width: the terminal's
+    try:
+        with contextlib.redirect_stdout(out):
+            try:
+                cli.main([*argv, "--help"])
+            except SystemExit:
+                pass
+    finally:
+        if columns is None:
+            del os.environ["COLUMNS"]
+        else:
+            os.environ["COLUMNS"] = columns
     return out.getvalue()
 
 
@@ -184,7 +192,6 @@ def summary_keys_page() -> str:
 
 
 def cli_page() -> str:
-    os.environ["COLUMNS"] = str(HELP_COLUMNS)
     parts = [NOTE.replace(" -->", f" The help is argparse's of Python {sys.version_info[0]}."
                                   f"{sys.version_info[1]}. -->") + "# Command line\n\n"
              "What `pusupu COMMAND --help` prints, for every command. The user guide's command "
