@@ -20,12 +20,14 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
 import re
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from markdown.extensions.toc import slugify
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -150,6 +152,23 @@ def test_readme_is_a_front_page():
     for page in ("docs/guide/first-run.md", "docs/guide/outputs.md", "docs/results.md", "docs/benchmarks.md",
                  "docs/reference/parameters.md"):
         assert f"]({page})" in text, page
+
+
+@pytest.mark.slow
+def test_readme_python_block_runs_as_written(tmp_path):
+    """The README's API example is a script a user can run: it does what it says."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    (block,) = re.findall(r"```python\n(.*?)```", text, re.S)
+    script = tmp_path / "readme_example.py"
+    script.write_text(block)
+    env = dict(os.environ, PUSUPU_RUNS=str(tmp_path / "runs"))
+    r = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    (run,) = [d for d in (tmp_path / "runs").iterdir() if d.name != "latest"]
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["force_controller"] == "pi"
+    assert r.stdout.strip() == str(summary["branch_force_error_N"]["mean_abs"])
 
 
 # --------------------------------------------------------------------------- the generated reference
