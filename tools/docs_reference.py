@@ -140,26 +140,37 @@ def default_text(value) -> str:
     return code(json.dumps(value))
 
 
-def parameters_page() -> str:
-    parts = [NOTE + "# Node parameters\n\n"
-             "Every parameter each node declares, from the node's schema: the node declares its "
-             "ROS parameters from it (`ros2 param describe` shows the same description, range and "
-             "read-only flag), and `pusupu run` checks every value it writes into the run "
-             "folder's `params.yaml` and every `--set NODE.PARAM=VALUE` against it before "
-             "anything starts. Read-only parameters are fixed for a run; the others can be set "
-             "while the node runs (`ros2 param set`, `LiveGraph.set_parameter`), where the node "
-             "may still refuse a value with its reason.\n"]
-    for node, schema in node_schemas().items():
+def schema_tables(schemas: dict) -> str:
+    """One Markdown table per node's schema (``{node: pusupu_common.params.Schema}``)."""
+    parts = []
+    for node, schema in schemas.items():
         rows = [[code(p.name), p.type, default_text(p.default), prose(p.allowed()), "yes" if p.read_only else "no",
                  prose(p.description)] for p in schema.params.values()]
         parts.append(f"## /{node}\n\n" + table(["parameter", "type", "default", "allowed", "read-only",
                                                  "description"], rows) + "\n")
-    rows = [[code(f"{node}.{name}"), prose(what)] for (node, name), what in sorted(run_set().items())]
-    parts.append("## Set by the run\n\n"
-                 "`pusupu run` sets these itself, from the scenario, an option or the run folder; "
-                 "`--set` refuses them and says what sets them.\n\n"
-                 + table(["parameter", "set by"], rows) + "\n")
     return "\n".join(parts)
+
+
+def parameter_tables() -> str:
+    """Every node's parameter table: the one line to point at the schemas' own Markdown."""
+    return schema_tables(node_schemas())
+
+
+def parameters_page() -> str:
+    rows = [[code(f"{node}.{name}"), prose(what)] for (node, name), what in sorted(run_set().items())]
+    return (NOTE + "# Node parameters\n\n"
+            "Every parameter each node declares, from the node's schema: the node declares its "
+            "ROS parameters from it (`ros2 param describe` shows the same description, range and "
+            "read-only flag), and `pusupu run` checks every value it writes into the run "
+            "folder's `params.yaml` and every `--set NODE.PARAM=VALUE` against it before "
+            "anything starts. Read-only parameters are fixed for a run; the others can be set "
+            "while the node runs (`ros2 param set`, `LiveGraph.set_parameter`), where the node "
+            "may still refuse a value with its reason.\n\n"
+            + parameter_tables() + "\n"
+            "## Set by the run\n\n"
+            "`pusupu run` sets these itself, from the scenario, an option or the run folder; "
+            "`--set` refuses them and says what sets them.\n\n"
+            + table(["parameter", "set by"], rows) + "\n")
 
 
 def key_list(keys) -> str:
