@@ -276,21 +276,30 @@ def install_ament_layout() -> None:
             shutil.copy2(VENV / "bin" / script, lib / script)
 
 
-KERNEL_SOURCES = [ROOT / "src" / "pusupu_dynamics" / "pusupu_dynamics" / "fast.py",
-                  ROOT / "src" / "pusupu_plant_sim" / "pusupu_plant_sim" / "kernels.py",
-                  ROOT / "src" / "pusupu_position_ctrl" / "pusupu_position_ctrl" / "kernels.py",
-                  ROOT / "src" / "pusupu_force_ctrl" / "pusupu_force_ctrl" / "kernels.py",
-                  ROOT / "tools" / "warm_kernels.py"]
+NUMBA_IMPORT = re.compile(r"^(from numba import|import numba)", re.MULTILINE)
+
+
+def kernel_sources() -> list[Path]:
+    """The numba kernel sources: every product module (``src/<pkg>/<pkg>/*.py``) that
+    imports numba, found by reading them, so a new kernel module needs no list here."""
+    return sorted(p for p in (ROOT / "src").glob("*/*/*.py")
+                  if p.parent.name == p.parent.parent.name and NUMBA_IMPORT.search(p.read_text()))
 
 
 def warm_kernels(stamps: dict) -> None:
     """Compile the numba kernels once into their cache (``__pycache__`` beside the
-    sources), so processes started later load them instead of compiling in parallel."""
-    key = digest(KERNEL_SOURCES) + str(stamps.get("requirements"))
+    sources), so processes started later load them instead of compiling in parallel.
+
+    The stamp covers every kernel source and the warm-up script: numba notices a change
+    of a kernel's own file only, not of a kernel it calls in another file, so
+    warm_kernels.py clears the cache of every source it is given and compiles anew."""
+    sources = kernel_sources()
+    key = digest(sources + [ROOT / "tools" / "warm_kernels.py"]) + str(stamps.get("requirements"))
     if stamps.get("kernels") == key:
         return
     log("compiling the numba kernels once (about 30 s)")
-    run([str(venv_python()), str(ROOT / "tools" / "warm_kernels.py")], quiet=True, env=clean_env())
+    run([str(venv_python()), str(ROOT / "tools" / "warm_kernels.py"), *map(str, sources)], quiet=True,
+        env=clean_env())
     stamps["kernels"] = key
     save_stamps(stamps)
 

@@ -1,7 +1,16 @@
 #!/usr/bin/env python3
 """Compile (once) and cache every numba kernel, so that the graph's nodes and
 the tests start in well under a second instead of each compiling for ~20 s.
-Run by tools/bootstrap.py whenever a kernel source changes."""
+
+Run by tools/bootstrap.py whenever a kernel source changes, with the kernel sources as
+arguments: their cached code (``__pycache__/<module>.*.nbi``, ``.nbc``) is removed first,
+because numba sees a change of a kernel's own file only, not of a kernel it calls in
+another file (``fast.solve_kernel`` calls ``mechanism_kernels`` and
+``distribution_kernels``; ``pusupu_plant_sim.kernels`` calls ``mechanism_kernels``).
+Without arguments it only compiles what is not cached."""
+
+import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -13,7 +22,15 @@ from pusupu_position_ctrl import make_position_controller
 from pusupu_position_ctrl.role import PmacRole
 
 
-def main() -> None:
+def clear_cache(sources: list[Path]) -> None:
+    """Remove numba's cached code of the kernel source files ``sources``."""
+    for source in sources:
+        for cached in (source.parent / "__pycache__").glob(f"{source.stem}.*.nb[ic]"):
+            cached.unlink()
+
+
+def main(sources: list[Path]) -> None:
+    clear_cache(sources)
     g = Geometry.default()
     q = home_pose(g)
     fast.warm(g, q)
@@ -28,4 +45,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main([Path(a) for a in sys.argv[1:]])

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from pusupu_dynamics.fast import force_matrix_of_jacobian, pose_mass_force
+from pusupu_dynamics.mechanism_kernels import force_matrix_of_jacobian, pose_mass_force
 
 IX_I = 2
 IX_W = 3
@@ -192,7 +192,7 @@ def measurement(x, screw_m_per_rad, torque_constant_Nm_A, encoder_resolution_m, 
 @njit(cache=True)
 def freeze(geo, mech):
     """Start a period at the current state: q_k = q, the exact slider heights s_k and
-    J_A, M, h(q, q'), G there (``pusupu_dynamics.fast``, the planner's kernels), and
+    J_A, M, h(q, q'), G there (``pusupu_dynamics.mechanism_kernels``, the planner's kernels), and
     A_f = M_ff^-1 G_f(:, :6), b_f = M_ff^-1 h_f over the free coordinates (one LU solve).
     Returns min_i (L^2 - h_i^2): not > 0 when a link cannot reach its rail."""
     m = mech[0]
