@@ -18,6 +18,8 @@ import numpy as np
 from pusupu_common.timebase import MAX_RUN_STEPS
 from pusupu_common.validation import InputError, finite_array, positive
 
+from .checks import G_WHAT, defaults
+from .fast import solve
 from .geometry import Geometry
 
 #: samples checked at a time by :meth:`PoseTrajectory.check` and ``check_slider_rates``:
@@ -65,8 +67,6 @@ class PoseTrajectory:
 
         The InputError names the time [s] and the branch (from the kinematics messages).
         """
-        from .checks import G_WHAT, defaults
-        from .fast import solve
         limit = defaults()["condition_number_max"]
         for t in _chunks(self.times(dt_s)):
             q, _, _ = self.sample(t)
@@ -94,8 +94,11 @@ class PoseTrajectory:
         what a drive can give (``speed_max_m_s``, ``accel_max_m_s2``), on the control grid and
         on each segment's own samples, naming the segment, the time, the branch and the limit
         of the earliest sample over a limit (the control grid first, then the segments)."""
+        # the numpy reference gives l_ddot (the kernels do not): loaded here only, so the planner and
+        # the plant never load it (test_fast.py::test_production_code_does_not_use_the_reference)
+        # lazy: kane + kinematics cost 12-35 ms at import (load 10 on 2 cores)
         from .kane import BodyMotion, PartialVelocities
-        from .kinematics import PoseTerms
+        from .kinematics import PoseTerms  # lazy: part of the same 12-35 ms
         vmax = positive("slider speed limit [m/s]", speed_max_m_s)
         amax = positive("slider acceleration limit [m/s^2]", accel_max_m_s2)
         grid = [("", t) for t in _chunks(self.times(dt_s))]

@@ -30,10 +30,13 @@ then seen every result that had arrived.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import os
 import sys
 from collections.abc import Callable, Sequence
+
+from tqdm import tqdm
 
 from pusupu_common.validation import InputError, integer
 
@@ -76,7 +79,7 @@ _SCHEDULER_ALLOWED = ("tcp://HOST:PORT of a running Dask scheduler, e.g. tcp://1
 def scheduler_address(address) -> str:
     """``--scheduler`` as ``tcp://HOST:PORT`` (a bare HOST:PORT is TCP); an InputError
     naming it for another scheme, no host or a port outside 1..65535."""
-    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.comm.addressing import parse_address, parse_host_port  # lazy: distributed costs ~1.5 s at import (2 cores, load 8); serial runs never need it
     if not isinstance(address, str) or not address.strip():
         raise InputError("--scheduler", address, _SCHEDULER_ALLOWED)
     try:
@@ -93,9 +96,7 @@ def _handshake(address: str) -> None:
     # distributed's connect() bounds the TCP connect by its timeout but then waits for the
     # peer's handshake without one: a server that accepts and never answers held the
     # Client for minutes. The whole exchange here is bounded.
-    import asyncio
-
-    from distributed.comm import connect as comm_connect
+    from distributed.comm import connect as comm_connect  # lazy: distributed costs ~1.5 s at import (2 cores, load 8); serial runs never need it
 
     async def exchange():
         comm = await asyncio.wait_for(comm_connect(address, timeout=SCHEDULER_TIMEOUT_S), SCHEDULER_TIMEOUT_S)
@@ -107,7 +108,7 @@ def connect(address: str):
     """A ``distributed.Client`` of the running scheduler at ``address``; an
     :class:`InputError` naming the address when it is no plain TCP address or does not
     complete the handshake within ``SCHEDULER_TIMEOUT_S``."""
-    from distributed import Client
+    from distributed import Client  # lazy: distributed costs ~1.5 s at import (2 cores, load 8); serial runs never need it
     address = scheduler_address(address)
     try:
         _handshake(address)
@@ -123,7 +124,6 @@ def check_scheduler(address: str) -> None:
 
 
 def _progress_bar(total: int, desc: str, enabled: bool):
-    from tqdm import tqdm
     return tqdm(total=total, desc=desc, unit="task", file=sys.stderr, disable=not enabled, dynamic_ncols=True)
 
 
@@ -156,7 +156,7 @@ def run_jobs(fn: Callable, jobs: Sequence, *, workers: int = 1, scheduler: str |
         futures = [client.submit(fn, job, pure=False) for job in jobs]
         index = {f.key: i for i, f in enumerate(futures)}
         try:
-            from distributed import as_completed
+            from distributed import as_completed  # lazy: distributed costs ~1.5 s at import (2 cores, load 8); serial runs never need it
             with _progress_bar(len(jobs), desc, progress) as bar:
                 for future in as_completed(futures):
                     i = index[future.key]
@@ -179,7 +179,7 @@ class _client:
         self.cluster = self.client = None
 
     def __enter__(self):
-        from distributed import Client, LocalCluster
+        from distributed import Client, LocalCluster  # lazy: distributed costs ~1.5 s at import (2 cores, load 8); serial runs never need it
         if self.scheduler is not None:
             self.client = connect(self.scheduler)
             return self.client, f"on the cluster at {self.scheduler}"

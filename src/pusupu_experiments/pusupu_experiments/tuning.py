@@ -74,8 +74,13 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.optimize import minimize
+from scipy.stats import qmc
 
 from pusupu_common.validation import InputError, integer, one_of
+from pusupu_force_ctrl.factory import controller_parameters
+from pusupu_scenarios.scenario import load_robot_scenario
+from pusupu_sim.engine import plan_scenario, run_in_process
 
 TUNING_SCENARIO = "tuning_waypoints"
 TUNING_NOISE_STD_N = 5.0   # load-cell noise of the second tuning run, 1 sigma [N]
@@ -131,8 +136,6 @@ def shipped_gains_cost(controller: str, scenario: str, duration_s: float | None 
     """The tuning objective J (E6, R; :class:`Objective`) of the shipped
     gains on ``scenario``, the yardstick of a re-tuning there (a re-tuning that ends above it
     did not find better gains than the shipped ones)."""
-    from pusupu_force_ctrl.factory import controller_parameters
-
     u = unit_from_gains(controller, controller_parameters(controller))
     objective = Objective(controller, scenario, duration_s)
     objective(u)
@@ -166,10 +169,6 @@ class Objective:
     log: list = field(default_factory=list)
 
     def __post_init__(self):
-        from pusupu_force_ctrl.factory import controller_parameters
-
-        from pusupu_scenarios.scenario import load_robot_scenario
-        from pusupu_sim.engine import plan_scenario
         self.scenario = load_robot_scenario(self.scenario_name)
         self.table = plan_scenario(self.scenario)     # every candidate runs on the same plan
         self.lead_m = float(controller_parameters(self.controller)["lead_m"])
@@ -180,8 +179,6 @@ class Objective:
         return len(self.log)
 
     def __call__(self, u) -> float:
-        from pusupu_sim.engine import run_in_process
-
         key = tuple(np.round(np.clip(np.asarray(u, dtype=float), 0.0, 1.0), 12))
         if key in self._cache:
             return self._cache[key]
@@ -226,9 +223,6 @@ def tune(controller: str, budget: int = DEFAULT_BUDGET, n_explore: int = DEFAULT
     runs, and ``runs`` with each), ``start`` (of the start point), ``n_runs``
     (candidates evaluated) and ``log`` (every candidate in order).
     """
-    from scipy.optimize import minimize
-    from scipy.stats import qmc
-
     budget = integer("budget", budget, 2, None, "tuning")
     n_explore = integer("n_explore", n_explore, 0, None, "tuning")
     if n_explore > budget - 1:

@@ -88,7 +88,7 @@ def direct_inference(e_n: float, ec_n: float) -> float:
 
     The reference the surface is tested against; about a millisecond per call.
     """
-    import skfuzzy as fuzz
+    import skfuzzy as fuzz  # lazy: scikit-fuzzy costs ~1.1 s at import; only this test reference uses it
 
     universe = output_universe()
     abc = _triangles_abc()

@@ -389,6 +389,8 @@ def identify_speed_loop(params: DriveParams | None = None, dt_sub_s: float = 1.0
     fit's rms residual relative to the step, and the peaks the identification reached
     (peak_current_ref_A, peak_speed_rad_s) next to the drive's limits.
     """
+    # only this identification uses scipy.optimize, which the plant node does not load otherwise
+    # lazy: scipy.optimize adds ~0.4 s to the plant node's start-up (measured after scipy.linalg)
     from scipy.optimize import curve_fit
 
     p = params if params is not None else default_drive_params()

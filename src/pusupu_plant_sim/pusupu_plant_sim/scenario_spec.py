@@ -27,12 +27,15 @@ in (0, MAX_RANGE_N], whole ``bits`` in [0, MAX_BITS] and the quantum they give,
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
-from pusupu_common.config import check_keys
+from pusupu_common.config import check_keys, read_yaml
 from pusupu_common.validation import InputError, in_range, integer, located
+from pusupu_dynamics.planner import initial_setpoint
+from pusupu_dynamics.scenario_spec import geometry_from_spec, trajectory_from_spec
 
-from .plant import InertiaChange, LoadTorqueStep, PlantConfig, default_plant_config
-from .plant import LOAD_CELL_KEYS
+from .drive import default_drive_params
+from .plant import LOAD_CELL_KEYS, InertiaChange, LoadTorqueStep, Plant, PlantConfig, default_plant_config
 from .friction import KEYS as FRICTION_KEYS, RAIL_KEYS, SCREW_KEYS, FrictionParams
 from .sensors import MAX_BITS, MAX_RANGE_N
 
@@ -48,7 +51,6 @@ def slider_rate_limits() -> tuple[float, float]:
     """What the shipped drive (config/drives.yaml) can give a slider: speed [m/s] at its
     speed limit, and acceleration [m/s^2] of the unloaded rotor at its current limit (a
     loaded one gets less, so a trajectory beyond this is out of reach for certain)."""
-    from .drive import default_drive_params
     p = default_drive_params()
     speed = p.speed_limit_rad_s * p.screw_m_per_rad
     accel = p.current_limit_A * p.torque_constant_Nm_A / p.inertia_kg_m2 * p.screw_m_per_rad
@@ -116,11 +118,6 @@ def plant_from_scenario_file(path, control_period_s: float, load_cell_noise_std_
                              branch_force_limit_N: float | None = None):
     """The Plant of a scenario file, started as the in-process engine starts it:
     at the trajectory's first pose, in equilibrium with branch 6's first setpoint."""
-    from pathlib import Path
-
-    from pusupu_common.config import read_yaml
-    from pusupu_dynamics.scenario_spec import geometry_from_spec, trajectory_from_spec
-
     path = Path(path)
     data = read_yaml(path)
     for key in ("geometry", "trajectory", "distribution", "redundant"):
@@ -139,10 +136,6 @@ def start_plant(geometry, trajectory, distribution: str, config, control_period_
                 load_cell_noise_std_N: float | None = None):
     """The one way a run's Plant is made (in-process engine and plant node alike): at the
     trajectory's first pose, in equilibrium with branch 6's first setpoint."""
-    from pusupu_dynamics.planner import initial_setpoint
-
-    from .plant import Plant
-
     q0, force6_0 = initial_setpoint(geometry, trajectory, distribution, config.branch6_connected)
     plant = Plant(geometry, q0, control_period_s, config, initial_branch_force_6_N=force6_0)
     if load_cell_noise_std_N is not None:

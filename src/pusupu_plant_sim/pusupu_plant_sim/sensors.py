@@ -24,6 +24,7 @@ import numpy as np
 from pusupu_common.validation import finite, in_range, integer, non_negative, positive
 
 from . import kernels
+from .drive import zoh   # the one ZOH discretization
 
 #: widest load-cell range [N] (the drives can push about 3.1 kN; 100 kN is far beyond any cell here)
 MAX_RANGE_N = 1.0e5
@@ -121,8 +122,6 @@ class LoadCellParams:
         """Exact ZOH (Ad (2, 2), Bd (2,)) over ``dt_s``; an ideal cell passes the input through."""
         if not self.filtered:
             return np.zeros((2, 2)), np.array([1.0, 0.0])
-        from .drive import zoh   # the one ZOH discretization
-
         Ad, Bd = zoh(*self.continuous_filter(), dt_s)
         return Ad, Bd[:, 0].copy()
 

@@ -7,7 +7,7 @@ Interface: ``step(ref_m, meas_m) -> speed_cmd_rad_s`` (arrays of shape (n_axes,)
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import cont2discrete
+from scipy.signal import cont2discrete, tf2ss
 
 from pusupu_common.config import drive_value, shipped_yaml
 from pusupu_common.validation import InputError, finite, finite_array, integer, positive
@@ -108,7 +108,6 @@ class DiscreteFilter:
     """
 
     def __init__(self, num, den, dt_s: float, n_axes: int, where: str):
-        from scipy.signal import tf2ss
         num = np.atleast_1d(np.asarray(num, float))
         den = np.atleast_1d(np.asarray(den, float))
         if len(num) > len(den):

@@ -11,6 +11,7 @@ Run: ``python -m pusupu_position_ctrl.pmac_node --ros-args --params-file FILE``.
 
 from __future__ import annotations
 
+import time
 from math import isfinite
 
 import numpy as np
@@ -70,7 +71,6 @@ class PmacNode(ControllerRoleNode):
         if step == self._nan_step:
             command = [float("nan")] + list(command[1:])
         if step == self._stall_step:
-            import time
             time.sleep(0.2)
         return command
 

@@ -22,6 +22,7 @@ import time
 
 import numpy as np
 
+from pusupu_common.validation import InputError
 from pusupu_dynamics.planner import SetpointTable, plan_setpoints
 from pusupu_force_ctrl import make_force_controller
 from pusupu_force_ctrl.role import DspRole
@@ -78,7 +79,6 @@ def steps_until(scenario: RobotScenario, table: SetpointTable, duration_s: float
     if duration_s is None:
         return table.n_steps
     if not 0.0 < duration_s <= scenario.duration_s + 1e-9:
-        from pusupu_common.validation import InputError
         raise InputError("duration_s", duration_s, f"in (0, {scenario.duration_s:g}] s (the scenario's duration)",
                          where)
     return min(table.n_steps, int(np.searchsorted(table.t_s, duration_s + 1e-9)))

@@ -34,6 +34,7 @@ from pusupu_common.timebase import check_run_length
 from pusupu_plant_sim.drive import DriveBank, load_drive_config
 from pusupu_plant_sim.scenario_spec import MAX_INERTIA_KG_M2, MAX_LOAD_TORQUE_NM
 from pusupu_position_ctrl import make_position_controller
+from pusupu_scenarios.scenario_files import resolve
 
 from pusupu_analysis import metrics as analysis
 
@@ -55,7 +56,6 @@ def load_scenario(scenario: str | Path | Mapping) -> dict:
         data = dict(scenario)
         where = str(data.pop("_source", "scenario"))  # a dict from an earlier load_scenario
     else:
-        from pusupu_scenarios.scenario_files import resolve
         path = resolve(str(scenario))
         data, where = read_yaml(path), str(path)
     if data.get("kind") != "single_axis":
