@@ -7,13 +7,22 @@
   <maintainer email="dev@pusupu.invalid">pusupu developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!--
+    Layer 3, ROS-free: may import pusupu_common, pusupu_bag, pusupu_scenarios and the model
+    packages' cores (pusupu_dynamics, pusupu_force_ctrl); no node module, rclpy or message
+    package. Reading a run back loads neither numba nor scipy (test/test_analyze.py).
+    The pusupu packages declared below are the ones it may import (test/test_structure.py
+    holds the code to them; the layering is LAYERS in tools/structure_report.py).
+  -->
   <exec_depend>pusupu_common</exec_depend>
   <exec_depend>pusupu_bag</exec_depend>
+  <exec_depend>pusupu_scenarios</exec_depend>
   <exec_depend>pusupu_dynamics</exec_depend>
+  <exec_depend>pusupu_force_ctrl</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-pandas</exec_depend>
+  <!-- plotly (pip, requirements.txt; no rosdep key) -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -7,9 +7,16 @@
   <maintainer email="dev@pusupu.invalid">pusupu developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!--
+    Layer 2, ROS-free: may import pusupu_common only; no rclpy, no message package (messages
+    are encoded and decoded from their definitions).
+    The pusupu packages declared below are the ones it may import (test/test_structure.py
+    holds the code to them; the layering is LAYERS in tools/structure_report.py).
+  -->
   <exec_depend>pusupu_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- mcap, mcap-ros2-support, zstandard, lz4 (pip, requirements.txt; no rosdep key) -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -7,6 +7,9 @@
   <maintainer email="dev@pusupu.invalid">pusupu developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!--
+    Layer 0, ROS-free: imports no other pusupu package, no rclpy, no message package.
+  -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <test_depend>python3-pytest</test_depend>

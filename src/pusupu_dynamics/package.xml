@@ -3,20 +3,26 @@
 <package format="3">
   <name>pusupu_dynamics</name>
   <version>0.1.0</version>
-  <description>6PUS-UPU kinematics, Kane inverse dynamics, force distribution, trajectories, and the planner node.</description>
+  <description>6PUS-UPU mechanism model: kinematics, Kane inverse dynamics and force distribution (numpy reference and compiled kernels), trajectories, the planner and calibration; and the planner node.</description>
   <maintainer email="dev@pusupu.invalid">pusupu developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!--
+    Layer 1, a model package: a ROS-free numerical core (every module but *_node.py) and
+    the thin planner node (planner_node.py). The core may import pusupu_common only; the
+    node adds pusupu_ros, pusupu_msgs and the ROS message packages.
+    The pusupu packages declared below are the ones it may import (test/test_structure.py
+    holds the code to them; the layering is LAYERS in tools/structure_report.py).
+  -->
   <exec_depend>pusupu_common</exec_depend>
+  <exec_depend>pusupu_ros</exec_depend>
   <exec_depend>pusupu_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>lifecycle_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
+  <!-- numba (pip, requirements.txt; the compiled kernels) -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

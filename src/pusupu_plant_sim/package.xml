@@ -7,17 +7,26 @@
   <maintainer email="dev@pusupu.invalid">pusupu developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!--
+    Layer 1, a model package: a ROS-free numerical core (every module but *_node.py) and
+    the thin plant node (plant_node.py). The core may import pusupu_common and
+    pusupu_dynamics (the mechanism's kernels); the node adds pusupu_ros, pusupu_msgs and the
+    ROS message packages.
+    The pusupu packages declared below are the ones it may import (test/test_structure.py
+    holds the code to them; the layering is LAYERS in tools/structure_report.py).
+  -->
   <exec_depend>pusupu_common</exec_depend>
   <exec_depend>pusupu_dynamics</exec_depend>
+  <exec_depend>pusupu_ros</exec_depend>
   <exec_depend>pusupu_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>lifecycle_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <!-- numba (pip, requirements.txt; the compiled kernels) -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

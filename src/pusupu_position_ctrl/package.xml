@@ -3,21 +3,29 @@
 <package format="3">
   <name>pusupu_position_ctrl</name>
   <version>0.1.0</version>
-  <description>PMAC role: three-loop and 2-DOF IMC position control of axes 1-5, and the pmac node.</description>
+  <description>PMAC role: three-loop and 2-DOF IMC position control of axes 1-5, the following-error check, and the pmac node.</description>
   <maintainer email="dev@pusupu.invalid">pusupu developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!--
+    Layer 1, a model package: a ROS-free numerical core (every module but *_node.py) and
+    the thin pmac node (pmac_node.py). The core may import pusupu_common; the node adds
+    pusupu_dynamics (the branch numbering), pusupu_ros, pusupu_msgs and the ROS message
+    packages. pusupu_plant_sim is a data dependency: its config/drives.yaml (the speed
+    limit), read as YAML through pusupu_common.config, not imported.
+    The pusupu packages declared below are the ones it may import (test/test_structure.py
+    holds the code to them; the layering is LAYERS in tools/structure_report.py).
+  -->
   <exec_depend>pusupu_common</exec_depend>
-  <exec_depend>pusupu_msgs</exec_depend>
   <exec_depend>pusupu_dynamics</exec_depend>
-  <!-- the drives' data (config/drives.yaml: the speed limit), read as YAML -->
   <exec_depend>pusupu_plant_sim</exec_depend>
+  <exec_depend>pusupu_ros</exec_depend>
+  <exec_depend>pusupu_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>lifecycle_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
+  <!-- numba (pip, requirements.txt; the compiled kernels) -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -7,13 +7,23 @@
   <maintainer email="dev@pusupu.invalid">pusupu developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!--
+    Layer 1, the rclpy side: what every node of the graph shares. May import pusupu_common
+    and pusupu_msgs, nothing above.
+    The pusupu packages declared below are the ones it may import (test/test_structure.py
+    holds the code to them; the layering is LAYERS in tools/structure_report.py).
+  -->
   <exec_depend>pusupu_common</exec_depend>
   <exec_depend>pusupu_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

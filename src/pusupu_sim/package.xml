@@ -7,6 +7,12 @@
   <maintainer email="dev@pusupu.invalid">pusupu developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!--
+    Layer 3, ROS-free: may import pusupu_common, the model packages' cores, pusupu_scenarios
+    and pusupu_analysis (the summary of a run); no node module, rclpy or message package.
+    The pusupu packages declared below are the ones it may import (test/test_structure.py
+    holds the code to them; the layering is LAYERS in tools/structure_report.py).
+  -->
   <exec_depend>pusupu_common</exec_depend>
   <exec_depend>pusupu_scenarios</exec_depend>
   <exec_depend>pusupu_dynamics</exec_depend>
@@ -15,6 +21,7 @@
   <exec_depend>pusupu_plant_sim</exec_depend>
   <exec_depend>pusupu_analysis</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>
