@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pusupu_common import realtime
-from pusupu_ros.lockstep import TIMING_KEYS_LOCKSTEP, TIMING_KEYS_REALTIME
+from pusupu_common.contract import TIMING_KEYS_LOCKSTEP, TIMING_KEYS_REALTIME
 from pusupu_common.realtime import TickTiming
 
 
