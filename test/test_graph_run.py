@@ -32,6 +32,7 @@ from pusupu_bag import reader as bag
 
 from pusupu_bringup import graph_params as gp
 from pusupu_bringup.graph_startup import NODES, graph_defaults
+from pusupu_common import contract
 from pusupu_ros import lockstep as ls
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
@@ -689,7 +690,7 @@ def test_record_block_codec_is_rclpy_serialization():
 
 def test_readme_topic_table_is_the_contract():
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-    assert ls.topic_table_markdown() in readme
+    assert contract.topics_markdown() in readme
 
 
 @pytest.mark.slow

@@ -41,12 +41,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
+from pusupu_common import contract
 from pusupu_common.validation import InputError, in_range, integer, non_negative, positive
 
 from pusupu_bag import reader as bagmod
 
-CLOCK_TOPIC = "/clock"
-CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+CLOCK_TOPIC = contract.TOPIC_CLOCK
+CLOCK_TYPE = contract.CLOCK_TYPE
 CLOCK_CHOICES = ("auto", "bag", "player")
 
 

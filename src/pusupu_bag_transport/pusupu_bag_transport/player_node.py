@@ -26,24 +26,18 @@ import sys
 import threading
 import time
 
+from pusupu_common.contract import Qos
+
 from pusupu_bag.reader import BagDamagedError
 from pusupu_bag_transport.player import (CLOCK_TOPIC, CLOCK_TYPE, MAX_RATE, BagInfo, PlaybackClock, Selection, iter_messages,
                      qos_from_offers, seconds)
 
 
 def _qos_profile(q: dict):
-    from rclpy.duration import Duration
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    kw = {}
-    for key in ("deadline", "lifespan"):
-        if f"{key}_ns" in q:
-            kw[key] = Duration(nanoseconds=q[f"{key}_ns"])
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_ALL if q["history"] == "keep_all" else HistoryPolicy.KEEP_LAST,
-        depth=max(1, int(q["depth"])),
-        reliability=ReliabilityPolicy.RELIABLE if q["reliability"] == "reliable" else ReliabilityPolicy.BEST_EFFORT,
-        durability=(DurabilityPolicy.TRANSIENT_LOCAL if q["durability"] == "transient_local"
-                    else DurabilityPolicy.VOLATILE), **kw)
+    """The rclpy profile of a :func:`qos_from_offers` QoS (through the one adapter)."""
+    from pusupu_ros.qos import profile      # lazy, as this module's other rclpy imports
+    return profile(Qos(q["reliability"], q["durability"], q["history"], q["depth"]),
+                   deadline_ns=q.get("deadline_ns"), lifespan_ns=q.get("lifespan_ns"))
 
 
 class Player:

@@ -31,17 +31,17 @@ import sys
 from pathlib import Path
 
 from rclpy.clock import Clock, ClockType
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from pusupu_ros import lockstep as ls
+from pusupu_common import contract
+from pusupu_ros import cdr, qos
 from pusupu_ros.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main as node_main
 from pusupu_common.validation import InputError
 
 from pusupu_bag_transport.recorder_params import SCHEMA
 from pusupu_bag.writer import BagWriter, cdr_stamp_ns, message_class, offered_qos, starts_with_header
 
-CLOCK_TOPIC = "/clock"
-CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+CLOCK_TOPIC = contract.TOPIC_CLOCK
+CLOCK_TYPE = contract.CLOCK_TYPE
 
 def parse_topics(entries: list[str]) -> list[tuple[str, str]]:
     """``["NAME:TYPE", ...]`` -> ``[(NAME, TYPE), ...]``, refusing malformed entries."""
@@ -100,8 +100,6 @@ class RecorderNode(ManagedNode):
             self.diagnose("ERROR", f"cannot configure: {exc}")
             return TransitionCallbackReturn.FAILURE
         depth = int(self.param("qos_depth"))
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
         wanted = dict(self._topics)
         block_names = {t for t, _ in blocks}
         wanted_sub = list(direct)            # block topics come in the blocks, /clock too if it is one
@@ -115,9 +113,9 @@ class RecorderNode(ManagedNode):
         if blocks:
             from pusupu_msgs.msg import RecordBlock
             self._block_names = block_names
-            self._decode_block = ls.decode_record_block
-            for source in ls.BLOCK_SOURCES:        # the nodes' record blocks, the planner's setpoint blocks
-                self._subs.append(self.create_subscription(RecordBlock, source, self._on_block, ls.RECORD_QOS,
+            self._decode_block = cdr.decode_record_block
+            for source in contract.BLOCK_SOURCES:        # the nodes' record blocks, the planner's setpoint blocks
+                self._subs.append(self.create_subscription(RecordBlock, source, self._on_block, qos.RECORD_QOS,
                                                            raw=True))
         for topic, tname in self._topics:
             self._writer.add_topic(topic, tname, self._offered(topic, depth))
@@ -126,11 +124,9 @@ class RecorderNode(ManagedNode):
             self._has_header[topic] = starts_with_header(tname)
             for d in (self.received, self.dropped_before_clock, self.ignored_inactive):
                 d[topic] = 0
-            # /diagnostics is transient-local (pusupu_ros.lockstep.DIAGNOSTICS_QOS): ask
-            # for the statuses a writer sent before this reader matched it.
-            sub_qos = qos if topic != "/diagnostics" else QoSProfile(
-                history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            # /diagnostics is transient-local (contract.DIAGNOSTICS_QOS): ask for the
+            # statuses a writer sent before this reader matched it (contract.recorder_qos)
+            sub_qos = qos.profile(contract.recorder_qos(topic, depth))
             self._subs.append(self.create_subscription(
                 classes[topic], topic, lambda data, t=topic: self._on_message(t, data), sub_qos, raw=True))
         self._timer = self.create_timer(float(self.param("diagnostics_period_s")), self._on_timer,
@@ -171,8 +167,8 @@ class RecorderNode(ManagedNode):
             return
         import time
         end = time.monotonic() + self.DRAIN_S
-        while time.monotonic() < end and (self.count_publishers(ls.TOPIC_RECORD)
-                                          + self.count_publishers(ls.TOPIC_SETPOINTS)) > 0:
+        while time.monotonic() < end and (self.count_publishers(contract.TOPIC_RECORD)
+                                          + self.count_publishers(contract.TOPIC_SETPOINTS)) > 0:
             spin_once(0.05)
         for _ in range(100_000):              # what is still queued
             n = self.progress()
@@ -247,8 +243,8 @@ class RecorderNode(ManagedNode):
         if self._writer is not None and not self._writer.closed:
             self._writer.maybe_flush()
             self.diagnose("OK", "recording" if self._active else "not recording",
-                          {f"{ls.RECORDED_PREFIX}{t}": n for t, n in self._writer.counts.items()},
-                          name=ls.STATUS_COUNTS_NAME)
+                          {f"{contract.RECORDED_PREFIX}{t}": n for t, n in self._writer.counts.items()},
+                          name=contract.STATUS_COUNTS_NAME)
 
     # -- counts and close
     def counts(self) -> dict:

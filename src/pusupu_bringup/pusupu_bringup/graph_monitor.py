@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from pusupu_common import contract
+from pusupu_ros import qos
 from pusupu_ros import lockstep as ls
 
 
@@ -206,8 +208,8 @@ class GraphMonitor:
         per step, a sixth of the whole graph's (bench_graph.py)."""
         from diagnostic_msgs.msg import DiagnosticArray
         self.ros = ros
-        self.ros.node.create_subscription(DiagnosticArray, ls.TOPIC_DIAGNOSTICS, self.on_diagnostics,
-                                          ls.DIAGNOSTICS_QOS)
+        self.ros.node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, self.on_diagnostics,
+                                          qos.DIAGNOSTICS_QOS)
 
     def on_diagnostics(self, arr) -> None:
         """Take one DiagnosticArray into :attr:`watch` (only this run's nodes: by name and
@@ -225,9 +227,9 @@ class GraphMonitor:
                 continue
             w.seen.append((stamp, node, st.message))
             if node == "recorder":
-                if st.name.endswith(": " + ls.STATUS_COUNTS_NAME):
-                    w.recorded_live = {k[len(ls.RECORDED_PREFIX):]: int(v) for k, v in values.items()
-                                       if k.startswith(ls.RECORDED_PREFIX)}
+                if st.name.endswith(": " + contract.STATUS_COUNTS_NAME):
+                    w.recorded_live = {k[len(contract.RECORDED_PREFIX):]: int(v) for k, v in values.items()
+                                       if k.startswith(contract.RECORDED_PREFIX)}
                     w.recorder_statuses += 1
                 continue
             counts = ls.counts_of(st)
@@ -238,12 +240,12 @@ class GraphMonitor:
                 w.errors.append((node, st.message, stamp, values))
             if node == "plant" and self.run_control is not None:
                 self.run_control.on_plant_status(st.message, values)
-            if node == "plant" and ls.KEY_STEP in values:
-                w.plant_steps.append(int(values[ls.KEY_STEP]))
-                ns = int(values[ls.KEY_STEP]) * self.dt_ns
+            if node == "plant" and contract.KEY_STEP in values:
+                w.plant_steps.append(int(values[contract.KEY_STEP]))
+                ns = int(values[contract.KEY_STEP]) * self.dt_ns
                 if ns > w.clock_ns:
                     w.clock_ns, w.clock_wall = ns, time.monotonic()
-            if node == "plant" and st.message == ls.STATUS_RUN_COMPLETE and not w.done:
+            if node == "plant" and st.message == contract.STATUS_RUN_COMPLETE and not w.done:
                 w.done, w.done_wall = True, time.monotonic()
                 w.clock_ns = max(w.clock_ns, (self.n_steps - 1) * self.dt_ns)
 
@@ -254,7 +256,7 @@ class GraphMonitor:
             return
         node, message, stamp, values = self.watch.errors[0]
         culprit, why = None, ""
-        if node == "plant" and values.get(ls.KEY_FAULT) == ls.FAULT_COMMAND_TIMEOUT:
+        if node == "plant" and values.get(contract.KEY_FAULT) == contract.FAULT_COMMAND_TIMEOUT:
             culprit, why = self.who_stalled(stamp)
         self.stop_with(self.fault_now("error", node, f"node {node} reported an ERROR at sim time "
                                       f"{stamp * 1e-9:.3f} s: {message}" + (f"; {why}" if why else ""),
@@ -296,8 +298,8 @@ class GraphMonitor:
         if w.recorder_statuses == n0:
             return None, ""
         rec = w.recorded_live
-        chain = (("planner", (ls.TOPIC_SLIDER_REFERENCE, ls.TOPIC_FORCE_SETPOINT)),
-                 ("pmac", (ls.TOPIC_PMAC_COMMAND,)), ("dsp", (ls.TOPIC_DSP_COMMAND,)))
+        chain = (("planner", (contract.TOPIC_SLIDER_REFERENCE, contract.TOPIC_FORCE_SETPOINT)),
+                 ("pmac", (contract.TOPIC_PMAC_COMMAND,)), ("dsp", (contract.TOPIC_DSP_COMMAND,)))
         for name, topics in chain:
             have = min(rec.get(t, 0) for t in topics)       # steps 0 .. have - 1 recorded
             if have <= k:
@@ -335,7 +337,7 @@ class GraphMonitor:
         try:
             if self._clock_sub is None:
                 self._clock_sub = self.ros.node.create_subscription(
-                    Clock, ls.TOPIC_CLOCK, lambda m: fresh.append(ls.stamp_ns(m.clock)), ls.CLOCK_QOS)
+                    Clock, contract.TOPIC_CLOCK, lambda m: fresh.append(ls.stamp_ns(m.clock)), qos.CLOCK_QOS)
             n0 = len(w.plant_steps)
             end = time.monotonic() + timeout_s
             while not fresh and time.monotonic() < end and not w.done:

@@ -36,6 +36,7 @@ from typing import Any, Mapping
 
 import yaml
 
+from pusupu_common import contract
 from pusupu_common.config import parse_yaml, read_yaml
 from pusupu_common.params import Schema
 from pusupu_common.validation import InputError
@@ -62,7 +63,7 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 # the critical chain (plant -> pmac, dsp -> plant): SCHED_FIFO at --chain-priority
-CHAIN_NODES = ("plant", "pmac", "dsp")
+CHAIN_NODES = contract.CHAIN_NODES
 _SCENARIO = "the scenario (--scenario)"
 _RUN = "pusupu run (the run folder)"
 # (node, parameter) -> what sets it in a graph run
@@ -328,8 +329,8 @@ class ConfigSnapshot:
 
 # --------------------------------------------------------------------------- run-time changes
 
-TOPIC_PARAMETER_EVENTS = "/parameter_events"
-PARAMETER_EVENT_TYPE = "rcl_interfaces/msg/ParameterEvent"
+TOPIC_PARAMETER_EVENTS = contract.TOPIC_PARAMETER_EVENTS
+PARAMETER_EVENT_TYPE = contract.PARAMETER_EVENT_TYPE
 #: recorded besides lockstep.TOPIC_TYPES (not lockstep topics: no published counts)
 EXTRA_TOPICS = {TOPIC_PARAMETER_EVENTS: PARAMETER_EVENT_TYPE}
 # rcl_interfaces/msg/ParameterType -> the ParameterValue field that holds the value

@@ -18,18 +18,18 @@ import time
 from pathlib import Path
 from typing import Callable, TextIO
 
-from pusupu_ros import lockstep as ls
+from pusupu_common import contract
 from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.validation import InputError
 
 from pusupu_bringup import graph_params as gp
 from pusupu_common.runs import new_run_dir
 
-NODES = ("recorder", "planner", "pmac", "dsp", "plant")      # start order; stopped in reverse
+NODES = contract.NODES      # start order; stopped in reverse
 MODULES = {"recorder": "pusupu_bag_transport.recorder_node", "planner": "pusupu_dynamics.planner_node",
            "pmac": "pusupu_position_ctrl.pmac_node", "dsp": "pusupu_force_ctrl.dsp_node",
            "plant": "pusupu_plant_sim.plant_node"}
-MODEL_NODES = ("planner", "pmac", "dsp", "plant")
+MODEL_NODES = contract.MODEL_NODES
 GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_timeout_s", "stall_margin_s",
               "drain_timeout_s", "realtime_chain_priority", "lockstep_chain_priority",
               "lock_parameters"}
@@ -111,9 +111,9 @@ def node_params(scenario, cfg: dict, run_dir: Path | None, position_controller: 
     rate = float(sc.control_rate_hz)
     p = {
         "recorder": {"bag_path": "" if run_dir is None else str(run_dir / "bag"),
-                     "topics": [f"{t}:{ty}" for t, ty in {**{d: ls.TOPIC_TYPES[d] for d in ls.DIRECT_TOPICS},
+                     "topics": [f"{t}:{ty}" for t, ty in {**{d: contract.TOPIC_TYPES[d] for d in contract.DIRECT_TOPICS},
                                                          **gp.EXTRA_TOPICS}.items()],
-                     "block_topics": [f"{t}:{ls.TOPIC_TYPES[t]}" for t in ls.BLOCK_TOPICS]},
+                     "block_topics": [f"{t}:{contract.TOPIC_TYPES[t]}" for t in contract.BLOCK_TOPICS]},
         "planner": {"scenario_file": src, "config_dir": conf, "control_rate_hz": rate,
                     "duration_s": float(sc.duration_s), "lookahead_steps": cfg["lookahead_steps"]},
         "pmac": {"controller": position_controller, "control_rate_hz": rate, "config_dir": conf,
@@ -288,16 +288,16 @@ class LifecycleSequence:
         # has matched reaches it when it matches: no settle time here (bench_startup.py).
         me = self.node.get_name()
         for name in MODEL_NODES:
-            self.wait_connected({ls.TOPIC_DIAGNOSTICS: (name, ("recorder", me))}, settle=False)
+            self.wait_connected({contract.TOPIC_DIAGNOSTICS: (name, ("recorder", me))}, settle=False)
         self._transition("configure", MODEL_NODES, at_once=True)
         check_errors()
 
     def connect_graph(self) -> None:
         """Every publisher/subscriber pair of lockstep.GRAPH and the record topic's
         publishers to the recorder, then ``settle_s``."""
-        self.wait_connected(ls.GRAPH, settle=False)
-        for name in ls.RECORD_PUBLISHERS:        # the record topic: several publishers, one reader
-            self.wait_connected({ls.TOPIC_RECORD: (name, ("recorder",))}, settle=name == ls.RECORD_PUBLISHERS[-1])
+        self.wait_connected(contract.GRAPH, settle=False)
+        for name in contract.RECORD_PUBLISHERS:        # the record topic: several publishers, one reader
+            self.wait_connected({contract.TOPIC_RECORD: (name, ("recorder",))}, settle=name == contract.RECORD_PUBLISHERS[-1])
 
     def activate_controllers(self) -> None:
         """pmac, dsp and planner active (they answer the plant's first step)."""

@@ -22,7 +22,8 @@ loop runs on wall-clock ticks.
 
 from __future__ import annotations
 
-from pusupu_ros import lockstep as ls
+from pusupu_common import contract
+from pusupu_ros import qos
 
 SERVICES = ("pause", "resume", "step", "is_paused")
 STEP_SIZE_PARAM = "step_size"
@@ -42,7 +43,7 @@ class RunControl:
         self.paused = False                      # asked for (the plant confirms in its statuses)
         self.held_step: int | None = None        # where the plant said it holds
         self.held_t_s: str | None = None
-        self.pub = node.create_publisher(Int64, ls.TOPIC_RUN_CONTROL, ls.RUN_CONTROL_QOS)
+        self.pub = node.create_publisher(Int64, contract.TOPIC_RUN_CONTROL, qos.RUN_CONTROL_QOS)
         node.declare_parameter(STEP_SIZE_PARAM, 1, ParameterDescriptor(
             description="steps one call of ~/step advances a paused lockstep run",
             integer_range=[IntegerRange(from_value=1, to_value=100_000_000, step=0)]))
@@ -51,9 +52,9 @@ class RunControl:
 
     # -- what the plant said (graph_monitor passes every plant status)
     def on_plant_status(self, message: str, values: dict) -> None:
-        if values.get(ls.KEY_PAUSED) == "true":
-            self.held_step, self.held_t_s = int(values[ls.KEY_STEP]), values.get(ls.KEY_T_S)
-        elif message == ls.STATUS_RESUMED or values.get(ls.KEY_PAUSED) == "false":
+        if values.get(contract.KEY_PAUSED) == "true":
+            self.held_step, self.held_t_s = int(values[contract.KEY_STEP]), values.get(contract.KEY_T_S)
+        elif message == contract.STATUS_RESUMED or values.get(contract.KEY_PAUSED) == "false":
             self.held_step = self.held_t_s = None
 
     def holding(self) -> bool:
@@ -81,7 +82,7 @@ class RunControl:
             return self._refused_in_realtime(resp)
         resp.success = not self.paused
         self.paused = True
-        self._send(ls.RUN_PAUSE)
+        self._send(contract.RUN_PAUSE)
         resp.message = self._state() if resp.success else f"already {self._state()}"
         return resp
 
@@ -91,7 +92,7 @@ class RunControl:
         resp.success = self.paused
         self.paused = False
         self.held_step = self.held_t_s = None
-        self._send(ls.RUN_RESUME)
+        self._send(contract.RUN_RESUME)
         resp.message = "running" if resp.success else "not paused: running"
         return resp
 

@@ -25,6 +25,8 @@ from pathlib import Path
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
+from pusupu_common import contract
+from pusupu_ros import cdr, qos
 from pusupu_ros import lockstep as ls
 from pusupu_common.config import read_yaml, set_config_dir
 from pusupu_ros.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
@@ -76,19 +78,19 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
         # /clock as bytes: only its stamp is used (lockstep.CdrTemplate reads it in place)
         # the per-step topics too, for observers (ros2 topic echo): no reader in the graph
         # takes them (a publish without a matched reader costs ~1 us)
-        self.pub_ref = self.create_publisher(JointState, ls.TOPIC_SLIDER_REFERENCE, ls.DATA_QOS)
-        self.pub_force = self.create_publisher(ForceDistribution, ls.TOPIC_FORCE_SETPOINT, ls.DATA_QOS)
-        self._tpl_clock = ls.template_of(ls.TOPIC_CLOCK)
-        self.create_subscription(ClockMsg, ls.TOPIC_CLOCK, self._on_clock, ls.CLOCK_QOS, raw=True)
+        self.pub_ref = self.create_publisher(JointState, contract.TOPIC_SLIDER_REFERENCE, qos.DATA_QOS)
+        self.pub_force = self.create_publisher(ForceDistribution, contract.TOPIC_FORCE_SETPOINT, qos.DATA_QOS)
+        self._tpl_clock = cdr.template_of(contract.TOPIC_CLOCK)
+        self.create_subscription(ClockMsg, contract.TOPIC_CLOCK, self._on_clock, qos.CLOCK_QOS, raw=True)
         # serialized once, numbers patched per step (lockstep.CdrTemplate: the same bytes)
-        self._tpl_ref = ls.template_of(ls.TOPIC_SLIDER_REFERENCE)
-        self._tpl_force = ls.template_of(ls.TOPIC_FORCE_SETPOINT)
+        self._tpl_ref = cdr.template_of(contract.TOPIC_SLIDER_REFERENCE)
+        self._tpl_force = cdr.template_of(contract.TOPIC_FORCE_SETPOINT)
         # the setpoints travel in blocks (one message per record_block_steps steps, each
         # step's JointState and ForceDistribution bytes inside): the controllers take one
         # delivery per block instead of one per step, and the recorder writes the per-step
         # messages from the same blocks
-        self._rec = ls.RecordBuffer("planner", self.create_publisher(RecordBlock, ls.TOPIC_SETPOINTS,
-                                                                     ls.RECORD_QOS),
+        self._rec = cdr.RecordBuffer("planner", self.create_publisher(RecordBlock, contract.TOPIC_SETPOINTS,
+                                                                     qos.RECORD_QOS),
                                     self.param("record_block_steps"))
         self.diagnose("OK", "planned", {"steps": self.table.n_steps, "method": self.table.method,
                                          "max_condition_number": f"{self.table.condition_number.max():.2f}"})
@@ -112,7 +114,7 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
 
     def _on_clock(self, data: bytes) -> None:
         self._clocks += 1
-        c = ls.decode_strict(self._tpl_clock, ls.TOPIC_CLOCK, data)
+        c = cdr.decode_strict(self._tpl_clock, contract.TOPIC_CLOCK, data)
         ns = c.clock_sec * 1_000_000_000 + c.clock_nanosec
         self.set_sim_time_ns(ns)
         if self._active:
@@ -131,14 +133,14 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
             sec, nsec = divmod(ns, 1_000_000_000)
             data = self._tpl_ref.encode(sec, nsec, t.slider_position_m[k].tolist(), t.slider_velocity_m_s[k].tolist())
             self.pub_ref.publish(data)
-            rec.add(ls.TOPIC_SLIDER_REFERENCE, data, ns)
+            rec.add(contract.TOPIC_SLIDER_REFERENCE, data, ns)
             data = self._tpl_force.encode(sec, nsec, k, method, t.branch_force_N[k].tolist(),
                                           float(t.constraint_torque_Nm[k]), t.generalized_force[k].tolist(),
                                           float(t.condition_number[k]), float(t.residual[k]))
             self.pub_force.publish(data)
-            rec.add(ls.TOPIC_FORCE_SETPOINT, data, ns)
-            self.count(ls.TOPIC_SLIDER_REFERENCE)
-            self.count(ls.TOPIC_FORCE_SETPOINT)
+            rec.add(contract.TOPIC_FORCE_SETPOINT, data, ns)
+            self.count(contract.TOPIC_SLIDER_REFERENCE)
+            self.count(contract.TOPIC_FORCE_SETPOINT)
             self._next += 1
             if self._next % rec.block_steps == 0 or self._next == t.n_steps:
                 rec.flush()

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from geometry_msgs.msg import WrenchStamped
 
-from pusupu_ros import lockstep as ls
+from pusupu_common import contract
 from pusupu_ros.controller_node import ControllerRoleNode
 from pusupu_ros.node_base import main
 from pusupu_common.validation import finite
@@ -29,13 +29,13 @@ from .role import DspRole, link_of
 
 class DspNode(ControllerRoleNode):
     measurement_type = WrenchStamped
-    measurement_topic = ls.TOPIC_LOAD_CELL
+    measurement_topic = contract.TOPIC_LOAD_CELL
     setpoint_type = ForceDistribution
-    setpoint_topic = ls.TOPIC_FORCE_SETPOINT
-    command_topic = ls.TOPIC_DSP_COMMAND
-    state_topic = ls.TOPIC_DSP_STATE
+    setpoint_topic = contract.TOPIC_FORCE_SETPOINT
+    command_topic = contract.TOPIC_DSP_COMMAND
+    state_topic = contract.TOPIC_DSP_STATE
     mode = AxisCommand.MODE_TORQUE
-    axis_names = [ls.FORCE_AXIS_NAME]
+    axis_names = [contract.FORCE_AXIS_NAME]
 
     def __init__(self, **kwargs):
         super().__init__("dsp", SCHEMA, **kwargs)
@@ -69,7 +69,7 @@ class DspNode(ControllerRoleNode):
         return finite("load cell force [N]", values.wrench_force_z, "dsp")
 
     def setpoint_from(self, values) -> float:
-        return finite("branch 6 force setpoint [N]", values.branch_force[ls.AXIS_NAMES.index(ls.FORCE_AXIS_NAME)],
+        return finite("branch 6 force setpoint [N]", values.branch_force[contract.AXIS_NAMES.index(contract.FORCE_AXIS_NAME)],
                       "dsp")
 
     def compute(self, setpoint, measurement):

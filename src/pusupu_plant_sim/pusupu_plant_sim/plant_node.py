@@ -36,6 +36,8 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Int64
 
+from pusupu_common import contract
+from pusupu_ros import cdr, qos
 from pusupu_ros import lockstep as ls
 from pusupu_common.config import set_config_dir
 from pusupu_common.realtime import LockstepGate, TickTiming, apply_priority, freeze_heap
@@ -94,42 +96,42 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
             self.diagnose("ERROR", f"configuration refused: {exc}")
             return TransitionCallbackReturn.FAILURE
         self.n_steps = int(self.param("n_steps"))
-        self.pub_clock = self.create_publisher(ClockMsg, ls.TOPIC_CLOCK, ls.CLOCK_QOS)
-        self.pub_joint = self.create_publisher(JointState, ls.TOPIC_JOINT_STATES, ls.DATA_QOS)
-        self.pub_cell = self.create_publisher(WrenchStamped, ls.TOPIC_LOAD_CELL, ls.DATA_QOS)
-        self.pub_pose = self.create_publisher(PoseStamped, ls.TOPIC_PLATFORM_POSE, ls.DATA_QOS)
-        self._rec = ls.RecordBuffer("plant", self.create_publisher(RecordBlock, ls.TOPIC_RECORD, ls.RECORD_QOS),
+        self.pub_clock = self.create_publisher(ClockMsg, contract.TOPIC_CLOCK, qos.CLOCK_QOS)
+        self.pub_joint = self.create_publisher(JointState, contract.TOPIC_JOINT_STATES, qos.DATA_QOS)
+        self.pub_cell = self.create_publisher(WrenchStamped, contract.TOPIC_LOAD_CELL, qos.DATA_QOS)
+        self.pub_pose = self.create_publisher(PoseStamped, contract.TOPIC_PLATFORM_POSE, qos.DATA_QOS)
+        self._rec = cdr.RecordBuffer("plant", self.create_publisher(RecordBlock, contract.TOPIC_RECORD, qos.RECORD_QOS),
                                     self.param("record_block_steps"))
         self._clock_every = int(self.param("clock_every_n_steps"))
         # commands taken as bytes, their numbers read in place when they have the layout
         # the controllers give them (else deserialized): lockstep.CdrTemplate
-        self._tpl_cmd = {role: ls.template_of(topic)
-                         for role, topic in (("pmac", ls.TOPIC_PMAC_COMMAND), ("dsp", ls.TOPIC_DSP_COMMAND))}
-        self.create_subscription(AxisCommand, ls.TOPIC_PMAC_COMMAND, lambda d: self._on_command("pmac", d),
-                                 ls.DATA_QOS, raw=True)
-        self.create_subscription(AxisCommand, ls.TOPIC_DSP_COMMAND, lambda d: self._on_command("dsp", d),
-                                 ls.DATA_QOS, raw=True)
+        self._tpl_cmd = {role: cdr.template_of(topic)
+                         for role, topic in (("pmac", contract.TOPIC_PMAC_COMMAND), ("dsp", contract.TOPIC_DSP_COMMAND))}
+        self.create_subscription(AxisCommand, contract.TOPIC_PMAC_COMMAND, lambda d: self._on_command("pmac", d),
+                                 qos.DATA_QOS, raw=True)
+        self.create_subscription(AxisCommand, contract.TOPIC_DSP_COMMAND, lambda d: self._on_command("dsp", d),
+                                 qos.DATA_QOS, raw=True)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=wall)
         self.create_timer(float(self.param("status_period_s")), self._status_timer, clock=wall)
         # serialized once, numbers patched per step (lockstep.CdrTemplate: the same bytes)
-        self._tpl_clock = ls.template_of(ls.TOPIC_CLOCK)
-        self._tpl_joint = ls.template_of(ls.TOPIC_JOINT_STATES)
-        self._tpl_cell = ls.template_of(ls.TOPIC_LOAD_CELL)
-        self._tpl_pose = ls.template_of(ls.TOPIC_PLATFORM_POSE)
+        self._tpl_clock = cdr.template_of(contract.TOPIC_CLOCK)
+        self._tpl_joint = cdr.template_of(contract.TOPIC_JOINT_STATES)
+        self._tpl_cell = cdr.template_of(contract.TOPIC_LOAD_CELL)
+        self._tpl_pose = cdr.template_of(contract.TOPIC_PLATFORM_POSE)
         self._realtime = bool(self.param("realtime"))
         self._tick_start = 0.0
         self._timing = TickTiming(self.dt_ns * 1e-9, float(self.param("deadline_fraction")), self._realtime)
         self._max_late = int(self.param("max_consecutive_late"))
         # lockstep pacing (--rate) and the orchestrator's pause / resume / step
         self._gate = LockstepGate(self.dt_ns * 1e-9, float(self.param("lockstep_rate")))
-        self.create_subscription(Int64, ls.TOPIC_RUN_CONTROL, self._on_run_control, ls.RUN_CONTROL_QOS)
+        self.create_subscription(Int64, contract.TOPIC_RUN_CONTROL, self._on_run_control, qos.RUN_CONTROL_QOS)
         scheduling, warning = apply_priority(int(self.param("realtime_priority")))
         if warning:
             self.get_logger().warning(warning)
-        self.diagnose("OK", ls.STATUS_CONFIGURED, {ls.KEY_SUBSTEPS: self.plant.n_substeps, "n_steps": self.n_steps,
-                                                 ls.KEY_SCHEDULING: scheduling,
-                                                 ls.KEY_LOAD_CELL_NOISE: self.plant.load_cell.params.noise_std_N})
+        self.diagnose("OK", contract.STATUS_CONFIGURED, {contract.KEY_SUBSTEPS: self.plant.n_substeps, "n_steps": self.n_steps,
+                                                 contract.KEY_SCHEDULING: scheduling,
+                                                 contract.KEY_LOAD_CELL_NOISE: self.plant.load_cell.params.noise_std_N})
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -181,30 +183,30 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
                                       m.branch_force_N.tolist())
         self.pub_joint.publish(data)
         self._timing.published(m.step, self._tick_start if self._realtime else time.monotonic())
-        rec.add(ls.TOPIC_JOINT_STATES, data, ns)
-        self.count(ls.TOPIC_JOINT_STATES)
+        rec.add(contract.TOPIC_JOINT_STATES, data, ns)
+        self.count(contract.TOPIC_JOINT_STATES)
         data = self._tpl_cell.encode(sec, nsec, float(m.load_cell_N))
         self.pub_cell.publish(data)
-        rec.add(ls.TOPIC_LOAD_CELL, data, ns)
-        self.count(ls.TOPIC_LOAD_CELL)
+        rec.add(contract.TOPIC_LOAD_CELL, data, ns)
+        self.count(contract.TOPIC_LOAD_CELL)
         self.set_sim_time_ns(ns)         # after the controllers' inputs are out
         last = m.step >= self.n_steps - 1
         if m.step % self._clock_every == 0 or last:
             data = self._tpl_clock.encode(sec, nsec)
             self.pub_clock.publish(data)
-            rec.add(ls.TOPIC_CLOCK, data, ns)
-            self.count(ls.TOPIC_CLOCK)
+            rec.add(contract.TOPIC_CLOCK, data, ns)
+            self.count(contract.TOPIC_CLOCK)
         data = self._tpl_pose.encode(sec, nsec, *pose_position_quaternion(m.pose))
         self.pub_pose.publish(data)
-        rec.add(ls.TOPIC_PLATFORM_POSE, data, ns)
-        self.count(ls.TOPIC_PLATFORM_POSE)
+        rec.add(contract.TOPIC_PLATFORM_POSE, data, ns)
+        self.count(contract.TOPIC_PLATFORM_POSE)
         overload = self.plant.overload(m)
         if overload is not None:      # published and recorded, then the drives stop
             return self._raise_fault(overload)
         if last:
             self._done = True
             rec.flush()
-            self.diagnose("OK", ls.STATUS_RUN_COMPLETE, {"steps": self.n_steps}, with_counts=True)
+            self.diagnose("OK", contract.STATUS_RUN_COMPLETE, {"steps": self.n_steps}, with_counts=True)
         elif (m.step + 1) % rec.block_steps == 0:
             rec.flush()
 
@@ -252,24 +254,24 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         if self._realtime or self.plant is None or self._fault or self._done:
             return
         value, k, now = int(msg.data), self.plant.step_index, time.monotonic()
-        if value == ls.RUN_PAUSE:
+        if value == contract.RUN_PAUSE:
             if not self._gate.paused:
                 self._gate.pause()
                 self._report_pause()
-        elif value == ls.RUN_RESUME:
+        elif value == contract.RUN_RESUME:
             if self._gate.paused:
                 self._gate.resume(k, now)
                 self._waiting_since = now
-                self.diagnose("OK", ls.STATUS_RESUMED, {ls.KEY_STEP: k, ls.KEY_T_S: f"{self.plant.t_s:.6f}",
-                                                        ls.KEY_PAUSED: "false"})
+                self.diagnose("OK", contract.STATUS_RESUMED, {contract.KEY_STEP: k, contract.KEY_T_S: f"{self.plant.t_s:.6f}",
+                                                        contract.KEY_PAUSED: "false"})
         elif value > 0:
             self._gate.grant(value, k, now)
 
     def _report_pause(self) -> None:
         """A status as the plant starts holding at its current step (by a pause, or after
         the last step a step request granted)."""
-        self.diagnose("OK", ls.STATUS_PAUSED, {ls.KEY_STEP: self.plant.step_index,
-                                               ls.KEY_T_S: f"{self.plant.t_s:.6f}", ls.KEY_PAUSED: "true"})
+        self.diagnose("OK", contract.STATUS_PAUSED, {contract.KEY_STEP: self.plant.step_index,
+                                               contract.KEY_T_S: f"{self.plant.t_s:.6f}", contract.KEY_PAUSED: "true"})
 
     def _apply(self, pmac: "_Command", dsp: "_Command") -> None:
         try:
@@ -294,8 +296,8 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         self._rec.flush()                # what was published up to the fault, for the bag
         # A fault stops the drives where they are: nothing more is integrated. The status
         # has the timing and the counts so far (the orchestrator's summary reads them).
-        self.diagnose("ERROR", reason, {ls.KEY_STEP: self.plant.step_index, ls.KEY_T_S: self.plant.t_s,
-                                        **({ls.KEY_FAULT: cause} if cause else {}),
+        self.diagnose("ERROR", reason, {contract.KEY_STEP: self.plant.step_index, contract.KEY_T_S: self.plant.t_s,
+                                        **({contract.KEY_FAULT: cause} if cause else {}),
                                         **self._timing.summary()}, with_counts=True)
 
     def _watchdog(self) -> None:
@@ -309,7 +311,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
             missing = self._joiner.missing(self.plant.step_index)
             self._raise_fault(f"command timeout: no {' and '.join(missing)} command for step "
                               f"{self.plant.step_index} within {self.param('command_timeout_s')} s",
-                              ls.FAULT_COMMAND_TIMEOUT)
+                              contract.FAULT_COMMAND_TIMEOUT)
 
     # -- real time ------------------------------------------------------------------
     # A PMAC-like servo loop (docs/design.md §3.6): tick k starts at the absolute wall time
@@ -343,7 +345,7 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
             if now() > limit:
                 return self._raise_fault(f"command timeout in real time: no first command from "
                                          f"{' and '.join(r for r in ('pmac', 'dsp') if r not in self._latest)} "
-                                         f"within {self.param('command_timeout_s')} s", ls.FAULT_COMMAND_TIMEOUT)
+                                         f"within {self.param('command_timeout_s')} s", contract.FAULT_COMMAND_TIMEOUT)
             spin_once(0.05)
         t0 = now() - frac * dt           # tick 0 answered "at its deadline": the schedule starts here
         self._rt_running = True          # from now on a due status waits for the idle time
@@ -449,9 +451,9 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         if self.plant is None or not self._active:
             return
         clipped = self.plant.load_cell.clipped_readings
-        values = {ls.KEY_STEP: self.plant.step_index, ls.KEY_T_S: f"{self.plant.t_s:.6f}",
-                  ls.KEY_PAUSED: "true" if self._gate.release_at(self.plant.step_index) is None else "false",
-                  **self._timing.summary(), ls.KEY_LOAD_CELL_CLIPPED: clipped}
+        values = {contract.KEY_STEP: self.plant.step_index, contract.KEY_T_S: f"{self.plant.t_s:.6f}",
+                  contract.KEY_PAUSED: "true" if self._gate.release_at(self.plant.step_index) is None else "false",
+                  **self._timing.summary(), contract.KEY_LOAD_CELL_CLIPPED: clipped}
         if clipped and not self._clip_warned:
             self._clip_warned = True
             cell = self.plant.load_cell.params

@@ -16,7 +16,7 @@ from math import isfinite
 import numpy as np
 from sensor_msgs.msg import JointState
 
-from pusupu_ros import lockstep as ls
+from pusupu_common import contract
 from pusupu_ros.controller_node import ControllerRoleNode, RoleFault
 from pusupu_ros.node_base import main
 from pusupu_common.validation import finite_array
@@ -32,13 +32,13 @@ N_AXES = REDUNDANT_BRANCH       # axes 1-5: the branches before the redundant on
 
 class PmacNode(ControllerRoleNode):
     measurement_type = JointState
-    measurement_topic = ls.TOPIC_JOINT_STATES
+    measurement_topic = contract.TOPIC_JOINT_STATES
     setpoint_type = JointState
-    setpoint_topic = ls.TOPIC_SLIDER_REFERENCE
-    command_topic = ls.TOPIC_PMAC_COMMAND
-    state_topic = ls.TOPIC_PMAC_STATE
+    setpoint_topic = contract.TOPIC_SLIDER_REFERENCE
+    command_topic = contract.TOPIC_PMAC_COMMAND
+    state_topic = contract.TOPIC_PMAC_STATE
     mode = AxisCommand.MODE_SPEED
-    axis_names = ls.POSITION_AXIS_NAMES
+    axis_names = contract.POSITION_AXIS_NAMES
 
     def __init__(self, **kwargs):
         super().__init__("pmac", SCHEMA, **kwargs)

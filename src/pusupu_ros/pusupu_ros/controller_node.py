@@ -24,6 +24,8 @@ from typing import Any, Sequence
 
 from pusupu_msgs.msg import AxisCommand, ControllerState, RecordBlock
 
+from pusupu_common import contract
+from pusupu_ros import cdr, qos
 from pusupu_ros import lockstep as ls
 from pusupu_common.config import set_config_dir
 from pusupu_ros.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn
@@ -92,10 +94,10 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
         self._setpoints: dict[int, bytes] = {}    # step -> its setpoint's bytes, decoded when computed
         self._waiting = None                      # (step, measurement) whose setpoint is not in yet
         self._state_every = int(self.param("state_every_n_steps"))
-        self.pub_cmd = self.create_publisher(AxisCommand, self.command_topic, ls.DATA_QOS)
-        self.pub_state = self.create_publisher(ControllerState, self.state_topic, ls.DATA_QOS)
-        self._rec = ls.RecordBuffer(self.get_name(), self.create_publisher(RecordBlock, ls.TOPIC_RECORD,
-                                                                           ls.RECORD_QOS),
+        self.pub_cmd = self.create_publisher(AxisCommand, self.command_topic, qos.DATA_QOS)
+        self.pub_state = self.create_publisher(ControllerState, self.state_topic, qos.DATA_QOS)
+        self._rec = cdr.RecordBuffer(self.get_name(), self.create_publisher(RecordBlock, contract.TOPIC_RECORD,
+                                                                           qos.RECORD_QOS),
                                     self.param("record_block_steps"))
         scheduling, warning = apply_priority(int(self.param("realtime_priority")))
         if warning:
@@ -103,17 +105,17 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
         # inputs in the publisher's fast layout (lockstep.TOPICS), read by field name; any
         # other layout is a LayoutError (a fault), never a silent slow path
         self._inputs = {
-            "measurement": (self.measurement_topic, ls.template_of(self.measurement_topic), self.measurement_from),
-            "setpoint": (self.setpoint_topic, ls.template_of(self.setpoint_topic), self.setpoint_from),
+            "measurement": (self.measurement_topic, cdr.template_of(self.measurement_topic), self.measurement_from),
+            "setpoint": (self.setpoint_topic, cdr.template_of(self.setpoint_topic), self.setpoint_from),
         }
         self.create_subscription(self.measurement_type, self.measurement_topic,
-                                 self._on_measurement, ls.DATA_QOS, raw=True)
+                                 self._on_measurement, qos.DATA_QOS, raw=True)
         # the setpoints come in the planner's blocks (lockstep.TOPIC_SETPOINTS), each step's
         # message inside, in the same bytes a per-step topic would carry
-        self.create_subscription(RecordBlock, ls.TOPIC_SETPOINTS, self._on_setpoints, ls.RECORD_QOS, raw=True)
-        self._tpl_cmd = ls.template_of(self.command_topic)
-        self._tpl_state = ls.template_of(self.state_topic, controller=self.controller_name)
-        self.diagnose("OK", ls.STATUS_CONFIGURED, {"controller": self.controller_name, ls.KEY_SCHEDULING: scheduling})
+        self.create_subscription(RecordBlock, contract.TOPIC_SETPOINTS, self._on_setpoints, qos.RECORD_QOS, raw=True)
+        self._tpl_cmd = cdr.template_of(self.command_topic)
+        self._tpl_state = cdr.template_of(self.state_topic, controller=self.controller_name)
+        self.diagnose("OK", contract.STATUS_CONFIGURED, {"controller": self.controller_name, contract.KEY_SCHEDULING: scheduling})
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -142,7 +144,7 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
         if not self._active or self._fault:
             return
         try:
-            _, msgs = ls.decode_record_block(data)
+            _, msgs = cdr.decode_record_block(data)
             mine, dt_ns, filed = self.setpoint_topic, self.dt_ns, self._setpoints
             for topic, t_ns, payload in msgs:
                 if topic == mine:
@@ -166,7 +168,7 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
             return
         try:
             topic, tpl, read = self._inputs["measurement"]
-            values = ls.decode_strict(tpl, topic, data)
+            values = cdr.decode_strict(tpl, topic, data)
             step = ls.step_of_ns(values.header_stamp_sec * 1_000_000_000 + values.header_stamp_nanosec, self.dt_ns)
             measurement = read(values)
         except InputError as exc:
@@ -180,7 +182,7 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
         ns = step * self.dt_ns
         try:
             topic, tpl, read = self._inputs["setpoint"]
-            values = ls.decode_strict(tpl, topic, self._setpoints.pop(step))
+            values = cdr.decode_strict(tpl, topic, self._setpoints.pop(step))
             stamp_ns = values.header_stamp_sec * 1_000_000_000 + values.header_stamp_nanosec
             if stamp_ns != ns:
                 raise InputError(f"{topic} stamp [ns]", stamp_ns, f"its setpoint block's log time {ns}")
