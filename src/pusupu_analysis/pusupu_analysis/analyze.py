@@ -24,15 +24,15 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from pusupu_common import contract
 from pusupu_common.validation import InputError
 
 from pusupu_common.runs import Writes, new_run_dir, write_summary, write_text
 
 # E per branch, the position error per axis, the peak branch force
 DEFAULT_KEYS = ("branch_force_error_N.mean_abs", "position_error_mm.rms", "max_peak_branch_force_N")
-# keys only the live run knows: never in analyze's summary (the README lists them)
-LIVE_KEYS = ("nodes", "ros_domain_id", "cpu_s_during_run", "cpu_us_per_step", "wall_time_s", "real_time_factor", "fault",
-             "finish_error", "dou_example", "max_abs_diff_vs_inprocess", "startup", "parameters_locked")
+# keys only the live run knows: never in analyze's summary (the graph contract's)
+LIVE_KEYS = contract.LIVE_SUMMARY_KEYS
 # keys only a run folder gives (its params.yaml and scenario copy): absent for a bag alone
 RUN_FOLDER_KEYS = ("scenario", "gains", "parameters_at_start", "parameter_changes", "parameters_changed_during_run",
                    "parameter_changes_without_effect")

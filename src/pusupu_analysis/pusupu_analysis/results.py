@@ -2,8 +2,8 @@
 summary (``GraphRun._finish``), ``pusupu analyze`` and :func:`run_signals.load_signals`.
 
 * :func:`read_run_bag`: the bag read once into numpy columns
-  (:func:`pusupu_bag.reader.read_columns`; the lockstep topics' CDR templates of
-  :mod:`pusupu_ros.lockstep` as the fast path), the signals per control step k =
+  (:func:`pusupu_bag.reader.read_columns`; the lockstep topics' fixed layouts of
+  :data:`pusupu_common.contract.LAYOUTS` as the fast path), the signals per control step k =
   stamp / dt (:class:`~pusupu_analysis.run_record.RunRecord`), the statuses on
   ``/diagnostics`` and the ``/parameter_events``.
 * :func:`summary_from_run_bag`: the summary keys the bag (and, for what the bag does not
@@ -24,45 +24,28 @@ from pathlib import Path
 
 import numpy as np
 
+from pusupu_common import contract
+from pusupu_common.cdr_layout import definition_layout
 from pusupu_common.validation import InputError
 
 from pusupu_bag import reader as bagmod
+from pusupu_bag.writer import message_definition
 from pusupu_analysis.run_record import RunRecord, robot_summary, write_robot_figures
 
-# the signals of a run: topic -> {column: (field paths, values per message)}; the steps of
-# a run are those present on every one of these topics (the commands: not in real time)
-SIGNAL_FIELDS = {
-    "/pusupu/joint_states": {"encoder_position_m": (("position",), 6), "branch_force_N": (("effort",), 6)},
-    "/pusupu/load_cell": {"load_cell_N": (("wrench.force.z",), 1)},
-    "/pusupu/platform_pose": {},
-    "/pusupu/slider_reference": {"slider_reference_m": (("position",), 6)},
-    "/pusupu/force_setpoint": {"branch_force_reference_N": (("branch_force",), 6)},
-    "/pusupu/pmac/command": {"speed_command_rad_s": (("command",), 5)},
-    "/pusupu/dsp/command": {"torque_command_Nm": (("command",), 1)},
-}
-# the pose (``with_pose``): the record's ``pose`` (x, y, z, alpha, beta, gamma), and
-# --compare-inprocess's two signals as recorded
-POSE_FIELDS = {"pose_position_m": (("pose.position.x", "pose.position.y", "pose.position.z"), 3),
-               "pose_quaternion": (("pose.orientation.x", "pose.orientation.y", "pose.orientation.z",
-                                    "pose.orientation.w"), 4)}
+# the signals of a run (topic -> {column: (field paths, values per message)}) and the pose
+# (``with_pose``: the record's ``pose``, and --compare-inprocess's two signals as
+# recorded): the graph contract's
+SIGNAL_FIELDS = contract.SIGNAL_FIELDS
+POSE_FIELDS = contract.POSE_FIELDS
 SCALAR_SIGNALS = ("load_cell_N", "torque_command_Nm")
 TOPICS_COUNTS_SOURCE = ("published: the nodes' final /diagnostics status ('published TOPIC' key-values); "
                         "recorded: messages in the bag (for /diagnostics, the statuses of planner, pmac, dsp "
                         "and plant)")
 
 
-def _check_contract() -> None:
-    """SIGNAL_FIELDS names the lockstep topics by their strings (no ROS import here)."""
-    from pusupu_ros import lockstep as ls
-    missing = set(SIGNAL_FIELDS) - set(ls.TOPIC_TYPES)
-    if missing:
-        raise RuntimeError(f"results.SIGNAL_FIELDS has topics the graph does not: {sorted(missing)}")
-
-
 def required_topics() -> list[str]:
     """The topics a run's summary needs: the signals' and ``/diagnostics``."""
-    from pusupu_ros import lockstep as ls
-    return [*SIGNAL_FIELDS, ls.TOPIC_DIAGNOSTICS]
+    return [*SIGNAL_FIELDS, contract.TOPIC_DIAGNOSTICS]
 
 
 @dataclass
@@ -185,8 +168,7 @@ class RunBag:
 
     @property
     def parameter_events(self) -> list:
-        from pusupu_bringup.graph_params import TOPIC_PARAMETER_EVENTS
-        return self.bag.messages.get(TOPIC_PARAMETER_EVENTS, [])
+        return self.bag.messages.get(contract.TOPIC_PARAMETER_EVENTS, [])
 
     def status_values(self, node: str, message: str) -> dict | None:
         """The key-values of ``node``'s last status with ``message`` (None if none)."""
@@ -196,15 +178,17 @@ class RunBag:
 
 @lru_cache(maxsize=None)
 def _definition(type_name: str) -> str:
-    from pusupu_bag.writer import message_definition
     return message_definition(type_name)
 
 
 @lru_cache(maxsize=None)
 def _layout(topic: str) -> bagmod.CdrLayout:
-    from pusupu_ros import lockstep as ls
-    tpl = ls.template_of(topic)
-    return bagmod.CdrLayout(tpl.length, tpl.fixed_bytes, dict(tpl.field_offsets))
+    """The fast layout of a lockstep topic, from its installed definition and the
+    contract's strings and array lengths (the walk the publishers' CDR templates use)."""
+    type_name = contract.TOPIC_TYPES[topic]
+    definitions = bagmod.definition_fields(type_name, _definition(type_name))
+    size, numbers, fixed = definition_layout(type_name, definitions, contract.LAYOUTS[topic])
+    return bagmod.CdrLayout(size + 4, tuple(fixed), numbers)      # + the 4-byte encapsulation
 
 
 def _steps(cols: dict, dt_ns: int) -> tuple[np.ndarray, np.ndarray | None]:
@@ -255,60 +239,54 @@ def read_run_bag(path: str | Path, ctx: RunContext | None = None, recover: bool 
     the summary needs (:func:`check_topics`); ``with_pose`` also reads the pose
     (``arrays``: ``pose_position_m``, ``pose_quaternion``; the record's ``pose`` as the
     engine's, x, y, z [m], alpha, beta, gamma [rad]; else NaN)."""
-    from pusupu_ros import lockstep as ls
-    from pusupu_ros.node_base import RUN_TOKEN_KEY
-
-    from pusupu_bringup import graph_params as gp
-    from pusupu_bringup.graph_startup import MODEL_NODES
-    _check_contract()
     ctx = ctx or RunContext()
     specs = []
     for topic, fields in SIGNAL_FIELDS.items():
-        fields = dict(fields, **(POSE_FIELDS if with_pose and topic == ls.TOPIC_PLATFORM_POSE else {}))
-        specs.append(bagmod.TopicColumns(topic, ls.TOPIC_TYPES[topic],
+        fields = dict(fields, **(POSE_FIELDS if with_pose and topic == contract.TOPIC_PLATFORM_POSE else {}))
+        specs.append(bagmod.TopicColumns(topic, contract.TOPIC_TYPES[topic],
                                          {n: bagmod.FieldColumn(p, w) for n, (p, w) in fields.items()},
                                          _layout(topic) if fast else None))
     # every topic read must have the installed definition: the fast layouts and the
     # decoded fields are made from it
-    types = {**{t: ls.TOPIC_TYPES[t] for t in (*SIGNAL_FIELDS, ls.TOPIC_DIAGNOSTICS)},
-             gp.TOPIC_PARAMETER_EVENTS: gp.PARAMETER_EVENT_TYPE}
-    columnar = bagmod.read_columns(path, specs, decoded=(ls.TOPIC_DIAGNOSTICS, gp.TOPIC_PARAMETER_EVENTS),
+    types = {**{t: contract.TOPIC_TYPES[t] for t in (*SIGNAL_FIELDS, contract.TOPIC_DIAGNOSTICS)},
+             contract.TOPIC_PARAMETER_EVENTS: contract.PARAMETER_EVENT_TYPE}
+    columnar = bagmod.read_columns(path, specs, decoded=(contract.TOPIC_DIAGNOSTICS, contract.TOPIC_PARAMETER_EVENTS),
                                    recover=recover, fast=fast,
                                    definitions={t: (ty, _definition(ty)) for t, ty in types.items()})
     if require:
         check_topics(columnar, path)
     # /diagnostics: every status, then this run's (by the run token)
     raw = []
-    for _, arr in columnar.messages.get(ls.TOPIC_DIAGNOSTICS, []):
-        stamp = ls.stamp_ns(arr.header.stamp)
+    for _, arr in columnar.messages.get(contract.TOPIC_DIAGNOSTICS, []):
+        stamp = bagmod.stamp_ns(arr)
         for st in arr.status:
             values = {kv.key: kv.value for kv in st.values}
             # level is a ROS 2 ``byte``: the decoder gives one byte (bytes) or an int
             level = st.level[0] if isinstance(st.level, (bytes, bytearray)) else int(st.level)
-            raw.append((values.pop(RUN_TOKEN_KEY, None),
+            raw.append((values.pop(contract.RUN_TOKEN_KEY, None),
                         Status(stamp, st.hardware_id.lstrip("/"), level, st.name, st.message, values)))
     token = ctx.run_token
     if token is None:
-        configured = [t for t, s in raw if s.node == "plant" and s.message == ls.STATUS_CONFIGURED]
+        configured = [t for t, s in raw if s.node == "plant" and s.message == contract.STATUS_CONFIGURED]
         token = configured[-1] if configured else None
     statuses = [s for t, s in raw if token is None or t == token]
     final = {}
     for s in statuses:
-        if any(k.startswith(ls.COUNT_PREFIX) for k in s.values):
+        if any(k.startswith(contract.COUNT_PREFIX) for k in s.values):
             final[s.node] = s.values
-    plant_configured = [s.values for s in statuses if s.node == "plant" and s.message == ls.STATUS_CONFIGURED]
-    n_sub = status_number(plant_configured[-1].get(ls.KEY_SUBSTEPS)) if plant_configured else None
+    plant_configured = [s.values for s in statuses if s.node == "plant" and s.message == contract.STATUS_CONFIGURED]
+    n_sub = status_number(plant_configured[-1].get(contract.KEY_SUBSTEPS)) if plant_configured else None
 
     cols = columnar.columns
-    js = cols.get(ls.TOPIC_JOINT_STATES)
+    js = cols.get(contract.TOPIC_JOINT_STATES)
     dt_ns = ctx.dt_ns if ctx.dt_ns is not None else _stamp_period_ns(js["stamp_ns"] if js else np.zeros(0, int))
     realtime = bool(ctx.realtime)
-    optional = (ls.TOPIC_PMAC_COMMAND, ls.TOPIC_DSP_COMMAND) if realtime else ()
+    optional = (contract.TOPIC_PMAC_COMMAND, contract.TOPIC_DSP_COMMAND) if realtime else ()
     steps = {t: _steps(c, dt_ns) for t, c in cols.items()}
     n = min((_leading(steps[t][0]) if t in steps else 0) for t in SIGNAL_FIELDS if t not in optional)
     arrays = {}
     for topic, fields in SIGNAL_FIELDS.items():
-        fields = dict(fields, **(POSE_FIELDS if with_pose and topic == ls.TOPIC_PLATFORM_POSE else {}))
+        fields = dict(fields, **(POSE_FIELDS if with_pose and topic == contract.TOPIC_PLATFORM_POSE else {}))
         for name, (_, width) in fields.items():
             if topic not in cols:
                 a = np.full((n, width), np.nan) if topic in optional else np.zeros((0, width))
@@ -338,7 +316,7 @@ def read_run_bag(path: str | Path, ctx: RunContext | None = None, recover: bool 
     if js is not None and len(js["stamp_ns"]):
         last_js = int(js["stamp_ns"][int(np.argsort(js["log_time_ns"], kind="stable")[-1])])
     return RunBag(bag=columnar, record=record, arrays=arrays, n_steps=n, dt_ns=dt_ns, realtime=realtime,
-                  statuses=statuses, diagnostics_from_model_nodes=sum(s.node in MODEL_NODES for s in statuses),
+                  statuses=statuses, diagnostics_from_model_nodes=sum(s.node in contract.MODEL_NODES for s in statuses),
                   n_substeps=n_sub, last_joint_state_ns=last_js, final=final)
 
 
@@ -348,9 +326,8 @@ def published_totals(final_counts: dict) -> dict[str, int]:
     """Per topic, the messages the model nodes published: the sum over nodes of the
     ``published TOPIC`` counts of each one's last status with counts
     (``{node: {topic: n}}``)."""
-    from pusupu_bringup.graph_startup import MODEL_NODES
     out: dict[str, int] = {}
-    for node in MODEL_NODES:
+    for node in contract.MODEL_NODES:
         for t, n in final_counts.get(node, {}).items():
             out[t] = out.get(t, 0) + n
     return out
@@ -359,29 +336,26 @@ def published_totals(final_counts: dict) -> dict[str, int]:
 def cpu_per_step_us(cpu_s: dict[str, float], steps: int) -> dict[str, float]:
     """CPU per step [us] of each process (``cpu_s``: CPU seconds during the run, per
     node and the orchestrator) over ``steps`` steps, and ``"nodes"``: the sum over the
-    nodes (graph_startup.NODES; the orchestrator apart), the real-time issue's "CPU per
+    nodes (contract.NODES; the orchestrator apart), the real-time issue's "CPU per
     lockstep step"."""
-    from pusupu_bringup.graph_startup import NODES
     n = max(int(steps), 1)
     out = {name: round(c / n * 1e6, 1) for name, c in cpu_s.items()}
-    out["nodes"] = round(sum(cpu_s[name] for name in NODES if name in cpu_s) / n * 1e6, 1)
+    out["nodes"] = round(sum(cpu_s[name] for name in contract.NODES if name in cpu_s) / n * 1e6, 1)
     return out
 
 
 def _bag_counts(rb: RunBag) -> dict[str, dict]:
-    from pusupu_ros import lockstep as ls
-    return {node: {k[len(ls.COUNT_PREFIX):]: int(v) for k, v in values.items() if k.startswith(ls.COUNT_PREFIX)}
+    return {node: {k[len(contract.COUNT_PREFIX):]: int(v) for k, v in values.items() if k.startswith(contract.COUNT_PREFIX)}
             for node, values in rb.final.items()}
 
 
 def controllers(rb: RunBag, ctx: RunContext) -> tuple[str | None, str | None]:
     """The position and force controllers: the context's, else the pmac's and dsp's
     ``configured`` statuses in the bag."""
-    from pusupu_ros import lockstep as ls
     out = []
     for node, known in (("pmac", ctx.position_controller), ("dsp", ctx.force_controller)):
         if known is None:
-            v = rb.status_values(node, ls.STATUS_CONFIGURED)
+            v = rb.status_values(node, contract.STATUS_CONFIGURED)
             known = None if v is None else v.get("controller")
         out.append(known)
     return out[0], out[1]
@@ -399,8 +373,7 @@ def _scenario_of_bag(rb: RunBag) -> ScenarioFacts:
 def start_noise_std_N(rb: RunBag) -> float | None:
     """The load-cell noise [N] the plant started with, from its configured status (None
     when the bag lacks it: a bag of an older version)."""
-    from pusupu_ros import lockstep as ls
-    v = (rb.status_values("plant", ls.STATUS_CONFIGURED) or {}).get(ls.KEY_LOAD_CELL_NOISE)
+    v = (rb.status_values("plant", contract.STATUS_CONFIGURED) or {}).get(contract.KEY_LOAD_CELL_NOISE)
     return None if v is None else float(v)
 
 
@@ -424,7 +397,6 @@ def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", pub
     both from the nodes' final statuses in the bag; ``wall_time_s`` adds
     ``wall_time_s`` and ``real_time_factor`` (a live run's), else they and ``fault`` are
     left out (the bag does not know them)."""
-    from pusupu_ros import lockstep as ls
 
     from pusupu_bringup import graph_params as gp
     out: dict = {"engine": "graph", "realtime_mode": rb.realtime}
@@ -434,21 +406,21 @@ def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", pub
     if published is None:
         published = published_totals(_bag_counts(rb))
     recorded = dict(rb.bag.counts)
-    recorded[ls.TOPIC_DIAGNOSTICS] = rb.diagnostics_from_model_nodes
-    out["topics"] = {t: {"published": published.get(t), "recorded": recorded.get(t, 0)} for t in ls.TOPIC_TYPES}
+    recorded[contract.TOPIC_DIAGNOSTICS] = rb.diagnostics_from_model_nodes
+    out["topics"] = {t: {"published": published.get(t), "recorded": recorded.get(t, 0)} for t in contract.TOPIC_TYPES}
     out["topics_counts_source"] = TOPICS_COUNTS_SOURCE
     f = rb.final.get("plant", {}) if plant_status is None else plant_status
     # the mode's own keys (lockstep has no deadlines or schedule: realtime.TickTiming)
-    out["timing"] = {k: status_number(f.get(k)) for k in ls.timing_keys(rb.realtime)}
+    out["timing"] = {k: status_number(f.get(k)) for k in contract.timing_keys(rb.realtime)}
     out["timing"].update({"mode": "realtime" if rb.realtime else "lockstep",
-                          "steps_with_pmac_command": recorded.get(ls.TOPIC_PMAC_COMMAND, 0),
-                          "steps_with_dsp_command": recorded.get(ls.TOPIC_DSP_COMMAND, 0)})
-    out["scheduling"] = {node: (rb.status_values(node, ls.STATUS_CONFIGURED) or {}).get(ls.KEY_SCHEDULING)
-                         for node in gp.CHAIN_NODES}
+                          "steps_with_pmac_command": recorded.get(contract.TOPIC_PMAC_COMMAND, 0),
+                          "steps_with_dsp_command": recorded.get(contract.TOPIC_DSP_COMMAND, 0)})
+    out["scheduling"] = {node: (rb.status_values(node, contract.STATUS_CONFIGURED) or {}).get(contract.KEY_SCHEDULING)
+                         for node in contract.CHAIN_NODES}
     pos, force = controllers(rb, ctx)
     rec = rb.record
     rec.wall_time_s = 0.0 if wall_time_s is None else wall_time_s
-    rec.meta["load_cell_clipped"] = status_number(f.get(ls.KEY_LOAD_CELL_CLIPPED))
+    rec.meta["load_cell_clipped"] = status_number(f.get(contract.KEY_LOAD_CELL_CLIPPED))
     rec.meta["link"] = link_report(ctx, rb.dt_ns * 1e-9)
     try:
         s = robot_summary(rec, ctx.scenario if ctx.scenario is not None else _scenario_of_bag(rb), pos, force,
@@ -464,7 +436,7 @@ def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", pub
         out["analysis_error"] = str(exc)
     planned = ctx.planned_steps
     if planned is None:
-        v = rb.status_values("plant", ls.STATUS_CONFIGURED)
+        v = rb.status_values("plant", contract.STATUS_CONFIGURED)
         planned = None if v is None else status_number(v.get("n_steps"))
     out["steps"] = {"planned": planned, "in_bag": int(rb.n_steps)}
     if ctx.node_params is not None:
@@ -472,7 +444,7 @@ def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", pub
         out["parameters_at_start"] = start
         # the last step run is the last one recorded when the bag has every step the plant
         # published; else when a change came is not comparable with it
-        js = out["topics"].get(ls.TOPIC_JOINT_STATES, {})
+        js = out["topics"].get(contract.TOPIC_JOINT_STATES, {})
         whole = js.get("published") is not None and js.get("published") == js.get("recorded")
         changes = gp.parameter_changes(rb.parameter_events, start, rb.last_joint_state_ns if whole else None)
         out["parameter_changes"] = changes

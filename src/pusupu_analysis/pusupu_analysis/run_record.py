@@ -15,12 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from pusupu_common.contract import POSITION_AXES     # axes 1-5 (the contract's numbering)
 from pusupu_dynamics import papers
-from pusupu_dynamics.checks import REDUNDANT_BRANCH
 
 from pusupu_analysis import metrics as analysis
 
-POSITION_AXES = REDUNDANT_BRANCH    # axes 1-5: the branches before the redundant one (one numbering)
 
 
 @dataclass
