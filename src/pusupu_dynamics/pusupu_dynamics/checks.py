@@ -12,14 +12,14 @@ from functools import lru_cache
 import numpy as np
 
 from pusupu_common.config import check_keys, shipped_yaml
+from pusupu_common.contract import BRANCHES, REDUNDANT_BRANCH  # noqa: F401 - re-exported for the models
 from pusupu_common.validation import InputError, finite_array, positive
 
-# Branch numbering (Dou Fig. 6): branches 1-6 are indices 0-5 of tau = (F_q1 .. F_q6, M_c);
-# branch 6 is the force-controlled, redundant one; M_c is tau's last entry.
-BRANCHES = 6
-REDUNDANT_BRANCH = 5
-CONSTRAINT_TORQUE = 6
-NON_REDUNDANT_COLUMNS = (0, 1, 2, 3, 4, 6)   # the columns of G without branch 6
+# Branch numbering (Dou Fig. 6; the graph contract's): branches 1-6 are indices 0-5 of
+# tau = (F_q1 .. F_q6, M_c); branch 6 is the force-controlled, redundant one; M_c is tau's
+# last entry.
+CONSTRAINT_TORQUE = BRANCHES
+NON_REDUNDANT_COLUMNS = tuple(i for i in range(BRANCHES + 1) if i != REDUNDANT_BRANCH)   # G without branch 6
 # the planner's force distributions (pusupu_dynamics.planner); here so that reading a run's
 # scenario back needs no geometry
 PLANNER_METHODS = ("wls", "minimax", "non_redundant")

@@ -67,6 +67,7 @@ from pathlib import Path
 import numpy as np
 
 from pusupu_common.validation import InputError, in_range, integer
+from pusupu_common.contract import POSITION_AXES, REDUNDANT_BRANCH
 from pusupu_dynamics import papers
 
 from pusupu_analysis import metrics as analysis
@@ -378,7 +379,7 @@ def verdict(base: str, new: str, e_base, e_new, tests: list[dict] | None = None)
     e_base = np.asarray(e_base)
     e_new = np.asarray(e_new)
     better = [i + 1 for i in range(6) if e_new[i] < e_base[i]]
-    s6 = (e_base[5] - e_new[5]) / e_base[5]
+    s6 = (e_base[REDUNDANT_BRANCH] - e_new[REDUNDANT_BRANCH]) / e_base[REDUNDANT_BRANCH]
     mean_b, mean_n = float(e_base.mean()), float(e_new.mean())
     if len(better) == 6:
         head = f"{new} has a smaller force error than {base} on all six branches"
@@ -389,11 +390,11 @@ def verdict(base: str, new: str, e_base, e_new, tests: list[dict] | None = None)
                 f"({', '.join(map(str, better))})")
     way = "better" if s6 > 0 else "worse"
     mean_text = "mean over seeds " if tests else ""
-    text = (f"{head}; on the force-controlled branch 6, {mean_text}E = {e_new[5]:.2f} N vs {e_base[5]:.2f} N "
+    text = (f"{head}; on the force-controlled branch 6, {mean_text}E = {e_new[REDUNDANT_BRANCH]:.2f} N vs {e_base[REDUNDANT_BRANCH]:.2f} N "
             f"({abs(s6) * 100:.1f} % {way}); mean over branches {mean_n:.2f} N vs {mean_b:.2f} N.")
     if not tests:
         return text
-    t6 = tests[5]
+    t6 = tests[REDUNDANT_BRANCH]
     sig = [i + 1 for i, t in enumerate(tests) if t["significant"]]
     level = f"{analysis.SIGNIFICANCE * 100:g} %"
     if t6["p_value"] is None:
@@ -494,7 +495,7 @@ def write_report(run_dir: Path, result: dict) -> Path:
         pr = PAPER["position_error_mm"][pos]
         why = _absent(runs, key)
         cols = [why.replace("|", "/")] + [""] * 4 if why else [_fmt_range(runs[key]["position_error_mm"], a)
-                                                               for a in range(5)]
+                                                               for a in range(POSITION_AXES)]
         lines.append(f"| {key} | " + " | ".join(cols) + f" | ({pr[0]}, {pr[1]}) |")
     lines += ["", "## Figures", ""]
     for key, run in runs.items():
@@ -584,7 +585,7 @@ def main(args) -> int:
             if "not_compared" in c:
                 print(f"{table} {cond}: {c['verdict']}")
                 continue
-            print(f"{table} {cond}: E6 {base} {c['E_base_N'][5]:.2f} N, {new} {c['E_new_N'][5]:.2f} N; "
+            print(f"{table} {cond}: E6 {base} {c['E_base_N'][REDUNDANT_BRANCH]:.2f} N, {new} {c['E_new_N'][REDUNDANT_BRANCH]:.2f} N; "
                   f"{c['verdict']}")
     print(f"wall time {result['wall_time_s']:.0f} s; report: {run_dir / 'report.md'}", file=sys.stdout)
     if result["stopped"]:

@@ -56,6 +56,7 @@ from pathlib import Path
 import numpy as np
 
 from pusupu_common.validation import InputError
+from pusupu_common.contract import REDUNDANT_BRANCH
 
 from pusupu_analysis import metrics as analysis
 
@@ -246,7 +247,7 @@ def compare_paired(e_base_runs, e_new_runs) -> dict:
     out = {"E_base_N": base.mean(axis=0).tolist(), "E_new_N": new.mean(axis=0).tolist(),
            "E_base_per_seed_N": base.tolist(), "E_new_per_seed_N": new.tolist()}
     for name, b, n in (("mean_branches", base.mean(axis=1), new.mean(axis=1)),
-                       ("branch6", base[:, 5], new[:, 5])):
+                       ("branch6", base[:, REDUNDANT_BRANCH], new[:, REDUNDANT_BRANCH])):
         d = paired_difference(n, b)
         mb = float(np.mean(b))
         rel = -d["mean"] / mb

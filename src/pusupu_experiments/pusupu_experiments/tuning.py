@@ -76,6 +76,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pusupu_common.validation import InputError, integer, one_of
+from pusupu_common.contract import REDUNDANT_BRANCH
 
 TUNING_SCENARIO = "tuning_waypoints"
 TUNING_NOISE_STD_N = 5.0   # load-cell noise of the second tuning run, 1 sigma [N]
@@ -193,7 +194,7 @@ class Objective:
                 rec = run_in_process(self.scenario, self.position_controller, self.controller,
                                      load_cell_noise_std_N=noise, force_controller_overrides=gains,
                                      duration_s=self.duration_s, table=self.table)
-                per_run[cond] = cost_terms(rec.branch_force_N[:, 5], rec.branch_force_reference_N[:, 5],
+                per_run[cond] = cost_terms(rec.branch_force_N[:, REDUNDANT_BRANCH], rec.branch_force_reference_N[:, REDUNDANT_BRANCH],
                                            rec.torque_command_Nm, self.lead_m)
             except (InputError, FloatingPointError, ValueError, ZeroDivisionError, OverflowError) as exc:
                 per_run[cond] = {"E6_N": None, "R_N": None, "J_N": FAILED_COST, "failed": True,

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from pusupu_common.contract import REDUNDANT_BRANCH
 from pusupu_dynamics.fast import force_matrix_of_jacobian, pose_mass_force
 
 IX_I = 2
@@ -40,7 +41,7 @@ MECH_DTYPE = np.dtype([
     # one sub-step, the force held over the sub-step as input
     ("cell", _F8, (2,)), ("cell_Ad", _F8, (2, 2)), ("cell_Bd", _F8, (2,)),
 ])
-CELL_BRANCH = 5   # the load cell is in branch 6
+CELL_BRANCH = REDUNDANT_BRANCH   # the load cell is in branch 6 (a constant to numba)
 
 
 FR_C, FR_S, FR_V, FR_W = 0, 1, 2, 3   # friction row: Coulomb, breakaway [N m], viscous [N m s/rad], Stribeck [rad/s]

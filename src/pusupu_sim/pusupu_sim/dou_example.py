@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pusupu_common.contract import REDUNDANT_BRANCH
 from pusupu_dynamics.geometry import Geometry
 from pusupu_dynamics.inverse_dynamics import run_trajectory
 from pusupu_dynamics.papers import DOU_PEAK_BRANCH_FORCE_N
@@ -57,7 +58,7 @@ def _figures(run_dir: Path, t: np.ndarray, res) -> list[str]:
         F = res.distributions[m].branch_force_N
         fig, ax = plt.subplots(figsize=(7.0, 4.2))
         for i in range(6):
-            if m == "non_redundant" and i == 5:
+            if m == "non_redundant" and i == REDUNDANT_BRANCH:
                 continue
             ax.plot(t, F[:, i], label=f"$F_{{q{i + 1}}}$", lw=1.2)
         ax.set_xlabel("t [s]")

@@ -22,6 +22,7 @@ import time
 
 import numpy as np
 
+from pusupu_common.contract import REDUNDANT_BRANCH
 from pusupu_dynamics.planner import SetpointTable, plan_setpoints
 from pusupu_force_ctrl import make_force_controller
 from pusupu_force_ctrl.role import DspRole
@@ -108,7 +109,7 @@ def run_in_process(scenario: RobotScenario, position_controller: str, force_cont
     (rec_encoder, rec_slider, rec_force, rec_cell, rec_speed, rec_torque, rec_pose, rec_motor_torque,
      rec_constraint) = rec.values()
     slider_refs = table.slider_position_m[:, :POSITION_AXES]
-    force_refs_6 = table.branch_force_N[:, 5].tolist()     # Python floats, the values float() gives
+    force_refs_6 = table.branch_force_N[:, REDUNDANT_BRANCH].tolist()     # Python floats, the values float() gives
     measure, pmac_step, dsp_step, overload, plant_step = plant.measure, pmac.step, dsp.step, plant.overload, plant.step
     fault = None
     start = time.perf_counter()
