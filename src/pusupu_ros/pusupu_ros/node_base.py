@@ -39,6 +39,7 @@ FloatingPointRange, an int default an IntegerRange.
 
 from __future__ import annotations
 
+import functools
 import math
 import signal
 import sys
@@ -48,7 +49,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from lifecycle_msgs.srv import ChangeState, GetState
+from lifecycle_msgs.srv import GetState
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -56,10 +57,11 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.clock import ClockType
 from rclpy.parameter import Parameter
 from rclpy.time import Time
-from rclpy.time_source import TimeSource
 
 from pusupu_common.config import check_keys, read_yaml
-from pusupu_ros.lockstep import DIAGNOSTICS_QOS
+from pusupu_common import contract
+from pusupu_ros import rclpy_adapter
+from pusupu_ros.qos import DIAGNOSTICS_QOS
 from pusupu_common.validation import InputError, one_of
 
 __all__ = ["ManagedNode", "main", "make_executor", "die_with_parent", "end_orphan", "PARENT_PID_ENV",
@@ -78,7 +80,7 @@ _STANDARD_PARAMS = frozenset({"use_sim_time", "start_type_description_service"})
 #: the orchestrator gives each run's nodes a token in this variable; every status they
 #: send carries it under RUN_TOKEN_KEY, so the orchestrator listens to its own nodes only
 RUN_TOKEN_ENV = "PUSUPU_RUN_TOKEN"
-RUN_TOKEN_KEY = "run_token"
+RUN_TOKEN_KEY = contract.RUN_TOKEN_KEY
 #: "1" (set by the orchestrator for ``pusupu run --lock-parameters``): the node refuses
 #: every parameter change while it runs, with :data:`LOCKED_REASON`
 LOCK_PARAMETERS_ENV = "PUSUPU_LOCK_PARAMETERS"
@@ -119,6 +121,23 @@ def params_file_args(path: str | Path) -> list[str]:
 
 
 # --------------------------------------------------------------------------- the node
+
+_TRANSITION_CALLBACKS = ("on_configure", "on_cleanup", "on_shutdown", "on_activate", "on_deactivate", "on_error")
+
+
+def _logged_transition(cb):
+    """``cb`` that logs an exception it raises (once, where it was raised) and raises it on."""
+    @functools.wraps(cb)
+    def run(self, state):
+        try:
+            return cb(self, state)
+        except Exception as exc:
+            if not getattr(exc, "pusupu_logged", False):     # a subclass's super() call logged it
+                exc.pusupu_logged = True
+                self.get_logger().error(f"{cb.__name__} raised:\n{traceback.format_exc()}")
+            raise
+    return run
+
 
 def _descriptor(name: str, spec: Mapping[str, Any]) -> tuple[Any, ParameterDescriptor]:
     check_keys(spec, {"default", "description"}, SPEC_KEYS - {"default", "description"}, where=f"parameter {name}")
@@ -164,9 +183,9 @@ class ManagedNode(LifecycleNode):
         self._exited = False
         self._spec = dict(parameter_spec or {})
         self._choices = {n: list(s["choices"]) for n, s in self._spec.items() if "choices" in s}
-        # rclpy 7.1.6 has no public API for the overrides (params files + parameter_overrides)
-        # of names the node has not declared: only Node._parameter_overrides holds them
-        overrides = self._parameter_overrides
+        # the overrides (params files + parameter_overrides) of names not declared yet: no
+        # public rclpy API (rclpy_adapter)
+        overrides = rclpy_adapter.parameter_overrides(self)
         if "use_sim_time" not in overrides:
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, bool(use_sim_time))])
         unknown = sorted(set(overrides) - set(self._spec) - _STANDARD_PARAMS)
@@ -189,11 +208,12 @@ class ManagedNode(LifecycleNode):
             else:
                 self.declare_parameter(name, default, descriptor)
             self._check_choice(name, self.get_parameter(name).value, raise_=True)
-        self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+        self._diagnostics = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, DIAGNOSTICS_QOS)
         import os
         token = os.environ.get(RUN_TOKEN_ENV, "")
         self._token_kv = [KeyValue(key=RUN_TOKEN_KEY, value=token)] if token else []
         self._sim_ns = -1
+        self._clock_subs_before: list = []
         self._drop_clock_subscription()
         self._guard_lifecycle()
         # from here on a change comes from outside (the declarations above are done)
@@ -202,41 +222,29 @@ class ManagedNode(LifecycleNode):
         self.add_post_set_parameters_callback(self._post_set_parameters)
 
     # -- lifecycle guards
+    def __init_subclass__(cls, **kwargs):
+        """Every transition callback a subclass defines (``on_configure``...) logs an
+        exception it raises before rclpy turns it into ERROR silently (rclpy 7.1.6 calls
+        the callbacks bound at construction, so the wrapped methods are those called)."""
+        super().__init_subclass__(**kwargs)
+        for name in _TRANSITION_CALLBACKS:
+            if name in cls.__dict__:
+                setattr(cls, name, _logged_transition(cls.__dict__[name]))
+
     def _guard_lifecycle(self) -> None:
-        """Two fixes over rclpy 7.1.6's LifecycleNode: a ``change_state`` request for a
+        """A fix over rclpy 7.1.6's LifecycleNode: a ``change_state`` request for a
         transition not valid in the current state raises inside the service callback
-        and kills the executor (the node dies); here it answers ``success=False``. And
-        an exception in a transition callback is turned into ERROR silently; here it is
-        logged first."""
-        srv, get_state = self._lifecycle_service(ChangeState), self._lifecycle_service(GetState)
-        if srv is not None:
-            original = srv.callback
+        and kills the executor (the node dies); here it answers ``success=False``
+        (:func:`rclpy_adapter.guard_change_state`). An exception in a transition callback
+        is logged (:meth:`__init_subclass__`)."""
+        get_state = self._lifecycle_service(GetState)
 
-            def change_state(req, resp):
-                try:
-                    return original(req, resp)
-                except Exception as exc:  # noqa: BLE001 - RCLError: transition not registered
-                    # the state as the node's get_state service answers it
-                    state = get_state.callback(GetState.Request(), GetState.Response()).current_state.label
-                    self.get_logger().warning(
-                        f"refused lifecycle transition id={req.transition.id} "
-                        f"label={req.transition.label!r} in state {state}: {exc}")
-                    resp.success = False
-                    return resp
-            srv.callback = change_state
-
-        def logged(cb):
-            def run(state):
-                try:
-                    return cb(state)
-                except Exception:
-                    self.get_logger().error(f"{cb.__name__} raised:\n{traceback.format_exc()}")
-                    raise
-            return run
-        # rclpy 7.1.6 registers the transition callbacks through a name-mangled method and
-        # has no public API to read or replace them: only LifecycleNode._callbacks holds them
-        for state_id, cb in list(self._callbacks.items()):
-            self._callbacks[state_id] = logged(cb)
+        def refused(req, exc):
+            # the state as the node's get_state service answers it
+            state = get_state.callback(GetState.Request(), GetState.Response()).current_state.label
+            self.get_logger().warning(f"refused lifecycle transition id={req.transition.id} "
+                                      f"label={req.transition.label!r} in state {state}: {exc}")
+        rclpy_adapter.guard_change_state(self, refused)
 
     def _lifecycle_service(self, srv_type):
         """The node's lifecycle service of type ``srv_type`` (None when rclpy made none:
@@ -275,6 +283,8 @@ class ManagedNode(LifecycleNode):
         return self._parameters_locked
 
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        if any(p.name == "use_sim_time" for p in parameters):
+            self._clock_subs_before = self._clock_subscriptions()
         if self._parameters_locked:
             self.get_logger().warning(f"refused parameter change of {', '.join(p.name for p in parameters)}: "
                                       f"{LOCKED_REASON}")
@@ -313,15 +323,19 @@ class ManagedNode(LifecycleNode):
     # -- sim time
     clock_from_steps = False
 
-    def _drop_clock_subscription(self) -> None:
-        """Destroy the ``/clock`` subscription of the node's TimeSource (the one whose
-        callback is a TimeSource's; a node's own ``/clock`` subscriptions stay). The
-        TimeSource subscribes again when ``use_sim_time`` turns off and on, and
-        :meth:`_post_set_parameters` drops that one too."""
+    def _clock_subscriptions(self) -> list:
+        return [sub for sub in self.subscriptions if sub.topic_name == contract.TOPIC_CLOCK]
+
+    def _drop_clock_subscription(self, before: list | None = None) -> None:
+        """Destroy the ``/clock`` subscription of the node's TimeSource: in ``__init__``
+        every ``/clock`` subscription (the node's own come later), after a
+        ``use_sim_time`` change the ones that change made (``before``: those that existed
+        before it; :meth:`_on_set_parameters` runs before the TimeSource's callback,
+        which subscribes again when ``use_sim_time`` turns on)."""
         if not self.clock_from_steps:
             return
-        for sub in list(self.subscriptions):
-            if isinstance(getattr(sub.callback, "__self__", None), TimeSource):
+        for sub in self._clock_subscriptions():
+            if before is None or all(sub is not b for b in before):
                 self.destroy_subscription(sub)
 
     def set_sim_time_ns(self, ns: int) -> None:
@@ -333,7 +347,7 @@ class ManagedNode(LifecycleNode):
 
     def _post_set_parameters(self, parameters: list[Parameter]) -> None:
         if any(p.name == "use_sim_time" for p in parameters):
-            self._drop_clock_subscription()      # TimeSource re-subscribes when it turns on
+            self._drop_clock_subscription(self._clock_subs_before)    # TimeSource re-subscribes
         changed = {p.name: p.value for p in parameters if p.name in self._spec}
         if changed:
             self.on_parameters_changed(changed)
@@ -369,6 +383,7 @@ class ManagedNode(LifecycleNode):
             self._exited = True
             self.on_exit()
 
+    @_logged_transition
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.exit()
         return super().on_shutdown(state)
