@@ -51,7 +51,9 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_rtt  # noqa: E402  (the round-trip code, reused rather than copied)
 
-OBSERVED = ("/pusupu/joint_states", "/pusupu/load_cell")
+from pusupu_common import contract  # noqa: E402
+
+OBSERVED = (contract.TOPIC_JOINT_STATES, contract.TOPIC_LOAD_CELL)
 PMAC_RATE_HZ = 1e6 / 442.7          # the PMAC's servo period, 442.7 us
 
 

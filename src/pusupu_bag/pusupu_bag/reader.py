@@ -854,8 +854,8 @@ class FieldColumn:
 
 @dataclass(frozen=True)
 class CdrLayout:
-    """The fixed CDR layout of a topic's messages (from a
-    :class:`pusupu_ros.lockstep.CdrTemplate`): ``length`` of the bytes (up to 8
+    """The fixed CDR layout of a topic's messages (:func:`pusupu_common.cdr_layout.cdr_layout`,
+    the walk the publishers' CDR templates use): ``length`` of the bytes (up to 8
     trailing padding bytes are allowed), ``fixed`` (start, end, bytes) ranges every such
     message has unchanged, ``fields``: path -> (byte offset, struct code, count; 0 for a
     scalar)."""

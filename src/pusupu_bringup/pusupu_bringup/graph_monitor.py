@@ -20,8 +20,7 @@ from pathlib import Path
 from typing import Callable
 
 from pusupu_common import contract
-from pusupu_ros import qos
-from pusupu_ros import lockstep as ls
+from pusupu_ros import lockstep as ls, qos
 
 
 @dataclass(frozen=True)

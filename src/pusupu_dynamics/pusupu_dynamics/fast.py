@@ -36,6 +36,10 @@ from pusupu_common.validation import one_of
 
 from . import checks
 
+# the branch numbering as numba constants (the contract's, through checks): branch 6 and M_c
+_REDUNDANT = checks.REDUNDANT_BRANCH
+_M_C = checks.CONSTRAINT_TORQUE
+
 # error_model="numpy": a float division by zero gives inf/NaN (as in the numpy reference)
 # instead of raising, and the compiled loops carry no Python-style checks.
 _jit = njit(cache=True, error_model="numpy")
@@ -592,14 +596,14 @@ def non_redundant_tau_kernel(G, F):
     Returns (tau (7,), condition number of the reduced G)."""
     Gr = np.empty((6, 6))
     for r in range(6):
-        for c in range(5):
+        for c in range(_REDUNDANT):
             Gr[r, c] = G[r, c]
-        Gr[r, 5] = G[r, 6]
+        Gr[r, _REDUNDANT] = G[r, _M_C]
     x = _lu_solve(Gr, F)
     tau = np.zeros(7)
-    for c in range(5):
+    for c in range(_REDUNDANT):
         tau[c] = x[c]
-    tau[6] = x[5]
+    tau[_M_C] = x[_REDUNDANT]
     return tau, condition_number_kernel(Gr)
 
 

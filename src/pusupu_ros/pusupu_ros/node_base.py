@@ -1,4 +1,4 @@
-"""Base for pusupu's managed nodes (the one module of pusupu_common that imports rclpy).
+"""Base for pusupu's managed nodes (rclpy's LifecycleNode with pusupu's conventions).
 
 :class:`ManagedNode` is an ``rclpy.lifecycle.LifecycleNode`` that
 
