@@ -69,7 +69,7 @@ class DspNode(ControllerRoleNode):
         return finite("load cell force [N]", values.wrench_force_z, "dsp")
 
     def setpoint_from(self, values) -> float:
-        return finite("branch 6 force setpoint [N]", values.branch_force[contract.AXIS_NAMES.index(contract.FORCE_AXIS_NAME)],
+        return finite("branch 6 force setpoint [N]", values.branch_force[contract.REDUNDANT_BRANCH],
                       "dsp")
 
     def compute(self, setpoint, measurement):
