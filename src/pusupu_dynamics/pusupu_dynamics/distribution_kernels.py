@@ -13,8 +13,14 @@ import math
 import numpy as np
 from numba import njit
 
+from . import checks
+
 # the settings of mechanism_kernels: a division by zero gives inf/NaN, no Python-style checks
 _jit = njit(cache=True, error_model="numpy")
+
+# the branch numbering as numba constants (the contract's, through checks): branch 6 and M_c
+_REDUNDANT = checks.REDUNDANT_BRANCH
+_M_C = checks.CONSTRAINT_TORQUE
 
 
 # ------------------------------------------------------ small dense algebra
@@ -178,14 +184,14 @@ def non_redundant_tau_kernel(G, F):
     Returns (tau (7,), condition number of the reduced G)."""
     Gr = np.empty((6, 6))
     for r in range(6):
-        for c in range(5):
+        for c in range(_REDUNDANT):
             Gr[r, c] = G[r, c]
-        Gr[r, 5] = G[r, 6]
+        Gr[r, _REDUNDANT] = G[r, _M_C]
     x = _lu_solve(Gr, F)
     tau = np.zeros(7)
-    for c in range(5):
+    for c in range(_REDUNDANT):
         tau[c] = x[c]
-    tau[6] = x[5]
+    tau[_M_C] = x[_REDUNDANT]
     return tau, condition_number_kernel(Gr)
 
 
