@@ -10,11 +10,12 @@ setup(
     packages=find_packages(exclude=['test']),
     # Shipped YAML lives inside the module (found with importlib.resources,
     # also in editable installs) and is copied to share/ for ROS users.
-    package_data={package_name: ['config/*.yaml']},
+    package_data={package_name: ['config/*.yaml', 'schema/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob(package_name + '/config/*.yaml')),
+        ('share/' + package_name + '/schema', glob(package_name + '/schema/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

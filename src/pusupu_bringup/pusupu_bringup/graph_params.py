@@ -7,9 +7,12 @@ schemas, and the configuration files they read, copied into the run folder.
   bag back does not need. :func:`parse_sets` and
   :func:`check_node_params` check every ``--set`` and every option against them before
   anything starts, naming the node, the parameter, the value and what is allowed.
-* :data:`RUN_SET`: the parameters the run itself sets (from the scenario, an option or
-  the run folder); ``--set`` refuses them and says what sets them, so the summary and
-  ``--compare-inprocess`` describe what ran.
+* :data:`RUN_PARAMS`: the one table of the parameters the run itself sets for each node
+  (from the scenario, an option, the run folder or the orchestrator's settings);
+  :data:`RUN_SET`, derived from it: the ones ``--set`` refuses, saying what sets them, so
+  the summary and ``--compare-inprocess`` describe what ran. :func:`markdown_reference`:
+  every node's parameters and the orchestrator's settings as Markdown tables, with who
+  sets what (for the docs).
 * :class:`ConfigSnapshot`: the scenario (and its geometry file) and every packaged
   configuration YAML the model nodes read, taken once before validation and checked
   unchanged after it; :meth:`ConfigSnapshot.write` puts them into ``<run>/config/``,
@@ -29,6 +32,7 @@ schemas, and the configuration files they read, copied into the run folder.
 from __future__ import annotations
 
 import copy
+from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
@@ -37,6 +41,8 @@ from typing import Any, Mapping
 import yaml
 
 from pusupu_common.config import parse_yaml, read_yaml
+from pusupu_common.param_schema import load_schema
+from pusupu_common.param_schema import markdown_reference as schema_markdown
 from pusupu_common.params import Schema
 from pusupu_common.validation import InputError
 
@@ -65,22 +71,67 @@ def __getattr__(name: str):
 CHAIN_NODES = ("plant", "pmac", "dsp")
 _SCENARIO = "the scenario (--scenario)"
 _RUN = "pusupu run (the run folder)"
-# (node, parameter) -> what sets it in a graph run
-RUN_SET: dict[tuple[str, str], str] = {
-    ("recorder", "bag_path"): _RUN, ("recorder", "topics"): _RUN,
-    ("planner", "scenario_file"): _RUN, ("planner", "config_dir"): _RUN,
-    ("planner", "control_rate_hz"): _SCENARIO, ("planner", "duration_s"): _SCENARIO,
-    ("pmac", "controller"): "--position-controller", ("pmac", "control_rate_hz"): _SCENARIO,
-    ("pmac", "config_dir"): _RUN,
-    ("dsp", "controller"): "--force-controller", ("dsp", "control_rate_hz"): _SCENARIO,
-    ("dsp", "redundant"): _SCENARIO, ("dsp", "config_dir"): _RUN,
-    ("dsp", "link_delay_s"): _SCENARIO, ("dsp", "setpoint_hold_periods"): _SCENARIO,
-    ("plant", "scenario_file"): _RUN, ("plant", "config_dir"): _RUN, ("plant", "control_rate_hz"): _SCENARIO,
-    ("plant", "n_steps"): _SCENARIO, ("plant", "command_timeout_s"): "--command-timeout",
-    ("plant", "load_cell_noise_std_N"): "--load-cell-noise-std", ("plant", "realtime"): "--realtime",
-    ("plant", "lockstep_rate"): "--rate",
-    **{(node, "realtime_priority"): "--chain-priority" for node in CHAIN_NODES},
+_ORCHESTRATOR = "pusupu run (graph settings; --set takes it)"
+
+
+@dataclass(frozen=True)
+class RunSet:
+    """How ``pusupu run`` sets one node parameter at every run.
+
+    ``by``: what gives the value (the scenario, an option, the run folder); ``settable``:
+    ``--set`` may replace it (the run's value is only the default), else ``--set`` refuses
+    it naming ``by``; ``cfg``: the key of :func:`graph_startup.graph_defaults` the value
+    comes from (its default: the node schema's), None for one the run computes."""
+    by: str
+    settable: bool = False
+    cfg: str | None = None
+
+
+#: the one table of what ``pusupu run`` sets for each node at a run: ``node_params``
+#: builds exactly these (graph_startup checks it), ``--set`` refuses the ones not
+#: ``settable`` (:data:`RUN_SET`), ``graph_defaults`` takes the ``cfg`` ones' defaults
+#: from the nodes' schemas and the reference says who sets what (:func:`markdown_reference`)
+RUN_PARAMS: dict[str, dict[str, RunSet]] = {
+    "recorder": {"bag_path": RunSet(_RUN), "topics": RunSet(_RUN),
+                 "block_topics": RunSet("pusupu run (the block topics of the graph contract)", settable=True)},
+    "planner": {"scenario_file": RunSet(_RUN), "config_dir": RunSet(_RUN), "control_rate_hz": RunSet(_SCENARIO),
+                "duration_s": RunSet(_SCENARIO),
+                "lookahead_steps": RunSet(_ORCHESTRATOR + "; at least half a second in real time", True,
+                                          "lookahead_steps")},
+    "pmac": {"controller": RunSet("--position-controller"), "control_rate_hz": RunSet(_SCENARIO),
+             "config_dir": RunSet(_RUN),
+             "state_every_n_steps": RunSet(_ORCHESTRATOR, True, "state_every_n_steps"),
+             "realtime_priority": RunSet("--chain-priority")},
+    "dsp": {"controller": RunSet("--force-controller"), "control_rate_hz": RunSet(_SCENARIO),
+            "redundant": RunSet(_SCENARIO), "config_dir": RunSet(_RUN),
+            "state_every_n_steps": RunSet(_ORCHESTRATOR, True, "state_every_n_steps"),
+            "link_delay_s": RunSet(_SCENARIO), "setpoint_hold_periods": RunSet(_SCENARIO),
+            "realtime_priority": RunSet("--chain-priority")},
+    "plant": {"scenario_file": RunSet(_RUN), "config_dir": RunSet(_RUN), "control_rate_hz": RunSet(_SCENARIO),
+              "n_steps": RunSet(_SCENARIO), "command_timeout_s": RunSet("--command-timeout", cfg="command_timeout_s"),
+              "load_cell_noise_std_N": RunSet("--load-cell-noise-std"), "realtime": RunSet("--realtime"),
+              "lockstep_rate": RunSet("--rate", cfg="lockstep_rate"), "realtime_priority": RunSet("--chain-priority")},
 }
+# (node, parameter) -> what sets it in a graph run, for the ones --set refuses
+RUN_SET: dict[tuple[str, str], str] = {(n, p): r.by for n, ps in RUN_PARAMS.items() for p, r in ps.items()
+                                       if not r.settable}
+
+
+def node_defaults() -> dict[str, tuple[str, str]]:
+    """The orchestrator's settings that are node parameters: ``{cfg key: (node, parameter)}``
+    (the first node of :data:`RUN_PARAMS` that takes it gives the default)."""
+    out: dict[str, tuple[str, str]] = {}
+    for n, ps in RUN_PARAMS.items():
+        for p, r in ps.items():
+            if r.cfg is not None:
+                out.setdefault(r.cfg, (n, p))
+    return out
+
+
+@lru_cache(maxsize=None)
+def graph_schema() -> Schema:
+    """The orchestrator's own settings (``pusupu_bringup/schema/graph.yaml``)."""
+    return load_schema("pusupu_bringup", "graph")
 
 
 def settable() -> dict[str, list[str]]:
@@ -160,6 +211,20 @@ def read_run_params(path: str | Path) -> dict[str, dict]:
     return out
 
 
+def markdown_reference(heading: str = "###") -> str:
+    """The parameter reference of the docs: one Markdown table per node (every parameter
+    its schema declares, with a ``set by`` column from :data:`RUN_PARAMS`: what sets it at
+    a graph run, ``--set`` for the ones only ``--set`` changes) and the orchestrator's
+    settings, all generated from the schemas."""
+    parts = []
+    for node, schema in schemas().items():
+        runs = RUN_PARAMS.get(node, {})
+        set_by = {p: (runs[p].by if p in runs else "`--set`") for p in schema.names()}
+        parts.append(schema_markdown(schema, set_by, heading))
+    parts.append(schema_markdown(graph_schema(), None, heading))
+    return "\n".join(parts)
+
+
 # --------------------------------------------------------------------------- controller gains
 
 @lru_cache(maxsize=None)
@@ -174,8 +239,9 @@ def gain_modules() -> dict:
 
 def controller_params(params: Mapping[str, Mapping[str, Any]]) -> dict:
     """``{"pmac": {gain: value}, "dsp": {gain: value}}``: every gain parameter of the two
-    controller nodes as ``params`` (a run's node parameters) set it, else its default."""
-    return {node: {n: params.get(node, {}).get(n, schemas()[node].default(n)) for n in m.GAIN_NAMES}
+    controller nodes (and pmac's following-error limits, which the in-process engine takes
+    too) as ``params`` (a run's node parameters) set it, else its default."""
+    return {node: {n: params.get(node, {}).get(n, schemas()[node].default(n)) for n in m.GAIN_NAMES + m.LIMIT_NAMES}
             for node, m in gain_modules().items()}
 
 
@@ -185,7 +251,13 @@ def check_gains(params: Mapping[str, Mapping[str, Any]], where: Mapping[tuple[st
     from pusupu_common.timebase import control_period_ns
     from pusupu_force_ctrl import make_force_controller
     from pusupu_position_ctrl import make_position_controller
+    from pusupu_position_ctrl.following_error import FollowingErrorLimits
     gains = controller_params(params)
+    try:
+        FollowingErrorLimits.from_params(gains["pmac"])
+    except InputError as exc:
+        set_here = sorted(w for (n, p), w in (where or {}).items() if n == "pmac" and p.startswith("following_error."))
+        raise InputError(exc.quantity, exc.value, exc.allowed, "; ".join(set_here) or None) from None
     build = {"pmac": lambda c, dt, o: make_position_controller(c, dt, overrides=o),
              "dsp": lambda c, dt, o: make_force_controller(c, dt, overrides=o)}
     for node, m in gain_modules().items():

@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Callable, TextIO
 
 from pusupu_ros import lockstep as ls
-from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.validation import InputError
 
 from pusupu_bringup import graph_params as gp
@@ -30,23 +29,18 @@ MODULES = {"recorder": "pusupu_bag_transport.recorder_node", "planner": "pusupu_
            "pmac": "pusupu_position_ctrl.pmac_node", "dsp": "pusupu_force_ctrl.dsp_node",
            "plant": "pusupu_plant_sim.plant_node"}
 MODEL_NODES = ("planner", "pmac", "dsp", "plant")
-GRAPH_KEYS = {"startup_timeout_s", "connect_timeout_s", "settle_s", "transition_timeout_s", "stall_margin_s",
-              "drain_timeout_s", "realtime_chain_priority", "lockstep_chain_priority",
-              "lock_parameters"}
-# node parameters the orchestrator also uses or passes, with their defaults from the nodes' schemas
-NODE_DEFAULTS = {"command_timeout_s": ("plant", "command_timeout_s"),
-                 "lookahead_steps": ("planner", "lookahead_steps"),
-                 "state_every_n_steps": ("pmac", "state_every_n_steps"),
-                 "lockstep_rate": ("plant", "lockstep_rate")}
+# node parameters the orchestrator also uses or passes (graph_params.RUN_PARAMS' cfg
+# entries), with their defaults from the nodes' schemas: {setting: (node, parameter)}
+NODE_DEFAULTS = gp.node_defaults()
 PROBE_NODE = "pusupu_probe"
 
 
 def graph_defaults() -> dict:
-    """The orchestrator's settings (``config/graph.yaml``) and the node defaults it uses;
-    ``chain_priority`` None: the mode's (:func:`chain_priority`)."""
-    data = shipped_yaml("pusupu_bringup", "graph.yaml")
-    check_keys(data, GRAPH_KEYS, where="pusupu_bringup/config/graph.yaml")
-    return {**data, "chain_priority": None, **{k: gp.SCHEMAS[n].default(p) for k, (n, p) in NODE_DEFAULTS.items()}}
+    """The orchestrator's settings (the defaults of ``schema/graph.yaml``) and the node
+    defaults it uses (:data:`NODE_DEFAULTS`); ``chain_priority`` None: the mode's
+    (:func:`chain_priority`)."""
+    return {**gp.graph_schema().resolved({}), "chain_priority": None,
+            **{k: gp.SCHEMAS[n].default(p) for k, (n, p) in NODE_DEFAULTS.items()}}
 
 
 def chain_priority(cfg: dict, realtime: bool) -> int:
@@ -135,6 +129,11 @@ def node_params(scenario, cfg: dict, run_dir: Path | None, position_controller: 
         # the planner runs at normal priority beside SCHED_FIFO controllers: half a
         # second of setpoints ahead, so a busy machine cannot starve pmac and dsp of them
         p["planner"]["lookahead_steps"] = max(int(cfg["lookahead_steps"]), int(0.5 * rate))
+    given = {(n, k) for n, values in p.items() for k in values}
+    table = {(n, k) for n, ps in gp.RUN_PARAMS.items() for k in ps}
+    if given != table:            # graph_params.RUN_PARAMS is the one table of what a run sets
+        raise RuntimeError(f"node_params sets {sorted(given - table)} beyond graph_params.RUN_PARAMS and "
+                           f"not {sorted(table - given)} of it")
     where = {k: v for k, v in gp.RUN_SET.items() if v.startswith("--")}
     for node, values in overrides.items():
         p.setdefault(node, {}).update(values)

@@ -7,11 +7,13 @@ into ``ParameterDescriptor``\\ s with ranges) and ``pusupu run`` checks every va
 writes into ``params.yaml`` with the same table (:meth:`Schema.check`) before any
 process starts, so the two cannot disagree.
 
-Each package holds its node's schema beside the node (``pmac_params``, ``dsp_params``,
-``planner_params``, ``plant_params``, ``recorder_params``): the choices and limits come
-from the package's own core, and the orchestrator imports the five. The parameters
-several nodes share (the control rate, the scenario file, the configuration
-directory, the ControllerState rate) are defined here once.
+Each node's schema is written in one YAML file, ``<package>/schema/<node>.yaml``,
+read by :mod:`pusupu_common.param_schema` (the format is described there); the
+parameters several nodes share (the control rate, the scenario file, the configuration
+directory, the ControllerState rate, ...) are written once in
+``pusupu_common/schema/shared.yaml``. Each package's ``<node>_params`` module loads
+its node's schema and checks it against the package's core (choices and limits the
+code defines), and the orchestrator imports the five.
 
 Types: ``double``, ``integer``, ``bool``, ``string``, ``string_array``, ``double_array``.
 Ranges are closed ``(lo, hi)``, as ROS' Floating/IntegerRange (for a ``double_array``,
@@ -25,7 +27,6 @@ import math
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping
 
-from pusupu_common.timebase import CONTROL_RATE_RANGE_HZ
 from pusupu_common.validation import InputError
 
 TYPES = ("double", "integer", "bool", "string", "string_array", "double_array")
@@ -49,6 +50,10 @@ class Param:
     choices: tuple | None = None
     read_only: bool = False
     length: int | None = None
+    #: SI unit of a number ("-": dimensionless); None: not a quantity
+    unit: str | None = None
+    #: whether a change takes effect while the node runs (None: unless read-only)
+    run_time: bool | None = None
 
     def __post_init__(self):
         if self.type not in TYPES:
@@ -59,6 +64,11 @@ class Param:
                              "(lo, hi) with lo <= hi, for a double, integer or double_array parameter")
         if self.choices is not None and self.type != "string":
             raise InputError(f"choices of parameter {self.name}", self.choices, "only for a string parameter")
+        if self.run_time is None:
+            object.__setattr__(self, "run_time", not self.read_only)
+        elif self.run_time and self.read_only:
+            raise InputError(f"run_time of parameter {self.name}", self.run_time,
+                             "false for a read-only parameter (ROS refuses every change of it)")
         # the default must pass its own checks (and gets its declared Python type)
         object.__setattr__(self, "default", self.check(self.default, "default"))
         if self.choices is not None:
@@ -144,14 +154,18 @@ class Param:
             out["choices"] = list(self.choices)
         if self.type in ("string_array", "double_array"):
             out["type"] = self.type
+        if self.unit is not None:
+            out["unit"] = self.unit
         return out
 
 
 class Schema:
     """The parameters of one node, in declaration order."""
 
-    def __init__(self, node: str, params: Iterable[Param]):
+    def __init__(self, node: str, params: Iterable[Param], description: str = "", source: str | None = None):
         self.node = node
+        #: what the node does (the reference's text); the file the schema was read from
+        self.description, self.source = description, source
         self.params: dict[str, Param] = {}
         for p in params:
             if p.name in self.params:
@@ -195,64 +209,8 @@ class Schema:
         return {n: values.get(n, p.default) for n, p in self.params.items()}
 
 
-def config_param(config: Mapping, name: str, type: str, description: str, range: tuple | None = None,
-                 choices: tuple | None = None, fixed: str | None = None, length: int | None = None) -> Param:
-    """A parameter whose default is ``config[section][key]`` for ``name = "section.key"``
-    (a package's shipped YAML stays the one source of the value). ``fixed``: the reason it
-    cannot change while the node runs (it is then read-only, the reason in its description)."""
-    section, dot, key = name.partition(".")
-    if not dot or section not in config or not isinstance(config[section], Mapping) or key not in config[section]:
-        raise InputError("configuration parameter", name, "section.key of an entry of the configuration")
-    if fixed:
-        description = f"{description} (fixed for a run: {fixed})"
-    return Param(name, type, config[section][key], description, range=range, choices=choices,
-                 read_only=bool(fixed), length=length)
-
-
 def section_values(schema: "Schema", section: str, values: Mapping[str, Any]) -> dict:
     """``{key: value}`` of the parameters ``section.key`` of ``schema``, from ``values``
     (a node's parameters, by full name; missing ones take their defaults)."""
     prefix = section + "."
     return {n[len(prefix):]: values.get(n, p.default) for n, p in schema.params.items() if n.startswith(prefix)}
-
-
-# --------------------------------------------------------------------------- shared entries
-
-def control_rate_param() -> Param:
-    return Param("control_rate_hz", "double", 1000.0, "lockstep control rate [Hz]",
-                 range=CONTROL_RATE_RANGE_HZ, read_only=True)
-
-
-def scenario_file_param() -> Param:
-    return Param("scenario_file", "string", "", "scenario YAML (validated by the orchestrator; in a graph run "
-                 "the copy in the run folder)", read_only=True)
-
-
-def config_dir_param() -> Param:
-    return Param("config_dir", "string", "", "directory with copies of the packages' configuration YAMLs "
-                 "(<dir>/<package>/<file>), read instead of the installed ones; empty: the installed ones",
-                 read_only=True)
-
-
-def state_every_param() -> Param:
-    return Param("state_every_n_steps", "integer", 10,
-                 "publish the ControllerState topic every n-th step (10: 100 Hz at 1 kHz; 1: every step; "
-                 "commands are always published every step)", range=(1, 1_000_000), read_only=True)
-
-
-def record_block_param() -> Param:
-    return Param("record_block_steps", "integer", 50, "steps per block: the node hands the recorder the "
-                 "messages it published in blocks of this many steps (the planner also sends its setpoints "
-                 "in such blocks)", range=(MIN_BLOCK_STEPS, 100_000), read_only=True)
-
-
-def realtime_priority_param() -> Param:
-    return Param("realtime_priority", "integer", 0, "SCHED_FIFO priority of every thread of the process "
-                 "(0: none; pusupu run sets it for plant, pmac and dsp from --chain-priority; refused by the OS: "
-                 "a warning, the run goes on)", range=(0, 99), read_only=True)
-
-
-def controller_role_params() -> list[Param]:
-    """The settings both controller roles (pmac, dsp) have, beside their own."""
-    return [control_rate_param(), state_every_param(), config_dir_param(), record_block_param(),
-            realtime_priority_param()]

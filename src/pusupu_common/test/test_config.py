@@ -111,12 +111,14 @@ def test_oversized_file_is_refused(tmp_path):
 
 
 def test_every_shipped_yaml_reads_strictly():
-    """No shipped config or scenario file gives a key twice (every package's config/)."""
+    """No shipped config, schema or scenario file gives a key twice (every package's
+    config/ and schema/)."""
     files = []
-    for pkg in ("pusupu_bringup", "pusupu_scenarios", "pusupu_bag_transport", "pusupu_dynamics", "pusupu_plant_sim",
-                "pusupu_position_ctrl", "pusupu_force_ctrl"):
-        files += sorted(Path(str(resources.files(pkg) / "config")).rglob("*.yaml"))
-    assert len(files) >= 15
+    for pkg in ("pusupu_common", "pusupu_bringup", "pusupu_scenarios", "pusupu_bag_transport", "pusupu_dynamics",
+                "pusupu_plant_sim", "pusupu_position_ctrl", "pusupu_force_ctrl"):
+        for d in ("config", "schema"):
+            files += sorted(Path(str(resources.files(pkg) / d)).rglob("*.yaml"))
+    assert len(files) >= 20
     for f in files:
         assert isinstance(read_yaml(f), dict), f
 

@@ -4,8 +4,9 @@ Each axis has a warning limit and a fatal limit on |reference - encoder|
 (a PMAC's Ixx12 and Ixx11). Beyond the warning limit the axis is reported;
 beyond the fatal limit the PMAC zeroes its output, disables the amplifier and
 aborts the motion: here :meth:`FollowingErrorMonitor.check` says FATAL and the
-caller stops the run (the engine and the pmac node both do). Defaults in
-``config/following_error.yaml``.
+caller stops the run (the engine and the pmac node both do). The limits are parameters
+of the pmac node (``following_error.warning_m``, ``following_error.fatal_m``), with
+their defaults in its schema (``schema/pmac.yaml``).
 """
 
 from __future__ import annotations
@@ -14,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pusupu_common.config import check_keys, shipped_yaml
 from pusupu_common.validation import InputError, finite_array, positive
 
 from . import kernels
+from .pmac_params import following_error_limits
 
 LEVELS = ("OK", "WARN", "FATAL")
 
@@ -35,9 +36,13 @@ class FollowingErrorLimits:
 
     @classmethod
     def default(cls) -> "FollowingErrorLimits":
-        data = shipped_yaml("pusupu_position_ctrl", "following_error.yaml")
-        check_keys(data, {"warning_m", "fatal_m"}, where="following_error.yaml")
-        return cls(**data)
+        """The pmac schema's defaults."""
+        return cls(**following_error_limits({}))
+
+    @classmethod
+    def from_params(cls, values) -> "FollowingErrorLimits":
+        """From a pmac node's parameter values by full name (missing ones: the defaults)."""
+        return cls(**following_error_limits(values))
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,8 @@ from pusupu_dynamics.checks import REDUNDANT_BRANCH
 from pusupu_msgs.msg import AxisCommand
 
 from . import make_position_controller
-from .pmac_params import GAIN_NAMES, SCHEMA, controller_overrides
+from .following_error import FollowingErrorLimits, FollowingErrorMonitor
+from .pmac_params import GAIN_NAMES, LIMIT_NAMES, SCHEMA, controller_overrides
 from .role import PmacRole
 
 N_AXES = REDUNDANT_BRANCH       # axes 1-5: the branches before the redundant one (one numbering)
@@ -46,7 +47,9 @@ class PmacNode(ControllerRoleNode):
     def build(self, dt_s: float) -> str:
         name = self.param("controller")
         gains = controller_overrides(name, {n: self.param(n) for n in GAIN_NAMES})   # the declared gains
-        self.role = PmacRole(make_position_controller(name, dt_s, n_axes=N_AXES, overrides=gains))
+        limits = FollowingErrorLimits.from_params({n: self.param(n) for n in LIMIT_NAMES})
+        self.role = PmacRole(make_position_controller(name, dt_s, n_axes=N_AXES, overrides=gains),
+                             FollowingErrorMonitor(limits))
         self._warned = False
         self._nan_step = int(self.param("inject_nan_at_step"))
         self._stall_step = int(self.param("inject_stall_at_step"))

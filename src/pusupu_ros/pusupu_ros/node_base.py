@@ -67,7 +67,7 @@ __all__ = ["ManagedNode", "main", "make_executor", "die_with_parent", "end_orpha
            "RUN_TOKEN_ENV", "RUN_TOKEN_KEY", "LOCK_PARAMETERS_ENV", "LOCKED_REASON", "read_params_file", "write_params_file",
            "params_file_args", "SPEC_KEYS", "TransitionCallbackReturn", "LifecycleState"]
 
-SPEC_KEYS = frozenset({"default", "description", "range", "read_only", "choices", "type"})
+SPEC_KEYS = frozenset({"default", "description", "range", "read_only", "choices", "type", "unit"})
 # "type" is needed only for an empty-list default, whose element type cannot be inferred
 _ARRAY_TYPES = {"string_array": Parameter.Type.STRING_ARRAY, "double_array": Parameter.Type.DOUBLE_ARRAY,
                 "integer_array": Parameter.Type.INTEGER_ARRAY, "bool_array": Parameter.Type.BOOL_ARRAY}
@@ -139,6 +139,8 @@ def _descriptor(name: str, spec: Mapping[str, Any]) -> tuple[Any, ParameterDescr
                                                          step=float(r[2]) if len(r) == 3 else 0.0)]
     if "choices" in spec:
         d.additional_constraints = "one of: " + ", ".join(map(str, spec["choices"]))
+    elif "unit" in spec:          # a quantity (the schemas' unit; "-": dimensionless)
+        d.additional_constraints = f"unit: {spec['unit']}"
     return default, d
 
 

@@ -27,6 +27,7 @@ from pusupu_force_ctrl import make_force_controller
 from pusupu_force_ctrl.role import DspRole
 from pusupu_plant_sim.scenario_spec import start_plant
 from pusupu_position_ctrl import make_position_controller
+from pusupu_position_ctrl.following_error import FollowingErrorLimits, FollowingErrorMonitor
 from pusupu_position_ctrl.role import PmacRole
 
 from pusupu_force_ctrl import dsp_params
@@ -50,8 +51,8 @@ def build_components(scenario: RobotScenario, position_controller: str, force_co
 
     ``controller_params``: ``{"pmac": {param: value}, "dsp": {param: value}}``, gain
     parameters of the two controller nodes (``pusupu simulate/run --set pmac.imc.lambda1_s=..``;
-    missing ones: their defaults): the controllers are built from them as the nodes build
-    theirs. ``force_controller_overrides`` are passed to
+    missing ones: their defaults) and pmac's following-error limits: the controllers and
+    the limits are built from them as the nodes build theirs. ``force_controller_overrides`` are passed to
     :func:`pusupu_force_ctrl.make_force_controller` on top (e.g. candidate gains of a tuner).
     ``table``: the scenario's :func:`plan_scenario`, when the caller has it already (the
     planner is deterministic, so a run that plans again gets the same table).
@@ -65,7 +66,8 @@ def build_components(scenario: RobotScenario, position_controller: str, force_co
     pos_gains = pmac_params.controller_overrides(position_controller, cp.get("pmac", {}))
     force_gains = dict(dsp_params.controller_overrides(force_controller, cp.get("dsp", {})),
                        **(force_controller_overrides or {}))
-    pmac = PmacRole(make_position_controller(position_controller, dt, n_axes=POSITION_AXES, overrides=pos_gains))
+    pmac = PmacRole(make_position_controller(position_controller, dt, n_axes=POSITION_AXES, overrides=pos_gains),
+                    FollowingErrorMonitor(FollowingErrorLimits.from_params(cp.get("pmac", {}))))
     dsp = DspRole(make_force_controller(force_controller, dt, overrides=force_gains), scenario.redundant,
                   scenario.link)
     return table, pmac, dsp, plant
