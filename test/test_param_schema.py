@@ -57,8 +57,61 @@ def test_declared_parameters_are_the_schema(rclpy_context, node):
                 assert (r.from_value, r.to_value) == p.range, name
             if p.choices is not None:
                 assert d.additional_constraints == "one of: " + ", ".join(p.choices), name
+            elif p.unit is not None:
+                assert d.additional_constraints == f"unit: {p.unit}", name
     finally:
         n.destroy_node()
+
+
+def test_declarations_follow_an_edited_schema(rclpy_context, tmp_path):
+    """The ROS declarations are generated from the file: a range and a unit edited in a
+    copy of a shipped schema are what the node declares."""
+    from pusupu_common import param_schema as ps
+    from pusupu_ros.node_base import ManagedNode
+    text = ps.schema_path("pusupu_plant_sim", "plant").read_text()
+    old = "    unit: s\n    description: wall-clock wait for a command before a fault [s]\n    range: [0.001, 600.0]"
+    assert old in text
+    path = tmp_path / "plant.yaml"
+    path.write_text(text.replace(old, old.replace("600.0", "60.0").replace("unit: s", "unit: ms")))
+    schema = ps.schema_from_file(path)
+    n = ManagedNode("plant_copy", schema.spec(), context=rclpy_context)
+    try:
+        d = n.describe_parameter("command_timeout_s")
+        (r,) = d.floating_point_range
+        assert (r.from_value, r.to_value) == (0.001, 60.0) and d.additional_constraints == "unit: ms"
+        assert not n.set_parameters([Parameter("command_timeout_s", Parameter.Type.DOUBLE, 100.0)])[0].successful
+        assert not d.read_only and not schema["command_timeout_s"].read_only
+    finally:
+        n.destroy_node()
+
+
+def test_default_from_reads_the_packages_configuration(tmp_path):
+    from pusupu_common import param_schema as ps
+    from pusupu_common.validation import InputError
+    from pusupu_force_ctrl.factory import load_config
+    entry = "  fofpid.k_i:\n    type: double\n    default_from: force_controllers.yaml\n    unit: 1/s\n" \
+            "    description: a gain\n    range: [0.0, 1.0e+6]\n"
+    path = tmp_path / "dsp.yaml"
+    path.write_text("node: dsp\nparameters:\n" + entry)
+    assert ps.schema_from_file(path, "pusupu_force_ctrl").default("fofpid.k_i") == load_config()["fofpid"]["k_i"]
+    path.write_text("node: dsp\nparameters:\n" + entry.replace("fofpid.k_i", "fofpid.k_z"))
+    with pytest.raises(InputError, match="section.key of an entry of pusupu_force_ctrl/config/force_controllers"):
+        ps.schema_from_file(path, "pusupu_force_ctrl")
+    path.write_text("node: dsp\nparameters:\n" + entry.replace("range: [0.0, 1.0e+6]", "range: [0.0, 1.0]"))
+    with pytest.raises(InputError, match=r"'fofpid.k_i'.*\[0.0, 1.0\]"):       # the file's value outside the range
+        ps.schema_from_file(path, "pusupu_force_ctrl")
+
+
+@pytest.mark.parametrize("node", list(CLASSES))
+def test_every_quantity_has_its_unit_and_the_shared_ones_are_one_definition(node):
+    from pusupu_common import param_schema as ps
+    shared, _ = ps.load_shared(ps.schema_path("pusupu_common", "shared"))
+    schema = gp.SCHEMAS[node]
+    for p in schema.params.values():
+        if p.type in ("double", "double_array"):
+            assert p.unit, (node, p.name)
+        if p.name in shared:
+            assert p == shared[p.name], (node, p.name)
 
 
 @pytest.mark.parametrize("node", list(CLASSES))

@@ -247,3 +247,78 @@ def test_run_params_read_back_checked_by_the_schemas(tmp_path, change, words):
         gp.read_run_params(path)
     for w in [str(path), *words]:
         assert w in str(info.value), (w, str(info.value))
+
+
+# --------------------------------------------------------------------------- who sets what
+
+def test_run_params_is_the_one_table_of_what_a_run_sets(tmp_path, monkeypatch):
+    sc = load_robot_scenario(scenario(tmp_path))
+    p = gs.node_params(sc, gs.graph_defaults(), None, "imc", "pi", 10, None, False, {})
+    gains = {(n, g) for n, m in gp.GAIN_MODULES.items() for g in m.GAIN_NAMES}      # added: the gains that ran
+    assert {(n, k) for n, v in p.items() for k in v} - gains == \
+        {(n, k) for n, ps in gp.RUN_PARAMS.items() for k in ps}
+    assert gp.RUN_SET == {(n, k): r.by for n, ps in gp.RUN_PARAMS.items() for k, r in ps.items() if not r.settable}
+    assert gs.NODE_DEFAULTS == {"lookahead_steps": ("planner", "lookahead_steps"),
+                                "state_every_n_steps": ("pmac", "state_every_n_steps"),
+                                "command_timeout_s": ("plant", "command_timeout_s"),
+                                "lockstep_rate": ("plant", "lockstep_rate")}
+    # a parameter the table leaves out (or names without node_params setting it) is refused
+    table = {n: dict(v) for n, v in gp.RUN_PARAMS.items()}
+    del table["plant"]["n_steps"]
+    monkeypatch.setattr(gp, "RUN_PARAMS", table)
+    with pytest.raises(RuntimeError, match="n_steps"):
+        gs.node_params(sc, gs.graph_defaults(), None, "imc", "pi", 10, None, False, {})
+
+
+def test_a_settable_run_parameter_takes_set_and_a_fixed_one_names_what_sets_it():
+    assert gp.RUN_PARAMS["planner"]["lookahead_steps"].settable
+    assert gp.parse_sets(["planner.lookahead_steps=7"]) == {"planner": {"lookahead_steps": 7}}
+    with pytest.raises(InputError) as info:
+        gp.parse_sets(["plant.n_steps=7"])
+    assert gp.RUN_PARAMS["plant"]["n_steps"].by in str(info.value) and "--set takes" in str(info.value)
+
+
+def test_graph_settings_are_the_graph_schema():
+    schema = gp.graph_schema()
+    cfg = gs.graph_defaults()
+    assert {k: cfg[k] for k in schema.names()} == {n: schema.default(n) for n in schema.names()}
+    assert set(cfg) == set(schema.names()) | set(gs.NODE_DEFAULTS) | {"chain_priority"}
+    assert cfg["command_timeout_s"] == gp.SCHEMAS["plant"].default("command_timeout_s")
+
+
+def test_markdown_reference_has_every_node_parameter_and_who_sets_it():
+    text = gp.markdown_reference()
+    for node, schema in [*gp.SCHEMAS.items(), ("graph", gp.graph_schema())]:
+        assert f"### {node}\n" in text
+        for name in schema.names():
+            assert f"| `{name}` |" in text, (node, name)
+
+    def row(node, name):
+        section = text.split(f"### {node}\n", 1)[1].split("\n### ", 1)[0]
+        return next(line for line in section.splitlines() if line.startswith(f"| `{name}` |"))
+    assert gp.RUN_PARAMS["planner"]["duration_s"].by in row("planner", "duration_s")
+    assert "`--set`" in row("dsp", "fofpid.k_p") and "--chain-priority" in row("plant", "realtime_priority")
+    assert "| 0.005 " not in row("pmac", "following_error.warning_m") and "`0.005`" in row("pmac", "following_error.warning_m")
+
+
+# --------------------------------------------------------------------------- following-error limits
+
+def test_following_error_limits_are_pmac_parameters_checked_before_a_run():
+    assert gp.SCHEMAS["pmac"].default("following_error.warning_m") == 0.005
+    assert gp.SCHEMAS["pmac"].default("following_error.fatal_m") == 0.020
+    assert gp.parse_sets(["pmac.following_error.fatal_m=0.05"]) == {"pmac": {"following_error.fatal_m": 0.05}}
+    with pytest.raises(InputError) as info:          # a warning beyond the fatal limit: refused, naming the --set
+        gp.check_node_params({"pmac": {"following_error.warning_m": 0.03}},
+                             {("pmac", "following_error.warning_m"): "--set pmac.following_error.warning_m=0.03"})
+    assert "fatal_m" in str(info.value) and "--set pmac.following_error.warning_m=0.03" in str(info.value)
+    # the in-process engine takes the same values as the node (compare-inprocess)
+    assert gp.controller_params({"pmac": {"following_error.fatal_m": 0.05}})["pmac"]["following_error.fatal_m"] == 0.05
+
+
+def test_the_engine_builds_the_limits_it_is_given(tmp_path):
+    from pusupu_sim.engine import build_components
+    sc = load_robot_scenario(scenario(tmp_path))
+    _, pmac, _, _ = build_components(sc, "imc", "pi", controller_params={"pmac": {"following_error.fatal_m": 0.05}})
+    assert (pmac.monitor.limits.warning_m, pmac.monitor.limits.fatal_m) == (0.005, 0.05)
+    _, pmac, _, _ = build_components(sc, "imc", "pi")
+    assert (pmac.monitor.limits.warning_m, pmac.monitor.limits.fatal_m) == (0.005, 0.020)

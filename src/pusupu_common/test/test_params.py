@@ -99,3 +99,131 @@ def test_an_int_beyond_a_float_is_refused_not_an_overflow_error():
     for schema, name, value in ((SCHEMA, "rate_hz", 10 ** 400), (arrays, "band", [1, 10 ** 400])):
         with pytest.raises(InputError, match=f"'{name}' of node n"):
             schema.check(name, value)
+
+
+# --------------------------------------------------------------------------- schema files
+
+from pathlib import Path  # noqa: E402
+
+from pusupu_common import param_schema as ps  # noqa: E402
+
+NODE_FILE = """\
+node: n
+description: a test node
+reasons:
+  built: the filter is built at configuration
+parameters:
+  control_rate_hz: shared
+  tau_s:
+    type: double
+    default: 0.5
+    unit: s
+    description: a time constant [s]
+    range: [0.0, 1.0]
+    read_only: built
+  gain:
+    type: double
+    default: 2.0
+    unit: "-"
+    description: a gain
+    range: [0.0, 10.0]
+  mode:
+    type: string
+    default: a
+    description: a mode
+    choices: [a, b]
+    read_only: true
+"""
+
+
+def node_file(tmp_path, text=NODE_FILE, name="n.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_a_node_file_reads_into_a_schema(tmp_path):
+    s = ps.schema_from_file(node_file(tmp_path))
+    assert s.node == "n" and s.description == "a test node" and s.names() == ["control_rate_hz", "tau_s", "gain", "mode"]
+    assert s["control_rate_hz"] == ps.load_shared(ps.schema_path("pusupu_common", "shared"))[0]["control_rate_hz"]
+    tau = s["tau_s"]
+    assert tau.read_only and not tau.run_time and tau.unit == "s"
+    assert tau.description == "a time constant [s] (fixed for a run: the filter is built at configuration)"
+    assert s["gain"].run_time and not s["gain"].read_only        # not read-only: changes while running
+    assert s.spec()["tau_s"] == {"default": 0.5, "description": tau.description, "read_only": True,
+                                 "range": (0.0, 1.0), "unit": "s"}
+
+
+@pytest.mark.parametrize("change, words", [
+    (("    unit: s\n", "    unit: s\n    minimum: 0\n"), ["'minimum'", "parameters.tau_s", "range"]),   # unknown key
+    (("type: double\n    default: 0.5", "type: float\n    default: 0.5"), ["type of parameter tau_s", "'float'",
+                                                                           "double, integer"]),
+    (("default: 0.5", "default: 5.0"), ["'tau_s'", "5.0", "[0.0, 1.0]"]),                       # outside its range
+    (("default: a\n", "default: c\n"), ["'mode'", "'c'", "'a', 'b'"]),                           # not a choice
+    (("read_only: built", "read_only: baked"), ["read_only of parameter tau_s", "'baked'", "built"]),
+    (("    unit: s\n", ""), ["unit of parameter tau_s", "missing", "SI unit"]),
+    (("control_rate_hz: shared", "control_hz: shared"), ["parameter control_hz", "control_rate_hz",
+                                                         "controller_role"]),
+    (("range: [0.0, 1.0]", "range: [1.0, 0.0]"), ["range of parameter tau_s", "lo <= hi"]),
+    (("range: [0.0, 1.0]", "range: [0.0]"), ["range of parameter tau_s", "[lo, hi]"]),
+    (("node: n\n", "node: n\ncolour: red\n"), ["'colour'", "parameters"]),
+    (("    read_only: true\n", "    read_only: true\n    run_time: true\n"), ["run_time of parameter mode",
+                                                                             "read-only"]),
+])
+def test_a_bad_schema_file_is_refused_naming_file_parameter_and_allowed(tmp_path, change, words):
+    old, new = change
+    assert old in NODE_FILE
+    path = node_file(tmp_path, NODE_FILE.replace(old, new, 1))
+    with pytest.raises(InputError) as info:
+        ps.schema_from_file(path)
+    text = str(info.value)
+    assert str(path) in text, text
+    for w in words:
+        assert w in text, (w, text)
+
+
+def test_editing_a_range_changes_validation_and_reference(tmp_path):
+    """Validation and the reference tables are generated from the file: a range edited
+    in a copy of a shipped schema is what both then say."""
+    shipped = ps.schema_path("pusupu_dynamics", "planner").read_text()
+    assert "range: [1, 4990]" in shipped
+    before = ps.schema_from_file(node_file(tmp_path, shipped, "planner.yaml"))
+    after = ps.schema_from_file(node_file(tmp_path, shipped.replace("range: [1, 4990]", "range: [1, 400]"),
+                                          "planner2.yaml"))
+    assert before.check("lookahead_steps", 499) == 499
+    with pytest.raises(InputError, match="1 .. 400"):
+        after.check("lookahead_steps", 499)
+    row = next(line for line in ps.markdown_reference(after).splitlines() if line.startswith("| `lookahead_steps`"))
+    assert "[1, 400]" in row and "[1, 4990]" not in row
+    assert "[1, 4990]" in ps.markdown_reference(before)
+
+
+def test_markdown_reference_has_a_row_per_parameter_with_every_column(tmp_path):
+    s = ps.schema_from_file(node_file(tmp_path))
+    text = ps.markdown_reference(s, {"gain": "--gain"})
+    lines = text.splitlines()
+    assert lines[0] == "### n" and "a test node" in text
+    header = next(line for line in lines if line.startswith("| parameter"))
+    assert header == "| parameter | type | default | unit | allowed | read-only | run time | set by | description |"
+    rows = [line for line in lines if line.startswith("| `")]
+    assert [r.split("|")[1].strip() for r in rows] == [f"`{n}`" for n in s.names()]
+    gain = next(r for r in rows if r.startswith("| `gain`")).split(" | ")
+    assert gain[1:8] == ["double", "`2.0`", "-", "[0.0, 10.0]", "no", "yes", "--gain"]
+    mode = next(r for r in rows if r.startswith("| `mode`")).split(" | ")
+    assert mode[4] == "`a`, `b`" and mode[5] == "yes"
+
+
+def test_shared_groups_expand_in_place(tmp_path):
+    text = "node: c\nparameters:\n  controller_role: shared\n"
+    s = ps.schema_from_file(node_file(tmp_path, text))
+    assert s.names() == list(ps.load_shared(ps.schema_path("pusupu_common", "shared"))[1]["controller_role"])
+
+
+def test_a_shared_file_must_agree_with_the_code(tmp_path):
+    shared = tmp_path / "shared.yaml"
+    shared.write_text(ps.schema_path("pusupu_common", "shared").read_text())
+    params, groups = ps.load_shared(shared)
+    s = Schema("shared", params.values())
+    ps.require(s, "control_rate_hz", range=(10.0, 20000.0))
+    with pytest.raises(InputError, match=r"range of parameter control_rate_hz.*\[10.0, 100.0\] \(the code's\)"):
+        ps.require(s, "control_rate_hz", range=(10.0, 100.0))
