@@ -216,12 +216,12 @@ def test_controller_constructors_have_no_default_values(cls):
 
 
 def test_screw_lead_and_speed_limit_are_the_drives():
-    from pusupu_common.config import shipped_yaml
     from pusupu_force_ctrl import make_force_controller
     from pusupu_force_ctrl.factory import load_config
     from pusupu_position_ctrl import make_position_controller
     from pusupu_position_ctrl.base import shipped_config
-    drive = shipped_yaml("pusupu_plant_sim", "drives.yaml")["drive"]
+    from pusupu_plant_sim.plant_params import drive_config
+    drive = drive_config()["drive"]
     assert make_force_controller("pi", 1e-3).lead_m == drive["screw_lead_m"]
     for c in ("three_loop", "imc", "imc_pid"):
         assert make_position_controller(c, 1e-3).speed_limit_rad_s == drive["speed_limit_rad_s"]

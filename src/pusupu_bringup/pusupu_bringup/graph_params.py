@@ -41,7 +41,7 @@ from typing import Any, Mapping
 import yaml
 
 from pusupu_common.config import parse_yaml, read_yaml
-from pusupu_common.param_schema import load_schema
+from pusupu_common.param_schema import load_schema, schema_path
 from pusupu_common.param_schema import markdown_reference as schema_markdown
 from pusupu_common.params import Schema
 from pusupu_common.validation import InputError
@@ -112,9 +112,24 @@ RUN_PARAMS: dict[str, dict[str, RunSet]] = {
               "load_cell_noise_std_N": RunSet("--load-cell-noise-std"), "realtime": RunSet("--realtime"),
               "lockstep_rate": RunSet("--rate", cfg="lockstep_rate"), "realtime_priority": RunSet("--chain-priority")},
 }
+#: what fixes the plant's physical constants (its schema's model.* and drive.* parameters)
+MODEL_CONSTANT = ("the plant's schema (a physical constant of the model; a scenario's plant sections override it, "
+                  "for the graph and the in-process engine alike)")
+MODEL_PREFIXES = ("model.", "drive.")
+
+
+def _run_set() -> dict[tuple[str, str], str]:
+    out = {(n, p): r.by for n, ps in RUN_PARAMS.items() for p, r in ps.items() if not r.settable}
+    # the plant's constants are read from its schema's defaults by both the node and the
+    # in-process engine: a run never sets them, and --set refuses them (names from the
+    # schema file, read without importing the plant)
+    names = read_yaml(schema_path("pusupu_plant_sim", "plant"))["parameters"]
+    out.update({("plant", p): MODEL_CONSTANT for p in names if p.startswith(MODEL_PREFIXES)})
+    return out
+
+
 # (node, parameter) -> what sets it in a graph run, for the ones --set refuses
-RUN_SET: dict[tuple[str, str], str] = {(n, p): r.by for n, ps in RUN_PARAMS.items() for p, r in ps.items()
-                                       if not r.settable}
+RUN_SET: dict[tuple[str, str], str] = _run_set()
 
 
 def node_defaults() -> dict[str, tuple[str, str]]:
@@ -219,7 +234,7 @@ def markdown_reference(heading: str = "###") -> str:
     parts = []
     for node, schema in schemas().items():
         runs = RUN_PARAMS.get(node, {})
-        set_by = {p: (runs[p].by if p in runs else "`--set`") for p in schema.names()}
+        set_by = {p: (runs[p].by if p in runs else RUN_SET.get((node, p), "`--set`")) for p in schema.names()}
         parts.append(schema_markdown(schema, set_by, heading))
     parts.append(schema_markdown(graph_schema(), None, heading))
     return "\n".join(parts)

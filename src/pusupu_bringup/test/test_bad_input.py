@@ -140,7 +140,7 @@ def test_duration_bound_names_the_documented_maximum(tmp_path, runs_root, capsys
 def test_the_drive_limits_are_named(tmp_path, runs_root, capsys):
     path = write(tmp_path, {c[0]: c[1] for c in ROBOT_CASES}["50mm_in_1us"])
     err = refused(capsys, cli.main(["simulate", "--scenario", str(path)]), "segment 1 (t = 0 .. 1e-06 s)")
-    assert "at most" in err and "drives.yaml" in err and ("speed" in err or "acceleration" in err)
+    assert "at most" in err and "drive.* parameters" in err and ("speed" in err or "acceleration" in err)
 
 
 def test_binary_geometry_file_is_refused(tmp_path, runs_root, capsys):

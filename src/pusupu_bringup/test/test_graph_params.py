@@ -257,7 +257,10 @@ def test_run_params_is_the_one_table_of_what_a_run_sets(tmp_path, monkeypatch):
     gains = {(n, g) for n, m in gp.GAIN_MODULES.items() for g in m.GAIN_NAMES}      # added: the gains that ran
     assert {(n, k) for n, v in p.items() for k in v} - gains == \
         {(n, k) for n, ps in gp.RUN_PARAMS.items() for k in ps}
-    assert gp.RUN_SET == {(n, k): r.by for n, ps in gp.RUN_PARAMS.items() for k, r in ps.items() if not r.settable}
+    constants = {("plant", k): gp.MODEL_CONSTANT for k in gp.SCHEMAS["plant"].names() if k.startswith(("model.", "drive."))}
+    assert len(constants) > 30
+    assert gp.RUN_SET == {**{(n, k): r.by for n, ps in gp.RUN_PARAMS.items() for k, r in ps.items() if not r.settable},
+                          **constants}
     assert gs.NODE_DEFAULTS == {"lookahead_steps": ("planner", "lookahead_steps"),
                                 "state_every_n_steps": ("pmac", "state_every_n_steps"),
                                 "command_timeout_s": ("plant", "command_timeout_s"),
@@ -276,6 +279,17 @@ def test_a_settable_run_parameter_takes_set_and_a_fixed_one_names_what_sets_it()
     with pytest.raises(InputError) as info:
         gp.parse_sets(["plant.n_steps=7"])
     assert gp.RUN_PARAMS["plant"]["n_steps"].by in str(info.value) and "--set takes" in str(info.value)
+
+
+def test_the_plants_physical_constants_are_parameters_set_by_no_run():
+    from pusupu_plant_sim.plant import default_plant_config
+    schema = gp.SCHEMAS["plant"]
+    assert schema.default("model.compliance.stiffness_N_m") == 2.0e7 and schema["model.compliance.stiffness_N_m"].read_only
+    assert default_plant_config().compliance.stiffness_N_m == schema.default("model.compliance.stiffness_N_m")
+    assert default_plant_config().friction.rail_coulomb_N == (schema.default("model.friction.rail.coulomb_N"),) * 6
+    with pytest.raises(InputError) as info:
+        gp.parse_sets(["plant.model.compliance.stiffness_N_m=1e7"])
+    assert "physical constant" in str(info.value) and "--set takes" in str(info.value)
 
 
 def test_graph_settings_are_the_graph_schema():
@@ -298,6 +312,7 @@ def test_markdown_reference_has_every_node_parameter_and_who_sets_it():
         return next(line for line in section.splitlines() if line.startswith(f"| `{name}` |"))
     assert gp.RUN_PARAMS["planner"]["duration_s"].by in row("planner", "duration_s")
     assert "`--set`" in row("dsp", "fofpid.k_p") and "--chain-priority" in row("plant", "realtime_priority")
+    assert "physical constant" in row("plant", "drive.screw_lead_m")
     assert "| 0.005 " not in row("pmac", "following_error.warning_m") and "`0.005`" in row("pmac", "following_error.warning_m")
 
 

@@ -231,11 +231,15 @@ def check_keys(data: Mapping[str, Any], required: set[str] | frozenset[str],
 
 
 def drive_value(key: str) -> float:
-    """One entry of the drives' data (``pusupu_plant_sim`` ``config/drives.yaml``, section
-    ``drive``): the single source of what the controllers must know of the drives they
-    command (the screw lead, the speed limit). Read as YAML, without importing the plant."""
-    data = shipped_yaml("pusupu_plant_sim", "drives.yaml")
-    drive = data.get("drive") if isinstance(data, Mapping) else None
-    if not isinstance(drive, Mapping) or key not in drive:
-        raise InputError("drives.yaml: drive", key, "an entry of the drive section")
-    return float(drive[key])
+    """One constant of the drives (the ``pusupu_plant_sim`` plant schema's parameter
+    ``drive.<key>``, its default): the single source of what the controllers must know of
+    the drives they command (the screw lead, the speed limit). Read from the schema file
+    as YAML, without importing the plant."""
+    ref = resources.files("pusupu_plant_sim") / "schema" / "plant.yaml"
+    with resources.as_file(ref) as path:
+        data = read_yaml(path)
+    entry = data.get("parameters", {}).get(f"drive.{key}")
+    if not isinstance(entry, Mapping) or "default" not in entry:
+        raise InputError("pusupu_plant_sim/schema/plant.yaml: parameters", f"drive.{key}",
+                         "a drive parameter with a default")
+    return float(entry["default"])

@@ -118,7 +118,7 @@ def test_every_shipped_yaml_reads_strictly():
                 "pusupu_plant_sim", "pusupu_position_ctrl", "pusupu_force_ctrl"):
         for d in ("config", "schema"):
             files += sorted(Path(str(resources.files(pkg) / d)).rglob("*.yaml"))
-    assert len(files) >= 20
+    assert len(files) >= 19
     for f in files:
         assert isinstance(read_yaml(f), dict), f
 

@@ -68,19 +68,19 @@ def test_resolved_fills_defaults():
 
 
 def test_config_dir_replaces_the_installed_files(tmp_path):
-    installed = config.shipped_yaml("pusupu_plant_sim", "plant.yaml")
-    copy = dict(installed, branch_force_limit_N=123.0)
-    (tmp_path / "pusupu_plant_sim").mkdir()
-    (tmp_path / "pusupu_plant_sim" / "plant.yaml").write_text(yaml.safe_dump(copy))
+    installed = config.shipped_yaml("pusupu_force_ctrl", "link.yaml")
+    copy = dict(installed, delay_s=0.002)
+    (tmp_path / "pusupu_force_ctrl").mkdir()
+    (tmp_path / "pusupu_force_ctrl" / "link.yaml").write_text(yaml.safe_dump(copy))
     try:
         config.set_config_dir(tmp_path)
-        assert config.shipped_yaml("pusupu_plant_sim", "plant.yaml") == copy
-        assert config.shipped_path("pusupu_plant_sim", "plant.yaml") == tmp_path / "pusupu_plant_sim" / "plant.yaml"
-        with pytest.raises(InputError, match="drives.yaml"):      # no copy: refused, not the installed one
-            config.shipped_yaml("pusupu_plant_sim", "drives.yaml")
+        assert config.shipped_yaml("pusupu_force_ctrl", "link.yaml") == copy
+        assert config.shipped_path("pusupu_force_ctrl", "link.yaml") == tmp_path / "pusupu_force_ctrl" / "link.yaml"
+        with pytest.raises(InputError, match="force_controllers.yaml"):      # no copy: refused, not the installed one
+            config.shipped_yaml("pusupu_force_ctrl", "force_controllers.yaml")
     finally:
         config.set_config_dir(None)
-    assert config.shipped_yaml("pusupu_plant_sim", "plant.yaml") == installed
+    assert config.shipped_yaml("pusupu_force_ctrl", "link.yaml") == installed
 
 
 def test_double_array_parameter_checks_length_and_range():

@@ -115,7 +115,7 @@ class PoseTrajectory:
             seg = f"{label}, " if label else ""
             raise InputError(f"slider {i + 1} {what} [{unit}]", f"{x[k, i]:.4g} ({seg}t = {t[k]:.6g} s)",
                              f"at most {limit:.4g} {unit}, what the drive can give "
-                             "(pusupu_plant_sim/config/drives.yaml)")
+                             "(the plant's drive.* parameters, pusupu_plant_sim/schema/plant.yaml)")
 
 
 def _at_time(exc: InputError, t: np.ndarray) -> InputError:

@@ -6,7 +6,7 @@ fuzzy-PID (base) vs FOFPID (new) under the 2-DOF IMC), on the Dou circle with
 5 N (1 sigma) load-cell noise, over a grid of plants:
 
 * friction scale: a factor on every friction coefficient of the shipped plant
-  (plant.yaml ``friction:`` rail and screw Coulomb, breakaway and viscous terms;
+  (the plant schema's ``model.friction.*``: rail and screw Coulomb, breakaway and viscous terms;
   0: friction off);
 * PMAC -> DSP link delay [control periods] (scenario ``link: delay_s``, periods times the period);
 * load-cell bandwidth [Hz] (scenario ``load_cell: bandwidth_hz``; 0: an ideal cell).
@@ -75,7 +75,7 @@ DEFAULT_SEEDS = 3
 MAX_SEEDS = compare.MAX_SEEDS
 MAX_FRICTION_SCALE = 100.0         # 100 x the shipped friction: far beyond any rail guide
 FORCE_CONTROLLERS = ("pi", "fuzzy_pid", "fofpid")
-#: the shipped plant's point (plant.yaml, link.yaml), re-tuned too as the budget's reference
+#: the shipped plant's point (the plant schema, link.yaml), re-tuned too as the budget's reference
 SHIPPED_POINT = (1.0, 1, 200.0)
 
 
@@ -111,7 +111,7 @@ def plant_scenario_data(scenario_name: str, point, seed: int | None = None) -> t
     scale, delay, bw = point
     path = resolve(scenario_name)
     data = dict(read_yaml(path))
-    base = plant_config_from_scenario(data, str(path)).friction     # the file's friction over plant.yaml
+    base = plant_config_from_scenario(data, str(path)).friction     # the file's friction over the plant schema's
     cell = dict(data.get("load_cell") or {}, bandwidth_hz=float(bw))
     if seed is not None:
         cell["seed"] = int(seed)

@@ -23,7 +23,7 @@ Modes:
     while the output is clamped and the error pushes further into the clamp).
   * torque mode (axis 6): current loop only, ``i_ref = T_cmd / K_e`` clamped.
 
-Table II interpretation (documented in config/drives.yaml): both PIs are K (1 + 1/(T s))
+Table II interpretation (documented in the plant schema, schema/plant.yaml): both PIs are K (1 + 1/(T s))
 with T an integral time; the speed PI outputs a torque reference.
 
 Inputs held over one sub-step: the command (speed [rad/s] or torque [N m]) and the
@@ -41,14 +41,14 @@ from typing import Mapping, Sequence
 import numpy as np
 from scipy.linalg import expm
 
-from pusupu_common.config import check_keys, shipped_yaml
+from pusupu_common.config import check_keys
 from pusupu_common.validation import (InputError, finite_array, integer, non_negative,
                                       one_of, positive)
 
 from .kernels import drive_substep
+from .plant_params import drive_config
 
-_PKG = "pusupu_plant_sim"
-_FILE = "drives.yaml"
+_FILE = "the plant schema's drive.* parameters"
 MODES = ("speed", "torque")
 N_STATE = 5  # z_I (current-PI integral, V), v (inverter output, V), i (A), omega (rad/s), theta (rad)
 IX_ZI, IX_V, IX_I, IX_W, IX_TH = range(N_STATE)
@@ -94,9 +94,10 @@ class DriveParams:
 
 
 def load_drive_config(data: Mapping | None = None, where: str = _FILE) -> tuple[DriveParams, tuple[str, ...]]:
-    """Drive parameters and per-axis modes from ``data`` (default: the shipped drives.yaml)."""
+    """Drive parameters and per-axis modes from ``data`` (``{"drive": {...}, "modes": [...]}``;
+    default: the plant schema's defaults, :func:`pusupu_plant_sim.plant_params.drive_config`)."""
     if data is None:
-        data = shipped_yaml(_PKG, _FILE)
+        data = drive_config()
     check_keys(data, {"drive", "modes"}, where=where)
     fields = {f.name for f in dataclasses.fields(DriveParams)}
     check_keys(data["drive"], fields, where=f"{where}: drive")
@@ -426,7 +427,7 @@ def identify_speed_loop(params: DriveParams | None = None, dt_sub_s: float = 1.0
 
 
 def make_drive_bank(dt_sub_s: float, overrides: Mapping | None = None) -> DriveBank:
-    """The six shipped drives (drives.yaml), with optional ``drive`` field overrides for all axes."""
+    """The six shipped drives (the plant schema's drive.* defaults), with optional ``drive`` field overrides for all axes."""
     params, modes = load_drive_config()
     if overrides:
         params = params.replace(**dict(overrides))

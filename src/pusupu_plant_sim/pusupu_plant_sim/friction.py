@@ -77,7 +77,7 @@ class FrictionParams:
 
     @classmethod
     def from_dict(cls, data: dict, where: str) -> "FrictionParams":
-        """From a mapping like plant.yaml's ``friction`` section (all keys required)."""
+        """From a mapping like the plant model's ``friction`` section (plant_params.model_config) (all keys required)."""
         check_keys(data, KEYS, where=f"{where}: friction")
         check_keys(data["rail"], RAIL_KEYS, where=f"{where}: friction.rail")
         check_keys(data["screw"], SCREW_KEYS, where=f"{where}: friction.screw")

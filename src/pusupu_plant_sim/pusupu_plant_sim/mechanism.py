@@ -19,7 +19,7 @@ initial value, gamma' = gamma'' = 0, and the five free coordinates
 f = (x, y, z, alpha, beta) follow M_ff q_f'' = (G F)_f - h_f; the gamma row
 gives the constraint torque M_c.
 
-Stiffness and damping (defaults in ``config/plant.yaml``): a 32 mm ball screw
+Stiffness and damping (defaults: the plant schema's ``model.compliance.*``): a 32 mm ball screw
 of about 1 m free length has an axial stiffness of about 1.3e8 N/m, a preloaded
 nut about 5e8 N/m, the support bearings about 4e8 N/m and a compact load cell
 1e8 to 5e8 N/m; the slender PUS link and its two joints are the weakest part,

@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pusupu_common.config import check_keys, shipped_yaml
+from pusupu_common.config import check_keys
 from pusupu_common.validation import InputError, finite, finite_array, in_range, integer, positive
 from pusupu_dynamics.checks import BRANCHES, REDUNDANT_BRANCH
 from pusupu_dynamics.geometry import Geometry
@@ -35,6 +35,7 @@ from . import kernels
 from .drive import DriveBank, DriveParams, load_drive_config
 from .friction import FrictionParams
 from .mechanism import ComplianceParams, MechanismSim
+from .plant_params import model_config
 from .sensors import EncoderParams, LoadCell, LoadCellParams, encoder_resolution_m
 
 N_AXES = BRANCHES
@@ -72,7 +73,7 @@ class InertiaChange:
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """Everything the plant needs besides the geometry (defaults: ``config/plant.yaml``)."""
+    """Everything the plant needs besides the geometry (defaults: the plant schema's ``model.*``)."""
 
     compliance: ComplianceParams = field(default_factory=ComplianceParams)
     encoder: EncoderParams = field(default_factory=EncoderParams)
@@ -97,8 +98,9 @@ LOAD_CELL_KEYS = {"noise_std_N", "bias_N", "range_N", "bits", "seed", "bandwidth
                   "damping_ratio", "bias_drift_N_s"}
 
 
-def plant_config_from_dict(data: dict, where: str = "plant.yaml", **extra) -> PlantConfig:
-    """Build a PlantConfig from a mapping like ``config/plant.yaml`` (strict keys)."""
+def plant_config_from_dict(data: dict, where: str = "plant model", **extra) -> PlantConfig:
+    """Build a PlantConfig from a mapping like :func:`pusupu_plant_sim.plant_params.model_config`'s
+    (strict keys)."""
     check_keys(data, PLANT_KEYS, where=where)
     check_keys(data["compliance"], {"stiffness_N_m", "damping_N_s_m"}, where=f"{where}: compliance")
     check_keys(data["encoder"], {"counts_per_rev"}, where=f"{where}: encoder")
@@ -116,7 +118,8 @@ def plant_config_from_dict(data: dict, where: str = "plant.yaml", **extra) -> Pl
 
 
 def default_plant_config(**extra) -> PlantConfig:
-    return plant_config_from_dict(shipped_yaml("pusupu_plant_sim", "plant.yaml"), **extra)
+    """The plant schema's model.* defaults (:func:`pusupu_plant_sim.plant_params.model_config`)."""
+    return plant_config_from_dict(model_config(), "the plant schema's model.* parameters", **extra)
 
 
 class PlantMeasurement(NamedTuple):   # a named tuple: built every tick, cheaper than a dataclass
@@ -145,7 +148,7 @@ class Plant:
         initial_branch_force_6_N: the force branch 6 holds at t = 0 (the
             planner's setpoint), so the start is a static equilibrium rather
             than a transient; the other five follow from statics.
-        drive_params: six DriveParams (default: ``drives.yaml``).
+        drive_params: six DriveParams (default: the plant schema's ``drive.*``).
     """
 
     def __init__(self, geometry: Geometry, q0, control_period_s: float,
@@ -161,7 +164,7 @@ class Plant:
             raise InputError("drive_params", len(drive_params), "six DriveParams")
         expected_modes = ("speed",) * POSITION_AXES + ("torque",)
         if tuple(modes) != expected_modes:
-            raise InputError("drives.yaml modes", list(modes), f"{list(expected_modes)}")
+            raise InputError("drive.modes", list(modes), f"{list(expected_modes)}")
         self.mechanism = MechanismSim(geometry, self.config.compliance, q0,
                                       lead_over_2pi=[p.screw_m_per_rad for p in drive_params],
                                       branch6_connected=self.config.branch6_connected)

@@ -45,7 +45,7 @@ MAX_LOAD_CELL_RESOLUTION_N = 100.0
 
 
 def slider_rate_limits() -> tuple[float, float]:
-    """What the shipped drive (config/drives.yaml) can give a slider: speed [m/s] at its
+    """What the shipped drive (the plant schema's drive.*) can give a slider: speed [m/s] at its
     speed limit, and acceleration [m/s^2] of the unloaded rotor at its current limit (a
     loaded one gets less, so a trajectory beyond this is out of reach for certain)."""
     from .drive import default_drive_params
@@ -74,7 +74,7 @@ def _entries(items, cls, keys, where, bounds, duration_s):
 
 
 def plant_config_from_scenario(data: dict, where: str, duration_s: float | None = None) -> PlantConfig:
-    """The PlantConfig a scenario asks for: shipped plant.yaml defaults plus its sections.
+    """The PlantConfig a scenario asks for: the plant schema's model.* defaults plus its sections.
     With ``duration_s`` (the run's), disturbance times must fall inside [0, duration_s)."""
     redundant = data.get("redundant", True)
     if not isinstance(redundant, bool):
@@ -152,7 +152,7 @@ def start_plant(geometry, trajectory, distribution: str, config, control_period_
 
 # -- plant phenomena (friction, the load cell's dynamics): docs/design.md §7.4, §7.6 --
 def friction_from_scenario(section, base: FrictionParams, where: str) -> FrictionParams:
-    """The scenario's ``friction`` section (any subset of plant.yaml's keys) over ``base``."""
+    """The scenario's ``friction`` section (any subset of the plant model's friction keys) over ``base``."""
     if not isinstance(section, dict):
         raise InputError("friction", section, "a mapping with keys " + ", ".join(sorted(FRICTION_KEYS)), where)
     check_keys(section, set(), FRICTION_KEYS, where=f"{where}: friction")

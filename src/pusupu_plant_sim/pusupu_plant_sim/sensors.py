@@ -10,7 +10,7 @@ runs it in the compiled sub-step on the sub-step force, exact ZOH), with a bias 
 drifts linearly in time, Gaussian noise (seeded, so a run is reproducible) and the
 DSP's conversion: ``bits`` over +-``range_N``, so one quantum is 2 range_N / 2^bits,
 and a reading beyond the range is clipped to +-range_N and counted
-(:attr:`LoadCell.clipped_readings`). Defaults and their reasons: ``config/plant.yaml``.
+(:attr:`LoadCell.clipped_readings`). Defaults and their reasons: the plant schema's ``model.load_cell.*``.
 """
 
 from __future__ import annotations

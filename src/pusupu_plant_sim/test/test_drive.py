@@ -22,8 +22,8 @@ def test_non_positive_parameters_rejected(field, value):
 
 
 def test_config_unknown_and_missing_keys_rejected():
-    from pusupu_common.config import shipped_yaml
-    data = shipped_yaml("pusupu_plant_sim", "drives.yaml")
+    from pusupu_plant_sim.plant_params import drive_config
+    data = drive_config()
     bad = {"drive": dict(data["drive"], stray_key=1.0), "modes": data["modes"]}
     with pytest.raises(InputError, match="stray_key"):
         load_drive_config(bad)

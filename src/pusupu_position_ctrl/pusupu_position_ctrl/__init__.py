@@ -26,7 +26,7 @@ def make_position_controller(name: str, dt_s: float, n_axes: int = 5,
     """Build the named controller ("three_loop", "imc" or "imc_pid") from the shipped YAML.
 
     ``overrides`` replaces keys of the controller's section (unknown keys are errors).
-    The output clamp is the drive's speed limit (drives.yaml, :func:`speed_limit_rad_s`).
+    The output clamp is the drive's speed limit (the plant schema's drive.speed_limit_rad_s, :func:`speed_limit_rad_s`).
     """
     one_of("position controller", name, list(CONTROLLERS))
     cfg = shipped_config()

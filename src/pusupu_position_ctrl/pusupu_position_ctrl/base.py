@@ -24,7 +24,7 @@ def shipped_config() -> dict:
 
 
 def speed_limit_rad_s() -> float:
-    """Every controller's output clamp: the drive's speed limit (drives.yaml, one source)."""
+    """Every controller's output clamp: the drive's speed limit (the plant schema's drive.speed_limit_rad_s, one source)."""
     return drive_value("speed_limit_rad_s")
 
 

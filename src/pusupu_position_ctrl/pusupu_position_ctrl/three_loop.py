@@ -9,7 +9,7 @@ rad/s): Fig. 3 applies K_s at the output, so the position loop compares slider
 positions in mm and commands motor speed in rad/s; K_P = 15 (rad/s)/mm is a loop
 gain K_P K_s = 23.9 1/s. Over the drive's speed loop (closed-loop poles -99 +- 68j
 with Table II read as K (1 + 1/(T s)) and a torque-reference speed PI, see
-drives.yaml), the closed position loop has a dominant REAL pole at -28 rad/s and a
+the plant schema), the closed position loop has a dominant REAL pole at -28 rad/s and a
 pair at -85 +- 71j: no overshoot, cut-off 0.9 * 10 pi rad/s. That is the reading
 chosen; tests pin the pole locations.
 """
