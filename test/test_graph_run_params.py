@@ -78,3 +78,26 @@ def test_run_uses_its_copies_and_records_parameter_changes(tmp_path, graph, proc
     # the summary's sim time is ns rounded to 1 ns in seconds: the same conversion here (the
     # change can land on the very /clock tick seen: 60000000 * 1e-9 is 0.06000000000000001)
     assert round(seen_ns * 1e-9, 9) <= change["sim_time_s"] <= s["duration_s"]
+
+
+@pytest.mark.slow
+def test_following_error_limits_set_reach_the_pmac_node_and_the_engine(tmp_path, ros_env):
+    """The following-error limits are pmac parameters: limits set with --set are the ones
+    the node checks (a limit of 1 nm stops the tiny move at once), in the graph and in the
+    in-process engine given the same parameters alike."""
+    from pusupu_scenarios.scenario import load_robot_scenario
+    from pusupu_sim.engine import run_in_process
+    src = scenario(tmp_path)
+    limits = {"following_error.warning_m": 1e-9, "following_error.fatal_m": 1e-9}
+    rec = run_in_process(load_robot_scenario(str(src)), "imc", "fofpid", controller_params={"pmac": limits})
+    fault = rec.meta["fault"]
+    assert fault is not None and fault["node"] == "pmac" and "fatal limit" in fault["reason"]
+    out = tmp_path / "run"
+    r = _h.pusupu_run("--scenario", src, *[a for k, v in limits.items() for a in ("--set", f"pmac.{k}={v}")],
+                      "--out", out)
+    assert r.returncode == 1 and "following error" in r.stderr, r.stderr[-3000:]
+    s = summary_of(out)
+    assert s["fault"]["node"] == "pmac" and fault["reason"] in str(s["fault"]), (s["fault"], fault)
+    assert {k: s["parameters_at_start"]["pmac"][k] for k in limits} == limits
+    params = yaml.safe_load((out / "params.yaml").read_text())["pmac"]["ros__parameters"]
+    assert {k: params[k] for k in limits} == limits
