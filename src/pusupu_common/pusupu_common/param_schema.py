@@ -86,8 +86,9 @@ def _pair(value: Any, what: str, where: str) -> tuple | None:
 
 
 def parse_param(name: str, entry: Any, where: str, reasons: Mapping[str, str] | None = None,
-                package: str | None = None) -> Param:
-    """One parameter's entry of a schema file as a :class:`Param` (every key checked)."""
+                package: str | None = None, configs: dict | None = None) -> Param:
+    """One parameter's entry of a schema file as a :class:`Param` (every key checked;
+    ``configs``: the package's configuration files read so far, by name)."""
     here = f"{where}: parameters.{name}"
     if not isinstance(entry, Mapping):
         raise InputError(f"parameter {name}", entry, "a mapping with type, default, description, ... "
@@ -105,7 +106,10 @@ def parse_param(name: str, entry: Any, where: str, reasons: Mapping[str, str] | 
         if package is None or not isinstance(source, str):
             raise InputError(f"default_from of parameter {name}", source,
                              "the name of a configuration file of the node's package", where)
-        data = shipped_yaml(package, source)
+        configs = {} if configs is None else configs
+        if source not in configs:
+            configs[source] = shipped_yaml(package, source)
+        data = configs[source]
         if not dot or not isinstance(data.get(section), Mapping) or key not in data[section]:
             raise InputError(f"parameter {name}", f"default_from {source}",
                              f"a name section.key of an entry of {package}/config/{source}", where)
@@ -166,7 +170,7 @@ def _shared_installed() -> tuple[dict[str, Param], dict[str, tuple[str, ...]]]:
 def load_shared(path: str | Path) -> tuple[dict[str, Param], dict[str, tuple[str, ...]]]:
     """shared.yaml: its parameters by name and its groups (name -> parameter names)."""
     where = str(path)
-    data = read_yaml(path)
+    data = read_yaml(path, fast=True)
     check_keys(data, {"parameters"}, SHARED_KEYS - {"parameters"}, where=where)
     reasons = _reasons(data, where)
     if not isinstance(data["parameters"], Mapping):
@@ -189,7 +193,7 @@ def schema_from_file(path: str | Path, package: str | None = None,
     """The :class:`Schema` of a node file (``package``: where ``default_from`` files are;
     ``shared``: :func:`load_shared`'s answer, default the installed shared.yaml)."""
     where = str(path)
-    data = read_yaml(path)
+    data = read_yaml(path, fast=True)         # libyaml: the same rules, a tenth of the time
     check_keys(data, {"node", "parameters"}, NODE_KEYS - {"node", "parameters"}, where=where)
     if not isinstance(data["node"], str) or not data["node"]:
         raise InputError("node", data["node"], "the node's name", where)
@@ -198,6 +202,7 @@ def schema_from_file(path: str | Path, package: str | None = None,
     reasons = _reasons(data, where)
     shared_params, groups = shared if shared is not None else _shared_installed()
     params: list[Param] = []
+    configs: dict = {}
     for name, entry in data["parameters"].items():
         if entry == SHARED:
             if name in groups:
@@ -208,7 +213,7 @@ def schema_from_file(path: str | Path, package: str | None = None,
                 raise InputError(f"parameter {name}", SHARED, "a name shared.yaml defines: "
                                  + ", ".join([*shared_params, *groups]), where)
         else:
-            params.append(parse_param(name, entry, where, reasons, package))
+            params.append(parse_param(name, entry, where, reasons, package, configs))
     try:
         schema = Schema(data["node"], params)
     except InputError as exc:
