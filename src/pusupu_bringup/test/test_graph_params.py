@@ -313,6 +313,7 @@ def test_markdown_reference_has_every_node_parameter_and_who_sets_it():
     assert gp.RUN_PARAMS["planner"]["duration_s"].by in row("planner", "duration_s")
     assert "`--set`" in row("dsp", "fofpid.k_p") and "--chain-priority" in row("plant", "realtime_priority")
     assert "physical constant" in row("plant", "drive.screw_lead_m")
+    assert "(&lt;dir&gt;/&lt;package&gt;/&lt;file&gt;)" in row("planner", "config_dir")      # text, not HTML
     assert "| 0.005 " not in row("pmac", "following_error.warning_m") and "`0.005`" in row("pmac", "following_error.warning_m")
 
 

@@ -248,7 +248,8 @@ def require(schema: Schema, name: str, *, choices=None, range=None) -> None:
 # --------------------------------------------------------------------------- reference
 
 def _cell(text: Any) -> str:
-    return str(text).replace("|", "\\|").replace("\n", " ")
+    """A table cell: no line break, ``|`` escaped, ``<dir>`` shown as text (not HTML)."""
+    return str(text).replace("|", "\\|").replace("\n", " ").replace("<", "&lt;").replace(">", "&gt;")
 
 
 def _value(v: Any) -> str:
