@@ -196,13 +196,14 @@ def test_generated_reference_is_current():
 
 
 def test_reference_pages_hold_the_code_tables():
-    from pusupu_ros import lockstep as ls
+    from pusupu_common import contract
 
     gen = reference_generator()
-    assert ls.topic_table_markdown() in (gen.OUT / "topics.md").read_text(encoding="utf-8")
+    assert contract.topics_markdown() in (gen.OUT / "topics.md").read_text(encoding="utf-8")
     params = (gen.OUT / "parameters.md").read_text(encoding="utf-8")
+    assert gen.parameter_tables() in params
     for node, schema in gen.node_schemas().items():
-        assert f"## /{node}\n" in params
+        assert f"## {node}\n" in params
         assert all(f"| `{name}` |" in params for name in schema.names()), node
     cli_text = (gen.OUT / "cli.md").read_text(encoding="utf-8")
     assert all(f"## pusupu {name}\n" in cli_text for name in gen.command_names())

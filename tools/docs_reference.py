@@ -63,20 +63,14 @@ def table(header: list[str], rows: list[list]) -> str:
 
 def topic_table() -> str:
     """The graph contract's topic table (Markdown)."""
-    from pusupu_ros import lockstep
-    return lockstep.topic_table_markdown()
+    from pusupu_common import contract
+    return contract.topics_markdown()
 
 
 def node_schemas() -> dict:
     """Node name -> its parameter schema (``pusupu_common.params.Schema``)."""
     from pusupu_bringup import graph_params
     return graph_params.schemas()
-
-
-def run_set() -> dict:
-    """(node, parameter) -> what sets it in a graph run (``--set`` refuses these)."""
-    from pusupu_bringup import graph_params
-    return graph_params.RUN_SET
 
 
 def analyze_key_sets() -> dict[str, tuple[str, ...]]:
@@ -93,8 +87,8 @@ def dou_summary_keys() -> tuple[str, ...]:
 
 def timing_keys(realtime: bool) -> tuple[str, ...]:
     """The plant's timing keys in the summary's ``timing``, per mode."""
-    from pusupu_ros import lockstep
-    return lockstep.timing_keys(realtime)
+    from pusupu_common import contract
+    return contract.timing_keys(realtime)
 
 
 def command_names() -> list[str]:
@@ -134,43 +128,25 @@ def topics_page() -> str:
             "rad/s (speed mode) or N m (torque mode).\n\n" + topic_table() + "\n")
 
 
-def default_text(value) -> str:
-    if isinstance(value, str):
-        return code(value) if value else '`""`'
-    return code(json.dumps(value))
-
-
-def schema_tables(schemas: dict) -> str:
-    """One Markdown table per node's schema (``{node: pusupu_common.params.Schema}``)."""
-    parts = []
-    for node, schema in schemas.items():
-        rows = [[code(p.name), p.type, default_text(p.default), prose(p.allowed()), "yes" if p.read_only else "no",
-                 prose(p.description)] for p in schema.params.values()]
-        parts.append(f"## /{node}\n\n" + table(["parameter", "type", "default", "allowed", "read-only",
-                                                 "description"], rows) + "\n")
-    return "\n".join(parts)
-
-
 def parameter_tables() -> str:
-    """Every node's parameter table: the one line to point at the schemas' own Markdown."""
-    return schema_tables(node_schemas())
+    """Every node's parameter table and the orchestrator's settings, with what sets each
+    parameter at a run: the schemas' own Markdown."""
+    from pusupu_bringup import graph_params
+    return graph_params.markdown_reference(heading="##")
 
 
 def parameters_page() -> str:
-    rows = [[code(f"{node}.{name}"), prose(what)] for (node, name), what in sorted(run_set().items())]
     return (NOTE + "# Node parameters\n\n"
-            "Every parameter each node declares, from the node's schema: the node declares its "
+            "Every parameter each node declares, from the node's schema (`<package>/schema/<node>.yaml`, "
+            "shared entries in `pusupu_common/schema/shared.yaml`): the node declares its "
             "ROS parameters from it (`ros2 param describe` shows the same description, range and "
             "read-only flag), and `pusupu run` checks every value it writes into the run "
             "folder's `params.yaml` and every `--set NODE.PARAM=VALUE` against it before "
             "anything starts. Read-only parameters are fixed for a run; the others can be set "
             "while the node runs (`ros2 param set`, `LiveGraph.set_parameter`), where the node "
-            "may still refuse a value with its reason.\n\n"
-            + parameter_tables() + "\n"
-            "## Set by the run\n\n"
-            "`pusupu run` sets these itself, from the scenario, an option or the run folder; "
-            "`--set` refuses them and says what sets them.\n\n"
-            + table(["parameter", "set by"], rows) + "\n")
+            "may still refuse a value with its reason. The `set by` column says what sets a "
+            "parameter at a graph run; `--set` refuses the ones the run sets itself.\n\n"
+            + parameter_tables() + "\n")
 
 
 def key_list(keys) -> str:
