@@ -1,1 +1,29 @@
-"""The pusupu Python API (import pusupu) and the pusupu command, argparse over that API."""
+"""The pusupu Python API (``import pusupu``: :mod:`pusupu.api`) and the ``pusupu`` command
+(:mod:`pusupu.cli`), argparse over that API.
+
+``pusupu.simulate(...)``, ``pusupu.run_graph(...)``, ``pusupu.LiveGraph(...)``, ... are the
+names of :mod:`pusupu.api`, loaded on first use.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+
+def __getattr__(name: str):
+    # lazy: pusupu.api loads the engine, the graph driver and the experiments (numba, scipy,
+    # ~3 s); the command imports this package too, and `pusupu analyze` must not load them
+    # (test/test_analyze.py's import profile)
+    if name.startswith("__"):
+        raise AttributeError(name)
+    api = importlib.import_module("pusupu.api")
+    if name == "api":
+        return api
+    try:
+        return getattr(api, name)
+    except AttributeError:
+        raise AttributeError(f"module 'pusupu' has no attribute {name!r}") from None
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(importlib.import_module("pusupu.api").__all__))

@@ -1,10 +1,16 @@
-"""The ``pusupu`` command: one entry point with subcommands."""
+"""The ``pusupu`` command: one entry point with subcommands, each a verb of :mod:`pusupu.verbs`
+(``help_texts``: :mod:`pusupu.help`)."""
 
 from __future__ import annotations
 
 import argparse
-import inspect
 import sys
+
+from pusupu_common.runs import NotWritten
+from pusupu_common.validation import InputError
+
+from pusupu import commands
+from pusupu.help import help_texts
 
 WHAT = """\
 Emulator of the 6PUS-UPU redundantly actuated parallel robot's control system:
@@ -15,19 +21,6 @@ EXAMPLES = ("pusupu run", "pusupu simulate --scenario dou_circle_noise", "pusupu
             "pusupu run --help")
 
 
-def help_texts(what: str, examples: tuple[str, ...] | list[str], notes: str = "") -> dict:
-    """The ``ArgumentParser`` / ``add_parser`` keywords of a command's ``--help``, a text for
-    users: ``what`` the command does (a few lines) above the options, its ``examples`` (one
-    command line each) and ``notes`` (a few lines: outputs, exit status) below them, all
-    printed as written. How a command works belongs in its module docstring and
-    docs/design.md, not here."""
-    epilog = "examples:\n" + "\n".join(f"  {line}" for line in examples)
-    if notes:
-        epilog += "\n\n" + inspect.cleandoc(notes)
-    return {"description": inspect.cleandoc(what), "epilog": epilog,
-            "formatter_class": argparse.RawDescriptionHelpFormatter}
-
-
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The ``pusupu`` parser: with every subcommand, or with ``command`` alone when it
     names one (its module is then the only one imported)."""
@@ -35,16 +28,13 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         prog="pusupu", **help_texts(WHAT, EXAMPLES, "pusupu COMMAND --help: what a command does, its options, "
                                                      "examples."))
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    from pusupu import commands
     commands.register(sub, command)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    from pusupu_common.validation import InputError
-
-    from pusupu_common.runs import NotWritten
-
+    """The ``pusupu`` command: ``argv`` (default: the process's) parsed, the subcommand's
+    verb called; its exit code (2 for bad input, named on stderr)."""
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser(argv[0] if argv else None)
     args = parser.parse_args(argv)

@@ -4,7 +4,8 @@ The scenario and controller choice (:func:`add_controller_arguments`, checked by
 :func:`check_controller_arguments`), ``--set NODE.PARAM=VALUE`` (:func:`add_set_argument`;
 its values are read by :func:`pusupu_bringup.graph_params.parse_sets` and
 ``parse_gain_sets``), the scenario argument resolved (:func:`scenario_argument`) and the
-per-branch table both print (:func:`print_robot_table`).
+per-branch table both print (:func:`print_robot_table`). The choices and their checks
+are the library's (:mod:`pusupu_sim.run_options`).
 """
 
 from __future__ import annotations
@@ -12,13 +13,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from pusupu_common.validation import in_range
-
 from pusupu_scenarios.scenario_files import resolve, scenario_kind
-
-POSITION_CONTROLLERS = ("three_loop", "imc")
-FORCE_CONTROLLERS = ("pi", "fuzzy_pid", "fofpid")
-DEFAULT_SCENARIO = "dou_circle"
+from pusupu_sim.run_options import (DEFAULT_SCENARIO, FORCE_CONTROLLERS, POSITION_CONTROLLERS,  # noqa: F401
+                                    check_noise_std, noise_std_limit_N)
 
 
 def add_controller_arguments(parser) -> None:
@@ -40,18 +37,9 @@ def add_set_argument(parser, help_text: str) -> None:
     parser.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE", help=help_text)
 
 
-def noise_std_limit_N() -> float:
-    """The largest load-cell noise an option takes [N, 1 sigma]: the plant node's declared
-    range (one bound for simulate, run, compare and a run-time change)."""
-    from pusupu_plant_sim.plant_params import SCHEMA
-    return SCHEMA["load_cell_noise_std_N"].range[1]
-
-
 def check_controller_arguments(args) -> None:
     """Refuse what :func:`add_controller_arguments` lets through but no run takes."""
-    if args.load_cell_noise_std is not None:
-        # the parameter's negative values mean "the scenario's" and are no option value
-        in_range("--load-cell-noise-std", args.load_cell_noise_std, 0.0, noise_std_limit_N())
+    check_noise_std(args.load_cell_noise_std)
 
 
 def scenario_argument(args) -> tuple[Path, str]:

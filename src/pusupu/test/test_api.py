@@ -1,4 +1,4 @@
-"""The Python API (``pusupu.api``) without ROS processes: scenarios given as a dict,
+"""The Python API (``pusupu``, ``pusupu.api``) without ROS processes: scenarios given as a dict,
 a path or a name; bad input refused with nothing written; the run's signals as arrays
 and as a DataFrame, checked against the run folder's own files read independently.
 (The graph side, LiveGraph and run_graph, and the examples: test/test_examples.py.)"""
@@ -41,7 +41,7 @@ def test_a_dict_scenario_runs_like_its_file(dict_run, tmp_path):
     assert r.summary["gains"]["force"]["values"]["pi.ki_Nm_per_Ns"] == 1.5e-10
     assert {p.name for p in r.figures} == {"position_errors.png", "branch_forces.png", "branch_force_errors.png"}
     assert all(p.is_file() and p.parent == r.run_dir for p in r.figures)
-    assert "run folder: " in r.stdout and "E [N]" in r.stdout
+    assert r.problems == [] and r.summary == json.loads((r.run_dir / "summary.json").read_text())
     # the same scenario as a file: the same run, number for number
     path = tmp_path / "short.yaml"
     path.write_text(yaml.safe_dump(SHORT))
@@ -215,8 +215,6 @@ def test_load_run_of_a_graph_run_has_the_pose(tmp_path):
     """A graph run folder's bag records /pusupu/platform_pose every step: ``load_run``
     gives it as ``pose`` with the key and shape of a simulate run's (x, y, z [m], alpha,
     beta, gamma [rad]), equal to the engine's pose the bag was written from."""
-    import sys
-    from pathlib import Path
     from pusupu_testing.inprocess_bag import run_folder_around, write_run_bag
     scenario = tmp_path / "short.yaml"
     scenario.write_text(yaml.safe_dump(SHORT, sort_keys=False))

@@ -1,4 +1,4 @@
-"""``pusupu analyze PATH [PATH ...]``: a run's summary and figures, recomputed from its signals.
+"""A run's summary and figures, recomputed from its signals (``pusupu analyze``): :func:`analyze_runs`.
 
 PATH is a ``pusupu run`` folder (holding ``bag/``; its ``params.yaml`` and
 ``config/scenario.yaml`` give what the bag does not hold: the scenario, the gains,
@@ -17,11 +17,9 @@ exit 2, nothing written.
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
-import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from pusupu_common.validation import InputError
@@ -41,31 +39,6 @@ RUN_FOLDER_KEYS = ("scenario", "gains", "parameters_at_start", "parameter_change
 SIMULATE_FACTS = ("scenario", "kind", "position_controller", "force_controller", "redundant", "distribution",
                   "control_rate_hz", "load_cell_noise_std_N", "plant_substeps", "following_error_level", "gains",
                   "load_cell_clipped_readings", "link")
-
-
-def register(sub) -> None:
-    from pusupu.cli import help_texts
-    texts = help_texts("""
-        Recompute a run's summary.json and figures into a new folder (the input is
-        never changed): a pusupu run folder or a bag folder (also one another tool
-        wrote) from its bag, a pusupu simulate folder from its signals.npz.
-        Several PATHs: one subfolder each and a comparison table of --keys
-        (comparison.md, comparison.json).""",
-                       ["pusupu analyze runs/latest",
-                        "pusupu analyze runs/A runs/B --keys duration_s --no-figures"],
-                       """
-        Exit status: 0 done, 2 bad input (a missing or damaged bag, an unknown key;
-        nothing written).""")
-    p = sub.add_parser("analyze", help="recompute a graph run's summary.json and figures from its bag; compare runs",
-                       **texts)
-    p.add_argument("paths", nargs="+", metavar="PATH", help="a pusupu run folder (holding bag/), a bag folder or a pusupu simulate folder (signals.npz)")
-    p.add_argument("--out", default=None, help="write into this new or empty folder instead of runs/")
-    p.add_argument("--keys", nargs="+", default=None, metavar="KEY",
-                   help="summary keys of the comparison table, dotted for nested ones (default: "
-                        + " ".join(DEFAULT_KEYS) + ")")
-    p.add_argument("--figures", action=argparse.BooleanOptionalAction, default=True,
-                   help="draw the run's figures (default: yes)")
-    p.set_defaults(func=main)
 
 
 ALLOWED_PATHS = ("a pusupu run folder (holding bag/), a bag folder (holding metadata.yaml and .mcap files) or a "
@@ -273,54 +246,86 @@ def _labels(inputs: list[Input]) -> list[str]:
             for i, inp in enumerate(inputs)]
 
 
-def main(args) -> int:
+@dataclass
+class AnalyzeResult:
+    """What :func:`analyze_runs` wrote: ``folder`` (the new analysis folder), one summary
+    per input (``summaries``, in the inputs' order, each written to ``folder`` or, for
+    several, to ``folder/<label>``: ``labels``), the comparison ``table`` (Markdown, empty
+    for one input whose summary lacks the keys), ``steps`` (of the one input; 0 for
+    several) and where they came from (``source``: ``"signals.npz"`` or ``"bag"``),
+    ``problems`` (files not written, in words), ``bags`` (each input's bag folder, None
+    for a simulate folder) and ``exit_code`` (0, or 1 when a file is
+    missing)."""
+
+    folder: Path
+    summaries: list[dict]
+    labels: list[str]
+    table: str
+    steps: int = 0
+    source: str = "bag"
+    problems: list[str] = field(default_factory=list)
+    bags: list[Path | None] = field(default_factory=list)
+
+    @property
+    def exit_code(self) -> int:
+        return 1 if self.problems else 0
+
+
+def analyze_runs(paths: list[str | Path], out: str | Path | None = None, keys: list[str] | None = None,
+                 figures: bool = True) -> AnalyzeResult:
+    """Recompute the summary and figures of each of ``paths`` (``pusupu analyze``): a
+    ``pusupu run`` folder, a bag folder or a ``pusupu simulate`` folder of a robot
+    scenario, each read and checked before anything is written (InputError otherwise).
+    ``out``: a new or empty folder (default: a new one under the runs root); ``keys``:
+    the summary keys of the comparison table, dotted for nested ones (default
+    :data:`DEFAULT_KEYS`); ``figures``: draw each run's figures."""
+    # lazy: run_record pulls in matplotlib, which pusupu analyze --no-figures never loads (test_analyze's import profile)
     from pusupu_analysis import results
     from pusupu_analysis.run_record import write_robot_figures
-    inputs = [resolve_input(p) for p in args.paths]
-    keys = list(args.keys or DEFAULT_KEYS)
+    if isinstance(paths, (str, Path)) or not paths:
+        raise InputError("paths", paths, "a list of one or more run or bag folders")
+    inputs = [resolve_input(str(p)) for p in paths]
+    key_list = list(keys or DEFAULT_KEYS)
     several = len(inputs) > 1
     done = []
     for inp in inputs:                       # everything read and checked before anything is written
         summary, rb, ctx = analyze_input(inp)
         done.append((summary, rb if not several else None, ctx))
     summaries = [s for s, _, _ in done]
-    if several or args.keys:
-        check_keys(summaries, keys)
+    if several or keys:
+        check_keys(summaries, key_list)
     labels = _labels(inputs)
-    out = new_run_dir("analyze-" + (labels[0][labels[0].index("-") + 1:] if not several else "comparison"), args.out)
+    folder = new_run_dir("analyze-" + (labels[0][labels[0].index("-") + 1:] if not several else "comparison"), out)
     writes = Writes()                        # a file that does not fit: the others still written, all named
     for inp, label, (summary, rb, ctx) in zip(inputs, labels, done):
-        folder = out / label if several else out
-        folder.mkdir(exist_ok=True)
+        sub = folder / label if several else folder
+        sub.mkdir(exist_ok=True)
         lost = len(writes.lost)
-        if args.figures:
+        if figures:
             if inp.signals is not None:      # a simulate folder: its record, and the label simulate gave
                 if rb is None:
                     rb, _ = simulate_record(inp)
-                summary["figures"] = writes(write_robot_figures, folder, rb, ctx) or []
+                summary["figures"] = writes(write_robot_figures, sub, rb, ctx) or []
             else:
                 if rb is None:               # several runs: read again, one in memory at a time
                     rb = results.read_run_bag(inp.bag, ctx, require=True)
-                summary["figures"] = writes(results.write_figures, folder, rb, ctx) or []
+                summary["figures"] = writes(results.write_figures, sub, rb, ctx) or []
         if len(writes.lost) > lost:
             summary["files_not_written"] = [p.name for p in writes.lost[lost:]]
-        writes(write_summary, folder, summary)
+        writes(write_summary, sub, summary)
         del rb
+    steps, source = 0, "bag"
     if several:
-        table, data = comparison(labels, summaries, keys)
-        writes(write_text, out / "comparison.md", table)
-        writes(write_text, out / "comparison.json", json.dumps(data, indent=2) + "\n")
-        print(table, end="")
+        table, data = comparison(labels, summaries, key_list)
+        writes(write_text, folder / "comparison.md", table)
+        writes(write_text, folder / "comparison.json", json.dumps(data, indent=2) + "\n")
     else:
         s = summaries[0]
-        table, _ = comparison([s.get("scenario") or inputs[0].bag.name], summaries, keys) if _has(s, keys) else ("", 0)
+        table = comparison([s.get("scenario") or inputs[0].bag.name], summaries, key_list)[0] \
+            if _has(s, key_list) else ""
         if inputs[0].signals is not None:
-            print(f"{s['scenario']}: {len(done[0][1].t_s)} steps from signals.npz")
+            steps, source = len(done[0][1].t_s), "signals.npz"
         else:
-            print(f"{s.get('scenario') or inputs[0].bag}: {s['steps']['in_bag']} steps from the bag")
-        print(table, end="")
-    print(f"analysis folder: {out}")
-    if writes.lost:
-        print(f"pusupu analyze: {writes.message()}", file=sys.stderr)
-        return 1
-    return 0
+            steps = s["steps"]["in_bag"]
+    return AnalyzeResult(folder=folder, summaries=summaries, labels=labels, table=table, steps=steps, source=source,
+                         problems=[writes.message()] if writes.lost else [], bags=[inp.bag for inp in inputs])

@@ -431,66 +431,44 @@ class PlaybackClock:
         return self.anchor_wall + (sim_ns - self.anchor_sim_ns) * 1e-9 / self.rate
 
 
-# --------------------------------------------------------------------------- CLI
+# --------------------------------------------------------------------------- the library call
 
-def register(sub) -> None:
-    from pusupu.cli import help_texts
-    texts = help_texts("""
-        Play a bag (or a run folder's bag) back onto ROS 2, as ros2 bag play does:
-        every recorded topic with its recorded type, QoS and bytes, in log-time order,
-        with the bag's /clock, paced by sim time x --rate. The player node
-        /pusupu_replay offers the services pause, resume, toggle_paused, is_paused
-        and play_next.""",
-                       ["pusupu replay runs/latest",
-                        "pusupu replay runs/latest --rate 0.5 --topics /pusupu/load_cell --loop",
-                        "pusupu replay runs/latest --start-paused",
-                        "ros2 service call /pusupu_replay/resume std_srvs/srv/Trigger"],
-                       """
-        Exit status: 0 played, 2 bad input (checked before anything is published),
-        130 stopped with Ctrl-C.""")
-    p = sub.add_parser("replay", help="play a bag back onto ROS 2 (topics, types, QoS, /clock, pacing, services)",
-                       **texts)
-    p.add_argument("bag", metavar="BAG_DIR|RUN_DIR", help="a bag folder, or a run folder holding bag/")
-    p.add_argument("--rate", type=float, default=1.0,
-                   help=f"sim seconds per wall second, 0 to {MAX_RATE:g} (default 1; 0: as fast as possible); "
-                        "also the player's 'rate' parameter, settable while it plays")
-    p.add_argument("--loop", action="store_true", help="play the selection again and again until stopped")
-    p.add_argument("--topics", nargs="+", metavar="T", default=None, help="play only these topics")
-    p.add_argument("--start-offset", type=float, default=0.0, metavar="S",
-                   help="start S seconds (sim) after the bag's first message")
-    p.add_argument("--duration", type=float, default=None, metavar="D",
-                   help="play D seconds (sim) only (past the bag's end: to its end)")
-    p.add_argument("--start-paused", action="store_true", help="start paused (resume or play_next by service)")
-    p.add_argument("--clock", choices=CLOCK_CHOICES, default="auto",
-                   help="/clock from the bag's recorded /clock (bag) or made by the player from the log times "
-                        "(player); auto: bag when it has /clock (default)")
-    p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
-                   help="before playing, wait until every played topic has N matched subscribers, then "
-                        "(unless --start-paused) publish the first message and wait until they acknowledged it")
-    p.add_argument("--ack-timeout", type=float, default=10.0, metavar="S",
-                   help=f"at the end, wait up to S wall seconds (at most {MAX_ACK_TIMEOUT_S:g}) for reliable "
-                        "subscribers to acknowledge")
-    p.add_argument("--node-name", default="pusupu_replay", help="the player node's name (default pusupu_replay)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=main)
+def replay_bag(bag: str | Path, rate: float = 1.0, loop: bool = False, topics: list[str] | None = None,
+               start_offset_s: float = 0.0, duration_s: float | None = None, start_paused: bool = False,
+               clock: str = "auto", wait_for_subscribers: int = 0, ack_timeout_s: float = 10.0,
+               node_name: str = "pusupu_replay", progress: bool = True) -> int:
+    """Play ``bag`` (a bag folder, or a run folder holding ``bag/``) onto ROS 2 (``pusupu replay``).
 
+    ``rate``: sim seconds per wall second, 0 to :data:`MAX_RATE` (0: as fast as
+    possible); ``loop``: again and again until stopped; ``topics``: only these (None:
+    every recorded topic); ``start_offset_s`` / ``duration_s``: the window [s of sim time]
+    after the bag's first message; ``start_paused``: wait for the resume or play_next
+    service; ``clock``: one of :data:`CLOCK_CHOICES` (``bag``: the recorded /clock;
+    ``player``: made from the log times; ``auto``: bag when it has /clock);
+    ``wait_for_subscribers``: before playing, wait for this many matched subscribers per
+    topic; ``ack_timeout_s``: at the end, the wait for reliable subscribers' acknowledgements
+    [s], at most :data:`MAX_ACK_TIMEOUT_S`; ``node_name``: the player node's name;
+    ``progress``: a progress bar on stderr.
 
-def main(args) -> int:
-    rate = check_rate(args.rate)
-    if args.wait_for_subscribers < 0:
-        raise InputError("--wait-for-subscribers", args.wait_for_subscribers, "an integer >= 0")
-    ack_timeout_s = in_range("--ack-timeout [s]", args.ack_timeout, 0.0, MAX_ACK_TIMEOUT_S)
-    node_name = check_node_name(args.node_name)
-    info = open_bag(args.bag)
-    sel = select(info, args.topics, args.start_offset, args.duration, args.clock)
+    Every check runs before anything is published (InputError). Returns the exit code:
+    0 played, 128 + N stopped by signal N."""
+    rate = check_rate(rate)
+    if isinstance(wait_for_subscribers, bool) or not isinstance(wait_for_subscribers, int) \
+            or wait_for_subscribers < 0:
+        raise InputError("--wait-for-subscribers", wait_for_subscribers, "an integer >= 0")
+    ack_timeout_s = in_range("--ack-timeout [s]", ack_timeout_s, 0.0, MAX_ACK_TIMEOUT_S)
+    node_name = check_node_name(node_name)
+    info = open_bag(bag)
+    sel = select(info, topics, start_offset_s, duration_s, clock)
     check_selection(info, sel)
     # ROS only now: every check above runs (and refuses) without it
+    # lazy: the writer's message classes and the player node load rclpy and the message packages
     from pusupu_bag.writer import message_class, message_definition
     for t in sel.topics + ([CLOCK_TOPIC] if sel.clock == "player" else []):
         type_name = info.topics[t].type if t in info.topics else CLOCK_TYPE
         message_definition(type_name)         # its .msg is installed (share/<pkg>/msg/): a ROS type, and
         message_class(type_name)              # only then imported, before anything starts
-    from pusupu_bag_transport.player_node import play
-    return play(info, sel, rate=rate, loop=args.loop, start_paused=args.start_paused,
-                wait_for_subscribers=args.wait_for_subscribers, ack_timeout_s=ack_timeout_s,
-                node_name=node_name, progress=not args.no_progress)
+    from pusupu_bag_transport.player_node import play  # lazy: rclpy, after every check (see above)
+    return play(info, sel, rate=rate, loop=loop, start_paused=start_paused,
+                wait_for_subscribers=wait_for_subscribers, ack_timeout_s=ack_timeout_s,
+                node_name=node_name, progress=progress)

@@ -1,10 +1,10 @@
-"""``pusupu run``: the whole ROS 2 graph, one OS process per node, in lockstep sim time.
+"""The whole ROS 2 graph, one OS process per node, in lockstep sim time (``pusupu run``).
 
-:class:`GraphRun` composes :mod:`pusupu_bringup.graph_startup` (domain, parameters, run
+:class:`GraphRun` (driven by :func:`pusupu_bringup.driver.drive`) composes :mod:`pusupu_bringup.graph_startup` (domain, parameters, run
 folder, children, lifecycle order) and :mod:`pusupu_bringup.graph_monitor` (what the
 nodes report while it runs, progress, the run's
 :class:`~pusupu_bringup.graph_monitor.Fault`); the options it shares with ``pusupu
-simulate`` are in :mod:`pusupu.cli_options`.
+simulate`` are in :mod:`pusupu_sim.run_options`.
 
 Order of a run (docs/design.md §11.5):
 
@@ -80,109 +80,15 @@ import time
 from pathlib import Path
 
 from pusupu_common.validation import InputError
-from pusupu_dynamics.trajectory import DouCircle
 
 from pusupu_bringup import graph_params as gp
-from pusupu.cli_options import (add_controller_arguments, add_set_argument, check_controller_arguments, print_robot_table,
-                          scenario_argument)
 from pusupu_bringup.graph_monitor import Fault, FaultStop, GraphMonitor, Watch
 from pusupu_bringup.graph_startup import (MODEL_NODES, NODES, LifecycleSequence, StartupPhases, child_specs, claim_domain,
-                            graph_defaults, node_params, prepare_run_folder, process_start_monotonic)
+                            graph_defaults, node_params, prepare_run_folder)
 from pusupu_common.runs import NotWritten, write_summary, write_text
 from pusupu_scenarios.scenario import robot_scenario_from_dict
 from pusupu_scenarios.scenario_files import resolve
-
-
-# --------------------------------------------------------------------------- CLI
-
-def register(sub) -> None:
-    from pusupu.cli import help_texts
-    texts = help_texts("""
-        Run a scenario on the ROS 2 node graph: planner, pmac, dsp, plant and recorder,
-        one process each, in lockstep simulated time (or on the wall clock with
-        --realtime). Writes the bag, summary.json and figures into a new run folder.""",
-                       ["pusupu run",
-                        "pusupu run --scenario dou_circle_noise --force-controller pi",
-                        "ROS_DOMAIN_ID=42 pusupu run --realtime --out runs/rt"],
-                       """
-        While it runs, ROS 2 tools on the same ROS_DOMAIN_ID see the nodes (ros2 node
-        list, ros2 topic echo /pusupu/load_cell, ros2 param get /plant ...): start it
-        with ROS_DOMAIN_ID set to know where to look.
-        Exit status: 0 complete, 1 fault (named on stderr), 2 bad input (nothing
-        started), 3 complete but parameters were changed while it ran (named on
-        stderr; --lock-parameters refuses such changes), 128+N stopped by signal N.""")
-    p = sub.add_parser("run", help="run a scenario on the ROS 2 node graph (one process per node)", **texts)
-    add_controller_arguments(p)
-    p.add_argument("--realtime", action="store_true",
-                   help="a servo loop on absolute wall-clock ticks instead of lockstep; late ticks, lateness "
-                        "against each tick's deadline and the accumulated lag are reported")
-    p.add_argument("--rate", type=float, default=None, metavar="R",
-                   help=f"lockstep: at most R x real time ({RATE_RANGE[0]}-{RATE_RANGE[1]:.0f}; 1.0 to watch it, "
-                        "pause and step it: see the README's inspection section); default: as fast as it runs")
-    p.add_argument("--compare-inprocess", action="store_true",
-                   help="also run the in-process engine and report the largest difference on every signal")
-    p.add_argument("--command-timeout", type=float, default=None, metavar="S",
-                   help="wall time the plant waits for a command before it is a fault [s] "
-                        f"(default {graph_defaults()['command_timeout_s']})")
-    p.add_argument("--chain-priority", type=int, default=None, metavar="P",
-                   help="SCHED_FIFO priority 1-99 of the critical chain (plant, pmac, dsp: every thread); 0: "
-                        f"normal scheduling (default {graph_defaults()['realtime_chain_priority']} with --realtime, "
-                        f"{graph_defaults()['lockstep_chain_priority']} in lockstep, where SCHED_FIFO makes the run "
-                        "faster but leaves a 2-core machine's other programs, the ros2 tools included, almost no "
-                        "CPU; refused by the OS: a warning)")
-    add_set_argument(p, "set a node parameter in the params file (VALUE read as YAML), e.g. "
-                        "pmac.state_every_n_steps=10; repeatable")
-    p.add_argument("--lock-parameters", action="store_true",
-                   help="the nodes refuse every parameter change while the run lasts (ros2 param set, another "
-                        "process on the domain), with a reason naming this option; without it a change is "
-                        "taken, and the run ends with exit code 3 and the change in the summary "
-                        "(graph.yaml lock_parameters)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar and no start-up lines")
-    p.set_defaults(func=main)
-
-
-def main(args) -> int:
-    path, kind = scenario_argument(args)
-    if kind != "robot":
-        raise InputError("--scenario", args.scenario, "a robot scenario (pusupu run starts the whole graph)")
-    check_controller_arguments(args)
-    cfg = graph_defaults()
-    if args.command_timeout is not None:
-        cfg["command_timeout_s"] = args.command_timeout      # checked with the plant's schema
-    if args.chain_priority is not None:
-        cfg["chain_priority"] = args.chain_priority          # checked with the nodes' schemas
-    if args.lock_parameters:
-        cfg["lock_parameters"] = True
-    if args.rate is not None:
-        cfg["lockstep_rate"] = check_rate(args.rate, args.realtime)
-    run = GraphRun(str(path), args.position_controller, args.force_controller, args.load_cell_noise_std,
-                   realtime=args.realtime, cfg=cfg, overrides=gp.parse_sets(args.set),
-                   progress=not args.no_progress, t0=process_start_monotonic())
-    # the environment (ROS_DOMAIN_ID, nobody else on it) before the run folder exists
-    run.claim_domain()
-    try:
-        run.prepare(args.out)
-    except OSError as exc:        # nothing started yet; a full disk is not bad input
-        print(f"pusupu run: cannot write the run folder: {exc}", file=sys.stderr)
-        return 1
-    code = run.execute()
-    dou = add_dou_example if isinstance(run.scenario.trajectory, DouCircle) else None
-    summary = run.finish(compare=args.compare_inprocess, extra=dou)
-    code = code or run.finish_code
-    if summary is not None and "position_error_mm" in summary:
-        print_robot_table(summary)
-    if summary is not None and "max_abs_diff_vs_inprocess" in summary:
-        print(f"max |graph - in-process| over every recorded signal: "
-              f"{summary['max_abs_diff_vs_inprocess']['max']:.3g}")
-    changed = summary is not None and bool(summary.get("parameters_changed_during_run"))
-    for line in parameter_change_warnings(summary or {}):
-        print(f"pusupu run: warning: {line}", file=sys.stderr)
-    if run.fault_record is not None:
-        print(f"pusupu run: {run.fault_record.message}", file=sys.stderr)
-    print(f"run folder: {run.run_dir}")
-    if code or run.fault_record is not None:
-        return code or 1
-    return EXIT_PARAMETERS_CHANGED if changed else 0
+from pusupu_sim.dou_example import run_dou_example
 
 
 #: ``pusupu run``'s exit code for a complete run whose nodes accepted a parameter change
@@ -229,16 +135,11 @@ def add_dou_example(run_dir: Path, scenario, summary: dict) -> None:
     """Dou's numerical example on the scenario's geometry, beside the graph run:
     ``dou_example/`` (the files of ``pusupu dou``) and its peaks in the summary
     under ``dou_example`` (``peak_branch_force_N`` by method, ``per_branch_peak_N``)."""
-    from pusupu_sim.dou_example import run_dou_example
     dou = run_dou_example(out_dir=run_dir / "dou_example", geometry=scenario.geometry)
     summary["dou_example"] = {"folder": "dou_example", "peak_branch_force_N": dou["peak_branch_force_N"],
                               "per_branch_peak_N": dou["per_branch_peak_N"],
                               "paper_peak_branch_force_N": dou["paper_peak_branch_force_N"]}
     write_summary(run_dir, summary)
-    peaks = dou["peak_branch_force_N"]
-    print("Dou's numerical example: peak |F_qi| " + ", ".join(f"{m} {v:.1f} N" for m, v in peaks.items())
-          + " (paper: {non_redundant:.0f} N non-redundant, {wls:.0f} N WLS)".format(
-              **dou["paper_peak_branch_force_N"]["numerical"]))
 
 
 # --------------------------------------------------------------------------- the run

@@ -1,4 +1,5 @@
-"""``pusupu compare``: Wen et al.'s force-controller comparisons (Tables III and IV).
+"""Wen et al.'s force-controller comparisons (Tables III and IV): :func:`run_compare`
+(``pusupu compare``).
 
 The matrix, all on the Dou circle (``dou_circle``), each without and with
 Gaussian load-cell noise (``--noise-std``, default 5 N, 1 sigma, as the
@@ -42,7 +43,7 @@ workers of an existing Dask cluster; the numbers are the same whichever way.
 
 Engines (``--engine``): ``in_process`` (default) steps each run with
 :func:`pusupu_sim.engine.run_in_process`; ``graph`` makes each run a ``pusupu
-run`` of the ROS 2 graph (:class:`pusupu_bringup.orchestrator.GraphRun`), one after
+run`` of the ROS 2 graph (:func:`pusupu_bringup.driver.drive`), one after
 another (a graph run uses both cores), each in its own subfolder ``<run key>/``
 (bag, summary.json, figures, logs), and takes its numbers from the bag read back
 (one seed only, in this process).
@@ -74,8 +75,12 @@ from pusupu_analysis import metrics as analysis
 from pusupu_experiments import cluster
 
 from pusupu_analysis import figures
-from pusupu.cli_options import noise_std_limit_N
+from pusupu_analysis.results import RunContext, read_run_bag
+from pusupu_bringup import driver
+from pusupu_bringup.driver import GraphOptions
+from pusupu_bringup.supervisor import STOP_SIGNALS, StopRequested, raise_on_signals
 from pusupu_common.runs import new_run_dir, write_summary, write_text
+from pusupu_sim.run_options import noise_std_limit_N
 
 SCENARIO = "dou_circle"
 DEFAULT_NOISE_STD_N = 5.0   # as the dou_circle_noise scenario
@@ -120,43 +125,6 @@ def matrix() -> list[tuple[str, str, str]]:
                 if (pos, force, cond) not in out:
                     out.append((pos, force, cond))
     return out
-
-
-def register(sub) -> None:
-    from pusupu.cli import help_texts
-    texts = help_texts("""
-        Wen et al.'s force-controller comparisons on the Dou circle, each without and
-        with load-cell noise: Table III, PI against fuzzy-PID under the three-loop
-        position controller; Table IV, fuzzy-PID against FOFPID under the 2-DOF IMC.
-        Writes report.md (the tables beside the paper's numbers), compare.json and
-        figures into a new run folder.""",
-                       ["pusupu compare --quick", "pusupu compare --seeds 5 --jobs 2", "pusupu compare --engine graph"],
-                       """
-        Per branch E = mean |F - F_ref| [N]; with --seeds N (N >= 2) the mean over N
-        paired noise seeds with its 95 % interval and a paired t-test per ranking.
-        Exit status: 0 done, 1 a run faulted (named in the report), 2 bad input,
-        128+N stopped by signal N (a partial report names the missing runs).""")
-    p = sub.add_parser("compare", help="Wen's Tables III and IV: force controllers compared on the Dou circle",
-                       **texts)
-    p.add_argument("--out", default=None, help="write into this new or empty folder instead of runs/")
-    p.add_argument("--noise-std", type=float, default=DEFAULT_NOISE_STD_N, metavar="N",
-                   help=f"load-cell noise of the noisy runs, 1 sigma [N] (default {DEFAULT_NOISE_STD_N:g})")
-    p.add_argument("--quick", action="store_true",
-                   help=f"only the first {QUICK_DURATION_S:g} s of the circle, on either engine "
-                        "(smoke test; numbers are not results)")
-    p.add_argument("--engine", choices=ENGINES, default="in_process",
-                   help="in_process (default): the in-process engine; graph: each run a pusupu run of the "
-                        "ROS 2 graph, one after another, in its own subfolder with its bag")
-    p.add_argument("--seeds", type=int, default=1, metavar="N",
-                   help="run every noisy cell with N load-cell noise seeds (1, 2, .., N) and report the mean "
-                        "E with its 95 %% confidence interval and a paired t-test per ranking (default 1)")
-    p.add_argument("--jobs", type=int, default=1,
-                   help="local Dask worker processes for the in_process runs (numbers unchanged; default 1; "
-                        "0: serially in this process); the graph engine runs one at a time")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run the in_process runs on the workers of this running Dask scheduler "
-                        "(e.g. tcp://127.0.0.1:8786) instead of a local cluster")
-    p.set_defaults(func=main)
 
 
 def cell_numbers(rec) -> dict:
@@ -226,45 +194,37 @@ class Stopped(Exception):
 
 
 def _run_graph(job, progress: bool = False):
-    """One run of the matrix as a ``pusupu run`` of the graph, in ``<run_dir>/<key>/``;
-    its numbers from its bag. Raises :class:`Stopped` when a signal stopped it."""
+    """One run of the matrix as a graph run (:func:`pusupu_bringup.driver.drive`, as ``pusupu
+    run``), in ``<run_dir>/<key>/``; its numbers from its bag. Raises :class:`Stopped` when
+    a signal stopped it."""
     pos, force, cond, noise_std, duration, run_dir = job
-    from pusupu_bringup.orchestrator import GraphRun
-    from pusupu_analysis.results import RunContext, read_run_bag
-    from pusupu_bringup.supervisor import StopRequested
     key = run_key(pos, force, cond)
     cell = cell_head(pos, force, cond, noise_std, "graph")
     cell["folder"] = key
     # cut at duration as run_in_process cuts (the planner still plans the whole scenario)
-    run = GraphRun(SCENARIO, pos, force, cell["load_cell_noise_std_N"], progress=progress, duration_s=duration)
+    options = GraphOptions(scenario=SCENARIO, position_controller=pos, force_controller=force,
+                           load_cell_noise_std_N=cell["load_cell_noise_std_N"], duration_s=duration,
+                           dou_example=False, progress=progress, out=str(Path(run_dir) / key))
+    t0 = time.perf_counter()
     try:
-        run.claim_domain()          # as pusupu run: the domain held, no nodes of ours left on it
+        outcome = driver.drive(options)
     except InputError as exc:       # e.g. nodes of another graph on ROS_DOMAIN_ID: this run's fault
         cell.update({"fault": {"kind": "domain", "node": None, "message": str(exc)}, "figures": []})
         return key, cell
-    try:
-        run.prepare(str(Path(run_dir) / key))
-    except BaseException:
-        run.lease.release()         # execute() would have handed it to its supervisor
-        raise
-    t0 = time.perf_counter()
-    code = run.execute()
-    try:
-        # finish() turns a signal while it reads the bag into finish_code, and may return
-        # None when not even its summary could be written (run.fault then says why)
-        summary = run.finish() or {}
     except StopRequested:
         raise
     except Exception as exc:  # noqa: BLE001 - reported as this run's fault, the others still run
-        summary = {"fault": {"kind": "finish", "node": None, "message": f"reading the run back failed: "
-                             f"{type(exc).__name__}: {exc}"}}
+        outcome = driver.GraphOutcome(run_dir=Path(run_dir) / key, summary=None, exit_code=1, fault={
+            "kind": "finish", "node": None, "message": f"reading the run back failed: {type(exc).__name__}: {exc}"})
+    if outcome.write_error is not None:
+        raise OSError(outcome.write_error)
+    summary = outcome.summary or {}
     cell["wall_time_s"] = time.perf_counter() - t0
-    cell["fault"] = summary.get("fault") or run.fault
-    code = code or getattr(run, "finish_code", 0)
-    if code >= 128:
-        raise Stopped(code - 128)
+    cell["fault"] = outcome.fault
+    if outcome.exit_code >= 128:
+        raise Stopped(outcome.exit_code - 128)
     if cell["fault"] is None:
-        cell.update(cell_numbers(read_run_bag(run.run_dir / "bag", RunContext(dt_ns=run.dt_ns)).record))
+        cell.update(cell_numbers(read_run_bag(outcome.run_dir / "bag", RunContext(dt_ns=outcome.dt_ns)).record))
     cell["figures"] = [f"{key}/{name}" for name in summary.get("figures", [])]
     return key, cell
 
@@ -275,7 +235,6 @@ def _run_matrix(jobs_list: list, engine: str, jobs: int, progress: bool,
     SIGINT/SIGTERM/SIGHUP stop the runs (the graph run in progress stops its nodes itself;
     in process: the Dask futures are cancelled and the local cluster closed) and keep the
     runs done so far."""
-    from pusupu_bringup.supervisor import STOP_SIGNALS, StopRequested, raise_on_signals
     cells: list = [None] * len(jobs_list)
     stopped = None
 
@@ -564,34 +523,9 @@ def run_compare(noise_std_N: float = DEFAULT_NOISE_STD_N, quick: bool = False, o
     return run_dir, result
 
 
-def main(args) -> int:
-    command = ("pusupu compare" + (" --quick" if args.quick else "")
-               + (f" --engine {args.engine}" if args.engine != "in_process" else "")
-               + (f" --noise-std {args.noise_std:g}" if args.noise_std != DEFAULT_NOISE_STD_N else "")
-               + (f" --seeds {args.seeds}" if args.seeds != 1 else ""))
-    # the in-process runs' bar always (it is one line per finished run when stderr is a file);
-    # a graph run's progress only on a terminal, as pusupu run
-    try:
-        run_dir, result = run_compare(args.noise_std, args.quick, args.out, args.jobs, command, args.engine,
-                                      progress=args.engine == "in_process" or sys.stderr.isatty(),
-                                      seeds=args.seeds, scheduler=args.scheduler)
-    except cluster.JobFailed as exc:
-        print(f"pusupu compare: error: {exc}", file=sys.stderr)
-        return 1
-    for table, pos, base, new in TABLES:
-        for cond in CONDITIONS:
-            c = result["tables"][table][cond]
-            if "not_compared" in c:
-                print(f"{table} {cond}: {c['verdict']}")
-                continue
-            print(f"{table} {cond}: E6 {base} {c['E_base_N'][5]:.2f} N, {new} {c['E_new_N'][5]:.2f} N; "
-                  f"{c['verdict']}")
-    print(f"wall time {result['wall_time_s']:.0f} s; report: {run_dir / 'report.md'}", file=sys.stdout)
+def compare_exit_code(result: dict) -> int:
+    """``pusupu compare``'s exit code for a :func:`run_compare` result: 128 + N when signal N
+    stopped it, 1 when a run faulted, else 0."""
     if result["stopped"]:
-        print(f"pusupu compare: stopped by {result['stopped']['signal']}; partial report, missing: "
-              + ", ".join(result["missing"]), file=sys.stderr)
         return 128 + result["stopped"]["signum"]
-    if result["faults"]:
-        print("pusupu compare: " + "; ".join(f"{k}: {m}" for k, m in result["faults"].items()), file=sys.stderr)
-        return 1
-    return 0
+    return 1 if result["faults"] else 0

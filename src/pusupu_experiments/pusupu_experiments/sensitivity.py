@@ -48,7 +48,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,10 +61,11 @@ from pusupu_analysis import metrics as analysis
 from pusupu_experiments import cluster
 
 from pusupu_experiments import compare
+from pusupu_experiments.sensitivity_report import (  # noqa: F401 - also sensitivity.<name>, as before
+    NOISE_STD_N, SCENARIO, comparison_row, point_key, retune_paragraph, summary_counts, table_paragraph,
+    write_report)
 from pusupu_common.runs import new_run_dir, write_summary, write_text
 
-SCENARIO = compare.SCENARIO
-NOISE_STD_N = compare.DEFAULT_NOISE_STD_N
 QUICK_DURATION_S = compare.QUICK_DURATION_S
 QUICK_TUNING_DURATION_S = 0.3      # --quick --retune: the first 0.3 s of the tuning tour
 DEFAULT_FRICTION_SCALES = (0.0, 1.0, 2.0)
@@ -80,11 +80,6 @@ SHIPPED_POINT = (1.0, 1, 200.0)
 
 
 # -- the grid ------------------------------------------------------------------------------
-def point_key(point) -> str:
-    scale, delay, bw = point
-    return f"friction{scale:g}-delay{delay}-bw{bw:g}"
-
-
 def friction_section(base, scale: float) -> dict:
     """A scenario ``friction`` section: every coefficient of ``base`` (FrictionParams)
     times ``scale``; 0 switches friction off."""
@@ -280,163 +275,6 @@ def aggregate(specs: list[RunSpec], results: list[dict], points) -> dict:
     return out
 
 
-def summary_counts(table_cells: dict, metric: str = "mean_branches") -> dict:
-    """How many points the new controller wins significantly, loses significantly, or
-    neither (keys of the points in each)."""
-    out = {"new_significant": [], "base_significant": [], "not_significant": [], "not_compared": []}
-    for key, c in table_cells.items():
-        if "not_compared" in c:
-            out["not_compared"].append(key)
-        elif not c[metric]["significant"]:
-            out["not_significant"].append(key)
-        elif c[metric]["winner"] == "new":
-            out["new_significant"].append(key)
-        else:
-            out["base_significant"].append(key)
-    return out
-
-
-# -- text ----------------------------------------------------------------------------------
-def _pct(x: float) -> str:
-    return f"{x * 100:+.1f} %"
-
-
-def _where(keys: list[str], points_by_key: dict) -> str:
-    """Grid points in words, grouped by friction scale."""
-    if not keys:
-        return "nowhere"
-    parts = []
-    for scale in sorted({points_by_key[k][0] for k in keys}):
-        sub = [points_by_key[k] for k in keys if points_by_key[k][0] == scale]
-        cells = ", ".join(f"delay {d}/{'ideal' if b == 0 else f'{b:g} Hz'}" for _, d, b in sub)
-        parts.append(f"friction x{scale:g} ({cells})")
-    return "; ".join(parts)
-
-
-def table_paragraph(table: str, cells: dict, label: str) -> str:
-    """The paragraph of one table, from its numbers only."""
-    _, pos, base, new = next(t for t in compare.TABLES if t[0] == table)
-    points_by_key = {k: tuple(c["point"]) for k, c in cells.items()}
-    counts = summary_counts(cells)
-    n = len(cells)
-    compared = [c for c in cells.values() if "not_compared" not in c]
-    title = "Table III" if table == "table_iii" else "Table IV"
-    text = (f"**{title} ({pos} positions, {base} vs {new}, {label} gains).** The paper's ranking ({new} better "
-            f"than {base}) holds, with a 95 % CI on the difference of the mean branch error that excludes 0, "
-            f"at {len(counts['new_significant'])} of {n} grid points: {_where(counts['new_significant'], points_by_key)}. "
-            f"{base} is significantly better at {len(counts['base_significant'])}: "
-            f"{_where(counts['base_significant'], points_by_key)}. Not significant at "
-            f"{len(counts['not_significant'])}: {_where(counts['not_significant'], points_by_key)}.")
-    if counts["not_compared"]:
-        text += (f" Not compared (a run faulted) at {len(counts['not_compared'])}: "
-                 f"{_where(counts['not_compared'], points_by_key)}.")
-    if compared:
-        rel = [c["mean_branches"]["relative_improvement"] for c in compared]
-        best = max(compared, key=lambda c: c["mean_branches"]["relative_improvement"])
-        worst = min(compared, key=lambda c: c["mean_branches"]["relative_improvement"])
-        text += (f" The relative improvement of {new} ranges from {_pct(min(rel))} "
-                 f"({_where([point_key(worst['point'])], points_by_key)}) to {_pct(max(rel))} "
-                 f"({_where([point_key(best['point'])], points_by_key)}).")
-        b6 = summary_counts(cells, "branch6")
-        text += (f" On branch 6 alone, {new} wins significantly at {len(b6['new_significant'])} points and "
-                 f"loses significantly at {len(b6['base_significant'])}.")
-    return text
-
-
-def comparison_row(key: str, c: dict) -> str:
-    if "not_compared" in c:
-        return f"| {key} | not compared: {'; '.join(c['not_compared'])} | | | | | |"
-    m, b6 = c["mean_branches"], c["branch6"]
-    d = m["difference_N"]
-    lo, hi = m["relative_improvement_ci"]
-    p = "-" if d["p"] is None else f"{d['p']:.3g}"
-    return (f"| {key} | {m['base_N']:.2f} | {m['new_N']:.2f} | {d['mean']:+.2f} [{d['ci_low']:+.2f}, "
-            f"{d['ci_high']:+.2f}] | {_pct(m['relative_improvement'])} [{_pct(lo)}, {_pct(hi)}] | "
-            f"{c[m['winner']] if m['winner'] != 'tie' else 'tie'}{' *' if m['significant'] else ''} (p {p}) | "
-            f"{b6['base_N']:.2f} -> {b6['new_N']:.2f} ({_pct(b6['relative_improvement'])}"
-            f"{' *' if b6['significant'] else ''}) |")
-
-
-def write_report(run_dir: Path, result: dict) -> Path:
-    lines = ["# Sensitivity of the force-controller ranking to the plant", "",
-             f"Command: `{result['command']}`", "",
-             f"Scenario `{SCENARIO}` (the Dou circle), {result['duration_s']:.3f} s simulated per run"
-             + (" (**--quick slice: a smoke test, not a result**)" if result["quick"] else "")
-             + f", load-cell noise {NOISE_STD_N:g} N (1 sigma), seeds 1..{result['seeds']} (paired between the "
-             f"two controllers of a comparison). Grid: friction scale {result['grid']['friction_scales']} x the "
-             f"shipped friction, link delay {result['grid']['delays']} control periods, load-cell bandwidth "
-             f"{result['grid']['bandwidths_hz']} Hz (0: ideal cell). {len(result['runs'])} runs, wall time "
-             f"{result['grid_wall_time_s']:.0f} s with {result['jobs']} job(s).", "",
-             "Metric: the mean over branches 1-6 of E_i = mean |F_i - F_ref,i| [N]; difference = E_new - E_base "
-             "per seed, its mean with a 95 % CI (Student t) and the paired t-test's p; relative improvement = "
-             "-mean difference / mean E_base (> 0: the new controller is better), its CI the difference's CI "
-             "over mean E_base; `*`: the CI excludes 0. Branch 6 (force-controlled) alone in the last column.", "",
-             "## Findings", ""]
-    for table, *_ in compare.TABLES:
-        lines += [table_paragraph(table, result["tables"][table], "shipped"), ""]
-    if result.get("retune"):
-        lines += [retune_paragraph(result["retune"]), ""]
-    for table, pos, base, new in compare.TABLES:
-        title = "Table III" if table == "table_iii" else "Table IV"
-        lines += [f"## {title}: {pos} positions, {base} (base) vs {new} (new), shipped gains", "",
-                  f"![heat map]({result['figures'][table]})", "",
-                  "| point | E base [N] | E new [N] | difference [N] (95 % CI) | relative improvement (CI) "
-                  "| winner (p) | branch 6: E base -> new |", "|---|---:|---:|---:|---:|---|---|"]
-        lines += [comparison_row(k, c) for k, c in result["tables"][table].items()]
-        lines.append("")
-    if result.get("retune"):
-        rt = result["retune"]
-        lines += ["## Re-tuned gains", "",
-                  f"Re-tuned with `pusupu_experiments.tuning.tune` on `tuning_waypoints` with each plant's sections, "
-                  f"budget {rt['budget']} candidates per controller ({rt['n_explore']} Sobol points; the shipped "
-                  f"gains came from budget {rt['procedure_budget']}), wall time {rt['wall_time_s']:.0f} s.", ""]
-        for table, pos, base, new in compare.TABLES:
-            lines += [f"### {table}: {base} vs {new}, re-tuned at each plant", "",
-                      "| point | E base [N] | E new [N] | difference [N] (95 % CI) | relative improvement (CI) "
-                      "| winner (p) | branch 6: E base -> new |", "|---|---:|---:|---:|---:|---|---|"]
-            lines += [comparison_row(k, c) for k, c in rt["tables"][table].items()]
-            lines.append("")
-        lines += ["Tuning objective J [N] on each plant's tuning tour: the search's start point, its best, "
-                  "and the shipped gains (budget 200 on the shipped plant) for comparison.", "",
-                  "| point | controller | J start -> best [N] | J shipped gains [N] | gains |", "|---|---|---|---|---|"]
-        for key, per in rt["tunings"].items():
-            for force, t in per.items():
-                g = ", ".join(f"{k} {v:.4g}" for k, v in t["best_gains"].items())
-                lines.append(f"| {key} | {force} | {t['start']['J_N']:.2f} -> {t['best']['J_N']:.2f} | "
-                             f"{t['shipped']['J_N']:.2f} | {g} |")
-        lines.append("")
-    return write_text(Path(run_dir) / "report.md", "\n".join(lines) + "\n")
-
-
-def retune_paragraph(rt: dict) -> str:
-    """Whether the ranking changes with re-tuned gains, from the numbers."""
-    tunings = [t for per in rt["tunings"].values() for t in per.values()]
-    better = sum(1 for t in tunings if t["best"]["J_N"] < t["shipped"]["J_N"])
-    parts = [f"**Re-tuned gains** (budget {rt['budget']} per controller at {len(rt['points'])} plants). "
-             f"The re-tuning found a lower tuning cost J than the shipped gains have on the same plant in "
-             f"{better} of {len(tunings)} tunings" + (" (where it did not, the comparison with re-tuned gains "
-                                                       "compares worse gains, not better-tuned ones)"
-                                                       if better < len(tunings) else "") + "."]
-    for table, pos, base, new in compare.TABLES:
-        changed, same, faulted = [], [], []
-        for key, c in rt["tables"][table].items():
-            s = rt["shipped_tables"][table][key]
-            if "not_compared" in c or "not_compared" in s:
-                faulted.append(key)
-                continue
-            before = (s["mean_branches"]["winner"], s["mean_branches"]["significant"])
-            after = (c["mean_branches"]["winner"], c["mean_branches"]["significant"])
-            (same if before == after else changed).append(
-                f"{key}: {_pct(s['mean_branches']['relative_improvement'])}"
-                f"{'*' if before[1] else ''} -> {_pct(c['mean_branches']['relative_improvement'])}"
-                f"{'*' if after[1] else ''}")
-        parts.append(f"{table} ({new} vs {base}): the winner and its significance change at {len(changed)} of "
-                     f"{len(changed) + len(same)} plants" + (f" ({'; '.join(changed)})" if changed else "")
-                     + (f"; unchanged at {'; '.join(same)}" if same else "")
-                     + (f"; not compared (a run faulted) at {', '.join(faulted)}" if faulted else "") + ".")
-    return " ".join(parts)
-
-
 # -- figure --------------------------------------------------------------------------------
 def heat_map(path: Path, table: str, cells: dict, grid: dict) -> Path:
     """One panel per friction scale: rows delay, columns bandwidth, colour = relative
@@ -480,8 +318,9 @@ def heat_map(path: Path, table: str, cells: dict, grid: dict) -> Path:
 
 # -- options -------------------------------------------------------------------------------
 def parse_list(option: str, text, kind, allowed: str) -> list:
-    """A comma-separated option value as a list of numbers; bad text names the option."""
-    items = [t.strip() for t in str(text).split(",")]
+    """A comma-separated option value (or a sequence of numbers) as a list of numbers; bad
+    text names the option."""
+    items = [t.strip() for t in str(text).split(",")] if isinstance(text, str) else list(text)
     out = []
     for item in items:
         try:
@@ -538,7 +377,18 @@ def check_grid(friction_scales, delays, bandwidths, duration_s: float | None) ->
 def run_sensitivity(friction_scales="0,1,2", delays="0,1,3", bandwidths="0,200,50", seeds: int = DEFAULT_SEEDS,
                     jobs: int = 1, quick: bool = False, retune: bool = False, retune_budget: int = 200,
                     out=None, command: str = "pusupu sensitivity", scheduler: str | None = None) -> tuple[Path, dict]:
-    """Run the study; write sensitivity.json, the heat maps and report.md; return (folder, result)."""
+    """Run the study (``pusupu sensitivity``); write sensitivity.json, the heat maps and
+    report.md; return (folder, result).
+
+    ``friction_scales``, ``delays`` [control periods], ``bandwidths`` [Hz]: the grid, each a
+    sequence of numbers or comma-separated text (``"0,1,2"``); ``seeds``: paired noise seeds
+    per controller and point (2 .. :data:`MAX_SEEDS`); ``jobs`` / ``scheduler``: where the
+    runs go (:func:`pusupu_experiments.cluster.run_jobs`); ``quick``: the first
+    :data:`QUICK_DURATION_S` of the circle; ``retune``: also re-tune at the corner plants
+    with ``retune_budget`` candidates per controller; ``out``: a new or empty folder;
+    ``command``: the command line the report names. Bad input raises InputError before
+    anything is written. ``result["runs"]`` holds every run (a run's ``fault`` when it
+    faulted)."""
     from pusupu_force_ctrl.factory import controller_parameters
 
     from pusupu_experiments import tuning
@@ -623,61 +473,6 @@ def retune_study(run_dir: Path, grid: dict, seeds: int, jobs: int, scheduler: st
             "wall_time_s": time.perf_counter() - t0}
 
 
-def register(sub) -> None:
-    from pusupu.cli import help_texts
-    texts = help_texts("""
-        Which force controller wins as the plant changes: the comparisons of pusupu
-        compare over a grid of friction scale x PMAC -> DSP link delay x load-cell
-        bandwidth, on paired noise seeds, with 95 % confidence intervals. Writes
-        sensitivity.json, a heat map per table and report.md into a new run folder.""",
-                       ["pusupu sensitivity --quick --seeds 2",
-                        "pusupu sensitivity --friction-scales 1 --delays 1 --bandwidths 50 --seeds 5",
-                        "pusupu sensitivity --retune --retune-budget 40"],
-                       "Exit status: 0 done, 1 a run faulted (named in report.md), 2 bad input.")
-    p = sub.add_parser("sensitivity", help="which force controller wins over friction, link delay and load-cell "
-                                           "bandwidth, with confidence intervals", **texts)
-    p.add_argument("--friction-scales", default="0,1,2", metavar="LIST",
-                   help="factors on the shipped friction, comma-separated (default 0,1,2)")
-    p.add_argument("--delays", default="0,1,3", metavar="LIST",
-                   help="PMAC -> DSP link delays [control periods], comma-separated (default 0,1,3)")
-    p.add_argument("--bandwidths", default="0,200,50", metavar="LIST",
-                   help="load-cell bandwidths [Hz], 0 = ideal, comma-separated (default 0,200,50)")
-    p.add_argument("--seeds", type=int, default=DEFAULT_SEEDS,
-                   help=f"noise seeds per controller and point, paired (default {DEFAULT_SEEDS})")
-    p.add_argument("--jobs", type=int, default=1, metavar="N",
-                   help="local Dask worker processes (default 1; 0: serially in this process); the numbers "
-                        "do not depend on it")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on the workers of this running Dask scheduler instead (e.g. tcp://127.0.0.1:8786)")
-    p.add_argument("--quick", action="store_true",
-                   help=f"only the first {QUICK_DURATION_S:g} s of the circle (smoke test; numbers are not results)")
-    p.add_argument("--retune", action="store_true",
-                   help="also re-tune the force controllers at the corner plants and the shipped plant "
-                        "(long: see --retune-budget)")
-    p.add_argument("--retune-budget", type=int, default=200,
-                   help="candidates per controller and plant of the re-tuning (default 200, the procedure's)")
-    p.add_argument("--out", default=None, help="write into this new or empty folder instead of runs/")
-    p.set_defaults(func=main)
-
-
-def main(args) -> int:
-    command = "pusupu sensitivity" + "".join(
-        f" {flag} {value}" for flag, value, default in (
-            ("--friction-scales", args.friction_scales, "0,1,2"), ("--delays", args.delays, "0,1,3"),
-            ("--bandwidths", args.bandwidths, "0,200,50"), ("--seeds", args.seeds, DEFAULT_SEEDS),
-            ("--retune-budget", args.retune_budget, 200)) if value != default) \
-        + (" --quick" if args.quick else "") + (" --retune" if args.retune else "")
-    run_dir, result = run_sensitivity(args.friction_scales, args.delays, args.bandwidths, args.seeds, args.jobs,
-                                      args.quick, args.retune, args.retune_budget, args.out, command,
-                                      args.scheduler)
-    for table, *_ in compare.TABLES:
-        c = summary_counts(result["tables"][table])
-        print(f"{table}: new significantly better at {len(c['new_significant'])}, base at "
-              f"{len(c['base_significant'])}, not significant at {len(c['not_significant'])}, "
-              f"not compared at {len(c['not_compared'])} of {len(result['tables'][table])} points")
-    print(f"wall time {result['wall_time_s']:.0f} s; report: {run_dir / 'report.md'}")
-    faults = [r for r in result["runs"] + result.get("retune", {}).get("runs", []) if r.get("fault")]
-    if faults:
-        print(f"pusupu sensitivity: {len(faults)} run(s) faulted (named in report.md)", file=sys.stderr)
-        return 1
-    return 0
+def faulted_runs(result: dict) -> list[dict]:
+    """The runs of a :func:`run_sensitivity` result that faulted (the grid's and the re-tuning's)."""
+    return [r for r in result["runs"] + result.get("retune", {}).get("runs", []) if r.get("fault")]

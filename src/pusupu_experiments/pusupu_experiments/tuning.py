@@ -72,10 +72,15 @@ import math
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
+from pusupu_common.runs import new_run_dir, write_summary
 from pusupu_common.validation import InputError, integer, one_of
+from pusupu_scenarios.scenario import load_robot_scenario
+
+from pusupu_experiments import cluster
 
 TUNING_SCENARIO = "tuning_waypoints"
 TUNING_NOISE_STD_N = 5.0   # load-cell noise of the second tuning run, 1 sigma [N]
@@ -305,8 +310,40 @@ def yaml_lines(result: dict) -> list[str]:
     return [f"  {k}: {v:.4g}" for k, v in result["best_gains"].items()]
 
 
+def run_tuning(controllers: list[str] | tuple[str, ...] = tuple(PARAMETERS), budget: int = DEFAULT_BUDGET,
+               n_explore: int = DEFAULT_EXPLORE, seed: int = DEFAULT_SEED, scenario: str = TUNING_SCENARIO,
+               duration_s: float | None = None, jobs: int = 1, scheduler: str | None = None, out=None,
+               command: str = "python -m pusupu_experiments.tuning", progress=_print_progress) -> tuple[Path, dict]:
+    """Tune ``controllers`` (names of :data:`PARAMETERS`) by the one procedure and write
+    ``tuning.json``; return (folder, its data: ``results``, one :func:`tune` result per
+    controller, ``wall_time_s``, ``command``). ``budget``, ``n_explore``, ``seed``,
+    ``scenario``, ``duration_s``: :func:`tune`'s; ``jobs`` / ``scheduler``: where the
+    controllers are tuned (:func:`pusupu_experiments.cluster.run_jobs`); ``out``: a new or
+    empty folder; ``progress``: called after each candidate (None: quiet). Bad input
+    raises InputError before the folder is made; a failed job ``cluster.JobFailed``."""
+    for c in controllers:
+        one_of("--controllers", c, list(PARAMETERS))
+    cluster.check_workers("--jobs", jobs, "tuning")
+    kwargs = dict(budget=budget, n_explore=n_explore, seed=seed, scenario=scenario, duration_s=duration_s,
+                  progress=progress)
+    load_robot_scenario(scenario)      # a bad scenario is refused before the folder is made
+    if scheduler is not None:
+        cluster.check_scheduler(scheduler)
+    run_dir = new_run_dir("tuning", out)
+    t0 = time.perf_counter()
+    # the candidates of one controller depend on each other (Nelder-Mead): the controllers
+    # are the independent jobs
+    results = cluster.run_jobs(_tune_job, [(c, kwargs) for c in controllers], workers=jobs,
+                               scheduler=scheduler, desc="controllers tuned", label=lambda job: job[0])
+    data = {"command": command, "wall_time_s": time.perf_counter() - t0, "results": results}
+    write_summary(run_dir, data, "tuning.json")
+    return run_dir, data
+
+
 def main(argv: list[str] | None = None) -> int:
-    from pusupu.cli import help_texts
+    """``python -m pusupu_experiments.tuning``: argparse over :func:`run_tuning`, then print."""
+    # lazy: the CLI's help-text helper is in the pusupu package, a layer above; only this entry point needs it
+    from pusupu.help import help_texts
     texts = help_texts("""
         Tune the branch-6 force controllers (PI, fuzzy-PID, FOFPID) by the one
         automatic procedure: the same objective, budget and bounds for each, on the
@@ -338,37 +375,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default=None, help="new or empty folder for tuning.json (default runs/...-tuning)")
     args = p.parse_args(argv)
     try:
-        from pusupu_experiments import cluster
-        cluster.check_workers("--jobs", args.jobs, "tuning")
-        kwargs = dict(budget=args.budget, n_explore=args.explore, seed=args.seed, scenario=args.scenario,
-                      duration_s=args.duration, progress=_print_progress)
-        from pusupu_common.runs import new_run_dir, write_summary
-        from pusupu_scenarios.scenario import load_robot_scenario
-        load_robot_scenario(args.scenario)      # a bad scenario is refused before the folder is made
-        if args.scheduler is not None:
-            cluster.check_scheduler(args.scheduler)
-        run_dir = new_run_dir("tuning", args.out)
-        t0 = time.perf_counter()
-        # the candidates of one controller depend on each other (Nelder-Mead): the controllers
-        # are the independent jobs
-        results = cluster.run_jobs(_tune_job, [(c, kwargs) for c in args.controllers], workers=args.jobs,
-                                   scheduler=args.scheduler, desc="controllers tuned", label=lambda job: job[0])
+        run_dir, data = run_tuning(args.controllers, args.budget, args.explore, args.seed, args.scenario,
+                                   args.duration, args.jobs, args.scheduler, args.out,
+                                   "python -m pusupu_experiments.tuning " + " ".join(argv or sys.argv[1:]))
     except InputError as exc:
         print(f"tuning: error: {exc}", file=sys.stderr)
         return 2
     except cluster.JobFailed as exc:
         print(f"tuning: error: {exc}", file=sys.stderr)
         return 1
-    wall = time.perf_counter() - t0
-    write_summary(run_dir, {"command": "python -m pusupu_experiments.tuning " + " ".join(argv or sys.argv[1:]),
-                            "wall_time_s": wall, "results": results}, "tuning.json")
+    results = data["results"]
     for r in results:
         b, s = r["best"], r["start"]
         print(f"{r['controller']}: J {s['J_N']:.2f} -> {b['J_N']:.2f} N (E6 {b['E6_N']:.2f} N, R {b['R_N']:.2f} N) "
               f"in {r['n_runs']} runs")
         print(f"{r['controller']}:")
         print("\n".join(yaml_lines(r)))
-    print(f"wall time {wall:.0f} s; tuning.json in {run_dir}")
+    print(f"wall time {data['wall_time_s']:.0f} s; tuning.json in {run_dir}")
     print(json.dumps({r["controller"]: r["best_gains"] for r in results}))
     return 0
 

@@ -162,51 +162,44 @@ def test_graph_engine_runs_one_at_a_time(tmp_path):
         compare.run_compare(quick=True, out=tmp_path / "y", engine="ros")
 
 
-class _FakeGraphRun:
-    """Stands in for orchestrator.GraphRun (no processes): the dsp of ``fault_key``'s run
-    dies; ``stop_key``'s run is stopped by SIGINT (execute returns 128 + 2, as GraphRun's)."""
+class _FakeDrive:
+    """Stands in for pusupu_bringup.driver.drive (no processes): the dsp of ``fault_key``'s
+    run dies; ``stop_key``'s run is stopped by SIGINT (exit code 128 + 2, as the driver's)."""
     fault_key = stop_key = None
     made: list = []
 
-    def __init__(self, scenario, pos, force, noise, progress=False, duration_s=None):
-        self.key = compare.run_key(pos, force, "noise" if noise else "clean")
-        self.duration_s = duration_s
-        self.dt_ns, self.fault, self.finish_code = 1_000_000, None, 0
-        self.lease = type("L", (), {"release": lambda self: None})()
-        _FakeGraphRun.made.append(self)
-
-    def claim_domain(self):
-        return 0
-
-    def prepare(self, out):
+    def __call__(self, options):
         from pathlib import Path
-        self.run_dir = Path(out)
-        self.run_dir.mkdir()
-
-    def execute(self):
-        if self.key == self.stop_key:
-            self.fault = {"kind": "signal", "node": None, "message": "stopped by SIGINT at sim time 0.1 s"}
-            return 128 + 2
-        if self.key == self.fault_key:
-            self.fault = {"kind": "died", "node": "dsp", "message": "node dsp died (exit code -11) at sim time 0.2 s"}
-        return 0
-
-    def finish(self):
-        return {"fault": self.fault, "figures": ["branch_forces.png"]}
+        from pusupu_bringup.driver import GraphOutcome
+        key = compare.run_key(options.position_controller, options.force_controller,
+                              "noise" if options.load_cell_noise_std_N else "clean")
+        _FakeDrive.made.append(options)
+        run_dir = Path(options.out)
+        run_dir.mkdir()
+        fault, code = None, 0
+        if key == self.stop_key:
+            fault, code = {"kind": "signal", "node": None, "message": "stopped by SIGINT at sim time 0.1 s"}, 130
+        elif key == self.fault_key:
+            fault, code = {"kind": "died", "node": "dsp", "message": "node dsp died (exit code -11) at sim time 0.2 s"}, 1
+        return GraphOutcome(run_dir=run_dir, summary={"fault": fault, "figures": ["branch_forces.png"]},
+                            exit_code=code, fault=fault, dt_ns=1_000_000)
 
 
 def test_graph_engine_glue_fault_and_stop(tmp_path, monkeypatch):
-    """The graph path of compare without processes: the quick cut reaches the run
-    (duration_s), a faulted run is the run's fault (no numbers read), a stopped one ends
-    the matrix with the rest missing."""
-    from pusupu_bringup import orchestrator
-    monkeypatch.setattr(orchestrator, "GraphRun", _FakeGraphRun)
+    """The graph path of compare without processes: every run goes through the one graph
+    driver, the quick cut reaches it (duration_s), without Dou's example, in the run's own
+    subfolder; a faulted run is the run's fault (no numbers read), a stopped one ends the
+    matrix with the rest missing."""
+    from pusupu_bringup import driver
+    monkeypatch.setattr(driver, "drive", _FakeDrive())
     order = [compare.run_key(*r) for r in compare.matrix()]
-    monkeypatch.setattr(_FakeGraphRun, "fault_key", order[0])
-    monkeypatch.setattr(_FakeGraphRun, "stop_key", order[1])
-    monkeypatch.setattr(_FakeGraphRun, "made", [])
+    monkeypatch.setattr(_FakeDrive, "fault_key", order[0])
+    monkeypatch.setattr(_FakeDrive, "stop_key", order[1])
+    monkeypatch.setattr(_FakeDrive, "made", [])
     _, result = compare.run_compare(quick=True, out=tmp_path / "g", engine="graph")
-    assert [r.duration_s for r in _FakeGraphRun.made] == [compare.QUICK_DURATION_S] * 2
+    assert [o.duration_s for o in _FakeDrive.made] == [compare.QUICK_DURATION_S] * 2
+    assert [o.dou_example for o in _FakeDrive.made] == [False] * 2
+    assert [o.out for o in _FakeDrive.made] == [str(tmp_path / "g" / k) for k in order[:2]]
     assert result["faults"] == {order[0]: "node dsp died (exit code -11) at sim time 0.2 s"}
     assert "E_N" not in result["runs"][order[0]]
     assert result["runs"][order[0]]["figures"] == [f"{order[0]}/branch_forces.png"]

@@ -193,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     """Print the single-axis results table (python -m pusupu_sim.single_axis)."""
     import argparse
     import sys
-    from pusupu.cli import help_texts
+    from pusupu.help import help_texts
     texts = help_texts("""
         Wen et al.'s single-axis tests (section III.B, Figs. 7-9), in process, no ROS:
         one speed-mode drive under each position controller, a reference move, a load

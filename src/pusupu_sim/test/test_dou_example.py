@@ -1,10 +1,8 @@
 import json
 
-import argparse
-
 import pytest
 
-from pusupu_sim.dou_example import METHODS, register, run_dou_example
+from pusupu_sim.dou_example import METHODS, run_dou_example
 from pusupu_common.validation import InputError
 
 
@@ -30,12 +28,9 @@ def test_dou_example_writes_run_folder(tmp_path):
     assert (out / "peak_forces.txt").read_text().count("\n") >= 5
 
 
-def test_dou_subcommand_registered_and_refuses_bad_geometry(tmp_path):
-    parser = argparse.ArgumentParser()
-    register(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["dou", "--out", str(tmp_path / "x"), "--geometry", str(tmp_path / "none.yaml")])
+def test_dou_example_refuses_bad_geometry(tmp_path):
     with pytest.raises(InputError, match="none.yaml"):
-        args.func(args)
+        run_dou_example(tmp_path / "x", tmp_path / "none.yaml")
     assert not (tmp_path / "x").exists()   # refused before anything is written
 
 
