@@ -15,7 +15,7 @@ import sys
 
 import pandas as pd
 
-import pusupu.api as pusupu
+import pusupu
 from pusupu_common.runs import new_run_dir
 
 

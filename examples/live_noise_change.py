@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 
-import pusupu.api as pusupu
+import pusupu
 from pusupu_common.runs import new_run_dir
 
 SCENARIO = {

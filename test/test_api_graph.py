@@ -28,7 +28,7 @@ def test_run_graph_gives_what_simulate_gives(tmp_path, ros_env):
     kw = dict(position_controller="three_loop", force_controller="pi", set={"dsp.pi.kp_Nm_per_N": 0.012},
               name="api_graph")
     graph = pusupu.run_graph(SCENARIO, out=tmp_path / "graph", **kw)
-    assert graph.ok and graph.exit_code == 0, graph.stderr[-3000:]
+    assert graph.ok and graph.exit_code == 0, graph.problems
     assert graph.run_dir == tmp_path / "graph" and graph.bag == tmp_path / "graph" / "bag"
     assert graph.summary["engine"] == "graph" and graph.summary["scenario"] == "api_graph"
     assert graph.summary["ros_domain_id"] == ros_env

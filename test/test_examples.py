@@ -143,7 +143,7 @@ def test_live_noise_change_then_tabulate(tmp_path, spawn):
     assert len((table_dir / "runs.csv").read_text().splitlines()) == 4
 
     # the API behind it: the bare bag loads to the run's own arrays
-    import pusupu.api as pusupu
+    import pusupu
     a, b = pusupu.load_run(out / "run"), pusupu.load_run(bare)
     assert b.summary == {"control_rate_hz": 1000.0, "realtime_mode": False}
     np.testing.assert_array_equal(a.t_s, b.t_s)

@@ -8,17 +8,19 @@ names of :mod:`pusupu.api`, loaded on first use.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 
 
 def __getattr__(name: str):
     # lazy: pusupu.api loads the engine, the graph driver and the experiments (numba, scipy,
-    # ~3 s); the command imports this package too, and `pusupu analyze` must not load them
-    # (test/test_analyze.py's import profile)
+    # rclpy: ~9 s of imports, measured with -X importtime on a loaded machine); the command
+    # imports this package too, and `pusupu analyze` must not load them (test_analyze.py's
+    # import profile)
     if name.startswith("__"):
         raise AttributeError(name)
+    if importlib.util.find_spec(f"{__name__}.{name}") is not None:      # a submodule (cli, commands, ...)
+        return importlib.import_module(f"{__name__}.{name}")
     api = importlib.import_module("pusupu.api")
-    if name == "api":
-        return api
     try:
         return getattr(api, name)
     except AttributeError:

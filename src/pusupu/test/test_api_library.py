@@ -29,8 +29,10 @@ SHORT = {
 
 
 def test_import_pusupu_is_the_api_loaded_on_first_use():
-    """``import pusupu`` is light (the command imports it too); its names are pusupu.api's."""
-    code = ("import sys, pusupu; light = 'pusupu.api' not in sys.modules; f = pusupu.simulate; "
+    """``import pusupu`` is light, and so are its submodules (the command imports them):
+    pusupu.api is loaded on the first use of one of its names, which are then pusupu's."""
+    code = ("import sys, pusupu, pusupu.cli, pusupu.commands; from pusupu import help; "
+            "light = 'pusupu.api' not in sys.modules; f = pusupu.simulate; "
             "import pusupu.api as api; print(light, f is api.simulate, sorted(set(api.__all__) - set(dir(pusupu))))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]

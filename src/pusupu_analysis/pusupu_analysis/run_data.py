@@ -162,7 +162,7 @@ def to_dataframe(run: "RunResult | RunData | Mapping | str | os.PathLike"):
     signal (``load_cell_N``) and per component of a vector (``branch_force_N[1]`` ..
     ``branch_force_N[6]``, branches and axes numbered from 1; ``pose[x]`` ..
     ``pose[gamma]``); ``frame.attrs["units"]`` maps every column to its unit."""
-    import pandas as pd        # lazy: pandas costs ~0.4 s at start-up, only a DataFrame needs it
+    import pandas as pd        # lazy: pandas costs ~2 s of imports (measured under load), only a DataFrame needs it
     data = _run_data_of(run)
     cols: dict[str, np.ndarray] = {}
     units: dict[str, str] = {}

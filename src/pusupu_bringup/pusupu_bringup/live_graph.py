@@ -24,13 +24,20 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from rcl_interfaces.msg import ParameterType
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
+
 from pusupu_common.runs import new_run_dir
 from pusupu_common.validation import InputError, in_range
 
 from pusupu_analysis.run_data import RunResult, run_result
 from pusupu_bringup import graph_params as gp
 from pusupu_bringup.driver import GraphOptions, plan
-from pusupu_bringup.supervisor import reserve_domain_id
+from pusupu_bringup.supervisor import LifecycleClient, reserve_domain_id
+from pusupu_ros import lockstep as ls
 
 __all__ = ["LiveGraph", "RunEnded", "SetResult", "child_processes"]
 
@@ -244,17 +251,11 @@ class LiveGraph:
         if self.proc is None:
             raise RuntimeError("this LiveGraph was not started (use it in a with block, or start())")
         if self._ros is None:
-            from rosgraph_msgs.msg import Clock
-
-            from pusupu_ros import lockstep as ls
-
-            from pusupu_bringup.supervisor import LifecycleClient
             self._ros = LifecycleClient(self.domain_id, node_name="pusupu_api")
             self._ros.node.create_subscription(Clock, ls.TOPIC_CLOCK, self._on_clock, ls.CLOCK_QOS)
         return self._ros.node
 
     def _on_clock(self, msg) -> None:
-        from pusupu_ros import lockstep as ls
         self._events += 1
         self._clock_ns = max(self._clock_ns, ls.stamp_ns(msg.clock))
 
@@ -310,7 +311,6 @@ class LiveGraph:
         return self.sim_time_s
 
     def _param_client(self, node: str, timeout_s: float):
-        from rclpy.parameter_client import AsyncParameterClient
         node = node.lstrip("/")
         if node not in self._params:
             self._params[node] = AsyncParameterClient(self._node(), node)
@@ -328,8 +328,6 @@ class LiveGraph:
     def get_parameter(self, node: str, name: str, timeout_s: float = 60.0) -> Any:
         """The value of parameter ``name`` of ``node`` (``plant``, ``dsp``, ...), through its
         ``get_parameters`` service; InputError when the node does not declare it."""
-        from rcl_interfaces.msg import ParameterType
-        from rclpy.parameter import parameter_value_to_python
         client = self._param_client(node, timeout_s)
         values = self._await_future(client.get_parameters([name]), timeout_s, f"get {node}.{name}").values
         if len(values) != 1 or values[0].type == ParameterType.PARAMETER_NOT_SET:     # not declared
@@ -342,7 +340,6 @@ class LiveGraph:
         ``ros2 param set`` does). The node decides: a read-only parameter or a value out of
         range is refused, and the :class:`SetResult` (false) carries the node's reason. A
         whole number for a double parameter (by the node's schema) is sent as a double."""
-        from rclpy.parameter import Parameter
 
         schema = gp.SCHEMAS.get(node.lstrip("/"))
         if (schema is not None and name in schema and schema[name].type == "double"
@@ -359,9 +356,7 @@ class LiveGraph:
         """The newest message received on ``topic`` (deserialized, its ROS type). The first
         call subscribes (the graph contract's QoS; raw bytes, deserialized only here) and
         waits for a message; later calls take what arrived since."""
-        from rclpy.serialization import deserialize_message
 
-        from pusupu_ros import lockstep as ls
         node = self._node()
         if topic not in self._latest:
             type_name = ls.TOPIC_TYPES.get(topic) or dict(node.get_topic_names_and_types()).get(topic, [None])[0]
