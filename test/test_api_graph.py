@@ -59,6 +59,7 @@ def test_live_graph_handle(tmp_path, ros_env):
     out = tmp_path / "live"
     # 6 s of sim time: the calls below happen while it runs (ends when the block is left)
     with pusupu.LiveGraph(dict(SCENARIO, settle_s=5.75), force_controller="pi", out=out) as graph:
+        assert graph.run_dir == out and out.is_dir()       # the handle chose the run folder itself
         assert graph.wait_until(0.1) >= 0.1
         assert graph.get_parameter("dsp", "controller") == "pi"
         with pytest.raises(InputError, match="load_cell_noise_std_N"):      # it lists what the node has
@@ -91,6 +92,7 @@ def test_live_graph_handle(tmp_path, ros_env):
     result = graph.result()
     assert result.exit_code == 130 and result.fault["kind"] == "signal"
     assert result.run_dir == out and (out / "bag" / "metadata.yaml").is_file()
+    assert (out / "logs" / "driver.log").is_file()          # the driver's own output, kept with the run
     changes = {(c["node"], c["parameter"]): c["to"] for c in result.summary["parameter_changes"]}
     assert changes == {("dsp", "pi.kp_Nm_per_N"): 0.02, ("plant", "command_timeout_s"): 7.0}
     # latest() gave the message the plant published at that step, as the bag recorded it
