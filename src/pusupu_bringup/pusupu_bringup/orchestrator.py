@@ -74,14 +74,20 @@ or a signal takes precedence over 3.
 from __future__ import annotations
 
 import errno
+import os
+import secrets
 import signal
 import sys
 import time
 from pathlib import Path
 
-from pusupu_common.validation import InputError
+from pusupu_common.timebase import control_period_ns
+from pusupu_common.validation import InputError, in_range
 
+from pusupu_analysis import results
 from pusupu_bringup import graph_params as gp
+from pusupu_bringup.run_control import RunControl
+from pusupu_bringup.supervisor import STOP_SIGNALS, ChildDied, StopRequested, Supervisor, raise_on_signals
 from pusupu_bringup.graph_monitor import Fault, FaultStop, GraphMonitor, Watch
 from pusupu_bringup.graph_startup import (MODEL_NODES, NODES, LifecycleSequence, StartupPhases, child_specs, claim_domain,
                             graph_defaults, node_params, prepare_run_folder)
@@ -89,6 +95,7 @@ from pusupu_common.runs import NotWritten, write_summary, write_text
 from pusupu_scenarios.scenario import robot_scenario_from_dict
 from pusupu_scenarios.scenario_files import resolve
 from pusupu_sim.dou_example import run_dou_example
+from pusupu_sim.engine import plan_scenario, run_in_process, steps_until
 
 
 #: ``pusupu run``'s exit code for a complete run whose nodes accepted a parameter change
@@ -120,7 +127,6 @@ RATE_RANGE = (0.01, 1000.0)
 def check_rate(rate, realtime: bool) -> float:
     """``--rate R`` as the plant's ``lockstep_rate``: InputError (exit 2) with the allowed
     range, and with ``--realtime`` (which runs at 1.0 x real time by construction)."""
-    from pusupu_common.validation import in_range
     if realtime:
         raise InputError("--rate", rate, "no --rate with --realtime (a real-time run goes at 1.0 x real time); "
                                          "--rate paces lockstep")
@@ -160,11 +166,6 @@ class GraphRun:
                  load_cell_noise_std_N: float | None = None, realtime: bool = False, cfg: dict | None = None,
                  overrides: dict | None = None, progress: bool = True, duration_s: float | None = None,
                  t0: float | None = None):
-        import secrets
-
-        from pusupu_common.timebase import control_period_ns
-
-        from pusupu_sim.engine import plan_scenario, steps_until
         self.phases = StartupPhases(out=sys.stderr if progress else None, t0=time.monotonic() if t0 is None else t0)
         # the files the nodes will read, taken once; this is what is validated and copied
         self.snapshot = gp.ConfigSnapshot(resolve(scenario))
@@ -263,8 +264,6 @@ class GraphRun:
     # -- the live part
     def execute(self) -> int:
         """Start, connect, configure, activate, run, stop. Returns 0, or 128 + signal."""
-        from pusupu_bringup.supervisor import STOP_SIGNALS, ChildDied, StopRequested, Supervisor, raise_on_signals
-
         mon = self.monitor
         specs = child_specs(self.params_file, self.run_token, bool(self.cfg["lock_parameters"]))
         old = {s: signal.getsignal(s) for s in STOP_SIGNALS}
@@ -281,7 +280,6 @@ class GraphRun:
             self.phases.done("started", f"started {len(sup.children)} nodes")
             mon.attach(sup.children, sup.raise_if_died)
             self.ros = sup.ros()
-            from pusupu_bringup.run_control import RunControl
             mon.run_control = RunControl(self.ros.node, self.realtime)     # pause / resume / step
             seq = LifecycleSequence(sup, self.ros.node, self._spin, self.cfg, self.phases)
             seq.wait_for_nodes()
@@ -321,7 +319,6 @@ class GraphRun:
 
     def _cpu(self) -> dict[str, float]:
         """CPU seconds (user + system) used so far by each child and by this process."""
-        import os
         tick = os.sysconf("SC_CLK_TCK")
         out = {}
         for name, child in self.sup.children.items():
@@ -349,7 +346,6 @@ class GraphRun:
         while the bag is read or the figures drawn (``finish_code`` = 128 + N), a full
         disk or another OSError at any write. Returns the summary written, or None when
         not even that could be written (the fault is then only on stderr)."""
-        from pusupu_bringup.supervisor import STOP_SIGNALS, StopRequested, raise_on_signals
         old = {s: signal.getsignal(s) for s in STOP_SIGNALS}
         raise_on_signals()
         try:
@@ -399,7 +395,6 @@ class GraphRun:
                 "startup": self.phases.as_dict(), "parameters_locked": bool(self.cfg["lock_parameters"])}
 
     def _finish(self, compare: bool = False) -> dict:
-        from pusupu_analysis import results
         bag_dir = self.run_dir / "bag"
         summary: dict = self._summary_head()
         self.summary = summary
@@ -438,7 +433,6 @@ class GraphRun:
                    "".join(f"{t} {n} {m}\n" for t, n, m in self.watch.seen))
         sc = self.scenario
         if compare and self.fault is None:
-            from pusupu_sim.engine import run_in_process
             ref = run_in_process(sc, self.position_controller, self.force_controller, load_cell_noise_std_N=self.noise,
                                  table=self.table, controller_params=gains)
             summary["max_abs_diff_vs_inprocess"] = results.compare_with_inprocess(rb, ref)

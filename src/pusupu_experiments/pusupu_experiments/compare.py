@@ -80,6 +80,9 @@ from pusupu_bringup import driver
 from pusupu_bringup.driver import GraphOptions
 from pusupu_bringup.supervisor import STOP_SIGNALS, StopRequested, raise_on_signals
 from pusupu_common.runs import new_run_dir, write_summary, write_text
+from pusupu_force_ctrl.factory import controller_parameters
+from pusupu_scenarios.scenario import load_robot_scenario
+from pusupu_sim.engine import run_in_process
 from pusupu_sim.run_options import noise_std_limit_N
 
 SCENARIO = "dou_circle"
@@ -162,8 +165,6 @@ def run_one(job):
     """One run of the matrix in process (a top-level function, so a Dask worker can call it):
     ``(pos, force, cond, noise_std, duration, run_dir, seed, with_figures)``."""
     pos, force, cond, noise_std, duration, run_dir, seed, with_figures = job
-    from pusupu_sim.engine import run_in_process
-    from pusupu_scenarios.scenario import load_robot_scenario
     scenario = load_robot_scenario(SCENARIO).with_load_cell_seed(seed)
     cell = cell_head(pos, force, cond, noise_std, "in_process")
     cell["seed"] = seed
@@ -490,7 +491,6 @@ def run_compare(noise_std_N: float = DEFAULT_NOISE_STD_N, quick: bool = False, o
             raise InputError("--scheduler", scheduler, "none with --engine graph (graph runs run here)")
     if scheduler is not None:
         cluster.check_scheduler(scheduler)        # refused before the run folder is made
-    from pusupu_force_ctrl.factory import controller_parameters
     run_dir = new_run_dir("compare" + ("-graph" if engine == "graph" else "") + ("-quick" if quick else ""), out)
     duration = QUICK_DURATION_S if quick else None
     jobs_list = [(pos, force, cond, noise_std_N, duration, str(run_dir), seed, k == 0)

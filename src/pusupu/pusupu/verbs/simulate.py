@@ -39,16 +39,12 @@ def print_single_axis(summary: dict) -> None:
 def main(args) -> int:
     result = simulate_run(args.scenario, args.position_controller, args.force_controller, tuple(args.set),
                           args.load_cell_noise_std, args.out)
-    s = result.summary
-    if s.get("kind") == "single_axis":
-        for line in result.problems:
-            print(f"pusupu simulate: {line}", file=sys.stderr)
-        print_single_axis(s)
-        print(f"run folder: {result.run_dir}")
-        return result.exit_code
     for line in result.problems:
         print(f"pusupu simulate: {line}", file=sys.stderr)
-    print_robot_table(s)
+    if result.summary.get("kind") == "single_axis":
+        print_single_axis(result.summary)
+    else:
+        print_robot_table(result.summary)
     print(f"run folder: {result.run_dir}")
     if result.fault:
         f = result.fault
