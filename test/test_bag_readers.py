@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pusupu_bag import reader as bag
-from pusupu_bag.writer import message_definition
+import pusupu_bag as bag
+from pusupu_bag import message_definition
 from pusupu_ros import lockstep as ls
 
 # the two-reader comparison lives beside the bag reader it pins (pusupu_bringup/test/helpers)

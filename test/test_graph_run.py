@@ -28,7 +28,7 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 
-from pusupu_bag import reader as bag
+import pusupu_bag as bag
 
 from pusupu_bringup import graph_params as gp
 from pusupu_bringup.graph_startup import NODES, graph_defaults

@@ -48,7 +48,7 @@ def run_replay(spawn, *args, timeout=180):
 
 
 def clock_ns(data: bytes) -> int:
-    from pusupu_bag.writer import cdr_stamp_ns
+    from pusupu_bag.definitions import cdr_stamp_ns
     return cdr_stamp_ns(data)
 
 
@@ -270,7 +270,7 @@ def test_replay_recorded_by_the_project_recorder(tmp_path, spawn, supervisors, r
 
 
 def _stamped(type_name: str) -> bool:
-    from pusupu_bag.writer import starts_with_header
+    from pusupu_bag.definitions import starts_with_header
     return starts_with_header(type_name)
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from pusupu_bag import reader as bag
+import pusupu_bag as bag
 from pusupu_bringup.supervisor import ChildDied, ChildSpec, Supervisor, ephemeral_port_range, reserve_domain_id
 from pusupu_ros.node_base import params_file_args, write_params_file
 

@@ -11,7 +11,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from pusupu_bag.writer import BagWriter, offered_qos
+from pusupu_bag.metadata import offered_qos
+from pusupu_bag.writer import BagWriter
 
 T0_NS = 2_000_000_000
 TYPES = {"/clock": "rosgraph_msgs/msg/Clock", "/pusupu/joint_states": "sensor_msgs/msg/JointState",

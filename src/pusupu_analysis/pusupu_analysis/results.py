@@ -26,7 +26,7 @@ import numpy as np
 
 from pusupu_common.validation import InputError
 
-from pusupu_bag import reader as bagmod
+from pusupu_bag import columns as bagmod
 from pusupu_analysis.run_record import RunRecord, robot_summary, write_robot_figures
 
 # the signals of a run: topic -> {column: (field paths, values per message)}; the steps of
@@ -196,7 +196,7 @@ class RunBag:
 
 @lru_cache(maxsize=None)
 def _definition(type_name: str) -> str:
-    from pusupu_bag.writer import message_definition
+    from pusupu_bag.definitions import message_definition
     return message_definition(type_name)
 
 

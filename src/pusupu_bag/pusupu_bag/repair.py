@@ -1,7 +1,7 @@
 """``pusupu bag repair BAG [--out DIR | --in-place]``: a complete bag from a crashed or
 truncated one, as ``ros2 bag reindex`` and ``mcap recover`` do.
 
-Every message of every intact chunk (:func:`pusupu_bag.reader.scan_mcap` with
+Every message of every intact chunk (:func:`pusupu_bag.fast_mcap_reader.scan_mcap` with
 ``recover=True``: it stops at the first damaged record) is copied, bytes unchanged, with
 its channel's schema, QoS and type hash, into a new bag written by
 :class:`pusupu_bag.writer.BagWriter`: chunks, message and chunk indexes, statistics,
@@ -23,8 +23,9 @@ from mcap.records import Channel, Message, Schema
 
 from pusupu_common.validation import InputError
 
-from pusupu_bag import reader as bagmod
-from pusupu_bag.writer import BagWriter, SERIALIZATION_FORMAT
+from pusupu_bag.fast_mcap_reader import MCAP_MAGIC, BagDamagedError, ScanReport, scan_mcap
+from pusupu_bag.metadata import SERIALIZATION_FORMAT, mcap_files, parse_qos_text, read_metadata
+from pusupu_bag.writer import BagWriter
 
 # chunks close by size only while copying (the writer's wall-clock flush bounds a crash's loss)
 _NO_WALL_FLUSH_S = 1e9
@@ -46,15 +47,15 @@ class RepairResult:
 
 def _check_mcap(path: Path) -> None:
     with open(path, "rb") as f:
-        head = f.read(len(bagmod.MCAP_MAGIC))
-    if head != bagmod.MCAP_MAGIC:
-        raise bagmod.BagDamagedError(path, 0, "magic", "the file does not start with the MCAP magic: "
-                                     "not an MCAP file (nothing in it can be recovered)")
+        head = f.read(len(MCAP_MAGIC))
+    if head != MCAP_MAGIC:
+        raise BagDamagedError(path, 0, "magic", "the file does not start with the MCAP magic: "
+                              "not an MCAP file (nothing in it can be recovered)")
 
 
 def _qos_of(channel) -> list | None:
     try:
-        qos = bagmod.parse_qos_text(channel.metadata.get("offered_qos_profiles", "") or "", "qos", "channel")
+        qos = parse_qos_text(channel.metadata.get("offered_qos_profiles", "") or "", "qos", "channel")
     except InputError:
         return None
     return qos if isinstance(qos, list) else None
@@ -62,7 +63,7 @@ def _qos_of(channel) -> list | None:
 
 def _custom_data(src: Path) -> dict | None:
     try:
-        data = bagmod.read_metadata(src).get("custom_data")
+        data = read_metadata(src).get("custom_data")
     except (OSError, KeyError, TypeError, AttributeError, InputError):
         return None
     return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else None
@@ -70,9 +71,9 @@ def _custom_data(src: Path) -> dict | None:
 
 def _copy(files: list[Path], writer: BagWriter, result: RepairResult) -> None:
     for f in files:
-        report = bagmod.ScanReport(f)
+        report = ScanReport(f)
         schemas, topics = {}, {}
-        for rec in bagmod.scan_mcap(f, report, recover=True):
+        for rec in scan_mcap(f, report, recover=True):
             if isinstance(rec, Schema):
                 schemas[rec.id] = rec
             elif isinstance(rec, Channel):
@@ -91,7 +92,7 @@ def _copy(files: list[Path], writer: BagWriter, result: RepairResult) -> None:
             elif isinstance(rec, Message):
                 topic = topics.get(rec.channel_id)
                 if topic is None:
-                    raise bagmod.BagDamagedError(f, -1, "message record", f"channel {rec.channel_id} is never defined")
+                    raise BagDamagedError(f, -1, "message record", f"channel {rec.channel_id} is never defined")
                 writer.write(topic, rec.data, rec.log_time, rec.publish_time)
                 result.copied += 1
         if report.damage is not None:
@@ -134,7 +135,7 @@ def repair_bag(src: str | Path, out: str | Path | None = None, in_place: bool = 
     src = Path(src)
     if not src.exists():
         raise InputError("bag", str(src), "an existing bag directory or .mcap file")
-    files = bagmod.mcap_files(src)
+    files = mcap_files(src)
     for f in files:
         _check_mcap(f)
     if in_place:

@@ -19,9 +19,8 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
-from pusupu_bag import reader as bag
-from pusupu_bag.repair import repair_bag
-from pusupu_bag.writer import BagWriter
+import pusupu_bag as bag
+from pusupu_bag import BagWriter, repair_bag
 from pusupu_common.validation import InputError
 
 from pusupu_testing.two_readers import assert_bags_read_alike, rosbags_messages

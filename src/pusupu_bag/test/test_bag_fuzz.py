@@ -1,7 +1,8 @@
 """Mutated bags through every reader of this package: seeded byte flips, truncations,
 extreme values in the summary's and footer's fields, swapped words and lines, in the
 MCAP file and in metadata.yaml. Each reader either reads the bag or refuses it with an
-InputError (exit 2 at the command line, naming the file); never another exception. And
+InputError (exit 2 at the command line, naming the file); never another exception; and
+the fast scanner yields the messages mcap's own reader yields of them. And
 a bag replay accepted (open_bag, select, check_selection) then plays to its end: the
 playback cannot fail half-way.
 
@@ -19,15 +20,16 @@ import sys
 from pathlib import Path
 
 import pytest
+from mcap.reader import NonSeekingReader
+from mcap.records import Channel, Message
 from rclpy.serialization import serialize_message
 
-from pusupu_bag import reader as bag
+import pusupu_bag as bag
 
 from pusupu import cli
 
 from pusupu_bag_transport import player as replay
-from pusupu_bag.repair import repair_bag
-from pusupu_bag.writer import BagWriter, message_definition
+from pusupu_bag import BagWriter, message_definition, repair_bag
 from pusupu_ros import lockstep as ls
 from pusupu_common.validation import InputError
 
@@ -174,6 +176,62 @@ def test_mutated_mcap_files_are_read_or_refused(valid, tmp_path):
     # recover=True and repair refuse only a file whose magic is gone
     strict = ("read_bag", "columns", "replay")
     assert all(seen[r] == {"ok" if r != "replay" else "played", "refused"} for r in strict), str(seen)
+
+
+def _library_messages(path: Path) -> tuple[list, bool]:
+    """What mcap's own linear reader (``NonSeekingReader``, CRCs checked, file order)
+    yields of ``path``: (topic, log time, publish time, sequence, bytes) per message, and
+    whether it read the file to its end without an error."""
+    out = []
+    try:
+        with open(path, "rb") as f:
+            for _, channel, m in NonSeekingReader(f, validate_crcs=True).iter_messages(log_time_order=False):
+                out.append((channel.topic, m.log_time, m.publish_time, m.sequence, bytes(m.data)))
+    except Exception:  # noqa: BLE001 - the library raises many kinds on a damaged file (McapError, struct.error, ...)
+        return out, False
+    return out, True
+
+
+def _scanned_messages(path: Path) -> tuple[list, bool]:
+    """The same from the fast scanner (``scan_mcap``, recover=True), and whether it
+    found no damage."""
+    report = bag.ScanReport(path)
+    topics, out = {}, []
+    for rec in bag.scan_mcap(path, report, recover=True):
+        if isinstance(rec, Channel):
+            topics[rec.id] = rec.topic
+        elif isinstance(rec, Message):
+            out.append((topics[rec.channel_id], rec.log_time, rec.publish_time, rec.sequence, bytes(rec.data)))
+    return out, report.damage is None
+
+
+def test_fast_scanner_reads_what_the_mcap_library_reads(valid, tmp_path):
+    """The fast path against the library's reader, on the mutated files: in file order,
+    every message both yield is the same message (same topic, times, sequence, bytes),
+    and when both read a file to its end, they yield the same messages."""
+    f = bag.mcap_files(valid)[0]
+    data = f.read_bytes()
+    outcomes = {"both whole": 0, "damage found": 0}
+    compared = 0
+    for case in range(-1, 300):
+        mutated = data if case < 0 else mutate_mcap(data, random.Random(5000 + case))[1]
+        if mutated[:8] != bag.MCAP_MAGIC:
+            continue                               # no MCAP file: the scanner refuses it (tested above)
+        path = tmp_path / f"f{case}.mcap"
+        path.write_bytes(mutated)
+        theirs, their_whole = _library_messages(path)
+        ours, our_whole = _scanned_messages(path)
+        n = min(len(ours), len(theirs))
+        assert ours[:n] == theirs[:n], case
+        if our_whole and their_whole:
+            assert ours == theirs, case
+            outcomes["both whole"] += 1
+        if not our_whole:
+            outcomes["damage found"] += 1
+        compared += n
+        path.unlink()
+    assert outcomes["both whole"] > 30 and outcomes["damage found"] > 30, outcomes
+    assert compared > 30 * 3 * N_STEPS
 
 
 # --------------------------------------------------------------------------- metadata.yaml

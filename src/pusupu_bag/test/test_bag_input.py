@@ -5,19 +5,18 @@ no text or no definition, and a metadata.yaml count larger than the files can ho
 from __future__ import annotations
 
 import shutil
-import sys
 from pathlib import Path
 
 import pytest
 import yaml
 from mcap.records import Channel, Message, Schema
 
-from pusupu_bag import reader as bag
+import pusupu_bag as bag
 
 from pusupu import cli
 
 from pusupu_analysis import results
-from pusupu_bag.writer import BagWriter, message_definition
+from pusupu_bag import BagWriter, message_definition
 from pusupu_ros import lockstep as ls
 from pusupu_common.validation import InputError
 

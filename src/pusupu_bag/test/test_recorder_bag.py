@@ -10,8 +10,8 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
-from pusupu_bag import reader as bag
-from pusupu_bag.writer import BagWriter, message_definition
+import pusupu_bag as bag
+from pusupu_bag import BagWriter, message_definition
 from pusupu_common.validation import InputError
 
 
@@ -99,7 +99,7 @@ def test_refuses_bad_input(tmp_path):
 def test_metadata_yaml_is_what_the_pure_python_dumper_writes(tmp_path):
     # the writer dumps metadata.yaml with libyaml's emitter when PyYAML has it (faster);
     # for a real bag's metadata it must be the text of PyYAML's own SafeDumper
-    from pusupu_bag.writer import yaml_dump
+    from pusupu_bag.metadata import yaml_dump
     d = tmp_path / "meta"
     with BagWriter(d) as w:
         w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
@@ -200,7 +200,7 @@ def test_writer_is_mcap_writer_byte_for_byte_after_every_write(tmp_path, compres
     the rolling summary, statistics, chunk and message indexes and summary offsets are
     mcap's), and the closed file is what it writes for all of them."""
     import random
-    from pusupu_bag.writer import McapWriter
+    from pusupu_bag.fast_mcap_writer import McapWriter
     path = tmp_path / "w.mcap"
     chunk_size = 3000
     w = McapWriter(path, chunk_size=chunk_size, compression=compression, profile="ros2", library="test")
@@ -249,13 +249,17 @@ def test_writer_is_mcap_writer_byte_for_byte_after_every_write(tmp_path, compres
     assert w.message_count == 600
 
 
-def test_writer_reaches_into_no_library_internals():
-    """The rule behind the writer: no private member of another library's objects. Every
-    underscore attribute the recorder module uses is one of its own (on ``self``)."""
+@pytest.mark.parametrize("module", ["fast_mcap_writer", "fast_mcap_reader", "writer", "reader", "columns",
+                                    "metadata", "definitions", "repair"])
+def test_bag_modules_reach_into_no_library_internals(module):
+    """The rule behind the fast paths: no private member of another library's objects
+    (mcap's Writer or readers among them). Every underscore attribute a module of the bag
+    package uses is one of its own (on ``self``)."""
     import ast
+    import importlib
     import inspect
-    from pusupu_bag import writer as recorder
-    tree = ast.parse(inspect.getsource(recorder))
+    tree = ast.parse(inspect.getsource(importlib.import_module(f"pusupu_bag.{module}")))
+
     def private(a) -> bool:
         dunder = a.attr.startswith("__") and a.attr.endswith("__")
         own = isinstance(a.value, ast.Name) and a.value.id == "self" and "__" not in a.attr   # no name mangling
@@ -269,7 +273,7 @@ def test_failed_file_write_is_redone_by_the_next_flush(tmp_path, monkeypatch):
     """A write that fails (disk full) leaves the chunk pending: the next flush writes it
     with a fresh trailer, and the file is still exactly mcap Writer's."""
     import os
-    from pusupu_bag.writer import McapWriter
+    from pusupu_bag.fast_mcap_writer import McapWriter
     path = tmp_path / "f.mcap"
     w = McapWriter(path, chunk_size=10**6, compression="zstd", profile="ros2", library="test")
     calls: list[tuple] = [("start", "ros2", "test"), ("schema", "p/msg/T", "ros2msg", b"int32 x"),

@@ -43,7 +43,7 @@ from typing import Callable, Iterator
 
 from pusupu_common.validation import InputError, in_range, integer, non_negative, positive
 
-from pusupu_bag import reader as bagmod
+import pusupu_bag as bagmod
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
@@ -485,7 +485,7 @@ def main(args) -> int:
     sel = select(info, args.topics, args.start_offset, args.duration, args.clock)
     check_selection(info, sel)
     # ROS only now: every check above runs (and refuses) without it
-    from pusupu_bag.writer import message_class, message_definition
+    from pusupu_bag.definitions import message_class, message_definition
     for t in sel.topics + ([CLOCK_TOPIC] if sel.clock == "player" else []):
         type_name = info.topics[t].type if t in info.topics else CLOCK_TYPE
         message_definition(type_name)         # its .msg is installed (share/<pkg>/msg/): a ROS type, and

@@ -26,7 +26,7 @@ import sys
 import threading
 import time
 
-from pusupu_bag.reader import BagDamagedError
+from pusupu_bag.fast_mcap_reader import BagDamagedError
 from pusupu_bag_transport.player import (CLOCK_TOPIC, CLOCK_TYPE, MAX_RATE, BagInfo, PlaybackClock, Selection, iter_messages,
                      qos_from_offers, seconds)
 
@@ -55,7 +55,7 @@ class Player:
         from rclpy.node import Node
         from std_srvs.srv import Trigger
 
-        from pusupu_bag.writer import message_class
+        from pusupu_bag.definitions import message_class
 
         self.info, self.sel, self.loop = info, sel, loop
         self.cond = threading.Condition()

@@ -38,7 +38,9 @@ from pusupu_ros.node_base import LifecycleState, ManagedNode, TransitionCallback
 from pusupu_common.validation import InputError
 
 from pusupu_bag_transport.recorder_params import SCHEMA
-from pusupu_bag.writer import BagWriter, cdr_stamp_ns, message_class, offered_qos, starts_with_header
+from pusupu_bag.definitions import cdr_stamp_ns, message_class, starts_with_header
+from pusupu_bag.metadata import offered_qos
+from pusupu_bag.writer import BagWriter
 
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"

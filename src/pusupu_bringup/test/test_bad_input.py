@@ -258,7 +258,7 @@ def test_set_value_with_an_alias_bomb_exits_2(runs_root, capsys, command):
 
 def test_bag_metadata_with_an_alias_bomb_is_refused(tmp_path, capsys):
     """A bag's metadata.yaml is read with the same strict loader (bag readers and replay)."""
-    from pusupu_bag import reader as bag
+    from pusupu_bag import metadata as bag
     from pusupu_bag_transport import player as replay
     d = tmp_path / "bag"
     d.mkdir()

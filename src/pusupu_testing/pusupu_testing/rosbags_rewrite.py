@@ -11,7 +11,7 @@ def rewrite_with_rosbags(src: Path, dst: Path, rename_joints: bool = False) -> N
     from rosbags.rosbag2 import Reader, StoragePlugin, Writer
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    from pusupu_bag.writer import message_definition
+    from pusupu_bag.definitions import message_definition
     from pusupu_ros import lockstep as ls
     store = get_typestore(Stores.ROS2_JAZZY)
     for name in set(ls.TOPIC_TYPES.values()):
