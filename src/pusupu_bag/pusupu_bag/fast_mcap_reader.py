@@ -294,7 +294,7 @@ def _check_framing(path: Path, data: bytes) -> None:
             return
 
 
-_PARSE_ERRORS = (McapError, struct.error, ValueError, UnicodeDecodeError, MemoryError)
+_PARSE_ERRORS = (McapError, struct.error, ValueError, UnicodeDecodeError, MemoryError, OverflowError)
 
 
 def scan_mcap(path: str | Path, report: ScanReport | None = None, recover: bool = False,

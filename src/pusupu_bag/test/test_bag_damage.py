@@ -121,6 +121,27 @@ def test_damaged_chunk_is_named_and_skipped(tmp_path):
     assert sum(got.counts().values()) == first > 0
 
 
+def test_chunk_with_an_impossible_data_length_is_damage(tmp_path):
+    """A chunk whose data length field says 2**63 bytes (a hostile or damaged file): named
+    as damage of that chunk, not an OverflowError from deep inside the record parser."""
+    import struct
+    src = small_bag(tmp_path / "full")
+    with open(src, "rb") as f:
+        first = min(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    data = bytearray(src.read_bytes())
+    # the chunk's body: start and end time, uncompressed size, CRC, compression string, data length
+    at = first.chunk_start_offset + 9 + 8 + 8 + 8 + 4
+    at += 4 + struct.unpack_from("<I", data, at)[0]
+    struct.pack_into("<Q", data, at, 2**63)
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(bag.BagDamagedError) as info:
+        bag.read_bag(bad)
+    assert info.value.offset == first.chunk_start_offset and info.value.record == "chunk record"
+    got = bag.read_bag_contents(bad, recover=True)
+    assert got.truncated and sum(got.counts().values()) == 0
+
+
 def test_not_an_mcap_file(tmp_path):
     f = tmp_path / "x.mcap"
     f.write_bytes(b"this is not a bag at all" * 4)
