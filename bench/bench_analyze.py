@@ -20,6 +20,12 @@ user runs it (the interpreter's start-up and imports included): wall time measur
 this process (and, inside the child, the imports apart from the analysis), peak
 memory the child's ``VmHWM`` (peak resident set, what the kernel counts), at the end
 and after the imports. With and without ``--figures``; medians over ``--repeat`` runs. Goal (issue "Replay, analysis and scripting"): <= 30 s and <= 500 MB.
+
+``--readers``: then one pass over every message of the bag, in a fresh child process
+each, through the mcap library's public reader (``make_reader(...).iter_messages()``,
+the messages' bytes only, not decoded: the least the public API costs) and through
+the package's scanner (``pusupu_bag.fast_mcap_reader.scan_mcap``, chunk batches), and
+``read_columns`` as ``pusupu analyze`` calls it: the figures the fast path is kept for.
 """
 
 from __future__ import annotations
@@ -66,6 +72,34 @@ def child(argv: list[str]) -> int:
     return 0
 
 
+def read_child(how: str, bag: str) -> int:
+    """One pass over the bag's messages, ``how``: ``library`` (mcap's public reader),
+    ``scan`` (the scanner's batches) or ``columns`` (the analysis' read); prints JSON."""
+    import pusupu_bag
+    from mcap.reader import make_reader
+    from pusupu_analysis import results
+    t0 = time.perf_counter()
+    n = 0
+    if how == "columns":
+        n = sum(results.read_run_bag(Path(bag), with_pose=True).bag.counts.values())
+    for f in (pusupu_bag.mcap_files(bag) if how != "columns" else []):
+        if how == "library":
+            with open(f, "rb") as stream:
+                for _, _, message in make_reader(stream).iter_messages(log_time_order=False):
+                    n += 1
+        else:
+            n += sum(len(b) for b in pusupu_bag.scan_mcap(f, batches=True) if isinstance(b, pusupu_bag.MessageBatch))
+    print(json.dumps({"messages": n, "s": time.perf_counter() - t0, "maxrss_MB": peak_rss_MB()}))
+    return 0
+
+
+def measure_read(how: str, bag: Path) -> dict:
+    r = subprocess.run([sys.executable, __file__, "--read-child", how, str(bag)], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise SystemExit(f"reading with {how} failed: {r.stderr[-2000:]}")
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
 def measure(bag: Path, figures: bool) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out"
@@ -88,6 +122,8 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=600.0, help="sim time of the run [s] (default 600)")
     ap.add_argument("--bag", default=None, help="keep the bag in this folder (reused when it is there)")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--readers", action="store_true", help="also time one pass with the library's reader and the scanner")
+    ap.add_argument("--no-analyze", action="store_true", help="skip the pusupu analyze measurements")
     args = ap.parse_args()
     from pusupu_testing.inprocess_bag import run_folder_around, tour_scenario, write_run_bag
     tmp = tempfile.TemporaryDirectory()
@@ -107,7 +143,7 @@ def main() -> int:
         inputs.append(("run folder", run_folder_around(bag, scenario, Path(tmp.name) / "run", link=True)))
     else:
         print(f"no {scenario} beside the bag: the run-folder form is not measured")
-    for (form, path), figures in [(i, f) for i in inputs for f in (False, True)]:
+    for (form, path), figures in [(i, f) for i in inputs for f in (False, True)] if not args.no_analyze else []:
         runs = [measure(path, figures) for _ in range(args.repeat)]
         wall = [r["wall_s"] for r in runs]
         rss = [r["maxrss_MB"] for r in runs]
@@ -120,10 +156,21 @@ def main() -> int:
               f"{statistics.median(rss):.0f} MB [{min(rss):.0f}, {max(rss):.0f}] (after the imports "
               f"{statistics.median(r['imports_MB'] for r in runs):.0f} MB), {runs[0]['steps']} steps "
               f"(goal <= 30 s, <= 500 MB)")
+    if args.readers:
+        for how, what in (("library", "mcap.reader.make_reader(...).iter_messages() (public API, bytes only)"),
+                          ("scan", "pusupu_bag.fast_mcap_reader.scan_mcap(batches=True)"),
+                          ("columns", "results.read_run_bag (read_columns, what analyze reads)")):
+            runs = [measure_read(how, bag) for _ in range(args.repeat)]
+            sec = [r["s"] for r in runs]
+            print(f"one pass, {what}: median {statistics.median(sec):.1f} s [{min(sec):.1f}, {max(sec):.1f}], "
+                  f"{runs[0]['messages']} messages, {1e6 * statistics.median(sec) / max(runs[0]['messages'], 1):.2f} "
+                  f"us per message, peak RSS {statistics.median(r['maxrss_MB'] for r in runs):.0f} MB")
     return 0
 
 
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--child":
         sys.exit(child(sys.argv[2:]))
+    if len(sys.argv) > 1 and sys.argv[1] == "--read-child":
+        sys.exit(read_child(sys.argv[2], sys.argv[3]))
     sys.exit(main())

@@ -8,10 +8,13 @@ three topics into a new bag with the recorder's defaults (zstd, 768 KiB chunks, 
 flush period), timing the ``write`` calls (chunk compression and the rolling summary
 included) and then ``close``. Prints messages/s and us per message, the median over
 ``--repeat`` runs, by wall time and by this process's CPU time (less moved by the
-other loads of a shared machine). With ``--base REV`` the ``recorder.py`` of that git revision is
+other loads of a shared machine). With ``--base REV`` the ``writer.py`` of that git revision is
 loaded too and the two run alternately (base, new, base, new, ...), so a busy shared
 machine slows both alike; it prints the ratio new/base of the medians and the median of
-the per-pair ratios. Then the same for the MCAP writer's ``add_message`` alone (CPU).
+the per-pair ratios. Then the same for the MCAP writer's ``add_message`` alone (CPU),
+and, in the same rounds, for the mcap library's public ``mcap.writer.Writer`` on the
+same messages (its ``add_message`` into a file, chunks compressed alike, the summary
+only at ``finish``): what the recorder would pay per message on the public API.
 """
 
 from __future__ import annotations
@@ -27,8 +30,13 @@ import tempfile
 import time
 from pathlib import Path
 
+from mcap.writer import CompressionType, Writer
+
+from pusupu_bag.definitions import message_definition
+
 REPO = Path(__file__).resolve().parents[1]
 RECORDER = "src/pusupu_bag/pusupu_bag/writer.py"
+CHUNK_SIZE_BYTES = 768 * 1024
 TOPICS = ("/joint_states", "/slider_reference", "/pmac/state")
 N_FLOATS = 74
 
@@ -113,11 +121,32 @@ def run_writer_once(recorder, n: int, payloads: list[bytes], root: Path, tag: st
     return c1 - c0
 
 
+def run_library_writer_once(n: int, payloads: list[bytes], root: Path, tag: str) -> float:
+    """CPU time [s] of the mcap library's public ``Writer.add_message`` for ``n``
+    messages on the three topics (schema and channels registered as BagWriter does, zstd,
+    768 KiB chunks, written to a file), ``finish`` not included."""
+    path = root / f"{tag}.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=CHUNK_SIZE_BYTES, compression=CompressionType.ZSTD)
+        w.start(profile="ros2", library="bench")
+        schema = w.register_schema("sensor_msgs/msg/JointState", "ros2msg",
+                                   message_definition("sensor_msgs/msg/JointState").encode())
+        ids = [w.register_channel(t, "cdr", schema, {}) for t in TOPICS]
+        add, k = w.add_message, len(payloads)
+        c0 = time.process_time()
+        for i in range(n):
+            add(ids[i % 3], i * 333_333, payloads[i % k], i * 333_333, i)
+        c1 = time.process_time()
+        w.finish()
+    path.unlink()
+    return c1 - c0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=100_000, help="messages per run")
     ap.add_argument("--repeat", type=int, default=7, help="runs per writer")
-    ap.add_argument("--base", default=None, help="git revision whose recorder.py to compare with")
+    ap.add_argument("--base", default=None, help="git revision whose writer.py to compare with")
     args = ap.parse_args(argv)
 
     payloads = _payloads(5000)
@@ -130,11 +159,13 @@ def main(argv: list[str] | None = None) -> int:
         writers["new"] = load_module(REPO / RECORDER, "recorder_new")
         times: dict[str, list[tuple[float, float, float]]] = {k: [] for k in writers}
         writer_cpu: dict[str, list[float]] = {k: [] for k in writers}
+        library_cpu: list[float] = []
         run_once(writers["new"], min(args.n, 10_000), payloads, root, "warmup")
         for r in range(args.repeat):
             for name, module in writers.items():
                 times[name].append(run_once(module, args.n, payloads, root, f"{name}{r}"))
                 writer_cpu[name].append(run_writer_once(module, args.n, payloads, root, f"{name}w{r}"))
+            library_cpu.append(run_library_writer_once(args.n, payloads, root, f"library{r}"))
 
     print(f"BagWriter.write, {args.n} messages of {size} bytes on {len(TOPICS)} topics, zstd, "
           f"768 KiB chunks, 1 s flush; median of {args.repeat} runs"
@@ -161,6 +192,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  new/base: {statistics.median(writer_cpu['base']) / statistics.median(writer_cpu['new']):.2f} "
               f"(ratio of medians), {statistics.median(pairs):.2f} (median of per-pair ratios, "
               f"{min(pairs):.2f}-{max(pairs):.2f})")
+    rate = [args.n / c for c in library_cpu]
+    med = statistics.median(rate)
+    print(f"  mcap.writer.Writer.add_message (the library's public writer): {med:9.0f} messages/s  "
+          f"({1e6 / med:.2f} us per message; runs {min(rate):.0f}-{max(rate):.0f}/s); new/library "
+          f"{statistics.median(library_cpu) / statistics.median(writer_cpu['new']):.2f} (ratio of medians), "
+          f"{statistics.median(b / a for a, b in zip(writer_cpu['new'], library_cpu)):.2f} (median of per-round ratios)")
     for name, runs in times.items():
         print(f"  {name:4s} BagWriter.close: {statistics.median(r[2] for r in runs) * 1e3:.1f} ms")
     return 0

@@ -10,15 +10,19 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 
 import pusupu_bag as bag
 from pusupu_bag import message_definition
+from pusupu_analysis import results
 from pusupu_ros import lockstep as ls
 
-# the two-reader comparison lives beside the bag reader it pins (pusupu_bringup/test/helpers)
 from pusupu_testing.close import assert_close
+from pusupu_testing.inprocess_bag import tour_scenario, write_run_bag
 from pusupu_testing.rosbags_rewrite import rewrite_with_rosbags
 from pusupu_testing.two_readers import assert_bags_read_alike, assert_same, rosbags_messages
 sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
@@ -71,6 +75,38 @@ def test_lockstep_templates_decode_in_rosbags():
             # None would be a layout it does not recognise
             back = tpl.decode(data)
             assert back is not None and [list(v) if isinstance(v, tuple) else v for v in back] == values, topic
+
+
+def _field(msg, path: str):
+    for p in path.split("."):
+        msg = getattr(msg, p)
+    return msg
+
+
+def test_columns_are_what_the_mcap_library_decodes(tmp_path):
+    """The analysis' columnar read (its fast path: numpy gathers at the lockstep
+    templates' offsets, from the scanner's chunk batches) against the mcap library's own
+    seeking reader and mcap_ros2's decoder, on an in-process run's bag: every signal
+    topic, every message, the same stamps, log times and numbers, exactly."""
+    bag_dir = tmp_path / "bag"
+    write_run_bag(tour_scenario(tmp_path, 0.9), bag_dir)
+    run = results.read_run_bag(bag_dir, with_pose=True)
+    decoded: dict[str, list] = {t: [] for t in results.SIGNAL_FIELDS}
+    with open(bag.mcap_files(bag_dir)[0], "rb") as f:
+        for _, channel, message, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=list(results.SIGNAL_FIELDS), log_time_order=False):
+            decoded[channel.topic].append((message.log_time, msg))
+    fields = {t: dict(f, **(results.POSE_FIELDS if t == ls.TOPIC_PLATFORM_POSE else {}))
+              for t, f in results.SIGNAL_FIELDS.items()}
+    for topic, columns in fields.items():
+        got, msgs = run.bag.columns[topic], decoded[topic]
+        assert run.bag.fast[topic] == len(msgs) > 800, topic          # every message by the fast path
+        assert got["stamp_ns"].tolist() == [bag.stamp_ns(m) for _, m in msgs], topic
+        assert got["log_time_ns"].tolist() == [t for t, _ in msgs], topic
+        for name, (paths, width) in columns.items():
+            want = np.array([np.concatenate([np.asarray(_field(m, p), dtype=float).reshape(-1) for p in paths])
+                             for _, m in msgs]).reshape(len(msgs), width)
+            np.testing.assert_array_equal(got[name], want, err_msg=f"{topic} {name}")
 
 
 TINY = {
