@@ -7,8 +7,10 @@ every reader opens, with every closed chunk's messages), so each closed chunk is
 together with a summary section and footer for everything so far, which the next chunk
 overwrites (:class:`_RollingFile`); the library's Writer writes its summary once, at
 ``finish()``, and has no public way to write one before. And the recorder's per-message
-cost: bench/bench_recorder.py measures this writer's ``add_message`` against the
-library's Writer on the same messages. It writes the same bytes as mcap's ``Writer``
+cost: on the same 604-byte messages (``bench/bench_recorder.py``, zstd, 768 KiB
+chunks, CPU time, medians of 7 and 11 alternating rounds) this writer's ``add_message``
+took 1.9-2.3 us a message with its trailers, the library's ``Writer.add_message``
+4.6-5.1 us without any (2.2-2.4x). It writes the same bytes as mcap's ``Writer``
 with its defaults for the same calls (``test_recorder_bag.py`` compares them after
 every chunk, with random calls), one ``struct.pack`` per message.
 """
