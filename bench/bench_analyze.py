@@ -22,8 +22,9 @@ memory the child's ``VmHWM`` (peak resident set, what the kernel counts), at the
 and after the imports. With and without ``--figures``; medians over ``--repeat`` runs. Goal (issue "Replay, analysis and scripting"): <= 30 s and <= 500 MB.
 
 ``--readers``: then one pass over every message of the bag, in a fresh child process
-each, through the mcap library's public reader (``make_reader(...).iter_messages()``,
-the messages' bytes only, not decoded: the least the public API costs) and through
+each, through the mcap library's public readers (``make_reader(...).iter_messages()``,
+which seeks with the summary, and the linear ``NonSeekingReader``; the messages' bytes
+only, not decoded: the least the public API costs) and through
 the package's scanner (``pusupu_bag.fast_mcap_reader.scan_mcap``, chunk batches), and
 ``read_columns`` as ``pusupu analyze`` calls it: the figures the fast path is kept for.
 """
@@ -74,18 +75,19 @@ def child(argv: list[str]) -> int:
 
 def read_child(how: str, bag: str) -> int:
     """One pass over the bag's messages, ``how``: ``library`` (mcap's public reader),
-    ``scan`` (the scanner's batches) or ``columns`` (the analysis' read); prints JSON."""
+    ``linear`` (its NonSeekingReader), ``scan`` (the scanner's batches) or ``columns`` (the analysis' read); prints JSON."""
     import pusupu_bag
-    from mcap.reader import make_reader
+    from mcap.reader import NonSeekingReader, make_reader
     from pusupu_analysis import results
     t0 = time.perf_counter()
     n = 0
     if how == "columns":
         n = sum(results.read_run_bag(Path(bag), with_pose=True).bag.counts.values())
     for f in (pusupu_bag.mcap_files(bag) if how != "columns" else []):
-        if how == "library":
+        if how in ("library", "linear"):
             with open(f, "rb") as stream:
-                for _, _, message in make_reader(stream).iter_messages(log_time_order=False):
+                reader = make_reader(stream) if how == "library" else NonSeekingReader(stream, validate_crcs=True)
+                for _, _, message in reader.iter_messages(log_time_order=False):
                     n += 1
         else:
             n += sum(len(b) for b in pusupu_bag.scan_mcap(f, batches=True) if isinstance(b, pusupu_bag.MessageBatch))
@@ -122,7 +124,7 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=600.0, help="sim time of the run [s] (default 600)")
     ap.add_argument("--bag", default=None, help="keep the bag in this folder (reused when it is there)")
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--readers", action="store_true", help="also time one pass with the library's reader and the scanner")
+    ap.add_argument("--readers", action="store_true", help="also time one pass with the library's readers and the scanner")
     ap.add_argument("--no-analyze", action="store_true", help="skip the pusupu analyze measurements")
     args = ap.parse_args()
     from pusupu_testing.inprocess_bag import run_folder_around, tour_scenario, write_run_bag
@@ -158,6 +160,7 @@ def main() -> int:
               f"(goal <= 30 s, <= 500 MB)")
     if args.readers:
         for how, what in (("library", "mcap.reader.make_reader(...).iter_messages() (public API, bytes only)"),
+                          ("linear", "mcap.reader.NonSeekingReader(validate_crcs=True).iter_messages() (bytes only)"),
                           ("scan", "pusupu_bag.fast_mcap_reader.scan_mcap(batches=True)"),
                           ("columns", "results.read_run_bag (read_columns, what analyze reads)")):
             runs = [measure_read(how, bag) for _ in range(args.repeat)]

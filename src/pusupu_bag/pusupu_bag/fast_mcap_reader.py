@@ -4,14 +4,15 @@ framing checked against the file's size and every chunk's size and CRC checked.
 Why it is not ``mcap.reader.make_reader``: the analysis reads a 10-minute run's bag
 (4.4 million messages, 246 MB) into numpy columns within 30 s and 500 MB, and the
 library's readers build a Python ``Message`` per message. Measured on that bag
-(``bench/bench_analyze.py --readers``, one pass, same machine and load): the public
-``make_reader(f).iter_messages()`` took 68.7 s and 2.45 GB for the messages' bytes
-alone, this scanner 5.5 s and 209 MB, and the whole columnar read of the analysis on
-it 12.5 s. Here a chunk's messages come out as one :class:`MessageBatch` of numpy
-arrays, placed from the chunk's message indexes. And a crashed recorder's bag must be
-read up to its damage and the damage named (file, byte offset, record), which the
-library's readers do not report. Records other than messages are parsed by the
-library's own record classes; ``test_bag_fuzz.py`` checks, on mutated files, that every
+(``bench/bench_analyze.py --readers``, one pass, medians of 3, load average 4-5 on 2
+cores): for the messages' bytes alone, not decoded, the public
+``make_reader(f).iter_messages()`` took 52.1 s and 2.45 GB, mcap's linear
+``NonSeekingReader`` 30.1 s (45 MB), this scanner 1.9 s, and the analysis' whole
+columnar read with it (:func:`pusupu_bag.columns.read_columns`) 8.6 s. Here a chunk's
+messages come out as one :class:`MessageBatch` of numpy arrays, placed from the chunk's
+message indexes. And a crashed recorder's bag must be read up to its damage and the
+damage named (file, byte offset, record), which the library's readers do not report.
+Records other than messages are parsed by the library's own record classes; ``test_bag_fuzz.py`` checks, on mutated files, that every
 message this scanner yields is the one mcap's ``NonSeekingReader`` yields.
 
 Damage (a record cut by the end of the file, a record that does not parse, a chunk
