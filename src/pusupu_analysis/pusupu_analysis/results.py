@@ -28,8 +28,8 @@ from pusupu_common import contract
 from pusupu_common.cdr_layout import definition_layout
 from pusupu_common.validation import InputError
 
-from pusupu_bag import reader as bagmod
-from pusupu_bag.writer import message_definition
+from pusupu_bag import columns as bagmod
+from pusupu_bag.definitions import message_definition
 from pusupu_analysis.run_record import RunRecord, robot_summary, write_robot_figures
 
 # the signals of a run (topic -> {column: (field paths, values per message)}) and the pose

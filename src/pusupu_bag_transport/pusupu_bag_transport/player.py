@@ -44,7 +44,7 @@ from typing import Callable, Iterator
 from pusupu_common import contract
 from pusupu_common.validation import InputError, in_range, integer, non_negative, positive
 
-from pusupu_bag import reader as bagmod
+import pusupu_bag as bagmod
 
 CLOCK_TOPIC = contract.TOPIC_CLOCK
 CLOCK_TYPE = contract.CLOCK_TYPE
@@ -463,8 +463,8 @@ def replay_bag(bag: str | Path, rate: float = 1.0, loop: bool = False, topics: l
     sel = select(info, topics, start_offset_s, duration_s, clock)
     check_selection(info, sel)
     # ROS only now: every check above runs (and refuses) without it
-    # lazy: the writer's message classes and the player node load rclpy and the message packages
-    from pusupu_bag.writer import message_class, message_definition
+    # lazy: the definitions' message classes and the player node load rclpy and the message packages
+    from pusupu_bag.definitions import message_class, message_definition
     for t in sel.topics + ([CLOCK_TOPIC] if sel.clock == "player" else []):
         type_name = info.topics[t].type if t in info.topics else CLOCK_TYPE
         message_definition(type_name)         # its .msg is installed (share/<pkg>/msg/): a ROS type, and
