@@ -1,5 +1,5 @@
 """The ``pusupu`` command: one entry point with subcommands, each a verb of :mod:`pusupu.verbs`
-(``help_texts``: :mod:`pusupu.help`)."""
+(``help_texts``: :mod:`pusupu_common.cli_help`)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pusupu_common.runs import NotWritten
 from pusupu_common.validation import InputError
 
 from pusupu import commands
-from pusupu.help import help_texts
+from pusupu_common.cli_help import help_texts
 
 WHAT = """\
 Emulator of the 6PUS-UPU redundantly actuated parallel robot's control system:

@@ -31,7 +31,7 @@ SHORT = {
 def test_import_pusupu_is_the_api_loaded_on_first_use():
     """``import pusupu`` is light, and so are its submodules (the command imports them):
     pusupu.api is loaded on the first use of one of its names, which are then pusupu's."""
-    code = ("import sys, pusupu, pusupu.cli, pusupu.commands; from pusupu import help; "
+    code = ("import sys, pusupu, pusupu.cli, pusupu.commands; "
             "light = 'pusupu.api' not in sys.modules; f = pusupu.simulate; "
             "import pusupu.api as api; print(light, f is api.simulate, sorted(set(api.__all__) - set(dir(pusupu))))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
@@ -122,17 +122,14 @@ def test_one_driver_of_a_graph_run():
 
 
 def test_the_library_packages_do_not_import_the_cli():
-    """The layering: nothing below the pusupu package imports it (the two ``python -m``
-    tools' own entry points take the help helper from there, inside their main)."""
+    """The layering: nothing below the pusupu package imports it."""
     for path, text in _sources(*(p.name + "/" + p.name for p in SRC.glob("pusupu_*")
                                  if (p / p.name).is_dir())).items():
         for node in ast.walk(ast.parse(text)):
             names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
                 [node.module or ""] if isinstance(node, ast.ImportFrom) else []
             for name in names:
-                if name == "pusupu" or name.startswith("pusupu."):
-                    assert path.name in ("tuning.py", "single_axis.py") and name == "pusupu.help", (
-                        str(path.relative_to(SRC)), name)
+                assert name != "pusupu" and not name.startswith("pusupu."), (str(path.relative_to(SRC)), name)
 
 
 def test_every_command_is_a_verb_module_with_register_and_main():

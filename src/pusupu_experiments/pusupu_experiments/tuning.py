@@ -78,6 +78,7 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.stats import qmc
 
+from pusupu_common.cli_help import help_texts
 from pusupu_common.runs import new_run_dir, write_summary
 from pusupu_common.validation import InputError, integer, one_of
 from pusupu_common.contract import REDUNDANT_BRANCH
@@ -336,8 +337,6 @@ def run_tuning(controllers: list[str] | tuple[str, ...] = tuple(PARAMETERS), bud
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m pusupu_experiments.tuning``: argparse over :func:`run_tuning`, then print."""
-    # lazy: the CLI's help-text helper is in the pusupu package, a layer above; only this entry point needs it
-    from pusupu.help import help_texts
     texts = help_texts("""
         Tune the branch-6 force controllers (PI, fuzzy-PID, FOFPID) by the one
         automatic procedure: the same objective, budget and bounds for each, on the

@@ -20,7 +20,9 @@ Metrics (``SingleAxisResult.metrics``), with e = reference - slider position [m]
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +30,7 @@ from typing import Mapping
 
 import numpy as np
 
+from pusupu_common.cli_help import help_texts
 from pusupu_common.config import check_keys, read_yaml
 from pusupu_common.validation import InputError, in_range, integer, one_of, positive
 from pusupu_common.timebase import check_run_length
@@ -191,9 +194,6 @@ def results_table(controllers=("three_loop", "imc"), scenarios=SCENARIOS, dt_s: 
 
 def main(argv: list[str] | None = None) -> int:
     """Print the single-axis results table (python -m pusupu_sim.single_axis)."""
-    import argparse
-    import sys
-    from pusupu.help import help_texts
     texts = help_texts("""
         Wen et al.'s single-axis tests (section III.B, Figs. 7-9), in process, no ROS:
         one speed-mode drive under each position controller, a reference move, a load

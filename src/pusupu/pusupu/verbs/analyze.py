@@ -7,7 +7,7 @@ import sys
 
 from pusupu_analysis.analyze import DEFAULT_KEYS, analyze_runs
 
-from pusupu.help import help_texts
+from pusupu_common.cli_help import help_texts
 
 
 def register(sub) -> None:

@@ -6,7 +6,7 @@ import sys
 
 from pusupu_bag.repair import RepairWriteError, repair_bag
 
-from pusupu.help import help_texts
+from pusupu_common.cli_help import help_texts
 
 
 def register(sub) -> None:

@@ -8,7 +8,7 @@ from pusupu_experiments import cluster
 from pusupu_experiments.compare import (CONDITIONS, DEFAULT_NOISE_STD_N, ENGINES, QUICK_DURATION_S, TABLES,
                                         compare_exit_code, run_compare)
 
-from pusupu.help import help_texts
+from pusupu_common.cli_help import help_texts
 
 
 def register(sub) -> None:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from pusupu_sim.dou_example import run_dou_example
 
-from pusupu.help import help_texts
+from pusupu_common.cli_help import help_texts
 
 
 def register(sub) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pusupu_bag_transport.player import CLOCK_CHOICES, MAX_ACK_TIMEOUT_S, MAX_RATE, replay_bag
 
-from pusupu.help import help_texts
+from pusupu_common.cli_help import help_texts
 
 
 def register(sub) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pusupu_analysis.report import DEFAULT_MAX_POINTS, write_report
 
-from pusupu.help import help_texts
+from pusupu_common.cli_help import help_texts
 
 
 def register(sub) -> None:

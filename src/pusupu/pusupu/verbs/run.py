@@ -9,7 +9,7 @@ from pusupu_bringup.graph_startup import graph_defaults, process_start_monotonic
 from pusupu_bringup.orchestrator import RATE_RANGE
 
 from pusupu.cli_options import add_controller_arguments, add_set_argument, print_robot_table
-from pusupu.help import help_texts
+from pusupu_common.cli_help import help_texts
 
 
 def register(sub) -> None:

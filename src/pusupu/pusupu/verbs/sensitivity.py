@@ -7,7 +7,7 @@ import sys
 from pusupu_experiments import compare, sensitivity
 from pusupu_experiments.sensitivity import DEFAULT_SEEDS, QUICK_DURATION_S, summary_counts
 
-from pusupu.help import help_texts
+from pusupu_common.cli_help import help_texts
 
 
 def register(sub) -> None:

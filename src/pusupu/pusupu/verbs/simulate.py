@@ -7,7 +7,7 @@ import sys
 from pusupu_sim.simulate import simulate_run
 
 from pusupu.cli_options import add_controller_arguments, add_set_argument, print_robot_table
-from pusupu.help import help_texts
+from pusupu_common.cli_help import help_texts
 
 
 def register(sub) -> None:
