@@ -42,14 +42,12 @@ import signal
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import bench_rtt  # noqa: E402  (the round-trip code, reused rather than copied)
+import bench_rtt  # the round-trip code, reused rather than copied (python puts bench/ first on sys.path)
 
 OBSERVED = ("/pusupu/joint_states", "/pusupu/load_cell")
 PMAC_RATE_HZ = 1e6 / 442.7          # the PMAC's servo period, 442.7 us

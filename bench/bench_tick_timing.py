@@ -17,15 +17,13 @@ from __future__ import annotations
 import argparse
 import inspect
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_recorder import REPO, load_module, module_at  # noqa: E402  (one way to load a revision's file)
+from bench_recorder import REPO, load_module, module_at  # one way to load a revision's file (bench/ is first on sys.path)
 
 REALTIME = "src/pusupu_common/pusupu_common/realtime.py"
 

@@ -22,10 +22,11 @@ import pytest
 from pusupu_testing.inprocess_bag import run_folder_around, tour_scenario, write_run_bag
 from pusupu_testing.rosbags_rewrite import rewrite_with_rosbags
 from pusupu_testing.close import assert_close
+from pusupu_testing.refusals import assert_process_refused, nothing_written
 
-from pusupu_analysis import metrics as analysis, results  # noqa: E402
-from pusupu_analysis.analyze import DEFAULT_KEYS, LIVE_KEYS, RUN_FOLDER_KEYS  # noqa: E402
-from pusupu_ros import lockstep as ls  # noqa: E402
+from pusupu_analysis import metrics as analysis, results
+from pusupu_analysis.analyze import DEFAULT_KEYS, LIVE_KEYS, RUN_FOLDER_KEYS
+from pusupu_ros import lockstep as ls
 
 PUSUPU = str(Path(sys.executable).with_name("pusupu"))
 
@@ -189,50 +190,38 @@ def test_analyze_says_what_it_reads_of_other_folders(tmp_path):
     r = pusupu("simulate", "--scenario", "wen_axis_nominal", "--out", sim, env_root=tmp_path / "runs")
     assert r.returncode == 0, r.stderr[-3000:]
     root, out = tmp_path / "runs2", tmp_path / "out"
-    assert_refused(pusupu("analyze", sim, "--out", out, env_root=root), "kind of summary.json", "single_axis")
+    assert_process_refused(pusupu("analyze", sim, "--out", out, env_root=root), "kind of summary.json", "single_axis")
     nothing_written(root, out)
     (sim / "signals.npz").unlink()
-    assert_refused(pusupu("analyze", sim, "--out", out, env_root=root), "pusupu simulate folder",
+    assert_process_refused(pusupu("analyze", sim, "--out", out, env_root=root), "pusupu simulate folder",
                    "signals.npz", "bag/")
     nothing_written(root, out)
-
-
-def assert_refused(r, *words):
-    assert r.returncode == 2, (r.returncode, r.stderr)
-    assert "Traceback" not in r.stderr
-    for w in words:
-        assert w in r.stderr, (w, r.stderr)
-
-
-def nothing_written(root: Path, out: Path) -> None:
-    assert not out.exists()
-    assert not root.exists() or not any(root.iterdir())
 
 
 def test_bad_input_exits_2_and_writes_nothing(made, tmp_path):
     bag, _ = made["a"]
     root, out = tmp_path / "runs", tmp_path / "out"
-    assert_refused(pusupu("analyze", tmp_path / "nope", "--out", out, env_root=root), "nope", "does not exist")
+    assert_process_refused(pusupu("analyze", tmp_path / "nope", "--out", out, env_root=root), "nope", "does not exist")
     nothing_written(root, out)
     # a folder without metadata.yaml
     bare = tmp_path / "bare"
     bare.mkdir()
     shutil.copy(bag / "bag_0.mcap", bare / "bag_0.mcap")
-    assert_refused(pusupu("analyze", bare, "--out", out, env_root=root), "without metadata.yaml")
+    assert_process_refused(pusupu("analyze", bare, "--out", out, env_root=root), "without metadata.yaml")
     nothing_written(root, out)
     # a truncated bag (a copy cut short)
     cut = tmp_path / "cut"
     shutil.copytree(bag, cut)
     f = cut / "bag_0.mcap"
     f.write_bytes(f.read_bytes()[: f.stat().st_size * 2 // 3])
-    assert_refused(pusupu("analyze", cut, "--out", out, env_root=root), "damaged at byte", "bag_0.mcap",
+    assert_process_refused(pusupu("analyze", cut, "--out", out, env_root=root), "damaged at byte", "bag_0.mcap",
                    "pusupu bag repair")
     nothing_written(root, out)
     # a second path that is bad: nothing written for the first either
-    assert_refused(pusupu("analyze", bag, cut, "--out", out, env_root=root), "damaged at byte")
+    assert_process_refused(pusupu("analyze", bag, cut, "--out", out, env_root=root), "damaged at byte")
     nothing_written(root, out)
     # an unknown key
-    assert_refused(pusupu("analyze", bag, bag, "--keys", "no_such_key", "--out", out, env_root=root),
+    assert_process_refused(pusupu("analyze", bag, bag, "--keys", "no_such_key", "--out", out, env_root=root),
                    "no_such_key", "max_peak_branch_force_N")
     nothing_written(root, out)
 
@@ -283,7 +272,7 @@ def test_a_bag_without_the_needed_topics_names_them(made, tmp_path):
                 writer.write(conns[conn.id], t, data)
     root, out = tmp_path / "runs", tmp_path / "out"
     r = pusupu("analyze", partial, "--out", out, env_root=root)
-    assert_refused(r, "missing /pusupu/dsp/command", "needs " + ", ".join(results.required_topics()),
+    assert_process_refused(r, "missing /pusupu/dsp/command", "needs " + ", ".join(results.required_topics()),
                    "this bag has /clock")
     nothing_written(root, out)
 
@@ -304,7 +293,7 @@ def test_a_topic_of_another_type_is_refused(made, tmp_path):
         writer.write(wrong, 0, store.serialize_cdr(store.types["std_msgs/msg/Float64"](data=1.0),
                                                    "std_msgs/msg/Float64"))
     root, out = tmp_path / "runs", tmp_path / "out"
-    assert_refused(pusupu("analyze", odd, "--out", out, env_root=root), "type of topic /pusupu/load_cell",
+    assert_process_refused(pusupu("analyze", odd, "--out", out, env_root=root), "type of topic /pusupu/load_cell",
                    "std_msgs/msg/Float64", "geometry_msgs/msg/WrenchStamped")
     nothing_written(root, out)
 

@@ -4,7 +4,6 @@ answers with the nodes' own words, ends what it started, and stops a run as Ctrl
 Graph runs: marked slow; each test on its own ROS domain (``ros_env``)."""
 from __future__ import annotations
 
-import importlib.util
 import os
 from pathlib import Path
 
@@ -15,11 +14,9 @@ import pusupu.api as pusupu
 from pusupu_bag import reader as bag
 from pusupu_ros import lockstep as ls
 from pusupu_common.validation import InputError
+from pusupu_testing.scenarios import TINY
 
-_spec = importlib.util.spec_from_file_location("graph_run_helpers", Path(__file__).with_name("test_graph_run.py"))
-_h = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_h)
-SCENARIO = _h.TINY                  # 0.3 s of sim time
+SCENARIO = TINY                     # 0.3 s of sim time
 PERIOD_NS = round(1e9 / SCENARIO["control_rate_hz"])
 
 

@@ -8,7 +8,6 @@ import os
 import random
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 import yaml
@@ -17,12 +16,11 @@ from pusupu_bag import reader as bag
 from pusupu_bag.writer import message_definition
 from pusupu_ros import lockstep as ls
 
-# the two-reader comparison lives beside the bag reader it pins (pusupu_bringup/test/helpers)
 from pusupu_testing.close import assert_close
+from pusupu_testing.message_fields import random_field_values
 from pusupu_testing.rosbags_rewrite import rewrite_with_rosbags
+from pusupu_testing.scenarios import TINY
 from pusupu_testing.two_readers import assert_bags_read_alike, assert_same, rosbags_messages
-sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
-from message_fields import random_field_values  # noqa: E402
 
 
 def _typestore_with(type_names):
@@ -71,16 +69,6 @@ def test_lockstep_templates_decode_in_rosbags():
             # None would be a layout it does not recognise
             back = tpl.decode(data)
             assert back is not None and [list(v) if isinstance(v, tuple) else v for v in back] == values, topic
-
-
-TINY = {
-    "kind": "robot", "description": "bag readers test: 0.27 s", "control_rate_hz": 1000, "settle_s": 0.02,
-    "geometry": "default", "distribution": "wls", "redundant": True,
-    # 5 mm in 0.25 s: within the drives' slider acceleration (a quintic peaks at 5.77 d / T^2)
-    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.25],
-                   "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.005, 0.0, 0.30, 0.0, 0.0, 0.0]]},
-    "load_cell": {"noise_std_N": 0.5, "seed": 3},
-}
 
 
 @pytest.mark.slow

@@ -36,6 +36,7 @@ from pusupu_analysis.analyze import LIVE_KEYS
 from pusupu_scenarios.scenario_files import scenario_dir, shipped_scenarios
 
 from pusupu_testing.close import assert_close
+from pusupu_testing.refusals import assert_refused, nothing_written
 
 PUSUPU = str(Path(sys.executable).with_name("pusupu"))     # the console script of this venv
 
@@ -96,26 +97,6 @@ def short_variant(name: str, folder: Path) -> tuple[Path, float]:
 
 def summary_of(out: Path, name: str = "summary.json") -> dict:
     return json.loads((out / name).read_text())
-
-
-@pytest.fixture
-def runs_root(tmp_path, monkeypatch):
-    root = tmp_path / "runs"
-    monkeypatch.setenv("PUSUPU_RUNS", str(root))
-    return root
-
-
-def assert_refused(code: int, err: str, *words: str) -> None:
-    assert code == 2, err
-    assert "Traceback" not in err
-    for w in words:
-        assert w in err, (w, err)
-
-
-def nothing_written(runs_root: Path, *outs: Path) -> None:
-    assert not runs_root.exists() or not any(runs_root.iterdir())
-    for out in outs:
-        assert not out.exists()
 
 
 # --------------------------------------------------------------------------- simulate

@@ -8,22 +8,17 @@
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 from rclpy.parameter import Parameter
 
 from pusupu_common.config import read_yaml
-
-_spec = importlib.util.spec_from_file_location("graph_run_helpers", Path(__file__).with_name("test_graph_run.py"))
-_h = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_h)
-scenario, pusupu_run, summary_of = _h.scenario, _h.pusupu_run, _h.summary_of
+from pusupu_testing.graph_runs import pusupu_run, summary_of
+from pusupu_testing.scenarios import write_scenario as scenario
 
 SETS = ["--set", "dsp.pi.kp_Nm_per_N=0.02", "--set", "dsp.pi.ki_Nm_per_Ns=0.9",
         "--set", "pmac.three_loop.kp_rad_s_per_mm=12.5"]

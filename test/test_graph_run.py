@@ -14,7 +14,6 @@ machine, most of it process start-up).
 """
 from __future__ import annotations
 
-import functools
 import json
 import os
 import signal
@@ -26,180 +25,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from mcap.reader import make_reader
 
 from pusupu_bag import reader as bag
 
 from pusupu_bringup import graph_params as gp
 from pusupu_bringup.graph_startup import NODES, graph_defaults
 from pusupu_ros import lockstep as ls
-
-sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
-from message_fields import field_value, random_field_values  # noqa: E402
-
-TINY = {
-    "kind": "robot", "description": "graph test: 0.3 s", "control_rate_hz": 1000, "settle_s": 0.05,
-    "geometry": "default", "distribution": "wls", "redundant": True,
-    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.25],
-                   "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.01, 0.005, 0.30, 0.0, 0.005, 0.0]]},
-    "load_cell": {"noise_std_N": 0.5, "seed": 3},
-}
-TINY_STEPS = 301           # 0 .. 0.300 s at 1 kHz
-# no noise, no filter, no drift, 20 bits (0.0048 N steps): what the load cell reads is the branch force
-IDEAL_LOAD_CELL = {"noise_std_N": 0.0, "bandwidth_hz": 0.0, "bias_drift_N_s": 0.0, "bits": 20}
-# a run the test acts on while it goes: 6 s of sim time (6001 steps); a test that must act
-# before it ends pauses it first (the orchestrator's ~/pause), as the run may go several
-# times faster than real time
-LIVE_SETTLE_S = 5.75
-LIVE_STEPS = 6001
-
-
-@functools.cache
-def fifo_allowed() -> bool:
-    """Whether this machine lets a process of ours take SCHED_FIFO (root, CAP_SYS_NICE or
-    an rtprio limit): what the chain's nodes get then, tried in a throwaway child."""
-    r = subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))"],
-                       capture_output=True)
-    return r.returncode == 0
+from pusupu_testing.graph_runs import (LIVE_SETTLE_S, LIVE_STEPS, children_of, independent_counts, pusupu_run,
+                                       run_cmd, start_run, summary_of)
+from pusupu_testing.message_fields import field_value, random_field_values
+from pusupu_testing.scenarios import IDEAL_LOAD_CELL, TINY, TINY_STEPS, write_scenario
 
 
 def scenario(tmp_path, name="tiny", settle_s=0.05, **changes) -> Path:
-    data = dict(TINY, settle_s=settle_s, **changes)
-    path = tmp_path / f"{name}.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
-
-
-def run_cmd(*args) -> list[str]:
-    return [sys.executable, "-m", "pusupu.cli", "run", "--no-progress", *map(str, args)]
-
-
-def pusupu_run(*args, timeout=240) -> subprocess.CompletedProcess:
-    return subprocess.run(run_cmd(*args), capture_output=True, text=True, timeout=timeout, env=os.environ.copy())
-
-
-def children_of(pid: int) -> dict[str, int]:
-    """Node name -> pid of the orchestrator's children (by their command line)."""
-    out = {}
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            cmd = (d / "cmdline").read_bytes().split(b"\0")
-        except (OSError, IndexError, ValueError):
-            continue
-        if ppid == pid:
-            for node, mod in (("recorder", b"recorder_node"), ("planner", b"planner_node"),
-                              ("pmac", b"pmac_node"), ("dsp", b"dsp_node"), ("plant", b"plant_node")):
-                if any(c.endswith(mod) for c in cmd):
-                    out[node] = int(d.name)
-    return out
-
-
-class Graph:
-    """The test's own rclpy node on the test's domain (graph, parameter, lifecycle clients)."""
-
-    def __init__(self, domain_id: int):
-        from pusupu_bringup.supervisor import LifecycleClient
-        self.lc = LifecycleClient(domain_id, node_name="graph_test")
-        self.node = self.lc.node
-        self.clock_ns = -1
-        from rosgraph_msgs.msg import Clock
-        self.node.create_subscription(Clock, ls.TOPIC_CLOCK, self._clock, ls.CLOCK_QOS)
-
-    def _clock(self, msg):
-        self.clock_ns = ls.stamp_ns(msg.clock)
-
-    def spin(self, s: float):
-        end = time.monotonic() + s
-        while time.monotonic() < end:
-            self.lc.executor.spin_once(timeout_sec=0.02)
-
-    def wait(self, cond, timeout_s: float, what: str, proc=None):
-        end = time.monotonic() + timeout_s
-        while not cond():
-            if proc is not None and proc.poll() is not None:
-                raise AssertionError(f"pusupu run ended (code {proc.returncode}) before {what}")
-            if time.monotonic() > end:
-                raise AssertionError(f"timeout waiting for {what}")
-            self.spin(0.05)
-
-    def call(self, future, timeout_s=10.0):
-        self.lc.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
-        assert future.done()
-        return future.result()
-
-    def trigger(self, service: str, timeout_s=60.0) -> tuple[bool, str]:
-        """Call the orchestrator's ``~/<service>`` (std_srvs/srv/Trigger): (success, message)."""
-        from std_srvs.srv import Trigger
-        if not hasattr(self, "_triggers"):
-            self._triggers = {}
-        if service not in self._triggers:
-            self._triggers[service] = self.node.create_client(Trigger, f"/pusupu_orchestrator/{service}")
-        client = self._triggers[service]
-        assert client.wait_for_service(timeout_sec=timeout_s), service
-        r = self.call(client.call_async(Trigger.Request()), timeout_s)
-        return r.success, r.message
-
-    def held_step(self, proc, other_than: int | None = None) -> int:
-        """Wait until the orchestrator says the plant holds (``~/is_paused``) at a step
-        other than ``other_than``; that step."""
-        import re
-        found = []
-
-        def held():
-            ok, msg = self.trigger("is_paused")
-            m = re.match(r"paused at step (\d+)", msg)
-            if ok and m and int(m.group(1)) != other_than:
-                found.append(int(m.group(1)))
-            return bool(found)
-        self.wait(held, 120, "the plant to hold", proc)
-        return found[0]
-
-    def close(self):
-        self.lc.close()
-
-
-@pytest.fixture
-def graph(ros_env):
-    g = Graph(ros_env)
-    yield g
-    g.close()
-
-
-@pytest.fixture
-def procs():
-    started: list[subprocess.Popen] = []
-    yield started
-    for p in started:              # by pid, never by name: the orchestrator stops its children
-        if p.poll() is None:
-            os.kill(p.pid, signal.SIGTERM)
-            try:
-                p.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                for pid in children_of(p.pid).values():
-                    os.kill(pid, signal.SIGKILL)
-                os.kill(p.pid, signal.SIGKILL)
-                p.wait(timeout=5)
-
-
-def start_run(procs, *args) -> subprocess.Popen:
-    p = subprocess.Popen(run_cmd(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         env=os.environ.copy(), start_new_session=True)
-    procs.append(p)
-    return p
-
-
-def summary_of(out: Path) -> dict:
-    return json.loads((out / "summary.json").read_text())
-
-
-def independent_counts(bag_dir: Path) -> dict[str, int]:
-    """Messages per topic in the bag, counted by the mcap library's own summary."""
-    with open(bag_dir / "bag_0.mcap", "rb") as f:
-        s = make_reader(f).get_summary()
-    return {s.channels[c].topic: n for c, n in s.statistics.channel_message_counts.items()}
+    return write_scenario(tmp_path, name, settle_s=settle_s, **changes)
 
 
 # --------------------------------------------------------------------------- equivalence + counts
@@ -807,7 +646,7 @@ def test_nodes_of_our_names_on_the_domain_refused(tmp_path, spawn):
     """A node named like one of ours already on the domain (an orphan of an old run,
     another graph): refused with the name, exit 2, nothing started or written."""
     from pusupu_bringup.supervisor import LifecycleClient
-    imposter = spawn([sys.executable, str(Path(__file__).parent / "helpers" / "talker.py"),
+    imposter = spawn([sys.executable, "-m", "pusupu_testing.talker",
                       "--ros-args", "-r", "__node:=pmac"])
     lc = LifecycleClient(int(os.environ["ROS_DOMAIN_ID"]), node_name="probe_test")
     try:

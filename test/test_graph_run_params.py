@@ -10,9 +10,6 @@ Graph runs: marked slow.
 """
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 import yaml
 
@@ -20,12 +17,8 @@ from pusupu_bag import reader as bag
 
 from pusupu_bringup import graph_params as gp
 from pusupu_common.config import read_yaml
-
-_spec = importlib.util.spec_from_file_location("graph_run_helpers", Path(__file__).with_name("test_graph_run.py"))
-_h = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_h)
-graph, procs = _h.graph, _h.procs            # fixtures
-scenario, start_run, summary_of = _h.scenario, _h.start_run, _h.summary_of
+from pusupu_testing.graph_runs import start_run, summary_of
+from pusupu_testing.scenarios import write_scenario as scenario
 
 
 @pytest.mark.slow

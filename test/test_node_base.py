@@ -8,7 +8,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 from rcl_interfaces.msg import Parameter as ParamMsg
@@ -19,8 +18,7 @@ from pusupu_bringup.supervisor import ChildSpec, Supervisor
 from pusupu_ros.node_base import params_file_args, read_params_file, write_params_file
 from pusupu_common.validation import InputError
 
-HELPERS = Path(__file__).resolve().parent / "helpers"
-TALKER = [sys.executable, str(HELPERS / "talker.py")]
+TALKER = [sys.executable, "-m", "pusupu_testing.talker"]
 
 
 def _call(lc, srv_type, name, request, timeout_s=5.0):

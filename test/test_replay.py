@@ -15,11 +15,8 @@ from pathlib import Path
 import pytest
 
 from pusupu_bag import reader as bagmod
+from pusupu_testing.replay_bag import T0_NS, TYPES, listener_args, make_bag, play_order
 
-sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
-from replay_bag import T0_NS, TYPES, listener_args, make_bag, play_order  # noqa: E402
-
-HELPERS = Path(__file__).resolve().parent / "helpers"
 pytestmark = pytest.mark.slow
 
 
@@ -29,7 +26,7 @@ def replay_cmd(*args) -> list[str]:
 
 def start_listener(spawn, tmp_path, topics=None):
     out = tmp_path / "received.json"
-    p = spawn([sys.executable, str(HELPERS / "replay_listener.py"), str(out), *listener_args(topics)],
+    p = spawn([sys.executable, "-m", "pusupu_testing.replay_listener", str(out), *listener_args(topics)],
               stdout=subprocess.PIPE, text=True)
     assert p.stdout.readline().strip() == "listening"
     return p, out

@@ -13,24 +13,17 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
+
+from pusupu_testing.scenarios import write_scenario
 
 pytestmark = pytest.mark.slow
 
-TINY = {
-    "kind": "robot", "description": "report test: 0.3 s", "control_rate_hz": 1000, "settle_s": 0.05,
-    "geometry": "default", "distribution": "wls", "redundant": True,
-    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.25],
-                   "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.01, 0.005, 0.30, 0.0, 0.005, 0.0]]},
-    "load_cell": {"noise_std_N": 0.5, "seed": 3},
-}
 CHROMIUM = "/usr/bin/chromium"
 
 
@@ -87,8 +80,7 @@ def pusupu(*args, timeout=300):
 
 def test_report_of_a_graph_run_and_a_simulate_run_renders(tmp_path, chromium, ros_env):
     from pusupu_analysis.run_signals import load_signals
-    sc = tmp_path / "tiny.yaml"
-    sc.write_text(yaml.safe_dump(TINY))
+    sc = write_scenario(tmp_path)
     pusupu("run", "--no-progress", "--scenario", sc, "--out", tmp_path / "graph")
     pusupu("simulate", "--scenario", sc, "--out", tmp_path / "sim")
     # one loader for both kinds of run folder: the same signals under the same names

@@ -1,6 +1,6 @@
 """The default graph is inspectable with the ros2 command line, in lockstep and in real time.
 
-ros2cli is not on PyPI, so each ``ros2`` call is what it does (helpers/ros2cli_probe.py):
+ros2cli is not on PyPI, so each ``ros2`` call is what it does (pusupu_testing.ros2cli_probe):
 a NEW process with a NEW rclpy node on the run's domain, the CLI's steps and its default
 timeouts (``wait_for_services`` 5 s for parameters, ``--timeout`` 1 s of ``param get``;
 an answer the CLI would wait for without limit is given the same 5 s). While the default
@@ -24,30 +24,13 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
-import yaml
 
-HELPERS = Path(__file__).resolve().parent / "helpers"
-sys.path.insert(0, str(HELPERS))
+from pusupu_testing.graph_runs import fifo_allowed, run_cmd
+from pusupu_testing.scenarios import write_scenario
 
-# the platform still after 0.25 s; long enough to be inspected (lockstep runs up to ~4 x
-# real time: 120 s of sim take 30 s of wall or more), and stopped once it has been
-STILL = {
-    "kind": "robot", "description": "ros2 CLI test: holding still", "control_rate_hz": 1000, "geometry": "default", "distribution": "wls", "redundant": True,
-    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.25],
-                   "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.01, 0.005, 0.30, 0.0, 0.005, 0.0]]},
-}
-
-
-def fifo_allowed() -> bool:
-    """Whether the OS lets a process of ours take SCHED_FIFO (tried in a throwaway child)."""
-    r = subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler(0, os.SCHED_FIFO, "
-                        "os.sched_param(50))"], capture_output=True)
-    return r.returncode == 0
-
-PROBE = [sys.executable, str(HELPERS / "ros2cli_probe.py")]
+PROBE = [sys.executable, "-m", "pusupu_testing.ros2cli_probe"]
 NODES = {"/planner", "/plant", "/pmac", "/dsp", "/recorder", "/pusupu_orchestrator"}
 LIFECYCLE = ("pmac", "dsp", "plant", "planner", "recorder")
 SPIN_TIME_S = 4.0          # see the module docstring
@@ -75,11 +58,11 @@ def cli(*call, spin_time_s: float = SPIN_TIME_S) -> dict:
 
 
 def start_graph(tmp_path, realtime: bool) -> subprocess.Popen:
-    # default priority (no --chain-priority)
-    path = tmp_path / "still.yaml"
-    path.write_text(yaml.safe_dump(dict(STILL, settle_s=89.75 if realtime else 119.75)))
-    argv = [sys.executable, "-m", "pusupu.cli", "run", "--no-progress", "--scenario", str(path),
-            "--out", str(tmp_path / "run")]
+    # default priority (no --chain-priority). The platform still after 0.25 s; long enough
+    # to be inspected (lockstep runs up to ~4 x real time: 120 s of sim take 30 s of wall
+    # or more), and stopped once it has been
+    path = write_scenario(tmp_path, "still", settle_s=89.75 if realtime else 119.75)
+    argv = run_cmd("--scenario", path, "--out", tmp_path / "run")
     if realtime:
         # this test is about inspection: on a machine this busy the real-time watchdog
         # (its own test: test_graph_run.py) may otherwise end the run before it is done

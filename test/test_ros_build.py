@@ -11,21 +11,10 @@ from pathlib import Path
 
 import pytest
 
+from pusupu_testing.ros_install import EXECUTABLES, PACKAGES, start_plant_and_check, which
+
 ROOT = Path(__file__).resolve().parent.parent
 VENV = Path(sys.prefix)
-HELPERS = Path(__file__).resolve().parent / "helpers"
-PACKAGES = ["pusupu_msgs", "pusupu_common", "pusupu_ros", "pusupu_dynamics", "pusupu_position_ctrl",
-            "pusupu_force_ctrl", "pusupu_plant_sim", "pusupu_scenarios", "pusupu_bag", "pusupu_bag_transport",
-            "pusupu_sim", "pusupu_analysis", "pusupu_bringup", "pusupu_experiments", "pusupu", "pusupu_testing"]
-
-
-def _load_executables_test():
-    """test_ros_executables' list and plant check (importlib mode: no sys.path entry)."""
-    import importlib.util
-    spec = importlib.util.spec_from_file_location("_ros_executables", Path(__file__).parent / "test_ros_executables.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def colcon_env() -> dict:
@@ -90,11 +79,10 @@ def test_colcon_build_workspace(tmp_path, ros_env, spawn):
         assert (install / name / "share" / "ament_index" / "resource_index" / "packages" / name).is_file()
     # Every node an executable of the workspace, found as `ros2 run` finds it, and the
     # plant started that way on the sourced workspace.
-    executables = _load_executables_test()
     ws_env = sourced_env(install, env)
-    for package, name in executables.EXECUTABLES:
-        assert executables.which(package, name, ws_env) == install / package / "lib" / package / name
-    executables.start_plant_and_check(spawn, ros_env, ws_env, tmp_path)
+    for package, name in EXECUTABLES:
+        assert which(package, name, ws_env) == install / package / "lib" / package / name
+    start_plant_and_check(spawn, ros_env, ws_env, tmp_path)
     # The colcon-built messages, not the venv's, must import and round-trip.
     site = next((install / "pusupu_msgs" / "lib").glob("python3.*/site-packages"))
     probe = textwrap.dedent("""

@@ -19,7 +19,6 @@ from pusupu_bag import reader as bag
 from pusupu_bringup.supervisor import ChildDied, ChildSpec, Supervisor, ephemeral_port_range, reserve_domain_id
 from pusupu_ros.node_base import params_file_args, write_params_file
 
-HELPERS = Path(__file__).resolve().parent / "helpers"
 TOPICS = ["/clock:rosgraph_msgs/msg/Clock", "/joint_states:sensor_msgs/msg/JointState"]
 T0_NS = 1_000_000_000      # talker's first tick: t0_s = 1.0
 DT_NS = 1_000_000          # 1 kHz
@@ -33,7 +32,7 @@ def _graph(tmp_path, count=1000, **recorder):
         "talker": {"count": count, "out_path": str(out), "rate_hz": 1000.0, "t0_s": T0_NS / 1e9},
     })
     specs = [ChildSpec.module("recorder", "pusupu_bag_transport.recorder_node", *params_file_args(params)),
-             ChildSpec("talker", [sys.executable, str(HELPERS / "talker.py"), *params_file_args(params)])]
+             ChildSpec.module("talker", "pusupu_testing.talker", *params_file_args(params))]
     return bag_dir, out, params, specs
 
 
@@ -226,7 +225,7 @@ def test_sigkilled_recorder_is_reported_and_bag_readable(tmp_path, ros_env, supe
 def test_sigterm_of_orchestrator_stops_children_and_closes_bag(tmp_path, ros_env, spawn):
     bag_dir, out, params, _ = _graph(tmp_path, count=100_000)    # would run 100 s
     report = tmp_path / "report.json"
-    p = spawn([sys.executable, str(HELPERS / "mini_orchestrator.py"), str(params), str(report)],
+    p = spawn([sys.executable, "-m", "pusupu_testing.mini_orchestrator", str(params), str(report)],
               stdout=subprocess.PIPE, text=True)
     assert p.stdout.readline().split()[0] == "running"
     from pusupu_bringup.supervisor import LifecycleClient
@@ -266,7 +265,7 @@ def test_sigkill_of_orchestrator_leaves_no_child_even_a_stopped_one(tmp_path, ro
     from pusupu_bringup.graph_monitor import process_state
     from pusupu_bringup.supervisor import LifecycleClient
     bag_dir, out, params, _ = _graph(tmp_path, count=100_000)    # would run 100 s
-    p = spawn([sys.executable, str(HELPERS / "mini_orchestrator.py"), str(params), str(tmp_path / "report.json")],
+    p = spawn([sys.executable, "-m", "pusupu_testing.mini_orchestrator", str(params), str(tmp_path / "report.json")],
               stdout=subprocess.PIPE, text=True)
     word, pids = p.stdout.readline().split(maxsplit=1)
     assert word == "running"

@@ -1,4 +1,3 @@
-from glob import glob
 
 from setuptools import find_packages, setup
 
@@ -24,5 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
         ],
+        # the shared fixtures (ros_env, spawn, supervisors, ...) in every pytest session
+        'pytest11': ['pusupu_testing = pusupu_testing.fixtures'],
     },
 )

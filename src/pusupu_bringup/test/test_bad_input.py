@@ -19,11 +19,11 @@ from pusupu_sim import single_axis
 from pusupu_experiments import tuning
 from pusupu_scenarios.scenario_files import scenario_dir
 from pusupu_common.validation import InputError
+from pusupu_testing.refusals import nothing_written, refused
+from pusupu_testing.scenarios import MOVE
 
 DOU = yaml.safe_load((scenario_dir() / "dou_circle.yaml").read_text())
 WEN = yaml.safe_load((scenario_dir() / "wen_axis_load_step.yaml").read_text())
-MOVE = {"type": "waypoints", "times_s": [0.0, 0.25],
-        "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.01, 0.005, 0.30, 0.0, 0.005, 0.0]]}
 
 
 def robot(**changes) -> dict:
@@ -89,27 +89,6 @@ def write(tmp_path, text, name="bad.yaml"):
     else:
         path.write_text(text)
     return path
-
-
-@pytest.fixture
-def runs_root(tmp_path, monkeypatch):
-    root = tmp_path / "runs"
-    monkeypatch.setenv("PUSUPU_RUNS", str(root))
-    return root
-
-
-def nothing_written(runs_root, out):
-    assert not out.exists()
-    assert not runs_root.exists() or not any(runs_root.iterdir())
-
-
-def refused(capsys, code, *names):
-    err = capsys.readouterr().err
-    assert code == 2, err
-    assert "Traceback" not in err and "error:" in err
-    for name in names:
-        assert name in err, (name, err)
-    return err
 
 
 @pytest.mark.parametrize("command", ["simulate", "run", "tuning"])
@@ -200,7 +179,7 @@ def test_out_that_cannot_be_a_new_folder_exits_2(tmp_path, runs_root, capsys, wh
     code = out_command(command, str(out), tmp_path)
     refused(capsys, code, "--out", str(out))
     assert a_file.read_text() == "keep me\n"
-    assert not runs_root.exists() or not any(runs_root.iterdir())
+    nothing_written(runs_root)
 
 
 def out_command(command, out, tmp_path):
@@ -253,7 +232,7 @@ def test_set_value_with_an_alias_bomb_exits_2(runs_root, capsys, command):
         bomb, inner = f"&{anchor} [{bomb}" + f", *{inner}" * 8 + "]", anchor
     argv = [command, "--set", f"dsp.fofpid.k_p={bomb}"] + (["--no-progress"] if command == "run" else [])
     refused(capsys, cli.main(argv), "anchors and aliases", "--set dsp.fofpid.k_p", "fofpid.k_p")
-    assert not runs_root.exists() or not any(runs_root.iterdir())
+    nothing_written(runs_root)
 
 
 def test_bag_metadata_with_an_alias_bomb_is_refused(tmp_path, capsys):

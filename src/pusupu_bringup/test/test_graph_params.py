@@ -16,20 +16,8 @@ from pusupu_sim.engine import steps_until
 from pusupu_bringup.orchestrator import GraphRun
 from pusupu_scenarios.scenario import load_robot_scenario
 from pusupu_common.validation import InputError
-
-TINY = {
-    "kind": "robot", "description": "0.1 s", "control_rate_hz": 1000, "settle_s": 0.05,
-    "geometry": "default", "distribution": "wls", "redundant": True,
-    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.05],
-                   "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.001, 0.0, 0.30, 0.0, 0.0, 0.0]]},
-    "load_cell": {"noise_std_N": 0.5, "seed": 3},
-}
-
-
-def scenario(tmp_path, **changes):
-    path = tmp_path / "tiny.yaml"
-    path.write_text(yaml.safe_dump(dict(TINY, **changes)))
-    return path
+from pusupu_testing.scenarios import TINY, TINY_STEPS
+from pusupu_testing.scenarios import write_scenario as scenario
 
 
 @pytest.mark.parametrize("entry, words", [
@@ -210,11 +198,11 @@ def test_graph_run_cut_at_duration_s(tmp_path):
     path = str(scenario(tmp_path))
     whole = GraphRun(path, progress=False)
     cut = GraphRun(path, progress=False, duration_s=0.02)
-    assert whole.n_steps == whole.table.n_steps
+    assert whole.n_steps == whole.table.n_steps == TINY_STEPS
     assert cut.n_steps == steps_until(cut.scenario, cut.table, 0.02, "x") == 21       # t = 0 .. 0.020 s
     assert np.isclose(cut.table.t_s[cut.n_steps - 1], 0.02)
     assert cut.params()["plant"]["n_steps"] == 21
-    with pytest.raises(InputError, match=r"GraphRun: duration_s = 5.0 .* in \(0, 0.1\] s"):
+    with pytest.raises(InputError, match=r"GraphRun: duration_s = 5.0 .* in \(0, 0.3\] s"):
         GraphRun(path, progress=False, duration_s=5.0)
 
 

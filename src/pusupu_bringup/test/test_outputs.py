@@ -25,6 +25,7 @@ from pusupu_common import runs
 from pusupu_experiments import tuning
 from pusupu_common.validation import InputError
 
+from pusupu_testing.refusals import nothing_written, refused
 from pusupu_testing.small_fs import file_size_limited, fill, leftovers, tmpfs
 
 PUSUPU = str(Path(sys.executable).with_name("pusupu"))
@@ -37,13 +38,6 @@ SHORT = {
 }
 SIMULATE_FILES = {"summary.json", "signals.npz", "position_errors.png", "branch_forces.png",
                   "branch_force_errors.png"}
-
-
-@pytest.fixture
-def runs_root(tmp_path, monkeypatch):
-    root = tmp_path / "runs"
-    monkeypatch.setenv("PUSUPU_RUNS", str(root))
-    return root
 
 
 @pytest.fixture(scope="module")
@@ -66,15 +60,6 @@ def sim_run(short, tmp_path_factory):
 def pusupu(*args, root: Path, **kw) -> subprocess.CompletedProcess:
     return subprocess.run([PUSUPU, *map(str, args)], capture_output=True, text=True, timeout=600,
                           env=dict(os.environ, PUSUPU_RUNS=str(root)), **kw)
-
-
-def refused(capsys, code: int, *words: str) -> str:
-    err = capsys.readouterr().err
-    assert code == 2, err
-    assert "Traceback" not in err and "error:" in err, err
-    for w in words:
-        assert w in err, (w, err)
-    return err
 
 
 def tree(folder: Path) -> dict[str, bytes]:
@@ -160,7 +145,7 @@ def test_no_out_overwrites_anything(tmp_path, runs_root, capsys, short, sim_run,
     code = _out_command(command, out, short, sim_run)
     refused(capsys, code, "--out", str(out))
     assert tree(folder) == before and tree(sim_run) == sim_before
-    assert not runs_root.exists() or not any(runs_root.iterdir())
+    nothing_written(runs_root)
 
 
 def test_report_out_of_the_runs_own_summary_is_refused(sim_run, tmp_path, capsys):

@@ -1,4 +1,5 @@
-"""Fixtures for tests that start ROS processes.
+"""The pytest fixtures every pusupu test directory shares (a pytest plugin: setup.py's
+``pytest11`` entry point loads it in every pytest session of the venv).
 
 ``ros_env``: this test gets its own ROS_DOMAIN_ID (a free one, reserved with a lock
 file for the test's duration) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, set in
@@ -8,21 +9,20 @@ os.environ so rclpy in the test process and every child inherit them.
 test: SIGINT, then SIGKILL after 5 s. ``supervisors``: register a Supervisor so its
 children are stopped after the test even when the test fails. ``rclpy_context``: an
 initialised rclpy Context on the test's domain for nodes built in the test process,
-shut down after the test.
+shut down after the test. ``graph``: a ``graph_runs.Graph`` (the test's own node) on the
+test's domain. ``procs``: the ``pusupu run`` processes a test started
+(``graph_runs.start_run``), stopped after it. ``runs_root``: the folder PUSUPU_RUNS names
+for this test (``tmp_path/runs``, not created), where a job without ``--out`` writes.
 """
 from __future__ import annotations
 
 import os
 import signal
 import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
 from pusupu_bringup.supervisor import reserve_domain_id
-
-HELPERS = Path(__file__).resolve().parent / "helpers"
 
 
 @pytest.fixture
@@ -36,7 +36,8 @@ def ros_env(monkeypatch):
         lease.release()
 
 
-def _kill(pids: list[int], procs: list[subprocess.Popen]) -> None:
+def kill_all(procs: list[subprocess.Popen]) -> None:
+    """SIGINT to each process still running, then SIGKILL to each not gone after 5 s."""
     for p in procs:
         if p.poll() is None:
             try:
@@ -65,7 +66,7 @@ def spawn(ros_env):
     try:
         yield start
     finally:
-        _kill([p.pid for p in procs], procs)
+        kill_all(procs)
 
 
 @pytest.fixture
@@ -87,6 +88,7 @@ def supervisors(ros_env):
 
 @pytest.fixture
 def rclpy_context(ros_env):
+    # lazy: this plugin loads in every test session, the ROS-free packages' included (rclpy ~0.5 s)
     import rclpy
     ctx = rclpy.Context()
     rclpy.init(args=[], context=ctx)
@@ -97,5 +99,27 @@ def rclpy_context(ros_env):
 
 
 @pytest.fixture
-def python() -> str:
-    return sys.executable
+def graph(ros_env):
+    from pusupu_testing.graph_runs import Graph   # lazy: rclpy, as rclpy_context
+    g = Graph(ros_env)
+    try:
+        yield g
+    finally:
+        g.close()
+
+
+@pytest.fixture
+def procs():
+    from pusupu_testing.graph_runs import stop_runs   # lazy: rclpy, as rclpy_context
+    started: list[subprocess.Popen] = []
+    try:
+        yield started
+    finally:
+        stop_runs(started)
+
+
+@pytest.fixture
+def runs_root(tmp_path, monkeypatch):
+    root = tmp_path / "runs"
+    monkeypatch.setenv("PUSUPU_RUNS", str(root))
+    return root

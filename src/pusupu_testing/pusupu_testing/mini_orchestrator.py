@@ -1,6 +1,6 @@
 """Test helper: the orchestrator's skeleton on top of Supervisor.
 
-    python mini_orchestrator.py PARAMS_FILE REPORT_JSON
+    python -m pusupu_testing.mini_orchestrator PARAMS_FILE REPORT_JSON
 Starts recorder + talker, configures and activates them, prints "running" and the
 children's pids (``running {"recorder": PID, "talker": PID}``), waits; on SIGINT/SIGTERM
 stops every child (recorder last) and writes the exit codes.
@@ -13,15 +13,13 @@ from pathlib import Path
 from pusupu_bringup.supervisor import ChildSpec, StopRequested, Supervisor, raise_on_signals
 from pusupu_ros.node_base import params_file_args
 
-HERE = Path(__file__).resolve().parent
-
 
 def main() -> int:
     params, report = sys.argv[1], sys.argv[2]
     raise_on_signals()
     sup = Supervisor([
         ChildSpec.module("recorder", "pusupu_bag_transport.recorder_node", *params_file_args(params)),
-        ChildSpec("talker", [sys.executable, str(HERE / "talker.py"), *params_file_args(params)]),
+        ChildSpec.module("talker", "pusupu_testing.talker", *params_file_args(params)),
     ])
     reason = "finished"
     try:

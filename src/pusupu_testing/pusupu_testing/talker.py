@@ -1,4 +1,5 @@
-"""Test helper: a throwaway managed node ``talker`` standing in for the plant.
+"""Test helper: a throwaway managed node ``talker`` standing in for the plant
+(``python -m pusupu_testing.talker [--params-file FILE]``).
 
 On activate it publishes, at ``rate_hz`` wall-clock, ``count`` ticks: ``/clock`` = t_k
 then ``/joint_states`` stamped t_k (t_k = t0 + k / rate_hz), waiting first until both

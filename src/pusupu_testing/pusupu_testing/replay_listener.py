@@ -1,7 +1,7 @@
 """Test helper: subscribe (raw bytes, reliable, keep-all) to topics until SIGINT, then
 take what is still queued and write everything, per topic in arrival order.
 
-    python replay_listener.py OUT_JSON TOPIC:TYPE[:transient_local] ...
+    python -m pusupu_testing.replay_listener OUT_JSON TOPIC:TYPE[:transient_local] ...
 
 OUT_JSON: ``{"messages": {topic: [hex, ...]}}``, written to a temporary name and renamed,
 so a reader never sees half of it. Stop it (SIGINT) only after the publisher saw every

@@ -23,9 +23,9 @@ becoming ready) this probe waits at most ``--answer-timeout`` seconds (default 5
 CLI's own wait for parameter services) and reports a timeout. Every call prints one
 JSON line: ``{"call", "ok", "result" or "error", "elapsed_s"}``; exit 0 when ok.
 
-Usage: ros2cli_probe.py [--answer-timeout S] node_list
-       ros2cli_probe.py param_list NODE | param_get NODE NAME | lifecycle_get NODE
-       ros2cli_probe.py echo_once TOPIC
+Usage: python -m pusupu_testing.ros2cli_probe [--answer-timeout S] node_list
+       python -m pusupu_testing.ros2cli_probe param_list NODE | param_get NODE NAME | lifecycle_get NODE
+       python -m pusupu_testing.ros2cli_probe echo_once TOPIC
 """
 from __future__ import annotations
 

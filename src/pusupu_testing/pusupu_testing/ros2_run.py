@@ -4,7 +4,7 @@ ament_index_python, as ros2pkg's get_executable_path does) and execute
 ``<prefix>/lib/PKG/EXE`` with ARGS. The process becomes the node (exec), so its
 pid is the node's. ``--which PKG EXE`` prints the resolved path instead.
 
-Usage: ros2_run.py [--which] PKG EXE [ARGS...]
+Usage: python -m pusupu_testing.ros2_run [--which] PKG EXE [ARGS...]
 """
 import os
 import sys

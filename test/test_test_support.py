@@ -1,0 +1,119 @@
+"""The tests' own code is code: shared helpers are imported from the ``pusupu_testing``
+package, never found by path.
+
+Checked statically over every Python file of src/, test/, bench/, examples/ and tools/: no
+``sys.path`` change (``insert``, ``append``, ``extend``, ``+=`` or assignment), no import
+of a test module or of a folder of helpers beside the tests, and
+``importlib.util.spec_from_file_location`` only where ALLOWED says why (a file that is no
+module of an installed package). The shared fixtures are the plugin's, not a conftest's.
+"""
+from __future__ import annotations
+
+import ast
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from pusupu_testing import fixtures
+
+REPO = Path(__file__).resolve().parents[1]
+TREES = ("src", "test", "bench", "examples", "tools")
+SKIP = {".venv", "build", "install", "log", "__pycache__"}
+# file -> why it loads a file by path
+ALLOWED = {
+    "bench/bench_recorder.py": "the recorder module as it was at another git revision (a copy in a temporary folder)",
+    "test/test_venv_setup.py": "tools/bootstrap.py, a script run before any venv exists (no package)",
+}
+SHARED_FIXTURES = ("ros_env", "spawn", "supervisors", "rclpy_context", "graph", "procs", "runs_root")
+
+
+def python_files() -> list[Path]:
+    files = []
+    for top in TREES:
+        for p in sorted((REPO / top).rglob("*.py")):
+            if not SKIP.intersection(p.relative_to(REPO).parts):
+                files.append(p)
+    return files
+
+
+def _is_sys_path(node: ast.AST) -> bool:
+    return isinstance(node, ast.Attribute) and node.attr == "path" and \
+        isinstance(node.value, ast.Name) and node.value.id == "sys"
+
+
+def path_hacks(source: str) -> list[tuple[int, str]]:
+    """(line, text) of each ``sys.path`` change, import of a test module or helpers
+    folder, and ``spec_from_file_location`` call in ``source``."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
+            if _is_sys_path(node.func.value) and node.func.attr in ("insert", "append", "extend"):
+                found.append((node.lineno, ast.unparse(node)))
+        if isinstance(node, (ast.Assign, ast.AugAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            if any(_is_sys_path(t) for t in targets):
+                found.append((node.lineno, ast.unparse(node)))
+        if isinstance(node, ast.Call):
+            name = node.func.attr if isinstance(node.func, ast.Attribute) else getattr(node.func, "id", "")
+            if name == "spec_from_file_location":
+                found.append((node.lineno, ast.unparse(node)))
+        modules = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                   else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+        for m in modules:
+            parts = m.split(".")
+            if any(p.startswith("test_") or p in ("conftest", "helpers") for p in parts):
+                found.append((node.lineno, f"import {m}"))
+    return found
+
+
+def test_the_check_finds_each_kind_of_path_hack():
+    source = textwrap.dedent("""
+        import sys
+        import importlib.util
+        from pathlib import Path
+        sys.path.insert(0, "helpers")
+        sys.path.append("x")
+        sys.path += ["y"]
+        sys.path = ["z"]
+        spec = importlib.util.spec_from_file_location("h", Path("test_graph_run.py"))
+        from test_graph_run import TINY
+        import helpers.talker
+        from conftest import ros_env
+        sys.path.index("fine")
+        from pusupu_testing.scenarios import TINY
+    """)
+    assert sorted(line for line, _ in path_hacks(source)) == [5, 6, 7, 8, 9, 10, 11, 12]
+
+
+def test_no_sys_path_changes_nor_tests_loaded_by_path():
+    found = {}
+    for p in python_files():
+        rel = p.relative_to(REPO).as_posix()
+        hits = path_hacks(p.read_text())
+        if rel in ALLOWED:
+            hits = [(line, text) for line, text in hits if "spec_from_file_location" not in text]
+        if hits:
+            found[rel] = hits
+    assert found == {}, "import shared test code from pusupu_testing instead: " + repr(found)
+
+
+@pytest.mark.parametrize("rel", sorted(ALLOWED))
+def test_every_allowed_load_by_path_is_still_there(rel):
+    """An entry of ALLOWED whose file no longer loads anything by path is stale."""
+    assert "spec_from_file_location" in (REPO / rel).read_text(), rel
+
+
+def test_shared_fixtures_are_the_plugins_alone(request):
+    # registered by the pytest11 entry point of pusupu_testing's setup.py
+    assert request.config.pluginmanager.get_plugin("pusupu_testing") is fixtures
+    for name in SHARED_FIXTURES:
+        assert callable(getattr(fixtures, name)), name
+    redefined = []
+    for p in python_files():
+        if p.name == "conftest.py" or p.name.startswith("test_"):
+            for node in ast.walk(ast.parse(p.read_text())):
+                if isinstance(node, ast.FunctionDef) and node.name in SHARED_FIXTURES and any(
+                        "fixture" in ast.unparse(d) for d in node.decorator_list):
+                    redefined.append(f"{p.relative_to(REPO)}:{node.lineno} {node.name}")
+    assert redefined == []
