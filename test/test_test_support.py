@@ -106,9 +106,8 @@ def test_every_allowed_load_by_path_is_still_there(rel):
 
 def test_shared_fixtures_are_the_plugins_alone(request):
     # registered by the pytest11 entry point of pusupu_testing's setup.py
+    # (src/pusupu_testing/test uses them from a package's own test folder)
     assert request.config.pluginmanager.get_plugin("pusupu_testing") is fixtures
-    for name in SHARED_FIXTURES:
-        assert callable(getattr(fixtures, name)), name
     redefined = []
     for p in python_files():
         if p.name == "conftest.py" or p.name.startswith("test_"):

@@ -10,6 +10,8 @@
   <exec_depend>pusupu_common</exec_depend>
   <exec_depend>pusupu_bag</exec_depend>
   <exec_depend>pusupu_sim</exec_depend>
+  <exec_depend>pusupu_ros</exec_depend>
+  <exec_depend>pusupu_bringup</exec_depend>
   <exec_depend>python3-pytest</exec_depend>
   <test_depend>python3-pytest</test_depend>
 

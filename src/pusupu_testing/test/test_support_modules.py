@@ -1,0 +1,91 @@
+"""The shared test support works as the tests rely on it: the plugin's fixtures reach a
+package's own test folder, the TINY scenario is a valid 301-step run and ``tiny`` copies
+it, and each refusal check fails on what it must refuse."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pusupu_dynamics.planner import plan_setpoints
+from pusupu_scenarios.scenario import load_robot_scenario
+from pusupu_testing.fixtures import kill_all
+from pusupu_testing.refusals import assert_process_refused, assert_refused, nothing_written, refused
+from pusupu_testing.scenarios import MOVE, TINY, TINY_STEPS, tiny, write_scenario
+
+
+def test_runs_root_is_this_tests_folder(runs_root, tmp_path):
+    assert runs_root == tmp_path / "runs" and os.environ["PUSUPU_RUNS"] == str(runs_root)
+    assert not runs_root.exists()
+
+
+def test_ros_env_gives_the_test_its_own_local_domain(ros_env):
+    assert os.environ["ROS_DOMAIN_ID"] == str(ros_env)
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+
+
+def test_spawn_stops_its_children_after_the_test(spawn):
+    p = spawn([sys.executable, "-c", "import time; time.sleep(60)"])
+    assert spawn.procs == [p] and p.poll() is None
+    # the fixture's teardown (SIGINT, by pid) is what a test relies on; do it here to see it
+    kill_all(spawn.procs)
+    assert p.returncode == -2
+
+
+def test_tiny_is_a_301_step_robot_run(tmp_path):
+    path = write_scenario(tmp_path)
+    assert path == tmp_path / "tiny.yaml"
+    scenario = load_robot_scenario(str(path))
+    assert scenario.duration_s == pytest.approx(0.3) and scenario.control_rate_hz == 1000
+    table = plan_setpoints(scenario.geometry, scenario.trajectory, scenario.control_period_s,
+                           duration_s=scenario.duration_s, method=scenario.distribution, redundant=scenario.redundant)
+    assert table.n_steps == TINY_STEPS
+    # the move is the one written: 10 mm in x, 5 mm in y, 5 mrad about y
+    np.testing.assert_allclose(table.pose[-1] - table.pose[0], [0.01, 0.005, 0.0, 0.0, 0.005, 0.0], atol=1e-9)
+
+
+def test_tiny_copies_and_changes_only_what_it_is_given():
+    t = tiny(settle_s=1.0)
+    assert t["settle_s"] == 1.0 and {k: v for k, v in t.items() if k != "settle_s"} == \
+        {k: v for k, v in TINY.items() if k != "settle_s"}
+    t["trajectory"]["poses"][1][0] = 9.0
+    assert TINY["trajectory"] is MOVE and MOVE["poses"][1][0] == 0.01
+
+
+@pytest.mark.parametrize("code, err, words", [
+    (1, "error: bad", ("bad",)),                              # not exit code 2
+    (2, "Traceback (most recent call last):\n bad", ("bad",)),
+    (2, "error: bad", ("bad", "missing")),
+])
+def test_assert_refused_fails_on_what_is_no_refusal(code, err, words):
+    with pytest.raises(AssertionError):
+        assert_refused(code, err, *words)
+
+
+def test_the_refusal_checks_pass_a_refusal(tmp_path, capsys):
+    assert_refused(2, "pusupu: error: --out x: exists", "--out", "exists")
+    r = subprocess.run([sys.executable, "-c", "import sys; sys.exit('error: no such file x')"],
+                       capture_output=True, text=True)
+    assert r.returncode == 1
+    with pytest.raises(AssertionError):
+        assert_process_refused(r, "no such file")
+    print("error: --scenario y refused", file=sys.stderr)
+    assert refused(capsys, 2, "--scenario y") == "error: --scenario y refused\n"
+    print("no error word", file=sys.stderr)
+    with pytest.raises(AssertionError):
+        refused(capsys, 2)
+
+
+def test_nothing_written_fails_on_a_run_folder_or_an_out(tmp_path):
+    root, out = tmp_path / "runs", tmp_path / "out"
+    nothing_written(root, out)
+    root.mkdir()
+    nothing_written(root, out)                 # an empty runs folder is nothing written
+    (root / "run_1").mkdir()
+    with pytest.raises(AssertionError):
+        nothing_written(root)
+    with pytest.raises(AssertionError):
+        nothing_written(tmp_path / "none", tmp_path)
