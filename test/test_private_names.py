@@ -12,18 +12,9 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+from pusupu_testing.source_tree import python_files
+
 REPO = Path(__file__).resolve().parents[1]
-TREES = ("src", "test", "bench", "examples", "tools")
-SKIP = {".venv", "build", "install", "log", "__pycache__"}
-
-
-def _python_files() -> list[Path]:
-    files = []
-    for top in TREES:
-        for p in sorted((REPO / top).rglob("*.py")):
-            if not SKIP.intersection(p.relative_to(REPO).parts):
-                files.append(p)
-    return files
 
 
 def _private(name: str) -> bool:
@@ -85,7 +76,7 @@ def test_the_check_finds_each_form():
 
 
 def test_no_module_uses_another_modules_private_names():
-    files = _python_files()
+    files = python_files(REPO)
     assert len(files) > 100          # the trees were found
     bad = [f"{p.relative_to(REPO)}:{line}: {text}" for p in files
            for line, text in private_uses(p.read_text(encoding="utf-8"))]

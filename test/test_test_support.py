@@ -16,25 +16,15 @@ from pathlib import Path
 import pytest
 
 from pusupu_testing import fixtures
+from pusupu_testing.source_tree import python_files
 
 REPO = Path(__file__).resolve().parents[1]
-TREES = ("src", "test", "bench", "examples", "tools")
-SKIP = {".venv", "build", "install", "log", "__pycache__"}
 # file -> why it loads a file by path
 ALLOWED = {
     "bench/bench_recorder.py": "the recorder module as it was at another git revision (a copy in a temporary folder)",
     "test/test_venv_setup.py": "tools/bootstrap.py, a script run before any venv exists (no package)",
 }
 SHARED_FIXTURES = ("ros_env", "spawn", "supervisors", "rclpy_context", "graph", "procs", "runs_root")
-
-
-def python_files() -> list[Path]:
-    files = []
-    for top in TREES:
-        for p in sorted((REPO / top).rglob("*.py")):
-            if not SKIP.intersection(p.relative_to(REPO).parts):
-                files.append(p)
-    return files
 
 
 def _is_sys_path(node: ast.AST) -> bool:
@@ -88,7 +78,7 @@ def test_the_check_finds_each_kind_of_path_hack():
 
 def test_no_sys_path_changes_nor_tests_loaded_by_path():
     found = {}
-    for p in python_files():
+    for p in python_files(REPO):
         rel = p.relative_to(REPO).as_posix()
         hits = path_hacks(p.read_text())
         if rel in ALLOWED:
@@ -109,7 +99,7 @@ def test_shared_fixtures_are_the_plugins_alone(request):
     # (src/pusupu_testing/test uses them from a package's own test folder)
     assert request.config.pluginmanager.get_plugin("pusupu_testing") is fixtures
     redefined = []
-    for p in python_files():
+    for p in python_files(REPO):
         if p.name == "conftest.py" or p.name.startswith("test_"):
             for node in ast.walk(ast.parse(p.read_text())):
                 if isinstance(node, ast.FunctionDef) and node.name in SHARED_FIXTURES and any(
