@@ -13,12 +13,14 @@ import numpy as np
 import pytest
 import scipy.stats
 
+from pusupu import cli
 from pusupu_experiments import cluster
 
 from pusupu_experiments import compare
 
 from pusupu_experiments import sensitivity
 from pusupu_common.validation import InputError
+from pusupu_testing.refusals import assert_process_refused, nothing_written, refused
 
 PUSUPU = str(Path(sys.executable).with_name("pusupu"))     # the console script of this venv
 
@@ -137,13 +139,19 @@ def test_winner_has_the_sign_of_the_difference():
     (["--jobs", "1000000"], "--jobs", "1000000", f"0 .. {cluster.max_workers()}"),
     (["--retune-budget", "1"], "--retune-budget", "1", ">= 2"),
 ])
-def test_bad_options_exit_2_and_write_nothing(tmp_path, args, option, value, allowed):
+def test_bad_options_exit_2_and_write_nothing(tmp_path, runs_root, capsys, args, option, value, allowed):
+    # in this process (a process each took ~2 s of start-up); the console script: below
     out = tmp_path / "never"
-    r = subprocess.run([PUSUPU, "sensitivity", "--quick", "--out", str(out), *args],
+    refused(capsys, cli.main(["sensitivity", "--quick", "--out", str(out), *args]), option, value, allowed)
+    nothing_written(runs_root, out)
+
+
+def test_a_bad_option_exits_2_from_the_console_script(tmp_path):
+    out = tmp_path / "never"
+    r = subprocess.run([PUSUPU, "sensitivity", "--quick", "--out", str(out), "--seeds", "1"],
                        capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2, r.stderr
-    assert option in r.stderr and value in r.stderr and allowed in r.stderr, r.stderr
-    assert "Traceback" not in r.stderr and not out.exists()
+    assert_process_refused(r, "--seeds", "2 .. 100")
+    assert not out.exists()
 
 
 def test_delay_longer_than_the_whole_run_refused_in_process():
