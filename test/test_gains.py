@@ -9,14 +9,13 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 
 import pytest
 from rclpy.parameter import Parameter
 
+from pusupu import cli
 from pusupu_common.config import read_yaml
+from pusupu_testing.refusals import nothing_written, refused
 from pusupu_testing.graph_runs import pusupu_run, summary_of
 from pusupu_testing.scenarios import write_scenario as scenario
 
@@ -46,30 +45,30 @@ def test_set_gains_reach_run_folder_and_inprocess_engine(tmp_path, ros_env):
     assert diff["max"] is not None and diff["max"] <= 1e-12, diff       # the engine ran the same gains
 
 
-def _simulate(*args):
-    return subprocess.run([sys.executable, "-m", "pusupu.cli", "simulate", *map(str, args)],
-                          capture_output=True, text=True, timeout=600, env=os.environ.copy())
+def _simulate(*args) -> int:
+    """``pusupu simulate ARGS...`` in this process (the CLI's own process: test_every_command)."""
+    return cli.main(["simulate", *map(str, args)])
 
 
-def test_simulate_takes_the_same_sets(tmp_path):
+def test_simulate_takes_the_same_sets(tmp_path, runs_root, capsys):
     sc = scenario(tmp_path)
-    r = _simulate("--scenario", sc, "--position-controller", "three_loop", "--force-controller", "pi",
-                  *SETS, "--out", tmp_path / "a")
-    assert r.returncode == 0, r.stderr[-3000:]
+    assert _simulate("--scenario", sc, "--position-controller", "three_loop", "--force-controller", "pi",
+                     *SETS, "--out", tmp_path / "a") == 0
     s = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert s["gains"]["force"]["values"]["pi.kp_Nm_per_N"] == 0.02
     assert s["gains"]["position"]["values"] == {"three_loop.kp_rad_s_per_mm": 12.5}
-    r = _simulate("--scenario", sc, "--position-controller", "three_loop", "--force-controller", "pi",
-                  "--out", tmp_path / "b")
-    assert r.returncode == 0, r.stderr[-3000:]
+    assert _simulate("--scenario", sc, "--position-controller", "three_loop", "--force-controller", "pi",
+                     "--out", tmp_path / "b") == 0
     d = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert d["gains"]["force"]["values"]["pi.kp_Nm_per_N"] != 0.02
     assert d["position_error_mm"]["rms"] != s["position_error_mm"]["rms"]
+    capsys.readouterr()
     # refused before anything runs, naming what was wrong
-    r = _simulate("--scenario", sc, "--set", "dsp.fofpid.band_rad_s=[100.0, 1.0]", "--out", tmp_path / "c")
-    assert r.returncode == 2 and "band" in r.stderr and not (tmp_path / "c").exists()
-    r = _simulate("--scenario", sc, "--set", "dsp.fofpid.k_p=-1", "--out", tmp_path / "d")
-    assert r.returncode == 2 and "fofpid.k_p" in r.stderr
+    code = _simulate("--scenario", sc, "--set", "dsp.fofpid.band_rad_s=[100.0, 1.0]", "--out", tmp_path / "c")
+    refused(capsys, code, "band")
+    code = _simulate("--scenario", sc, "--set", "dsp.fofpid.k_p=-1", "--out", tmp_path / "d")
+    refused(capsys, code, "fofpid.k_p")
+    nothing_written(runs_root, tmp_path / "c", tmp_path / "d")
 
 
 @pytest.mark.parametrize("controller", ["pi", "fofpid"])
