@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 import yaml
 
+from pusupu import cli
 from pusupu_bag import reader as bag
 
 from pusupu_bringup import graph_params as gp
@@ -34,11 +35,18 @@ from pusupu_ros import lockstep as ls
 from pusupu_testing.graph_runs import (LIVE_SETTLE_S, LIVE_STEPS, children_of, independent_counts, pusupu_run,
                                        run_cmd, start_run, summary_of)
 from pusupu_testing.message_fields import field_value, random_field_values
+from pusupu_testing.refusals import nothing_written, refused
 from pusupu_testing.scenarios import IDEAL_LOAD_CELL, TINY, TINY_STEPS, write_scenario
 
 
 def scenario(tmp_path, name="tiny", settle_s=0.05, **changes) -> Path:
     return write_scenario(tmp_path, name, settle_s=settle_s, **changes)
+
+
+def run_main(*args) -> int:
+    """``pusupu run --no-progress ARGS...`` in this process: for what is refused before
+    anything starts (a process costs seconds of start-up)."""
+    return cli.main(["run", "--no-progress", *map(str, args)])
 
 
 # --------------------------------------------------------------------------- equivalence + counts
@@ -101,18 +109,15 @@ def test_graph_equals_in_process_and_counts_match(tmp_path, ros_env):
     assert per_step["nodes"] > 0
 
 
-def test_bad_input_refused_before_anything_starts(tmp_path):
+def test_bad_input_refused_before_anything_starts(tmp_path, runs_root, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml.safe_dump(dict(TINY, no_such_key=1)))
     out = tmp_path / "never"
-    r = pusupu_run("--scenario", bad, "--out", out, timeout=60)
-    assert r.returncode == 2 and "no_such_key" in r.stderr
-    assert not out.exists()
-    r = pusupu_run("--scenario", scenario(tmp_path), "--set", "nosuchnode.x=1", "--out", out, timeout=60)
-    assert r.returncode == 2 and "NODE.PARAM" in r.stderr
-    r = pusupu_run("--scenario", scenario(tmp_path), "--chain-priority", "100", "--out", out, timeout=60)
-    assert r.returncode == 2 and "--chain-priority" in r.stderr and "99" in r.stderr and "Traceback" not in r.stderr
-    assert not out.exists()
+    refused(capsys, run_main("--scenario", bad, "--out", out), "no_such_key")
+    refused(capsys, run_main("--scenario", scenario(tmp_path), "--set", "nosuchnode.x=1", "--out", out), "NODE.PARAM")
+    refused(capsys, run_main("--scenario", scenario(tmp_path), "--chain-priority", "100", "--out", out),
+            "--chain-priority", "99")
+    nothing_written(runs_root, out)
 
 
 # --------------------------------------------------------------------------- inspection
@@ -289,13 +294,12 @@ def test_rate_paces_and_pause_step_resume_keep_the_results(tmp_path, graph, proc
     assert messages.count(ls.STATUS_PAUSED) == 2 and messages.count(ls.STATUS_RESUMED) == 1
 
 
-def test_rate_refused_out_of_range_and_in_real_time(tmp_path):
+def test_rate_refused_out_of_range_and_in_real_time(tmp_path, runs_root, capsys):
     out = tmp_path / "never"
-    for argv in (["--rate", "0"], ["--rate", "1e308"], ["--rate", "nan"], ["--rate", "1", "--realtime"]):
-        r = pusupu_run("--scenario", scenario(tmp_path), *argv, "--out", out, timeout=60)
-        assert r.returncode == 2 and "--rate" in r.stderr and "Traceback" not in r.stderr, (argv, r.stderr)
-        assert ("[0.01, 1000.0]" in r.stderr) or ("--realtime" in argv and "lockstep" in r.stderr), r.stderr
-    assert not out.exists()
+    for argv, allowed in ((["--rate", "0"], "[0.01, 1000.0]"), (["--rate", "1e308"], "[0.01, 1000.0]"),
+                          (["--rate", "nan"], "[0.01, 1000.0]"), (["--rate", "1", "--realtime"], "lockstep")):
+        refused(capsys, run_main("--scenario", scenario(tmp_path), *argv, "--out", out), "--rate", allowed)
+    nothing_written(runs_root, out)
 
 
 # --------------------------------------------------------------------------- faults
@@ -642,6 +646,7 @@ def test_environment_checked_before_the_run_folder(tmp_path, ros_env, monkeypatc
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_nodes_of_our_names_on_the_domain_refused(tmp_path, spawn):
     """A node named like one of ours already on the domain (an orphan of an old run,
     another graph): refused with the name, exit 2, nothing started or written."""
