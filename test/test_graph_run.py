@@ -628,22 +628,21 @@ def test_children_end_with_the_orchestrator(tmp_path, graph, procs, sig):
         assert s["nodes"]["recorder"] == 0
 
 
-def test_environment_checked_before_the_run_folder(tmp_path, ros_env, monkeypatch):
+def test_environment_checked_before_the_run_folder(tmp_path, ros_env, runs_root, monkeypatch, capsys):
     """A bad ROS_DOMAIN_ID, and a domain another pusupu run holds: exit 2, no folder."""
     from pusupu_bringup.supervisor import claim_run_domain
     out = tmp_path / "never"
     monkeypatch.setenv("ROS_DOMAIN_ID", "abc")
-    r = pusupu_run("--scenario", scenario(tmp_path), "--out", out, timeout=120)
-    assert r.returncode == 2 and "ROS_DOMAIN_ID" in r.stderr and "Traceback" not in r.stderr
-    assert not out.exists()
+    refused(capsys, run_main("--scenario", scenario(tmp_path), "--out", out), "ROS_DOMAIN_ID")
+    nothing_written(runs_root, out)
     monkeypatch.setenv("ROS_DOMAIN_ID", str(ros_env))
-    held = claim_run_domain()                 # as another pusupu run on this domain holds it
+    held = claim_run_domain()                 # as another pusupu run on this domain holds it (a flock)
     try:
-        r = pusupu_run("--scenario", scenario(tmp_path), "--out", out, timeout=120)
+        code = run_main("--scenario", scenario(tmp_path), "--out", out)
     finally:
         held.release()
-    assert r.returncode == 2 and "another pusupu run" in r.stderr and "Traceback" not in r.stderr
-    assert not out.exists()
+    refused(capsys, code, "another pusupu run")
+    nothing_written(runs_root, out)
 
 
 @pytest.mark.slow
