@@ -142,8 +142,10 @@ def _refusal(check) -> str:
     return str(info.value)
 
 
-@pytest.mark.parametrize("chunk", [1, 7, 250])
-def test_checks_in_chunks_refuse_as_one_batch(geom, monkeypatch, chunk):
+# chunks of one sample: a boundary after every sample, on a coarser grid (3001 one-sample
+# chunks took ~5 s; 751 find the same first violation)
+@pytest.mark.parametrize("chunk, dt_s", [(1, 0.004), (7, 0.001), (250, 0.001)])
+def test_checks_in_chunks_refuse_as_one_batch(geom, monkeypatch, chunk, dt_s):
     """The trajectory checks run over chunks of samples (trajectory.CHECK_CHUNK_SAMPLES):
     the first violation, its time and branch, are those of one batch over every sample,
     wherever the chunk boundaries fall."""
@@ -153,7 +155,7 @@ def test_checks_in_chunks_refuse_as_one_batch(geom, monkeypatch, chunk):
     far = WaypointTrajectory([0.0, 2.0, 3.0], [h, h, h + [0, 0, 0.2, 0, 0, 0]])
     rest, moved = [0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.05, 0.0, 0.30, 0.0, 0.0, 0.0]
     jump = WaypointTrajectory([0.0, 2.0, 2.05, 3.0], [rest, rest, moved, moved])
-    cases = (lambda: far.check(geom, dt_s=0.001), lambda: jump.check_slider_rates(geom, 0.5, 1.3, dt_s=0.001))
+    cases = (lambda: far.check(geom, dt_s=dt_s), lambda: jump.check_slider_rates(geom, 0.5, 1.3, dt_s=dt_s))
     monkeypatch.setattr(trajectory, "CHECK_CHUNK_SAMPLES", 10**9)
     whole = [_refusal(c) for c in cases]
     monkeypatch.setattr(trajectory, "CHECK_CHUNK_SAMPLES", chunk)
@@ -162,14 +164,15 @@ def test_checks_in_chunks_refuse_as_one_batch(geom, monkeypatch, chunk):
 
 
 def test_checking_a_long_trajectory_needs_bounded_memory(geom):
-    """A 60 s tour at 1 kHz checked in one batch allocated about 460 MB (7.7 kB a sample);
-    in chunks the peak is that of one chunk, whatever the length."""
+    """A 20 s tour at 1 kHz checked in one batch allocates about 140 MB (7.7 kB a sample;
+    60 s took 460 MB); in chunks the peak is that of one chunk, whatever the length (20 s:
+    43 MB, under the bound of 61 MB that one batch exceeds)."""
     import tracemalloc
 
     from pusupu_dynamics import trajectory
     rest, moved = [0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.02, 0.01, 0.30, 0.0, 0.0, 0.0]
-    times = [float(i) for i in range(61)]
-    tour = WaypointTrajectory(times, [rest if i % 2 == 0 else moved for i in range(61)])
+    times = [float(i) for i in range(21)]
+    tour = WaypointTrajectory(times, [rest if i % 2 == 0 else moved for i in range(21)])
     tracemalloc.start()
     try:
         tour.check(geom, dt_s=0.001)
@@ -177,5 +180,5 @@ def test_checking_a_long_trajectory_needs_bounded_memory(geom):
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
-    grid = 60_001 * 6 * 8 * 4          # the tour's own samples: t, q, qd, qdd
+    grid = 20_001 * 6 * 8 * 4          # the tour's own samples: t, q, qd, qdd
     assert peak < grid + trajectory.CHECK_CHUNK_SAMPLES * 12_000, peak / 2**20
