@@ -145,6 +145,7 @@ def test_comparison_table_of_two_runs(made, tmp_path):
     assert json.loads((out2 / "comparison.json").read_text())["columns"] == ["duration_s", "steps.in_bag"]
 
 
+@pytest.mark.slow          # four processes: a simulate with figures, three analyzes
 def test_analyze_a_simulate_folder_recomputes_its_summary_and_figures(made, tmp_path):
     """``pusupu analyze`` of a ``pusupu simulate`` folder, as a user types it: every key of
     the simulate summary but the live run's own (LIVE_KEYS) comes back, the numbers

@@ -17,6 +17,7 @@ def run_tool(name: str, *args) -> str:
     return r.stdout
 
 
+@pytest.mark.slow          # two full-length simulations in a child process
 def test_load_cell_offset_is_the_documented_within_period_artefact():
     """§7.3: with the filter's lag removed, the cell reads a median +0.43 N above the
     recorded branch force at 1 kHz, 5-95 % within [+0.00, +0.54] N, and about 3.5 times
