@@ -8,7 +8,6 @@ import os
 import random
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,10 +22,10 @@ from pusupu_ros import lockstep as ls
 
 from pusupu_testing.close import assert_close
 from pusupu_testing.inprocess_bag import tour_scenario, write_run_bag
+from pusupu_testing.message_fields import random_field_values
 from pusupu_testing.rosbags_rewrite import rewrite_with_rosbags
+from pusupu_testing.scenarios import TINY
 from pusupu_testing.two_readers import assert_bags_read_alike, assert_same, rosbags_messages
-sys.path.insert(0, str(Path(__file__).resolve().parent / "helpers"))
-from message_fields import random_field_values  # noqa: E402
 
 
 def _typestore_with(type_names):
@@ -107,16 +106,6 @@ def test_columns_are_what_the_mcap_library_decodes(tmp_path):
             want = np.array([np.concatenate([np.asarray(_field(m, p), dtype=float).reshape(-1) for p in paths])
                              for _, m in msgs]).reshape(len(msgs), width)
             np.testing.assert_array_equal(got[name], want, err_msg=f"{topic} {name}")
-
-
-TINY = {
-    "kind": "robot", "description": "bag readers test: 0.27 s", "control_rate_hz": 1000, "settle_s": 0.02,
-    "geometry": "default", "distribution": "wls", "redundant": True,
-    # 5 mm in 0.25 s: within the drives' slider acceleration (a quintic peaks at 5.77 d / T^2)
-    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.25],
-                   "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.005, 0.0, 0.30, 0.0, 0.0, 0.0]]},
-    "load_cell": {"noise_std_N": 0.5, "seed": 3},
-}
 
 
 @pytest.mark.slow

@@ -33,7 +33,7 @@ def _js(k: int) -> JointState:
     m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
     m.name = ["axis_1", "axis_2"]
     m.position = [0.001 * k, -0.5 * k]
-    m.velocity = [1.0, -1.0]          # no empty float64 array (see helpers/bag_crash_writer.py)
+    m.velocity = [1.0, -1.0]          # no empty float64 array (see pusupu_testing.bag_crash_writer)
     m.effort = [float(k), 3.0]
     return m
 

@@ -1,7 +1,7 @@
 """A run whose parameters changed while it ran cannot pass for a clean one: the summary's
 flags (from the bag, as ``pusupu run`` and ``pusupu analyze`` make them), the warnings
 ``pusupu run`` prints, the report's note, and ``pusupu run``'s exit code. The bag is
-written from an in-process run (helpers/inprocess_bag.py) with the ParameterEvents a node
+written from an in-process run (pusupu_testing.inprocess_bag) with the ParameterEvents a node
 sends, so when each change came is known exactly: one during the run, one at its last
 step (accepted, never used)."""
 from __future__ import annotations
