@@ -303,7 +303,7 @@ def reference_steps(path, dt_ns: int) -> dict:
     """The steps of a bag as the summary defines them, from the ROS 2 decoder's messages
     one by one: per topic the last message of each step k = stamp // dt in log-time
     order; the steps 0, 1, ... present on every lockstep topic."""
-    from pusupu_bag import reader as bag
+    import pusupu_bag as bag
     msgs = bag.read_bag(path)
     per_topic = {}
     for topic, fields in results.SIGNAL_FIELDS.items():

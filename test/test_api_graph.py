@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import pusupu.api as pusupu
-from pusupu_bag import reader as bag
+import pusupu_bag as bag
 from pusupu_ros import lockstep as ls
 from pusupu_common.validation import InputError
 from pusupu_testing.scenarios import TINY

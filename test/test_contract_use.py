@@ -70,7 +70,7 @@ def test_the_ros_free_layout_is_the_publishers_cdr_template(topic):
     """The fast layout the ROS-free readers make from a type's definition and the
     contract is byte for byte the one rclpy serializes (CdrTemplate checks its own
     against serialize_message)."""
-    from pusupu_bag.reader import definition_fields
+    from pusupu_bag import definition_fields
     from pusupu_bag.writer import message_definition
     from pusupu_ros.cdr import template_of
     kw = {"controller": "pi"} if topic.endswith("/state") else {}

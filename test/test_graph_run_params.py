@@ -13,7 +13,7 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from pusupu_bag import reader as bag
+import pusupu_bag as bag
 
 from pusupu_bringup import graph_params as gp
 from pusupu_common.config import read_yaml

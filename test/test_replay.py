@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from pusupu_bag import reader as bagmod
+import pusupu_bag as bagmod
 from pusupu_testing.replay_bag import T0_NS, TYPES, listener_args, make_bag, play_order
 
 pytestmark = pytest.mark.slow

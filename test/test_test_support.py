@@ -23,6 +23,8 @@ REPO = Path(__file__).resolve().parents[1]
 ALLOWED = {
     "bench/bench_recorder.py": "the recorder module as it was at another git revision (a copy in a temporary folder)",
     "test/test_venv_setup.py": "tools/bootstrap.py, a script run before any venv exists (no package)",
+    "test/test_docs.py": "tools/docs_reference.py, the reference generator (tools/ holds scripts, no package)",
+    "test/test_kernel_cache.py": "tools/<name>.py, the kernel-cache scripts (tools/ holds scripts, no package)",
 }
 SHARED_FIXTURES = ("ros_env", "spawn", "supervisors", "rclpy_context", "graph", "procs", "runs_root")
 

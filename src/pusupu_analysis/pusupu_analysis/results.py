@@ -2,7 +2,7 @@
 summary (``GraphRun._finish``), ``pusupu analyze`` and :func:`run_signals.load_signals`.
 
 * :func:`read_run_bag`: the bag read once into numpy columns
-  (:func:`pusupu_bag.reader.read_columns`; the lockstep topics' fixed layouts of
+  (:func:`pusupu_bag.columns.read_columns`; the lockstep topics' fixed layouts of
   :data:`pusupu_common.contract.LAYOUTS` as the fast path), the signals per control step k =
   stamp / dt (:class:`~pusupu_analysis.run_record.RunRecord`), the statuses on
   ``/diagnostics`` and the ``/parameter_events``.
@@ -28,8 +28,8 @@ from pusupu_common import contract
 from pusupu_common.cdr_layout import definition_layout
 from pusupu_common.validation import InputError
 
-from pusupu_bag import columns as bagmod
-from pusupu_bag.definitions import message_definition
+import pusupu_bag as bagmod
+
 from pusupu_analysis.run_record import RunRecord, robot_summary, write_robot_figures
 
 # the signals of a run (topic -> {column: (field paths, values per message)}) and the pose
@@ -178,7 +178,7 @@ class RunBag:
 
 @lru_cache(maxsize=None)
 def _definition(type_name: str) -> str:
-    return message_definition(type_name)
+    return bagmod.message_definition(type_name)
 
 
 @lru_cache(maxsize=None)

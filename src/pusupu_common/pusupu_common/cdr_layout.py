@@ -111,7 +111,7 @@ def definition_layout(type_name: str, definitions: Mapping[str, tuple], values: 
                       ) -> tuple[int, dict, list]:
     """:func:`cdr_layout` of a message described by its ``ros2msg`` definition:
     ``definitions``: ``{pkg/Type: ((field type, field name), ...)}`` (as
-    ``pusupu_bag.reader.definition_fields`` parses it), ``values``: field path -> the
+    ``pusupu_bag.definitions.definition_fields`` parses it), ``values``: field path -> the
     strings or array lengths of the layout (:data:`pusupu_common.contract.LAYOUTS`; a
     field not named is empty)."""
     def short(t: str) -> str:
