@@ -9,8 +9,9 @@
 
   <!--
     Layer 3, ROS-free: may import pusupu_common, pusupu_bag, pusupu_scenarios and the model
-    packages' cores (pusupu_dynamics, pusupu_force_ctrl); no node module, rclpy or message
-    package. Reading a run back loads neither numba nor scipy (test/test_analyze.py).
+    packages' cores (pusupu_dynamics, pusupu_force_ctrl; and the four nodes' parameter
+    modules, for a run's parameters: run_params); no node module, rclpy or message
+    package. Reading a bag back loads neither numba nor scipy (test/test_analyze.py).
     The pusupu packages declared below are the ones it may import (test/test_structure.py
     holds the code to them; the layering is LAYERS in tools/structure_report.py).
   -->
@@ -19,6 +20,8 @@
   <exec_depend>pusupu_scenarios</exec_depend>
   <exec_depend>pusupu_dynamics</exec_depend>
   <exec_depend>pusupu_force_ctrl</exec_depend>
+  <exec_depend>pusupu_position_ctrl</exec_depend>
+  <exec_depend>pusupu_plant_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -9,7 +9,9 @@
 
   <!--
     Layer 2, ROS-free: may import pusupu_common only; no rclpy, no message package (messages
-    are encoded and decoded from their definitions).
+    are encoded and decoded from their definitions). It also holds the recorder node's
+    parameter schema (recorder_params, schema/recorder.yaml; the node is pusupu_bag_transport's),
+    so the ROS-free analysis reads a run's parameters back.
     The pusupu packages declared below are the ones it may import (test/test_structure.py
     holds the code to them; the layering is LAYERS in tools/structure_report.py).
   -->

@@ -8,12 +8,9 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
-    package_data={package_name: ['config/*.yaml', 'schema/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob(package_name + '/config/*.yaml')),
-        ('share/' + package_name + '/schema', glob(package_name + '/schema/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -48,7 +48,7 @@ from pusupu_analysis.report import DEFAULT_MAX_POINTS, write_report
 from pusupu_analysis.run_data import (POSE_COMPONENTS, UNITS, RunData, RunResult, load_run, markdown_table,
                                       to_dataframe)
 from pusupu_bag.repair import RepairResult, repair_bag
-from pusupu_bag_transport.player import replay_bag
+from pusupu_bag_transport.replay import replay_bag
 from pusupu_bringup import live_graph
 from pusupu_bringup.driver import GraphOptions
 from pusupu_bringup.live_graph import RunEnded, SetResult, child_processes
@@ -293,7 +293,7 @@ def replay(bag: str | os.PathLike, rate: float = 1.0, loop: bool = False, topics
            node_name: str = "pusupu_replay", progress: bool = False) -> int:
     """Play a bag (or a run folder's bag) onto ROS 2 on this process's ``ROS_DOMAIN_ID``
     (``pusupu replay``); waits until it has played. The arguments:
-    :func:`pusupu_bag_transport.player.replay_bag`. Returns 0 when played, 128 + N when
+    :func:`pusupu_bag_transport.replay.replay_bag`. Returns 0 when played, 128 + N when
     signal N stopped it. Raises InputError before anything is published."""
     return replay_bag(os.fspath(bag), rate=rate, loop=loop, topics=None if topics is None else list(topics),
                       start_offset_s=start_offset_s, duration_s=duration_s, start_paused=start_paused, clock=clock,

@@ -26,10 +26,14 @@ import numpy as np
 
 from pusupu_common import contract
 from pusupu_common.cdr_layout import definition_layout
+from pusupu_common.runs import SCENARIO_COPY, scenario_source_of_copy
+from pusupu_common.timebase import control_period_ns
 from pusupu_common.validation import InputError
 
 import pusupu_bag as bagmod
+from pusupu_scenarios import scenario_files as sf
 
+from pusupu_analysis import run_params
 from pusupu_analysis.run_record import RunRecord, robot_summary, write_robot_figures
 
 # the signals of a run (topic -> {column: (field paths, values per message)}) and the pose
@@ -81,13 +85,11 @@ def scenario_facts(data: dict, copy: Path) -> ScenarioFacts:
     trajectory: numba, scipy and a JIT compile) took 160 MB that analysing a 10-minute
     bag cannot spare. The keys are checked by the loader's own checks
     (:mod:`pusupu_scenarios.scenario_files`)."""
-    from pusupu_bringup import graph_params as gp
-    from pusupu_scenarios import scenario_files as sf
     where = str(copy)
     for key in ("control_rate_hz", "distribution", "redundant"):
         if key not in data:
             raise InputError(f"key '{key}'", "missing", "a robot scenario as pusupu run copies it", where)
-    source = gp.scenario_source_of_copy(copy)
+    source = scenario_source_of_copy(copy)
     return ScenarioFacts(name=(source or copy).stem, redundant=sf.redundant(data, where),
                          distribution=sf.distribution(data, where), control_rate_hz=sf.control_rate_hz(data, where))
 
@@ -98,16 +100,12 @@ def context_from_run_folder(run_dir: str | Path) -> RunContext:
     its name from the copy's first line; :func:`scenario_facts`). A folder without them
     gives an empty context. The load-cell noise: the plant's parameter when it overrode
     the scenario's, else what the plant's configured status in the bag says."""
-    from pusupu_common.timebase import control_period_ns
-
-    from pusupu_bringup import graph_params as gp
-    from pusupu_scenarios.scenario_files import scenario_kind
     run_dir = Path(run_dir)
-    params_file, copy = run_dir / "params.yaml", run_dir / "config" / gp.SCENARIO_COPY
+    params_file, copy = run_dir / "params.yaml", run_dir / "config" / SCENARIO_COPY
     if not params_file.is_file() or not copy.is_file():
         return RunContext()
-    params = gp.read_run_params(params_file)
-    kind, data = scenario_kind(copy)
+    params = run_params.read_run_params(params_file)
+    kind, data = sf.scenario_kind(copy)
     if kind != "robot":
         raise InputError("kind", kind, "'robot' (a pusupu run folder's scenario)", str(copy))
     sc = scenario_facts(data, copy)
@@ -303,6 +301,7 @@ def read_run_bag(path: str | Path, ctx: RunContext | None = None, recover: bool 
     nan6 = np.broadcast_to(np.nan, (n, 6))            # what the bag does not carry (read-only, no memory)
     pose = nan6
     if with_pose and len(arrays["pose_position_m"]) == n:
+        # lazy: the kinematics load numba and scipy, 0.55 s; only --compare-inprocess reads the pose
         from pusupu_dynamics.kinematics import pose_from_position_quaternion
         pose = pose_from_position_quaternion(arrays["pose_position_m"], arrays["pose_quaternion"])
     record = RunRecord(t_s=np.arange(n) * dt_ns * 1e-9, slider_reference_m=arrays["slider_reference_m"],
@@ -383,9 +382,8 @@ def link_report(ctx: RunContext, control_period_s: float) -> dict | None:
     link = getattr(ctx.scenario, "link", None)           # a RobotScenario has it, ScenarioFacts not
     dsp = (ctx.node_params or {}).get("dsp") or {}
     if link is None and "link_delay_s" in dsp:
-        from pusupu_force_ctrl.dsp_params import SCHEMA
-        from pusupu_force_ctrl.role import link_of
-        hold = dsp.get("setpoint_hold_periods", SCHEMA.default("setpoint_hold_periods"))
+        from pusupu_force_ctrl.role import link_of  # lazy: the force controllers' package (scipy), 1.8 s
+        hold = dsp.get("setpoint_hold_periods", run_params.schemas()["dsp"].default("setpoint_hold_periods"))
         link = link_of(dsp["link_delay_s"], hold, control_period_s, "params.yaml: dsp")
     return None if link is None else link.report(control_period_s)
 
@@ -397,8 +395,6 @@ def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", pub
     both from the nodes' final statuses in the bag; ``wall_time_s`` adds
     ``wall_time_s`` and ``real_time_factor`` (a live run's), else they and ``fault`` are
     left out (the bag does not know them)."""
-
-    from pusupu_bringup import graph_params as gp
     out: dict = {"engine": "graph", "realtime_mode": rb.realtime}
     if ctx.scenario is not None:
         out["scenario"] = ctx.scenario.name
@@ -440,16 +436,16 @@ def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", pub
         planned = None if v is None else status_number(v.get("n_steps"))
     out["steps"] = {"planned": planned, "in_bag": int(rb.n_steps)}
     if ctx.node_params is not None:
-        start = {n: gp.SCHEMAS[n].resolved(v) for n, v in ctx.node_params.items()}
+        start = {n: run_params.schemas()[n].resolved(v) for n, v in ctx.node_params.items()}
         out["parameters_at_start"] = start
         # the last step run is the last one recorded when the bag has every step the plant
         # published; else when a change came is not comparable with it
         js = out["topics"].get(contract.TOPIC_JOINT_STATES, {})
         whole = js.get("published") is not None and js.get("published") == js.get("recorded")
-        changes = gp.parameter_changes(rb.parameter_events, start, rb.last_joint_state_ns if whole else None)
+        changes = run_params.parameter_changes(rb.parameter_events, start, rb.last_joint_state_ns if whole else None)
         out["parameter_changes"] = changes
         out.update(parameter_change_flags(changes))
-        out["gains"] = gp.gains_summary(pos, force, gp.controller_params(ctx.node_params))
+        out["gains"] = run_params.gains_summary(pos, force, run_params.controller_params(ctx.node_params))
     return out
 
 
@@ -476,7 +472,7 @@ def write_figures(out_dir: str | Path, rb: RunBag, ctx: RunContext) -> list[str]
 def compare_with_inprocess(rb: RunBag, ref) -> dict:
     """max |graph - in-process| per recorded signal and overall (``max``); ``steps`` of
     each (``rb`` read ``with_pose``)."""
-    from pusupu_dynamics.kinematics import orientation_quaternion
+    from pusupu_dynamics.kinematics import orientation_quaternion  # lazy: numba and scipy, 0.55 s (see above)
     a = rb.arrays
     n = rb.n_steps
     quat = np.array([orientation_quaternion(float(p[3]), float(p[4]), float(p[5])) for p in ref.pose])

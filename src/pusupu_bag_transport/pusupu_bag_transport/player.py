@@ -5,7 +5,8 @@ This module is the core, without ROS: opening and checking a bag (every check ha
 before anything is published), choosing what to play (``--topics``, ``--start-offset``,
 ``--duration``), the messages in log-time order, and the pacing clock that maps the
 bag's sim time onto wall time at a rate that can change while playing. The player node
-(publishers, ``/clock``, services) is :mod:`pusupu_bag_transport.player_node`.
+(publishers, ``/clock``, services) is :mod:`pusupu_bag_transport.player_node`; the entry
+that checks everything here and then starts it, :func:`pusupu_bag_transport.replay.replay_bag`.
 
 What is played, and how:
 
@@ -42,7 +43,7 @@ from pathlib import Path
 from typing import Callable, Iterator
 
 from pusupu_common import contract
-from pusupu_common.validation import InputError, in_range, integer, non_negative, positive
+from pusupu_common.validation import InputError, integer, non_negative, positive
 
 import pusupu_bag as bagmod
 
@@ -433,43 +434,3 @@ class PlaybackClock:
 
 
 # --------------------------------------------------------------------------- the library call
-
-def replay_bag(bag: str | Path, rate: float = 1.0, loop: bool = False, topics: list[str] | None = None,
-               start_offset_s: float = 0.0, duration_s: float | None = None, start_paused: bool = False,
-               clock: str = "auto", wait_for_subscribers: int = 0, ack_timeout_s: float = 10.0,
-               node_name: str = "pusupu_replay", progress: bool = True) -> int:
-    """Play ``bag`` (a bag folder, or a run folder holding ``bag/``) onto ROS 2 (``pusupu replay``).
-
-    ``rate``: sim seconds per wall second, 0 to :data:`MAX_RATE` (0: as fast as
-    possible); ``loop``: again and again until stopped; ``topics``: only these (None:
-    every recorded topic); ``start_offset_s`` / ``duration_s``: the window [s of sim time]
-    after the bag's first message; ``start_paused``: wait for the resume or play_next
-    service; ``clock``: one of :data:`CLOCK_CHOICES` (``bag``: the recorded /clock;
-    ``player``: made from the log times; ``auto``: bag when it has /clock);
-    ``wait_for_subscribers``: before playing, wait for this many matched subscribers per
-    topic; ``ack_timeout_s``: at the end, the wait for reliable subscribers' acknowledgements
-    [s], at most :data:`MAX_ACK_TIMEOUT_S`; ``node_name``: the player node's name;
-    ``progress``: a progress bar on stderr.
-
-    Every check runs before anything is published (InputError). Returns the exit code:
-    0 played, 128 + N stopped by signal N."""
-    rate = check_rate(rate)
-    if isinstance(wait_for_subscribers, bool) or not isinstance(wait_for_subscribers, int) \
-            or wait_for_subscribers < 0:
-        raise InputError("--wait-for-subscribers", wait_for_subscribers, "an integer >= 0")
-    ack_timeout_s = in_range("--ack-timeout [s]", ack_timeout_s, 0.0, MAX_ACK_TIMEOUT_S)
-    node_name = check_node_name(node_name)
-    info = open_bag(bag)
-    sel = select(info, topics, start_offset_s, duration_s, clock)
-    check_selection(info, sel)
-    # ROS only now: every check above runs (and refuses) without it
-    # lazy: the definitions' message classes and the player node load rclpy and the message packages
-    from pusupu_bag.definitions import message_class, message_definition
-    for t in sel.topics + ([CLOCK_TOPIC] if sel.clock == "player" else []):
-        type_name = info.topics[t].type if t in info.topics else CLOCK_TYPE
-        message_definition(type_name)         # its .msg is installed (share/<pkg>/msg/): a ROS type, and
-        message_class(type_name)              # only then imported, before anything starts
-    from pusupu_bag_transport.player_node import play  # lazy: rclpy, after every check (see above)
-    return play(info, sel, rate=rate, loop=loop, start_paused=start_paused,
-                wait_for_subscribers=wait_for_subscribers, ack_timeout_s=ack_timeout_s,
-                node_name=node_name, progress=progress)

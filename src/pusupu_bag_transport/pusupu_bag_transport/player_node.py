@@ -26,16 +26,29 @@ import sys
 import threading
 import time
 
-from pusupu_common.contract import Qos
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+from tqdm import tqdm
 
-from pusupu_bag.fast_mcap_reader import BagDamagedError
-from pusupu_bag_transport.player import (CLOCK_TOPIC, CLOCK_TYPE, MAX_RATE, BagInfo, PlaybackClock, Selection, iter_messages,
-                     qos_from_offers, seconds)
+from pusupu_common.contract import Qos
+from pusupu_common.stop_signals import StopRequested, raise_on_signals
+from pusupu_ros.qos import profile
+
+import pusupu_bag as bagmod
+
+from pusupu_bag_transport.player import (CLOCK_TOPIC, CLOCK_TYPE, MAX_RATE, BagInfo, PlaybackClock, Selection,
+                                         iter_messages, qos_from_offers, seconds)
 
 
 def _qos_profile(q: dict):
     """The rclpy profile of a :func:`qos_from_offers` QoS (through the one adapter)."""
-    from pusupu_ros.qos import profile      # lazy, as this module's other rclpy imports
     return profile(Qos(q["reliability"], q["durability"], q["history"], q["depth"]),
                    deadline_ns=q.get("deadline_ns"), lifespan_ns=q.get("lifespan_ns"))
 
@@ -45,12 +58,6 @@ class Player:
 
     def __init__(self, info: BagInfo, sel: Selection, rate: float, loop: bool, start_paused: bool,
                  node_name: str = "pusupu_replay"):
-        from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-        from rclpy.node import Node
-        from std_srvs.srv import Trigger
-
-        from pusupu_bag.definitions import message_class
-
         self.info, self.sel, self.loop = info, sel, loop
         self.cond = threading.Condition()
         self.paused = bool(start_paused)
@@ -70,16 +77,15 @@ class Player:
         self.pubs = {}
         for t in sel.topics:
             ti = info.topics[t]
-            self.pubs[t] = self.node.create_publisher(message_class(ti.type), t, _qos_profile(qos_from_offers(
+            self.pubs[t] = self.node.create_publisher(bagmod.message_class(ti.type), t, _qos_profile(qos_from_offers(
                 ti.offered_qos_profiles, lossless=True, message_count=ti.message_count)))
         self.clock_pub = None
         if sel.clock == "player":
-            from rosgraph_msgs.msg import Clock
             self._clock_msg = Clock
             offers = info.topics[CLOCK_TOPIC].offered_qos_profiles if CLOCK_TOPIC in info.topics else []
             q = qos_from_offers(offers, lossless=True) if offers else {"history": "keep_last", "depth": 100,
                                                          "reliability": "reliable", "durability": "volatile"}
-            self.clock_pub = self.node.create_publisher(message_class(CLOCK_TYPE), CLOCK_TOPIC, _qos_profile(q))
+            self.clock_pub = self.node.create_publisher(bagmod.message_class(CLOCK_TYPE), CLOCK_TOPIC, _qos_profile(q))
         for name, cb in (("pause", self._srv_pause), ("resume", self._srv_resume),
                          ("toggle_paused", self._srv_toggle), ("is_paused", self._srv_is_paused),
                          ("play_next", self._srv_play_next)):
@@ -198,7 +204,6 @@ class Player:
         publisher's side; its own side may match later, and what it then gets first of
         the other topics could overtake this message. Once it acknowledged, it has it:
         a recorder, say, has its first /clock before any other message."""
-        from rclpy.duration import Duration
         with self.cond:
             if not self._advance():
                 return
@@ -213,7 +218,6 @@ class Player:
         span_ns = ((self.sel.end_ns if self.sel.end_ns is not None else self.info.end_ns + 1)
                    - self.sel.begin_ns)
         if progress:
-            from tqdm import tqdm
             bar = tqdm(total=round(span_ns * 1e-9, 3), unit="s", desc="replay", file=sys.stderr,
                        bar_format="{desc}: {n:.3f}/{total:.3f} s |{bar}| {postfix}")
         last_ui = 0.0
@@ -246,8 +250,6 @@ class Player:
 
     def wait_acked(self, timeout_s: float) -> list[str]:
         """Topics whose reliable subscribers had not acknowledged everything in time."""
-        from rclpy.duration import Duration
-        from rclpy.qos import ReliabilityPolicy
         late = []
         end = time.monotonic() + timeout_s
         pubs = list(self.pubs.items()) + ([(CLOCK_TOPIC, self.clock_pub)] if self.clock_pub else [])
@@ -266,12 +268,6 @@ def play(info: BagInfo, sel: Selection, rate: float = 1.0, loop: bool = False, s
     """Play, then wait for acknowledgements; 0 when done, 128 + N when stopped by signal N,
     1 when a file could not be read any more (it changed after the checks: what was
     played is said)."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    from pusupu_bringup.supervisor import StopRequested, raise_on_signals
-
     raise_on_signals()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     player = None
@@ -303,7 +299,7 @@ def play(info: BagInfo, sel: Selection, rate: float = 1.0, loop: bool = False, s
         code = 128 + int(stop.signum)
         done = player.published if player is not None else 0
         print(f"\npusupu replay: stopped by signal after {done} messages", file=sys.stderr)
-    except BagDamagedError as exc:            # checked before playing: the file changed while playing
+    except bagmod.BagDamagedError as exc:            # checked before playing: the file changed while playing
         code = 1
         done = player.published if player is not None else 0
         last = f", the last at log time {seconds(player.last_ns)} s" if player and player.last_ns is not None else ""

@@ -28,16 +28,19 @@ from __future__ import annotations
 import json
 import os
 import sys
+import time
 from pathlib import Path
 
 from rclpy.clock import Clock, ClockType
+
+from pusupu_msgs.msg import RecordBlock
 
 from pusupu_common import contract
 from pusupu_ros import cdr, qos
 from pusupu_ros.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main as node_main
 from pusupu_common.validation import InputError
 
-from pusupu_bag_transport.recorder_params import SCHEMA
+from pusupu_bag.recorder_params import SCHEMA
 from pusupu_bag.definitions import cdr_stamp_ns, message_class, starts_with_header
 from pusupu_bag.metadata import offered_qos
 from pusupu_bag.writer import BagWriter
@@ -113,7 +116,6 @@ class RecorderNode(ManagedNode):
             for d in (self.received, self.dropped_before_clock, self.ignored_inactive):
                 d[topic] = 0
         if blocks:
-            from pusupu_msgs.msg import RecordBlock
             self._block_names = block_names
             self._decode_block = cdr.decode_record_block
             for source in contract.BLOCK_SOURCES:        # the nodes' record blocks, the planner's setpoint blocks
@@ -167,7 +169,6 @@ class RecorderNode(ManagedNode):
         is left, or DRAIN_S, so those last blocks reach the bag."""
         if not self._active or self._writer is None:
             return
-        import time
         end = time.monotonic() + self.DRAIN_S
         while time.monotonic() < end and (self.count_publishers(contract.TOPIC_RECORD)
                                           + self.count_publishers(contract.TOPIC_SETPOINTS)) > 0:

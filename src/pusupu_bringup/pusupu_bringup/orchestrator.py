@@ -82,12 +82,13 @@ import time
 from pathlib import Path
 
 from pusupu_common.timebase import control_period_ns
+from pusupu_common.stop_signals import STOP_SIGNALS, StopRequested, raise_on_signals
 from pusupu_common.validation import InputError, in_range
 
 from pusupu_analysis import results
 from pusupu_bringup import graph_params as gp
 from pusupu_bringup.run_control import RunControl
-from pusupu_bringup.supervisor import STOP_SIGNALS, ChildDied, StopRequested, Supervisor, raise_on_signals
+from pusupu_bringup.supervisor import ChildDied, Supervisor
 from pusupu_bringup.graph_monitor import Fault, FaultStop, GraphMonitor, Watch
 from pusupu_bringup.graph_startup import (MODEL_NODES, NODES, LifecycleSequence, StartupPhases, child_specs, claim_domain,
                             graph_defaults, node_params, prepare_run_folder)

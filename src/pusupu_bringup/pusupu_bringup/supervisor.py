@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
+from pusupu_common.stop_signals import STOP_SIGNALS
 from pusupu_common.validation import InputError
 
 # Fast DDS / RTPS well-known ports (RTPS 2.x spec, section 9.6.1.1): PB + DG * domain
@@ -361,18 +362,6 @@ class Supervisor:
             raise ChildDied(died)
 
 
-class StopRequested(Exception):
-    """Raised in the orchestrator's main thread by :func:`raise_on_signals`."""
-
-    def __init__(self, signum: int):
-        self.signum = signum
-        super().__init__(f"stopped by signal {signal.Signals(signum).name}")
-
-
-#: the signals that stop a run in order: Ctrl-C, kill, and a closed terminal
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-
-
 @contextlib.contextmanager
 def stop_signals_not_ignored():
     """While spawning: the stop signals this process ignores are caught by a handler that
@@ -398,16 +387,6 @@ def stop_signals_not_ignored():
 
 def _ignore_in_python(signum, frame) -> None:
     """A stop signal the process had ignored, arriving while children are spawned."""
-
-
-def raise_on_signals(signals: Iterable[int] = STOP_SIGNALS) -> None:
-    """Make SIGINT/SIGTERM/SIGHUP raise :class:`StopRequested` in the main thread, so the
-    orchestrator's ``try/finally`` runs ``Supervisor.stop()`` (children are in their own
-    sessions and get their signals from there, recorder last, so the bag is closed)."""
-    def handler(signum, frame):
-        raise StopRequested(signum)
-    for s in signals:
-        signal.signal(s, handler)
 
 
 class ChildDied(RuntimeError):

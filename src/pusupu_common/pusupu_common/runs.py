@@ -266,3 +266,22 @@ def write_summary(run_dir: Path, summary: dict, name: str = "summary.json") -> P
 def write_text(path: str | Path, text: str) -> Path:
     """A text output (a table, a report): :func:`write_atomic`."""
     return write_atomic(path, text)
+
+
+# --------------------------------------------------------------------------- a graph run's configuration copies
+
+#: ``<run>/config/``: the scenario a graph run validated, and its geometry file when it named one
+SCENARIO_COPY = "scenario.yaml"
+GEOMETRY_COPY = "geometry.yaml"
+# the first line of the scenario copy, followed by the path of the scenario the run was given
+SCENARIO_COPY_HEAD = "# the scenario of this run, as validated: "
+
+
+def scenario_source_of_copy(path: str | Path) -> Path | None:
+    """The scenario file a run's ``config/scenario.yaml`` is the copy of (from its first
+    line, :meth:`pusupu_bringup.graph_params.ConfigSnapshot.write`), or None when the file
+    has no such line. A scenario's name is its file's stem, so this is where a run folder
+    keeps it."""
+    with open(path, encoding="utf-8") as f:
+        first = f.readline().rstrip("\n")
+    return Path(first[len(SCENARIO_COPY_HEAD):]) if first.startswith(SCENARIO_COPY_HEAD) else None

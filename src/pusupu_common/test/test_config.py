@@ -114,7 +114,7 @@ def test_every_shipped_yaml_reads_strictly():
     """No shipped config, schema or scenario file gives a key twice (every package's
     config/ and schema/)."""
     files = []
-    for pkg in ("pusupu_common", "pusupu_bringup", "pusupu_scenarios", "pusupu_bag_transport", "pusupu_dynamics",
+    for pkg in ("pusupu_common", "pusupu_bringup", "pusupu_scenarios", "pusupu_bag", "pusupu_dynamics",
                 "pusupu_plant_sim", "pusupu_position_ctrl", "pusupu_force_ctrl"):
         for d in ("config", "schema"):
             files += sorted(Path(str(resources.files(pkg) / d)).rglob("*.yaml"))

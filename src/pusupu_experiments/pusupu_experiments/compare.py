@@ -69,6 +69,7 @@ import numpy as np
 
 from pusupu_common.contract import POSITION_AXES, REDUNDANT_BRANCH
 from pusupu_common.runs import new_run_dir, write_summary, write_text
+from pusupu_common.stop_signals import STOP_SIGNALS, StopRequested, raise_on_signals
 from pusupu_common.validation import InputError, in_range, integer
 from pusupu_dynamics import papers
 from pusupu_force_ctrl.factory import controller_parameters
@@ -80,7 +81,6 @@ from pusupu_analysis import metrics as analysis
 from pusupu_analysis.results import RunContext, read_run_bag
 from pusupu_bringup import driver
 from pusupu_bringup.driver import GraphOptions
-from pusupu_bringup.supervisor import STOP_SIGNALS, StopRequested, raise_on_signals
 
 from pusupu_experiments import cluster
 

@@ -94,7 +94,7 @@ def _fake_runner(fault_key=None, stop_key=None):
     cell_numbers, a named fault for ``fault_key``, a SIGINT at ``stop_key``."""
     import signal
 
-    from pusupu_bringup.supervisor import StopRequested
+    from pusupu_common.stop_signals import StopRequested
     done = []
 
     def run(job):

@@ -19,7 +19,7 @@ from pusupu_analysis import metrics as analysis
 
 from pusupu_analysis import figures
 from pusupu_analysis.run_data import RunResult, run_result
-from pusupu_bringup.graph_params import controller_params, gains_summary, parse_gain_sets  # the gain schema's home
+from pusupu_analysis.run_params import controller_params, gains_summary, parse_gain_sets
 from pusupu_analysis.run_record import PAPER, RunRecord, robot_summary, write_robot_figures  # noqa: F401 - PAPER: simulate.PAPER
 from pusupu_common.runs import Writes, new_run_dir, write_atomic, write_summary
 from pusupu_scenarios.scenario import load_robot_scenario

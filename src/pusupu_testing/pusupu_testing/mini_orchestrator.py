@@ -10,7 +10,8 @@ import sys
 import time
 from pathlib import Path
 
-from pusupu_bringup.supervisor import ChildSpec, StopRequested, Supervisor, raise_on_signals
+from pusupu_bringup.supervisor import ChildSpec, Supervisor
+from pusupu_common.stop_signals import StopRequested, raise_on_signals
 from pusupu_ros.node_base import params_file_args
 
 

@@ -1,8 +1,9 @@
-"""``pusupu replay``: argparse over :func:`pusupu_bag_transport.player.replay_bag`."""
+"""``pusupu replay``: argparse over :func:`pusupu_bag_transport.replay.replay_bag`."""
 
 from __future__ import annotations
 
-from pusupu_bag_transport.player import CLOCK_CHOICES, MAX_ACK_TIMEOUT_S, MAX_RATE, replay_bag
+from pusupu_bag_transport.player import CLOCK_CHOICES, MAX_ACK_TIMEOUT_S, MAX_RATE
+from pusupu_bag_transport.replay import replay_bag
 
 from pusupu_common.cli_help import help_texts
 
