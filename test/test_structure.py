@@ -26,74 +26,7 @@ KINDS = ("share", "file_lines", "circle", "undeclared", "layering", "ros_import"
 # every offender of that kind in the file, or (file, kind, target) for one imported module
 # (or the circle's text). Empty it as they go: test_known_offenders_still_offend fails on an
 # entry that no longer matches anything, so the list cannot outlive its offenders.
-KNOWN: list[tuple[str, ...]] = [
-    # --- the API and CLI (pusupu): the API still drives the commands and imports lazily
-    ("src/pusupu/pusupu/api.py", "file_lines"),
-    ("src/pusupu/pusupu/api.py", "lazy"),
-    ("src/pusupu/pusupu/api.py", "circle", "pusupu -> pusupu_analysis -> pusupu"),
-    ("src/pusupu/pusupu/cli.py", "lazy"),
-    ("src/pusupu/pusupu/cli_options.py", "lazy"),
-    # --- the commands' CLI parts outside pusupu: each main() imports pusupu.cli (upwards)
-    ("src/pusupu_analysis/pusupu_analysis/analyze.py", "lazy"),
-    ("src/pusupu_analysis/pusupu_analysis/analyze.py", "undeclared", "pusupu"),
-    ("src/pusupu_analysis/pusupu_analysis/report.py", "undeclared", "pusupu"),
-    ("src/pusupu_bag/pusupu_bag/repair.py", "lazy"),
-    ("src/pusupu_bag/pusupu_bag/repair.py", "undeclared", "pusupu"),
-    ("src/pusupu_bag_transport/pusupu_bag_transport/player.py", "undeclared", "pusupu"),
-    ("src/pusupu_bringup/pusupu_bringup/orchestrator.py", "undeclared", "pusupu"),
-    ("src/pusupu_experiments/pusupu_experiments/compare.py", "undeclared", "pusupu"),
-    ("src/pusupu_experiments/pusupu_experiments/sensitivity.py", "undeclared", "pusupu"),
-    ("src/pusupu_experiments/pusupu_experiments/tuning.py", "undeclared", "pusupu"),
-    ("src/pusupu_sim/pusupu_sim/dou_example.py", "undeclared", "pusupu"),
-    ("src/pusupu_sim/pusupu_sim/simulate.py", "undeclared", "pusupu"),
-    ("src/pusupu_sim/pusupu_sim/single_axis.py", "undeclared", "pusupu"),
-    #     tuning.main() and single_axis.main() (CLI parts; the rest of both files is clean)
-    ("src/pusupu_experiments/pusupu_experiments/tuning.py", "lazy", "pusupu.cli"),
-    ("src/pusupu_experiments/pusupu_experiments/tuning.py", "lazy", "pusupu_experiments"),
-    ("src/pusupu_experiments/pusupu_experiments/tuning.py", "lazy", "pusupu_common.runs"),
-    ("src/pusupu_experiments/pusupu_experiments/tuning.py", "lazy", "pusupu_scenarios.scenario"),
-    ("src/pusupu_sim/pusupu_sim/single_axis.py", "lazy", "argparse"),
-    ("src/pusupu_sim/pusupu_sim/single_axis.py", "lazy", "sys"),
-    ("src/pusupu_sim/pusupu_sim/single_axis.py", "lazy", "pusupu.cli"),
-    # --- analysis and simulation read the graph contract and parameters out of ROS packages
-    ("src/pusupu_analysis/pusupu_analysis/results.py", "lazy"),
-    ("src/pusupu_analysis/pusupu_analysis/results.py", "ros_import"),
-    ("src/pusupu_analysis/pusupu_analysis/results.py", "undeclared"),
-    ("src/pusupu_analysis/pusupu_analysis/metrics.py", "lazy"),
-    ("src/pusupu_analysis/pusupu_analysis/report.py", "lazy"),
-    ("src/pusupu_analysis/pusupu_analysis/run_record.py", "lazy"),
-    ("src/pusupu_analysis/pusupu_analysis/run_signals.py", "lazy"),
-    ("src/pusupu_sim/pusupu_sim/simulate.py", "lazy"),
-    ("src/pusupu_sim/pusupu_sim/simulate.py", "ros_import"),
-    ("src/pusupu_sim/pusupu_sim/simulate.py", "undeclared", "pusupu_bringup"),
-    ("src/pusupu_sim/pusupu_sim/dou_example.py", "lazy"),
-    # --- the bag packages: reader and writer above 600 lines; player <-> player_node circle
-    ("src/pusupu_bag/pusupu_bag/reader.py", "file_lines"),
-    ("src/pusupu_bag/pusupu_bag/reader.py", "lazy"),
-    ("src/pusupu_bag/pusupu_bag/writer.py", "file_lines"),
-    ("src/pusupu_bag_transport/pusupu_bag_transport/player.py", "lazy"),
-    ("src/pusupu_bag_transport/pusupu_bag_transport/player.py", "circle",
-     "pusupu_bag_transport.player -> pusupu_bag_transport.player_node -> pusupu_bag_transport.player"),
-    ("src/pusupu_bag_transport/pusupu_bag_transport/player_node.py", "lazy"),
-    ("src/pusupu_bag_transport/pusupu_bag_transport/player_node.py", "undeclared", "pusupu_bringup"),
-    ("src/pusupu_bag_transport/pusupu_bag_transport/recorder_node.py", "lazy"),
-    # --- graph launch and supervision, the ROS node shells
-    ("src/pusupu_bringup/pusupu_bringup/graph_monitor.py", "lazy"),
-    ("src/pusupu_bringup/pusupu_bringup/graph_params.py", "lazy"),
-    ("src/pusupu_bringup/pusupu_bringup/graph_startup.py", "lazy"),
-    ("src/pusupu_bringup/pusupu_bringup/orchestrator.py", "lazy"),
-    ("src/pusupu_bringup/pusupu_bringup/run_control.py", "lazy"),
-    ("src/pusupu_bringup/pusupu_bringup/supervisor.py", "lazy"),
-    ("src/pusupu_ros/pusupu_ros/lockstep.py", "file_lines"),
-    ("src/pusupu_ros/pusupu_ros/lockstep.py", "lazy"),
-    ("src/pusupu_ros/pusupu_ros/node_base.py", "lazy"),
-    # --- experiments other than tuning and cluster
-    ("src/pusupu_experiments/pusupu_experiments/compare.py", "lazy"),
-    ("src/pusupu_experiments/pusupu_experiments/sensitivity.py", "file_lines"),
-    ("src/pusupu_experiments/pusupu_experiments/sensitivity.py", "lazy"),
-    # --- the parameter schemas
-    ("src/pusupu_position_ctrl/pusupu_position_ctrl/pmac_params.py", "lazy"),
-]
+KNOWN: list[tuple[str, ...]] = []
 
 
 def measure(root: Path) -> dict:

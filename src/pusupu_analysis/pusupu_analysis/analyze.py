@@ -19,13 +19,18 @@ from __future__ import annotations
 
 import json
 import re
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from pusupu_common import contract
+from pusupu_common.runs import Writes, new_run_dir, write_summary, write_text
 from pusupu_common.validation import InputError
 
-from pusupu_common.runs import Writes, new_run_dir, write_summary, write_text
+from pusupu_analysis.run_record import RunRecord, robot_summary, write_robot_figures
+from pusupu_analysis.run_signals import load_summary
 
 # E per branch, the position error per axis, the peak branch force
 DEFAULT_KEYS = ("branch_force_error_N.mean_abs", "position_error_mm.rms", "max_peak_branch_force_N")
@@ -90,12 +95,6 @@ def simulate_record(inp: Input):
     and summary (``summary.json``); InputError for a single-axis run, a summary without
     the facts analyze needs (:data:`SIMULATE_FACTS`) or signals that are not a robot
     run's."""
-    import zipfile
-
-    import numpy as np
-
-    from pusupu_analysis.run_record import RunRecord
-    from pusupu_analysis.run_signals import load_summary
     summary = load_summary(inp.path)
     where = str(inp.path / "summary.json")
     if summary.get("kind") != "robot":
@@ -136,8 +135,8 @@ def analyze_simulate(inp: Input):
     """The summary of a ``pusupu simulate`` folder: every number recomputed from its
     signals by :func:`robot_summary` (the one ``simulate`` wrote it with), the facts from
     its summary, the live-only keys left out; and the record (for the figures)."""
-    from pusupu_analysis.results import ScenarioFacts
-    from pusupu_analysis.run_record import robot_summary
+    # the bag readers (mcap, pusupu_bag), which a simulate folder and pusupu analyze --help do not need
+    from pusupu_analysis.results import ScenarioFacts  # lazy: 0.42 s (median of 3, timed after this module)
     record, old = simulate_record(inp)
     facts = ScenarioFacts(name=old["scenario"], redundant=old["redundant"], distribution=old["distribution"],
                           control_rate_hz=old["control_rate_hz"])
@@ -157,7 +156,7 @@ def analyze_simulate(inp: Input):
 def analyze_input(inp: Input):
     """The summary of one input and what made it (RunBag, RunContext; for a simulate
     folder, its RunRecord and the figures' label)."""
-    from pusupu_analysis import results
+    from pusupu_analysis import results  # lazy: the bag readers, 0.42 s (see analyze_simulate)
     if inp.signals is not None:
         return analyze_simulate(inp)
     ctx = results.context_from_run_folder(inp.run_dir) if inp.run_dir is not None else results.RunContext()
@@ -279,9 +278,7 @@ def analyze_runs(paths: list[str | Path], out: str | Path | None = None, keys: l
     ``out``: a new or empty folder (default: a new one under the runs root); ``keys``:
     the summary keys of the comparison table, dotted for nested ones (default
     :data:`DEFAULT_KEYS`); ``figures``: draw each run's figures."""
-    # lazy: run_record pulls in matplotlib, which pusupu analyze --no-figures never loads (test_analyze's import profile)
-    from pusupu_analysis import results
-    from pusupu_analysis.run_record import write_robot_figures
+    from pusupu_analysis import results  # lazy: the bag readers, 0.42 s (see analyze_simulate)
     if isinstance(paths, (str, Path)) or not paths:
         raise InputError("paths", paths, "a list of one or more run or bag folders")
     inputs = [resolve_input(str(p)) for p in paths]

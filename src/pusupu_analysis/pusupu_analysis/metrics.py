@@ -103,7 +103,8 @@ def mean_confidence_interval(samples, confidence: float = CONFIDENCE) -> dict:
     estimated from the n draws themselves. With n = 1 there is no spread to estimate:
     ``low``/``high`` are None.
     """
-    from scipy.stats import t as student_t
+    # pusupu analyze loads no scipy (test_analyze's import profile); the statistics of compare and sensitivity do
+    from scipy.stats import t as student_t  # lazy: scipy.stats, 0.83 s (median of 3, timed after the analysis)
 
     x = finite_array("samples", samples, (None,))
     n = int(x.size)
@@ -128,7 +129,7 @@ def paired_test(base, new, alpha: float = SIGNIFICANCE) -> dict:
     differences do not vary between seeds, t is infinite (``t`` None, p = 0) for a non-zero
     difference and there is nothing to test (p = 1) for a zero one; ``scipy`` would return nan.
     """
-    from scipy.stats import ttest_rel
+    from scipy.stats import ttest_rel  # lazy: scipy.stats, 0.83 s (see mean_confidence_interval)
 
     b = finite_array("base samples", base, (None,))
     m = finite_array("new samples", new, (b.size,))

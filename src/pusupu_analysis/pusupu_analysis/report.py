@@ -30,7 +30,11 @@ import re
 from pathlib import Path
 
 import numpy as np
+import plotly.graph_objects as go
+import plotly.io as pio
+from plotly.offline import get_plotlyjs
 
+from pusupu_common.runs import check_writable_folder, new_file, new_run_dir, write_atomic, write_free_name
 from pusupu_common.validation import InputError, integer
 
 from pusupu_analysis.metrics import envelope  # noqa: F401 - also report.envelope, where the plots use it
@@ -191,7 +195,6 @@ def branch_rows(summary: dict) -> list[list[str]]:
 # --------------------------------------------------------------------------- figures
 
 def _line(x, y, name, color, dash=None, group=None, show=True, max_points=DEFAULT_MAX_POINTS):
-    import plotly.graph_objects as go
     x, y = envelope(x, y, max_points)
     return go.Scatter(x=x, y=y, mode="lines", name=name, legendgroup=group, showlegend=show,
                       line=dict(color=color, width=1.2, dash=dash))
@@ -206,7 +209,6 @@ def _layout(title, ytitle, height=380):
 def run_figures(sig: dict, label: str, max_points: int) -> list:
     """Following errors, branch forces with setpoints, branch force errors (what the
     signals allow)."""
-    import plotly.graph_objects as go
     t = sig.get("t_s")
     figs = []
     if t is None:
@@ -236,7 +238,6 @@ def run_figures(sig: dict, label: str, max_points: int) -> list:
 
 
 def comparison_figures(runs: list[dict]) -> list:
-    import plotly.graph_objects as go
     figs = []
     series = [("position_error_mm", "rms", "Following error RMS per axis", "RMS [mm]", "axis"),
               ("branch_force_error_N", "mean_abs", "Branch force error E = mean |F - F_ref| per branch", "E [N]",
@@ -357,7 +358,6 @@ def _table(header: list[str], rows: list[list[str]], num_from: int = 1) -> str:
 
 
 def _fig_html(fig, div_id: str) -> str:
-    import plotly.io as pio
     return '<div class="plot">' + pio.to_html(fig, include_plotlyjs=False, full_html=False, div_id=div_id,
                                                config={"displaylogo": False, "responsive": True},
                                                post_script=_DRAWN_SCRIPT) + "</div>"
@@ -391,7 +391,6 @@ def load_runs(run_dirs: list[str | Path]) -> list[dict]:
 
 def render(runs: list[dict], max_points: int = DEFAULT_MAX_POINTS) -> str:
     """The whole HTML document."""
-    from plotly.offline import get_plotlyjs
     parts = []
     n_fig = 0
     title = "pusupu report: " + (runs[0]["label"] if len(runs) == 1 else f"{len(runs)} runs compared")
@@ -462,7 +461,6 @@ def write_report(run_dirs: list[str | Path], out: str | Path | None = None,
     a new file in an existing, writable folder (checked first). Default place:
     ``RUN_DIR/report.html`` for one run (``report-2.html``, ... when that exists), a new
     ``runs/<stamp>-report/`` folder for several."""
-    from pusupu_common.runs import check_writable_folder, new_file, new_run_dir, write_atomic, write_free_name
     max_points = integer("--max-points", max_points, low=10)
     path = new_file("--out", out) if out is not None else None
     runs = load_runs(run_dirs)

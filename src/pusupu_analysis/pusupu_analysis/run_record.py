@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from pusupu_common.contract import POSITION_AXES     # axes 1-5 (the contract's numbering)
+from pusupu_common.runs import NotWritten, Writes
 from pusupu_dynamics import papers
 
 from pusupu_analysis import metrics as analysis
@@ -95,8 +96,8 @@ def write_robot_figures(run_dir: Path, record: RunRecord, label: str) -> list[st
     in ``run_dir``; their file names. Each is written whole or not at all; when one cannot
     be (a full disk), the others are still tried, then :class:`~pusupu_common.runs.NotWritten`
     names those missing (its ``written``: the names of those written)."""
-    from pusupu_analysis import figures      # matplotlib: only when figures are drawn
-    from pusupu_common.runs import NotWritten, Writes
+    # only when figures are drawn: pusupu analyze --no-figures loads no matplotlib (test_analyze's import profile)
+    from pusupu_analysis import figures  # lazy: matplotlib, 0.46 s (median of 3, timed after the analysis)
 
     t = record.t_s
     writes = Writes()

@@ -35,7 +35,11 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from pusupu_common.config import MAX_DEPTH
+from pusupu_common.timebase import control_period_ns
 from pusupu_common.validation import InputError
+
+from pusupu_analysis.run_record import RunRecord
 
 
 #: the largest summary.json read [bytes] (a 10-minute run's is about 20 kB)
@@ -46,7 +50,6 @@ def load_summary(run_dir: str | Path) -> dict:
     """``summary.json`` of a run folder: a JSON object in UTF-8 of at most
     MAX_SUMMARY_BYTES, nested at most ``pusupu_common.config.MAX_DEPTH`` levels (the
     jobs write 5), or an InputError naming the file."""
-    from pusupu_common.config import MAX_DEPTH
     path = Path(run_dir) / "summary.json"
     if not path.is_file():
         raise InputError("run folder", str(run_dir), "a folder written by a pusupu job, holding summary.json")
@@ -91,7 +94,6 @@ def _depth(value, limit: int) -> int:
 
 
 def _with_error(arrays: dict) -> dict:
-    from pusupu_analysis.run_record import RunRecord
     if "slider_reference_m" in arrays and "encoder_position_m" in arrays:
         # RunRecord's definition of the following error, not a second one
         arrays["position_error_m"] = RunRecord.position_error_m.fget(SimpleNamespace(**arrays))
@@ -99,8 +101,7 @@ def _with_error(arrays: dict) -> dict:
 
 
 def _from_bag(run_dir: Path, summary: dict) -> dict:
-    from pusupu_common.timebase import control_period_ns
-
+    # lazy: the bag readers (mcap, pusupu_bag), 0.42 s, which a simulate folder's signals and pusupu report --help skip
     from pusupu_analysis.results import RunContext, read_run_bag
     rate = summary.get("control_rate_hz")
     if not isinstance(rate, (int, float)) or rate <= 0:
@@ -125,7 +126,7 @@ def load_bag_signals(bag_dir: str | Path) -> tuple[dict[str, np.ndarray], float]
     """A bag folder on its own (no run folder around it): its signals as :func:`load_signals`
     gives them, read as a lockstep bag whose step period is that of its stamps
     (:func:`pusupu_analysis.results.read_run_bag` without a context), and its control rate [Hz]."""
-    from pusupu_analysis.results import read_run_bag
+    from pusupu_analysis.results import read_run_bag  # lazy: the bag readers, 0.42 s (see _from_bag)
     rb = read_run_bag(bag_dir, with_pose=True)
     return _cleaned(_record_arrays(rb.record)), 1e9 / rb.dt_ns
 

@@ -19,6 +19,9 @@ only those listed before it (no circles):
 * :mod:`~pusupu_bag.columns`: a bag read once into numpy columns (``read_columns``).
 * :mod:`~pusupu_bag.writer`: :class:`BagWriter`.
 * :mod:`~pusupu_bag.repair`: ``pusupu bag repair``.
+* :mod:`~pusupu_bag.recorder_params`: the recorder node's parameter schema (the node is
+  :mod:`pusupu_bag_transport.recorder_node`; the schema is here, without ROS, so the
+  analysis reads a run's ``params.yaml`` back). Not imported by the package.
 
 The two fast modules are what remains hand-written on mcap's record classes; their
 docstrings say why (measured in bench/bench_recorder.py and bench/bench_analyze.py)

@@ -13,7 +13,7 @@ import pusupu_bag
 
 PACKAGE = Path(pusupu_bag.__file__).parent
 # the order of pusupu_bag's docstring: a module may import those before it
-ORDER = ["fast_mcap_reader", "fast_mcap_writer", "definitions", "metadata", "reader", "columns", "writer", "repair"]
+ORDER = ["fast_mcap_reader", "fast_mcap_writer", "definitions", "metadata", "reader", "columns", "writer", "repair", "recorder_params"]
 
 
 def test_importing_the_package_imports_no_ros():

@@ -42,6 +42,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
 
+import zstandard
+from mcap.reader import make_reader
+
 from pusupu_common import contract
 from pusupu_common.validation import InputError, integer, non_negative, positive
 
@@ -145,8 +148,6 @@ def open_bag(path: str | Path) -> BagInfo:
     truncated file, e.g. of a killed recorder, is refused), and every topic of the
     metadata present in the files with a schema of the same type. The chunks a
     selection plays are checked by :func:`check_selection`."""
-    from mcap.reader import make_reader
-
     bag_dir = resolve_bag_dir(path)
     meta_path = bag_dir / "metadata.yaml"
     where = str(meta_path)
@@ -310,10 +311,6 @@ def iter_messages(info: BagInfo, sel: Selection) -> Iterator[tuple[int, str, byt
     """``(log_time_ns, topic, serialized bytes)`` of the selection in log-time order
     (ties in file order: the mcap reader orders by log time, then position), merged
     over the bag's files. A file that cannot be read raises BagDamagedError."""
-    from mcap.reader import make_reader
-
-    import zstandard
-
     def one(f: Path):
         with open(f, "rb") as stream:
             reader = make_reader(stream)

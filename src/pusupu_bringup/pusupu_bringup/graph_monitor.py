@@ -19,8 +19,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rosgraph_msgs.msg import Clock
+from tqdm import tqdm
+
 from pusupu_common import contract
 from pusupu_ros import lockstep as ls, qos
+from pusupu_ros.node_base import RUN_TOKEN_KEY
 
 
 @dataclass(frozen=True)
@@ -134,7 +139,6 @@ class ProgressBar:
     """tqdm on stderr: sim time of ``total_s``, wall time and real-time factor."""
 
     def __init__(self, total_s: float):
-        from tqdm import tqdm
         self.bar = tqdm(total=round(total_s, 3), unit="s", desc="sim time", file=sys.stderr,
                         bar_format="{desc}: {n:.3f}/{total:.3f} s |{bar}| {postfix}")
 
@@ -205,7 +209,6 @@ class GraphMonitor:
         periodic status (its step = the /clock it published), not from a /clock
         subscription: at 1 kHz that subscription cost this process about 0.45 ms of CPU
         per step, a sixth of the whole graph's (bench_graph.py)."""
-        from diagnostic_msgs.msg import DiagnosticArray
         self.ros = ros
         self.ros.node.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, self.on_diagnostics,
                                           qos.DIAGNOSTICS_QOS)
@@ -214,9 +217,6 @@ class GraphMonitor:
         """Take one DiagnosticArray into :attr:`watch` (only this run's nodes: by name and
         by the run's token, so a node of another graph on this domain, even one with our
         names, cannot end this run)."""
-        from diagnostic_msgs.msg import DiagnosticStatus
-
-        from pusupu_ros.node_base import RUN_TOKEN_KEY
         w = self.watch
         stamp = ls.stamp_ns(arr.header.stamp)
         for st in arr.status:
@@ -330,7 +330,6 @@ class GraphMonitor:
         and by the plant's own end."""
         if self.ros is None:
             return
-        from rosgraph_msgs.msg import Clock
         w = self.watch
         fresh: list[int] = []
         try:

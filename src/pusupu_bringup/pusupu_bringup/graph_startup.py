@@ -21,8 +21,11 @@ from typing import Callable, TextIO
 from pusupu_common import contract
 from pusupu_common.validation import InputError
 
-from pusupu_bringup import graph_params as gp
 from pusupu_common.runs import new_run_dir
+from pusupu_ros.node_base import LOCK_PARAMETERS_ENV, RUN_TOKEN_ENV, params_file_args, write_params_file
+
+from pusupu_bringup import graph_params as gp
+from pusupu_bringup.supervisor import ChildSpec, LifecycleClient, claim_run_domain, participants_on_domain
 
 NODES = contract.NODES      # start order; stopped in reverse
 MODULES = {"recorder": "pusupu_bag_transport.recorder_node", "planner": "pusupu_dynamics.planner_node",
@@ -60,7 +63,6 @@ def claim_domain(connect_timeout_s: float):
     that no node with one of our names is already on it (an orphan of an old run,
     another graph): returns the lease, or ``InputError`` (exit 2, nothing started or
     written, the lease released)."""
-    from pusupu_bringup.supervisor import LifecycleClient, claim_run_domain, participants_on_domain
     lease = claim_run_domain()
     domain_id = lease.domain_id
     others = participants_on_domain(domain_id)      # exact: bound ports
@@ -146,7 +148,6 @@ def prepare_run_folder(snapshot: gp.ConfigSnapshot, name: str, out: str | None,
     """A new run folder ``name`` (under runs/, or ``out``): ``config/`` (the copies the
     nodes read, from ``snapshot``) and ``params.yaml`` (``params_for(run_dir)``).
     Returns (run folder, params file)."""
-    from pusupu_ros.node_base import write_params_file
     run_dir = new_run_dir(name, out)
     snapshot.write(run_dir)
     return run_dir, write_params_file(run_dir / "params.yaml", params_for(run_dir))
@@ -156,9 +157,6 @@ def child_specs(params_file: Path, run_token: str, lock_parameters: bool = False
     """The five children (supervisor ChildSpec, in start order), each reading
     ``params_file`` and carrying ``run_token`` in its statuses; with ``lock_parameters``
     each refuses every parameter change while it runs (node_base.LOCK_PARAMETERS_ENV)."""
-    from pusupu_ros.node_base import LOCK_PARAMETERS_ENV, RUN_TOKEN_ENV, params_file_args
-
-    from pusupu_bringup.supervisor import ChildSpec
     env = {RUN_TOKEN_ENV: run_token, **({LOCK_PARAMETERS_ENV: "1"} if lock_parameters else {})}
     return [ChildSpec.module(n, MODULES[n], *params_file_args(params_file), env=dict(env)) for n in NODES]
 

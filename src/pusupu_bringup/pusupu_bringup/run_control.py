@@ -22,6 +22,10 @@ loop runs on wall-clock ticks.
 
 from __future__ import annotations
 
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from std_msgs.msg import Int64
+from std_srvs.srv import Trigger
+
 from pusupu_common import contract
 from pusupu_ros import qos
 
@@ -34,10 +38,6 @@ class RunControl:
     real time or not (``realtime``)."""
 
     def __init__(self, node, realtime: bool):
-        from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
-        from std_msgs.msg import Int64
-        from std_srvs.srv import Trigger
-
         self.node, self.realtime = node, bool(realtime)
         self._int64 = Int64
         self.paused = False                      # asked for (the plant confirms in its statuses)

@@ -12,7 +12,7 @@
   in its own rclpy Context on that domain (created lazily by :meth:`Supervisor.ros`),
   which waits for the node names to appear and drives lifecycle transitions through
   the standard ``/<node>/change_state`` and ``/<node>/get_state`` services, exactly as
-  ``ros2 lifecycle set`` does. rclpy is imported only when that is used.
+  ``ros2 lifecycle set`` does.
 """
 
 from __future__ import annotations
@@ -31,6 +31,13 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
+
+import rclpy
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 from pusupu_common.stop_signals import STOP_SIGNALS
 from pusupu_common.validation import InputError
@@ -408,11 +415,6 @@ class LifecycleClient:
     drives lifecycle nodes through ``/<node>/change_state`` and ``/<node>/get_state``."""
 
     def __init__(self, domain_id: int, node_name: str = "pusupu_orchestrator"):
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.signals import SignalHandlerOptions
-
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         self._rclpy = rclpy
         self.context = Context()
@@ -436,7 +438,6 @@ class LifecycleClient:
         return sorted((ns.rstrip("/") + "/" + n) for n, ns in self.node.get_node_names_and_namespaces())
 
     def _client(self, node: str, kind: str):
-        from lifecycle_msgs.srv import ChangeState, GetState
         key = (node, kind)
         if key not in self._clients:
             srv = {"change_state": ChangeState, "get_state": GetState}[kind]
@@ -474,11 +475,9 @@ class LifecycleClient:
 
     def get_state(self, node: str, timeout_s: float = 5.0) -> str:
         """Current lifecycle state label of ``node`` (e.g. ``inactive``)."""
-        from lifecycle_msgs.srv import GetState
         return self._call(node, "get_state", GetState.Request(), timeout_s).current_state.label
 
     def _transition_id(self, node: str, transition: str, timeout_s: float) -> int:
-        from lifecycle_msgs.msg import Transition
         ids = {"configure": Transition.TRANSITION_CONFIGURE, "cleanup": Transition.TRANSITION_CLEANUP,
                "activate": Transition.TRANSITION_ACTIVATE, "deactivate": Transition.TRANSITION_DEACTIVATE}
         if transition == "shutdown":
@@ -503,7 +502,6 @@ class LifecycleClient:
         between looks, e.g. a supervisor's ``raise_if_died``). Returns each node's new
         state; ``RuntimeError`` naming every node that refused, ``TimeoutError`` naming
         those that did not answer."""
-        from lifecycle_msgs.srv import ChangeState
         nodes = list(nodes)
         pending = {}
         try:

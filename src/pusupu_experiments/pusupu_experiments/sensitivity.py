@@ -52,20 +52,31 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
+import yaml
+from matplotlib.colors import TwoSlopeNorm
 
-from pusupu_common.validation import InputError
+from pusupu_common.config import read_yaml
 from pusupu_common.contract import REDUNDANT_BRANCH
+from pusupu_common.runs import new_run_dir, write_summary, write_text
+from pusupu_common.timebase import control_period_s
+from pusupu_common.validation import InputError
+from pusupu_force_ctrl.factory import controller_parameters
+from pusupu_force_ctrl.scenario_spec import link_params
+from pusupu_plant_sim.scenario_spec import plant_config_from_scenario
+from pusupu_plant_sim.sensors import LoadCellParams
+from pusupu_scenarios.scenario import load_robot_scenario, robot_scenario_from_dict
+from pusupu_scenarios.scenario_files import resolve
+from pusupu_sim.engine import plan_scenario, run_in_process
 
+from pusupu_analysis import figures     # the Agg backend, and whole files only (before pyplot draws)
 from pusupu_analysis import metrics as analysis
 
-from pusupu_experiments import cluster
-
-from pusupu_experiments import compare
+from pusupu_experiments import cluster, compare, tuning
 from pusupu_experiments.sensitivity_report import (  # noqa: F401 - also sensitivity.<name>, as before
     NOISE_STD_N, SCENARIO, comparison_row, point_key, retune_paragraph, summary_counts, table_paragraph,
     write_report)
-from pusupu_common.runs import new_run_dir, write_summary, write_text
 
 QUICK_DURATION_S = compare.QUICK_DURATION_S
 QUICK_TUNING_DURATION_S = 0.3      # --quick --retune: the first 0.3 s of the tuning tour
@@ -99,11 +110,6 @@ def friction_section(base, scale: float) -> dict:
 def plant_scenario_data(scenario_name: str, point, seed: int | None = None) -> tuple[dict, Path]:
     """The scenario file's data of ``scenario_name`` with the grid point's plant sections
     (friction, link delay, load-cell bandwidth; the noise ``seed`` if given), and its path."""
-    from pusupu_common.config import read_yaml
-
-    from pusupu_plant_sim.scenario_spec import plant_config_from_scenario
-
-    from pusupu_scenarios.scenario_files import resolve
     scale, delay, bw = point
     path = resolve(scenario_name)
     data = dict(read_yaml(path))
@@ -111,7 +117,6 @@ def plant_scenario_data(scenario_name: str, point, seed: int | None = None) -> t
     cell = dict(data.get("load_cell") or {}, bandwidth_hz=float(bw))
     if seed is not None:
         cell["seed"] = int(seed)
-    from pusupu_common.timebase import control_period_s
     # the grid's delay in control periods, the scenario's in seconds (whole periods again when applied)
     link = dict(data.get("link") or {}, delay_s=int(delay) * control_period_s(data["control_rate_hz"]))
     data.update(friction=friction_section(base, float(scale)), load_cell=cell, link=link)
@@ -120,7 +125,6 @@ def plant_scenario_data(scenario_name: str, point, seed: int | None = None) -> t
 
 def grid_scenario(point, seed: int):
     """The RobotScenario of one grid point and noise seed (validated as a user's file)."""
-    from pusupu_scenarios.scenario import robot_scenario_from_dict
     data, path = plant_scenario_data(SCENARIO, point, seed)
     return robot_scenario_from_dict(data, path)
 
@@ -171,13 +175,11 @@ def run_job(spec):
     run's :func:`~pusupu_experiments.compare.cell_numbers` and fault) or a :class:`TuneSpec`
     (returns the tuning's best gains and costs)."""
     if isinstance(spec, TuneSpec):
-        from pusupu_experiments import tuning
         res = tuning.tune(spec.force_controller, budget=spec.budget, n_explore=spec.n_explore,
                           scenario=spec.scenario_path, duration_s=spec.duration_s)
         return {"best_gains": res["best_gains"], "best": {k: res["best"][k] for k in ("E6_N", "R_N", "J_N")},
                 "start": res["start"], "n_runs": res["n_runs"], "wall_s": res["wall_s"],
                 "shipped": tuning.shipped_gains_cost(spec.force_controller, spec.scenario_path, spec.duration_s)}
-    from pusupu_sim.engine import plan_scenario, run_in_process
     scenario = grid_scenario(spec.point, spec.seed)
     if SCENARIO not in _TABLES_CACHE:       # the plan does not depend on the plant: one per process
         _TABLES_CACHE[SCENARIO] = plan_scenario(scenario)
@@ -280,10 +282,6 @@ def aggregate(specs: list[RunSpec], results: list[dict], points) -> dict:
 def heat_map(path: Path, table: str, cells: dict, grid: dict) -> Path:
     """One panel per friction scale: rows delay, columns bandwidth, colour = relative
     improvement of the new controller [%], annotated with it, its CI and * if significant."""
-    from pusupu_analysis import figures     # the Agg backend, and whole files only
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import TwoSlopeNorm
-
     _, pos, base, new = next(t for t in compare.TABLES if t[0] == table)
     scales, delays, bws = grid["friction_scales"], grid["delays"], grid["bandwidths_hz"]
     vals = [c["mean_branches"]["relative_improvement"] * 100 for c in cells.values() if "not_compared" not in c]
@@ -337,9 +335,6 @@ def parse_list(option: str, text, kind, allowed: str) -> list:
 def check_grid(friction_scales, delays, bandwidths, duration_s: float | None) -> dict:
     """The grid's values, checked before anything runs (naming the option, the value and
     what is allowed); every point's scenario is then loaded and validated."""
-    from pusupu_plant_sim.sensors import LoadCellParams
-
-    from pusupu_scenarios.scenario import load_robot_scenario
     base = load_robot_scenario(SCENARIO)
     run_s = base.duration_s if duration_s is None else min(duration_s, base.duration_s)
     n_steps = int(math.floor(run_s * base.control_rate_hz + 1e-9)) + 1
@@ -364,8 +359,6 @@ def check_grid(friction_scales, delays, bandwidths, duration_s: float | None) ->
         except InputError as exc:
             raise InputError("--bandwidths", b, exc.allowed) from None
     grid = {"friction_scales": scales, "delays": [int(d) for d in delay_values], "bandwidths_hz": bws}
-    from pusupu_force_ctrl.scenario_spec import link_params
-    from pusupu_plant_sim.scenario_spec import plant_config_from_scenario
     for point in grid_points(scales, grid["delays"], bws):
         # the scenario loader's parsers of these sections, before anything runs (the trajectory's
         # checks are the shipped scenario's, passed above)
@@ -390,9 +383,6 @@ def run_sensitivity(friction_scales="0,1,2", delays="0,1,3", bandwidths="0,200,5
     ``command``: the command line the report names. Bad input raises InputError before
     anything is written. ``result["runs"]`` holds every run (a run's ``fault`` when it
     faulted)."""
-    from pusupu_force_ctrl.factory import controller_parameters
-
-    from pusupu_experiments import tuning
     if isinstance(seeds, bool) or not isinstance(seeds, int) or not 2 <= seeds <= MAX_SEEDS:
         raise InputError("--seeds", seeds, f"a whole number in 2 .. {MAX_SEEDS} (a confidence interval needs 2)")
     cluster.check_workers("--jobs", jobs)
@@ -435,9 +425,6 @@ def retune_study(run_dir: Path, grid: dict, seeds: int, jobs: int, scheduler: st
                  quick: bool, shipped_tables: dict) -> dict:
     """Re-tune the three force controllers at the corner plants and the shipped plant (when
     on the grid), then run both tables there with the re-tuned gains."""
-    import yaml
-
-    from pusupu_experiments import tuning
     t0 = time.perf_counter()
     points = corner_points(grid["friction_scales"], grid["delays"], grid["bandwidths_hz"])
     on_grid = set(grid_points(grid["friction_scales"], grid["delays"], grid["bandwidths_hz"]))

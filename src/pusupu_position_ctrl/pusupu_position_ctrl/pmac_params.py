@@ -17,6 +17,8 @@ from typing import Any, Mapping
 from pusupu_common.param_schema import load_schema, require
 from pusupu_common.params import section_values
 
+from .base import speed_limit_rad_s
+
 #: the controllers the pmac node runs (imc_pid is a cross-check of the core only)
 NODE_CONTROLLERS = ("three_loop", "imc")
 
@@ -39,7 +41,6 @@ def controller_overrides(controller: str, values: Mapping[str, Any]) -> dict:
 def gains_used(controller: str, values: Mapping[str, Any]) -> dict:
     """``{"controller", "values"}``: every setting the controller ran with, by parameter
     name (with the output clamp, the drive's speed limit, which is no parameter)."""
-    from .base import speed_limit_rad_s
     vals = {n: values.get(n, SCHEMA.default(n)) for n in GAIN_NAMES if n.startswith(controller + ".")}
     return {"controller": controller, "values": vals, "speed_limit_rad_s": speed_limit_rad_s()}
 

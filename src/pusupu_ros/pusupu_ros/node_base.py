@@ -39,15 +39,20 @@ FloatingPointRange, an int default an IntegerRange.
 
 from __future__ import annotations
 
+import cProfile
+import ctypes
 import functools
 import math
+import os
 import signal
 import sys
+import time
 import traceback
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import rclpy
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lifecycle_msgs.srv import GetState
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -56,7 +61,13 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.clock import ClockType
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 from rclpy.time import Time
+
+try:                                           # experimental in rclpy 7: may be missing
+    from rclpy.experimental.events_executor import EventsExecutor
+except (ImportError, AttributeError):
+    EventsExecutor = None
 
 from pusupu_common.config import check_keys, read_yaml
 from pusupu_common import contract
@@ -108,7 +119,6 @@ def read_params_file(path: str | Path, node_name: str) -> dict:
 
 def write_params_file(path: str | Path, params_by_node: Mapping[str, Mapping[str, Any]]) -> Path:
     """Write a standard ROS params file ``{node: {ros__parameters: {...}}}``."""
-    import yaml
     path = Path(path)
     path.write_text(yaml.safe_dump({n: {"ros__parameters": dict(p)} for n, p in params_by_node.items()},
                                    sort_keys=False))
@@ -211,7 +221,6 @@ class ManagedNode(LifecycleNode):
                 self.declare_parameter(name, default, descriptor)
             self._check_choice(name, self.get_parameter(name).value, raise_=True)
         self._diagnostics = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, DIAGNOSTICS_QOS)
-        import os
         token = os.environ.get(RUN_TOKEN_ENV, "")
         self._token_kv = [KeyValue(key=RUN_TOKEN_KEY, value=token)] if token else []
         self._sim_ns = -1
@@ -404,9 +413,8 @@ def make_executor(kind: str = "events", context=None):
     ignored SIGINT here."""
     if kind not in ("events", "single"):
         raise InputError("executor", kind, "events or single")
-    if kind == "events":
+    if kind == "events" and EventsExecutor is not None:
         try:
-            from rclpy.experimental.events_executor import EventsExecutor
             return EventsExecutor(context=context)
         except (ImportError, AttributeError):
             pass
@@ -416,11 +424,8 @@ def make_executor(kind: str = "events", context=None):
 def _start_profile():
     """cProfile of the spin loop when ``PUSUPU_PROFILE_DIR`` is set (a developer tool:
     ``<dir>/<node>.prof`` is written at exit; read it with ``python -m pstats``)."""
-    import os
     if not os.environ.get("PUSUPU_PROFILE_DIR"):
         return None
-    import cProfile
-    import time
     prof = cProfile.Profile(time.thread_time)   # CPU of the spinning thread, not wall
     prof.enable()
     return prof
@@ -429,7 +434,6 @@ def _start_profile():
 def _stop_profile(prof, name: str) -> None:
     if prof is None:
         return
-    import os
     prof.disable()
     out = Path(os.environ["PUSUPU_PROFILE_DIR"])
     out.mkdir(parents=True, exist_ok=True)
@@ -469,8 +473,6 @@ def die_with_parent(signum: int = PARENT_DEATH_SIGNAL) -> int | None:
     :func:`main`'s handler then ends it as a SIGTERM would (files closed, bag finished),
     with the kernel's SIGALRM (:func:`end_orphan`) as the second stage. SIGKILL would end
     a stopped node too, but the recorder could not close its bag."""
-    import ctypes
-    import os
     value = os.environ.get(PARENT_PID_ENV, "")
     if not value.isdigit():
         return None
@@ -495,7 +497,6 @@ def end_orphan(after_s: float = ORPHAN_EXIT_S) -> None:
 
 
 def _orphaned(parent: int | None) -> bool:
-    import os
     return parent is not None and os.getppid() != parent
 
 
@@ -514,7 +515,6 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
     # still publish on exit (its last record block for the bag) before the context goes.
     # SIGCONT sets it when the parent is gone (the kernel's parent-death signal); a plain
     # resume (the supervisor's SIGCONT after its SIGINT, kill -CONT) changes nothing.
-    from rclpy.signals import SignalHandlerOptions
     stop = []
     watched: list[int] = []         # the parent, once the kernel watches it
 
@@ -547,7 +547,6 @@ def main(node_factory: Callable[..., ManagedNode], args: Sequence[str] | None = 
                 return not stop and ctx_ok()
             batch_s = float(node.spin_batch_s)
             if batch_s > 0:
-                import time
                 progress, sleep = node.progress, time.sleep
                 while ok() and not _orphaned(parent):
                     spin_once(0.1)
