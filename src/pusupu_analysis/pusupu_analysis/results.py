@@ -301,7 +301,7 @@ def read_run_bag(path: str | Path, ctx: RunContext | None = None, recover: bool 
     nan6 = np.broadcast_to(np.nan, (n, 6))            # what the bag does not carry (read-only, no memory)
     pose = nan6
     if with_pose and len(arrays["pose_position_m"]) == n:
-        # lazy: the kinematics load numba and scipy, 0.55 s; only --compare-inprocess reads the pose
+        # lazy: the kinematics load numba and scipy, 0.27 s (median of 3); only a read with_pose needs them
         from pusupu_dynamics.kinematics import pose_from_position_quaternion
         pose = pose_from_position_quaternion(arrays["pose_position_m"], arrays["pose_quaternion"])
     record = RunRecord(t_s=np.arange(n) * dt_ns * 1e-9, slider_reference_m=arrays["slider_reference_m"],
@@ -382,7 +382,7 @@ def link_report(ctx: RunContext, control_period_s: float) -> dict | None:
     link = getattr(ctx.scenario, "link", None)           # a RobotScenario has it, ScenarioFacts not
     dsp = (ctx.node_params or {}).get("dsp") or {}
     if link is None and "link_delay_s" in dsp:
-        from pusupu_force_ctrl.role import link_of  # lazy: the force controllers' package (scipy), 1.8 s
+        from pusupu_force_ctrl.role import link_of  # lazy: the force controllers' package (scipy), 1.25 s (median of 3)
         hold = dsp.get("setpoint_hold_periods", run_params.schemas()["dsp"].default("setpoint_hold_periods"))
         link = link_of(dsp["link_delay_s"], hold, control_period_s, "params.yaml: dsp")
     return None if link is None else link.report(control_period_s)
@@ -472,7 +472,7 @@ def write_figures(out_dir: str | Path, rb: RunBag, ctx: RunContext) -> list[str]
 def compare_with_inprocess(rb: RunBag, ref) -> dict:
     """max |graph - in-process| per recorded signal and overall (``max``); ``steps`` of
     each (``rb`` read ``with_pose``)."""
-    from pusupu_dynamics.kinematics import orientation_quaternion  # lazy: numba and scipy, 0.55 s (see above)
+    from pusupu_dynamics.kinematics import orientation_quaternion  # lazy: numba and scipy, 0.27 s (see above)
     a = rb.arrays
     n = rb.n_steps
     quat = np.array([orientation_quaternion(float(p[3]), float(p[4]), float(p[5])) for p in ref.pose])

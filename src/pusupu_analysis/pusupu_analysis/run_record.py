@@ -97,7 +97,7 @@ def write_robot_figures(run_dir: Path, record: RunRecord, label: str) -> list[st
     be (a full disk), the others are still tried, then :class:`~pusupu_common.runs.NotWritten`
     names those missing (its ``written``: the names of those written)."""
     # only when figures are drawn: pusupu analyze --no-figures loads no matplotlib (test_analyze's import profile)
-    from pusupu_analysis import figures  # lazy: matplotlib, 0.46 s (median of 3, timed after the analysis)
+    from pusupu_analysis import figures  # lazy: matplotlib, 0.48 s (median of 3, timed after the analysis)
 
     t = record.t_s
     writes = Writes()

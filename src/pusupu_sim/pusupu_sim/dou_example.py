@@ -50,8 +50,8 @@ def _table(per_branch: dict[str, list[float]]) -> str:
 
 def _figures(run_dir: Path, t: np.ndarray, res) -> list[str]:
     # pusupu run (the orchestrator) and pusupu dou --help import this module; only running the example draws
-    from pusupu_analysis.figures import save  # lazy: matplotlib, 0.46 s; the Agg backend, and whole files only
-    import matplotlib.pyplot as plt  # lazy: loaded with the line above (0.46 s)
+    from pusupu_analysis.figures import save  # lazy: matplotlib, 0.48 s; the Agg backend, and whole files only
+    import matplotlib.pyplot as plt  # lazy: loaded with the line above (0.48 s)
     names = []
     ymax = max(float(np.abs(res.distributions[m].branch_force_N).max()) for m in METHODS) * 1.08
     for m in METHODS:
