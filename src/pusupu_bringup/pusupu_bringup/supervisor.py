@@ -12,7 +12,7 @@
   in its own rclpy Context on that domain (created lazily by :meth:`Supervisor.ros`),
   which waits for the node names to appear and drives lifecycle transitions through
   the standard ``/<node>/change_state`` and ``/<node>/get_state`` services, exactly as
-  ``ros2 lifecycle set`` does. rclpy is imported only when that is used.
+  ``ros2 lifecycle set`` does.
 """
 
 from __future__ import annotations
@@ -32,6 +32,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
+import rclpy
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from pusupu_common.stop_signals import STOP_SIGNALS
 from pusupu_common.validation import InputError
 
 # Fast DDS / RTPS well-known ports (RTPS 2.x spec, section 9.6.1.1): PB + DG * domain
@@ -361,18 +369,6 @@ class Supervisor:
             raise ChildDied(died)
 
 
-class StopRequested(Exception):
-    """Raised in the orchestrator's main thread by :func:`raise_on_signals`."""
-
-    def __init__(self, signum: int):
-        self.signum = signum
-        super().__init__(f"stopped by signal {signal.Signals(signum).name}")
-
-
-#: the signals that stop a run in order: Ctrl-C, kill, and a closed terminal
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-
-
 @contextlib.contextmanager
 def stop_signals_not_ignored():
     """While spawning: the stop signals this process ignores are caught by a handler that
@@ -400,16 +396,6 @@ def _ignore_in_python(signum, frame) -> None:
     """A stop signal the process had ignored, arriving while children are spawned."""
 
 
-def raise_on_signals(signals: Iterable[int] = STOP_SIGNALS) -> None:
-    """Make SIGINT/SIGTERM/SIGHUP raise :class:`StopRequested` in the main thread, so the
-    orchestrator's ``try/finally`` runs ``Supervisor.stop()`` (children are in their own
-    sessions and get their signals from there, recorder last, so the bag is closed)."""
-    def handler(signum, frame):
-        raise StopRequested(signum)
-    for s in signals:
-        signal.signal(s, handler)
-
-
 class ChildDied(RuntimeError):
     """One or more children exited while the orchestrator was waiting on them."""
 
@@ -429,11 +415,6 @@ class LifecycleClient:
     drives lifecycle nodes through ``/<node>/change_state`` and ``/<node>/get_state``."""
 
     def __init__(self, domain_id: int, node_name: str = "pusupu_orchestrator"):
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.signals import SignalHandlerOptions
-
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         self._rclpy = rclpy
         self.context = Context()
@@ -457,7 +438,6 @@ class LifecycleClient:
         return sorted((ns.rstrip("/") + "/" + n) for n, ns in self.node.get_node_names_and_namespaces())
 
     def _client(self, node: str, kind: str):
-        from lifecycle_msgs.srv import ChangeState, GetState
         key = (node, kind)
         if key not in self._clients:
             srv = {"change_state": ChangeState, "get_state": GetState}[kind]
@@ -495,11 +475,9 @@ class LifecycleClient:
 
     def get_state(self, node: str, timeout_s: float = 5.0) -> str:
         """Current lifecycle state label of ``node`` (e.g. ``inactive``)."""
-        from lifecycle_msgs.srv import GetState
         return self._call(node, "get_state", GetState.Request(), timeout_s).current_state.label
 
     def _transition_id(self, node: str, transition: str, timeout_s: float) -> int:
-        from lifecycle_msgs.msg import Transition
         ids = {"configure": Transition.TRANSITION_CONFIGURE, "cleanup": Transition.TRANSITION_CLEANUP,
                "activate": Transition.TRANSITION_ACTIVATE, "deactivate": Transition.TRANSITION_DEACTIVATE}
         if transition == "shutdown":
@@ -524,7 +502,6 @@ class LifecycleClient:
         between looks, e.g. a supervisor's ``raise_if_died``). Returns each node's new
         state; ``RuntimeError`` naming every node that refused, ``TimeoutError`` naming
         those that did not answer."""
-        from lifecycle_msgs.srv import ChangeState
         nodes = list(nodes)
         pending = {}
         try:
