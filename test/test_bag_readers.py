@@ -24,7 +24,7 @@ from pusupu_testing.close import assert_close
 from pusupu_testing.inprocess_bag import tour_scenario, write_run_bag
 from pusupu_testing.message_fields import random_field_values
 from pusupu_testing.rosbags_rewrite import rewrite_with_rosbags
-from pusupu_testing.scenarios import TINY
+from pusupu_testing.scenarios import TINY, TINY_STEPS
 from pusupu_testing.two_readers import assert_bags_read_alike, assert_same, rosbags_messages
 
 
@@ -130,7 +130,7 @@ def test_graph_run_bag_reads_alike_in_mcap_and_rosbags(tmp_path, ros_env):
         seeking = list(make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages())
     assert n == len(seeking) == bag.read_metadata(out / "bag")["message_count"]
     steps = len(ours[ls.TOPIC_JOINT_STATES])
-    assert steps == 271 and len(ours[ls.TOPIC_SLIDER_REFERENCE]) == steps    # 0 .. 0.27 s at 1 kHz
+    assert steps == TINY_STEPS and len(ours[ls.TOPIC_SLIDER_REFERENCE]) == steps
 
     # the same bag as another tool writes it (rosbags' writer, every message deserialized and
     # serialized again by rosbags, its own message definitions): pusupu analyze of that bag

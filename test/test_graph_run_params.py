@@ -17,7 +17,7 @@ import pusupu_bag as bag
 
 from pusupu_bringup import graph_params as gp
 from pusupu_common.config import read_yaml
-from pusupu_testing.graph_runs import start_run, summary_of
+from pusupu_testing.graph_runs import pusupu_run, start_run, summary_of
 from pusupu_testing.scenarios import write_scenario as scenario
 
 
@@ -86,8 +86,8 @@ def test_following_error_limits_set_reach_the_pmac_node_and_the_engine(tmp_path,
     fault = rec.meta["fault"]
     assert fault is not None and fault["node"] == "pmac" and "fatal limit" in fault["reason"]
     out = tmp_path / "run"
-    r = _h.pusupu_run("--scenario", src, *[a for k, v in limits.items() for a in ("--set", f"pmac.{k}={v}")],
-                      "--out", out)
+    r = pusupu_run("--scenario", src, *[a for k, v in limits.items() for a in ("--set", f"pmac.{k}={v}")],
+                   "--out", out)
     assert r.returncode == 1 and "following error" in r.stderr, r.stderr[-3000:]
     s = summary_of(out)
     assert s["fault"]["node"] == "pmac" and fault["reason"] in str(s["fault"]), (s["fault"], fault)

@@ -48,6 +48,7 @@ from pusupu_analysis.report import DEFAULT_MAX_POINTS, write_report
 from pusupu_analysis.run_data import (POSE_COMPONENTS, UNITS, RunData, RunResult, load_run, markdown_table,
                                       to_dataframe)
 from pusupu_bag.repair import RepairResult, repair_bag
+from pusupu_bag_transport.player import ReplayResult
 from pusupu_bag_transport.replay import replay_bag
 from pusupu_bringup import live_graph
 from pusupu_bringup.driver import GraphOptions
@@ -60,7 +61,7 @@ from pusupu_sim.run_options import DEFAULT_SCENARIO, FORCE_CONTROLLERS, POSITION
 from pusupu_sim.simulate import simulate_run
 
 __all__ = ["InputError", "RunResult", "RunData", "SetResult", "RunEnded", "LiveGraph", "StudyResult", "AnalyzeResult",
-           "RepairResult", "simulate", "run_graph", "analyze", "report", "replay", "compare", "sensitivity",
+           "RepairResult", "ReplayResult", "simulate", "run_graph", "analyze", "report", "replay", "compare", "sensitivity",
            "dou_example", "repair_bag", "load_run", "to_dataframe", "markdown_table", "set_entries", "scenario_path",
            "child_processes", "UNITS", "POSE_COMPONENTS", "DEFAULT_SCENARIO", "POSITION_CONTROLLERS",
            "FORCE_CONTROLLERS"]
@@ -290,11 +291,12 @@ def report(run_dirs: str | os.PathLike | Iterable[str | os.PathLike], out: str |
 def replay(bag: str | os.PathLike, rate: float = 1.0, loop: bool = False, topics: Iterable[str] | None = None,
            start_offset_s: float = 0.0, duration_s: float | None = None, start_paused: bool = False,
            clock: str = "auto", wait_for_subscribers: int = 0, ack_timeout_s: float = 10.0,
-           node_name: str = "pusupu_replay", progress: bool = False) -> int:
+           node_name: str = "pusupu_replay", progress: bool = False) -> ReplayResult:
     """Play a bag (or a run folder's bag) onto ROS 2 on this process's ``ROS_DOMAIN_ID``
     (``pusupu replay``); waits until it has played. The arguments:
-    :func:`pusupu_bag_transport.replay.replay_bag`. Returns 0 when played, 128 + N when
-    signal N stopped it. Raises InputError before anything is published."""
+    :func:`pusupu_bag_transport.replay.replay_bag`. Returns the :class:`ReplayResult`
+    (``exit_code`` 0 when played, 128 + N when signal N stopped it; ``published``,
+    ``play_s``, ``unacknowledged``). Raises InputError before anything is published."""
     return replay_bag(os.fspath(bag), rate=rate, loop=loop, topics=None if topics is None else list(topics),
                       start_offset_s=start_offset_s, duration_s=duration_s, start_paused=start_paused, clock=clock,
                       wait_for_subscribers=wait_for_subscribers, ack_timeout_s=ack_timeout_s, node_name=node_name,
@@ -358,7 +360,8 @@ def compare(noise_std_N: float = DEFAULT_NOISE_STD_N, quick: bool = False, out: 
 def sensitivity(friction_scales: Iterable[float] = (0.0, 1.0, 2.0), delays: Iterable[int] = (0, 1, 3),
                 bandwidths_hz: Iterable[float] = (0.0, 200.0, 50.0), seeds: int = DEFAULT_SEEDS, jobs: int = 1,
                 quick: bool = False, retune: bool = False, retune_budget: int = 200,
-                out: str | os.PathLike | None = None, scheduler: str | None = None) -> StudyResult:
+                out: str | os.PathLike | None = None, scheduler: str | None = None,
+                progress: bool = False) -> StudyResult:
     """Which force controller wins as the plant changes (``pusupu sensitivity``).
 
     Args:
@@ -371,6 +374,7 @@ def sensitivity(friction_scales: Iterable[float] = (0.0, 1.0, 2.0), delays: Iter
         retune: also re-tune the force controllers at the corner plants, with
             ``retune_budget`` candidates per controller.
         out: a new or empty folder (default: a new one under the runs root).
+        progress: a progress bar per phase on stderr.
 
     Returns:
         The :class:`StudyResult` (``data``: sensitivity.json's content).
@@ -382,5 +386,5 @@ def sensitivity(friction_scales: Iterable[float] = (0.0, 1.0, 2.0), delays: Iter
         return [values] if isinstance(values, (int, float)) else list(values)
     run_dir, data = run_sensitivity(listed(friction_scales), listed(delays), listed(bandwidths_hz), seeds, jobs,
                                     quick, retune, retune_budget, None if out is None else os.fspath(out),
-                                    "pusupu.sensitivity()", scheduler)
+                                    "pusupu.sensitivity()", scheduler, progress)
     return StudyResult(run_dir, data, 1 if faulted_runs(data) else 0)

@@ -51,11 +51,13 @@ def test_replay_from_a_script_delivers_the_bag_byte_for_byte(tmp_path, spawn, ro
                      stdout=subprocess.PIPE, text=True)
     assert listener.stdout.readline().strip() == "listening"
     script = ("import sys, pusupu; "
-              f"sys.exit(pusupu.replay({str(tmp_path / 'bag')!r}, rate=0, wait_for_subscribers=1))")
+              f"r = pusupu.replay({str(tmp_path / 'bag')!r}, rate=0, wait_for_subscribers=1); "
+              "sys.stderr.write(repr((r.published, r.unacknowledged, r.play_s > 0))); sys.exit(r.exit_code)")
     player = spawn([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     stdout, stderr = player.communicate(timeout=180)
     assert player.returncode == 0, stderr[-2000:]
     assert stdout == ""                       # the library prints nothing
+    assert stderr == repr((sum(map(len, expected.values())), [], True))
     os.kill(listener.pid, signal.SIGINT)
     assert listener.wait(timeout=60) == 0
     got = {t: [bytes.fromhex(h) for h in v] for t, v in json.loads(out.read_text())["messages"].items()}

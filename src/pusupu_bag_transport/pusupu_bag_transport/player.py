@@ -226,6 +226,32 @@ def check_selection(info: BagInfo, sel: "Selection") -> int:
     return checked
 
 
+# --------------------------------------------------------------------------- what a replay did
+
+@dataclass
+class ReplayResult:
+    """What one replay did: ``exit_code`` (0 played, 1 a file could not be read any more,
+    128 + N stopped by signal N), ``published`` (messages played), ``path`` (the bag's
+    .mcap file), ``play_s`` (wall seconds of playing; None when it did not get that far),
+    ``unacknowledged`` (reliable topics whose subscribers had not acknowledged every
+    message within the acknowledgement timeout), ``stopped_by`` (the signal number, or
+    None), ``error`` (why a file could not be read, or None) and ``last_log_time_ns`` (of
+    the last message played, or None)."""
+    exit_code: int
+    published: int
+    path: Path
+    play_s: float | None = None
+    unacknowledged: list[str] = field(default_factory=list)
+    stopped_by: int | None = None
+    error: str | None = None
+    last_log_time_ns: int | None = None
+
+    @property
+    def ok(self) -> bool:
+        """Played to the end."""
+        return self.exit_code == 0
+
+
 # --------------------------------------------------------------------------- what to play
 
 @dataclass

@@ -25,6 +25,7 @@ import signal
 import sys
 import threading
 import time
+from typing import Callable
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
@@ -43,8 +44,8 @@ from pusupu_ros.qos import profile
 
 import pusupu_bag as bagmod
 
-from pusupu_bag_transport.player import (CLOCK_TOPIC, CLOCK_TYPE, MAX_RATE, BagInfo, PlaybackClock, Selection,
-                                         iter_messages, qos_from_offers, seconds)
+from pusupu_bag_transport.player import (CLOCK_TOPIC, CLOCK_TYPE, MAX_RATE, BagInfo, PlaybackClock, ReplayResult,
+                                         Selection, iter_messages, qos_from_offers, seconds)
 
 
 def _qos_profile(q: dict):
@@ -185,7 +186,7 @@ class Player:
         self.last_ns = t
         self.published += 1
 
-    def wait_for_subscribers(self, n: int) -> None:
+    def wait_for_subscribers(self, n: int, notify: Callable[[str], None]) -> None:
         pubs = list(self.pubs.items()) + ([(CLOCK_TOPIC, self.clock_pub)] if self.clock_pub else [])
         told = False
         with self.cond:
@@ -194,7 +195,7 @@ class Player:
                 if not missing:
                     return
                 if not told:
-                    print(f"pusupu replay: waiting for {n} subscriber(s) on " + ", ".join(missing), file=sys.stderr)
+                    notify(f"waiting for {n} subscriber(s) on " + ", ".join(missing))
                     told = True
                 self.cond.wait(0.05)      # discovery has no event here to wait on: poll
 
@@ -264,21 +265,23 @@ class Player:
 
 def play(info: BagInfo, sel: Selection, rate: float = 1.0, loop: bool = False, start_paused: bool = False,
          wait_for_subscribers: int = 0, ack_timeout_s: float = 10.0, node_name: str = "pusupu_replay",
-         progress: bool = True) -> int:
-    """Play, then wait for acknowledgements; 0 when done, 128 + N when stopped by signal N,
-    1 when a file could not be read any more (it changed after the checks: what was
-    played is said)."""
+         progress: bool = True, notify: Callable[[str], None] | None = None) -> ReplayResult:
+    """Play, then wait for acknowledgements: the :class:`ReplayResult` (exit code 0 when
+    done, 128 + N when stopped by signal N, 1 when a file could not be read any more: it
+    changed after the checks). ``notify`` gets the lines a user waits on (waiting for
+    subscribers, paused); nothing else is printed but the progress bar."""
+    notify = notify or (lambda line: None)
     raise_on_signals()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     player = None
     executor = SingleThreadedExecutor()
     spinner = None
-    code = 0
+    result = ReplayResult(0, 0, info.path)
     try:
         player = Player(info, sel, rate, loop, start_paused, node_name)
         executor.add_node(player.node)
         if wait_for_subscribers:
-            player.wait_for_subscribers(wait_for_subscribers)
+            player.wait_for_subscribers(wait_for_subscribers, notify)
             if not start_paused:
                 player.prime(ack_timeout_s)
         # services answer only from here on: a play_next or resume sent while the player
@@ -286,24 +289,15 @@ def play(info: BagInfo, sel: Selection, rate: float = 1.0, loop: bool = False, s
         spinner = threading.Thread(target=executor.spin, name="replay-executor", daemon=True)
         spinner.start()
         if start_paused:
-            print(f"pusupu replay: paused; call /{node_name.lstrip('/')}/resume or play_next", file=sys.stderr)
+            notify(f"paused; call /{node_name.lstrip('/')}/resume or play_next")
         t_play = time.monotonic()
         player.run(progress)
-        play_s = time.monotonic() - t_play
-        late = player.wait_acked(ack_timeout_s)
-        if late:
-            print("pusupu replay: not every message acknowledged within --ack-timeout on " + ", ".join(late),
-                  file=sys.stderr)
-        print(f"pusupu replay: {player.published} messages played from {info.path} in {play_s:.3f} s")
+        result.play_s = time.monotonic() - t_play
+        result.unacknowledged = player.wait_acked(ack_timeout_s)
     except StopRequested as stop:
-        code = 128 + int(stop.signum)
-        done = player.published if player is not None else 0
-        print(f"\npusupu replay: stopped by signal after {done} messages", file=sys.stderr)
+        result.exit_code, result.stopped_by = 128 + int(stop.signum), int(stop.signum)
     except bagmod.BagDamagedError as exc:            # checked before playing: the file changed while playing
-        code = 1
-        done = player.published if player is not None else 0
-        last = f", the last at log time {seconds(player.last_ns)} s" if player and player.last_ns is not None else ""
-        print(f"pusupu replay: stopped after {done} messages{last}: {exc}", file=sys.stderr)
+        result.exit_code, result.error = 1, str(exc)
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)       # a second Ctrl-C must not cut the clean-up
         executor.shutdown(timeout_sec=2.0)
@@ -314,4 +308,6 @@ def play(info: BagInfo, sel: Selection, rate: float = 1.0, loop: bool = False, s
         if rclpy.ok():
             rclpy.shutdown()
         signal.signal(signal.SIGINT, signal.default_int_handler)
-    return code
+    if player is not None:
+        result.published, result.last_log_time_ns = player.published, player.last_ns
+    return result

@@ -114,7 +114,7 @@ def _run_set() -> dict[tuple[str, str], str]:
     # the plant's constants are read from its schema's defaults by both the node and the
     # in-process engine: a run never sets them, and --set refuses them (names from the
     # schema file, read without importing the plant)
-    names = read_yaml(schema_path("pusupu_plant_sim", "plant"))["parameters"]
+    names = read_yaml(schema_path("pusupu_plant_sim", "plant"), fast=True)["parameters"]
     out.update({("plant", p): MODEL_CONSTANT for p in names if p.startswith(MODEL_PREFIXES)})
     return out
 

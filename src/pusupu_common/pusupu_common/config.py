@@ -16,6 +16,7 @@ the data or ``repr`` of it builds in full. :func:`parse_yaml` reads YAML text (a
 from __future__ import annotations
 
 import re
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
@@ -230,15 +231,20 @@ def check_keys(data: Mapping[str, Any], required: set[str] | frozenset[str],
         raise InputError(f"key {missing[0]!r}", "missing", "it is required", where or None)
 
 
+@lru_cache(maxsize=1)
+def _plant_schema() -> dict:
+    # read once per process: every controller and the planner ask for drive constants
+    ref = resources.files("pusupu_plant_sim") / "schema" / "plant.yaml"
+    with resources.as_file(ref) as path:
+        return read_yaml(path, fast=True)
+
+
 def drive_value(key: str) -> float:
     """One constant of the drives (the ``pusupu_plant_sim`` plant schema's parameter
     ``drive.<key>``, its default): the single source of what the controllers must know of
     the drives they command (the screw lead, the speed limit). Read from the schema file
     as YAML, without importing the plant."""
-    ref = resources.files("pusupu_plant_sim") / "schema" / "plant.yaml"
-    with resources.as_file(ref) as path:
-        data = read_yaml(path)
-    entry = data.get("parameters", {}).get(f"drive.{key}")
+    entry = _plant_schema().get("parameters", {}).get(f"drive.{key}")
     if not isinstance(entry, Mapping) or "default" not in entry:
         raise InputError("pusupu_plant_sim/schema/plant.yaml: parameters", f"drive.{key}",
                          "a drive parameter with a default")

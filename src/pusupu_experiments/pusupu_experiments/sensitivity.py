@@ -193,11 +193,12 @@ def run_job(spec):
     return out
 
 
-def execute(jobs: list, n_jobs: int, scheduler: str | None, what: str) -> list:
+def execute(jobs: list, n_jobs: int, scheduler: str | None, what: str, progress: bool = False) -> list:
     """Every job of one phase of the study, through :func:`pusupu_experiments.cluster.run_jobs`
     (``n_jobs`` local Dask workers, 0: serially here, or the cluster at ``scheduler``);
-    results in job order, so the numbers do not depend on where they ran."""
-    return cluster.run_jobs(run_job, jobs, workers=n_jobs, scheduler=scheduler, progress=True, desc=what,
+    results in job order, so the numbers do not depend on where they ran. ``progress``: a
+    bar named ``what`` on stderr."""
+    return cluster.run_jobs(run_job, jobs, workers=n_jobs, scheduler=scheduler, progress=progress, desc=what,
                             label=job_label)
 
 
@@ -370,7 +371,8 @@ def check_grid(friction_scales, delays, bandwidths, duration_s: float | None) ->
 
 def run_sensitivity(friction_scales="0,1,2", delays="0,1,3", bandwidths="0,200,50", seeds: int = DEFAULT_SEEDS,
                     jobs: int = 1, quick: bool = False, retune: bool = False, retune_budget: int = 200,
-                    out=None, command: str = "pusupu sensitivity", scheduler: str | None = None) -> tuple[Path, dict]:
+                    out=None, command: str = "pusupu sensitivity", scheduler: str | None = None,
+                    progress: bool = False) -> tuple[Path, dict]:
     """Run the study (``pusupu sensitivity``); write sensitivity.json, the heat maps and
     report.md; return (folder, result).
 
@@ -380,7 +382,8 @@ def run_sensitivity(friction_scales="0,1,2", delays="0,1,3", bandwidths="0,200,5
     runs go (:func:`pusupu_experiments.cluster.run_jobs`); ``quick``: the first
     :data:`QUICK_DURATION_S` of the circle; ``retune``: also re-tune at the corner plants
     with ``retune_budget`` candidates per controller; ``out``: a new or empty folder;
-    ``command``: the command line the report names. Bad input raises InputError before
+    ``command``: the command line the report names; ``progress``: a progress bar per phase
+    on stderr. Bad input raises InputError before
     anything is written. ``result["runs"]`` holds every run (a run's ``fault`` when it
     faulted)."""
     if isinstance(seeds, bool) or not isinstance(seeds, int) or not 2 <= seeds <= MAX_SEEDS:
@@ -396,7 +399,7 @@ def run_sensitivity(friction_scales="0,1,2", delays="0,1,3", bandwidths="0,200,5
     run_dir = new_run_dir("sensitivity" + ("-quick" if quick else ""), out)
     t0 = time.perf_counter()
     specs = run_specs(points, seeds, duration)
-    results = execute(specs, jobs, scheduler, "grid")
+    results = execute(specs, jobs, scheduler, "grid", progress)
     tables = aggregate(specs, results, points)
     durations = [r["duration_s"] for r in results if "duration_s" in r]
     result = {"command": command, "scenario": SCENARIO, "quick": quick, "seeds": seeds, "jobs": jobs,
@@ -413,7 +416,8 @@ def run_sensitivity(friction_scales="0,1,2", delays="0,1,3", bandwidths="0,200,5
     write_summary(run_dir, result, "sensitivity.json")     # the grid's numbers kept before the long part
     write_report(run_dir, result)
     if retune:
-        result["retune"] = retune_study(run_dir, grid, seeds, jobs, scheduler, retune_budget, duration, quick, tables)
+        result["retune"] = retune_study(run_dir, grid, seeds, jobs, scheduler, retune_budget, duration, quick, tables,
+                                       progress)
         result["n_runs"] += len(result["retune"]["runs"])
         result["wall_time_s"] = time.perf_counter() - t0
         write_summary(run_dir, result, "sensitivity.json")
@@ -422,7 +426,7 @@ def run_sensitivity(friction_scales="0,1,2", delays="0,1,3", bandwidths="0,200,5
 
 
 def retune_study(run_dir: Path, grid: dict, seeds: int, jobs: int, scheduler: str | None, budget: int, duration,
-                 quick: bool, shipped_tables: dict) -> dict:
+                 quick: bool, shipped_tables: dict, progress: bool = False) -> dict:
     """Re-tune the three force controllers at the corner plants and the shipped plant (when
     on the grid), then run both tables there with the re-tuned gains."""
     t0 = time.perf_counter()
@@ -442,14 +446,14 @@ def retune_study(run_dir: Path, grid: dict, seeds: int, jobs: int, scheduler: st
         for force in FORCE_CONTROLLERS:
             tune_specs.append(TuneSpec(point, force, str(path), budget, n_explore,
                                        QUICK_TUNING_DURATION_S if quick else None))
-    tuned = execute(tune_specs, jobs, scheduler, "retune")
+    tuned = execute(tune_specs, jobs, scheduler, "retune", progress)
     gains = {}
     tunings: dict = {}
     for spec, res in zip(tune_specs, tuned):
         gains.setdefault(spec.point, {})[spec.force_controller] = res["best_gains"]
         tunings.setdefault(point_key(spec.point), {})[spec.force_controller] = res
     specs = run_specs(points, seeds, duration, gains)
-    results = execute(specs, jobs, scheduler, "retuned runs")
+    results = execute(specs, jobs, scheduler, "retuned runs", progress)
     tables = aggregate(specs, results, points)
     return {"points": [list(p) for p in points], "budget": budget, "n_explore": n_explore,
             "procedure_budget": tuning.DEFAULT_BUDGET, "tunings": tunings, "tables": tables,

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from pusupu_bag_transport.player import CLOCK_CHOICES, MAX_ACK_TIMEOUT_S, MAX_RATE
+import sys
+
+from pusupu_bag_transport.player import CLOCK_CHOICES, MAX_ACK_TIMEOUT_S, MAX_RATE, seconds
 from pusupu_bag_transport.replay import replay_bag
 
 from pusupu_common.cli_help import help_texts
@@ -49,8 +51,25 @@ def register(sub) -> None:
     p.set_defaults(func=main)
 
 
+def _say(line: str) -> None:
+    print(f"pusupu replay: {line}", file=sys.stderr)
+
+
 def main(args) -> int:
-    return replay_bag(args.bag, rate=args.rate, loop=args.loop, topics=args.topics, start_offset_s=args.start_offset,
-                      duration_s=args.duration, start_paused=args.start_paused, clock=args.clock,
-                      wait_for_subscribers=args.wait_for_subscribers, ack_timeout_s=args.ack_timeout,
-                      node_name=args.node_name, progress=not args.no_progress)
+    result = replay_bag(args.bag, rate=args.rate, loop=args.loop, topics=args.topics,
+                        start_offset_s=args.start_offset, duration_s=args.duration, start_paused=args.start_paused,
+                        clock=args.clock, wait_for_subscribers=args.wait_for_subscribers,
+                        ack_timeout_s=args.ack_timeout, node_name=args.node_name, progress=not args.no_progress,
+                        notify=_say)
+    if result.unacknowledged:
+        _say("not every message acknowledged within --ack-timeout on " + ", ".join(result.unacknowledged))
+    if result.stopped_by is not None:
+        print(file=sys.stderr)                      # below the progress bar
+        _say(f"stopped by signal after {result.published} messages")
+    elif result.error is not None:
+        last = (f", the last at log time {seconds(result.last_log_time_ns)} s"
+                if result.last_log_time_ns is not None else "")
+        _say(f"stopped after {result.published} messages{last}: {result.error}")
+    else:
+        print(f"pusupu replay: {result.published} messages played from {result.path} in {result.play_s:.3f} s")
+    return result.exit_code

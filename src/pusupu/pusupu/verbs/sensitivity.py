@@ -55,7 +55,7 @@ def main(args) -> int:
         + (" --quick" if args.quick else "") + (" --retune" if args.retune else "")
     run_dir, result = sensitivity.run_sensitivity(args.friction_scales, args.delays, args.bandwidths, args.seeds,
                                                   args.jobs, args.quick, args.retune, args.retune_budget, args.out,
-                                                  command, args.scheduler)
+                                                  command, args.scheduler, progress=True)
     for table, *_ in compare.TABLES:
         c = summary_counts(result["tables"][table])
         print(f"{table}: new significantly better at {len(c['new_significant'])}, base at "
