@@ -12,7 +12,7 @@ summary (``GraphRun._finish``), ``pusupu analyze`` and :func:`run_signals.load_s
   (``params.yaml``, ``config/scenario.yaml``); a bag alone has only what its statuses say.
 * :func:`compare_with_inprocess`: ``--compare-inprocess``'s differences.
 
-Which keys come from where is in the README ("Analysing a run's bag").
+Which keys come from where: docs/reference/summary-keys.md.
 """
 
 from __future__ import annotations
@@ -390,7 +390,7 @@ def link_report(ctx: RunContext, control_period_s: float) -> dict | None:
 
 def summary_from_run_bag(rb: RunBag, ctx: RunContext, bag_path: str = "bag", published: dict | None = None,
                          plant_status: dict | None = None, wall_time_s: float | None = None) -> dict:
-    """The summary keys a run's bag gives (see the README): with ``published`` (topic ->
+    """The summary keys a run's bag gives (docs/reference/summary-keys.md): with ``published`` (topic ->
     count) and ``plant_status`` (the plant's last status values) from a live run, else
     both from the nodes' final statuses in the bag; ``wall_time_s`` adds
     ``wall_time_s`` and ``real_time_factor`` (a live run's), else they and ``fault`` are

@@ -62,7 +62,7 @@ PAPER = {
 
 def robot_summary(record: RunRecord, scenario, position_controller: str, force_controller: str,
                   noise_std_N: float) -> dict:
-    """The summary keys shared by ``simulate`` and ``run`` (documented in the README)."""
+    """The summary keys shared by ``simulate`` and ``run`` (documented in docs/guide/outputs.md)."""
     duration = float(record.t_s[-1])
     return {
         "scenario": scenario.name,

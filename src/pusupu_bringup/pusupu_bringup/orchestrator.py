@@ -57,7 +57,7 @@ Order of a run (docs/design.md §11.5):
    ``{"published", "recorded"}``: published from the nodes' final statuses, recorded
    counted in the bag; ``/diagnostics`` counts the statuses of the four model nodes,
    not the recorder's own), ``timing`` (the plant's
-   tick timing, each mode's own keys: README "timing"), ``fault`` when there was one, and ``max_abs_diff_vs_inprocess`` with
+   tick timing, each mode's own keys: docs/guide/realtime.md "Timing keys"), ``fault`` when there was one, and ``max_abs_diff_vs_inprocess`` with
    ``--compare-inprocess`` (the same scenario stepped by ``run_in_process``, compared
    on every recorded signal). A signal or a failed write (a full disk) while these are
    made still ends with a summary naming it (``finish_error`` when the run had its own

@@ -51,7 +51,7 @@ from .plant_params import SCHEMA
 from .scenario_spec import plant_from_scenario_file
 
 
-#: what the real-time watchdog's fault tells the user to do (README "Real time")
+#: what the real-time watchdog's fault tells the user to do (docs/guide/realtime.md)
 WATCHDOG_ADVICE = ("; the machine did not give the chain its CPU in time: run it under SCHED_FIFO "
                    "(--chain-priority, default 50 in real time; as root or with CAP_SYS_NICE or an rtprio "
                    "limit, else the summary's scheduling says 'refused'), stop other jobs and observers "

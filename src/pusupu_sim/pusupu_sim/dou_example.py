@@ -10,7 +10,7 @@ Output in a new folder under runs/ (``runs/latest`` points at it):
   peak_forces.txt        table of peak |F_qi| per branch and method (also printed)
   branch_forces_non_redundant.png, branch_forces_wls.png, branch_forces_minimax.png
                          branch forces over time (like Dou Figs. 3 and 4)
-  summary.json           see the README (keys listed in ``SUMMARY_KEYS``)
+  summary.json           see docs/guide/outputs.md (keys listed in ``SUMMARY_KEYS``)
 """
 
 from __future__ import annotations

@@ -34,7 +34,7 @@ def register(sub) -> None:
                         "against each tick's deadline and the accumulated lag are reported")
     p.add_argument("--rate", type=float, default=None, metavar="R",
                    help=f"lockstep: at most R x real time ({RATE_RANGE[0]}-{RATE_RANGE[1]:.0f}; 1.0 to watch it, "
-                        "pause and step it: see the README's inspection section); default: as fast as it runs")
+                        "pause and step it: see docs/guide/live-graph.md); default: as fast as it runs")
     p.add_argument("--compare-inprocess", action="store_true",
                    help="also run the in-process engine and report the largest difference on every signal")
     p.add_argument("--command-timeout", type=float, default=None, metavar="S",
