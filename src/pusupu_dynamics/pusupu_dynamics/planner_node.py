@@ -28,6 +28,7 @@ from sensor_msgs.msg import JointState
 from pusupu_common import contract
 from pusupu_ros import cdr, qos
 from pusupu_ros import lockstep as ls
+from pusupu_ros.matching import wait_for_readers
 from pusupu_common.config import read_yaml, set_config_dir
 from pusupu_ros.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
 from pusupu_common.timebase import control_period_ns
@@ -97,6 +98,7 @@ class PlannerNode(ls.CountedDiagnostics, ManagedNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        wait_for_readers(self, {contract.TOPIC_SETPOINTS: self._rec.publisher})
         self._active = True
         self._stream_until(stream_end(0, 0, self._lookahead, self._rec.block_steps))
         return super().on_activate(state)

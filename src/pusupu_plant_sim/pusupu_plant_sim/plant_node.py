@@ -39,6 +39,7 @@ from std_msgs.msg import Int64
 from pusupu_common import contract
 from pusupu_ros import cdr, qos
 from pusupu_ros import lockstep as ls
+from pusupu_ros.matching import wait_for_readers
 from pusupu_common.config import set_config_dir
 from pusupu_common.realtime import LockstepGate, TickTiming, apply_priority, freeze_heap
 from pusupu_ros.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn, main
@@ -135,6 +136,8 @@ class PlantNode(ls.CountedDiagnostics, ManagedNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        wait_for_readers(self, {contract.TOPIC_JOINT_STATES: self.pub_joint, contract.TOPIC_LOAD_CELL: self.pub_cell,
+                               contract.TOPIC_CLOCK: self.pub_clock, contract.TOPIC_RECORD: self._rec.publisher})
         freeze_heap()                # no full collection of the loaded heap mid-run (realtime.freeze_heap)
         self._active = True
         self._waiting_since = time.monotonic()

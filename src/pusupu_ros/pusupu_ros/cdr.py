@@ -291,6 +291,11 @@ class RecordBuffer:
         self._clear()
         self.blocks = 0
 
+    @property
+    def publisher(self):
+        """The record-block publisher the blocks go out on."""
+        return self._pub
+
     def _clear(self):
         self._index, self._times, self._sizes, self._data = [], [], [], bytearray()
 

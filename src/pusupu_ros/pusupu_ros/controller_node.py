@@ -27,6 +27,7 @@ from pusupu_msgs.msg import AxisCommand, ControllerState, RecordBlock
 from pusupu_common import contract
 from pusupu_ros import cdr, qos
 from pusupu_ros import lockstep as ls
+from pusupu_ros.matching import wait_for_readers
 from pusupu_common.config import set_config_dir
 from pusupu_ros.node_base import LifecycleState, ManagedNode, TransitionCallbackReturn
 from pusupu_common.realtime import apply_priority, freeze_heap
@@ -119,6 +120,7 @@ class ControllerRoleNode(ls.CountedDiagnostics, ManagedNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        wait_for_readers(self, {self.command_topic: self.pub_cmd, contract.TOPIC_RECORD: self._rec.publisher})
         freeze_heap()                # no full collection of the loaded heap mid-run (realtime.freeze_heap)
         self._active = True
         return super().on_activate(state)
