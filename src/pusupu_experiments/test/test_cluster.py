@@ -19,6 +19,8 @@ from pusupu_experiments import cluster
 from pusupu_experiments import compare
 from pusupu_common.validation import InputError
 
+from pusupu_testing.refusals import assert_process_refused, exit_code, nothing_written, refused
+
 PUSUPU = str(Path(sys.executable).parent / "pusupu")
 UNREACHABLE = "tcp://127.0.0.1:9"       # the discard port: nothing listens there
 
@@ -125,13 +127,17 @@ def test_the_noise_free_run_does_not_depend_on_the_seed_and_the_noisy_one_does()
     (["--scheduler", "tls://127.0.0.1:8786"], "plain TCP"),
     (["--scheduler", "ucx://127.0.0.1:8786"], "plain TCP"),
 ])
-def test_bad_counts_exit_2_naming_the_option_and_write_nothing(tmp_path, argv, quantity):
+def test_bad_counts_exit_2_naming_the_option_and_write_nothing(tmp_path, runs_root, capsys, argv, quantity):
+    """Refused before anything runs: checked in process (``cli.main``), and the first case
+    also through the console script (the process boundary adds nothing else)."""
+    from pusupu import cli
     out = tmp_path / "cmp"
-    proc = subprocess.run([PUSUPU, "compare", "--quick", "--out", str(out)] + argv, capture_output=True,
-                          text=True, timeout=120)
-    assert proc.returncode == 2, proc.stderr
-    assert quantity in proc.stderr
-    assert not out.exists()
+    argv = ["compare", "--quick", "--out", str(out)] + argv
+    refused(capsys, exit_code(cli.main, argv), quantity)
+    if quantity == "--seeds" and argv[-1] == "0":
+        proc = subprocess.run([PUSUPU] + argv, capture_output=True, text=True, timeout=120)
+        assert_process_refused(proc, quantity)
+    nothing_written(runs_root, out)
 
 
 @pytest.mark.slow                           # waits out the scheduler timeout (10 s)

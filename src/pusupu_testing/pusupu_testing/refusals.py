@@ -27,6 +27,15 @@ def refused(capsys, code: int, *words: str) -> str:
     return err
 
 
+def exit_code(main, argv: list[str]) -> int:
+    """``main(argv)`` run in this process: its exit code, returned or, as argparse's
+    refusals do, raised as SystemExit."""
+    try:
+        return int(main(argv) or 0)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 1
+
+
 def nothing_written(runs_root: Path, *outs: Path) -> None:
     """No run folder under ``runs_root`` (absent or empty) and none of ``outs`` exists."""
     assert not runs_root.exists() or not any(runs_root.iterdir()), sorted(runs_root.iterdir())

@@ -13,7 +13,7 @@ import pytest
 from pusupu_dynamics.planner import plan_setpoints
 from pusupu_scenarios.scenario import load_robot_scenario
 from pusupu_testing.fixtures import kill_all
-from pusupu_testing.refusals import assert_process_refused, assert_refused, nothing_written, refused
+from pusupu_testing.refusals import assert_process_refused, assert_refused, exit_code, nothing_written, refused
 from pusupu_testing.scenarios import MOVE, TINY, TINY_STEPS, tiny, write_scenario
 
 
@@ -77,6 +77,19 @@ def test_the_refusal_checks_pass_a_refusal(tmp_path, capsys):
     print("no error word", file=sys.stderr)
     with pytest.raises(AssertionError):
         refused(capsys, 2)
+
+
+def test_exit_code_is_the_returned_or_the_raised_one():
+    import argparse
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--n", type=int)
+
+    def main(argv):
+        return 3 if parser.parse_args(argv).n == 3 else None
+
+    assert exit_code(main, ["--n", "3"]) == 3
+    assert exit_code(main, ["--n", "4"]) == 0
+    assert exit_code(main, ["--n", "x"]) == 2               # argparse's refusal: SystemExit(2)
 
 
 def test_nothing_written_fails_on_a_run_folder_or_an_out(tmp_path):
