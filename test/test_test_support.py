@@ -6,10 +6,13 @@ Checked statically over every Python file of src/, test/, bench/, examples/ and 
 of a test module or of a folder of helpers beside the tests, and
 ``importlib.util.spec_from_file_location`` only where ALLOWED says why (a file that is no
 module of an installed package). The shared fixtures are the plugin's, not a conftest's.
+No ``assert`` in a test file that holds for any value: ``len(x) >= 0``, a count, size or
+stamp ``>= 0``, ``... or True``, an assert of a constant.
 """
 from __future__ import annotations
 
 import ast
+import re
 import textwrap
 from pathlib import Path
 
@@ -57,6 +60,71 @@ def path_hacks(source: str) -> list[tuple[int, str]]:
             if any(p.startswith("test_") or p in ("conftest", "helpers") for p in parts):
                 found.append((node.lineno, f"import {m}"))
     return found
+
+
+# a name that holds a count, size, length or stamp: never below 0, so ">= 0" checks nothing
+NEVER_NEGATIVE = re.compile(r"(^|_)(n|count|counts|len|length|size|stamp|stamp_ns|nbytes)(_|$)|^n_|_count$|^num_",
+                            re.IGNORECASE)
+
+
+def _never_negative(node: ast.AST) -> bool:
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "len":
+        return True
+    name = node.attr if isinstance(node, ast.Attribute) else node.id if isinstance(node, ast.Name) else None
+    return name is not None and bool(NEVER_NEGATIVE.search(name))
+
+
+def cannot_fail(source: str) -> list[tuple[int, str]]:
+    """(line, text) of each ``assert`` in ``source`` that holds whatever the values: a
+    constant, an ``or`` with a true constant, or ``X >= 0`` on a len() or a count, size,
+    length or stamp (anywhere in the asserted expression: ``a or len(b) >= 0`` holds too)."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if not isinstance(node, ast.Assert):
+            continue
+        test = node.test
+        bad = isinstance(test, ast.Constant) and bool(test.value)
+        for sub in ast.walk(test):
+            if isinstance(sub, ast.BoolOp) and isinstance(sub.op, ast.Or) and any(
+                    isinstance(v, ast.Constant) and v.value for v in sub.values):
+                bad = True
+            if isinstance(sub, ast.Compare):
+                operands = [sub.left, *sub.comparators]
+                for op, left, right in zip(sub.ops, operands, operands[1:]):
+                    zero = isinstance(right, ast.Constant) and right.value == 0 and not isinstance(right.value, bool)
+                    if isinstance(op, ast.GtE) and zero and _never_negative(left):
+                        bad = True
+        if bad:
+            found.append((node.lineno, ast.unparse(node)))
+    return found
+
+
+def test_the_check_finds_each_kind_of_check_that_cannot_fail():
+    source = textwrap.dedent("""
+        assert True
+        assert contents.truncated or n >= 0
+        assert len(rows) >= 0
+        assert msg.header.stamp >= 0
+        assert n_messages >= 0, "count"
+        assert ok or True
+        assert 1 <= len(rows) >= 0
+        assert len(rows) >= 1
+        assert np.all(x >= 0)
+        assert error >= 0.0 and n > 0
+        assert counts == [0, 1]
+    """)
+    assert sorted(line for line, _ in cannot_fail(source)) == [2, 3, 4, 5, 6, 7, 8]
+
+
+def test_no_test_asserts_what_cannot_fail():
+    found = {}
+    for p in python_files(REPO):
+        rel = p.relative_to(REPO).as_posix()
+        if p.name.startswith("test_") or "/pusupu_testing/" in rel:
+            hits = cannot_fail(p.read_text())
+            if hits:
+                found[rel] = hits
+    assert found == {}, "make each check one that can fail (the value it should be): " + repr(found)
 
 
 def test_the_check_finds_each_kind_of_path_hack():
