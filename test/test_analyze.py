@@ -22,7 +22,7 @@ import pytest
 from pusupu_testing.inprocess_bag import run_folder_around, tour_scenario, write_run_bag
 from pusupu_testing.rosbags_rewrite import rewrite_with_rosbags
 from pusupu_testing.close import assert_close
-from pusupu_testing.refusals import assert_process_refused, nothing_written
+from pusupu_testing.refusals import assert_process_refused, assert_refused, exit_code, nothing_written
 
 from pusupu_analysis import metrics as analysis, results
 from pusupu_analysis.analyze import DEFAULT_KEYS, LIVE_KEYS, RUN_FOLDER_KEYS
@@ -184,47 +184,64 @@ def test_analyze_a_simulate_folder_recomputes_its_summary_and_figures(made, tmp_
     assert_close(rows[0]["values"]["max_peak_branch_force_N"], mine["max_peak_branch_force_N"])
 
 
-def test_analyze_says_what_it_reads_of_other_folders(tmp_path):
+def analyze_in_process(capsys, *args) -> tuple[int, str]:
+    """``pusupu analyze ARGS`` through ``cli.main`` in this process: exit code, stderr."""
+    from pusupu import cli
+    capsys.readouterr()
+    return exit_code(cli.main, ["analyze", *map(str, args)]), capsys.readouterr().err
+
+
+def test_analyze_says_what_it_reads_of_other_folders(tmp_path, runs_root, capsys):
     """A single-axis simulate folder, or a folder with a summary and no signals: exit 2,
-    the message names the three kinds of folder analyze reads."""
-    sim = tmp_path / "axis"
-    r = pusupu("simulate", "--scenario", "wen_axis_nominal", "--out", sim, env_root=tmp_path / "runs")
-    assert r.returncode == 0, r.stderr[-3000:]
-    root, out = tmp_path / "runs2", tmp_path / "out"
-    assert_process_refused(pusupu("analyze", sim, "--out", out, env_root=root), "kind of summary.json", "single_axis")
-    nothing_written(root, out)
+    the message names the three kinds of folder analyze reads. In process (a refusal
+    before anything is read needs no process; the console script's refusals:
+    test_bad_input_exits_2_and_writes_nothing), on a 2.5 s single-axis run, not 6 s: the folder's
+    kind is what analyze refuses, not its length."""
+    from pusupu import cli
+    from pusupu_scenarios.scenario_files import scenario_dir
+    import yaml
+    data = yaml.safe_load((scenario_dir() / "wen_axis_nominal.yaml").read_text())
+    data["duration_s"] = 2.5          # the shortest the reference (a step at 2 s) allows
+    sc = tmp_path / "wen_axis_nominal.yaml"
+    sc.write_text(yaml.safe_dump(data, sort_keys=False))
+    sim, out = tmp_path / "axis", tmp_path / "out"
+    assert cli.main(["simulate", "--scenario", str(sc), "--out", str(sim)]) == 0, capsys.readouterr().err
+    assert json.loads((sim / "summary.json").read_text())["kind"] == "single_axis"
+    assert_refused(*analyze_in_process(capsys, sim, "--out", out), "kind of summary.json", "single_axis")
+    nothing_written(runs_root, out)
     (sim / "signals.npz").unlink()
-    assert_process_refused(pusupu("analyze", sim, "--out", out, env_root=root), "pusupu simulate folder",
-                   "signals.npz", "bag/")
-    nothing_written(root, out)
+    assert_refused(*analyze_in_process(capsys, sim, "--out", out), "pusupu simulate folder", "signals.npz", "bag/")
+    nothing_written(runs_root, out)
 
 
-def test_bad_input_exits_2_and_writes_nothing(made, tmp_path):
+def test_bad_input_exits_2_and_writes_nothing(made, tmp_path, runs_root, capsys):
+    """The first refusal through the console script, the others in process (``cli.main``):
+    each is refused before anything is written, so the process adds only its start-up."""
     bag, _ = made["a"]
-    root, out = tmp_path / "runs", tmp_path / "out"
-    assert_process_refused(pusupu("analyze", tmp_path / "nope", "--out", out, env_root=root), "nope", "does not exist")
-    nothing_written(root, out)
+    out = tmp_path / "out"
+    assert_process_refused(pusupu("analyze", tmp_path / "nope", "--out", out, env_root=runs_root), "nope",
+                           "does not exist")
+    nothing_written(runs_root, out)
     # a folder without metadata.yaml
     bare = tmp_path / "bare"
     bare.mkdir()
     shutil.copy(bag / "bag_0.mcap", bare / "bag_0.mcap")
-    assert_process_refused(pusupu("analyze", bare, "--out", out, env_root=root), "without metadata.yaml")
-    nothing_written(root, out)
+    assert_refused(*analyze_in_process(capsys, bare, "--out", out), "without metadata.yaml")
+    nothing_written(runs_root, out)
     # a truncated bag (a copy cut short)
     cut = tmp_path / "cut"
     shutil.copytree(bag, cut)
     f = cut / "bag_0.mcap"
     f.write_bytes(f.read_bytes()[: f.stat().st_size * 2 // 3])
-    assert_process_refused(pusupu("analyze", cut, "--out", out, env_root=root), "damaged at byte", "bag_0.mcap",
-                   "pusupu bag repair")
-    nothing_written(root, out)
+    assert_refused(*analyze_in_process(capsys, cut, "--out", out), "damaged at byte", "bag_0.mcap", "pusupu bag repair")
+    nothing_written(runs_root, out)
     # a second path that is bad: nothing written for the first either
-    assert_process_refused(pusupu("analyze", bag, cut, "--out", out, env_root=root), "damaged at byte")
-    nothing_written(root, out)
+    assert_refused(*analyze_in_process(capsys, bag, cut, "--out", out), "damaged at byte")
+    nothing_written(runs_root, out)
     # an unknown key
-    assert_process_refused(pusupu("analyze", bag, bag, "--keys", "no_such_key", "--out", out, env_root=root),
+    assert_refused(*analyze_in_process(capsys, bag, bag, "--keys", "no_such_key", "--out", out),
                    "no_such_key", "max_peak_branch_force_N")
-    nothing_written(root, out)
+    nothing_written(runs_root, out)
 
 
 @pytest.fixture(scope="module")
