@@ -14,7 +14,7 @@ from pusupu_dynamics.planner import plan_setpoints
 from pusupu_scenarios.scenario import load_robot_scenario
 from pusupu_testing.fixtures import kill_all
 from pusupu_testing.refusals import assert_process_refused, assert_refused, exit_code, nothing_written, refused
-from pusupu_testing.scenarios import MOVE, TINY, TINY_STEPS, tiny, write_scenario
+from pusupu_testing.scenarios import MOVE, SHORT, SHORT_STEPS, TINY, TINY_STEPS, tiny, write_scenario
 
 
 def test_runs_root_is_this_tests_folder(runs_root, tmp_path):
@@ -28,23 +28,32 @@ def test_ros_env_gives_the_test_its_own_local_domain(ros_env):
 
 
 def test_spawn_stops_its_children_after_the_test(spawn):
-    p = spawn([sys.executable, "-c", "import time; time.sleep(60)"])
+    # the child says it is up before the SIGINT: on a busy machine a SIGINT during the
+    # interpreter's start-up was not acted on within kill_all's 5 s (SIGKILL, -9)
+    p = spawn([sys.executable, "-c", "import time; print('up', flush=True); time.sleep(60)"],
+              stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline() == "up\n"
     assert spawn.procs == [p] and p.poll() is None
     # the fixture's teardown (SIGINT, by pid) is what a test relies on; do it here to see it
     kill_all(spawn.procs)
+    p.stdout.close()
     assert p.returncode == -2
 
 
-def test_tiny_is_a_301_step_robot_run(tmp_path):
-    path = write_scenario(tmp_path)
+@pytest.mark.parametrize("base, duration, steps, move", [
+    (TINY, 0.3, TINY_STEPS, [0.01, 0.005, 0.0, 0.0, 0.005, 0.0]),     # 10 mm in x, 5 mm in y, 5 mrad about y
+    (SHORT, 0.2, SHORT_STEPS, [0.005, 0.0, 0.0, 0.0, 0.0, 0.0]),
+])
+def test_tiny_and_short_are_robot_runs_of_their_steps(tmp_path, base, duration, steps, move):
+    path = write_scenario(tmp_path, base=base)
     assert path == tmp_path / "tiny.yaml"
     scenario = load_robot_scenario(str(path))
-    assert scenario.duration_s == pytest.approx(0.3) and scenario.control_rate_hz == 1000
+    assert scenario.duration_s == pytest.approx(duration) and scenario.control_rate_hz == 1000
     table = plan_setpoints(scenario.geometry, scenario.trajectory, scenario.control_period_s,
                            duration_s=scenario.duration_s, method=scenario.distribution, redundant=scenario.redundant)
-    assert table.n_steps == TINY_STEPS
-    # the move is the one written: 10 mm in x, 5 mm in y, 5 mrad about y
-    np.testing.assert_allclose(table.pose[-1] - table.pose[0], [0.01, 0.005, 0.0, 0.0, 0.005, 0.0], atol=1e-9)
+    assert table.n_steps == steps
+    # the move is the one written
+    np.testing.assert_allclose(table.pose[-1] - table.pose[0], move, atol=1e-9)
 
 
 def test_tiny_copies_and_changes_only_what_it_is_given():
@@ -53,6 +62,10 @@ def test_tiny_copies_and_changes_only_what_it_is_given():
         {k: v for k, v in TINY.items() if k != "settle_s"}
     t["trajectory"]["poses"][1][0] = 9.0
     assert TINY["trajectory"] is MOVE and MOVE["poses"][1][0] == 0.01
+    s = tiny(SHORT, settle_s=0.0)
+    assert s["settle_s"] == 0.0 and s["trajectory"] == SHORT["trajectory"] and s["load_cell"] == TINY["load_cell"]
+    s["load_cell"]["seed"] = 99
+    assert TINY["load_cell"]["seed"] == SHORT["load_cell"]["seed"] == 3
 
 
 @pytest.mark.parametrize("code, err, words", [
