@@ -16,7 +16,6 @@ import sys
 from pathlib import Path
 
 import pytest
-import yaml
 
 from pusupu import cli
 
@@ -26,34 +25,25 @@ from pusupu_experiments import tuning
 from pusupu_common.validation import InputError
 
 from pusupu_testing.refusals import nothing_written, refused
+from pusupu_testing.scenarios import SHORT, write_scenario
 from pusupu_testing.small_fs import file_size_limited, fill, leftovers, tmpfs
 
 PUSUPU = str(Path(sys.executable).with_name("pusupu"))
-# 0.2 s of sim time: a few seconds in process
-SHORT = {
-    "kind": "robot", "description": "outputs test: 0.2 s", "control_rate_hz": 1000, "settle_s": 0.05,
-    "geometry": "default", "distribution": "wls", "redundant": True,
-    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.15],
-                   "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.005, 0.0, 0.30, 0.0, 0.0, 0.0]]},
-}
 SIMULATE_FILES = {"summary.json", "signals.npz", "position_errors.png", "branch_forces.png",
                   "branch_force_errors.png"}
 
 
 @pytest.fixture(scope="module")
 def short(tmp_path_factory):
-    d = tmp_path_factory.mktemp("scenario")
-    path = d / "short.yaml"
-    path.write_text(yaml.safe_dump(SHORT, sort_keys=False))
-    return path
+    return write_scenario(tmp_path_factory.mktemp("scenario"), "short", SHORT)
 
 
 @pytest.fixture(scope="module")
 def sim_run(short, tmp_path_factory):
-    """A ``pusupu simulate`` folder of SHORT, as the command writes it."""
+    """A ``pusupu simulate`` folder of SHORT, as the command writes it (``cli.main`` in
+    this process: the folder is the same; the console script's own runs are below)."""
     out = tmp_path_factory.mktemp("sim") / "run"
-    r = pusupu("simulate", "--scenario", short, "--out", out, root=out.parent / "runs")
-    assert r.returncode == 0, r.stderr[-3000:]
+    assert cli.main(["simulate", "--scenario", str(short), "--out", str(out)]) == 0
     return out
 
 
@@ -184,16 +174,20 @@ def test_report_by_default_never_replaces_the_runs_report(sim_run, tmp_path, cap
 
 # --------------------------------------------------------------------------- a full disk
 
-def test_simulate_on_a_full_disk_leaves_nothing_truncated_and_names_what_was_lost(short, tmp_path):
+def test_simulate_on_a_full_disk_leaves_nothing_truncated_and_names_what_was_lost(short, tmp_path, runs_root,
+                                                                                 capsys):
+    """In process (``cli.main``): a full disk is the same to the command in any process
+    (the file-size limit below needs its own process)."""
     with tmpfs(tmp_path / "disk", 1 << 20) as disk:
         fill(disk)
         out = disk / "run"
-        r = pusupu("simulate", "--scenario", short, "--out", out, root=tmp_path / "runs")
-        assert r.returncode == 1, r.stderr[-3000:]
-        assert "Traceback" not in r.stderr and f"run folder: {out}" in r.stdout
-        assert "the disk is full" in r.stderr
+        code = cli.main(["simulate", "--scenario", str(short), "--out", str(out)])
+        std = capsys.readouterr()
+        assert code == 1, std.err[-3000:]
+        assert "Traceback" not in std.err and f"run folder: {out}" in std.out
+        assert "the disk is full" in std.err
         for name in SIMULATE_FILES:
-            assert str(out / name) in r.stderr, (name, r.stderr)
+            assert str(out / name) in std.err, (name, std.err)
         assert leftovers(disk) == [] and not any(out.iterdir()), sorted(out.iterdir())
 
 
@@ -218,14 +212,17 @@ def test_simulate_past_a_file_size_limit_keeps_what_fits(short, sim_run, tmp_pat
         "branch_force_error_N"]
 
 
-def test_report_and_analyze_on_a_full_disk(sim_run, tmp_path):
+def test_report_and_analyze_on_a_full_disk(sim_run, tmp_path, runs_root, capsys):
+    """In process (``cli.main``), as the simulate case above."""
     with tmpfs(tmp_path / "disk", 1 << 20) as disk:
         fill(disk)
-        r = pusupu("report", sim_run, "--out", disk / "r.html", root=tmp_path / "runs")
-        assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr[-3000:]
-        assert f"not written: {disk / 'r.html'}" in r.stderr and not (disk / "r.html").exists()
-        a = pusupu("analyze", sim_run, "--out", disk / "a", root=tmp_path / "runs")
-        assert a.returncode == 1 and "Traceback" not in a.stderr, a.stderr[-3000:]
+        code = cli.main(["report", str(sim_run), "--out", str(disk / "r.html")])
+        err = capsys.readouterr().err
+        assert code == 1 and "Traceback" not in err, err[-3000:]
+        assert f"not written: {disk / 'r.html'}" in err and not (disk / "r.html").exists()
+        code = cli.main(["analyze", str(sim_run), "--out", str(disk / "a")])
+        err = capsys.readouterr().err
+        assert code == 1 and "Traceback" not in err, err[-3000:]
         for name in ("summary.json", "position_errors.png", "branch_forces.png", "branch_force_errors.png"):
-            assert str(disk / "a" / name) in a.stderr, (name, a.stderr)
+            assert str(disk / "a" / name) in err, (name, err)
         assert leftovers(disk) == []
