@@ -16,6 +16,7 @@ import pytest
 
 import pusupu_bag as bagmod
 from pusupu_testing.replay_bag import T0_NS, TYPES, listener_args, make_bag, play_order
+from pusupu_testing.scenarios import MOVE, write_scenario
 
 pytestmark = pytest.mark.slow
 
@@ -209,14 +210,8 @@ def _messages(bag_dir: Path, log_time_order: bool = False) -> dict[str, list[tup
 
 
 def _graph_bag(tmp_path: Path) -> Path:
-    import yaml
-    tiny = {"kind": "robot", "description": "replay test: 0.35 s", "control_rate_hz": 1000, "settle_s": 0.05,
-            "geometry": "default", "distribution": "wls", "redundant": True,
-            "trajectory": {"type": "waypoints", "times_s": [0.0, 0.3],   # within the drives' acceleration
-                           "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.01, 0.005, 0.30, 0.0, 0.005, 0.0]]},
-            "load_cell": {"noise_std_N": 0.5, "seed": 3}}
-    sc = tmp_path / "tiny.yaml"
-    sc.write_text(yaml.safe_dump(tiny))
+    # TINY's move over 0.3 s rather than 0.25 s: a 0.35 s run
+    sc = write_scenario(tmp_path, description="replay test: 0.35 s", trajectory=dict(MOVE, times_s=[0.0, 0.3]))
     p = subprocess.run([sys.executable, "-m", "pusupu.cli", "run", "--no-progress", "--scenario", str(sc),
                         "--out", str(tmp_path / "run")], capture_output=True, text=True, timeout=300,
                        env=os.environ.copy())

@@ -14,15 +14,10 @@ import pusupu.api as pusupu
 from pusupu_scenarios.scenario_files import scenario_dir
 from pusupu_common.validation import InputError
 
-# 0.2 s of sim time: a few seconds in process
-SHORT = {
-    "kind": "robot", "description": "API test: 0.2 s", "control_rate_hz": 1000, "settle_s": 0.05,
-    "geometry": "default", "distribution": "wls", "redundant": True,
-    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.15],
-                   "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.005, 0.0, 0.30, 0.0, 0.0, 0.0]]},
-    "load_cell": {"noise_std_N": 0.5, "seed": 3},
-}
-STEPS = 201
+from pusupu_testing.scenarios import SHORT, SHORT_STEPS
+
+# SHORT: 0.2 s of sim time, a few seconds in process
+STEPS = SHORT_STEPS
 
 
 @pytest.fixture(scope="module")

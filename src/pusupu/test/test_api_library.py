@@ -19,13 +19,9 @@ from pusupu_common.validation import InputError
 from pusupu_bringup import driver
 from pusupu_bringup.driver import GraphOptions
 
+from pusupu_testing.scenarios import SHORT, SHORT_STEPS, write_scenario
+
 SRC = Path(__file__).resolve().parents[2]          # src/
-SHORT = {
-    "kind": "robot", "description": "API library test: 0.1 s", "control_rate_hz": 1000, "settle_s": 0.05,
-    "geometry": "default", "distribution": "wls", "redundant": True,
-    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.05],
-                   "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.001, 0.0, 0.30, 0.0, 0.0, 0.0]]},
-}
 
 
 def test_import_pusupu_is_the_api_loaded_on_first_use():
@@ -85,10 +81,7 @@ def test_the_api_does_not_change_with_the_commands_printing(tmp_path, monkeypatc
 
 
 def _scenario_file(tmp_path: Path) -> Path:
-    import yaml
-    path = tmp_path / "short.yaml"
-    path.write_text(yaml.safe_dump(SHORT))
-    return path
+    return write_scenario(tmp_path, "short", SHORT)
 
 
 def _sources(*parts: str) -> dict[Path, str]:
@@ -206,7 +199,7 @@ def test_the_driver_child_reports_bad_input_in_its_error_file(tmp_path):
 def test_plan_checks_everything_pusupu_run_checks(tmp_path):
     run = driver.plan(GraphOptions(scenario=str(_scenario_file(tmp_path)), position_controller="three_loop",
                                    force_controller="pi", rate=2.0, progress=False))
-    assert run.n_steps == 101 and run.cfg["lockstep_rate"] == 2.0 and run.run_dir is None
+    assert run.n_steps == SHORT_STEPS and run.cfg["lockstep_rate"] == 2.0 and run.run_dir is None
     with pytest.raises(InputError, match="NODE.PARAM"):
         driver.plan(GraphOptions(scenario=str(_scenario_file(tmp_path)), set=("nosuchnode.x=1",), progress=False))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["short.yaml"]

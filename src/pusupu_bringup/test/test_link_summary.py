@@ -3,8 +3,6 @@ control periods, the dsp node's parameters (the graph), the in-process engine an
 summary's ``link`` report agree at a rate where the rounding is not 0."""
 from __future__ import annotations
 
-import yaml
-
 from pusupu_bringup import graph_startup as gs
 from pusupu_sim.engine import run_in_process
 from pusupu_analysis.results import RunContext, link_report
@@ -12,18 +10,12 @@ from pusupu_analysis.run_record import robot_summary
 from pusupu_scenarios.scenario import load_robot_scenario
 from pusupu_force_ctrl.role import link_of
 
-SHORT = {
-    "kind": "robot", "description": "a short move", "settle_s": 0.0, "geometry": "default",
-    "distribution": "wls", "redundant": True,
-    "trajectory": {"type": "waypoints", "times_s": [0.0, 0.05],
-                   "poses": [[0.0, 0.0, 0.30, 0.0, 0.0, 0.0], [0.001, 0.0, 0.30, 0.0, 0.0, 0.0]]},
-}
+from pusupu_testing.scenarios import write_scenario
 
 
 def scenario(tmp_path, rate_hz: float):
-    path = tmp_path / f"short_{rate_hz:g}.yaml"
-    path.write_text(yaml.safe_dump(dict(SHORT, control_rate_hz=rate_hz)))
-    return load_robot_scenario(str(path))
+    # TINY at another rate (the runs here are 10 ms: the link, not the move, is checked)
+    return load_robot_scenario(str(write_scenario(tmp_path, f"tiny_{rate_hz:g}", control_rate_hz=rate_hz)))
 
 
 def test_the_shipped_1_ms_is_rounded_to_whole_periods_and_reported_alike(tmp_path):
