@@ -55,18 +55,23 @@ def test_surface_error_bound_on_a_dense_scan():
     # The bound in the docs (MAX_ERROR) on a scan that finds the worst case: every node
     # and 3 points between neighbouring nodes on each axis (F is smooth inside each
     # interpolation piece, so the error is too; 15 points per cell around the worst
-    # cells find no larger error), e >= 0 by oddness. The reference is the vectorised
-    # inference, equal to scikit-fuzzy's to 1e-9 (test above).
+    # cells find no larger error), over |ec| <= e only: by oddness and symmetry (test
+    # above, to 1e-12) every other point has the error of one there. The reference is
+    # the vectorised inference, equal to scikit-fuzzy's to 1e-9 (test above).
     s = FuzzySurface()
     nodes = surface_nodes(s.grid_points)
     between = (nodes[:-1, None] + np.arange(1, 4)[None, :] / 4.0 * np.diff(nodes)[:, None]).ravel()
     ec = np.sort(np.concatenate([nodes, between]))
     e = ec[ec >= 0.0]
-    worst = 0.0
+    worst, scanned = 0.0, 0
     for k in range(0, e.size, 40):
-        ref = surface_grid(e[k:k + 40], ec)
-        got = np.array([[s(a, b) for b in ec] for a in e[k:k + 40]])
+        rows = e[k:k + 40]
+        cols = ec[np.abs(ec) <= rows[-1]]             # |ec| <= e for each row, and a little more
+        ref = surface_grid(rows, cols)
+        got = np.array([[s(a, b) for b in cols] for a in rows])
         worst = max(worst, float(np.max(np.abs(got - ref))))
+        scanned += int(np.sum(np.abs(cols)[None, :] <= rows[:, None]))
+    assert scanned == sum(int(np.sum(np.abs(ec) <= a)) for a in e)     # the whole |ec| <= e wedge
     assert worst < MAX_ERROR
     # the bound is tight (the documented number is the measured worst case, rounded up)
     assert worst > 0.95 * MAX_ERROR
