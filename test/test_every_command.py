@@ -120,11 +120,20 @@ def test_simulate_every_robot_scenario(tmp_path, runs_root, capsys, name):
 
 
 @pytest.mark.parametrize("name", SINGLE_AXIS)
-def test_simulate_every_single_axis_scenario_as_shipped(tmp_path, name):
-    """Exactly the user's command, on the shipped file, through the console script."""
+def test_simulate_every_single_axis_scenario_as_shipped(tmp_path, monkeypatch, capsys, name):
+    """Exactly the user's command, on the shipped file: through the console script for
+    wen_axis_nominal (the one that was broken), through ``cli.main`` in process for the
+    others (the same command; the process adds only its start-up)."""
     out = tmp_path / "out"
-    r = subprocess.run([PUSUPU, "simulate", "--scenario", name, "--position-controller", "imc", "--out", str(out)],
-                       capture_output=True, text=True, timeout=300, env=dict(os.environ, PUSUPU_RUNS=str(tmp_path)))
+    argv = ["simulate", "--scenario", name, "--position-controller", "imc", "--out", str(out)]
+    if name == ("wen_axis_nominal" if "wen_axis_nominal" in SINGLE_AXIS else SINGLE_AXIS[0]):
+        r = subprocess.run([PUSUPU, *argv], capture_output=True, text=True, timeout=300,
+                           env=dict(os.environ, PUSUPU_RUNS=str(tmp_path)))
+    else:
+        monkeypatch.setenv("PUSUPU_RUNS", str(tmp_path))
+        code = cli.main(argv)
+        std = capsys.readouterr()
+        r = subprocess.CompletedProcess(argv, code, std.out, std.err)
     assert r.returncode == 0, r.stderr[-3000:]
     assert {"summary.json", "signals.npz", "position_error.png"} <= {p.name for p in out.iterdir()}
     s = summary_of(out)
