@@ -22,7 +22,7 @@ import pytest
 from pusupu_testing.inprocess_bag import run_folder_around, tour_scenario, write_run_bag
 from pusupu_testing.rosbags_rewrite import rewrite_with_rosbags
 from pusupu_testing.close import assert_close
-from pusupu_testing.refusals import assert_process_refused, assert_refused, exit_code, nothing_written
+from pusupu_testing.refusals import assert_process_refused, exit_code, nothing_written
 
 from pusupu_analysis import metrics as analysis, results
 from pusupu_analysis.analyze import DEFAULT_KEYS, LIVE_KEYS, RUN_FOLDER_KEYS
@@ -32,8 +32,31 @@ PUSUPU = str(Path(sys.executable).with_name("pusupu"))
 
 
 def pusupu(*args, env_root: Path):
+    """``pusupu ARGS`` through the console script, PUSUPU_RUNS=env_root."""
     return subprocess.run([PUSUPU, *map(str, args)], capture_output=True, text=True, timeout=300,
                           env=dict(os.environ, PUSUPU_RUNS=str(env_root)))
+
+
+def pusupu_here(*args, env_root: Path) -> subprocess.CompletedProcess:
+    """The same through ``cli.main`` in this process, its printing captured: for the runs
+    where what analyze reads and writes is tested, not the console script (that is
+    test_analyze_a_bag_alone_gives_the_engines_numbers, the import profile's and the
+    first refusal's)."""
+    import contextlib
+    import io
+    from pusupu import cli
+    out, err = io.StringIO(), io.StringIO()
+    old = os.environ.get("PUSUPU_RUNS")
+    os.environ["PUSUPU_RUNS"] = str(env_root)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = exit_code(cli.main, list(map(str, args)))
+    finally:
+        if old is None:
+            del os.environ["PUSUPU_RUNS"]
+        else:
+            os.environ["PUSUPU_RUNS"] = old
+    return subprocess.CompletedProcess(list(args), code, out.getvalue(), err.getvalue())
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +128,7 @@ def test_a_bag_rosbags_wrote_gives_the_same_numbers(made, tmp_path, rename):
     # renamed joints: not the template's layout, so the ROS 2 decoder reads them
     assert rb.bag.fast[ls.TOPIC_JOINT_STATES] == (0 if rename else len(rec.t_s))
     out = tmp_path / "out"
-    r = pusupu("analyze", other, "--out", out, "--no-figures", env_root=tmp_path / "runs")
+    r = pusupu_here("analyze", other, "--out", out, "--no-figures", env_root=tmp_path / "runs")
     assert r.returncode == 0, r.stderr
     s = json.loads((out / "summary.json").read_text())
     assert "figures" not in s and not any(p.suffix == ".png" for p in out.iterdir())
@@ -119,7 +142,7 @@ def test_a_bag_rosbags_wrote_gives_the_same_numbers(made, tmp_path, rename):
 def test_comparison_table_of_two_runs(made, tmp_path):
     (a, ra), (b, rb) = made["a"], made["b"]
     out = tmp_path / "cmp"
-    r = pusupu("analyze", a.parent, b, "--out", out, "--no-figures", env_root=tmp_path / "runs")
+    r = pusupu_here("analyze", a.parent, b, "--out", out, "--no-figures", env_root=tmp_path / "runs")
     assert r.returncode == 0, r.stderr
     data = json.loads((out / "comparison.json").read_text())
     assert data["keys"] == list(DEFAULT_KEYS)
@@ -139,7 +162,7 @@ def test_comparison_table_of_two_runs(made, tmp_path):
         assert (out / label / "summary.json").is_file()
     # chosen keys
     out2 = tmp_path / "cmp2"
-    r = pusupu("analyze", a, b, "--out", out2, "--no-figures", "--keys", "duration_s", "steps.in_bag",
+    r = pusupu_here("analyze", a, b, "--out", out2, "--no-figures", "--keys", "duration_s", "steps.in_bag",
                env_root=tmp_path / "runs")
     assert r.returncode == 0, r.stderr
     assert json.loads((out2 / "comparison.json").read_text())["columns"] == ["duration_s", "steps.in_bag"]
@@ -152,12 +175,12 @@ def test_analyze_a_simulate_folder_recomputes_its_summary_and_figures(made, tmp_
     recomputed from signals.npz equal to the last bit or so, the same figures; alone and
     compared with a graph run's bag."""
     sim = tmp_path / "sim"
-    r = pusupu("simulate", "--scenario", made["scenario"], "--position-controller", "three_loop",
+    r = pusupu_here("simulate", "--scenario", made["scenario"], "--position-controller", "three_loop",
                "--force-controller", "pi", "--out", sim, env_root=tmp_path / "runs")
     assert r.returncode == 0, r.stderr[-3000:]
     mine = json.loads((sim / "summary.json").read_text())
     out = tmp_path / "out"
-    r = pusupu("analyze", sim, "--out", out, env_root=tmp_path / "runs")
+    r = pusupu_here("analyze", sim, "--out", out, env_root=tmp_path / "runs")
     assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr[-3000:]
     s = json.loads((out / "summary.json").read_text())
     assert set(s) == set(mine) - set(LIVE_KEYS) | {"analyzed_from"}
@@ -173,22 +196,16 @@ def test_analyze_a_simulate_folder_recomputes_its_summary_and_figures(made, tmp_
         arrays = {k: npz[k] for k in npz.files}
     arrays["branch_force_N"] = arrays["branch_force_N"] + 1.0
     np.savez(changed / "signals.npz", **arrays)
-    r = pusupu("analyze", changed, "--out", tmp_path / "out2", "--no-figures", env_root=tmp_path / "runs")
+    r = pusupu_here("analyze", changed, "--out", tmp_path / "out2", "--no-figures", env_root=tmp_path / "runs")
     assert r.returncode == 0, r.stderr[-3000:]
     s2 = json.loads((tmp_path / "out2" / "summary.json").read_text())
     assert s2["max_peak_branch_force_N"] != mine["max_peak_branch_force_N"]
     # compared with the bag of the same scenario (another run: imc + fofpid)
-    r = pusupu("analyze", sim, made["a"][0], "--out", tmp_path / "cmp", "--no-figures", env_root=tmp_path / "runs")
+    r = pusupu_here("analyze", sim, made["a"][0], "--out", tmp_path / "cmp", "--no-figures",
+                    env_root=tmp_path / "runs")
     assert r.returncode == 0, r.stderr[-3000:]
     rows = json.loads((tmp_path / "cmp" / "comparison.json").read_text())["runs"]
     assert_close(rows[0]["values"]["max_peak_branch_force_N"], mine["max_peak_branch_force_N"])
-
-
-def analyze_in_process(capsys, *args) -> tuple[int, str]:
-    """``pusupu analyze ARGS`` through ``cli.main`` in this process: exit code, stderr."""
-    from pusupu import cli
-    capsys.readouterr()
-    return exit_code(cli.main, ["analyze", *map(str, args)]), capsys.readouterr().err
 
 
 def test_analyze_says_what_it_reads_of_other_folders(tmp_path, runs_root, capsys):
@@ -207,14 +224,16 @@ def test_analyze_says_what_it_reads_of_other_folders(tmp_path, runs_root, capsys
     sim, out = tmp_path / "axis", tmp_path / "out"
     assert cli.main(["simulate", "--scenario", str(sc), "--out", str(sim)]) == 0, capsys.readouterr().err
     assert json.loads((sim / "summary.json").read_text())["kind"] == "single_axis"
-    assert_refused(*analyze_in_process(capsys, sim, "--out", out), "kind of summary.json", "single_axis")
+    assert_process_refused(pusupu_here("analyze", sim, "--out", out, env_root=runs_root), "kind of summary.json",
+                           "single_axis")
     nothing_written(runs_root, out)
     (sim / "signals.npz").unlink()
-    assert_refused(*analyze_in_process(capsys, sim, "--out", out), "pusupu simulate folder", "signals.npz", "bag/")
+    assert_process_refused(pusupu_here("analyze", sim, "--out", out, env_root=runs_root), "pusupu simulate folder",
+                           "signals.npz", "bag/")
     nothing_written(runs_root, out)
 
 
-def test_bad_input_exits_2_and_writes_nothing(made, tmp_path, runs_root, capsys):
+def test_bad_input_exits_2_and_writes_nothing(made, tmp_path, runs_root):
     """The first refusal through the console script, the others in process (``cli.main``):
     each is refused before anything is written, so the process adds only its start-up."""
     bag, _ = made["a"]
@@ -226,21 +245,22 @@ def test_bad_input_exits_2_and_writes_nothing(made, tmp_path, runs_root, capsys)
     bare = tmp_path / "bare"
     bare.mkdir()
     shutil.copy(bag / "bag_0.mcap", bare / "bag_0.mcap")
-    assert_refused(*analyze_in_process(capsys, bare, "--out", out), "without metadata.yaml")
+    assert_process_refused(pusupu_here("analyze", bare, "--out", out, env_root=runs_root), "without metadata.yaml")
     nothing_written(runs_root, out)
     # a truncated bag (a copy cut short)
     cut = tmp_path / "cut"
     shutil.copytree(bag, cut)
     f = cut / "bag_0.mcap"
     f.write_bytes(f.read_bytes()[: f.stat().st_size * 2 // 3])
-    assert_refused(*analyze_in_process(capsys, cut, "--out", out), "damaged at byte", "bag_0.mcap", "pusupu bag repair")
+    assert_process_refused(pusupu_here("analyze", cut, "--out", out, env_root=runs_root), "damaged at byte",
+                           "bag_0.mcap", "pusupu bag repair")
     nothing_written(runs_root, out)
     # a second path that is bad: nothing written for the first either
-    assert_refused(*analyze_in_process(capsys, bag, cut, "--out", out), "damaged at byte")
+    assert_process_refused(pusupu_here("analyze", bag, cut, "--out", out, env_root=runs_root), "damaged at byte")
     nothing_written(runs_root, out)
     # an unknown key
-    assert_refused(*analyze_in_process(capsys, bag, bag, "--keys", "no_such_key", "--out", out),
-                   "no_such_key", "max_peak_branch_force_N")
+    assert_process_refused(pusupu_here("analyze", bag, bag, "--keys", "no_such_key", "--out", out, env_root=runs_root),
+                           "no_such_key", "max_peak_branch_force_N")
     nothing_written(runs_root, out)
 
 
@@ -289,7 +309,7 @@ def test_a_bag_without_the_needed_topics_names_them(made, tmp_path):
             if conn.id in conns:
                 writer.write(conns[conn.id], t, data)
     root, out = tmp_path / "runs", tmp_path / "out"
-    r = pusupu("analyze", partial, "--out", out, env_root=root)
+    r = pusupu_here("analyze", partial, "--out", out, env_root=root)
     assert_process_refused(r, "missing /pusupu/dsp/command", "needs " + ", ".join(results.required_topics()),
                    "this bag has /clock")
     nothing_written(root, out)
@@ -311,7 +331,7 @@ def test_a_topic_of_another_type_is_refused(made, tmp_path):
         writer.write(wrong, 0, store.serialize_cdr(store.types["std_msgs/msg/Float64"](data=1.0),
                                                    "std_msgs/msg/Float64"))
     root, out = tmp_path / "runs", tmp_path / "out"
-    assert_process_refused(pusupu("analyze", odd, "--out", out, env_root=root), "type of topic /pusupu/load_cell",
+    assert_process_refused(pusupu_here("analyze", odd, "--out", out, env_root=root), "type of topic /pusupu/load_cell",
                    "std_msgs/msg/Float64", "geometry_msgs/msg/WrenchStamped")
     nothing_written(root, out)
 
