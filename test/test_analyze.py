@@ -22,7 +22,8 @@ import pytest
 from pusupu_testing.inprocess_bag import run_folder_around, tour_scenario, write_run_bag
 from pusupu_testing.rosbags_rewrite import rewrite_with_rosbags
 from pusupu_testing.close import assert_close
-from pusupu_testing.refusals import assert_process_refused, exit_code, nothing_written
+from pusupu_testing.in_process import run_main
+from pusupu_testing.refusals import assert_process_refused, nothing_written
 
 from pusupu_analysis import metrics as analysis, results
 from pusupu_analysis.analyze import DEFAULT_KEYS, LIVE_KEYS, RUN_FOLDER_KEYS
@@ -38,25 +39,12 @@ def pusupu(*args, env_root: Path):
 
 
 def pusupu_here(*args, env_root: Path) -> subprocess.CompletedProcess:
-    """The same through ``cli.main`` in this process, its printing captured: for the runs
-    where what analyze reads and writes is tested, not the console script (that is
-    test_analyze_a_bag_alone_gives_the_engines_numbers, the import profile's and the
+    """The same through ``cli.main`` in this process: for the runs where what analyze
+    reads and writes is tested, not the console script (that is
+    test_analyze_a_bag_alone_gives_the_engines_numbers, the import profiles' and the
     first refusal's)."""
-    import contextlib
-    import io
     from pusupu import cli
-    out, err = io.StringIO(), io.StringIO()
-    old = os.environ.get("PUSUPU_RUNS")
-    os.environ["PUSUPU_RUNS"] = str(env_root)
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            code = exit_code(cli.main, list(map(str, args)))
-    finally:
-        if old is None:
-            del os.environ["PUSUPU_RUNS"]
-        else:
-            os.environ["PUSUPU_RUNS"] = old
-    return subprocess.CompletedProcess(list(args), code, out.getvalue(), err.getvalue())
+    return run_main(cli.main, list(args), env={"PUSUPU_RUNS": str(env_root)})
 
 
 @pytest.fixture(scope="module")

@@ -23,6 +23,7 @@ import pusupu_bag as bag
 from pusupu_bag import BagWriter, repair_bag
 from pusupu_common.validation import InputError
 
+from pusupu_testing.in_process import run_main
 from pusupu_testing.two_readers import assert_bags_read_alike, rosbags_messages
 
 N_JS, N_DIAG = 24, 6
@@ -224,6 +225,13 @@ def _pusupu(*args, timeout=120) -> subprocess.CompletedProcess:
                           env=os.environ.copy())
 
 
+def _pusupu_here(*args) -> subprocess.CompletedProcess:
+    """The same through ``cli.main`` in this process: for the refusals, which come before
+    anything is read or written (the console script's runs: the repair commands above)."""
+    from pusupu import cli
+    return run_main(cli.main, list(args))
+
+
 def _digest(d: Path) -> dict[str, str]:
     return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(d.iterdir())}
 
@@ -306,11 +314,11 @@ def test_repair_command_refuses_bad_input(tmp_path):
              notmcap: "not an MCAP file"}
     for src, says in cases.items():
         listing = sorted(p.name for p in tmp_path.iterdir())
-        r = _pusupu("bag", "repair", src)
+        r = _pusupu_here("bag", "repair", src)
         assert r.returncode == 2, (src, r.stdout, r.stderr)
         assert says in r.stderr and str(src) in r.stderr and "Traceback" not in r.stderr
         assert sorted(p.name for p in tmp_path.iterdir()) == listing          # nothing written
-    r = _pusupu("bag", "repair", notmcap, "--out", tmp_path / "x", "--in-place")
+    r = _pusupu_here("bag", "repair", notmcap, "--out", tmp_path / "x", "--in-place")
     assert r.returncode == 2 and not (tmp_path / "x").exists()
 
 
@@ -340,7 +348,7 @@ def test_repair_refuses_an_out_where_nothing_can_be_written(tmp_path, read_only_
     a_file.write_text("not a folder\n")
     for out in (a_file / "out", Path("/proc/pusupu_repair/out"), read_only_dir / "out", read_only_dir):
         listing = sorted(p.name for p in tmp_path.iterdir())
-        r = _pusupu("bag", "repair", tmp_path / "bag", "--out", out)
+        r = _pusupu_here("bag", "repair", tmp_path / "bag", "--out", out)
         assert r.returncode == 2, (out, r.stderr)
         assert f"output folder = '{out}'" in r.stderr and "can be created and written" in r.stderr, r.stderr
         assert "Traceback" not in r.stderr

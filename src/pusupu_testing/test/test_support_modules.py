@@ -115,3 +115,23 @@ def test_nothing_written_fails_on_a_run_folder_or_an_out(tmp_path):
         nothing_written(root)
     with pytest.raises(AssertionError):
         nothing_written(tmp_path / "none", tmp_path)
+
+
+def test_run_main_looks_like_a_finished_process(monkeypatch):
+    import argparse
+    from pusupu_testing.in_process import run_main
+    parser = argparse.ArgumentParser(prog="tool")
+    parser.add_argument("n", type=int)
+
+    def main(argv):
+        n = parser.parse_args(argv).n
+        print(f"n={n} runs={os.environ.get('PUSUPU_RUNS')}")
+        print("error: odd", file=sys.stderr)
+        return n
+
+    monkeypatch.delenv("PUSUPU_RUNS", raising=False)
+    r = run_main(main, [3], env={"PUSUPU_RUNS": "/x"})
+    assert (r.args, r.returncode, r.stdout, r.stderr) == (["3"], 3, "n=3 runs=/x\n", "error: odd\n")
+    assert "PUSUPU_RUNS" not in os.environ                         # set for the call only
+    r = run_main(main, ["three"])
+    assert r.returncode == 2 and "invalid int value: 'three'" in r.stderr and r.stdout == ""
