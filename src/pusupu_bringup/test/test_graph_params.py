@@ -206,10 +206,14 @@ def test_graph_run_cut_at_duration_s(tmp_path):
         GraphRun(path, progress=False, duration_s=5.0)
 
 
-def written_run_params(tmp_path):
+@pytest.fixture(scope="module")
+def run_params(tmp_path_factory) -> tuple[str, dict]:
+    """A run's params.yaml as written (its text) and the parameters it was written from:
+    one GraphRun (it plans the scenario) for every case below."""
     from pusupu_ros.node_base import write_params_file
-    params = GraphRun(str(scenario(tmp_path)), "imc", "fofpid").params()
-    return write_params_file(tmp_path / "params.yaml", params), params
+    d = tmp_path_factory.mktemp("params")
+    params = GraphRun(str(scenario(d)), "imc", "fofpid").params()
+    return write_params_file(d / "params.yaml", params).read_text(), params
 
 
 @pytest.mark.parametrize("change, words", [
@@ -225,10 +229,12 @@ def written_run_params(tmp_path):
     (lambda t: t + "dsp2: " + "[" * 50000 + "]" * 50000 + "\n", ["nesting depth"]),
     (lambda t: "- 1\n- 2\n", ["top level", "mapping"]),
 ])
-def test_run_params_read_back_checked_by_the_schemas(tmp_path, change, words):
+def test_run_params_read_back_checked_by_the_schemas(tmp_path, run_params, change, words):
     """``pusupu analyze`` reads a run folder's params.yaml: every node known, every value
     of its schema's type and range, or an InputError naming the file, node and value."""
-    path, params = written_run_params(tmp_path)
+    text, params = run_params
+    path = tmp_path / "params.yaml"
+    path.write_text(text)
     assert gp.read_run_params(path) == params
     path.write_text(change(path.read_text()))
     with pytest.raises(InputError) as info:
