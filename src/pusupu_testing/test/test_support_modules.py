@@ -28,10 +28,12 @@ def test_ros_env_gives_the_test_its_own_local_domain(ros_env):
 
 
 def test_spawn_stops_its_children_after_the_test(spawn):
-    # the child says it is up before the SIGINT: on a busy machine a SIGINT during the
-    # interpreter's start-up was not acted on within kill_all's 5 s (SIGKILL, -9)
-    p = spawn([sys.executable, "-c", "import time; print('up', flush=True); time.sleep(60)"],
-              stdout=subprocess.PIPE, text=True)
+    # A child inherits SIGINT's disposition: under pytest run as a shell's background job
+    # (SIG_IGN) it would ignore the SIGINT and be SIGKILLed after 5 s (-9). So it sets
+    # Python's own handler, then says it is up (the SIGINT comes after that).
+    code = ("import signal, time; signal.signal(signal.SIGINT, signal.default_int_handler); "
+            "print('up', flush=True); time.sleep(60)")
+    p = spawn([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     assert p.stdout.readline() == "up\n"
     assert spawn.procs == [p] and p.poll() is None
     # the fixture's teardown (SIGINT, by pid) is what a test relies on; do it here to see it
