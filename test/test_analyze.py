@@ -156,15 +156,15 @@ def test_comparison_table_of_two_runs(made, tmp_path):
     assert json.loads((out2 / "comparison.json").read_text())["columns"] == ["duration_s", "steps.in_bag"]
 
 
-@pytest.mark.slow          # four processes: a simulate with figures, three analyzes
 def test_analyze_a_simulate_folder_recomputes_its_summary_and_figures(made, tmp_path):
-    """``pusupu analyze`` of a ``pusupu simulate`` folder, as a user types it: every key of
-    the simulate summary but the live run's own (LIVE_KEYS) comes back, the numbers
-    recomputed from signals.npz equal to the last bit or so, the same figures; alone and
-    compared with a graph run's bag."""
+    """``pusupu analyze`` of a ``pusupu simulate`` folder, the commands as a user types
+    them (through ``cli.main`` in process: four processes made this a slow test): every
+    key of the simulate summary but the live run's own (LIVE_KEYS) comes back, the
+    numbers recomputed from signals.npz equal to the last bit or so, the same figures;
+    alone and compared with a graph run's bag."""
     sim = tmp_path / "sim"
     r = pusupu_here("simulate", "--scenario", made["scenario"], "--position-controller", "three_loop",
-               "--force-controller", "pi", "--out", sim, env_root=tmp_path / "runs")
+                    "--force-controller", "pi", "--out", sim, env_root=tmp_path / "runs")
     assert r.returncode == 0, r.stderr[-3000:]
     mine = json.loads((sim / "summary.json").read_text())
     out = tmp_path / "out"
