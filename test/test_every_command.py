@@ -170,14 +170,15 @@ def test_dou_writes_its_files_and_takes_no_scenario(tmp_path, runs_root, capsys)
 
 
 def test_compare_quick_writes_its_report_and_takes_no_scenario(tmp_path, runs_root, capsys, monkeypatch):
-    """``compare --quick`` as a user runs it (one local Dask worker), on 0.05 s of the
-    circle rather than --quick's 0.4 s: the same eight runs, tables and files, a quarter
-    less time (the figures are most of it; the full --quick: test_cluster.py's
-    console-script run, slow tier)."""
+    """``compare --quick`` serially (``--jobs 0``) on 0.05 s of the circle rather than
+    --quick's 0.4 s: the same eight runs, tables and files in half the time (the figures
+    are most of what is left). The user's default, one local Dask worker, on the whole
+    --quick: test_cluster.py's console-script run (slow tier); Dask itself in the fast
+    tier: test_cluster.py's run_jobs test."""
     from pusupu_experiments import compare
     monkeypatch.setattr(compare, "QUICK_DURATION_S", 0.05)
     out = tmp_path / "out"
-    assert cli.main(["compare", "--quick", "--out", str(out)]) == 0
+    assert cli.main(["compare", "--quick", "--jobs", "0", "--out", str(out)]) == 0
     names = {p.name for p in out.iterdir()}
     assert {"compare.json", "report.md"} <= names and any(n.endswith("_force_errors.png") for n in names)
     c = summary_of(out, "compare.json")
@@ -195,7 +196,7 @@ def test_compare_quick_writes_its_report_and_takes_no_scenario(tmp_path, runs_ro
 @pytest.mark.parametrize("name", ROBOT)
 def test_tuning_on_every_robot_scenario(tmp_path, runs_root, capsys, name):
     """Serially (``--jobs 0``): what is tested is the scenario through the tool; a local
-    Dask worker per scenario only added its start-up (the Dask path: compare's test above)."""
+    Dask worker per scenario only added its start-up (Dask: test_cluster.py)."""
     path, _ = short_variant(name, tmp_path)
     out = tmp_path / "out"
     code = tuning.main(["--scenario", str(path), "--controllers", "pi", "--budget", "2", "--explore", "0",

@@ -25,9 +25,10 @@ PUSUPU = str(Path(sys.executable).parent / "pusupu")
 UNREACHABLE = "tcp://127.0.0.1:9"       # the discard port: nothing listens there
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("workers", [0, 2])
 def test_run_jobs_keeps_job_order_and_names_a_failed_job(workers):
+    """Serially and on a local Dask cluster of two worker processes (about 3 s: the fast
+    tier's Dask run; compare's own jobs on Dask: the slow tests below)."""
     jobs = list(range(40))
     assert cluster.run_jobs(operator.neg, jobs, workers=workers) == [-j for j in jobs]
     arrived = []
