@@ -46,8 +46,13 @@ def test_bad_scenario_exits_2_with_a_reason(tmp_path, capsys):
 
 
 def test_console_script_is_installed():
-    out = subprocess.run([sys.executable, "-m", "pusupu.cli", "--help"], capture_output=True, text=True)
-    assert out.returncode == 0 and "simulate" in out.stdout
+    """The ``pusupu`` script beside this venv's python runs the CLI (``python -m pusupu.cli``
+    ran here before: it passed with no script installed)."""
+    from pathlib import Path
+    script = Path(sys.executable).with_name("pusupu")
+    assert script.is_file(), script
+    out = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.startswith("usage: pusupu ") and "simulate" in out.stdout, out.stderr
 
 
 def test_force_torque_clamp_within_drive_six():
