@@ -12,7 +12,6 @@ import json
 import os
 import shutil
 import subprocess
-import sys
 from functools import reduce
 from pathlib import Path
 
@@ -24,18 +23,17 @@ from pusupu_testing.rosbags_rewrite import rewrite_with_rosbags
 from pusupu_testing.close import assert_close
 from pusupu_testing.in_process import run_main
 from pusupu_testing.refusals import assert_process_refused, nothing_written
+from pusupu_testing.commands import PUSUPU, run_console
 
 from pusupu_analysis import metrics as analysis, results
 from pusupu_analysis.analyze import DEFAULT_KEYS, LIVE_KEYS, RUN_FOLDER_KEYS
 from pusupu_ros import lockstep as ls
 
-PUSUPU = str(Path(sys.executable).with_name("pusupu"))
 
 
 def pusupu(*args, env_root: Path):
     """``pusupu ARGS`` through the console script, PUSUPU_RUNS=env_root."""
-    return subprocess.run([PUSUPU, *map(str, args)], capture_output=True, text=True, timeout=300,
-                          env=dict(os.environ, PUSUPU_RUNS=str(env_root)))
+    return run_console(*args, runs=env_root)
 
 
 def pusupu_here(*args, env_root: Path) -> subprocess.CompletedProcess:

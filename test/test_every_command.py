@@ -20,7 +20,6 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -37,8 +36,8 @@ from pusupu_scenarios.scenario_files import scenario_dir, shipped_scenarios
 
 from pusupu_testing.close import assert_close
 from pusupu_testing.refusals import assert_refused, nothing_written
+from pusupu_testing.commands import PUSUPU
 
-PUSUPU = str(Path(sys.executable).with_name("pusupu"))     # the console script of this venv
 
 
 def kind_of(name: str) -> str:

@@ -23,7 +23,6 @@ import math
 import os
 import random
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -39,8 +38,8 @@ from pusupu_bringup.orchestrator import GraphRun
 from pusupu_scenarios.scenario import load_robot_scenario
 from pusupu_scenarios.scenario_files import scenario_dir, scenario_kind
 from pusupu_common.validation import InputError
+from pusupu_testing.commands import PUSUPU
 
-PUSUPU = str(Path(sys.executable).with_name("pusupu"))
 CASES = 300
 
 # values put in place of a value of the file

@@ -23,6 +23,7 @@ import pusupu_bag as bag
 from pusupu_bag import BagWriter, repair_bag
 from pusupu_common.validation import InputError
 
+from pusupu_testing.commands import run_console
 from pusupu_testing.in_process import run_main
 from pusupu_testing.two_readers import assert_bags_read_alike, rosbags_messages
 
@@ -220,9 +221,7 @@ def test_sigkilled_mid_write_is_recovered_and_repaired(tmp_path):
 # --------------------------------------------------------------------------- the command
 
 def _pusupu(*args, timeout=120) -> subprocess.CompletedProcess:
-    exe = shutil.which("pusupu") or str(Path(sys.executable).parent / "pusupu")
-    return subprocess.run([exe, *map(str, args)], capture_output=True, text=True, timeout=timeout,
-                          env=os.environ.copy())
+    return run_console(*args, timeout=timeout)
 
 
 def _pusupu_here(*args) -> subprocess.CompletedProcess:

@@ -12,7 +12,6 @@ import errno
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -27,8 +26,8 @@ from pusupu_common.validation import InputError
 from pusupu_testing.refusals import nothing_written, refused
 from pusupu_testing.scenarios import SHORT, write_scenario
 from pusupu_testing.small_fs import file_size_limited, fill, leftovers, tmpfs
+from pusupu_testing.commands import run_console
 
-PUSUPU = str(Path(sys.executable).with_name("pusupu"))
 SIMULATE_FILES = {"summary.json", "signals.npz", "position_errors.png", "branch_forces.png",
                   "branch_force_errors.png"}
 
@@ -48,8 +47,7 @@ def sim_run(short, tmp_path_factory):
 
 
 def pusupu(*args, root: Path, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run([PUSUPU, *map(str, args)], capture_output=True, text=True, timeout=600,
-                          env=dict(os.environ, PUSUPU_RUNS=str(root)), **kw)
+    return run_console(*args, runs=root, timeout=600, **kw)
 
 
 def tree(folder: Path) -> dict[str, bytes]:

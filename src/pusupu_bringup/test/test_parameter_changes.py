@@ -9,18 +9,16 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
 from pusupu_testing.inprocess_bag import run_folder_around, tour_scenario, write_run_bag
+from pusupu_testing.commands import PUSUPU
 
 from pusupu_bringup import orchestrator  # noqa: E402
 
 from pusupu_analysis import report  # noqa: E402
 
-PUSUPU = str(Path(sys.executable).with_name("pusupu"))
 
 
 @pytest.mark.slow

@@ -9,7 +9,6 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import psutil
 import pytest
@@ -20,8 +19,8 @@ from pusupu_experiments import compare
 from pusupu_common.validation import InputError
 
 from pusupu_testing.refusals import assert_process_refused, exit_code, nothing_written, refused
+from pusupu_testing.commands import PUSUPU
 
-PUSUPU = str(Path(sys.executable).parent / "pusupu")
 UNREACHABLE = "tcp://127.0.0.1:9"       # the discard port: nothing listens there
 
 

@@ -6,8 +6,6 @@ from __future__ import annotations
 import json
 import re
 import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,8 +19,8 @@ from pusupu_experiments import compare
 from pusupu_experiments import sensitivity
 from pusupu_common.validation import InputError
 from pusupu_testing.refusals import assert_process_refused, nothing_written, refused
+from pusupu_testing.commands import PUSUPU
 
-PUSUPU = str(Path(sys.executable).with_name("pusupu"))     # the console script of this venv
 
 
 # -- the paired comparison (analysis's interval and test, as the study combines them) --------

@@ -137,3 +137,13 @@ def test_run_main_looks_like_a_finished_process(monkeypatch):
     assert "PUSUPU_RUNS" not in os.environ                         # set for the call only
     r = run_main(main, ["three"])
     assert r.returncode == 2 and "invalid int value: 'three'" in r.stderr and r.stdout == ""
+
+
+def test_run_console_runs_the_venvs_script(tmp_path):
+    from pusupu_testing.commands import PUSUPU, run_console
+    assert os.path.isfile(PUSUPU) and os.access(PUSUPU, os.X_OK)
+    r = run_console("--help")
+    assert r.returncode == 0 and r.stdout.startswith("usage: pusupu ")
+    r = run_console("simulate", "--scenario", tmp_path / "none.yaml", "--out", tmp_path / "out", runs=tmp_path / "r")
+    assert_process_refused(r, "none.yaml")
+    nothing_written(tmp_path / "r", tmp_path / "out")
