@@ -139,11 +139,17 @@ def test_run_main_looks_like_a_finished_process(monkeypatch):
     assert r.returncode == 2 and "invalid int value: 'three'" in r.stderr and r.stdout == ""
 
 
-def test_run_console_runs_the_venvs_script(tmp_path):
-    from pusupu_testing.commands import PUSUPU, run_console
-    assert os.path.isfile(PUSUPU) and os.access(PUSUPU, os.X_OK)
-    r = run_console("--help")
-    assert r.returncode == 0 and r.stdout.startswith("usage: pusupu ")
-    r = run_console("simulate", "--scenario", tmp_path / "none.yaml", "--out", tmp_path / "out", runs=tmp_path / "r")
-    assert_process_refused(r, "none.yaml")
-    nothing_written(tmp_path / "r", tmp_path / "out")
+def test_run_console_runs_the_script_with_its_arguments_and_runs_folder(tmp_path, monkeypatch):
+    """What run_console passes on, through a stand-in script (the real one is run by
+    test_cli.py's test_console_script_is_installed and every console-script test)."""
+    from pusupu_testing import commands
+    assert commands.PUSUPU == os.path.join(os.path.dirname(sys.executable), "pusupu")
+    stand_in = tmp_path / "pusupu"
+    stand_in.write_text('#!/bin/sh\necho "$@" "runs=${PUSUPU_RUNS:-unset}"; echo "error: x" >&2; exit 2\n')
+    stand_in.chmod(0o755)
+    monkeypatch.setattr(commands, "PUSUPU", str(stand_in))
+    monkeypatch.delenv("PUSUPU_RUNS", raising=False)
+    r = commands.run_console("simulate", tmp_path / "a.yaml", runs=tmp_path / "r")
+    assert r.stdout == f"simulate {tmp_path / 'a.yaml'} runs={tmp_path / 'r'}\n"
+    assert_process_refused(r, "error: x")
+    assert commands.run_console("dou").stdout == "dou runs=unset\n"
