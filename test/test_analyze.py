@@ -12,7 +12,6 @@ import json
 import os
 import shutil
 import subprocess
-import sys
 from functools import reduce
 from pathlib import Path
 
@@ -22,18 +21,28 @@ import pytest
 from pusupu_testing.inprocess_bag import run_folder_around, tour_scenario, write_run_bag
 from pusupu_testing.rosbags_rewrite import rewrite_with_rosbags
 from pusupu_testing.close import assert_close
+from pusupu_testing.in_process import run_main
 from pusupu_testing.refusals import assert_process_refused, nothing_written
+from pusupu_testing.commands import PUSUPU, run_console
 
 from pusupu_analysis import metrics as analysis, results
 from pusupu_analysis.analyze import DEFAULT_KEYS, LIVE_KEYS, RUN_FOLDER_KEYS
 from pusupu_ros import lockstep as ls
 
-PUSUPU = str(Path(sys.executable).with_name("pusupu"))
 
 
 def pusupu(*args, env_root: Path):
-    return subprocess.run([PUSUPU, *map(str, args)], capture_output=True, text=True, timeout=300,
-                          env=dict(os.environ, PUSUPU_RUNS=str(env_root)))
+    """``pusupu ARGS`` through the console script, PUSUPU_RUNS=env_root."""
+    return run_console(*args, runs=env_root)
+
+
+def pusupu_here(*args, env_root: Path) -> subprocess.CompletedProcess:
+    """The same through ``cli.main`` in this process: for the runs where what analyze
+    reads and writes is tested, not the console script (that is
+    test_analyze_a_bag_alone_gives_the_engines_numbers, the import profiles' and the
+    first refusal's)."""
+    from pusupu import cli
+    return run_main(cli.main, list(args), env={"PUSUPU_RUNS": str(env_root)})
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +114,7 @@ def test_a_bag_rosbags_wrote_gives_the_same_numbers(made, tmp_path, rename):
     # renamed joints: not the template's layout, so the ROS 2 decoder reads them
     assert rb.bag.fast[ls.TOPIC_JOINT_STATES] == (0 if rename else len(rec.t_s))
     out = tmp_path / "out"
-    r = pusupu("analyze", other, "--out", out, "--no-figures", env_root=tmp_path / "runs")
+    r = pusupu_here("analyze", other, "--out", out, "--no-figures", env_root=tmp_path / "runs")
     assert r.returncode == 0, r.stderr
     s = json.loads((out / "summary.json").read_text())
     assert "figures" not in s and not any(p.suffix == ".png" for p in out.iterdir())
@@ -119,7 +128,7 @@ def test_a_bag_rosbags_wrote_gives_the_same_numbers(made, tmp_path, rename):
 def test_comparison_table_of_two_runs(made, tmp_path):
     (a, ra), (b, rb) = made["a"], made["b"]
     out = tmp_path / "cmp"
-    r = pusupu("analyze", a.parent, b, "--out", out, "--no-figures", env_root=tmp_path / "runs")
+    r = pusupu_here("analyze", a.parent, b, "--out", out, "--no-figures", env_root=tmp_path / "runs")
     assert r.returncode == 0, r.stderr
     data = json.loads((out / "comparison.json").read_text())
     assert data["keys"] == list(DEFAULT_KEYS)
@@ -139,25 +148,25 @@ def test_comparison_table_of_two_runs(made, tmp_path):
         assert (out / label / "summary.json").is_file()
     # chosen keys
     out2 = tmp_path / "cmp2"
-    r = pusupu("analyze", a, b, "--out", out2, "--no-figures", "--keys", "duration_s", "steps.in_bag",
+    r = pusupu_here("analyze", a, b, "--out", out2, "--no-figures", "--keys", "duration_s", "steps.in_bag",
                env_root=tmp_path / "runs")
     assert r.returncode == 0, r.stderr
     assert json.loads((out2 / "comparison.json").read_text())["columns"] == ["duration_s", "steps.in_bag"]
 
 
-@pytest.mark.slow          # four processes: a simulate with figures, three analyzes
 def test_analyze_a_simulate_folder_recomputes_its_summary_and_figures(made, tmp_path):
-    """``pusupu analyze`` of a ``pusupu simulate`` folder, as a user types it: every key of
-    the simulate summary but the live run's own (LIVE_KEYS) comes back, the numbers
-    recomputed from signals.npz equal to the last bit or so, the same figures; alone and
-    compared with a graph run's bag."""
+    """``pusupu analyze`` of a ``pusupu simulate`` folder, the commands as a user types
+    them (through ``cli.main`` in process: four processes made this a slow test): every
+    key of the simulate summary but the live run's own (LIVE_KEYS) comes back, the
+    numbers recomputed from signals.npz equal to the last bit or so, the same figures;
+    alone and compared with a graph run's bag."""
     sim = tmp_path / "sim"
-    r = pusupu("simulate", "--scenario", made["scenario"], "--position-controller", "three_loop",
-               "--force-controller", "pi", "--out", sim, env_root=tmp_path / "runs")
+    r = pusupu_here("simulate", "--scenario", made["scenario"], "--position-controller", "three_loop",
+                    "--force-controller", "pi", "--out", sim, env_root=tmp_path / "runs")
     assert r.returncode == 0, r.stderr[-3000:]
     mine = json.loads((sim / "summary.json").read_text())
     out = tmp_path / "out"
-    r = pusupu("analyze", sim, "--out", out, env_root=tmp_path / "runs")
+    r = pusupu_here("analyze", sim, "--out", out, env_root=tmp_path / "runs")
     assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr[-3000:]
     s = json.loads((out / "summary.json").read_text())
     assert set(s) == set(mine) - set(LIVE_KEYS) | {"analyzed_from"}
@@ -173,58 +182,72 @@ def test_analyze_a_simulate_folder_recomputes_its_summary_and_figures(made, tmp_
         arrays = {k: npz[k] for k in npz.files}
     arrays["branch_force_N"] = arrays["branch_force_N"] + 1.0
     np.savez(changed / "signals.npz", **arrays)
-    r = pusupu("analyze", changed, "--out", tmp_path / "out2", "--no-figures", env_root=tmp_path / "runs")
+    r = pusupu_here("analyze", changed, "--out", tmp_path / "out2", "--no-figures", env_root=tmp_path / "runs")
     assert r.returncode == 0, r.stderr[-3000:]
     s2 = json.loads((tmp_path / "out2" / "summary.json").read_text())
     assert s2["max_peak_branch_force_N"] != mine["max_peak_branch_force_N"]
     # compared with the bag of the same scenario (another run: imc + fofpid)
-    r = pusupu("analyze", sim, made["a"][0], "--out", tmp_path / "cmp", "--no-figures", env_root=tmp_path / "runs")
+    r = pusupu_here("analyze", sim, made["a"][0], "--out", tmp_path / "cmp", "--no-figures",
+                    env_root=tmp_path / "runs")
     assert r.returncode == 0, r.stderr[-3000:]
     rows = json.loads((tmp_path / "cmp" / "comparison.json").read_text())["runs"]
     assert_close(rows[0]["values"]["max_peak_branch_force_N"], mine["max_peak_branch_force_N"])
 
 
-def test_analyze_says_what_it_reads_of_other_folders(tmp_path):
+def test_analyze_says_what_it_reads_of_other_folders(tmp_path, runs_root, capsys):
     """A single-axis simulate folder, or a folder with a summary and no signals: exit 2,
-    the message names the three kinds of folder analyze reads."""
-    sim = tmp_path / "axis"
-    r = pusupu("simulate", "--scenario", "wen_axis_nominal", "--out", sim, env_root=tmp_path / "runs")
-    assert r.returncode == 0, r.stderr[-3000:]
-    root, out = tmp_path / "runs2", tmp_path / "out"
-    assert_process_refused(pusupu("analyze", sim, "--out", out, env_root=root), "kind of summary.json", "single_axis")
-    nothing_written(root, out)
+    the message names the three kinds of folder analyze reads. In process (a refusal
+    before anything is read needs no process; the console script's refusals:
+    test_bad_input_exits_2_and_writes_nothing), on a 2.5 s single-axis run, not 6 s: the folder's
+    kind is what analyze refuses, not its length."""
+    from pusupu import cli
+    from pusupu_scenarios.scenario_files import scenario_dir
+    import yaml
+    data = yaml.safe_load((scenario_dir() / "wen_axis_nominal.yaml").read_text())
+    data["duration_s"] = 2.5          # the shortest the reference (a step at 2 s) allows
+    sc = tmp_path / "wen_axis_nominal.yaml"
+    sc.write_text(yaml.safe_dump(data, sort_keys=False))
+    sim, out = tmp_path / "axis", tmp_path / "out"
+    assert cli.main(["simulate", "--scenario", str(sc), "--out", str(sim)]) == 0, capsys.readouterr().err
+    assert json.loads((sim / "summary.json").read_text())["kind"] == "single_axis"
+    assert_process_refused(pusupu_here("analyze", sim, "--out", out, env_root=runs_root), "kind of summary.json",
+                           "single_axis")
+    nothing_written(runs_root, out)
     (sim / "signals.npz").unlink()
-    assert_process_refused(pusupu("analyze", sim, "--out", out, env_root=root), "pusupu simulate folder",
-                   "signals.npz", "bag/")
-    nothing_written(root, out)
+    assert_process_refused(pusupu_here("analyze", sim, "--out", out, env_root=runs_root), "pusupu simulate folder",
+                           "signals.npz", "bag/")
+    nothing_written(runs_root, out)
 
 
-def test_bad_input_exits_2_and_writes_nothing(made, tmp_path):
+def test_bad_input_exits_2_and_writes_nothing(made, tmp_path, runs_root):
+    """The first refusal through the console script, the others in process (``cli.main``):
+    each is refused before anything is written, so the process adds only its start-up."""
     bag, _ = made["a"]
-    root, out = tmp_path / "runs", tmp_path / "out"
-    assert_process_refused(pusupu("analyze", tmp_path / "nope", "--out", out, env_root=root), "nope", "does not exist")
-    nothing_written(root, out)
+    out = tmp_path / "out"
+    assert_process_refused(pusupu("analyze", tmp_path / "nope", "--out", out, env_root=runs_root), "nope",
+                           "does not exist")
+    nothing_written(runs_root, out)
     # a folder without metadata.yaml
     bare = tmp_path / "bare"
     bare.mkdir()
     shutil.copy(bag / "bag_0.mcap", bare / "bag_0.mcap")
-    assert_process_refused(pusupu("analyze", bare, "--out", out, env_root=root), "without metadata.yaml")
-    nothing_written(root, out)
+    assert_process_refused(pusupu_here("analyze", bare, "--out", out, env_root=runs_root), "without metadata.yaml")
+    nothing_written(runs_root, out)
     # a truncated bag (a copy cut short)
     cut = tmp_path / "cut"
     shutil.copytree(bag, cut)
     f = cut / "bag_0.mcap"
     f.write_bytes(f.read_bytes()[: f.stat().st_size * 2 // 3])
-    assert_process_refused(pusupu("analyze", cut, "--out", out, env_root=root), "damaged at byte", "bag_0.mcap",
-                   "pusupu bag repair")
-    nothing_written(root, out)
+    assert_process_refused(pusupu_here("analyze", cut, "--out", out, env_root=runs_root), "damaged at byte",
+                           "bag_0.mcap", "pusupu bag repair")
+    nothing_written(runs_root, out)
     # a second path that is bad: nothing written for the first either
-    assert_process_refused(pusupu("analyze", bag, cut, "--out", out, env_root=root), "damaged at byte")
-    nothing_written(root, out)
+    assert_process_refused(pusupu_here("analyze", bag, cut, "--out", out, env_root=runs_root), "damaged at byte")
+    nothing_written(runs_root, out)
     # an unknown key
-    assert_process_refused(pusupu("analyze", bag, bag, "--keys", "no_such_key", "--out", out, env_root=root),
-                   "no_such_key", "max_peak_branch_force_N")
-    nothing_written(root, out)
+    assert_process_refused(pusupu_here("analyze", bag, bag, "--keys", "no_such_key", "--out", out, env_root=runs_root),
+                           "no_such_key", "max_peak_branch_force_N")
+    nothing_written(runs_root, out)
 
 
 @pytest.fixture(scope="module")
@@ -272,7 +295,7 @@ def test_a_bag_without_the_needed_topics_names_them(made, tmp_path):
             if conn.id in conns:
                 writer.write(conns[conn.id], t, data)
     root, out = tmp_path / "runs", tmp_path / "out"
-    r = pusupu("analyze", partial, "--out", out, env_root=root)
+    r = pusupu_here("analyze", partial, "--out", out, env_root=root)
     assert_process_refused(r, "missing /pusupu/dsp/command", "needs " + ", ".join(results.required_topics()),
                    "this bag has /clock")
     nothing_written(root, out)
@@ -294,7 +317,7 @@ def test_a_topic_of_another_type_is_refused(made, tmp_path):
         writer.write(wrong, 0, store.serialize_cdr(store.types["std_msgs/msg/Float64"](data=1.0),
                                                    "std_msgs/msg/Float64"))
     root, out = tmp_path / "runs", tmp_path / "out"
-    assert_process_refused(pusupu("analyze", odd, "--out", out, env_root=root), "type of topic /pusupu/load_cell",
+    assert_process_refused(pusupu_here("analyze", odd, "--out", out, env_root=root), "type of topic /pusupu/load_cell",
                    "std_msgs/msg/Float64", "geometry_msgs/msg/WrenchStamped")
     nothing_written(root, out)
 

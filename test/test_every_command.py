@@ -20,7 +20,6 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -37,8 +36,8 @@ from pusupu_scenarios.scenario_files import scenario_dir, shipped_scenarios
 
 from pusupu_testing.close import assert_close
 from pusupu_testing.refusals import assert_refused, nothing_written
+from pusupu_testing.commands import PUSUPU
 
-PUSUPU = str(Path(sys.executable).with_name("pusupu"))     # the console script of this venv
 
 
 def kind_of(name: str) -> str:
@@ -120,11 +119,20 @@ def test_simulate_every_robot_scenario(tmp_path, runs_root, capsys, name):
 
 
 @pytest.mark.parametrize("name", SINGLE_AXIS)
-def test_simulate_every_single_axis_scenario_as_shipped(tmp_path, name):
-    """Exactly the user's command, on the shipped file, through the console script."""
+def test_simulate_every_single_axis_scenario_as_shipped(tmp_path, monkeypatch, capsys, name):
+    """Exactly the user's command, on the shipped file: through the console script for
+    wen_axis_nominal (the one that was broken), through ``cli.main`` in process for the
+    others (the same command; the process adds only its start-up)."""
     out = tmp_path / "out"
-    r = subprocess.run([PUSUPU, "simulate", "--scenario", name, "--position-controller", "imc", "--out", str(out)],
-                       capture_output=True, text=True, timeout=300, env=dict(os.environ, PUSUPU_RUNS=str(tmp_path)))
+    argv = ["simulate", "--scenario", name, "--position-controller", "imc", "--out", str(out)]
+    if name == ("wen_axis_nominal" if "wen_axis_nominal" in SINGLE_AXIS else SINGLE_AXIS[0]):
+        r = subprocess.run([PUSUPU, *argv], capture_output=True, text=True, timeout=300,
+                           env=dict(os.environ, PUSUPU_RUNS=str(tmp_path)))
+    else:
+        monkeypatch.setenv("PUSUPU_RUNS", str(tmp_path))
+        code = cli.main(argv)
+        std = capsys.readouterr()
+        r = subprocess.CompletedProcess(argv, code, std.out, std.err)
     assert r.returncode == 0, r.stderr[-3000:]
     assert {"summary.json", "signals.npz", "position_error.png"} <= {p.name for p in out.iterdir()}
     s = summary_of(out)
@@ -160,13 +168,21 @@ def test_dou_writes_its_files_and_takes_no_scenario(tmp_path, runs_root, capsys)
     nothing_written(runs_root, tmp_path / "x")
 
 
-def test_compare_quick_writes_its_report_and_takes_no_scenario(tmp_path, runs_root, capsys):
+def test_compare_quick_writes_its_report_and_takes_no_scenario(tmp_path, runs_root, capsys, monkeypatch):
+    """``compare --quick`` serially (``--jobs 0``) on 0.05 s of the circle rather than
+    --quick's 0.4 s: the same eight runs, tables and files in half the time (the figures
+    are most of what is left). The user's default, one local Dask worker, on the whole
+    --quick: test_cluster.py's console-script run (slow tier); Dask itself in the fast
+    tier: test_cluster.py's run_jobs test."""
+    from pusupu_experiments import compare
+    monkeypatch.setattr(compare, "QUICK_DURATION_S", 0.05)
     out = tmp_path / "out"
-    assert cli.main(["compare", "--quick", "--out", str(out)]) == 0
+    assert cli.main(["compare", "--quick", "--jobs", "0", "--out", str(out)]) == 0
     names = {p.name for p in out.iterdir()}
     assert {"compare.json", "report.md"} <= names and any(n.endswith("_force_errors.png") for n in names)
     c = summary_of(out, "compare.json")
     assert c["quick"] is True and set(c["tables"]) and all(len(r["E_N"]) == 6 for r in c["runs"].values())
+    assert len(c["runs"]) == 8 and c["duration_s"] == pytest.approx(0.05, abs=1.5e-3)
     capsys.readouterr()
     for name in shipped_scenarios():
         with pytest.raises(SystemExit) as info:
@@ -178,10 +194,12 @@ def test_compare_quick_writes_its_report_and_takes_no_scenario(tmp_path, runs_ro
 
 @pytest.mark.parametrize("name", ROBOT)
 def test_tuning_on_every_robot_scenario(tmp_path, runs_root, capsys, name):
+    """Serially (``--jobs 0``): what is tested is the scenario through the tool; a local
+    Dask worker per scenario only added its start-up (Dask: test_cluster.py)."""
     path, _ = short_variant(name, tmp_path)
     out = tmp_path / "out"
     code = tuning.main(["--scenario", str(path), "--controllers", "pi", "--budget", "2", "--explore", "0",
-                        "--duration", "0.05", "--out", str(out)])
+                        "--duration", "0.05", "--jobs", "0", "--out", str(out)])
     assert code == 0, capsys.readouterr().err
     t = summary_of(out, "tuning.json")
     (result,) = t["results"]

@@ -13,8 +13,8 @@ import pytest
 from pusupu_dynamics.planner import plan_setpoints
 from pusupu_scenarios.scenario import load_robot_scenario
 from pusupu_testing.fixtures import kill_all
-from pusupu_testing.refusals import assert_process_refused, assert_refused, nothing_written, refused
-from pusupu_testing.scenarios import MOVE, TINY, TINY_STEPS, tiny, write_scenario
+from pusupu_testing.refusals import assert_process_refused, assert_refused, exit_code, nothing_written, refused
+from pusupu_testing.scenarios import MOVE, SHORT, SHORT_STEPS, TINY, TINY_STEPS, tiny, write_scenario
 
 
 def test_runs_root_is_this_tests_folder(runs_root, tmp_path):
@@ -28,23 +28,34 @@ def test_ros_env_gives_the_test_its_own_local_domain(ros_env):
 
 
 def test_spawn_stops_its_children_after_the_test(spawn):
-    p = spawn([sys.executable, "-c", "import time; time.sleep(60)"])
+    # A child inherits SIGINT's disposition: under pytest run as a shell's background job
+    # (SIG_IGN) it would ignore the SIGINT and be SIGKILLed after 5 s (-9). So it sets
+    # Python's own handler, then says it is up (the SIGINT comes after that).
+    code = ("import signal, time; signal.signal(signal.SIGINT, signal.default_int_handler); "
+            "print('up', flush=True); time.sleep(60)")
+    p = spawn([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline() == "up\n"
     assert spawn.procs == [p] and p.poll() is None
     # the fixture's teardown (SIGINT, by pid) is what a test relies on; do it here to see it
     kill_all(spawn.procs)
+    p.stdout.close()
     assert p.returncode == -2
 
 
-def test_tiny_is_a_301_step_robot_run(tmp_path):
-    path = write_scenario(tmp_path)
+@pytest.mark.parametrize("base, duration, steps, move", [
+    (TINY, 0.3, TINY_STEPS, [0.01, 0.005, 0.0, 0.0, 0.005, 0.0]),     # 10 mm in x, 5 mm in y, 5 mrad about y
+    (SHORT, 0.2, SHORT_STEPS, [0.005, 0.0, 0.0, 0.0, 0.0, 0.0]),
+])
+def test_tiny_and_short_are_robot_runs_of_their_steps(tmp_path, base, duration, steps, move):
+    path = write_scenario(tmp_path, base=base)
     assert path == tmp_path / "tiny.yaml"
     scenario = load_robot_scenario(str(path))
-    assert scenario.duration_s == pytest.approx(0.3) and scenario.control_rate_hz == 1000
+    assert scenario.duration_s == pytest.approx(duration) and scenario.control_rate_hz == 1000
     table = plan_setpoints(scenario.geometry, scenario.trajectory, scenario.control_period_s,
                            duration_s=scenario.duration_s, method=scenario.distribution, redundant=scenario.redundant)
-    assert table.n_steps == TINY_STEPS
-    # the move is the one written: 10 mm in x, 5 mm in y, 5 mrad about y
-    np.testing.assert_allclose(table.pose[-1] - table.pose[0], [0.01, 0.005, 0.0, 0.0, 0.005, 0.0], atol=1e-9)
+    assert table.n_steps == steps
+    # the move is the one written
+    np.testing.assert_allclose(table.pose[-1] - table.pose[0], move, atol=1e-9)
 
 
 def test_tiny_copies_and_changes_only_what_it_is_given():
@@ -53,6 +64,10 @@ def test_tiny_copies_and_changes_only_what_it_is_given():
         {k: v for k, v in TINY.items() if k != "settle_s"}
     t["trajectory"]["poses"][1][0] = 9.0
     assert TINY["trajectory"] is MOVE and MOVE["poses"][1][0] == 0.01
+    s = tiny(SHORT, settle_s=0.0)
+    assert s["settle_s"] == 0.0 and s["trajectory"] == SHORT["trajectory"] and s["load_cell"] == TINY["load_cell"]
+    s["load_cell"]["seed"] = 99
+    assert TINY["load_cell"]["seed"] == SHORT["load_cell"]["seed"] == 3
 
 
 @pytest.mark.parametrize("code, err, words", [
@@ -79,6 +94,19 @@ def test_the_refusal_checks_pass_a_refusal(tmp_path, capsys):
         refused(capsys, 2)
 
 
+def test_exit_code_is_the_returned_or_the_raised_one():
+    import argparse
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--n", type=int)
+
+    def main(argv):
+        return 3 if parser.parse_args(argv).n == 3 else None
+
+    assert exit_code(main, ["--n", "3"]) == 3
+    assert exit_code(main, ["--n", "4"]) == 0
+    assert exit_code(main, ["--n", "x"]) == 2               # argparse's refusal: SystemExit(2)
+
+
 def test_nothing_written_fails_on_a_run_folder_or_an_out(tmp_path):
     root, out = tmp_path / "runs", tmp_path / "out"
     nothing_written(root, out)
@@ -89,3 +117,39 @@ def test_nothing_written_fails_on_a_run_folder_or_an_out(tmp_path):
         nothing_written(root)
     with pytest.raises(AssertionError):
         nothing_written(tmp_path / "none", tmp_path)
+
+
+def test_run_main_looks_like_a_finished_process(monkeypatch):
+    import argparse
+    from pusupu_testing.in_process import run_main
+    parser = argparse.ArgumentParser(prog="tool")
+    parser.add_argument("n", type=int)
+
+    def main(argv):
+        n = parser.parse_args(argv).n
+        print(f"n={n} runs={os.environ.get('PUSUPU_RUNS')}")
+        print("error: odd", file=sys.stderr)
+        return n
+
+    monkeypatch.delenv("PUSUPU_RUNS", raising=False)
+    r = run_main(main, [3], env={"PUSUPU_RUNS": "/x"})
+    assert (r.args, r.returncode, r.stdout, r.stderr) == (["3"], 3, "n=3 runs=/x\n", "error: odd\n")
+    assert "PUSUPU_RUNS" not in os.environ                         # set for the call only
+    r = run_main(main, ["three"])
+    assert r.returncode == 2 and "invalid int value: 'three'" in r.stderr and r.stdout == ""
+
+
+def test_run_console_runs_the_script_with_its_arguments_and_runs_folder(tmp_path, monkeypatch):
+    """What run_console passes on, through a stand-in script (the real one is run by
+    test_cli.py's test_console_script_is_installed and every console-script test)."""
+    from pusupu_testing import commands
+    assert commands.PUSUPU == os.path.join(os.path.dirname(sys.executable), "pusupu")
+    stand_in = tmp_path / "pusupu"
+    stand_in.write_text('#!/bin/sh\necho "$@" "runs=${PUSUPU_RUNS:-unset}"; echo "error: x" >&2; exit 2\n')
+    stand_in.chmod(0o755)
+    monkeypatch.setattr(commands, "PUSUPU", str(stand_in))
+    monkeypatch.delenv("PUSUPU_RUNS", raising=False)
+    r = commands.run_console("simulate", tmp_path / "a.yaml", runs=tmp_path / "r")
+    assert r.stdout == f"simulate {tmp_path / 'a.yaml'} runs={tmp_path / 'r'}\n"
+    assert_process_refused(r, "error: x")
+    assert commands.run_console("dou").stdout == "dou runs=unset\n"
