@@ -269,9 +269,10 @@ def mutate_yaml(text: str, rnd: random.Random) -> tuple[str, bytes]:
 
 def test_mutated_metadata_is_read_or_refused(valid, tmp_path, monkeypatch, capsys):
     from pusupu_bag_transport import player_node as replay_node
+    from pusupu_bag_transport.player import ReplayResult
 
-    def no_play(*a, **k):
-        return 0                   # accepted: as far as playing (tested above)
+    def no_play(info, *a, **k):
+        return ReplayResult(0, 0, info.path, play_s=0.0)   # accepted: as far as playing (tested above)
     monkeypatch.setattr(replay_node, "play", no_play)
     text = (valid / "metadata.yaml").read_text()
     seen: dict[str, set] = {}
