@@ -59,13 +59,17 @@ def dsp(request, rclpy_context):
     gc.unfreeze()
     try:
         node.trigger_configure()
-        node.trigger_activate()
-        got["frozen"] = gc.get_freeze_count()
-        pubs = {"block": peer.create_publisher(RecordBlock, ls.TOPIC_SETPOINTS, ls.RECORD_QOS),
-                "cell": peer.create_publisher(WrenchStamped, ls.TOPIC_LOAD_CELL, ls.DATA_QOS)}
+        # the plant's and the recorder's readers first, as in a graph: activation waits for them
         tpl = ls.template_of(ls.TOPIC_DSP_COMMAND)
         peer.create_subscription(AxisCommand, ls.TOPIC_DSP_COMMAND, lambda d: got["commands"].append(tpl.decode(d)[2]),
                                  ls.DATA_QOS, raw=True)
+        peer.create_subscription(RecordBlock, ls.TOPIC_RECORD, lambda d: None, ls.RECORD_QOS, raw=True)
+        t0 = time.monotonic()
+        node.trigger_activate()
+        got["activate_s"] = time.monotonic() - t0
+        got["frozen"] = gc.get_freeze_count()
+        pubs = {"block": peer.create_publisher(RecordBlock, ls.TOPIC_SETPOINTS, ls.RECORD_QOS),
+                "cell": peer.create_publisher(WrenchStamped, ls.TOPIC_LOAD_CELL, ls.DATA_QOS)}
         peer.create_subscription(ControllerState, ls.TOPIC_DSP_STATE, got["states"].append, ls.DATA_QOS)
         peer.create_subscription(DiagnosticArray, ls.TOPIC_DIAGNOSTICS,
                                  lambda a: got["errors"].extend(s.message for s in a.status
@@ -89,9 +93,13 @@ def dsp(request, rclpy_context):
 
 
 def test_activation_freezes_the_heap(dsp):
-    """realtime.freeze_heap: what the node loaded is out of the full collections' walk."""
+    """realtime.freeze_heap: what the node loaded is out of the full collections' walk. And
+    activation found the command's and the record blocks' readers (pusupu_ros.matching):
+    it did not wait out the match timeout."""
+    from pusupu_ros.matching import MATCH_TIMEOUT_S
     _, got, _, _ = dsp
     assert got["frozen"] > 10_000
+    assert got["activate_s"] < MATCH_TIMEOUT_S
 
 
 def test_a_measurement_waits_for_the_block_that_brings_its_setpoint(dsp):

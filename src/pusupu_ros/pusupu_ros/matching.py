@@ -20,7 +20,7 @@ from pusupu_common import contract
 
 #: how long a node waits for its readers before it goes on (and says which were missing);
 #: matching after the graph is visible takes milliseconds, seconds on a loaded machine
-MATCH_TIMEOUT_S = 20.0
+MATCH_TIMEOUT_S = 10.0
 _POLL_S = 0.005
 
 
