@@ -20,6 +20,8 @@ from rcl_interfaces.srv import ListParameters
 from rclpy.parameter import Parameter
 
 from pusupu_bringup import graph_params as gp
+
+from pusupu_analysis import run_params
 from pusupu_bringup.graph_startup import MODULES
 
 CLASSES = {"recorder": "RecorderNode", "planner": "PlannerNode", "pmac": "PmacNode", "dsp": "DspNode",
@@ -40,7 +42,7 @@ def test_declared_parameters_are_the_schema(rclpy_context, node):
         if node == "recorder" else []
     n = cls(context=rclpy_context, parameter_overrides=overrides)
     try:
-        schema = gp.SCHEMAS[node]
+        schema = run_params.SCHEMAS[node]
         declared = set(n.list_parameters([], ListParameters.Request.DEPTH_RECURSIVE).names) - STANDARD
         assert declared == set(schema.names())
         for name in schema.names():
@@ -106,7 +108,7 @@ def test_default_from_reads_the_packages_configuration(tmp_path):
 def test_every_quantity_has_its_unit_and_the_shared_ones_are_one_definition(node):
     from pusupu_common import param_schema as ps
     shared, _ = ps.load_shared(ps.schema_path("pusupu_common", "shared"))
-    schema = gp.SCHEMAS[node]
+    schema = run_params.SCHEMAS[node]
     for p in schema.params.values():
         if p.type in ("double", "double_array"):
             assert p.unit, (node, p.name)
@@ -116,7 +118,7 @@ def test_every_quantity_has_its_unit_and_the_shared_ones_are_one_definition(node
 
 @pytest.mark.parametrize("node", list(CLASSES))
 def test_orchestrator_accepts_exactly_the_declared_parameters(node):
-    schema = gp.SCHEMAS[node]
+    schema = run_params.SCHEMAS[node]
     run_set = {p for n, p in gp.RUN_SET if n == node}
     assert set(gp.settable()[node]) | run_set == set(schema.names())
     assert not set(gp.settable()[node]) & run_set
@@ -158,10 +160,10 @@ def test_every_yaml_gain_is_a_declared_parameter_with_the_yaml_default():
     assert len(entries) > 25
     for node, section, key, value in entries:
         name = f"{section}.{key}"
-        assert name in gp.SCHEMAS[node], (node, name)
+        assert name in run_params.SCHEMAS[node], (node, name)
         expected = 0.0 if value is None else value           # prewarp: 0 = none
-        assert gp.SCHEMAS[node].default(name) == (list(expected) if isinstance(expected, list) else expected), name
-    declared = {(n, p) for n, m in gp.GAIN_MODULES.items() for p in m.GAIN_NAMES}
+        assert run_params.SCHEMAS[node].default(name) == (list(expected) if isinstance(expected, list) else expected), name
+    declared = {(n, p) for n, m in run_params.GAIN_MODULES.items() for p in m.GAIN_NAMES}
     assert declared == {(node, f"{s}.{k}") for node, s, k, _ in entries}     # and nothing else
 
 
@@ -172,12 +174,12 @@ def test_gains_reach_the_controllers_and_every_one_is_recorded():
     from pusupu_position_ctrl.pmac_params import controller_overrides as pmac_over
     c = make_force_controller("fofpid", 1e-3, overrides=dsp_over("fofpid", {"fofpid.k_p": 0.25,
                                                                             "fofpid.band_rad_s": [0.1, 50.0]}))
-    assert c.k_p == 0.25 and c.band_rad_s == (0.1, 50.0) and c.k_i == gp.SCHEMAS["dsp"].default("fofpid.k_i")
+    assert c.k_p == 0.25 and c.band_rad_s == (0.1, 50.0) and c.k_i == run_params.SCHEMAS["dsp"].default("fofpid.k_i")
     p = make_position_controller("imc", 1e-3, overrides=pmac_over("imc", {"imc.lambda1_s": 0.02}))
     assert p.lambda1_s == 0.02
-    g = gp.gains_summary("imc", "pi", gp.controller_params({"dsp": {"pi.kp_Nm_per_N": 0.5}}))
+    g = run_params.gains_summary("imc", "pi", run_params.controller_params({"dsp": {"pi.kp_Nm_per_N": 0.5}}))
     assert g["force"]["values"]["pi.kp_Nm_per_N"] == 0.5
-    assert set(g["force"]["values"]) == {n for n in gp.GAIN_MODULES["dsp"].GAIN_NAMES
+    assert set(g["force"]["values"]) == {n for n in run_params.GAIN_MODULES["dsp"].GAIN_NAMES
                                          if n.startswith(("pi.", "common.")) and n != "common.fuzzy_grid_points"}
     assert set(g["position"]["values"]) == {"imc.lambda1_s", "imc.lambda2_s", "imc.model_K_m_per_rad",
                                             "imc.model_T_s"}
@@ -186,11 +188,11 @@ def test_gains_reach_the_controllers_and_every_one_is_recorded():
 def test_gain_combination_a_core_refuses_is_refused_before_a_run():
     from pusupu_common.validation import InputError
     with pytest.raises(InputError, match="band") as info:
-        gp.parse_gain_sets(["dsp.fofpid.band_rad_s=[100.0, 1.0]"])
+        run_params.parse_gain_sets(["dsp.fofpid.band_rad_s=[100.0, 1.0]"])
     assert "--set dsp.fofpid.band_rad_s" in str(info.value)
     with pytest.raises(InputError, match="pusupu simulate runs no nodes"):
-        gp.parse_gain_sets(["plant.realtime=true"])
-    assert gp.parse_gain_sets(["dsp.fofpid.k_p=0.002"]) == {"dsp": {"fofpid.k_p": 0.002}}
+        run_params.parse_gain_sets(["plant.realtime=true"])
+    assert run_params.parse_gain_sets(["dsp.fofpid.k_p=0.002"]) == {"dsp": {"fofpid.k_p": 0.002}}
     # a gain of a controller that does not run would be a run folder that misleads
     with pytest.raises(InputError, match="a gain of the controller that runs \\(pi\\)"):
         gp.check_node_params({"dsp": {"controller": "pi", "fofpid.k_p": 0.002}},

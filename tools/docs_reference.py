@@ -8,7 +8,7 @@ what runs (``test/test_docs.py`` fails when a committed page differs from what t
 script writes):
 
 * topics: the graph contract's table (``topic_table_markdown``);
-* node parameters: each node's parameter schema (``graph_params.schemas``) and what the
+* node parameters: each node's parameter schema (``pusupu_analysis.run_params.schemas``) and what the
   run sets itself (``graph_params.RUN_SET``);
 * summary keys: the key sets of ``pusupu analyze``, ``pusupu dou`` and the plant's timing;
 * the command line: each subcommand's ``--help``, as ``pusupu CMD --help`` prints it;
@@ -69,8 +69,8 @@ def topic_table() -> str:
 
 def node_schemas() -> dict:
     """Node name -> its parameter schema (``pusupu_common.params.Schema``)."""
-    from pusupu_bringup import graph_params
-    return graph_params.schemas()
+    from pusupu_analysis import run_params
+    return run_params.schemas()
 
 
 def analyze_key_sets() -> dict[str, tuple[str, ...]]:

@@ -1,12 +1,12 @@
 """What ``pusupu run`` hands its nodes: parameters checked against the nodes' own
 schemas, and the configuration files they read, copied into the run folder.
 
-* the nodes' schemas (:data:`SCHEMAS`, :func:`schemas`), a run folder's ``params.yaml``
+* the nodes' schemas (``SCHEMAS``, ``schemas``), a run folder's ``params.yaml``
   read back (:func:`read_run_params`), the controllers' gains (:func:`controller_params`,
   :func:`check_gains`, :func:`gains_summary`, :func:`parse_gain_sets`) and the run-time
   parameter changes recorded on ``/parameter_events`` (:func:`parameter_changes`) are
-  ROS-free and read by the analysis and ``pusupu simulate`` too: they are
-  :mod:`pusupu_analysis.run_params`', named here as well. :func:`parse_sets` and
+  ROS-free and read by the analysis and ``pusupu simulate`` too: they are in
+  :mod:`pusupu_analysis.run_params`. :func:`parse_sets` and
   :func:`check_node_params` check every ``--set`` and every option against the schemas
   before anything starts, naming the node, the parameter, the value and what is allowed.
 * :data:`RUN_PARAMS`: the one table of the parameters the run itself sets for each node
@@ -42,20 +42,9 @@ from pusupu_common.params import Schema
 from pusupu_common.runs import GEOMETRY_COPY, SCENARIO_COPY, SCENARIO_COPY_HEAD
 from pusupu_common.validation import InputError
 
-# the nodes' schemas, a run's parameters read back, the controllers' gains and the run-time
-# changes are ROS-free (the analysis and pusupu simulate read them too): their one
-# implementation is pusupu_analysis.run_params; these names are the graph run's as well
-from pusupu_analysis import run_params
-from pusupu_analysis.run_params import (check_gains, controller_params, gain_modules, gains_summary,  # noqa: F401
-                                        parameter_changes, parse_gain_sets, read_run_params, schemas, set_value,
-                                        split_set)
-
-
-def __getattr__(name: str):
-    # ``graph_params.SCHEMAS`` and ``.GAIN_MODULES``: run_params', imported when first asked for
-    if name in ("SCHEMAS", "GAIN_MODULES"):
-        return getattr(run_params, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+# the ROS-free side of a run's parameters (schemas, params.yaml read back, gains, run-time
+# changes) is pusupu_analysis.run_params; this module adds what a graph run sets itself
+from pusupu_analysis.run_params import check_gains, controller_params, gain_modules, schemas, set_value, split_set
 
 
 # the critical chain (plant -> pmac, dsp -> plant): SCHED_FIFO at --chain-priority

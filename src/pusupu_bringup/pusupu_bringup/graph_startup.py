@@ -25,6 +25,8 @@ from pusupu_common.runs import new_run_dir
 from pusupu_ros.node_base import LOCK_PARAMETERS_ENV, RUN_TOKEN_ENV, params_file_args, write_params_file
 
 from pusupu_bringup import graph_params as gp
+
+from pusupu_analysis import run_params
 from pusupu_bringup.supervisor import ChildSpec, LifecycleClient, claim_run_domain, participants_on_domain
 
 NODES = contract.NODES      # start order; stopped in reverse
@@ -43,7 +45,7 @@ def graph_defaults() -> dict:
     defaults it uses (:data:`NODE_DEFAULTS`); ``chain_priority`` None: the mode's
     (:func:`chain_priority`)."""
     return {**gp.graph_schema().resolved({}), "chain_priority": None,
-            **{k: gp.SCHEMAS[n].default(p) for k, (n, p) in NODE_DEFAULTS.items()}}
+            **{k: run_params.SCHEMAS[n].default(p) for k, (n, p) in NODE_DEFAULTS.items()}}
 
 
 def chain_priority(cfg: dict, realtime: bool) -> int:
@@ -97,7 +99,7 @@ def claim_domain(connect_timeout_s: float):
 
 def node_params(scenario, cfg: dict, run_dir: Path | None, position_controller: str, force_controller: str,
                 n_steps: int, noise_std_N: float | None, realtime: bool, overrides: dict) -> dict:
-    """The five nodes' parameters, checked against their schemas (graph_params.SCHEMAS);
+    """The five nodes' parameters, checked against their schemas (run_params.SCHEMAS);
     with ``run_dir`` None (before the folder exists) its paths are empty. ``cfg``: the
     orchestrator's settings (:func:`graph_defaults`); ``noise_std_N`` None: the
     scenario's; ``overrides``: the ``--set`` values by node."""

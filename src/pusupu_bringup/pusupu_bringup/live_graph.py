@@ -35,7 +35,7 @@ from pusupu_common.runs import new_run_dir
 from pusupu_common.validation import InputError, in_range
 
 from pusupu_analysis.run_data import RunResult, run_result
-from pusupu_bringup import graph_params as gp
+from pusupu_analysis import run_params
 from pusupu_bringup.driver import GraphOptions, plan
 from pusupu_bringup.supervisor import LifecycleClient, reserve_domain_id
 from pusupu_ros import lockstep as ls
@@ -343,7 +343,7 @@ class LiveGraph:
         range is refused, and the :class:`SetResult` (false) carries the node's reason. A
         whole number for a double parameter (by the node's schema) is sent as a double."""
 
-        schema = gp.SCHEMAS.get(node.lstrip("/"))
+        schema = run_params.SCHEMAS.get(node.lstrip("/"))
         if (schema is not None and name in schema and schema[name].type == "double"
                 and isinstance(value, int) and not isinstance(value, bool)):
             value = float(value)

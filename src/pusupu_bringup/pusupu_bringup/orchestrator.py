@@ -87,6 +87,7 @@ from pusupu_common.validation import InputError, in_range
 
 from pusupu_analysis import results
 from pusupu_bringup import graph_params as gp
+from pusupu_analysis import run_params
 from pusupu_bringup.run_control import RunControl
 from pusupu_bringup.supervisor import ChildDied, Supervisor
 from pusupu_bringup.graph_monitor import Fault, FaultStop, GraphMonitor, Watch
@@ -242,12 +243,12 @@ class GraphRun:
         stall_margin_s, and at least four of the plant's status periods (the plant's step
         reaches the orchestrator in those statuses: with a longer period than the window, a
         healthy run was stopped as stuck)."""
-        period = gp.SCHEMAS["plant"].resolved(self.overrides.get("plant", {}))["status_period_s"]
+        period = run_params.SCHEMAS["plant"].resolved(self.overrides.get("plant", {}))["status_period_s"]
         return max(float(self.cfg["command_timeout_s"]) + float(self.cfg["stall_margin_s"]), 4.0 * float(period))
 
     # -- files
     def params(self) -> dict:
-        """The nodes' parameters, checked against their schemas (graph_params.SCHEMAS);
+        """The nodes' parameters, checked against their schemas (run_params.SCHEMAS);
         before :meth:`prepare` the run-folder paths are empty."""
         return self._params_in(self.run_dir)
 
@@ -405,7 +406,7 @@ class GraphRun:
             return summary
         # the results from the bag, as pusupu analyze computes them (one implementation);
         # a killed recorder: what is intact
-        gains = gp.controller_params(self.params())      # what the controllers started with
+        gains = run_params.controller_params(self.params())      # what the controllers started with
         noise = self.noise if self.noise is not None else self.scenario.plant_config.load_cell.noise_std_N
         ctx = results.RunContext(dt_ns=self.dt_ns, realtime=self.realtime, run_token=self.run_token,
                                  scenario=self.scenario, position_controller=self.position_controller,

@@ -10,6 +10,8 @@ import pytest
 import yaml
 
 from pusupu_bringup import graph_params as gp
+
+from pusupu_analysis import run_params as rp
 from pusupu_bringup import graph_startup as gs
 from pusupu.cli import main
 from pusupu_sim.engine import steps_until
@@ -46,13 +48,13 @@ def test_set_values_typed_by_schema():
 
 
 def test_run_set_and_settable_partition_the_declared_parameters():
-    for node, schema in gp.SCHEMAS.items():
+    for node, schema in rp.SCHEMAS.items():
         run_set = {p for n, p in gp.RUN_SET if n == node}
         assert run_set <= set(schema.names()), node
         assert set(gp.settable()[node]) == set(schema.names()) - run_set
     for (node, name) in gp.RUN_SET:
         with pytest.raises(InputError, match="not through --set"):
-            gp.parse_sets([f"{node}.{name}={gp.SCHEMAS[node].default(name)!r}"])
+            gp.parse_sets([f"{node}.{name}={rp.SCHEMAS[node].default(name)!r}"])
 
 
 @pytest.mark.parametrize("argv, words", [
@@ -74,9 +76,9 @@ def test_bad_parameters_exit_2_before_anything_starts(tmp_path, capsys, argv, wo
 def test_graph_run_params_are_the_schemas(tmp_path):
     run = GraphRun(str(scenario(tmp_path)), "three_loop", "pi", 2.0, overrides={"planner": {"lookahead_steps": 7}})
     p = run.params()
-    assert set(p) == set(gp.SCHEMAS)
+    assert set(p) == set(rp.SCHEMAS)
     for node, values in p.items():
-        assert set(values) <= set(gp.SCHEMAS[node].names()), node
+        assert set(values) <= set(rp.SCHEMAS[node].names()), node
     assert p["pmac"]["controller"] == "three_loop" and p["plant"]["load_cell_noise_std_N"] == 2.0
     assert p["planner"]["lookahead_steps"] == 7
     with pytest.raises(InputError, match="lookahead_steps"):
@@ -124,7 +126,7 @@ def test_parameter_changes_chain_from_the_start_values():
               (1, _event("/other", 0, 130_000_000, x=1.0)),               # not a graph node
               (2, _event("/plant", 1, 500_000_000, load_cell_noise_std_N=0.0, use_sim_time=True)),
               (3, _event("/planner", 2, 0, lookahead_steps=20))]
-    changes = gp.parameter_changes(events, start)
+    changes = rp.parameter_changes(events, start)
     assert changes == [
         {"node": "plant", "parameter": "load_cell_noise_std_N", "from": -1.0, "to": 3.0, "sim_time_s": 0.12,
          "took_effect": None},
@@ -143,7 +145,7 @@ def test_a_change_stamped_at_or_after_the_last_step_took_no_effect():
     events = [(0, _event("/plant", 1, 499_000_000, load_cell_noise_std_N=1.0)),     # one step before the last
               (1, _event("/plant", 1, 500_000_000, load_cell_noise_std_N=2.0)),     # at the last step
               (2, _event("/plant", 1, 600_000_000, load_cell_noise_std_N=3.0))]     # after it (deactivating)
-    changes = gp.parameter_changes(events, start, last_step_ns=last_ns)
+    changes = rp.parameter_changes(events, start, last_step_ns=last_ns)
     assert [c["took_effect"] for c in changes] == [True, False, False]
     from pusupu_analysis.results import parameter_change_flags
     flags = parameter_change_flags(changes)
@@ -235,10 +237,10 @@ def test_run_params_read_back_checked_by_the_schemas(tmp_path, run_params, chang
     text, params = run_params
     path = tmp_path / "params.yaml"
     path.write_text(text)
-    assert gp.read_run_params(path) == params
+    assert rp.read_run_params(path) == params
     path.write_text(change(path.read_text()))
     with pytest.raises(InputError) as info:
-        gp.read_run_params(path)
+        rp.read_run_params(path)
     for w in [str(path), *words]:
         assert w in str(info.value), (w, str(info.value))
 
@@ -248,10 +250,10 @@ def test_run_params_read_back_checked_by_the_schemas(tmp_path, run_params, chang
 def test_run_params_is_the_one_table_of_what_a_run_sets(tmp_path, monkeypatch):
     sc = load_robot_scenario(scenario(tmp_path))
     p = gs.node_params(sc, gs.graph_defaults(), None, "imc", "pi", 10, None, False, {})
-    gains = {(n, g) for n, m in gp.GAIN_MODULES.items() for g in m.GAIN_NAMES}      # added: the gains that ran
+    gains = {(n, g) for n, m in rp.GAIN_MODULES.items() for g in m.GAIN_NAMES}      # added: the gains that ran
     assert {(n, k) for n, v in p.items() for k in v} - gains == \
         {(n, k) for n, ps in gp.RUN_PARAMS.items() for k in ps}
-    constants = {("plant", k): gp.MODEL_CONSTANT for k in gp.SCHEMAS["plant"].names() if k.startswith(("model.", "drive."))}
+    constants = {("plant", k): gp.MODEL_CONSTANT for k in rp.SCHEMAS["plant"].names() if k.startswith(("model.", "drive."))}
     assert len(constants) > 30
     assert gp.RUN_SET == {**{(n, k): r.by for n, ps in gp.RUN_PARAMS.items() for k, r in ps.items() if not r.settable},
                           **constants}
@@ -277,7 +279,7 @@ def test_a_settable_run_parameter_takes_set_and_a_fixed_one_names_what_sets_it()
 
 def test_the_plants_physical_constants_are_parameters_set_by_no_run():
     from pusupu_plant_sim.plant import default_plant_config
-    schema = gp.SCHEMAS["plant"]
+    schema = rp.SCHEMAS["plant"]
     assert schema.default("model.compliance.stiffness_N_m") == 2.0e7 and schema["model.compliance.stiffness_N_m"].read_only
     assert default_plant_config().compliance.stiffness_N_m == schema.default("model.compliance.stiffness_N_m")
     assert default_plant_config().friction.rail_coulomb_N == (schema.default("model.friction.rail.coulomb_N"),) * 6
@@ -291,12 +293,12 @@ def test_graph_settings_are_the_graph_schema():
     cfg = gs.graph_defaults()
     assert {k: cfg[k] for k in schema.names()} == {n: schema.default(n) for n in schema.names()}
     assert set(cfg) == set(schema.names()) | set(gs.NODE_DEFAULTS) | {"chain_priority"}
-    assert cfg["command_timeout_s"] == gp.SCHEMAS["plant"].default("command_timeout_s")
+    assert cfg["command_timeout_s"] == rp.SCHEMAS["plant"].default("command_timeout_s")
 
 
 def test_markdown_reference_has_every_node_parameter_and_who_sets_it():
     text = gp.markdown_reference()
-    for node, schema in [*gp.SCHEMAS.items(), ("graph", gp.graph_schema())]:
+    for node, schema in [*rp.SCHEMAS.items(), ("graph", gp.graph_schema())]:
         assert f"### {node}\n" in text
         for name in schema.names():
             assert f"| `{name}` |" in text, (node, name)
@@ -314,15 +316,15 @@ def test_markdown_reference_has_every_node_parameter_and_who_sets_it():
 # --------------------------------------------------------------------------- following-error limits
 
 def test_following_error_limits_are_pmac_parameters_checked_before_a_run():
-    assert gp.SCHEMAS["pmac"].default("following_error.warning_m") == 0.005
-    assert gp.SCHEMAS["pmac"].default("following_error.fatal_m") == 0.020
+    assert rp.SCHEMAS["pmac"].default("following_error.warning_m") == 0.005
+    assert rp.SCHEMAS["pmac"].default("following_error.fatal_m") == 0.020
     assert gp.parse_sets(["pmac.following_error.fatal_m=0.05"]) == {"pmac": {"following_error.fatal_m": 0.05}}
     with pytest.raises(InputError) as info:          # a warning beyond the fatal limit: refused, naming the --set
         gp.check_node_params({"pmac": {"following_error.warning_m": 0.03}},
                              {("pmac", "following_error.warning_m"): "--set pmac.following_error.warning_m=0.03"})
     assert "fatal_m" in str(info.value) and "--set pmac.following_error.warning_m=0.03" in str(info.value)
     # the in-process engine takes the same values as the node (compare-inprocess)
-    assert gp.controller_params({"pmac": {"following_error.fatal_m": 0.05}})["pmac"]["following_error.fatal_m"] == 0.05
+    assert rp.controller_params({"pmac": {"following_error.fatal_m": 0.05}})["pmac"]["following_error.fatal_m"] == 0.05
 
 
 def test_the_engine_builds_the_limits_it_is_given(tmp_path):
